@@ -1,0 +1,160 @@
+"""The ``ttdesign`` command line.
+
+Every command takes ``--design FILE`` and ``--set KEY=VALUE`` (dotted keys, repeatable).
+Invalid input ends with one line ``ttdesign: error: ...`` naming the key and the allowed range,
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from ttdesign.design import Design, DesignError, design_to_dict, load_design, to_toml
+
+__all__ = ["build_parser", "main"]
+
+
+class UsageError(ValueError):
+    """A command-line value outside its allowed range."""
+
+
+def _common() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--design", metavar="FILE", help="design file (TOML) laid over the built-in default")
+    common.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        dest="overrides",
+        help="override one design value, e.g. --set pointing.wobble_arcsec=0.01 (repeatable)",
+    )
+    return common
+
+
+def _design(args: argparse.Namespace, extra: Sequence[str] = ()) -> Design:
+    return load_design(args.design, [*args.overrides, *extra])
+
+
+def _print_json(data: Any) -> None:
+    print(json.dumps(data, indent=2))
+
+
+# -- design ---------------------------------------------------------------------------------
+
+
+def cmd_design_show(args: argparse.Namespace) -> int:
+    print(to_toml(design_to_dict(_design(args))), end="")
+    return 0
+
+
+# -- pointing -------------------------------------------------------------------------------
+
+
+def cmd_pointing(args: argparse.Namespace) -> int:
+    from ttdesign import units
+    from ttdesign.pointing_study import design_worst_case, summary
+
+    extra = []
+    for flag, key in (
+        ("encoder", "encoder_arcsec"),
+        ("orthogonality", "orthogonality_arcsec"),
+        ("wobble", "wobble_arcsec"),
+    ):
+        value = getattr(args, flag)
+        if value is not None:
+            extra.append(f"pointing.{key}={value}")
+    design = _design(args, extra)
+    wc, errors, conv = design_worst_case(design)
+    result = summary(wc, errors, conv, design.pointing.goal, design.pointing.certificate_gap)
+    if args.json:
+        _print_json(result)
+        return 0
+    a = result
+    print(f"design: {design.name}   convention: {conv.name}")
+    for kind in ("encoder", "orthogonality", "wobble"):
+        vals = ", ".join(f"{v:g}" for v in a["inputs_arcsec"][kind])
+        print(f"  {kind:<14} [{vals}] arcsec (outer, middle, inner)")
+    print(
+        "max average pointing error (worst over directions):"
+        f" {a['max_average_pointing_error_arcsec']:.6f} arcsec"
+    )
+    print(f"Eq. 4 as printed (sqrt(tr/3)):                      {a['eq4_literal_arcsec']:.6f} arcsec")
+    print(
+        f"certified upper bound:                              {a['certified_upper_bound_arcsec']:.6f} arcsec"
+    )
+    ang = a["worst_case_angles_deg"]
+    print(f"worst case at outer {ang['outer']:.3f}, middle {ang['middle']:.3f}, inner {ang['inner']:.3f} deg")
+    print(f"dominant error: {a['dominant_error']}")
+    shares = ", ".join(f"{k} {v:.0%}" for k, v in a["contribution_fraction_by_kind"].items())
+    print(f"share of the worst case: {shares}")
+    verdict = "meets" if a["meets_goal"] else "does not meet"
+    print(f"{verdict} the {design.pointing.goal / units.ARCSEC:g} arcsec goal")
+    return 0
+
+
+# -- report ---------------------------------------------------------------------------------
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from ttdesign.report import write_pointing_study
+
+    design = _design(args)
+    out = write_pointing_study(design, args.out)
+    print(f"wrote {out}/pointing_study.md")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common()
+    parser = argparse.ArgumentParser(
+        prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p_design = sub.add_parser("design", help="show the effective design")
+    design_sub = p_design.add_subparsers(dest="design_command", required=True)
+    p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
+    p_show.set_defaults(func=cmd_design_show)
+
+    p_point = sub.add_parser(
+        "pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)"
+    )
+    for flag in ("encoder", "orthogonality", "wobble"):
+        p_point.add_argument(
+            f"--{flag}",
+            metavar="ARCSEC",
+            help=f"peak {flag} error in arcsec: one value (all axes) or three, outer,middle,inner",
+        )
+    p_point.add_argument("--json", action="store_true", help="print the result as JSON")
+    p_point.set_defaults(func=cmd_pointing)
+
+    p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
+    p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")
+    p_report.set_defaults(func=cmd_report)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (DesignError, UsageError) as exc:
+        print(f"ttdesign: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a PlantError and the like: one line, no traceback
+        from ttdesign.plant import PlantError
+
+        if isinstance(exc, PlantError):
+            print(f"ttdesign: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

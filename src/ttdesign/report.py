@@ -1,0 +1,121 @@
+"""Writing results: tables (CSV, Markdown), figures (PNG, SVG), JSON; always atomically.
+
+Files are first written to a temporary sibling and renamed into place, and a whole output
+folder is assembled in a temporary folder and renamed, so an interrupted or failed run never
+leaves a half-written file or report behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from ttdesign.design import Design, design_to_dict, to_toml
+from ttdesign.tables import Table
+
+__all__ = [
+    "atomic_write",
+    "output_folder",
+    "write_figure",
+    "write_json",
+    "write_pointing_study",
+    "write_table",
+]
+
+
+def atomic_write(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+@contextlib.contextmanager
+def output_folder(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder; on success it replaces ``path`` whole, on failure it is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp.", dir=path.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if path.exists():
+        old = path.with_name(f".{path.name}.old.{os.getpid()}")
+        os.replace(path, old)
+    os.replace(tmp, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_table(folder: Path, table: Table) -> list[Path]:
+    """``<name>.csv`` and ``<name>.md`` of ``table`` in ``folder``."""
+    return [
+        atomic_write(folder / f"{table.name}.csv", table.to_csv()),
+        atomic_write(folder / f"{table.name}.md", table.to_markdown()),
+    ]
+
+
+def write_figure(
+    folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")
+) -> list[Path]:
+    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it."""
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for ext in formats:
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=ext, metadata={"Date": None} if ext == "svg" else None)
+        paths.append(atomic_write(folder / f"{name}.{ext}", buffer.getvalue()))
+    plt.close(fig)
+    return paths
+
+
+def write_json(path: Path, data: Any) -> Path:
+    return atomic_write(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def write_pointing_study(design: Design, out: str | Path) -> Path:
+    """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``."""
+    from ttdesign import plots
+    from ttdesign.paper import reference
+    from ttdesign.pointing_study import pointing_tables
+
+    tables = pointing_tables(design)
+    with output_folder(out) as tmp:
+        for table in tables.values():
+            write_table(tmp, table)
+        write_figure(
+            tmp,
+            "fig3",
+            plots.fig3(
+                tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"]
+            ),
+        )
+        summary = [f"# Pointing study: {design.name}", ""]
+        for name in ("table3", "fig3_slopes", "table1", "table10_pointing"):
+            summary.append(tables[name].to_markdown())
+        summary.append("![Fig. 3](fig3.png)\n")
+        atomic_write(tmp / "pointing_study.md", "\n".join(summary))
+        atomic_write(tmp / "design.toml", to_toml(design_to_dict(design)))
+    return Path(out)
