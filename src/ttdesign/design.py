@@ -23,6 +23,8 @@ from ttdesign.schema import (
     DesignError,
     axes,
     choice,
+    flag,
+    integer,
     quantity,
     section_from_dict,
     section_to_dict,
@@ -117,6 +119,206 @@ class Materials:
 
 
 @dataclasses.dataclass(frozen=True)
+class SimulationSection:
+    """Time base and randomness of the servo Diagram."""
+
+    servo_period: float = quantity("servo_period_s", "s", 1e-5, 0.1)
+    seed: int = integer("seed", 0, 2**31 - 1)
+    disturbances: str = choice("disturbances", ("budget", "components"))
+
+
+@dataclasses.dataclass(frozen=True)
+class RateBudget:
+    """Table 4 error budgets, by the paper's symbols (Eq. 7-9); SI inside.
+
+    B: peak torque ripple (N m) at the motor's ripple cycles per revolution; phi2: broadband
+    torque noise (N m rms); A0, A1: peak coarse sensor error at 2 and 1 cycles/rev (rad); A2:
+    16 cycles/rev; C1, C2, C3: 360, 720, 1440 cycles/rev (rad peak); phi3: broadband sensor
+    noise (rad rms); phi1: broadband command noise (rad rms).
+    """
+
+    B: float = quantity("B", "ft-lb", 0.0, 10.0)
+    phi1: float = quantity("phi1", "arcsec", 0.0, 100.0)
+    phi2: float = quantity("phi2", "ft-lb", 0.0, 10.0)
+    phi3: float = quantity("phi3", "arcsec", 0.0, 100.0)
+    A0: float = quantity("A0", "arcsec", 0.0, 100.0)
+    A1: float = quantity("A1", "arcsec", 0.0, 100.0)
+    A2: float = quantity("A2", "arcsec", 0.0, 100.0)
+    C1: float = quantity("C1", "arcsec", 0.0, 100.0)
+    C2: float = quantity("C2", "arcsec", 0.0, 100.0)
+    C3: float = quantity("C3", "arcsec", 0.0, 100.0)
+    phase_seed: int = integer("phase_seed", 0, 2**31 - 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class RateTest:
+    """How a rate-stability operating point is run (Eq. 5-6, Fig. 6)."""
+
+    hold_angles: tuple[float, float, float] = axes("hold_angles_deg", "deg", -360.0, 360.0)
+    interval: float = quantity("interval_deg", "deg", 1e-6, 360.0)
+    rate_min: float = quantity("rate_min_dps", "deg/s", 1e-6, 1000.0)
+    rate_max: float = quantity("rate_max_dps", "deg/s", 1e-6, 1000.0)
+    sweep_points: int = integer("sweep_points", 2, 1000)
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoSection:
+    """Position loop G_p and rate loop G_R of Fig. 4, and the command system (Table 10).
+
+    ``G_p = 2 pi f_p``; ``G_R = J 2 pi f_r (1 + 2 pi f_i / s)``; per axis (outer, middle, inner).
+    """
+
+    position_bandwidth: tuple[float, float, float] = axes("position_bandwidth_hz", "Hz", 1e-3, 200.0)
+    rate_bandwidth: tuple[float, float, float] = axes("rate_bandwidth_hz", "Hz", 1e-3, 400.0)
+    integral_corner: tuple[float, float, float] = axes("integral_hz", "Hz", 0.0, 200.0)
+    rate_resolution: float = quantity("rate_resolution_dps", "deg/s", 0.0, 1.0)
+    position_resolution: float = quantity("position_resolution_deg", "deg", 0.0, 1.0)
+    rate_command_bits: int = integer("rate_command_word_bits", 8, 64)
+    unbalance_compensation: float = quantity("unbalance_compensation_fraction", "1", 0.0, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorSection:
+    """The state estimator of Fig. 4; gains are steady-state Kalman gains (never typed in)."""
+
+    kind: str = choice("kind", ("two_state", "three_state"))
+    process_noise_scale: float = quantity("process_noise_scale", "1", 1e-6, 1e6)
+    measurement_noise_scale: float = quantity("measurement_noise_scale", "1", 1e-6, 1e6)
+    disturbance_rate_noise: float = quantity("disturbance_noise_ftlb_per_s", "ft-lb", 0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class InductosynSection:
+    """Inductosyn angle transducer (Eq. 10), rad."""
+
+    speed: int = integer("speed", 1, 4096)
+    low_harmonics: tuple[float, ...] = values("low_harmonic_amplitudes_arcsec", "arcsec", 16, 0.0, 100.0)
+    speed_harmonics: tuple[float, ...] = values("speed_harmonic_amplitudes_arcsec", "arcsec", 4, 0.0, 100.0)
+    drive_noise: float = quantity("drive_noise_arcsec_rms", "arcsec", 0.0, 100.0)
+    thermal_noise: float = quantity("thermal_noise_arcsec_rms", "arcsec", 0.0, 100.0)
+    resolution: float = quantity("resolution_arcsec", "arcsec", 0.0, 3600.0)
+    calibrated: bool = flag("calibrated")
+    long_term_stability: float = quantity("long_term_stability_arcsec", "arcsec", 0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class OpticalEncoderSection:
+    """Absolute optical encoder with multi-head averaging, rad."""
+
+    bits: int = integer("bits", 8, 40)
+    heads: int = integer("heads", 1, 32)
+    systematic_error: float = quantity("systematic_error_arcsec_peak", "arcsec", 0.0, 100.0)
+    systematic_harmonics: int = integer("systematic_harmonics", 1, 4096)
+    harmonic_decay: float = quantity("harmonic_decay", "1", 0.0, 10.0)
+    head_noise: float = quantity("head_noise_arcsec_rms", "arcsec", 0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorSection:
+    """Which angle transducer the axes use, and the two candidates (Table 7)."""
+
+    type: str = choice("type", ("inductosyn", "optical_encoder"))
+    inductosyn: InductosynSection = dataclasses.field(metadata={})
+    optical_encoder: OpticalEncoderSection = dataclasses.field(metadata={})
+
+
+@dataclasses.dataclass(frozen=True)
+class MotorType:
+    """One of Table 8's ac motors: cogging and ripple as fractions of the command."""
+
+    cogging: float = quantity("cogging_percent", "%", 0.0, 100.0)
+    ripple: float = quantity("ripple_percent", "%", 0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class MotorTypes:
+    """Table 8's four motors and drives."""
+
+    synchronous_surface_wound: MotorType
+    synchronous_ironless: MotorType
+    induction_laminated_copper: MotorType
+    induction_ironless_drag_cup: MotorType
+
+
+@dataclasses.dataclass(frozen=True)
+class MotorSection:
+    """Two-phase ac induction motor drive (Fig. 16 text), SI."""
+
+    type: str = choice(
+        "type",
+        (
+            "synchronous_surface_wound",
+            "synchronous_ironless",
+            "induction_laminated_copper",
+            "induction_ironless_drag_cup",
+        ),
+    )
+    peak_torque: float = quantity("peak_torque_ftlb", "ft-lb", 1e-6, 1000.0)
+    electrical_time_constant: float = quantity("electrical_time_constant_s", "s", 0.0, 1.0)
+    ripple_cycles_per_rev: int = integer("ripple_cycles_per_rev", 1, 10000)
+    cogging_cycles_per_rev: int = integer("cogging_cycles_per_rev", 1, 10000)
+    linearizer_gain_error: float = quantity("linearizer_gain_error", "1", -0.5, 0.5)
+    noise: float = quantity("noise_ftlb_rms", "ft-lb", 0.0, 10.0)
+    types: MotorTypes = dataclasses.field(metadata={})
+
+
+@dataclasses.dataclass(frozen=True)
+class MagneticBearingSection:
+    """Active magnetic bearing (Fig. 12-14, Table 6), SI; per-axis lists are outer, middle, inner."""
+
+    running_torque: tuple[float, float, float] = axes("running_torque_inlb", "in-lb", 0.0, 1000.0)
+    airgap: float = quantity("airgap_mm", "mm", 1e-3, 100.0)
+    journal_radius: tuple[float, float, float] = axes("journal_radius_in", "in", 0.01, 100.0)
+    bearing_span: tuple[float, float, float] = axes("bearing_span_in", "in", 0.1, 1000.0)
+    natural_frequency: float = quantity("suspension_natural_frequency_hz", "Hz", 0.1, 10000.0)
+    damping_ratio: float = quantity("suspension_damping_ratio", "1", 0.01, 10.0)
+    integral_corner: float = quantity("suspension_integral_hz", "Hz", 0.0, 10000.0)
+    runout: float = quantity("reference_ring_runout_um", "um", 0.0, 1000.0)
+    wobble: tuple[float, float, float] = axes("wobble_arcsec", "arcsec", 0.0, 3600.0)
+    orthogonality: tuple[float, float, float] = axes("orthogonality_arcsec", "arcsec", 0.0, 3600.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class AirBearingSection:
+    """Externally pressurised air bearing (Table 6), SI."""
+
+    viscous: float = quantity("viscous_inlb_per_rad_s", "in-lb/(rad/s)", 0.0, 1000.0)
+    stiffness: float = quantity("stiffness_lb_per_in", "lb/in", 1.0, 1e12)
+    wobble: tuple[float, float, float] = axes("wobble_arcsec", "arcsec", 0.0, 3600.0)
+    orthogonality: tuple[float, float, float] = axes("orthogonality_arcsec", "arcsec", 0.0, 3600.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class BearingSection:
+    """Which bearing the axes use, and both candidates (Table 6)."""
+
+    type: str = choice("type", ("magnetic", "air"))
+    magnetic: MagneticBearingSection = dataclasses.field(metadata={})
+    air: AirBearingSection = dataclasses.field(metadata={})
+
+
+@dataclasses.dataclass(frozen=True)
+class RingSection:
+    """Friction of one ring technology per 100 lines (starting and running), SI."""
+
+    starting_torque: float = quantity("starting_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0)
+    running_torque: float = quantity("running_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0)
+    stribeck_velocity: float = quantity("stribeck_velocity_dps", "deg/s", 1e-9, 100.0)
+    presliding_displacement: float = quantity("presliding_displacement_arcsec", "arcsec", 1e-6, 3600.0)
+    max_rate: float = quantity("max_rpm", "rpm", 0.0, 1e6)
+
+
+@dataclasses.dataclass(frozen=True)
+class SignalTransmissionSection:
+    """Signal transmission to the test package: slip rings or roll rings, on every axis."""
+
+    type: str = choice("type", ("roll_rings", "slip_rings"))
+    lines: int = integer("lines", 0, 10000)
+    slip_rings: RingSection = dataclasses.field(metadata={})
+    roll_rings: RingSection = dataclasses.field(metadata={})
+
+
+@dataclasses.dataclass(frozen=True)
 class Design:
     """A whole test-table design; each field is one top-level table of the design file."""
 
@@ -124,6 +326,15 @@ class Design:
     pointing: PointingSection = dataclasses.field(metadata={})
     structure: StructureSection = dataclasses.field(metadata={})
     materials: Materials = dataclasses.field(metadata={})
+    simulation: SimulationSection = dataclasses.field(metadata={})
+    rate_budget: RateBudget = dataclasses.field(metadata={})
+    rate_test: RateTest = dataclasses.field(metadata={})
+    servo: ServoSection = dataclasses.field(metadata={})
+    estimator: EstimatorSection = dataclasses.field(metadata={})
+    sensor: SensorSection = dataclasses.field(metadata={})
+    motor: MotorSection = dataclasses.field(metadata={})
+    bearing: BearingSection = dataclasses.field(metadata={})
+    signal_transmission: SignalTransmissionSection = dataclasses.field(metadata={})
 
     @property
     def material(self) -> Material:
