@@ -109,6 +109,48 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_diagram(args: argparse.Namespace) -> int:
+    from ttdesign.diagram import build_table_diagram, table_model
+    from ttdesign.report import write_diagram_svg
+    from ttdesign.simulate import rate_commands
+
+    design = _design(args)
+    table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
+    path, hint = write_diagram_svg(table.diagram, args.svg, max_depth=args.depth)
+    print(hint if hint else f"wrote {path}")
+    return 0
+
+
+def _rate_arg(design: Design, value: float) -> float:
+    """A commanded rate in deg/s from the command line, checked against the rate range."""
+    from ttdesign import units
+
+    lo, hi = design.rate_test.rate_min / units.DEG, design.rate_test.rate_max / units.DEG
+    if not (lo <= abs(value) <= hi):
+        raise UsageError(
+            f"--rate: got {value:g} deg/s; allowed: +-{lo:g} to {hi:g} deg/s (rate_test.rate_min_dps,"
+            " rate_test.rate_max_dps), not zero"
+        )
+    return value * units.DEG
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ttdesign.report import write_simulation
+    from ttdesign.simulate import simulate
+
+    design = _design(args)
+    rate = _rate_arg(design, args.rate)
+    if not (0.0 < args.duration <= 3600.0):
+        raise UsageError(f"--duration: got {args.duration:g} s; allowed: > 0 and <= 3600 s")
+    with tqdm(total=args.duration, unit="s sim", disable=args.quiet, file=sys.stderr) as bar:
+        result = simulate(design, [rate] * 3, args.duration, seed=args.seed, progress=bar.update)
+    out = write_simulation(result, args.out)
+    print(f"wrote {out}/signals.npz, signals.csv, simulation.png (seed {result.seed})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(
@@ -132,6 +174,21 @@ def build_parser() -> argparse.ArgumentParser:
         )
     p_point.add_argument("--json", action="store_true", help="print the result as JSON")
     p_point.set_defaults(func=cmd_pointing)
+
+    p_diag = sub.add_parser("diagram", parents=[common], help="the whole Diagram as SVG (Graphviz)")
+    p_diag.add_argument("--svg", required=True, metavar="PATH", help="output SVG file")
+    p_diag.add_argument(
+        "--depth", type=int, default=2, help="nesting depth shown (default 2: inside each axis)"
+    )
+    p_diag.set_defaults(func=cmd_diagram)
+
+    p_sim = sub.add_parser("simulate", parents=[common], help="simulate all three axes in rate mode")
+    p_sim.add_argument("--rate", type=float, required=True, metavar="DEG_PER_S", help="commanded rate, deg/s")
+    p_sim.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time, s")
+    p_sim.add_argument("--seed", type=int, default=None, help="noise seed (default: simulation.seed)")
+    p_sim.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p_sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_sim.set_defaults(func=cmd_simulate)
 
     p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
     p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")

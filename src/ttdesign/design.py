@@ -314,6 +314,7 @@ class SignalTransmissionSection:
 
     type: str = choice("type", ("roll_rings", "slip_rings"))
     lines: int = integer("lines", 0, 10000)
+    bristle_damping_ratio: float = quantity("bristle_damping_ratio", "1", 0.0, 10.0)
     slip_rings: RingSection = dataclasses.field(metadata={})
     roll_rings: RingSection = dataclasses.field(metadata={})
 

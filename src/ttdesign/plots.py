@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from ttdesign.tables import Table
 
-__all__ = ["fig3"]
+__all__ = ["fig3", "simulation", "simulation_csv"]
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -43,5 +43,57 @@ def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
     ax.set_ylabel("max average pointing error, arcsec")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def simulation_csv(result) -> str:
+    """CSV of the logged signals in edge units (deg, arcsec, deg/s, N m)."""
+    import io
+
+    from ttdesign import units
+
+    out = io.StringIO()
+    names = ["time_s"]
+    columns = [result.time]
+    axes = ("outer", "middle", "inner")
+    for i, axis in enumerate(axes):
+        err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
+        names += [f"{axis}_angle_deg", f"{axis}_rate_dps", f"{axis}_error_arcsec", f"{axis}_torque_Nm"]
+        columns += [
+            result.angle[:, i] / units.DEG,
+            result.rate[:, i] / units.DEG,
+            err,
+            result.signals["axis_torque"][:, i],
+        ]
+    out.write(",".join(names) + "\n")
+    for row in np.column_stack(columns):
+        out.write(",".join(f"{v:.12g}" for v in row) + "\n")
+    return out.getvalue()
+
+
+def simulation(result) -> Figure:
+    """Rate error (ppm of the command), position error (arcsec) and torque of each axis."""
+    from ttdesign import units
+
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), dpi=110, sharex=True)
+    names = ("outer", "middle", "inner")
+    for i, name in enumerate(names):
+        rate = result.rates[i]
+        err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
+        if rate != 0.0:
+            axes[0].plot(result.time, (result.rate[:, i] / rate - 1.0) * 1e6, lw=0.8, label=name)
+        else:
+            axes[0].plot(result.time, result.rate[:, i] / units.ARCSEC, lw=0.8, label=f"{name} (arcsec/s)")
+        axes[1].plot(result.time, err, lw=0.8, label=name)
+        axes[2].plot(result.time, result.signals["axis_torque"][:, i], lw=0.8, label=name)
+    axes[0].set_ylabel("rate error, ppm")
+    axes[1].set_ylabel("angle - command, arcsec")
+    axes[2].set_ylabel("motor torque, N m")
+    axes[2].set_xlabel("time, s")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Three-axis simulation (rate mode)")
     fig.tight_layout()
     return fig

@@ -32,6 +32,12 @@ __all__ = [
 ]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
@@ -40,6 +46,7 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data.encode() if isinstance(data, str) else data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -54,6 +61,7 @@ def output_folder(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp.", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~_umask())
     try:
         yield tmp
     except BaseException:
@@ -118,4 +126,46 @@ def write_pointing_study(design: Design, out: str | Path) -> Path:
         summary.append("![Fig. 3](fig3.png)\n")
         atomic_write(tmp / "pointing_study.md", "\n".join(summary))
         atomic_write(tmp / "design.toml", to_toml(design_to_dict(design)))
+    return Path(out)
+
+
+def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> tuple[Path, str | None]:
+    """Write the Diagram as SVG (through Graphviz ``dot``); without Graphviz, the DOT file.
+
+    Returns the path written and, when only DOT could be written, a one-line hint.
+    """
+    import shutil as _shutil
+    import subprocess
+
+    path = Path(path)
+    dot_text = diagram.GetGraphvizString(max_depth=max_depth)
+    dot = _shutil.which("dot")
+    if dot is None:
+        dot_path = path.with_suffix(".dot")
+        atomic_write(dot_path, dot_text)
+        return dot_path, (
+            f"Graphviz is not installed: wrote {dot_path}; get the SVG with"
+            f" `apt-get install graphviz && dot -Tsvg {dot_path} -o {path}`"
+        )
+    result = subprocess.run([dot, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True)
+    atomic_write(path, result.stdout)
+    return path, None
+
+
+def write_simulation(result, out: str | Path) -> Path:
+    """The logged signals of a simulation as NPZ and CSV, and a plot, into folder ``out``."""
+    import numpy as np
+
+    from ttdesign import plots
+
+    with output_folder(out) as tmp:
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, time=result.time, **result.signals)
+        atomic_write(tmp / "signals.npz", buffer.getvalue())
+        atomic_write(tmp / "signals.csv", plots.simulation_csv(result))
+        write_figure(tmp, "simulation", plots.simulation(result))
+        write_json(
+            tmp / "run.json",
+            {"seed": result.seed, "rates_rad_per_s": list(result.rates), "samples": int(result.time.size)},
+        )
     return Path(out)

@@ -7,7 +7,7 @@ from typing import Any
 
 from pydrake.autodiffutils import AutoDiffXd
 
-__all__ = ["value_of", "quantize", "is_autodiff"]
+__all__ = ["SCALARS", "is_autodiff", "quantize", "value_of"]
 
 
 def is_autodiff(x: Any) -> bool:
@@ -29,3 +29,9 @@ def quantize(x: Any, step: float) -> Any:
         return x
     v = value_of(x)
     return x + (step * math.floor(v / step + 0.5) - v)
+
+
+#: Scalar types of the ttdesign systems: double for simulation, AutoDiffXd for linearization.
+#: (Not symbolic Expression: the systems branch on values, so Drake's symbolic sparsity
+#: analysis would fail; with this list Drake assumes direct feedthrough where declared.)
+SCALARS = [float, AutoDiffXd]

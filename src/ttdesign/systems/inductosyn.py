@@ -15,7 +15,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ttdesign.design import Design, RateBudget
-from ttdesign.systems._scalar import quantize, value_of
+from ttdesign.systems._scalar import SCALARS, quantize, value_of
 
 __all__ = [
     "N_COEFFICIENTS",
@@ -134,14 +134,16 @@ class InductosynParams:
         return c - np.asarray(self.calibration, dtype=float) if self.calibration is not None else c
 
 
-@TemplateSystem.define("Inductosyn_")
+@TemplateSystem.define("Inductosyn_", T_list=SCALARS)
 def Inductosyn_(T):
     class Impl(LeafSystem_[T]):
         """Inductosyn: ``measured_angle = Q(theta + error(theta) - calibration(theta) + noise)``.
 
         Ports: ``true_angle`` (rad) and ``sensor_noise`` (rad, broadband drive and thermal noise,
         fed by a noise source) in; ``measured_angle`` (rad) out, direct feedthrough. The
-        residual Eq. 10 coefficients are a numeric parameter (a sweep may change them).
+        numeric parameter holds the residual Eq. 10 coefficients of the orders present at
+        construction, ``[sin..., cos...]`` (a sweep may change their amplitudes and phases;
+        orders that are exactly zero cost nothing per step).
         """
 
         def _construct(self, params: InductosynParams, converter=None):
@@ -149,8 +151,15 @@ def Inductosyn_(T):
             self.params = params
             self._angle = self.DeclareVectorInputPort("true_angle", 1)
             self._noise = self.DeclareVectorInputPort("sensor_noise", 1)
-            self._coeffs = self.DeclareNumericParameter(BasicVector_[T](params.residual()))
-            self._orders = _orders(params.speed)
+            c = params.residual()
+            orders = _orders(params.speed)
+            active = np.flatnonzero((c[_SIN] != 0.0) | (c[_COS] != 0.0))
+            self._active_orders = tuple(float(orders[i]) for i in active)
+            self._coeffs = self.DeclareNumericParameter(
+                BasicVector_[T](np.r_[c[_SIN][active], c[_COS][active]])
+            )
+            self._n = len(active)
+            self._fast = T is float
             self.DeclareVectorOutputPort("measured_angle", 1, self._calc)
 
         def _construct_copy(self, other, converter=None):
@@ -158,12 +167,18 @@ def Inductosyn_(T):
 
         def _calc(self, context, output):
             theta = self._angle.Eval(context)[0]
-            c = context.get_numeric_parameter(self._coeffs).CopyToVector()
-            if c.dtype == object:  # AutoDiffXd: coefficients are not differentiated
-                error = eq10_error(theta, np.array([value_of(v) for v in c]), self.params.speed)
-            else:  # the hot path: one vectorised evaluation of the 20 orders
-                arg = self._orders * theta
-                error = np.dot(np.sin(arg), c[_SIN]) + np.dot(np.cos(arg), c[_COS])
+            n = self._n
+            if self._fast:  # the hot path: plain floats over the orders present
+                c = context.get_numeric_parameter(self._coeffs).value()
+                error = 0.0
+                for i, order in enumerate(self._active_orders):
+                    arg = order * theta
+                    error += c[i] * math.sin(arg) + c[n + i] * math.cos(arg)
+            else:  # AutoDiffXd: the coefficients are not differentiated
+                c = [value_of(v) for v in context.get_numeric_parameter(self._coeffs).CopyToVector()]
+                error = 0.0
+                for i, order in enumerate(self._active_orders):
+                    error = error + c[i] * np.sin(order * theta) + c[n + i] * np.cos(order * theta)
             measured = theta + error + self._noise.Eval(context)[0]
             output.SetAtIndex(0, quantize(measured, self.params.resolution))
 

@@ -1,0 +1,205 @@
+"""The table Diagram linearized exactly by Drake's automatic differentiation.
+
+The Diagram built by :func:`ttdesign.diagram.build_table_diagram` in ``analysis`` mode is a
+difference equation (every system discrete at the servo period, the gimbal plant integrated
+by ``DiscreteTimeApproximation``). Drake's ``Linearize`` refuses a Diagram with several discrete
+state groups, so this module does what it does internally: the Diagram is converted to
+AutoDiffXd, every state and exported input is seeded, one periodic discrete update and the
+exported outputs are evaluated, and the derivatives are read off:
+
+    x+ = A x + B u,    y = C x + D u     (deviations from the operating point, SI)
+
+No second model of the loop is written anywhere: A, B, C, D are the Jacobians of the very
+systems the simulation runs. :func:`stable_part` drops the modes the inputs cannot
+reach (a held bearing anchor has eigenvalue exactly one), so Lyapunov equations and frequency
+responses are well posed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from scipy import linalg
+
+from ttdesign.diagram import TableDiagram, TableModel, build_table_diagram, set_operating_point
+
+__all__ = [
+    "LinearModel",
+    "MarginalModeError",
+    "linearize_table",
+    "jacobians",
+    "stable_part",
+    "impulse_response",
+    "l1_gain",
+]
+
+
+@dataclasses.dataclass
+class LinearModel:
+    """Discrete linear model ``x+ = A x + B u, y = C x + D u`` at the servo period."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    period: float
+    input_names: list[str]
+    output_names: list[str]
+
+    def input_index(self, name: str) -> int:
+        return self.input_names.index(name)
+
+    def output_index(self, name: str) -> int:
+        return self.output_names.index(name)
+
+    def select(self, inputs: Sequence[str], outputs: Sequence[str]) -> LinearModel:
+        """The same model restricted to some inputs and outputs (by name)."""
+        bi = [self.input_index(n) for n in inputs]
+        ci = [self.output_index(n) for n in outputs]
+        return LinearModel(
+            self.A,
+            self.B[:, bi],
+            self.C[ci],
+            self.D[np.ix_(ci, bi)],
+            self.period,
+            list(inputs),
+            list(outputs),
+        )
+
+    def frequency_response(self, omega: float | np.ndarray) -> np.ndarray:
+        """``H(e^{j w T}) = C (zI - A)^-1 B + D`` for angular frequencies ``omega`` (rad/s);
+        shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does."""
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        n = self.A.shape[0]
+        out = np.empty((omega.size, self.C.shape[0], self.B.shape[1]), dtype=complex)
+        for k, w in enumerate(omega):
+            z = np.exp(1j * w * self.period)
+            out[k] = self.C @ np.linalg.solve(z * np.eye(n) - self.A, self.B) + self.D
+        return out
+
+    def spectral_radius(self) -> float:
+        return float(np.abs(np.linalg.eigvals(self.A)).max()) if self.A.size else 0.0
+
+
+def _group_sizes(context) -> list[int]:
+    ds = context.get_discrete_state()
+    return [ds.get_vector(i).size() for i in range(ds.num_groups())]
+
+
+def jacobians(table: TableDiagram, context) -> LinearModel:
+    """A, B, C, D of ``table``'s Diagram at ``context`` (analysis mode: every input exported)."""
+    diagram = table.diagram
+    sizes = _group_sizes(context)
+    n = sum(sizes)
+    inputs = [diagram.get_input_port(i) for i in range(diagram.num_input_ports())]
+    m = sum(p.size() for p in inputs)
+    total = n + m
+    ad = diagram.ToAutoDiffXd()
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetTimeStateAndParametersFrom(context)
+    eye = np.eye(total)
+    ds = context.get_discrete_state()
+    ad_ds = ad_context.get_mutable_discrete_state()
+    offset = 0
+    for g, size in enumerate(sizes):
+        values = ds.get_vector(g).CopyToVector()
+        ad_ds.get_mutable_vector(g).SetFromVector(
+            np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(size)], dtype=object)
+        )
+        offset += size
+    for i, port in enumerate(inputs):
+        values = port.Eval(context)
+        ad.get_input_port(i).FixValue(
+            ad_context,
+            np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object),
+        )
+        offset += port.size()
+    update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context)
+    rows = []
+    for g in range(update.num_groups()):
+        rows.extend(update.get_vector(g).CopyToVector())
+    ab = np.array([v.derivatives() if v.derivatives().size else np.zeros(total) for v in rows])
+    out_rows, output_names = [], []
+    for i in range(ad.num_output_ports()):
+        port = ad.get_output_port(i)
+        values = port.Eval(ad_context)
+        for j, v in enumerate(values):
+            out_rows.append(v.derivatives() if v.derivatives().size else np.zeros(total))
+            output_names.append(port.get_name() if port.size() == 1 else f"{port.get_name()}[{j}]")
+    cd = np.array(out_rows)
+    input_names = []
+    for port in inputs:
+        input_names.extend(
+            [port.get_name()] if port.size() == 1 else [f"{port.get_name()}[{j}]" for j in range(port.size())]
+        )
+    period = table.model.design.simulation.servo_period
+    return LinearModel(ab[:, :n], ab[:, n:], cd[:, :n], cd[:, n:], period, input_names, output_names)
+
+
+class MarginalModeError(RuntimeError):
+    """The loop has a mode on or outside the unit circle that an input reaches."""
+
+
+def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
+    """Restrict to the invariant subspace of the modes inside the unit circle.
+
+    A held axis's bearing anchor and bristle anchor are exact unit eigenvalues that no input
+    reaches (``Q_u^T B = 0`` for the Schur vectors of those modes), so the state never leaves
+    the stable invariant subspace; restricting to it makes the Lyapunov equation and
+    ``(zI - A)^-1`` well posed. A reachable mode with ``|lambda| >= 1 - margin`` means the
+    loop is unstable (or marginal) and raises :class:`MarginalModeError` naming the input.
+    """
+    a, b = model.A, model.B
+    n = a.shape[0]
+    limit = 1.0 - margin
+    t, z, sdim = linalg.schur(a, output="real", sort=lambda re, im: re * re + im * im < limit * limit)
+    q_s, q_u = z[:, :sdim], z[:, sdim:]
+    if sdim < n:
+        leak = np.abs(q_u.T @ b).max(axis=0) / np.maximum(np.abs(b).max(axis=0), 1e-300)
+        worst = int(np.argmax(leak))
+        if leak[worst] > 1e-7:
+            radius = float(np.abs(np.linalg.eigvals(t[sdim:, sdim:])).max())
+            raise MarginalModeError(
+                f"the loop has a mode with |lambda| = {radius:.9f} (on or outside the unit circle)"
+                f" reached by input {model.input_names[worst]}: the servo is unstable at this operating point"
+            )
+    return LinearModel(
+        t[:sdim, :sdim],
+        q_s.T @ b,
+        model.C @ q_s,
+        model.D,
+        model.period,
+        model.input_names,
+        model.output_names,
+    )
+
+
+def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
+    """The linear model of the whole table at the steady operating point (``angles`` rad,
+    ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
+    table = build_table_diagram(model, mode="analysis")
+    context = table.diagram.CreateDefaultContext()
+    set_operating_point(table, context, angles, rates)
+    return jacobians(table, context)
+
+
+def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
+    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``: shape (steps, outputs, inputs)."""
+    out = np.empty((steps, model.C.shape[0], model.B.shape[1]))
+    out[0] = model.D
+    x = model.B.copy()
+    for k in range(1, steps):
+        out[k] = model.C @ x
+        x = model.A @ x
+    return out
+
+
+def l1_gain(model: LinearModel, steps: int) -> np.ndarray:
+    """``sum_k |h[k]|`` per output and input: the peak output per unit peak input (any signal).
+
+    ``steps`` must cover the impulse response's decay; the caller checks the tail is small.
+    """
+    return np.abs(impulse_response(model, steps)).sum(axis=0)
