@@ -151,6 +151,67 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+AXIS_CHOICES = ("outer", "middle", "inner")
+
+
+def cmd_rate(args: argparse.Namespace) -> int:
+    from ttdesign import units
+    from ttdesign.rate_stability import RateAnalyzer, result_summary, simulate_point
+
+    design = _design(args)
+    rate = _rate_arg(design, args.rate)
+    axis = AXIS_CHOICES.index(args.axis)
+    analyzer = RateAnalyzer(design)
+    result = analyzer.analyze(axis, rate)
+    summary = result_summary(result)
+    if args.method == "simulate":
+        if not (0.0 < args.duration <= 36000.0):
+            raise UsageError(f"--duration: got {args.duration:g} s; allowed: > 0 and <= 36000 s")
+        sim = simulate_point(design, axis, rate, args.duration, seed=args.seed)
+        summary.update(
+            method="simulate",
+            duration_s=args.duration,
+            seed=sim.seed,
+            instantaneous_rate_stability_ppm=sim.instantaneous_ppm,
+            instantaneous_rate_stability_ppm_ci95=sim.instantaneous_ppm_ci,
+            position_jitter_arcsec=sim.position_jitter / units.ARCSEC,
+            position_jitter_arcsec_ci95=sim.position_jitter_ci / units.ARCSEC,
+            average_rate_stability_ppm=sim.average_ppm,
+            interval_rate_stability_ppm=sim.interval_ppm,
+            interval_rate_stability_ppm_ci95=sim.interval_ppm_ci,
+            analytic_interval_rate_stability_ppm=result.interval_ppm,
+        )
+        summary["meets_goal"] = (
+            bool(sim.interval_ppm <= summary["goal_ppm"]) if sim.interval_ppm == sim.interval_ppm else None
+        )
+    if args.json:
+        _print_json(summary)
+        return 0
+    print(
+        f"{args.axis} axis at {summary['rate_dps']:g} deg/s ({summary['method']}),"
+        f" interval {summary['interval_deg']:g} deg"
+    )
+    print(f"  instantaneous rate stability (Eq. 5): {summary['instantaneous_rate_stability_ppm']:.4g} ppm")
+    print(f"  position jitter:                      {summary['position_jitter_arcsec']:.4g} arcsec")
+    print(f"  average rate stability (Eq. 6):       {summary['average_rate_stability_ppm']:.4g} ppm")
+    print(f"  rate stability over the interval:     {summary['interval_rate_stability_ppm']:.4g} ppm")
+    print(f"  dominant source: {summary['dominant_source']}")
+    print(
+        "  per source (interval ppm): "
+        + ", ".join(f"{k} {v['interval_ppm']:.3g}" for k, v in summary["contributions"].items())
+    )
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from ttdesign.report import write_sweep
+
+    design = _design(args)
+    out = write_sweep(design, args.out)
+    print(f"wrote {out}/fig6_sweep.csv, fig6.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(
@@ -189,6 +250,19 @@ def build_parser() -> argparse.ArgumentParser:
     p_sim.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p_sim.add_argument("--quiet", action="store_true", help="no progress bar")
     p_sim.set_defaults(func=cmd_simulate)
+
+    p_rate = sub.add_parser("rate", parents=[common], help="rate stability of one axis at one rate (Eq. 5-9)")
+    p_rate.add_argument("--axis", choices=AXIS_CHOICES, default="inner")
+    p_rate.add_argument("--rate", type=float, required=True, metavar="DEG_PER_S")
+    p_rate.add_argument("--method", choices=("analytic", "simulate"), default="analytic")
+    p_rate.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated time (simulate)")
+    p_rate.add_argument("--seed", type=int, default=None)
+    p_rate.add_argument("--json", action="store_true")
+    p_rate.set_defaults(func=cmd_rate)
+
+    p_sweep = sub.add_parser("sweep", parents=[common], help="the Fig. 6 sweep over the rate range, all axes")
+    p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")
+    p_sweep.set_defaults(func=cmd_sweep)
 
     p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
     p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")

@@ -321,7 +321,14 @@ def build_table_diagram(
     friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
     builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
     builder.Connect(torque_mux.get_output_port(), gimbals.GetInputPort("actuation"))
-    builder.Connect(friction_mux.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
+    if mode == "analysis":
+        # A joint torque applied at the gimbals themselves (what gravity does), for the analysis.
+        joint_torques = builder.AddNamedSystem("joint torques", Adder(2, 3))
+        builder.Connect(friction_mux.get_output_port(), joint_torques.get_input_port(0))
+        builder.ExportInput(joint_torques.get_input_port(1), "joint_torque")
+        builder.Connect(joint_torques.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
+    else:
+        builder.Connect(friction_mux.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
 
     axes = []
     for i, axis in enumerate(model.axes):
@@ -501,6 +508,7 @@ def set_operating_point(
         c.get_mutable_discrete_state(0).SetFromVector(table.compensation.feedforward(gimbal_angles))
     if table.mode == "analysis":  # the exported inputs sit at their operating values
         diagram = table.diagram
+        diagram.GetInputPort("joint_torque").FixValue(context, np.zeros(3))
         for axis in table.model.axes:
             values = {
                 "commanded_angle": float(angles[axis.index]),

@@ -28,6 +28,7 @@ from ttdesign.diagram import TableDiagram, TableModel, build_table_diagram, set_
 
 __all__ = [
     "LinearModel",
+    "Linearizer",
     "MarginalModeError",
     "linearize_table",
     "jacobians",
@@ -89,54 +90,93 @@ def _group_sizes(context) -> list[int]:
     return [ds.get_vector(i).size() for i in range(ds.num_groups())]
 
 
+class Linearizer:
+    """Exact linear models of one analysis Diagram at any number of operating points.
+
+    The Diagram and its AutoDiffXd conversion are built once; each :meth:`at` only resets the
+    context, so a sweep costs one seeded discrete update per point.
+    """
+
+    def __init__(self, table: TableDiagram):
+        if table.mode != "analysis":
+            raise ValueError("linearize the analysis-mode Diagram (every input exported)")
+        self.table = table
+        self.context = table.diagram.CreateDefaultContext()
+        self._ad = table.diagram.ToAutoDiffXd()
+        self._ad_context = self._ad.CreateDefaultContext()
+        self._sizes = _group_sizes(self.context)
+        inputs = [table.diagram.get_input_port(i) for i in range(table.diagram.num_input_ports())]
+        self.input_names = [
+            p.get_name() if p.size() == 1 else f"{p.get_name()}[{j}]" for p in inputs for j in range(p.size())
+        ]
+        self.output_names = [
+            self._ad.get_output_port(i).get_name()
+            if self._ad.get_output_port(i).size() == 1
+            else f"{self._ad.get_output_port(i).get_name()}[{j}]"
+            for i in range(self._ad.num_output_ports())
+            for j in range(self._ad.get_output_port(i).size())
+        ]
+        self._n = sum(self._sizes)
+        self._m = sum(p.size() for p in inputs)
+
+    def at(self, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
+        """The linear model at the steady operating point (``angles`` rad, ``rates`` rad/s)."""
+        set_operating_point(self.table, self.context, angles, rates)
+        return self.of_context(self.context)
+
+    def of_context(self, context) -> LinearModel:
+        """The linear model at ``context`` (every exported input fixed)."""
+        diagram, ad, ad_context = self.table.diagram, self._ad, self._ad_context
+        n, m = self._n, self._m
+        total = n + m
+        eye = np.eye(total)
+        ad_context.SetTimeStateAndParametersFrom(context)
+        ds = context.get_discrete_state()
+        ad_ds = ad_context.get_mutable_discrete_state()
+        offset = 0
+        for g, size in enumerate(self._sizes):
+            values = ds.get_vector(g).CopyToVector()
+            ad_ds.get_mutable_vector(g).SetFromVector(
+                np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(size)], dtype=object)
+            )
+            offset += size
+        for i in range(diagram.num_input_ports()):
+            port = diagram.get_input_port(i)
+            values = port.Eval(context)
+            seeded = np.array(
+                [AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object
+            )
+            ad.get_input_port(i).FixValue(ad_context, seeded)
+            offset += port.size()
+        update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context)
+        zero = np.zeros(total)
+        rows = [
+            v.derivatives() if v.derivatives().size else zero
+            for g in range(update.num_groups())
+            for v in update.get_vector(g).CopyToVector()
+        ]
+        ab = np.array(rows)
+        out = [
+            v.derivatives() if v.derivatives().size else zero
+            for i in range(ad.num_output_ports())
+            for v in ad.get_output_port(i).Eval(ad_context)
+        ]
+        cd = np.array(out)
+        period = self.table.model.design.simulation.servo_period
+        return LinearModel(
+            ab[:, :n],
+            ab[:, n:],
+            cd[:, :n],
+            cd[:, n:],
+            period,
+            list(self.input_names),
+            list(self.output_names),
+        )
+
+
 def jacobians(table: TableDiagram, context) -> LinearModel:
     """A, B, C, D of ``table``'s Diagram at ``context`` (analysis mode: every input exported)."""
-    diagram = table.diagram
-    sizes = _group_sizes(context)
-    n = sum(sizes)
-    inputs = [diagram.get_input_port(i) for i in range(diagram.num_input_ports())]
-    m = sum(p.size() for p in inputs)
-    total = n + m
-    ad = diagram.ToAutoDiffXd()
-    ad_context = ad.CreateDefaultContext()
-    ad_context.SetTimeStateAndParametersFrom(context)
-    eye = np.eye(total)
-    ds = context.get_discrete_state()
-    ad_ds = ad_context.get_mutable_discrete_state()
-    offset = 0
-    for g, size in enumerate(sizes):
-        values = ds.get_vector(g).CopyToVector()
-        ad_ds.get_mutable_vector(g).SetFromVector(
-            np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(size)], dtype=object)
-        )
-        offset += size
-    for i, port in enumerate(inputs):
-        values = port.Eval(context)
-        ad.get_input_port(i).FixValue(
-            ad_context,
-            np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object),
-        )
-        offset += port.size()
-    update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context)
-    rows = []
-    for g in range(update.num_groups()):
-        rows.extend(update.get_vector(g).CopyToVector())
-    ab = np.array([v.derivatives() if v.derivatives().size else np.zeros(total) for v in rows])
-    out_rows, output_names = [], []
-    for i in range(ad.num_output_ports()):
-        port = ad.get_output_port(i)
-        values = port.Eval(ad_context)
-        for j, v in enumerate(values):
-            out_rows.append(v.derivatives() if v.derivatives().size else np.zeros(total))
-            output_names.append(port.get_name() if port.size() == 1 else f"{port.get_name()}[{j}]")
-    cd = np.array(out_rows)
-    input_names = []
-    for port in inputs:
-        input_names.extend(
-            [port.get_name()] if port.size() == 1 else [f"{port.get_name()}[{j}]" for j in range(port.size())]
-        )
-    period = table.model.design.simulation.servo_period
-    return LinearModel(ab[:, :n], ab[:, n:], cd[:, :n], cd[:, n:], period, input_names, output_names)
+    return Linearizer(table).of_context(context)
 
 
 class MarginalModeError(RuntimeError):
@@ -180,10 +220,7 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
 def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
     """The linear model of the whole table at the steady operating point (``angles`` rad,
     ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
-    table = build_table_diagram(model, mode="analysis")
-    context = table.diagram.CreateDefaultContext()
-    set_operating_point(table, context, angles, rates)
-    return jacobians(table, context)
+    return Linearizer(build_table_diagram(model, mode="analysis")).at(angles, rates)
 
 
 def impulse_response(model: LinearModel, steps: int) -> np.ndarray:

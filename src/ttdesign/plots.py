@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from ttdesign.tables import Table
 
-__all__ = ["fig3", "simulation", "simulation_csv"]
+__all__ = ["fig3", "fig5", "fig6", "allan", "simulation", "simulation_csv"]
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -95,5 +95,62 @@ def simulation(result) -> Figure:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Three-axis simulation (rate mode)")
+    fig.tight_layout()
+    return fig
+
+
+def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
+    """Fig. 6: rate stability (interval, Eq. 6, instantaneous) and position jitter vs rate."""
+    axes_names = ("outer", "middle", "inner")
+    fig, axes = plt.subplots(2, 3, figsize=(12.0, 6.5), dpi=100, sharex=True)
+    rows = table.as_dicts()
+    for j, name in enumerate(axes_names):
+        data = [r for r in rows if r["axis"] == name]
+        rate = np.array([r["rate_dps"] for r in data])
+        ax = axes[0, j]
+        ax.loglog(rate, [r["interval_1deg_ppm"] for r in data], "o-", ms=3, label="over 1 deg (exact)")
+        ax.loglog(rate, [r["eq6_average_ppm"] for r in data], "s--", ms=3, label="Eq. 6 (jitter / 1 deg)")
+        ax.loglog(rate, [r["instantaneous_ppm"] for r in data], "^:", ms=3, label="instantaneous (Eq. 5)")
+        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        ax.set_title(f"{name} axis")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("rate stability, ppm")
+            ax.legend(fontsize=7)
+        bx = axes[1, j]
+        bx.loglog(rate, [r["position_jitter_arcsec"] for r in data], "o-", ms=3, color="k")
+        bx.grid(True, which="both", alpha=0.3)
+        bx.set_xlabel("rate, deg/s")
+        if j == 0:
+            bx.set_ylabel("position jitter, arcsec rms")
+    fig.suptitle("Rate and position stability against operating point (closed form, Table 4 budgets)")
+    fig.tight_layout()
+    return fig
+
+
+def fig5(table: Table) -> Figure:
+    """Fig. 5: autocorrelation of the rate process, simulated and closed form."""
+    rows = table.as_dicts()
+    lag = [r["lag_s"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
+    ax.plot(lag, [r["simulated_ppm2"] for r in rows], lw=0.9, label="simulation (on-line autocorrelator)")
+    ax.plot(lag, [r["closed_form_ppm2"] for r in rows], "--", lw=1.2, label="closed form")
+    ax.set_xlabel("lag, s")
+    ax.set_ylabel("R(lag) of rate error / rate^2, ppm^2")
+    ax.set_title("Autocorrelation of the rate process at 1 rad/s")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def allan(table: Table) -> Figure:
+    rows = table.as_dicts()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0), dpi=110)
+    ax.loglog([r["tau_s"] for r in rows], [r["allan_deviation_ppm"] for r in rows], "o-", ms=3)
+    ax.set_xlabel("averaging time tau, s")
+    ax.set_ylabel("Allan deviation of the rate, ppm")
+    ax.set_title(table.title)
+    ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     return fig

@@ -169,3 +169,40 @@ def write_simulation(result, out: str | Path) -> Path:
             {"seed": result.seed, "rates_rad_per_s": list(result.rates), "samples": int(result.time.size)},
         )
     return Path(out)
+
+
+def write_sweep(design: Design, out: str | Path) -> Path:
+    """Fig. 6 (the closed-form sweep), its verdict, the aliasing and Table 2 tables into ``out``."""
+    from ttdesign import plots
+    from ttdesign.rate_stability import RateAnalyzer
+    from ttdesign.rate_study import aliasing_table, sweep_results, sweep_table, sweep_verdict, table2_check
+
+    analyzer = RateAnalyzer(design)
+    results = sweep_results(design, analyzer)
+    table = sweep_table(results)
+    table.notes = sweep_verdict(results)
+    tables = [table, aliasing_table(design), table2_check(results, design)]
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        write_figure(tmp, "fig6", plots.fig6(table))
+        atomic_write(tmp / "sweep.md", "\n".join(t.to_markdown() for t in tables) + "\n![Fig. 6](fig6.png)\n")
+    return Path(out)
+
+
+def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: int | None = None) -> Path:
+    """Fig. 5 (simulated and closed-form autocorrelation at 1 rad/s) and the Allan deviation."""
+    from ttdesign import plots
+    from ttdesign.rate_stability import RateAnalyzer
+    from ttdesign.rate_study import allan_table, fig5_table
+
+    analyzer = RateAnalyzer(design)
+    table, summary = fig5_table(design, duration=duration, seed=seed, analyzer=analyzer)
+    adev = allan_table(analyzer.analyze(2, 1.0))
+    with output_folder(out) as tmp:
+        for t in (table, summary, adev):
+            write_table(tmp, t)
+        write_figure(tmp, "fig5", plots.fig5(table))
+        write_figure(tmp, "allan", plots.allan(adev))
+        atomic_write(tmp / "fig5.md", summary.to_markdown() + adev.to_markdown() + "\n![Fig. 5](fig5.png)\n")
+    return Path(out)

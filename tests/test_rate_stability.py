@@ -1,0 +1,202 @@
+"""Rate stability (Eq. 5-9): closed form against simulation, the 1-deg cancellation, Table 2."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ttdesign import units
+from ttdesign.cli import main
+from ttdesign.design import load_design
+from ttdesign.diagram import table_model
+from ttdesign.rate_stability import (
+    IntervalAccumulator,
+    RateAnalyzer,
+    StreamingAutocorrelator,
+    broadband_only,
+    eq6_average_ppm,
+    simulate_point,
+)
+
+DEG = units.DEG
+
+
+@pytest.fixture(scope="module")
+def analyzer(design):
+    return RateAnalyzer(design)
+
+
+def _agree(closed, simulated, ci):
+    assert abs(closed - simulated) <= ci, (closed, simulated, ci)
+
+
+def test_closed_form_matches_simulation_low_rate():
+    """0.001 deg/s, inner axis. Harmonics at this rate have periods of hours (the 1440-speed one
+    250 s, the unbalance 100 h): no simulation can average them, so both sides keep only the
+    broadband noises (harmonics removed, the package balanced)."""
+    design = load_design(overrides=["structure.test_package_unbalance_inlb=0"])
+    model = broadband_only(table_model(design))
+    closed = RateAnalyzer(design, model).analyze(2, 0.001 * DEG)
+    assert {c.source.kind for c in closed.contributions} == {"broadband"}
+    sim = simulate_point(design, 2, 0.001 * DEG, 20.0, batches=10, model=model)
+    _agree(closed.instantaneous_ppm, sim.instantaneous_ppm, sim.instantaneous_ppm_ci)
+    _agree(closed.position_jitter, sim.position_jitter, sim.position_jitter_ci)
+
+
+@pytest.mark.parametrize(("rate_dps", "batch_s"), [(64.0, 5.625), (128.0, 2.8125)])
+def test_closed_form_matches_simulation_with_every_source(design, analyzer, rate_dps, batch_s):
+    """Mid and high rate, all Table 4 sources and the unbalance residual. At 64 and 128 deg/s
+    1 deg is exactly 16 and 8 servo periods, and a batch spans one revolution (the slowest
+    harmonic). One simulation realises one set of the random phases: the closed form for those
+    phases (same-frequency harmonics added as phasors) must agree; the phase-averaged metric
+    is reported as well and is close."""
+    closed = analyzer.analyze(2, rate_dps * DEG)
+    pos, rate_var, interval_var = closed.coherent_totals()
+    sim = simulate_point(design, 2, rate_dps * DEG, 4 * batch_s, batches=4)
+    rate = rate_dps * DEG
+    _agree(math.sqrt(rate_var) / rate * 1e6, sim.instantaneous_ppm, sim.instantaneous_ppm_ci)
+    _agree(math.sqrt(pos), sim.position_jitter, sim.position_jitter_ci)
+    _agree(math.sqrt(interval_var) / design.rate_test.interval * 1e6, sim.interval_ppm, sim.interval_ppm_ci)
+    assert closed.instantaneous_ppm == pytest.approx(sim.instantaneous_ppm, rel=0.02)
+
+
+def test_360_speed_harmonic_cancels_over_one_degree(design):
+    """Only the 360-speed harmonic: over exactly 1 deg it returns to the same phase, so the
+    interval statistic is zero (closed form, and a simulation at 8 deg/s where 1 deg is 128
+    samples), while Eq. 6 (jitter / 1 deg) is not."""
+    only_c1 = load_design(
+        overrides=[f"rate_budget.{k}=0" for k in ("A0", "A1", "A2", "C2", "C3", "B")]
+        + ["structure.test_package_unbalance_inlb=0"]
+    )
+    result = RateAnalyzer(only_c1).analyze(2, 10 * DEG)
+    c1 = next(c for c in result.contributions if c.source.name == "C1")
+    assert c1.position_variance > 0
+    assert c1.interval_variance <= 1e-24 * c1.position_variance
+    assert eq6_average_ppm(math.sqrt(c1.position_variance), result.interval) > 0.1
+
+    model = table_model(only_c1)
+    quiet = [
+        dataclasses.replace(
+            a,
+            command_noise_rms=0.0,
+            sensor=dataclasses.replace(a.sensor, noise_rms=0.0),
+            drive=dataclasses.replace(a.drive, noise_rms=0.0),
+        )
+        for a in model.axes
+    ]
+    model = dataclasses.replace(model, axes=tuple(quiet))
+    sim = simulate_point(only_c1, 2, 8 * DEG, 4.0, batches=2, model=model)
+    assert sim.average_ppm > 0.1
+    assert sim.interval_ppm < 1e-4 * sim.average_ppm
+
+
+def test_eq6_is_jitter_over_the_interval_table2(paper, design, analyzer):
+    """Table 2: 3e-5 deg of jitter over 1 deg is 30 ppm, 1e-4 deg is 100 ppm; the tool's
+    average rate stability is its own jitter over theta0 by the same relation."""
+    table2 = paper["table2"]
+    for jitter_deg, ppm in zip(
+        table2["position_jitter_0_001dps_deg"],
+        table2["average_rate_stability_0_001dps_1deg_ppm"],
+        strict=True,
+    ):
+        assert eq6_average_ppm(jitter_deg * DEG, 1.0 * DEG) == pytest.approx(ppm, rel=1e-12)
+    result = analyzer.analyze(0, 0.001 * DEG)
+    assert result.average_ppm == pytest.approx(result.position_jitter / design.rate_test.interval * 1e6)
+
+
+def test_long_interval_statistic_tends_to_sqrt2_jitter(analyzer):
+    """At 0.001 deg/s, 1 deg takes 1000 s, far beyond the loop's correlation time: for the
+    broadband part R(T) = 0 and the interval statistic is sqrt(2) x the jitter over theta0."""
+    result = analyzer.analyze(2, 0.001 * DEG)
+    for c in result.contributions:
+        if c.source.kind == "broadband":
+            assert c.interval_variance == pytest.approx(2 * c.position_variance, rel=1e-9)
+
+
+def test_ripple_contribution_scales_with_B(design):
+    """The closed form is linear in each budget: doubling B doubles its rms contribution."""
+    base = RateAnalyzer(design).analyze(1, 5 * DEG)
+    doubled = RateAnalyzer(load_design(overrides=["rate_budget.B=1e-4"])).analyze(1, 5 * DEG)
+    b1 = base.ppm_by_source("interval")["B"]
+    b2 = doubled.ppm_by_source("interval")["B"]
+    assert b2 == pytest.approx(2 * b1, rel=1e-9)
+    assert b1 > 0
+
+
+def test_aliasing_of_the_1440_speed_harmonic(analyzer):
+    """At 200 deg/s the 4n = 1440-speed harmonic is at 800 Hz; sampled at 1024 Hz it folds to 224 Hz."""
+    result = analyzer.analyze(2, 200 * DEG)
+    c3 = next(c for c in result.contributions if c.source.name == "C3")
+    assert c3.frequency == pytest.approx(800.0, rel=1e-6)
+    assert c3.aliased_frequency == pytest.approx(224.0, rel=1e-6)
+
+
+def test_streaming_autocorrelator_matches_batch_and_stays_bounded():
+    rng = np.random.default_rng(0)
+    x = np.convolve(rng.standard_normal(20000), np.ones(5) / 5, mode="same") + 0.3
+    corr = StreamingAutocorrelator(50)
+    for chunk in np.array_split(x, 37):
+        corr.push(chunk)
+        assert corr._tail.size <= 49  # memory: the window, not the run
+    m = x.mean()
+    direct = np.array([np.mean((x[k:] - m) * (x[: x.size - k] - m)) for k in range(50)])
+    assert corr.autocorrelation() == pytest.approx(direct, rel=1e-3, abs=1e-6)
+    acc = IntervalAccumulator(17)
+    for chunk in np.array_split(x, 11):
+        acc.push(chunk)
+    diff = x[17:] - x[:-17]
+    assert acc.variance() == pytest.approx(diff.var(), rel=1e-12)
+    assert acc.count == diff.size
+
+
+def test_rate_cli_json_and_bad_rates(capsys):
+    assert main(["rate", "--axis", "middle", "--rate", "10", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in (
+        "instantaneous_rate_stability_ppm",
+        "position_jitter_arcsec",
+        "average_rate_stability_ppm",
+        "interval_rate_stability_ppm",
+        "contributions",
+    ):
+        assert key in data
+    assert set(data["contributions"]) >= {"phi1", "phi2", "phi3", "B", "A0", "A1", "A2", "C1", "C2", "C3"}
+    total = math.sqrt(sum(c["interval_ppm"] ** 2 for c in data["contributions"].values()))
+    assert total == pytest.approx(data["interval_rate_stability_ppm"], rel=1e-9)  # variances add
+    for bad in ("0", "300", "-0.0001", "nan"):
+        assert main(["rate", "--rate", bad]) == 2
+        err = capsys.readouterr().err
+        assert "allowed: +-0.001 to 200 deg/s" in err and err.count("\n") == 1
+
+
+def test_sweep_writes_the_fig6_table(tmp_path, capsys):
+    assert main(["sweep", "--out", str(tmp_path / "sweep")]) == 0
+    capsys.readouterr()
+    lines = (tmp_path / "sweep" / "fig6_sweep.csv").read_text().splitlines()
+    assert len(lines) == 1 + 25 * 3
+    assert (tmp_path / "sweep" / "fig6.png").stat().st_size > 10000
+
+
+def test_fig5_study_writes_autocorrelation_and_allan(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("fig5_study", root / "studies" / "fig5_autocorrelation.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = tmp_path / "fig5"
+    assert module.main(["--out", str(out), "--duration", "3"]) == 0
+    for name in ("fig5.png", "fig5_autocorrelation.csv", "fig5_summary.csv", "allan.csv", "allan.png"):
+        assert (out / name).stat().st_size > 0
+    rows = (out / "fig5_autocorrelation.csv").read_text().splitlines()
+    assert len(rows) == 1 + 1025  # lags 0..1 s at the servo period
+    summary = {
+        line.split(",")[0]: line.split(",")[1:]
+        for line in (out / "fig5_summary.csv").read_text().splitlines()
+    }
+    closed_inst = float(summary["instantaneous_ppm"][2])
+    r0 = float(rows[1].split(",")[2])
+    assert r0 == pytest.approx(closed_inst**2, rel=1e-9)  # R(0) is the Eq. 5 variance
