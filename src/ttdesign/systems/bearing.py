@@ -237,8 +237,9 @@ def MagneticBearing_(T):
                 r = p.runout * np.sin(theta + p.runout_phase)
                 s = self._ad @ z[X:] + self._bd * r
                 new = np.array([anchor, torque, s[0], s[1], s[2]], dtype=object)
-            else:  # the hot path: plain floats
-                z = context.get_discrete_state(self._xd).get_value()
+            else:  # the hot path: plain Python floats (numpy scalars are several times slower)
+                theta = float(theta)
+                z = context.get_discrete_state(self._xd).get_value().tolist()
                 anchor = z[ANCHOR]
                 lin = self._lin
                 d = theta - anchor

@@ -169,7 +169,8 @@ def Inductosyn_(T):
             theta = self._angle.Eval(context)[0]
             n = self._n
             if self._fast:  # the hot path: plain floats over the orders present
-                c = context.get_numeric_parameter(self._coeffs).value()
+                theta = float(theta)
+                c = context.get_numeric_parameter(self._coeffs).value().tolist()
                 error = 0.0
                 for i, order in enumerate(self._active_orders):
                     arg = order * theta
@@ -179,7 +180,8 @@ def Inductosyn_(T):
                 error = 0.0
                 for i, order in enumerate(self._active_orders):
                     error = error + c[i] * np.sin(order * theta) + c[n + i] * np.cos(order * theta)
-            measured = theta + error + self._noise.Eval(context)[0]
+            noise = self._noise.Eval(context)[0]
+            measured = theta + error + (float(noise) if self._fast else noise)
             output.SetAtIndex(0, quantize(measured, self.params.resolution))
 
     return Impl

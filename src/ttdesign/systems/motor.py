@@ -243,6 +243,7 @@ def InductionMotorDrive_(T):
             x = context.get_discrete_state(self._state)
             command = self._command.Eval(context)[0]
             if self._fast:
+                command = float(command)
                 # The chain of static_torque in plain floats: limit, absolute value (sign),
                 # square-root linearizer, product of the two phase currents.
                 magnitude = min(abs(command), p.peak_torque)
@@ -253,6 +254,8 @@ def InductionMotorDrive_(T):
                 target = static_torque(command, p)
             lagged = self._a * x.GetAtIndex(0) + self._b * target
             theta = self._angle.Eval(context)[0]
+            if self._fast:
+                theta = float(theta)
             magnitude = absolute_value_circuit(lagged)[0]
             ripple = (p.ripple_peak + p.ripple_fraction * magnitude) * self._sin(
                 self._m * theta + p.ripple_phase
@@ -261,7 +264,8 @@ def InductionMotorDrive_(T):
                 ripple = ripple + p.cogging_fraction * magnitude * self._sin(
                     self._mc * theta + p.cogging_phase
                 )
-            axis = lagged + ripple + self._noise.Eval(context)[0]
+            noise = self._noise.Eval(context)[0]
+            axis = lagged + ripple + (float(noise) if self._fast else noise)
             if self._fast:
                 state = discrete_state.get_mutable_value(self._state)
                 state[0], state[1] = lagged, axis

@@ -224,6 +224,8 @@ def SignalTransmission_(T):
             angle = self._angle.Eval(context)[0]
             state = context.get_discrete_state(self._state)
             z, previous = state.GetAtIndex(0), state.GetAtIndex(2)
+            if T is float:
+                angle = float(angle)
             z_next = self._step(z, angle - previous)
             torque = -self._sigma0 * z_next - self._sigma1_over_t * (z_next - z)
             if T is float:
