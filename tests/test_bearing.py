@@ -238,9 +238,7 @@ def test_simulated_wobble_matches_closed_form(inner, rev_per_s):
     half = rate * dt / 2
     k = np.r_[np.arange(-20000, 0), np.arange(1, 20001)]
     omega = rate + k * REV / dt
-    aliased = np.sum(
-        np.abs(transmissibility(omega / REV, inner)) * abs(math.sin(half)) / np.abs(omega * dt / 2)
-    )
+    aliased = np.sum(np.abs(transmissibility(omega / REV, inner)) * abs(math.sin(half)) / np.abs(omega * dt / 2))
     # triangle inequality over the same lines (the tail past +-20000 lines adds ~1.4e-7 relative)
     bound = closed * (1.0 - math.sin(half) / half) + scale * aliased
     assert abs(amplitude - closed) <= bound

@@ -18,9 +18,7 @@ def run(capsys, *argv):
 
 
 def test_pointing_json(capsys):
-    code, out, _ = run(
-        capsys, "pointing", "--encoder", "1", "--orthogonality", "1", "--wobble", "1", "--json"
-    )
+    code, out, _ = run(capsys, "pointing", "--encoder", "1", "--orthogonality", "1", "--wobble", "1", "--json")
     assert code == 0
     data = json.loads(out)
     for key in (

@@ -26,12 +26,8 @@ def table(design):
 def test_axis_servo_ports(table):
     for axis, servo in zip(AXES, table.axes, strict=True):
         assert servo.get_name() == f"{axis} axis servo"
-        assert [servo.get_input_port(i).get_name() for i in range(servo.num_input_ports())] == list(
-            AXIS_INPUTS
-        )
-        assert [servo.get_output_port(i).get_name() for i in range(servo.num_output_ports())] == list(
-            AXIS_OUTPUTS
-        )
+        assert [servo.get_input_port(i).get_name() for i in range(servo.num_input_ports())] == list(AXIS_INPUTS)
+        assert [servo.get_output_port(i).get_name() for i in range(servo.num_output_ports())] == list(AXIS_OUTPUTS)
         assert all(servo.get_input_port(i).size() == 1 for i in range(servo.num_input_ports()))
         assert all(servo.get_output_port(i).size() == 1 for i in range(servo.num_output_ports()))
 
@@ -95,9 +91,7 @@ def test_three_axes_at_10_dps_track_within_the_linear_bound(design):
         coupling.append((1 - f) * plant.CalcGravityGeneralizedForces(context) - plant.CalcBiasTerm(context))
     peak = np.abs(np.array(coupling)).max(axis=0)
     names = [f"{a.name}_{x}" for a in model.axes for x in ("sensor_noise", "torque_noise", "commanded_angle")]
-    rms = np.array(
-        [v for a in model.axes for v in (a.sensor_noise_rms, a.torque_noise_rms, a.command_noise_rms)]
-    )
+    rms = np.array([v for a in model.axes for v in (a.sensor_noise_rms, a.torque_noise_rms, a.command_noise_rms)])
     noise = stable_part(lin.select(names, outputs))
     p = RealDiscreteLyapunovEquation(noise.A.T, noise.B @ np.diag(rms**2) @ noise.B.T)
     sigma = np.sqrt(np.diag(noise.C @ p @ noise.C.T + noise.D @ np.diag(rms**2) @ noise.D.T))

@@ -47,9 +47,7 @@ def test_heads_cancel_every_order_not_a_multiple_of_n(heads):
     params = random_params(heads)
     expected = closed_form(ANGLES, params, lambda k: k % heads == 0)
     assert np.allclose(averaged_error(ANGLES, params), expected, rtol=0, atol=1e-12 * A)
-    assert np.allclose(
-        track_error(ANGLES, params), closed_form(ANGLES, params, lambda k: True), atol=1e-12 * A
-    )
+    assert np.allclose(track_error(ANGLES, params), closed_form(ANGLES, params, lambda k: True), atol=1e-12 * A)
     assert list(residual_orders(params)) == [k for k in range(1, 129) if k % heads == 0]
     orders, a, b = residual_coefficients(params)
     assert list(orders) == list(residual_orders(params))
@@ -91,9 +89,7 @@ def test_default_design_peak_errors(design):
 
 
 def test_from_design_amplitudes_phases_and_noise():
-    design = load_design(
-        overrides=["sensor.optical_encoder.harmonic_decay=2", "sensor.optical_encoder.heads=4"]
-    )
+    design = load_design(overrides=["sensor.optical_encoder.harmonic_decay=2", "sensor.optical_encoder.heads=4"])
     s = design.sensor.optical_encoder
     params = OpticalEncoderParams.from_design(design, np.random.default_rng(3))
     amp = np.hypot(params.sin_coefficients, params.cos_coefficients)

@@ -84,9 +84,7 @@ def test_from_design_raw_and_calibrated(design):
     amps = np.hypot(raw[[0, 15]], raw[[16, 31]])
     assert amps / A == pytest.approx([0.25, 0.25])  # k = 1 and 16, the dominant low harmonics
     residual_amps = np.hypot(params.residual()[:16], params.residual()[16:32])
-    assert residual_amps.max() / A == pytest.approx(
-        design.sensor.inductosyn.long_term_stability / A, rel=1e-9
-    )
+    assert residual_amps.max() / A == pytest.approx(design.sensor.inductosyn.long_term_stability / A, rel=1e-9)
     assert params.noise_rms == pytest.approx(math.hypot(0.01, 0.0003) * A)
 
 

@@ -123,9 +123,7 @@ def test_gain_error_scales_torque(design, gain_error):
     params = _params(design, gain_error=gain_error)
     for u in np.array([-4.5, -1.0, 0.01, 2.0, 4.9]) * FT_LB:
         i_a, i_b = phase_currents(u, PEAK)
-        assert torque_from_currents(i_a, i_b, PEAK, gain_error) == pytest.approx(
-            (1 + gain_error) * u, rel=1e-14
-        )
+        assert torque_from_currents(i_a, i_b, PEAK, gain_error) == pytest.approx((1 + gain_error) * u, rel=1e-14)
         assert static_torque(u, params) == pytest.approx((1 + gain_error) * u, rel=1e-14)
     # through the system: the settled modelled torque
     system = InductionMotorDrive(dataclasses.replace(params, ripple_fraction=0.0, cogging_fraction=0.0))
@@ -322,9 +320,7 @@ def _finite_difference(system, point, h=1e-7):
         step = h * max(1.0, abs(point[i]))
         hi[i] += step
         lo[i] -= step
-        jac[:, i] = (_step(system, context, hi[:2], *hi[2:]) - _step(system, context, lo[:2], *lo[2:])) / (
-            2 * step
-        )
+        jac[:, i] = (_step(system, context, hi[:2], *hi[2:]) - _step(system, context, lo[:2], *lo[2:])) / (2 * step)
     return jac
 
 
@@ -371,6 +367,4 @@ def test_autodiff_with_ripple_matches_finite_differences_and_closed_form(design)
         ) * 128 * math.cos(128 * theta + params.cogging_phase)
         expected = [a * d_lagged, 0.0, (1 - a) * d_lagged, d_theta, 1.0]
         np.testing.assert_allclose(jac[1], expected, rtol=1e-12, atol=1e-15)
-        assert xd[1].value() == pytest.approx(
-            _step(system, system.CreateDefaultContext(), point[:2], *point[2:])[1]
-        )
+        assert xd[1].value() == pytest.approx(_step(system, system.CreateDefaultContext(), point[:2], *point[2:])[1])

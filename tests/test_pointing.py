@@ -32,9 +32,7 @@ def test_table3_rows(paper):
     """Every Table 3 row rounds to the paper's printed digit (worst error over directions)."""
     half = paper["table3"]["printed_resolution_arcsec"] / 2
     for row in paper["table3"]["rows"]:
-        errors = ErrorSet.uniform(
-            row["encoder_arcsec"] * A, row["orthogonality_arcsec"] * A, row["wobble_arcsec"] * A
-        )
+        errors = ErrorSet.uniform(row["encoder_arcsec"] * A, row["orthogonality_arcsec"] * A, row["wobble_arcsec"] * A)
         wc = worst_case(errors)
         assert abs(wc.value / A - row["pointing_arcsec"]) <= half, row
 

@@ -55,9 +55,7 @@ def test_table10_budget_by_linearity(design):
 
 
 def test_study_script_writes_its_outputs(tmp_path):
-    spec = importlib.util.spec_from_file_location(
-        "pointing_study_script", ROOT / "studies" / "pointing_study.py"
-    )
+    spec = importlib.util.spec_from_file_location("pointing_study_script", ROOT / "studies" / "pointing_study.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     out = tmp_path / "pointing"

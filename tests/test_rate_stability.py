@@ -193,10 +193,7 @@ def test_fig5_study_writes_autocorrelation_and_allan(tmp_path):
         assert (out / name).stat().st_size > 0
     rows = (out / "fig5_autocorrelation.csv").read_text().splitlines()
     assert len(rows) == 1 + 1025  # lags 0..1 s at the servo period
-    summary = {
-        line.split(",")[0]: line.split(",")[1:]
-        for line in (out / "fig5_summary.csv").read_text().splitlines()
-    }
+    summary = {line.split(",")[0]: line.split(",")[1:] for line in (out / "fig5_summary.csv").read_text().splitlines()}
     closed_inst = float(summary["instantaneous_ppm"][2])
     r0 = float(rows[1].split(",")[2])
     assert r0 == pytest.approx(closed_inst**2, rel=1e-9)  # R(0) is the Eq. 5 variance

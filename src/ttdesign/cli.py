@@ -79,14 +79,9 @@ def cmd_pointing(args: argparse.Namespace) -> int:
     for kind in ("encoder", "orthogonality", "wobble"):
         vals = ", ".join(f"{v:g}" for v in a["inputs_arcsec"][kind])
         print(f"  {kind:<14} [{vals}] arcsec (outer, middle, inner)")
-    print(
-        "max average pointing error (worst over directions):"
-        f" {a['max_average_pointing_error_arcsec']:.6f} arcsec"
-    )
+    print(f"max average pointing error (worst over directions): {a['max_average_pointing_error_arcsec']:.6f} arcsec")
     print(f"Eq. 4 as printed (sqrt(tr/3)):                      {a['eq4_literal_arcsec']:.6f} arcsec")
-    print(
-        f"certified upper bound:                              {a['certified_upper_bound_arcsec']:.6f} arcsec"
-    )
+    print(f"certified upper bound:                              {a['certified_upper_bound_arcsec']:.6f} arcsec")
     ang = a["worst_case_angles_deg"]
     print(f"worst case at outer {ang['outer']:.3f}, middle {ang['middle']:.3f}, inner {ang['inner']:.3f} deg")
     print(f"dominant error: {a['dominant_error']}")
@@ -224,9 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
     p_show.set_defaults(func=cmd_design_show)
 
-    p_point = sub.add_parser(
-        "pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)"
-    )
+    p_point = sub.add_parser("pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)")
     for flag in ("encoder", "orthogonality", "wobble"):
         p_point.add_argument(
             f"--{flag}",
@@ -238,9 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_diag = sub.add_parser("diagram", parents=[common], help="the whole Diagram as SVG (Graphviz)")
     p_diag.add_argument("--svg", required=True, metavar="PATH", help="output SVG file")
-    p_diag.add_argument(
-        "--depth", type=int, default=2, help="nesting depth shown (default 2: inside each axis)"
-    )
+    p_diag.add_argument("--depth", type=int, default=2, help="nesting depth shown (default 2: inside each axis)")
     p_diag.set_defaults(func=cmd_diagram)
 
     p_sim = sub.add_parser("simulate", parents=[common], help="simulate all three axes in rate mode")

@@ -104,9 +104,7 @@ class Material:
 
     density: float = quantity("density_kg_per_m3", "kg/m^3", 100.0, 30000.0)
     gravity_unbalance_rotation: float = quantity("gravity_1inlb_unbalance_arcsec", "arcsec", 0.0, 100.0)
-    gravity_counterweighted_rotation: float = quantity(
-        "gravity_100inlb_counterweighted_arcsec", "arcsec", 0.0, 100.0
-    )
+    gravity_counterweighted_rotation: float = quantity("gravity_100inlb_counterweighted_arcsec", "arcsec", 0.0, 100.0)
     thermal_offaxis_rotation: float = quantity("thermal_offaxis_1W_arcsec", "arcsec", 0.0, 100.0)
 
 
@@ -357,9 +355,7 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str = "") -> di
             raise DesignError(f"unknown key {dotted}; allowed keys here: {allowed}")
         if isinstance(out[key], dict):
             if not isinstance(value, Mapping):
-                raise DesignError(
-                    f"{dotted}: expected a table of keys ({', '.join(sorted(out[key]))}), got {value!r}"
-                )
+                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(out[key]))}), got {value!r}")
             out[key] = _merge(out[key], value, dotted)
         else:
             out[key] = value
@@ -369,9 +365,7 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str = "") -> di
 def parse_override(item: str) -> tuple[list[str], Any]:
     """Split ``KEY=VALUE`` (dotted key) and read VALUE as TOML, a comma list, or a string."""
     if "=" not in item:
-        raise DesignError(
-            f"--set {item!r}: expected KEY=VALUE with a dotted KEY, e.g. pointing.wobble_arcsec=0.02"
-        )
+        raise DesignError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY, e.g. pointing.wobble_arcsec=0.02")
     key, raw = item.split("=", 1)
     key = key.strip()
     raw = raw.strip()

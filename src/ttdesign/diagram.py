@@ -313,9 +313,7 @@ def build_table_diagram(
     # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
     # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
     config = SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=t, use_error_control=False)
-    gimbals = builder.AddNamedSystem(
-        "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(continuous, t, config)
-    )
+    gimbals = builder.AddNamedSystem("gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(continuous, t, config))
     state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
     torque_mux = builder.AddNamedSystem("motor torques", Multiplexer(3))
     friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
@@ -369,9 +367,7 @@ def build_table_diagram(
         )
         for axis, servo, generator in zip(model.axes, axes, generators, strict=True):
             n = axis.name
-            builder.Connect(
-                noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise")
-            )
+            builder.Connect(noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise"))
             builder.Connect(noise.GetOutputPort(f"{n}_torque_noise"), servo.GetInputPort("torque_noise"))
             builder.Connect(noise.GetOutputPort(f"{n}_sensor_noise"), servo.GetInputPort("sensor_noise"))
         plant_model = build_plant(design)
@@ -445,9 +441,7 @@ def _steady_friction(axis: AxisModel, rate: float) -> float:
     return bearing + rings
 
 
-def set_operating_point(
-    table: TableDiagram, context, angles: Sequence[float], rates: Sequence[float]
-) -> None:
+def set_operating_point(table: TableDiagram, context, angles: Sequence[float], rates: Sequence[float]) -> None:
     """Put ``context`` on the steady operating point of ``angles`` (rad) and ``rates`` (rad/s).
 
     Without periodic disturbances and noise this is a fixed point of the Diagram (up to the

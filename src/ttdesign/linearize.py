@@ -143,9 +143,7 @@ class Linearizer:
         for i in range(diagram.num_input_ports()):
             port = diagram.get_input_port(i)
             values = port.Eval(context)
-            seeded = np.array(
-                [AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object
-            )
+            seeded = np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object)
             ad.get_input_port(i).FixValue(ad_context, seeded)
             offset += port.size()
         update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context)

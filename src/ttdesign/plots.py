@@ -34,9 +34,7 @@ def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
     x0 = float(data[:, 2].min())
     y0 = float(data[data[:, 2] == x0, 3].min())
     xs = np.array([x0, float(data[:, 2].max())])
-    ax.plot(
-        xs, y0 + paper_slope * (xs - x0), ":", color="k", label=f"paper slope {paper_slope:g} arcsec/arcsec"
-    )
+    ax.plot(xs, y0 + paper_slope * (xs - x0), ":", color="k", label=f"paper slope {paper_slope:g} arcsec/arcsec")
     fitted = slopes.column("fitted_slope")
     ax.set_title(f"Pointing error vs orthogonality (fitted slopes {min(fitted):.2f}-{max(fitted):.2f})")
     ax.set_xlabel("orthogonality error per axis, arcsec")

@@ -96,9 +96,7 @@ def table3_comparison(design: Design) -> Table:
     half = ref["printed_resolution_arcsec"] / 2
     rows = []
     for row in ref["rows"]:
-        wc = worst_case(
-            _uniform(row["encoder_arcsec"], row["orthogonality_arcsec"], row["wobble_arcsec"]), conv, gap
-        )
+        wc = worst_case(_uniform(row["encoder_arcsec"], row["orthogonality_arcsec"], row["wobble_arcsec"]), conv, gap)
         value = wc.value / A
         rows.append(
             [
@@ -188,8 +186,7 @@ def fig3_slopes(series: Table, design: Design) -> Table:
         f" scales with the errors, so no slope can exceed the orthogonality-only value {bound:.3f};"
         " with encoder and wobble errors present the slope is smaller still. The paper's 3.5 is"
         " the Table 3 orthogonality row, not a slope this model can produce in that range.",
-        "The paper's text fixes the encoder error at 0.01 arcsec, the Fig. 3 caption at 0.02:"
-        " both are shown.",
+        "The paper's text fixes the encoder error at 0.01 arcsec, the Fig. 3 caption at 0.02: both are shown.",
     ]
     return Table(
         "fig3_slopes",
@@ -217,9 +214,7 @@ def table1_comparison(design: Design) -> Table:
         k_im, k_mo = ref["orthogonality_inner_middle_arcsec"][i], ref["orthogonality_middle_outer_arcsec"][i]
         accuracy = ref["position_accuracy_rms_arcsec"][i]
         rss = rss_figure_of_merit([*wobble, k_im, k_mo, *accuracy])
-        errors = ErrorSet(
-            tuple(a * A for a in accuracy), (0.0, k_mo * A, k_im * A), tuple(w * A for w in wobble)
-        )
+        errors = ErrorSet(tuple(a * A for a in accuracy), (0.0, k_mo * A, k_im * A), tuple(w * A for w in wobble))
         wc = worst_case(errors, conv, design.pointing.certificate_gap)
         rows.append([system, ref["pointing_error_rss_arcsec"][i], rss, wc.value / A, wc.eq4_literal / A])
     notes = [

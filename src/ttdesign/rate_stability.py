@@ -214,9 +214,7 @@ def _source_autocorrelation(model, c: Contribution, lags, index, rate, period):
     return series[steps] * s.rms**2
 
 
-def _broadband_r(
-    model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, i: int, j: int, k: int
-) -> float:
+def _broadband_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, i: int, j: int, k: int) -> float:
     """Autocorrelation of outputs i and j at lag k samples for unit white noise on one input."""
     c = model.C
     if k == 0:
@@ -282,8 +280,7 @@ class RateAnalyzer:
         sinc = math.sin(x) / x if x > 0 else 1.0
         steps = hold / period
         return (
-            gravity * np.exp(1j * omega * period / 2)
-            - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
+            gravity * np.exp(1j * omega * period / 2) - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
         )
 
     def sources(self, axis: int, rate: float) -> list[Source]:
@@ -424,9 +421,7 @@ class RateAnalyzer:
                 interval_var = 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
                 freq = omega / (2 * math.pi)
                 contributions.append(
-                    Contribution(
-                        source, var_pos, var_rate, interval_var, freq, _alias(freq, period), response
-                    )
+                    Contribution(source, var_pos, var_rate, interval_var, freq, _alias(freq, period), response)
                 )
         return RateResult(axis, rate, interval, contributions, model, period)
 
@@ -628,9 +623,7 @@ def simulate_point(
     commands = rate_commands(design, rates)
     table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=())
     simulator = Simulator(table.diagram)
-    set_operating_point(
-        table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands]
-    )
+    set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
     simulator.Initialize()
     period = design.simulation.servo_period
     command = commands[axis]
@@ -638,9 +631,7 @@ def simulate_point(
         pass
     lag = max(round(design.rate_test.interval / abs(rate) / period), 1)
     per_batch = round(duration / batches / period)
-    correlator = (
-        StreamingAutocorrelator(round(correlation_window / period) + 1) if correlation_window else None
-    )
+    correlator = StreamingAutocorrelator(round(correlation_window / period) + 1) if correlation_window else None
     moments = []
     for _ in range(batches):
         e_sq = v_sq = 0.0
@@ -670,9 +661,7 @@ def simulate_point(
         _batch_ci(np.sqrt(arr[:, 0])),
         math.sqrt(arr[:, 1].mean()) / abs(command.rate) * 1e6,
         _batch_ci(np.sqrt(arr[:, 1]) / abs(command.rate) * 1e6),
-        math.sqrt(max(np.nanmean(arr[:, 2]), 0.0)) / theta0 * 1e6
-        if np.isfinite(arr[:, 2]).any()
-        else math.nan,
+        math.sqrt(max(np.nanmean(arr[:, 2]), 0.0)) / theta0 * 1e6 if np.isfinite(arr[:, 2]).any() else math.nan,
         _batch_ci(np.sqrt(np.maximum(arr[:, 2], 0.0)) / theta0 * 1e6),
         eq6_average_ppm(jitter, theta0),
         steps=round((duration + warmup) / period),
@@ -690,9 +679,7 @@ def broadband_only(model: TableModel) -> TableModel:
     for ax in model.axes:
         sensor = ax.sensor
         if isinstance(sensor, InductosynParams):
-            sensor = dataclasses.replace(
-                sensor, coefficients=(0.0,) * len(sensor.coefficients), calibration=None
-            )
+            sensor = dataclasses.replace(sensor, coefficients=(0.0,) * len(sensor.coefficients), calibration=None)
         else:
             sensor = dataclasses.replace(
                 sensor,
@@ -701,9 +688,7 @@ def broadband_only(model: TableModel) -> TableModel:
             )
         drive = dataclasses.replace(ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0)
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
-    return dataclasses.replace(
-        model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0)
-    )
+    return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
 
 
 def sweep_rates(design: Design) -> np.ndarray:

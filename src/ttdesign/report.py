@@ -84,9 +84,7 @@ def write_table(folder: Path, table: Table) -> list[Path]:
     ]
 
 
-def write_figure(
-    folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")
-) -> list[Path]:
+def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it."""
     import matplotlib.pyplot as plt
 
@@ -116,9 +114,7 @@ def write_pointing_study(design: Design, out: str | Path) -> Path:
         write_figure(
             tmp,
             "fig3",
-            plots.fig3(
-                tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"]
-            ),
+            plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"]),
         )
         summary = [f"# Pointing study: {design.name}", ""]
         for name in ("table3", "fig3_slopes", "table1", "table10_pointing"):

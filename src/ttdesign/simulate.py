@@ -40,9 +40,7 @@ class SimulationResult:
         return self.signals["state"][:, 3:]
 
 
-def rate_commands(
-    design: Design, rates: Sequence[float], start: Sequence[float] | None = None
-) -> list[CommandParams]:
+def rate_commands(design: Design, rates: Sequence[float], start: Sequence[float] | None = None) -> list[CommandParams]:
     """Rate-mode commands for the three axes (a zero rate holds position)."""
     start = start if start is not None else design.rate_test.hold_angles
     out = []

@@ -63,9 +63,7 @@ def _about_origin(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> Mass
     return MassProperties(mass, tuple(c), tuple(map(tuple, inertia)))
 
 
-def spherical_skin(
-    outer_radius: float, thickness: float, density: float, opening_area: float = 0.0
-) -> MassProperties:
+def spherical_skin(outer_radius: float, thickness: float, density: float, opening_area: float = 0.0) -> MassProperties:
     """A spherical shell of given outer radius and wall thickness (exact thick-shell inertia).
 
     ``opening_area`` (m^2) of skin removed is taken off the mass with the shell's mean inertia
@@ -117,9 +115,7 @@ def mass_properties(design: Design) -> dict[str, MassProperties]:
     tube_length = 2.0 * math.sqrt(max(r * r - (a / 2) ** 2, 0.0))
     inner = spherical_skin(r, t, rho, opening_area=2 * (a + 2 * t) ** 2) + square_tube(a, t, tube_length, rho)
     offset = s.test_package_unbalance / (s.test_package_mass * G0) if s.test_package_mass > 0 else 0.0
-    package = solid_box(
-        (s.test_package_cube,) * 3, mass=max(s.test_package_mass, 1e-9), com=(0.0, 0.0, offset)
-    )
+    package = solid_box((s.test_package_cube,) * 3, mass=max(s.test_package_mass, 1e-9), com=(0.0, 0.0, offset))
     base = solid_box(tuple(s.base_block), s.base_density)
     return {
         "base": base,

@@ -159,8 +159,7 @@ def parse_quantity(value: object, unit: str) -> float:
             raise UnitError(f"unknown unit {given!r} (use one of: {known})")
         if UNITS[given][0] != UNITS[unit][0]:
             raise UnitError(
-                f"wrong unit {given!r} (a {UNITS[given][0]}); this value is a {UNITS[unit][0]}"
-                f" quantity such as {unit}"
+                f"wrong unit {given!r} (a {UNITS[given][0]}); this value is a {UNITS[unit][0]} quantity such as {unit}"
             )
         return to_si(number, given)
     raise UnitError(f"expected a number in {unit}, got {value!r}")

@@ -313,9 +313,7 @@ def AirBearing_(T):
             self._xd = self.DeclareDiscreteState(1)
             self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._update)
             self.DeclareStateOutputPort("drag_torque", self._xd)
-            self.DeclareVectorOutputPort(
-                "wobble", 1, self._calc_wobble, prerequisites_of_calc={self.nothing_ticket()}
-            )
+            self.DeclareVectorOutputPort("wobble", 1, self._calc_wobble, prerequisites_of_calc={self.nothing_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)

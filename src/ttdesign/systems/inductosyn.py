@@ -55,9 +55,7 @@ def eq10_error(theta, coefficients: np.ndarray, speed: int):
     """Eq. 10 error at ``theta`` (rad; float, array or AutoDiffXd) for 40 coefficients (rad)."""
     c = np.asarray(coefficients, dtype=float)
     orders = _orders(speed)
-    if isinstance(theta, (float, int, np.floating)) or (
-        isinstance(theta, np.ndarray) and theta.dtype != object
-    ):
+    if isinstance(theta, (float, int, np.floating)) or (isinstance(theta, np.ndarray) and theta.dtype != object):
         arg = np.multiply.outer(np.asarray(theta, dtype=float), orders)
         return np.sin(arg) @ c[_SIN] + np.cos(arg) @ c[_COS]
     total = 0.0
@@ -155,9 +153,7 @@ def Inductosyn_(T):
             orders = _orders(params.speed)
             active = np.flatnonzero((c[_SIN] != 0.0) | (c[_COS] != 0.0))
             self._active_orders = tuple(float(orders[i]) for i in active)
-            self._coeffs = self.DeclareNumericParameter(
-                BasicVector_[T](np.r_[c[_SIN][active], c[_COS][active]])
-            )
+            self._coeffs = self.DeclareNumericParameter(BasicVector_[T](np.r_[c[_SIN][active], c[_COS][active]]))
             self._n = len(active)
             self._fast = T is float
             self.DeclareVectorOutputPort("measured_angle", 1, self._calc)

@@ -257,13 +257,9 @@ def InductionMotorDrive_(T):
             if self._fast:
                 theta = float(theta)
             magnitude = absolute_value_circuit(lagged)[0]
-            ripple = (p.ripple_peak + p.ripple_fraction * magnitude) * self._sin(
-                self._m * theta + p.ripple_phase
-            )
+            ripple = (p.ripple_peak + p.ripple_fraction * magnitude) * self._sin(self._m * theta + p.ripple_phase)
             if p.cogging_fraction != 0.0:
-                ripple = ripple + p.cogging_fraction * magnitude * self._sin(
-                    self._mc * theta + p.cogging_phase
-                )
+                ripple = ripple + p.cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
             noise = self._noise.Eval(context)[0]
             axis = lagged + ripple + (float(noise) if self._fast else noise)
             if self._fast:

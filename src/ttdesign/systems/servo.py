@@ -120,9 +120,7 @@ class AxisServo(Diagram):
         hold_b = np.hstack([[[1.0]], -j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]])])
         self._hold = builder.AddNamedSystem(
             "compensation, last period",
-            LinearSystem(
-                np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(self.INPUTS))), params.period
-            ),
+            LinearSystem(np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(self.INPUTS))), params.period),
         )
         builder.Connect(inputs.get_output_port(), self._loop.get_input_port())
         builder.Connect(self._loop.get_output_port(), hold_inputs.get_input_port(0))
@@ -141,9 +139,7 @@ class AxisServo(Diagram):
         if compensation is None:
             compensation = p.inertia * p.rate_gain * p.integral_gain * value
         self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
-        self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector(
-            [compensation]
-        )
+        self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
 
     def integral(self, context) -> float:
         return float(self._loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))

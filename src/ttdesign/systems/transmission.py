@@ -81,9 +81,7 @@ class RingFrictionParams:
             raise ValueError(f"{self.name}: friction torque needs a positive stiffness (starting torque)")
 
     @classmethod
-    def from_design(
-        cls, design: Design, kind: str | None = None, inertia: float | None = None
-    ) -> RingFrictionParams:
+    def from_design(cls, design: Design, kind: str | None = None, inertia: float | None = None) -> RingFrictionParams:
         """The rings of ``kind`` ("roll_rings" or "slip_rings"; default the design's
         ``signal_transmission.type``) for the design's number of lines, at the servo period.
 
@@ -97,9 +95,7 @@ class RingFrictionParams:
         scale = section.lines / 100.0
         starting = ring.starting_torque * scale
         stiffness = starting / ring.presliding_displacement
-        damping = (
-            0.0 if inertia is None else 2.0 * section.bristle_damping_ratio * math.sqrt(stiffness * inertia)
-        )
+        damping = 0.0 if inertia is None else 2.0 * section.bristle_damping_ratio * math.sqrt(stiffness * inertia)
         return cls(
             period=design.simulation.servo_period,
             starting_torque=starting,

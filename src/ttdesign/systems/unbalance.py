@@ -51,6 +51,4 @@ class UnbalanceCompensation(LeafSystem):
     def _update(self, context, discrete_state):
         if self.params.fraction == 0.0:
             return
-        discrete_state.get_mutable_vector(self._torque).SetFromVector(
-            self.feedforward(self._angles.Eval(context))
-        )
+        discrete_state.get_mutable_vector(self._torque).SetFromVector(self.feedforward(self._angles.Eval(context)))
