@@ -207,6 +207,49 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_budget(args: argparse.Namespace) -> int:
+    from ttdesign import units
+    from ttdesign.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+
+    design = _design(args)
+    try:
+        if args.budget_kind == "pointing":
+            goal = (
+                design.pointing.goal if args.goal is None else _positive("--goal", args.goal, "arcsec") * units.ARCSEC
+            )
+            result = allocate_pointing(design, goal, args.objective).as_dict()
+        else:
+            goal = 1.0 if args.goal is None else _positive("--goal", args.goal, "ppm")
+            result = allocate_rate(design, goal).as_dict()
+    except BudgetInfeasible as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"{args.budget_kind} budget ({result['objective']}, solver {result['solver']}):")
+    for key, value in result["allocation"].items():
+        print(f"  {key}: {value}")
+    for key in ("achieved_worst_case_arcsec", "certified_upper_bound_arcsec", "cost", "worst_interval_ppm"):
+        if key in result:
+            print(f"  {key}: {result[key]:.6g}")
+    return 0
+
+
+def _positive(flag: str, value: float, unit: str) -> float:
+    if not (value > 0 and value == value and value != float("inf")):
+        raise UsageError(f"{flag}: got {value!r}; allowed: a finite number > 0 {unit}")
+    return value
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from ttdesign.calibration import encoder_table, inductosyn_table
+
+    design = _design(args)
+    table = inductosyn_table(design, seed=args.seed) if args.sensor == "inductosyn" else encoder_table(design)
+    print(table.to_markdown(), end="")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(
@@ -254,6 +297,23 @@ def build_parser() -> argparse.ArgumentParser:
     p_sweep = sub.add_parser("sweep", parents=[common], help="the Fig. 6 sweep over the rate range, all axes")
     p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")
     p_sweep.set_defaults(func=cmd_sweep)
+
+    p_budget = sub.add_parser("budget", help="error-budget allocation (MathematicalProgram)")
+    budget_sub = p_budget.add_subparsers(dest="budget_kind", required=True)
+    p_bp = budget_sub.add_parser("pointing", parents=[common], help="allocate the nine pointing tolerances")
+    p_bp.add_argument("--goal", type=float, default=None, metavar="ARCSEC")
+    p_bp.add_argument("--objective", choices=("equal", "cost"), default="equal")
+    p_bp.add_argument("--json", action="store_true")
+    p_bp.set_defaults(func=cmd_budget)
+    p_br = budget_sub.add_parser("rate", parents=[common], help="allocate the Table 4 items")
+    p_br.add_argument("--goal", type=float, default=None, metavar="PPM")
+    p_br.add_argument("--json", action="store_true")
+    p_br.set_defaults(func=cmd_budget, objective="equal")
+
+    p_cal = sub.add_parser("calibrate", parents=[common], help="sensor calibration studies")
+    p_cal.add_argument("sensor", choices=("inductosyn", "encoder"))
+    p_cal.add_argument("--seed", type=int, default=0)
+    p_cal.set_defaults(func=cmd_calibrate)
 
     p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
     p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")

@@ -318,6 +318,27 @@ class SignalTransmissionSection:
 
 
 @dataclasses.dataclass(frozen=True)
+class PointingCost:
+    """Cost model of one kind of pointing error: ``weight * reference / tolerance`` (halving a
+    tolerance doubles its cost), never tighter than the technology ``floor`` (rad)."""
+
+    weight: float = quantity("weight", "1", 0.0, 1e6)
+    reference: float = quantity("reference_arcsec", "arcsec", 1e-6, 3600.0)
+    floor: float = quantity("floor_arcsec", "arcsec", 0.0, 3600.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class BudgetSection:
+    """Error-budget allocation: pointing cost model (Tables 6-7 floors) and rate-budget floors."""
+
+    encoder: PointingCost
+    orthogonality: PointingCost
+    wobble: PointingCost
+    rate_floors: RateBudget
+    rate_caps: RateBudget
+
+
+@dataclasses.dataclass(frozen=True)
 class Design:
     """A whole test-table design; each field is one top-level table of the design file."""
 
@@ -334,6 +355,7 @@ class Design:
     motor: MotorSection = dataclasses.field(metadata={})
     bearing: BearingSection = dataclasses.field(metadata={})
     signal_transmission: SignalTransmissionSection = dataclasses.field(metadata={})
+    budget: BudgetSection = dataclasses.field(metadata={})
 
     @property
     def material(self) -> Material:

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from ttdesign.tables import Table
 
-__all__ = ["fig3", "fig5", "fig6", "allan", "simulation", "simulation_csv"]
+__all__ = ["fig3", "fig5", "fig6", "allan", "calibration", "simulation", "simulation_csv"]
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -150,5 +150,36 @@ def allan(table: Table) -> Figure:
     ax.set_ylabel("Allan deviation of the rate, ppm")
     ax.set_title(table.title)
     ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def calibration(inductosyn: Table, encoder: Table) -> Figure:
+    """Inductosyn residual against reference points, and encoder error against heads."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10.0, 4.0), dpi=110)
+    rows = inductosyn.as_dicts()
+    n = [r["reference_points"] for r in rows]
+    a.loglog(n, [r["residual_rms_arcsec"] for r in rows], "o-", label="fitted residual, rms")
+    a.loglog(n, [r["residual_peak_arcsec"] for r in rows], "s-", label="fitted residual, peak")
+    a.loglog(n, [r["floor_rms_arcsec"] for r in rows], "k--", label="floor sigma sqrt(40/N)")
+    a.axhline(rows[0]["long_term_stability_arcsec"], color="r", lw=1, label="long-term stability")
+    a.set_xlabel("reference points N")
+    a.set_ylabel("arcsec")
+    a.set_title("Inductosyn: Eq. 10 fit against a divided circle")
+    a.grid(True, which="both", alpha=0.3)
+    a.legend(fontsize=7)
+    erows = encoder.as_dicts()
+    b.semilogy(
+        [r["heads"] for r in erows],
+        [r["averaged_peak_arcsec"] for r in erows],
+        "o-",
+        label="systematic, peak",
+    )
+    b.axhline(0.05, color="r", lw=1, label="0.05 arcsec (paper, 32 heads)")
+    b.set_xlabel("read heads")
+    b.set_ylabel("arcsec")
+    b.set_title("Optical encoder: multi-head averaging")
+    b.grid(True, which="both", alpha=0.3)
+    b.legend(fontsize=7)
     fig.tight_layout()
     return fig

@@ -202,3 +202,29 @@ def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: in
         write_figure(tmp, "allan", plots.allan(adev))
         atomic_write(tmp / "fig5.md", summary.to_markdown() + adev.to_markdown() + "\n![Fig. 5](fig5.png)\n")
     return Path(out)
+
+
+def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
+    """The Inductosyn and optical-encoder calibration tables and the residual plot."""
+    from ttdesign import plots
+    from ttdesign.calibration import encoder_table, inductosyn_table
+
+    tables = [inductosyn_table(design, seed=seed), encoder_table(design)]
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        write_figure(tmp, "calibration", plots.calibration(tables[0], tables[1]))
+        atomic_write(tmp / "calibration.md", "\n".join(t.to_markdown() for t in tables) + "\n![](calibration.png)\n")
+    return Path(out)
+
+
+def write_budget(design: Design, out: str | Path) -> Path:
+    """Pointing allocations (equal difficulty, cost) and the rate allocation, as tables."""
+    from ttdesign.budget_study import budget_tables
+
+    tables = budget_tables(design)
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        atomic_write(tmp / "budget.md", "\n".join(t.to_markdown() for t in tables))
+    return Path(out)
