@@ -80,3 +80,52 @@ def test_an_unstable_loop_is_reported(design):
     lin = linearize_table(table_model(wild), wild.rate_test.hold_angles, [0.0, 0.0, 1 * units.DEG])
     with pytest.raises(MarginalModeError, match="unstable"):
         stable_part(lin)
+
+
+@pytest.mark.parametrize("kind", ["two_state", "three_state"])
+def test_operating_point_is_steady_for_both_estimators(kind):
+    """One servo period from the operating point: the estimates advance by rate x T, the
+    torque command and the disturbance estimate stay (the three-state estimator carries the
+    constant load in its disturbance state, the integral rests)."""
+    from ttdesign.design import load_design
+    from ttdesign.rate_stability import broadband_only
+
+    design = load_design(overrides=[f"estimator.kind={kind}"])
+    table = build_table_diagram(broadband_only(table_model(design)), mode="analysis")
+    context = table.diagram.CreateDefaultContext()
+    rate = 10 * units.DEG
+    angles = list(design.rate_test.hold_angles)
+    set_operating_point(table, context, angles, [0.0, 0.0, rate])
+    names = ("inner_estimated_angle", "inner_estimated_rate", "inner_estimated_disturbance", "inner_torque_command")
+
+    def outputs(ctx):
+        return np.array([table.diagram.GetOutputPort(n).Eval(ctx)[0] for n in names])
+
+    before = outputs(context)
+    after_context = context.Clone()
+    _set(after_context, _update(table, context), [g.size for g in _groups(context)])
+    t = design.simulation.servo_period
+    table.diagram.GetInputPort("inner_commanded_angle").FixValue(after_context, [angles[2] + rate * t])
+    after = outputs(after_context)
+    assert after[0] - before[0] == pytest.approx(rate * t, rel=1e-9)
+    np.testing.assert_allclose(after[1:], before[1:], rtol=1e-9, atol=1e-15)
+    if kind == "three_state":
+        assert abs(before[2]) > 1e-3  # drag and unbalance residual, N m
+
+
+def test_doubling_lyapunov_equals_the_summed_impulse_response(design):
+    """The angle variance for unit white sensor noise, outer axis at 72.3 deg/s, against the
+    sum of the squared Markov parameters (a second method: no equation solved)."""
+    from ttdesign.linearize import discrete_lyapunov
+    from ttdesign.rate_stability import RateAnalyzer
+
+    model = RateAnalyzer(design).linear_model(0, 72.3 * units.DEG)
+    a, b, c = model.A, model.B[:, model.input_index("outer_sensor_noise")], model.C[0]
+    p = discrete_lyapunov(a, np.outer(b, b))
+    np.testing.assert_allclose(a @ p @ a.T - p + np.outer(b, b), 0.0, atol=1e-11 * np.abs(p).max())  # roundoff
+    total, v = 0.0, b.copy()
+    while np.abs(v).max() > 1e-30 * np.abs(b).max():
+        h = c @ v
+        total += h * h
+        v = a @ v
+    assert c @ p @ c == pytest.approx(total, rel=1e-9)

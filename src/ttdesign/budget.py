@@ -272,8 +272,8 @@ def rate_design(design: Design, items: dict[str, float]) -> Design:
     est = design.estimator
     estimator = dataclasses.replace(
         est,
-        process_noise_scale=est.process_noise_scale * (old.phi2 / budget.phi2) ** 2,
-        measurement_noise_scale=est.measurement_noise_scale * (old.phi3 / budget.phi3) ** 2,
+        process_noise_scale=tuple(s * (old.phi2 / budget.phi2) ** 2 for s in est.process_noise_scale),
+        measurement_noise_scale=tuple(s * (old.phi3 / budget.phi3) ** 2 for s in est.measurement_noise_scale),
     )
     return dataclasses.replace(design, rate_budget=budget, estimator=estimator)
 

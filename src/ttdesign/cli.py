@@ -250,6 +250,72 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from ttdesign.report import atomic_write
+    from ttdesign.tuning import TuningError, tune
+
+    design = _design(args)
+    goal = design.tuning.goal_ppm if args.goal is None else _positive("--goal", args.goal, "ppm")
+    if args.max_iterations is not None and not (1 <= args.max_iterations <= 1000):
+        raise UsageError(f"--max-iterations: got {args.max_iterations}; allowed: an integer from 1 to 1000")
+    axes = [AXIS_CHOICES.index(a) for a in (args.axis or AXIS_CHOICES)]
+
+    def progress(message: str) -> None:
+        if not args.quiet:
+            print(f"ttdesign tune: {message}", file=sys.stderr)
+
+    try:
+        results, tuned = tune(design, axes, args.estimator, goal, args.max_iterations, progress)
+    except TuningError as exc:
+        raise UsageError(str(exc)) from None
+    output = {
+        "design": design.name,
+        "estimator": tuned.estimator.kind,
+        "goal_ppm": goal,
+        "solver": results[0].solver,
+        "goal_met": all(r.goal_met for r in results),
+        "axes": {r.as_dict()["axis"]: r.as_dict() for r in results},
+    }
+    if args.write:
+        path = atomic_write(args.write, to_toml(design_to_dict(tuned)))
+        output["written"] = str(path)
+    if args.json:
+        _print_json(output)
+    else:
+        for r in results:
+            d = r.as_dict()
+            print(
+                f"{d['axis']}: worst {d['worst_interval_ppm_before']:.4g} -> {d['worst_interval_ppm_after']:.4g} ppm"
+                f" ({d['dominant_source_after']} at {d['worst_rate_dps_after']:.4g} deg/s);"
+                f" GM {d['gain_margin_db']:.3g} dB, PM {d['phase_margin_deg']:.3g} deg,"
+                f" crossover {d['crossover_hz']:.3g} Hz ({d['solver']})"
+            )
+        if args.write:
+            print(f"wrote {output['written']}")
+    missed = [r for r in results if not r.goal_met]
+    if missed:
+        parts = []
+        for r in missed:
+            d = r.as_dict()
+            binding = "; ".join(d["binding_constraints"]) or "no loop constraint (the sources trade against each other)"
+            shrink = ", ".join(
+                (
+                    f"{item} must shrink {v['must_shrink_by']:.3g}x"
+                    if v["must_shrink_by"] is not None
+                    else f"{item} dominates (shrinking it alone is not enough)"
+                )
+                + f" at {min(v['rates_dps']):.3g}-{max(v['rates_dps']):.3g} deg/s"
+                for item, v in d["limiting_items"].items()
+            )
+            parts.append(
+                f"{d['axis']} axis best {d['worst_interval_ppm_after']:.4g} ppm at {d['worst_rate_dps_after']:.4g}"
+                f" deg/s (dominant {d['dominant_source_after']}); binding: {binding}; {shrink}"
+            )
+        print(f"ttdesign: goal {goal:g} ppm not reached: " + " | ".join(parts), file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(
@@ -314,6 +380,18 @@ def build_parser() -> argparse.ArgumentParser:
     p_cal.add_argument("sensor", choices=("inductosyn", "encoder"))
     p_cal.add_argument("--seed", type=int, default=0)
     p_cal.set_defaults(func=cmd_calibrate)
+
+    p_tune = sub.add_parser(
+        "tune", parents=[common], help="tune the servo and estimator for the worst 1-deg rate stability"
+    )
+    p_tune.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis to tune (repeatable; default all)")
+    p_tune.add_argument("--estimator", choices=("two_state", "three_state"), default=None)
+    p_tune.add_argument("--goal", type=float, default=None, metavar="PPM", help="default: tuning.goal_ppm")
+    p_tune.add_argument("--max-iterations", type=int, default=None, metavar="N", help="solver major iterations")
+    p_tune.add_argument("--write", metavar="FILE", help="write the design with the tuned loop (TOML)")
+    p_tune.add_argument("--json", action="store_true")
+    p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
+    p_tune.set_defaults(func=cmd_tune)
 
     p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
     p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")

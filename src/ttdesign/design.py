@@ -39,6 +39,7 @@ __all__ = [
     "Materials",
     "PointingSection",
     "StructureSection",
+    "TuningSection",
     "default_design_text",
     "design_from_dict",
     "design_to_dict",
@@ -180,9 +181,24 @@ class EstimatorSection:
     """The state estimator of Fig. 4; gains are steady-state Kalman gains (never typed in)."""
 
     kind: str = choice("kind", ("two_state", "three_state"))
-    process_noise_scale: float = quantity("process_noise_scale", "1", 1e-6, 1e6)
-    measurement_noise_scale: float = quantity("measurement_noise_scale", "1", 1e-6, 1e6)
-    disturbance_rate_noise: float = quantity("disturbance_noise_ftlb_per_s", "ft-lb", 0.0, 100.0)
+    process_noise_scale: tuple[float, float, float] = axes("process_noise_scale", "1", 1e-6, 1e6)
+    measurement_noise_scale: tuple[float, float, float] = axes("measurement_noise_scale", "1", 1e-6, 1e6)
+    disturbance_rate_noise: tuple[float, float, float] = axes("disturbance_noise_ftlb_per_s", "ft-lb", 0.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class TuningSection:
+    """Servo and estimator tuning (``ttdesign tune``): the goal and the constraints an engineer
+    signs. The loop crossover must stay below the bearing's suspension (or radial) natural
+    frequency divided by ``bandwidth_factor``; the peak torque at ``max_acceleration`` (rad/s^2,
+    per axis) within the drive's peak torque."""
+
+    goal_ppm: float = quantity("goal_ppm", "1", 1e-6, 1e6)
+    gain_margin_db: float = quantity("gain_margin_db", "1", 0.0, 60.0)
+    phase_margin: float = quantity("phase_margin_deg", "deg", 0.0, 90.0)
+    bandwidth_factor: float = quantity("bandwidth_factor", "1", 1.0, 1000.0)
+    max_acceleration: tuple[float, float, float] = axes("max_acceleration_dps2", "deg/s^2", 0.0, 1e5)
+    max_iterations: int = integer("max_iterations", 1, 1000)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -356,6 +372,7 @@ class Design:
     bearing: BearingSection = dataclasses.field(metadata={})
     signal_transmission: SignalTransmissionSection = dataclasses.field(metadata={})
     budget: BudgetSection = dataclasses.field(metadata={})
+    tuning: TuningSection = dataclasses.field(metadata={})
 
     @property
     def material(self) -> Material:

@@ -58,6 +58,10 @@ __all__ = [
     "table_model",
     "axis_inertias",
     "build_axis_servo",
+    "retune",
+    "steady_joint_friction",
+    "supported_masses",
+    "retuned_model",
     "build_table_diagram",
     "set_operating_point",
     "subsystem_names",
@@ -135,11 +139,60 @@ def axis_inertias(design: Design, angles: Sequence[float] | None = None) -> np.n
     return np.diag(plant.CalcMassMatrix(context)).copy()
 
 
-def _supported_masses(design: Design) -> list[float]:
+def supported_masses(design: Design) -> list[float]:
     """Mass each axis's bearings carry (kg): its gimbal and everything inside it."""
     mp = mass_properties(design)
     chain = ["outer_gimbal", "middle_gimbal", "inner_gimbal", "test_package"]
     return [sum(mp[name].mass for name in chain[i:]) for i in range(3)]
+
+
+def _estimator_params(design: Design, i: int, inertia: float, sensor, drive) -> EstimatorParams:
+    """Kalman estimator of axis ``i`` from the noise budgets and the design's weights."""
+    t = design.simulation.servo_period
+    est = design.estimator
+    sensor_variance = sensor.noise_rms**2 + sensor.resolution**2 / 12.0
+    return EstimatorParams.design(
+        t,
+        inertia,
+        est.kind,
+        max(drive.noise_rms**2, 1e-30) * est.process_noise_scale[i],
+        max(sensor_variance, 1e-30) * est.measurement_noise_scale[i],
+        (est.disturbance_rate_noise[i] ** 2) * t,
+    )
+
+
+def retuned_model(model: TableModel, design: Design) -> TableModel:
+    """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
+    ``estimator`` sections; every other section must be ``model``'s)."""
+    axes = tuple(
+        dataclasses.replace(
+            ax,
+            servo=ServoParams.from_design(design, ax.index, ax.inertia),
+            estimator=_estimator_params(design, ax.index, ax.inertia, ax.sensor, ax.drive),
+        )
+        for ax in model.axes
+    )
+    return dataclasses.replace(model, design=design, axes=axes)
+
+
+def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] = ()) -> None:
+    """Give the built ``table`` (and its scalar-converted copies ``converted``) the servo and
+    estimator coefficients of ``model`` in place, without building a new Diagram (Python
+    systems are not freed by pydrake, so rebuilding per candidate would leak).
+
+    The estimator kinds (state sizes) must not change."""
+    for axis, old in zip(model.axes, table.model.axes, strict=True):
+        if axis.estimator.kind != old.estimator.kind:
+            raise ValueError("retune cannot change the estimator kind; build a new Diagram")
+        n = axis.name
+        for root in (table.diagram, *converted):
+            servo = root.GetSubsystemByName(f"{n} axis servo")
+            AxisServo.update_coefficients(servo.GetSubsystemByName(f"{n} servo G_p, G_R"), axis.servo)
+            AxisEstimator.update_coefficients(servo.GetSubsystemByName(f"{n} state estimator (l1, l2)"), axis.estimator)
+        double = table.axes[axis.index]
+        double.GetSubsystemByName(f"{n} servo G_p, G_R").params = axis.servo
+        double.GetSubsystemByName(f"{n} state estimator (l1, l2)").params = axis.estimator
+    table.model = model
 
 
 def table_model(design: Design) -> TableModel:
@@ -155,7 +208,7 @@ def table_model(design: Design) -> TableModel:
     phase_rng = np.random.default_rng(design.rate_budget.phase_seed)
     psi1, psi2, psi3 = phase_rng.uniform(0.0, 2 * math.pi, 3)
     inertias = axis_inertias(design)
-    masses = _supported_masses(design)
+    masses = supported_masses(design)
     component_rng = np.random.default_rng(design.simulation.seed)
     axes = []
     for i, name in enumerate(AXIS_NAMES):
@@ -176,16 +229,7 @@ def table_model(design: Design) -> TableModel:
                 else OpticalEncoderParams.from_design(design, component_rng)
             )
             drive = MotorDriveParams.from_design(design, component_rng)
-        sensor_variance = sensor.noise_rms**2 + sensor.resolution**2 / 12.0
-        est = design.estimator
-        estimator = EstimatorParams.design(
-            t,
-            float(inertias[i]),
-            est.kind,
-            max(drive.noise_rms**2, 1e-30) * est.process_noise_scale,
-            max(sensor_variance, 1e-30) * est.measurement_noise_scale,
-            (est.disturbance_rate_noise**2) * t,
-        )
+        estimator = _estimator_params(design, i, float(inertias[i]), sensor, drive)
         bearing_kind = design.bearing.type
         bearing = (
             MagneticBearingParams.from_design(design, i, masses[i], component_rng)
@@ -217,8 +261,12 @@ def table_model(design: Design) -> TableModel:
     )
 
 
-def build_axis_servo(axis: AxisModel) -> Diagram:
-    """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``."""
+def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> Diagram:
+    """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``.
+
+    ``loop_break``: the drive's torque command is the servo's plus an extra input
+    ``torque_injection`` (N m), the point where the loop is broken for its stability margins.
+    """
     builder = DiagramBuilder()
     n = axis.name
     sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
@@ -249,7 +297,13 @@ def build_axis_servo(axis: AxisModel) -> Diagram:
     builder.Connect(servo.GetOutputPort("compensation_torque"), estimator.GetInputPort("compensation_torque"))
     for signal in ("estimated_angle", "estimated_rate", "estimated_disturbance"):
         builder.Connect(estimator.GetOutputPort(signal), servo.GetInputPort(signal))
-    builder.Connect(servo.GetOutputPort("torque_command"), drive.GetInputPort("torque_command"))
+    if loop_break:
+        injection = builder.AddNamedSystem(f"{n} loop break (margins)", Adder(2, 1))
+        builder.Connect(servo.GetOutputPort("torque_command"), injection.get_input_port(0))
+        builder.ExportInput(injection.get_input_port(1), "torque_injection")
+        builder.Connect(injection.get_output_port(), drive.GetInputPort("torque_command"))
+    else:
+        builder.Connect(servo.GetOutputPort("torque_command"), drive.GetInputPort("torque_command"))
     builder.Connect(bearing.GetOutputPort("drag_torque"), friction.get_input_port(0))
     builder.Connect(rings.GetOutputPort("friction_torque"), friction.get_input_port(1))
 
@@ -301,7 +355,8 @@ def build_table_diagram(
     at the servo period, scaled by their rms, seeded by ``seed``, default ``simulation.seed``);
     the unbalance feedforward and loggers (every
     ``log_period``, default the servo period) are added. ``mode="analysis"``: the per-axis
-    inputs ``<axis>_<input>`` (commands, noises, feedforward) are exported instead.
+    inputs ``<axis>_<input>`` (commands, noises, feedforward, and the loop-break injection at
+    the drive's torque command) are exported instead.
     """
     design = model.design
     t = design.simulation.servo_period
@@ -330,7 +385,7 @@ def build_table_diagram(
 
     axes = []
     for i, axis in enumerate(model.axes):
-        servo = builder.AddSystem(build_axis_servo(axis))
+        servo = builder.AddSystem(build_axis_servo(axis, loop_break=mode == "analysis"))
         axes.append(servo)
         builder.Connect(state_split.get_output_port(i), servo.GetInputPort("true_angle"))
         builder.Connect(state_split.get_output_port(3 + i), servo.GetInputPort("true_rate"))
@@ -407,6 +462,7 @@ def build_table_diagram(
                 "sensor_noise",
                 "torque_noise",
                 "torque_feedforward",
+                "torque_injection",
             ):
                 builder.ExportInput(servo.GetInputPort(name), f"{axis.name}_{name}")
         builder.ExportOutput(gimbals.GetOutputPort("state"), "state")
@@ -431,7 +487,7 @@ def build_table_diagram(
     )
 
 
-def _steady_friction(axis: AxisModel, rate: float) -> float:
+def steady_joint_friction(axis: AxisModel, rate: float) -> float:
     """Joint friction torque (N m) at a steady rate: bearing drag plus ring friction."""
     rings = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
     if axis.bearing_kind == "magnetic":
@@ -458,17 +514,23 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
         i, n = axis.index, axis.name
         angle, rate = float(angles[i]), float(rates[i])
         # The integral holds what the feedforward leaves: friction and the unbalance residual.
-        torque = -_steady_friction(axis, rate) - (1.0 - fraction) * gravity[i]
+        torque = -steady_joint_friction(axis, rate) - (1.0 - fraction) * gravity[i]
         true_angle = angle
         p = axis.servo
         estimator = servo.GetSubsystemByName(f"{n} state estimator (l1, l2)")
-        estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
         controller = servo.GetSubsystemByName(f"{n} servo G_p, G_R")
-        controller.set_integral(
-            context,
-            torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300)),
-            torque - fraction * gravity[i],
-        )
+        if p.integral_compensates:
+            estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
+            controller.set_integral(
+                context,
+                torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300)),
+                torque - fraction * gravity[i],
+            )
+        else:
+            # Three-state: the disturbance estimate carries the load, the integral rests at 0;
+            # the model torque (applied less the feedforward) is ``torque``, balanced by it.
+            estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
+            controller.set_integral(context, 0.0, -fraction * gravity[i])
 
         def system_and_context(label, servo=servo):
             system = servo.GetSubsystemByName(label)
@@ -510,6 +572,7 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
                 "sensor_noise": 0.0,
                 "torque_noise": 0.0,
                 "torque_feedforward": -fraction * float(gravity[axis.index]),
+                "torque_injection": 0.0,
             }
             for name, value in values.items():
                 diagram.GetInputPort(f"{axis.name}_{name}").FixValue(context, [value])

@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from scipy import linalg
 
-from ttdesign.diagram import TableDiagram, TableModel, build_table_diagram, set_operating_point
+from ttdesign.diagram import TableDiagram, TableModel, build_table_diagram, retune, set_operating_point
 
 __all__ = [
     "LinearModel",
@@ -32,6 +32,8 @@ __all__ = [
     "MarginalModeError",
     "linearize_table",
     "jacobians",
+    "discrete_lyapunov",
+    "simulate_linear",
     "stable_part",
     "impulse_response",
     "l1_gain",
@@ -76,9 +78,11 @@ class LinearModel:
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         n = self.A.shape[0]
         out = np.empty((omega.size, self.C.shape[0], self.B.shape[1]), dtype=complex)
-        for k, w in enumerate(omega):
-            z = np.exp(1j * w * self.period)
-            out[k] = self.C @ np.linalg.solve(z * np.eye(n) - self.A, self.B) + self.D
+        eye = np.eye(n)
+        for start in range(0, omega.size, 64):  # batched solves, bounded memory
+            z = np.exp(1j * omega[start : start + 64] * self.period)
+            x = np.linalg.solve(z[:, None, None] * eye - self.A, np.broadcast_to(self.B, (z.size, *self.B.shape)))
+            out[start : start + z.size] = self.C @ x + self.D
         return out
 
     def spectral_radius(self) -> float:
@@ -118,6 +122,10 @@ class Linearizer:
         ]
         self._n = sum(self._sizes)
         self._m = sum(p.size() for p in inputs)
+
+    def retune(self, model: TableModel) -> None:
+        """Give the Diagram (and its AutoDiff copy) the servo and estimator of ``model``."""
+        retune(self.table, model, [self._ad])
 
     def at(self, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
         """The linear model at the steady operating point (``angles`` rad, ``rates`` rad/s)."""
@@ -219,6 +227,71 @@ def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[
     """The linear model of the whole table at the steady operating point (``angles`` rad,
     ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
     return Linearizer(build_table_diagram(model, mode="analysis")).at(angles, rates)
+
+
+def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> np.ndarray:
+    """The stationary covariance ``P = sum_k A^k Q A^k^T`` (``A P A^T - P + Q = 0``) of a stable
+    discrete system, by Smith's doubling (``P <- P + A^k P A^k^T``, ``A^k <- A^2k``).
+
+    Every step adds a positive semidefinite term, so the small angle block of a state that
+    mixes N m and rad keeps its accuracy: here it agrees with the summed squared impulse
+    response to 1e-12, where a Bartels-Stewart solve (Drake's RealDiscreteLyapunovEquation)
+    was off by up to 7e-4. Raises ``ValueError`` when ``A`` is too close to the unit circle
+    for ``max_doublings`` (2^64 steps) to converge.
+    """
+    p = np.array(q, dtype=float)
+    power = np.array(a, dtype=float)
+    scale = max(float(np.abs(p).max()), 1e-300)
+    for _ in range(max_doublings):
+        term = power @ p @ power.T
+        p = p + term
+        power = power @ power
+        if float(np.abs(term).max()) <= 1e-17 * scale and float(np.abs(power).max()) < 1e-8:
+            return 0.5 * (p + p.T)
+        scale = max(float(np.abs(p).max()), scale)
+    raise ValueError("discrete Lyapunov sum did not converge: a mode is on or too near the unit circle")
+
+
+def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
+    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs).
+
+    Lifted by blocks of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few
+    hundred matrix products instead of one Python step per sample.
+    """
+    a, b, c, d = model.A, model.B, model.C, model.D
+    n, m = a.shape[0], b.shape[1]
+    steps = inputs.shape[0]
+    # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
+    obs = np.empty((block, c.shape[0], n))
+    power = np.eye(n)
+    for i in range(block):
+        obs[i] = c @ power
+        power = a @ power
+    a_block = power
+    markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
+    toeplitz = np.zeros((block, c.shape[0], block, m))
+    for i in range(block):
+        toeplitz[i, :, i] = d
+        for j in range(i):
+            toeplitz[i, :, j] = markov[i - 1 - j]
+    reach = np.empty((n, block, m))  # A^(block-1-j) B
+    vec = b.copy()
+    for j in range(block - 1, -1, -1):
+        reach[:, j] = vec
+        vec = a @ vec
+    out = np.empty((steps, c.shape[0]))
+    x = np.zeros(n)
+    flat_t = toeplitz.reshape(block * c.shape[0], block * m)
+    flat_r = reach.reshape(n, block * m)
+    for start in range(0, steps, block):
+        u = inputs[start : start + block]
+        size = u.shape[0]
+        if size < block:
+            u = np.vstack([u, np.zeros((block - size, m))])
+        y = obs.reshape(block * c.shape[0], n) @ x + flat_t @ u.ravel()
+        out[start : start + size] = y.reshape(block, c.shape[0])[:size]
+        x = a_block @ x + flat_r @ u.ravel()
+    return out
 
 
 def impulse_response(model: LinearModel, steps: int) -> np.ndarray:

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from ttdesign.tables import Table
 
-__all__ = ["fig3", "fig5", "fig6", "allan", "calibration", "simulation", "simulation_csv"]
+__all__ = ["fig3", "fig5", "fig6", "allan", "calibration", "simulation", "simulation_csv", "tuning_fig6"]
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -181,5 +181,29 @@ def calibration(inductosyn: Table, encoder: Table) -> Figure:
     b.set_title("Optical encoder: multi-head averaging")
     b.grid(True, which="both", alpha=0.3)
     b.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
+    """Fig. 6 for the baseline and the tuned loops: 1-deg rate stability against rate."""
+    labels = [c[: -len("_interval_ppm")] for c in table.columns if c.endswith("_interval_ppm")]
+    rows = table.as_dicts()
+    fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.8), dpi=100, sharey=True)
+    styles = ["o-", "s--", "^:", "d-."]
+    for j, name in enumerate(("outer", "middle", "inner")):
+        data = [r for r in rows if r["axis"] == name]
+        rate = np.array([r["rate_dps"] for r in data])
+        ax = axes[j]
+        for k, label in enumerate(labels):
+            ax.loglog(rate, [r[f"{label}_interval_ppm"] for r in data], styles[k % 4], ms=3, label=label)
+        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        ax.set_title(f"{name} axis")
+        ax.set_xlabel("rate, deg/s")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("rate stability over 1 deg, ppm")
+            ax.legend(fontsize=7)
+    fig.suptitle("Baseline and tuned loops (closed form)")
     fig.tight_layout()
     return fig

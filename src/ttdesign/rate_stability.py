@@ -32,11 +32,10 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from pydrake.math import RealDiscreteLyapunovEquation
 
 from ttdesign.design import Design
-from ttdesign.diagram import TableModel, build_table_diagram, table_model
-from ttdesign.linearize import Linearizer, LinearModel, stable_part
+from ttdesign.diagram import TableModel, build_table_diagram, retuned_model, table_model
+from ttdesign.linearize import Linearizer, LinearModel, discrete_lyapunov, stable_part
 from ttdesign.plant import build_plant
 from ttdesign.pointing import AXIS_NAMES
 from ttdesign.systems.inductosyn import InductosynParams, _orders
@@ -197,7 +196,7 @@ def _source_autocorrelation(model, c: Contribution, lags, index, rate, period):
         return var * np.cos(omega * lags)
     j = model.input_index(s.input)
     b, d = model.B[:, j], model.D[:, j]
-    p = RealDiscreteLyapunovEquation(model.A.T, np.outer(b, b))
+    p = discrete_lyapunov(model.A, np.outer(b, b))
     steps = np.rint(np.abs(lags) / period).astype(int)
     top = int(steps.max()) if steps.size else 0
     # R(0) = c P c' + d d;  R(k) = c A^(k-1) (A P c' + b d), k >= 1, by iteration.
@@ -242,6 +241,13 @@ class RateAnalyzer:
         self.linearizer = Linearizer(self.table)
         self._plant = build_plant(design)
         self._plant_context = self._plant.CreateDefaultContext()
+
+    def retune(self, design: Design) -> None:
+        """Analyse ``design``'s servo and estimator from now on, reusing the built Diagram (the
+        design's other sections must be this analyzer's)."""
+        self.design = design
+        self.model = retuned_model(self.model, design)
+        self.linearizer.retune(retuned_model(self.linearizer.table.model, design))
 
     # -- the sources --------------------------------------------------------------------------
 
@@ -388,6 +394,47 @@ class RateAnalyzer:
         ]
         return stable_part(full.select(inputs, [f"state[{axis}]", f"state[{3 + axis}]"]))
 
+    def interval_ppm(self, axis: int, rate: float) -> float:
+        """The 1-deg interval rate stability (ppm) of :meth:`analyze`, total only: the broadband
+        sources share one Lyapunov equation (their input covariance is diagonal, so the output
+        covariances add) and the harmonics one batched frequency response. For the tuner, which
+        needs the total at many candidates."""
+        check_rate(self.design, rate)
+        interval = self.design.rate_test.interval
+        model = self.linear_model(axis, rate)
+        steps = interval / abs(rate) / model.period
+        sources = self.sources(axis, rate)
+        broadband = [s for s in sources if s.kind == "broadband"]
+        columns = [model.input_index(s.input) for s in broadband]
+        rms = np.array([s.rms for s in broadband])
+        b, d = model.B[:, columns] * rms, model.D[:, columns] * rms
+        p = discrete_lyapunov(model.A, b @ b.T)
+        c = model.C[0]
+        r0 = float(c @ p @ c + d[0] @ d[0])
+        k0 = math.floor(steps)
+        frac = steps - k0
+        radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+
+        def r(k: int) -> float:
+            if radius ** max(k, 1) < 1e-18:
+                return 0.0
+            ak = np.linalg.matrix_power(model.A, k - 1)
+            return float(c @ ak @ (model.A @ p @ c + b @ d[0]))
+
+        r_t = r(k0) if frac == 0.0 else (1 - frac) * r(k0) + frac * r(k0 + 1)
+        variance = 2.0 * (r0 - r_t)
+        harmonics = [s for s in sources if s.kind != "broadband"]
+        if harmonics:
+            h = model.frequency_response(np.array([abs(s.order * rate) for s in harmonics]))
+            for k, source in enumerate(harmonics):
+                if source.kind == "unbalance":
+                    angle = self.unbalance_response(model, axis, rate)[0]
+                else:
+                    angle = h[k, 0, model.input_index(source.input)]
+                var_pos = 0.5 * abs(source.phasor * angle) ** 2
+                variance += 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
+        return math.sqrt(max(variance, 0.0)) / interval * 1e6
+
     def analyze(self, axis: int, rate: float, interval: float | None = None) -> RateResult:
         """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad)."""
         check_rate(self.design, rate)
@@ -402,7 +449,7 @@ class RateAnalyzer:
             b, d = model.B[:, j], model.D[:, j]
             if source.kind == "broadband":
                 if source.input not in lyapunov:
-                    lyapunov[source.input] = RealDiscreteLyapunovEquation(model.A.T, np.outer(b, b))
+                    lyapunov[source.input] = discrete_lyapunov(model.A, np.outer(b, b))
                 p = lyapunov[source.input]
                 var_pos = _broadband_r(model, p, b, d, 0, 0, 0) * source.rms**2
                 var_rate = _broadband_r(model, p, b, d, 1, 1, 0) * source.rms**2

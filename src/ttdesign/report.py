@@ -228,3 +228,28 @@ def write_budget(design: Design, out: str | Path) -> Path:
             write_table(tmp, t)
         atomic_write(tmp / "budget.md", "\n".join(t.to_markdown() for t in tables))
     return Path(out)
+
+
+def write_tuning(design: Design, out: str | Path, max_iterations: int | None = None, progress=None) -> Path:
+    """The tuning study into ``out``: the tuned loops for both estimators, Fig. 6 of the
+    baseline and the tuned loops with the dominant source at each rate, and the tuned designs."""
+    from ttdesign import plots
+    from ttdesign.design import design_to_dict, to_toml
+    from ttdesign.tuning_study import comparison_table, tune_both_estimators, tuning_table, verdict
+
+    tuned = tune_both_estimators(design, max_iterations, progress)
+    summary = tuning_table([r for results, _ in tuned.values() for r in results])
+    designs = {"baseline": design} | {f"tuned_{kind}": d for kind, (_, d) in tuned.items()}
+    comparison = comparison_table(designs)
+    comparison.notes = verdict(comparison)
+    with output_folder(out) as tmp:
+        for t in (summary, comparison):
+            write_table(tmp, t)
+        write_figure(tmp, "tuning_fig6", plots.tuning_fig6(comparison))
+        for kind, (_, d) in tuned.items():
+            atomic_write(tmp / f"tuned_{kind}.toml", to_toml(design_to_dict(d)))
+        atomic_write(
+            tmp / "tuning.md",
+            summary.to_markdown() + "\n" + comparison.to_markdown() + "\n![Fig. 6, tuned](tuning_fig6.png)\n",
+        )
+    return Path(out)

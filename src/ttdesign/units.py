@@ -69,6 +69,9 @@ UNITS: dict[str, tuple[str, float]] = {
     "deg/s": ("rate", DEG),
     "arcsec/s": ("rate", ARCSEC),
     "rpm": ("rate", 2.0 * math.pi / 60.0),
+    # angular acceleration
+    "rad/s^2": ("acceleration", 1.0),
+    "deg/s^2": ("acceleration", DEG),
     # torque
     "N m": ("torque", 1.0),
     "N*m": ("torque", 1.0),

@@ -56,8 +56,17 @@ def kalman_gains(
     q = torque_variance * np.outer(b, b)
     if kind == "three_state":
         q[2, 2] += disturbance_variance
-    r = np.array([[sensor_variance]])
-    p = DiscreteAlgebraicRiccatiEquation(a.T, c[:, None], q, r)
+    # Solved in states scaled by what one sample of torque noise does to each (the angle, rate
+    # and torque entries of Q span 20 orders of magnitude; the disturbance is a torque), and
+    # Q's rank-one part gets 1e-12 on its diagonal so the solver's LDL^T check sees it positive
+    # (Drake aborts the process on a roundoff-negative pivot).
+    sigma = max(np.sqrt(torque_variance), 1e-300)
+    scale = sigma * np.where(np.abs(b) > 0, np.abs(b), 1.0)
+    a_s = a * scale[None, :] / scale[:, None]
+    c_s = c * scale
+    q_s = q / np.outer(scale, scale) + 1e-12 * np.eye(len(b))
+    p_s = DiscreteAlgebraicRiccatiEquation(a_s.T, c_s[:, None], q_s, np.array([[sensor_variance]]))
+    p = p_s * np.outer(scale, scale)
     gain = p @ c / (c @ p @ c + sensor_variance)
     return gain, p
 
@@ -123,25 +132,11 @@ class AxisEstimator(Diagram):
     def __init__(self, params: EstimatorParams):
         super().__init__()
         self.params = params
-        a, b, c = model_matrices(params.period, params.inertia, params.kind)
-        self._a, self._b = a, b
-        gain = np.array(params.gains)
-        ilc = np.eye(params.size) - np.outer(gain, c)
-        pick = np.zeros((3, params.size))
-        pick[: params.size, : params.size] = np.eye(params.size)
+        a, _, _ = model_matrices(params.period, params.inertia, params.kind)
+        self._a = a
         builder = DiagramBuilder()
         inputs = builder.AddNamedSystem("y, u, compensation", Multiplexer(3))
-        model_b = ilc @ b
-        self._filter = builder.AddNamedSystem(
-            "Kalman filter",
-            LinearSystem(
-                ilc @ a,
-                np.column_stack([gain, model_b, -model_b]),
-                pick @ a,
-                np.column_stack([np.zeros(3), pick @ b, -(pick @ b)]),
-                params.period,
-            ),
-        )
+        self._filter = builder.AddNamedSystem("Kalman filter", LinearSystem(*self.coefficients(params), params.period))
         outputs = builder.AddNamedSystem("estimates", Demultiplexer(3, 1))
         builder.Connect(inputs.get_output_port(), self._filter.get_input_port())
         builder.Connect(self._filter.get_output_port(), outputs.get_input_port())
@@ -152,12 +147,39 @@ class AxisEstimator(Diagram):
             builder.ExportOutput(outputs.get_output_port(i), name)
         builder.BuildInto(self)
 
-    def set_estimate(self, context, estimate) -> None:
-        """Make the estimate for the next tick ``estimate`` (angle, rate[, disturbance]) with no
-        torque applied: the posterior state is set one period back along the model."""
+    @staticmethod
+    def coefficients(params: EstimatorParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` of the filter's ``LinearSystem`` for ``params``."""
+        a, b, c = model_matrices(params.period, params.inertia, params.kind)
+        gain = np.array(params.gains)
+        ilc = np.eye(params.size) - np.outer(gain, c)
+        pick = np.zeros((3, params.size))
+        pick[: params.size, : params.size] = np.eye(params.size)
+        model_b = ilc @ b
+        return (
+            ilc @ a,
+            np.column_stack([gain, model_b, -model_b]),
+            pick @ a,
+            np.column_stack([np.zeros(3), pick @ b, -(pick @ b)]),
+        )
+
+    @classmethod
+    def update_coefficients(cls, estimator: Diagram, params: EstimatorParams) -> None:
+        """Set the gains of a built ``estimator`` (this class, or its scalar-converted copy) to
+        ``params`` in place (same kind, period and inertia)."""
+        a, b, c, d = cls.coefficients(params)
+        estimator.GetSubsystemByName("Kalman filter").UpdateCoefficients(
+            A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0])
+        )
+
+    def set_estimate(self, context, estimate, model_torque: float = 0.0) -> None:
+        """Make the estimate for the next tick ``estimate`` (angle, rate[, disturbance]) when
+        the model torque ``u`` (N m; applied less compensation) acts over the last period: the
+        posterior is set one period back along the model, ``x = A^-1 (estimate - B u)``."""
         x = np.asarray(estimate, dtype=float)[: self.params.size]
+        _, b, _ = model_matrices(self.params.period, self.params.inertia, self.params.kind)
         sub = self._filter.GetMyMutableContextFromRoot(context)
-        sub.get_mutable_discrete_state(0).SetFromVector(np.linalg.solve(self._a, x))
+        sub.get_mutable_discrete_state(0).SetFromVector(np.linalg.solve(self._a, x - b * model_torque))
 
     def posterior(self, context) -> np.ndarray:
         """The posterior estimate of the previous tick, held in the root ``context``."""

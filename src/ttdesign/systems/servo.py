@@ -43,7 +43,9 @@ __all__ = [
 @dataclasses.dataclass(frozen=True)
 class ServoParams:
     """Servo gains (rad/s) and the model inertia J (kg m^2); ``peak_torque`` limits the
-    integrator (anti-windup)."""
+    integrator (anti-windup). ``integral_compensates``: the integral term is reported as
+    compensation (two-state estimator); with a three-state estimator the estimated disturbance
+    carries the constant load and the compensation is the feedforward alone."""
 
     period: float
     inertia: float
@@ -51,6 +53,7 @@ class ServoParams:
     rate_gain: float
     integral_gain: float
     peak_torque: float
+    integral_compensates: bool = True
 
     @classmethod
     def from_design(cls, design: Design, axis: int, inertia: float) -> ServoParams:
@@ -63,6 +66,7 @@ class ServoParams:
             two_pi * s.rate_bandwidth[axis],
             two_pi * s.integral_corner[axis],
             design.motor.peak_torque,
+            design.estimator.kind == "two_state",
         )
 
     def gains(self) -> np.ndarray:
@@ -87,7 +91,11 @@ class AxisServo(Diagram):
     from state): the part of the last period's command that cancels what the estimator's model
     leaves out, the integral term ``J w_r w_i integral`` (constant drag, residual unbalance)
     plus the unbalance feedforward. The estimator takes it off the applied torque, so a constant
-    drag does not bias its estimates. The drive limits the torque; the integral is not clamped.
+    drag does not bias its estimates. With a three-state estimator (``integral_compensates``
+    false) the compensation is the feedforward alone: the estimator's disturbance state then
+    takes the constant load (had it also been told the integral's torque, the two would cancel
+    and leave the integral uncontrolled, an unstable loop). The drive limits the torque; the
+    integral is not clamped.
     """
 
     INPUTS = (
@@ -102,26 +110,14 @@ class AxisServo(Diagram):
     def __init__(self, params: ServoParams):
         super().__init__()
         self.params = params
-        wp, wr, wi, j = params.gains()
-        # Rate error e = [w_p, 1, -w_p, -1, 0, 0] . inputs; I+ = I + T e;
-        # torque = J w_r (e + w_i I) - disturbance + feedforward;
-        # compensation+ = J w_r w_i I + feedforward (output one period later).
-        e = np.array([[wp, 1.0, -wp, -1.0, 0.0, 0.0]])
-        d = j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, -1.0, 1.0]])
-        kint = j * wr * wi
+        loop, hold = self.coefficients(params)
         builder = DiagramBuilder()
         inputs = builder.AddNamedSystem("inputs", Multiplexer(len(self.INPUTS)))
-        self._loop = builder.AddNamedSystem(
-            "G_p, G_R", LinearSystem(np.eye(1), params.period * e, np.array([[kint]]), d, params.period)
-        )
+        self._loop = builder.AddNamedSystem("G_p, G_R", LinearSystem(*loop, params.period))
         # compensation+ = J w_r w_i I + feedforward = torque - J w_r e + disturbance, held one
         # period (state output, no feedthrough: it closes no algebraic loop with the estimator).
         hold_inputs = builder.AddNamedSystem("torque and inputs", Multiplexer(1 + len(self.INPUTS)))
-        hold_b = np.hstack([[[1.0]], -j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]])])
-        self._hold = builder.AddNamedSystem(
-            "compensation, last period",
-            LinearSystem(np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(self.INPUTS))), params.period),
-        )
+        self._hold = builder.AddNamedSystem("compensation, last period", LinearSystem(*hold, params.period))
         builder.Connect(inputs.get_output_port(), self._loop.get_input_port())
         builder.Connect(self._loop.get_output_port(), hold_inputs.get_input_port(0))
         builder.Connect(hold_inputs.get_output_port(), self._hold.get_input_port())
@@ -132,12 +128,41 @@ class AxisServo(Diagram):
         builder.ExportOutput(self._hold.get_output_port(), "compensation_torque")
         builder.BuildInto(self)
 
+    @classmethod
+    def coefficients(cls, params: ServoParams) -> tuple[tuple, tuple]:
+        """``(A, B, C, D)`` of the loop and of the compensation hold for ``params``."""
+        wp, wr, wi, j = params.gains()
+        # Rate error e = [w_p, 1, -w_p, -1, 0, 0] . inputs; I+ = I + T e;
+        # torque = J w_r (e + w_i I) - disturbance + feedforward;
+        # compensation+ = J w_r w_i I + feedforward (output one period later), or the
+        # feedforward alone.
+        e = np.array([[wp, 1.0, -wp, -1.0, 0.0, 0.0]])
+        d = j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, -1.0, 1.0]])
+        loop = (np.eye(1), params.period * e, np.array([[j * wr * wi]]), d)
+        if params.integral_compensates:
+            hold_b = np.hstack([[[1.0]], -j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]])])
+        else:
+            hold_b = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+        hold = (np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(cls.INPUTS))))
+        return loop, hold
+
+    @classmethod
+    def update_coefficients(cls, servo: Diagram, params: ServoParams) -> None:
+        """Set the gains of a built servo ``servo`` (this class, or its scalar-converted copy)
+        to ``params`` in place (same period and sizes)."""
+        loop, hold = cls.coefficients(params)
+        for name, (a, b, c, d) in (("G_p, G_R", loop), ("compensation, last period", hold)):
+            servo.GetSubsystemByName(name).UpdateCoefficients(
+                A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0])
+            )
+
     def set_integral(self, context, value: float, compensation: float | None = None) -> None:
         """Set the rate-error integral (rad) and the last compensation (N m; default: the
-        integral's torque) in the root ``context``."""
+        integral's torque, or zero when the integral is not compensation) in the root
+        ``context``."""
         p = self.params
         if compensation is None:
-            compensation = p.inertia * p.rate_gain * p.integral_gain * value
+            compensation = p.inertia * p.rate_gain * p.integral_gain * value if p.integral_compensates else 0.0
         self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
         self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
 

@@ -1,0 +1,163 @@
+"""Servo and estimator tuning: better than the baseline, margins that hold when recomputed
+another way, the closed form of the tuned loop against its simulation, an impossible goal."""
+
+import cmath
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ttdesign import units
+from ttdesign.cli import main
+from ttdesign.design import load_design
+from ttdesign.diagram import axis_inertias
+from ttdesign.linearize import LinearModel, stable_part
+from ttdesign.rate_stability import RateAnalyzer, simulate_point
+from ttdesign.tuning import LoopGains, gains_of, loop_margins, loop_model, peak_torque, tune_axis, with_gains
+
+DEG = units.DEG
+INNER = 2
+
+
+def _closed_loop_radius(model: LinearModel, gain: complex) -> float:
+    """Spectral radius of the loop with its gain multiplied by ``gain`` (complex: a phase
+    rotation), closed through the injection: ``d = (gain - 1) c`` makes the drive see
+    ``gain * c``. Eigenvalues of the state matrix, no frequency response involved."""
+    g = gain - 1.0
+    d = complex(model.D[0, 0])
+    a = model.A + np.outer(model.B[:, 0], model.C[0]) * (g / (1.0 - g * d))
+    return float(np.abs(np.linalg.eigvals(a)).max())
+
+
+def _loop(design, axis, rate):
+    return loop_model(RateAnalyzer(design).linearizer, design, axis, rate)
+
+
+@pytest.fixture(scope="module")
+def tuned(design):
+    return tune_axis(design, INNER, max_iterations=25)
+
+
+def test_margins_are_where_the_closed_loop_poles_reach_the_unit_circle(design):
+    """The frequency-domain margins of the baseline outer loop, checked by eigenvalues: just
+    inside each margin the closed loop is stable, just beyond it a pole is outside."""
+    model = _loop(design, 0, design.rate_test.rate_min)
+    m = loop_margins(model)
+    lower = 10 ** (-m.lower_gain_margin_db / 20)
+    upper = 10 ** (m.upper_gain_margin_db / 20)
+    assert _closed_loop_radius(model, lower * 1.01) < 1 < _closed_loop_radius(model, lower * 0.99)
+    assert _closed_loop_radius(model, upper * 0.99) < 1 < _closed_loop_radius(model, upper * 1.01)
+    pm = math.radians(m.phase_margin_deg)
+    inside = [_closed_loop_radius(model, cmath.exp(s * 0.99j * pm)) for s in (1, -1)]
+    beyond = [_closed_loop_radius(model, cmath.exp(s * 1.01j * pm)) for s in (1, -1)]
+    assert max(inside) < 1 < max(beyond)
+    # The baseline (2/8/0.5 Hz, Kalman weights 1) has only 3.6 dB of gain reduction on the
+    # heavy outer axis: why the tuner has the margins as constraints.
+    assert m.gain_margin_db < design.tuning.gain_margin_db
+
+
+def test_peak_torque_settles_to_inertia_times_acceleration(design):
+    """Late in the acceleration the torque is J a (J from Drake's mass matrix) plus what holds
+    the axis; the peak adds the loop's overshoot on top."""
+    analyzer = RateAnalyzer(design)
+    a = design.tuning.max_acceleration[INNER]
+    j = axis_inertias(design)[INNER]
+    hold = peak_torque(analyzer.linearizer, analyzer, INNER, 0.0)
+    peak = peak_torque(analyzer.linearizer, analyzer, INNER, a)
+    assert j * a + hold <= peak <= 1.5 * j * a + hold
+    doubled = peak_torque(analyzer.linearizer, analyzer, INNER, 2 * a)
+    assert doubled - hold == pytest.approx(2 * (peak - hold), rel=1e-9)  # linear in a
+
+
+def test_tuned_loop_beats_the_baseline(tuned):
+    assert tuned.solver in ("SNOPT", "IPOPT")
+    assert tuned.after.worst_ppm < 0.2 * tuned.before.worst_ppm  # 17.8 ppm before
+    # Re-evaluated from scratch with the tuned design file values, the same objective.
+    analyzer = RateAnalyzer(tuned.design)
+    from ttdesign.rate_stability import sweep_rates
+
+    worst = max(analyzer.analyze(INNER, r).interval_ppm for r in sweep_rates(tuned.design))
+    assert worst == pytest.approx(tuned.after.worst_ppm, rel=1e-6)
+
+
+def test_tuned_margins_hold_when_recomputed_from_the_diagram(tuned):
+    """At three rates across the range, by eigenvalues of the freshly linearized Diagram: the
+    loop stays stable for every gain within +-6 dB and every phase shift within +-45 deg."""
+    design = tuned.design
+    gm = 10 ** (design.tuning.gain_margin_db / 20)
+    pm = design.tuning.phase_margin
+    for rate in (design.rate_test.rate_min, 1.0 * DEG, design.rate_test.rate_max):
+        model = _loop(design, INNER, rate)
+        for k in np.geomspace(1 / gm, gm, 13):
+            assert _closed_loop_radius(model, k) < 1.0, (rate, k)
+        for phi in np.linspace(-pm, pm, 13):
+            assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate, phi)
+    assert tuned.after.crossover_hz <= design.bearing.magnetic.natural_frequency / design.tuning.bandwidth_factor
+    assert tuned.after.peak_torque <= design.motor.peak_torque
+
+
+def test_tuned_loop_simulation_agrees_with_its_closed_form(tuned):
+    """64 deg/s, every source: 1 deg is 16 servo periods, a batch one revolution."""
+    design = tuned.design
+    rate = 64.0 * DEG
+    closed = RateAnalyzer(design).analyze(INNER, rate)
+    _, _, interval_var = closed.coherent_totals()
+    sim = simulate_point(design, INNER, rate, 4 * 5.625, batches=4)
+    closed_ppm = math.sqrt(interval_var) / design.rate_test.interval * 1e6
+    assert abs(closed_ppm - sim.interval_ppm) <= sim.interval_ppm_ci, (closed_ppm, sim.interval_ppm)
+
+
+def test_retuned_analyzer_equals_a_fresh_build(design):
+    gains = LoopGains(1.0, 12.0, 2.0, 100.0)
+    changed = with_gains(design, INNER, gains)
+    reused = RateAnalyzer(design)
+    reused.retune(changed)
+    fresh = RateAnalyzer(changed)
+    for rate in (1e-3 * DEG, 3.0 * DEG, 150.0 * DEG):
+        assert reused.analyze(INNER, rate).interval_ppm == fresh.analyze(INNER, rate).interval_ppm
+        assert reused.interval_ppm(INNER, rate) == pytest.approx(fresh.analyze(INNER, rate).interval_ppm, rel=1e-6)
+    assert gains_of(changed, INNER) == gains
+
+
+def test_impossible_goal_names_what_binds_and_writes_the_design(tmp_path, capsys):
+    out = tmp_path / "tuned.toml"
+    args = ["tune", "--axis", "inner", "--goal", "0.01", "--max-iterations", "3", "--json", "--quiet"]
+    code = main([*args, "--write", str(out)])
+    captured = capsys.readouterr()
+    assert code == 1
+    result = json.loads(captured.out)
+    inner = result["axes"]["inner"]
+    assert not result["goal_met"] and inner["worst_interval_ppm_after"] < inner["worst_interval_ppm_before"]
+    for key in (
+        "gain_margin_db",
+        "phase_margin_deg",
+        "solver",
+        "worst_interval_ppm_before",
+        "worst_interval_ppm_after",
+    ):
+        assert key in inner
+    message = captured.err.strip().splitlines()[-1]
+    assert "goal 0.01 ppm not reached" in message and "best" in message and "binding" in message
+    assert f"{inner['worst_interval_ppm_after']:.4g} ppm" in message
+    written = load_design(out)
+    assert gains_of(written, INNER).rate_bandwidth_hz == pytest.approx(inner["gains"]["rate_bandwidth_hz"])
+
+
+def test_bad_goal_is_a_usage_error(capsys):
+    assert main(["tune", "--goal", "-1"]) == 2
+    assert "--goal" in capsys.readouterr().err
+
+
+def test_stable_part_of_the_loop_drops_only_unreached_modes(design):
+    """The loop model keeps every mode the injection reaches (its frequency response equals the
+    unreduced one)."""
+    analyzer = RateAnalyzer(design)
+    rates = [0.0, 0.0, 0.0]
+    rates[INNER] = design.rate_test.rate_min
+    full = analyzer.linearizer.at(list(design.rate_test.hold_angles), rates)
+    sel = full.select(["inner_torque_injection"], ["inner_torque_command"])
+    omega = 2 * math.pi * np.array([0.01, 1.0, 30.0])
+    np.testing.assert_allclose(
+        stable_part(sel).frequency_response(omega), sel.frequency_response(omega), rtol=1e-8, atol=0
+    )
