@@ -161,3 +161,17 @@ def test_stable_part_of_the_loop_drops_only_unreached_modes(design):
     np.testing.assert_allclose(
         stable_part(sel).frequency_response(omega), sel.frequency_response(omega), rtol=1e-8, atol=0
     )
+
+
+def test_tuned_design_stays_in_the_box_and_loads_again(tuned):
+    """The tuned loop is inside the search box (and so inside the design file's allowed
+    ranges): a design written by `ttdesign tune --write` loads again unchanged."""
+    from ttdesign.design import design_from_dict, design_to_dict
+    from ttdesign.tuning import SEARCH_BOX
+
+    gains = gains_of(tuned.design, INNER)
+    for name in gains.names():
+        lo, hi = SEARCH_BOX[name]
+        assert lo <= getattr(gains, name) <= hi, name
+    again = design_from_dict(design_to_dict(tuned.design))
+    assert gains_of(again, INNER).vector() == pytest.approx(gains.vector(), rel=1e-12, abs=1e-12)

@@ -694,6 +694,9 @@ def tune_axis(
         for x_new in (answer, problem.best_feasible(active, limits)):
             if x_new is None:
                 continue
+            # Inside the box, also the schema's: the solver's bound tolerance and the finite
+            # differences step just past it, and a written design must load again.
+            x_new = np.clip(x_new, lo, hi)
             candidate = problem.evaluate(x_new, all_rates)
             if _merit(candidate, limits) < _merit(problem.evaluate(x_best, all_rates), limits):
                 x_best = x_new
