@@ -1,0 +1,167 @@
+"""Map independent tasks over a local process pool or a Dask cluster, results in task order.
+
+Nothing here knows about test tables: :func:`map_tasks` applies a top-level (picklable)
+function to each task, and :func:`task_seeds` gives each task its own random seed so that a
+result depends only on the seed and the number of tasks, never on where the tasks ran.
+
+- ``scheduler=None``: a local :class:`concurrent.futures.ProcessPoolExecutor` (or the calling
+  process itself when there is one task or one worker).
+- ``scheduler="tcp://host:port"``: the Dask scheduler at that address (``pip install
+  ttdesign[dask]``); every worker must have ttdesign installed.
+
+A script that uses the local pool must guard its entry point with ``if __name__ ==
+"__main__":``, because the worker processes are started with ``spawn`` and import it.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DEFAULT_TIMEOUT", "SchedulerError", "available_cpus", "iter_tasks", "map_tasks", "task_seeds"]
+
+#: Seconds to wait for a Dask scheduler to answer before giving up.
+DEFAULT_TIMEOUT = 10.0
+
+# Worker processes are started with "spawn": a fresh interpreter that imports only what the
+# task needs. "fork" copies the parent as it is, including pydrake's and OpenBLAS's thread
+# pools and any lock another thread holds at that instant, and the child can hang on such a
+# lock. "forkserver" is safe as well, but it is POSIX-only and its server is one shared
+# per-interpreter state (with its own preload list); "spawn" works the same on Linux, macOS
+# and Windows and costs about one interpreter start plus the numpy import per worker, which is
+# small against tasks that each take tens of milliseconds or more.
+_MP_CONTEXT = "spawn"
+
+
+class SchedulerError(RuntimeError):
+    """The requested scheduler cannot be used: Dask is not installed or the address does not answer."""
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (the affinity mask where the OS has one), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def task_seeds(seed: int, count: int) -> list[int]:
+    """``count`` independent 128-bit seeds, one per task, from ``numpy.random.SeedSequence(seed).spawn``.
+
+    Seed i depends only on ``seed`` and i (the first k seeds are the same for any ``count >=
+    k``), so a task's random stream does not depend on which process or machine runs it.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
+        raise ValueError(f"count must be an integer >= 0, got {count!r}")
+    children = np.random.SeedSequence(int(seed)).spawn(int(count))
+    return [int.from_bytes(child.generate_state(4, dtype=np.uint32).tobytes(), "little") for child in children]
+
+
+def map_tasks(
+    func: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    scheduler: str | None = None,
+    workers: int | None = None,
+    timeout: float = DEFAULT_TIMEOUT,
+) -> list[Any]:
+    """``[func(task) for task in tasks]``, computed in parallel; results in task order.
+
+    ``func`` must be a module-level function and the tasks picklable. ``scheduler=None`` runs a
+    local process pool of ``workers`` processes (default ``min(len(tasks), CPUs)``); with one
+    task or ``workers == 1`` everything runs in the calling process. Otherwise ``scheduler`` is
+    a Dask scheduler address (``tcp://host:port``) and ``workers`` is ignored: the cluster has
+    its own. ``timeout`` (s) bounds the wait for the scheduler to answer.
+
+    Raises :class:`SchedulerError` if Dask is not installed or the scheduler does not answer.
+    """
+    tasks = list(tasks)
+    if scheduler is not None:
+        return _map_dask(func, tasks, scheduler, timeout)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    count = min(len(tasks), available_cpus()) if workers is None else min(len(tasks), int(workers))
+    if count <= 1:
+        return [func(task) for task in tasks]
+    context = multiprocessing.get_context(_MP_CONTEXT)
+    with concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
+        return list(pool.map(func, tasks))
+
+
+def _map_dask(func: Callable[[Any], Any], tasks: list[Any], scheduler: str, timeout: float) -> list[Any]:
+    """Run the tasks on the Dask scheduler at ``scheduler``; clear errors for the usual failures."""
+    try:
+        import distributed  # noqa: F401  (is it installed?)
+        from distributed.comm.addressing import get_address_host_port
+    except ImportError:
+        raise SchedulerError(
+            f"scheduler {scheduler!r} needs Dask distributed, which is not installed: pip install ttdesign[dask]"
+        ) from None
+    if not (isinstance(timeout, (int, float)) and timeout > 0):
+        raise ValueError(f"timeout must be a number of seconds > 0, got {timeout!r}")
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise SchedulerError(f"scheduler must be a Dask address such as tcp://127.0.0.1:8786, got {scheduler!r}")
+    try:  # a malformed address is refused here: a Client built on one fails noisily later
+        get_address_host_port(scheduler)
+    except ValueError as exc:
+        raise SchedulerError(f"scheduler {scheduler!r} is not a valid Dask address: {exc}") from None
+    if not tasks:
+        return []
+    client = _client(scheduler, timeout)
+    try:
+        futures = client.map(func, tasks, pure=False)
+        return list(client.gather(futures))
+    finally:
+        client.close()
+
+
+def _client(scheduler: str, timeout: float):
+    """A Dask client on ``scheduler`` (already checked by :func:`_check_dask`), or a clear error."""
+    import distributed
+
+    try:
+        return distributed.Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(
+            f"Dask scheduler {scheduler} did not answer within {timeout:g} s ({exc}); is it running and reachable?"
+        ) from None
+
+
+def iter_tasks(
+    func: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    scheduler: str | None = None,
+    workers: int | None = None,
+    timeout: float = DEFAULT_TIMEOUT,
+) -> Iterator[tuple[int, Any]]:
+    """Like :func:`map_tasks`, but yields ``(index, result)`` as each task finishes (for a
+    progress bar); the caller puts them back in order."""
+    tasks = list(tasks)
+    if scheduler is not None:
+        _map_dask(func, [], scheduler, timeout)  # the same checks, no work
+        client = _client(scheduler, timeout)
+        try:
+            futures = client.map(func, tasks, pure=False)
+            # In submission order (distributed.as_completed needs a default client, which this
+            # module never installs): the tasks still run concurrently on the cluster.
+            for i, future in enumerate(futures):
+                yield i, future.result()
+        finally:
+            client.close()
+        return
+    count = min(len(tasks), available_cpus()) if workers is None else min(len(tasks), int(workers))
+    if count <= 1:
+        for i, task in enumerate(tasks):
+            yield i, func(task)
+        return
+    context = multiprocessing.get_context(_MP_CONTEXT)
+    with concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
+        futures = {pool.submit(func, task): i for i, task in enumerate(tasks)}
+        for future in concurrent.futures.as_completed(futures):
+            yield futures[future], future.result()
