@@ -96,12 +96,50 @@ def cmd_pointing(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from ttdesign.report import write_pointing_study
+    from pathlib import Path
+
+    from ttdesign.parallel import SchedulerError
+    from ttdesign.report import write_report
 
     design = _design(args)
-    out = write_pointing_study(design, args.out)
-    print(f"wrote {out}/pointing_study.md")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if args.workers is not None and not (1 <= args.workers <= 256):
+        raise UsageError(f"--workers: got {args.workers}; allowed: an integer from 1 to 256")
+    if args.samples is not None and not (1 <= args.samples <= 10_000_000):
+        raise UsageError(f"--samples: got {args.samples}; allowed: an integer from 1 to 10000000")
+    cache = None if args.no_cache else Path(args.cache or out.parent / ".ttdesign-cache")
+    try:
+        folder, summary = write_report(
+            design,
+            out,
+            cache_dir=cache,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            tune=args.tune,
+            progress=not args.quiet,
+            montecarlo_samples=args.samples,
+            montecarlo_seed=args.seed,
+        )
+    except SchedulerError as exc:
+        raise UsageError(f"--scheduler: {exc}") from None
+    failed = [ln["line"] for ln in summary["compliance"] if ln["predicted"] is not None and not _passes(ln)]
+    print(
+        f"wrote {folder}/report.html ({summary['seconds']:.1f} s; computed: {', '.join(summary['computed']) or 'none'};"
+        f" from cache: {', '.join(summary['cached']) or 'none'})"
+    )
+    print(
+        f"Table 10: {len(summary['compliance']) - len(failed)} of {len(summary['compliance'])} lines pass"
+        + (f"; fails: {', '.join(failed)}" if failed else "")
+    )
     return 0
+
+
+def _passes(line: dict) -> bool:
+    from ttdesign.compliance import ComplianceLine
+
+    return ComplianceLine(**line).passed
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
@@ -393,8 +431,20 @@ def build_parser() -> argparse.ArgumentParser:
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
     p_tune.set_defaults(func=cmd_tune)
 
-    p_report = sub.add_parser("report", parents=[common], help="the design report (now: the pointing study)")
+    p_report = sub.add_parser(
+        "report", parents=[common], help="the design report: Table 10 compliance, every table, figure and trade"
+    )
     p_report.add_argument("--out", default="report", metavar="DIR", help="output folder (default: report)")
+    p_report.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run the sections on this Dask scheduler (pip install ttdesign[dask])"
+    )
+    p_report.add_argument("--workers", type=int, help="local worker processes (default: the CPUs)")
+    p_report.add_argument("--tune", action="store_true", help="also tune the loops (adds minutes; cached)")
+    p_report.add_argument("--cache", metavar="DIR", help="result cache (default: .ttdesign-cache beside --out)")
+    p_report.add_argument("--no-cache", action="store_true", help="compute everything, store nothing")
+    p_report.add_argument("--samples", type=int, help="Monte Carlo pointing samples (default 200000)")
+    p_report.add_argument("--seed", type=int, default=None, help="Monte Carlo seed (default 0)")
+    p_report.add_argument("--quiet", action="store_true", help="no progress bar")
     p_report.set_defaults(func=cmd_report)
     return parser
 

@@ -33,6 +33,7 @@ from ttdesign.schema import (
 )
 
 __all__ = [
+    "with_overrides",
     "Design",
     "DesignError",
     "Material",
@@ -460,6 +461,15 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -
         except (OSError, UnicodeDecodeError) as exc:
             raise DesignError(f"design file {path} cannot be read: {exc}") from None
         data = _merge(data, user)
+    for item in overrides:
+        keys, value = parse_override(item)
+        data = _merge(data, _nest(keys, value))
+    return design_from_dict(data)
+
+
+def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
+    """``design`` with the ``KEY=VALUE`` overrides laid over it (the trade studies' variants)."""
+    data = design_to_dict(design)
     for item in overrides:
         keys, value = parse_override(item)
         data = _merge(data, _nest(keys, value))

@@ -12,7 +12,18 @@ from matplotlib.figure import Figure
 
 from ttdesign.tables import Table
 
-__all__ = ["fig3", "fig5", "fig6", "allan", "calibration", "simulation", "simulation_csv", "tuning_fig6"]
+__all__ = [
+    "allan",
+    "calibration",
+    "fig3",
+    "fig5",
+    "fig6",
+    "montecarlo",
+    "simulation",
+    "simulation_csv",
+    "trades",
+    "tuning_fig6",
+]
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -205,5 +216,57 @@ def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
             ax.set_ylabel("rate stability over 1 deg, ppm")
             ax.legend(fontsize=7)
     fig.suptitle("Baseline and tuned loops (closed form)")
+    fig.tight_layout()
+    return fig
+
+
+def montecarlo(histogram: Table, worst_case_arcsec: float, goal_arcsec: float) -> Figure:
+    """Distribution of pointing error with random errors, against the certified worst case."""
+    rows = histogram.as_dicts()
+    lower = np.array([r["lower_arcsec"] for r in rows])
+    upper = np.array([r["upper_arcsec"] for r in rows])
+    counts = np.array([r["count"] for r in rows], dtype=float)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=100)
+    ax.bar(lower, counts / counts.sum(), width=upper - lower, align="edge", color="0.6", label="random errors")
+    ax.axvline(worst_case_arcsec, color="k", lw=1.5, label=f"certified worst case {worst_case_arcsec:.4g}")
+    ax.axvline(goal_arcsec, color="r", lw=1, ls="--", label=f"goal {goal_arcsec:g}")
+    ax.set_xlabel("pointing error, arcsec")
+    ax.set_ylabel("fraction of samples")
+    ax.legend(fontsize=8)
+    ax.set_title("Pointing error, errors and angles drawn at random (Eq. 1-4)")
+    fig.tight_layout()
+    return fig
+
+
+def trades(tables: list[Table]) -> Figure:
+    """Trade overview: certified pointing and worst 1-deg rate stability of each candidate."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.0, 5.0), dpi=100)
+    labels, pointing, rate = [], [], []
+    for t in tables:
+        if "pointing_worst_arcsec" in t.columns:
+            for row in t.as_dicts():
+                labels.append(f"{t.name.removeprefix('trade_')}: {row[t.columns[0]]}")
+                pointing.append(float(row["pointing_worst_arcsec"]))
+        key = next((c for c in t.columns if c.startswith("worst_interval_ppm")), None)
+        if key is not None:
+            for row in t.as_dicts():
+                values = [float(v) for v in str(row[key]).split(" / ")]
+                rate.append((f"{t.name.removeprefix('trade_')}: {row[t.columns[0]]}", values))
+    y = np.arange(len(labels))
+    ax.barh(y, pointing, color="0.5")
+    ax.set_yticks(y, labels, fontsize=7)
+    ax.set_xscale("log")
+    ax.axvline(0.1, color="r", lw=1, label="0.1 arcsec goal")
+    ax.set_xlabel("certified worst-case pointing error, arcsec")
+    ax.legend(fontsize=7)
+    y = np.arange(len(rate))
+    for j, (name, color) in enumerate((("outer", "C0"), ("middle", "C1"), ("inner", "C2"))):
+        bx.barh(y + (j - 1) * 0.27, [v[j] for _, v in rate], height=0.27, color=color, label=name)
+    bx.set_yticks(y, [n for n, _ in rate], fontsize=7)
+    bx.set_xscale("log")
+    bx.axvline(1.0, color="r", lw=1, label="1 ppm goal")
+    bx.set_xlabel("worst 1-deg rate stability over 0.001-200 deg/s, ppm")
+    bx.legend(fontsize=7)
+    fig.suptitle("Trade studies through the pointing and rate models")
     fig.tight_layout()
     return fig

@@ -38,6 +38,40 @@ def sweep_results(design: Design, analyzer: RateAnalyzer | None = None) -> list[
     return analyzer.sweep(sweep_rates(design))
 
 
+def stable_sweep(
+    design: Design, analyzer: RateAnalyzer | None = None
+) -> tuple[list[RateResult], list[tuple[int, float]]]:
+    """Like :func:`sweep_results`, but an operating point where the linearized loop is unstable
+    (e.g. slip rings' falling friction at low rates: stick-slip) is skipped and returned as
+    ``(axis, rate)`` in the second list."""
+    from ttdesign.linearize import MarginalModeError
+
+    analyzer = analyzer or RateAnalyzer(design)
+    results, unstable = [], []
+    for axis in range(3):
+        for rate in sweep_rates(design):
+            try:
+                results.append(analyzer.analyze(axis, float(rate)))
+            except MarginalModeError:
+                unstable.append((axis, float(rate)))
+    return results, unstable
+
+
+def unstable_note(unstable: list[tuple[int, float]]) -> str:
+    """One sentence naming where the linearized loop is unstable."""
+    from ttdesign.diagram import AXIS_NAMES
+
+    parts = []
+    for axis, name in enumerate(AXIS_NAMES):
+        rates = [r for a, r in unstable if a == axis]
+        if rates:
+            parts.append(f"{name} axis at {len(rates)} rates up to {max(rates) / units.DEG:.3g} deg/s")
+    return (
+        "The linearized loop is unstable (no steady rate: stick-slip) on the " + "; ".join(parts) + ":"
+        " those points have no closed-form value and fail the requirement."
+    )
+
+
 def sweep_table(results: list[RateResult], goal_ppm: float = 1.0) -> Table:
     """Fig. 6 as a table: one row per rate and axis, every metric and each source's share."""
     names = [n for n in SOURCE_ORDER if any(c.source.name == n for r in results for c in r.contributions)]

@@ -253,3 +253,279 @@ def write_tuning(design: Design, out: str | Path, max_iterations: int | None = N
             summary.to_markdown() + "\n" + comparison.to_markdown() + "\n![Fig. 6, tuned](tuning_fig6.png)\n",
         )
     return Path(out)
+
+
+# -- the design report (ttdesign report) -----------------------------------------------------
+
+#: Section order in the report.
+REPORT_ORDER = (
+    "compliance",
+    "pointing",
+    "montecarlo",
+    "rate",
+    "fig5",
+    "tuning",
+    "budget",
+    "calibration",
+    "trade_bearings",
+    "trade_transducers",
+    "trade_actuators",
+    "trade_transmission",
+    "trade_structure",
+    "trade_todays_tables",
+)
+#: Longest sections first, so the pool is not left waiting on one at the end.
+_SUBMIT_FIRST = ("tuning", "trade_transmission", "trade_transducers", "budget", "fig5", "trade_actuators")
+
+_CSS = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1250px; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
+caption { font-weight: bold; text-align: left; padding: 0.3em 0; }
+th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: left; }
+th { background: #eee; }
+td.pass { background: #d8f0d8; } td.fail { background: #f6d0d0; font-weight: bold; }
+img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+ul.notes { font-size: 0.85em; color: #444; } p.csv { font-size: 0.8em; }
+nav a { margin-right: 1em; }
+"""
+
+
+def _figures(name: str, result, design: Design) -> dict[str, Figure]:
+    """The figures of one section, drawn from its tables."""
+    from ttdesign import plots, units
+    from ttdesign.paper import reference
+
+    t = result.tables
+    if name == "pointing":
+        by = {x.name: x for x in t}
+        return {
+            "fig3": plots.fig3(by["fig3_series"], by["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
+        }
+    if name == "montecarlo":
+        return {
+            "montecarlo": plots.montecarlo(t[1], result.extra["worst_case_arcsec"], design.pointing.goal / units.ARCSEC)
+        }
+    if name == "rate" and t[0].rows:
+        return {"fig6": plots.fig6(t[0])}
+    if name == "fig5" and len(t) == 3:
+        return {"fig5": plots.fig5(t[0]), "allan": plots.allan(t[2])}
+    if name == "tuning":
+        return {"tuning_fig6": plots.tuning_fig6(t[1])}
+    if name == "calibration":
+        return {"calibration": plots.calibration(t[0], t[1])}
+    return {}
+
+
+def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram: str, meta: dict) -> str:
+    import html as _h
+
+    from ttdesign.sections import SECTIONS
+
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>ttdesign report: {_h.escape(design.name)}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>Design report: {_h.escape(design.name)}</h1>",
+        f"<p>ttdesign {meta['version']}; sections computed {meta['computed']}, from cache {meta['cached']};"
+        f" Monte Carlo seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples.</p>",
+        '<nav><a href="report.md">Markdown</a><a href="design.toml">design.toml</a>'
+        + "".join(f'<a href="#{n}">{_h.escape(n)}</a>' for n in results)
+        + '<a href="#diagram">diagram</a></nav>',
+    ]
+    for name, result in results.items():
+        parts.append(f'<section id="{name}"><h2>{_h.escape(SECTIONS[name].title)}</h2>')
+        for table in result.tables:
+            if table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation"):
+                parts.append(f'<p class="csv">data: <a href="{table.name}.csv">{table.name}.csv</a></p>')
+                continue
+            parts.append(table.to_html(csv_href=f"{table.name}.csv"))
+        for fig in figures.get(name, []):
+            parts.append(f'<figure><img src="{fig}.png" alt="{fig}"><figcaption>{fig}</figcaption></figure>')
+        parts.append("</section>")
+    parts.append('<section id="diagram"><h2>The Drake Diagram (Fig. 4)</h2>')
+    if diagram.endswith(".svg"):
+        parts.append(f'<img src="{diagram}" alt="Diagram of the three-axis table">')
+    else:
+        parts.append(f'<p>Graphviz is not installed; the Diagram as DOT: <a href="{diagram}">{diagram}</a></p>')
+    parts.append("</section></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diagram: str) -> str:
+    from ttdesign.sections import SECTIONS
+
+    out = [f"# Design report: {design.name}", ""]
+    for name, result in results.items():
+        out.append(f"## {SECTIONS[name].title}\n")
+        for table in result.tables:
+            if table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation"):
+                out.append(f"Data: [{table.name}.csv]({table.name}.csv)\n")
+                continue
+            out.append(table.to_markdown())
+        out.extend(f"![{fig}]({fig}.png)\n" for fig in figures.get(name, []))
+    out.append(f"## The Drake Diagram (Fig. 4)\n\n[{diagram}]({diagram})\n")
+    return "\n".join(out)
+
+
+def write_report(
+    design: Design,
+    out: str | Path,
+    cache_dir: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    tune: bool = False,
+    progress: bool = True,
+    montecarlo_samples: int | None = None,
+    montecarlo_seed: int | None = None,
+) -> tuple[Path, dict]:
+    """The design report into folder ``out``: ``report.html`` and ``report.md``, the CSV and
+    Markdown of every table, the figures (PNG, SVG), the Diagram SVG and the design.
+
+    Sections run on a local process pool (``workers``, default the CPUs) or on the Dask
+    scheduler at ``scheduler``; each result is cached in ``cache_dir`` under a key of the
+    design sections it reads, its options and the code, and reused when they are unchanged
+    (``cache_dir=None``: no cache). The folder is assembled in a temporary folder and renamed.
+    Returns the folder and a summary (sections computed and cached, seconds).
+    """
+    import pickle
+    import sys
+    import time
+
+    from tqdm import tqdm
+
+    from ttdesign import __version__, sections
+    from ttdesign.diagram import build_table_diagram, table_model
+    from ttdesign.parallel import iter_tasks
+    from ttdesign.simulate import rate_commands
+
+    start = time.perf_counter()
+    data = design_to_dict(design)
+    fingerprint = sections.code_fingerprint()
+    samples = sections.MONTE_CARLO_SAMPLES if montecarlo_samples is None else montecarlo_samples
+    seed = sections.MONTE_CARLO_SEED if montecarlo_seed is None else montecarlo_seed
+    options: dict[str, dict] = {name: {} for name in REPORT_ORDER}
+    options["montecarlo"] = {"samples": samples, "seed": seed}
+    names = [n for n in REPORT_ORDER if n != "tuning" or tune]
+    cache = Path(cache_dir) if cache_dir is not None else None
+
+    def cache_path(name: str) -> Path | None:
+        if cache is None:
+            return None
+        return cache / f"{name}-{sections.section_key(name, data, options[name], fingerprint)}.pkl"
+
+    def load(name: str):
+        path = cache_path(name)
+        if path is None or not path.exists():
+            return None
+        try:
+            return pickle.loads(path.read_bytes())
+        except Exception:  # a stale or truncated cache entry is recomputed
+            return None
+
+    def store(name: str, result) -> None:
+        path = cache_path(name)
+        if path is not None:
+            atomic_write(path, pickle.dumps(result))
+
+    results: dict[str, Any] = {}
+    computed, cached = [], []
+    bar = tqdm(total=len(names) + 1, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress)
+    # Compliance uses the tuned loop when the report tunes: it runs after the tuning.
+    late = ["compliance"] if tune else []
+    for phase in ([n for n in names if n not in late], late):
+        if "compliance" in phase and "tuning" in results:
+            options["compliance"] = {"tuned_design": results["tuning"].extra["tuned_design"]}
+        todo = []
+        for name in sorted(phase, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST)):
+            hit = load(name)
+            if hit is not None:
+                results[name] = hit
+                cached.append(name)
+                bar.update(1)
+            else:
+                todo.append(name)
+        tasks = [(name, data, options[name]) for name in todo]
+        for i, result in iter_tasks(sections.run_task, tasks, scheduler=scheduler, workers=workers):
+            name = todo[i]
+            results[name] = result
+            computed.append(name)
+            store(name, result)
+            bar.set_postfix_str(name)
+            bar.update(1)
+    results = {n: results[n] for n in names}
+
+    with output_folder(out) as tmp:
+        figures: dict[str, list[str]] = {}
+        for name, result in results.items():
+            for table in result.tables:
+                write_table(tmp, table)
+            for fig_name, fig in _figures(name, result, design).items():
+                write_figure(tmp, fig_name, fig)
+                figures.setdefault(name, []).append(fig_name)
+        trade_names = [n for n in results if n.startswith("trade_")]
+        if trade_names:  # one overview of every trade, after the last trade section
+            from ttdesign import plots
+
+            write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
+            figures.setdefault(trade_names[-1], []).append("trades")
+        table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
+        diagram, _ = write_diagram_svg(table.diagram, tmp / "diagram.svg")
+        diagram_name = Path(diagram).name
+        meta = {
+            "version": __version__,
+            "computed": ", ".join(computed) or "none",
+            "cached": ", ".join(cached) or "none",
+            "montecarlo_seed": seed,
+            "montecarlo_samples": samples,
+        }
+        atomic_write(tmp / "report.html", _html(design, results, figures, diagram_name, meta))
+        atomic_write(tmp / "report.md", _markdown(design, results, figures, diagram_name))
+        atomic_write(tmp / "design.toml", to_toml(data))
+        summary = {
+            "design": design.name,
+            "computed": computed,
+            "cached": cached,
+            "seconds": round(time.perf_counter() - start, 2),
+            "montecarlo": {"seed": seed, "samples": samples},
+            "compliance": results["compliance"].extra["lines"],
+        }
+        write_json(tmp / "summary.json", summary)
+        bar.update(1)
+    bar.close()
+    return Path(out), summary
+
+
+def write_trades(design: Design, out: str | Path) -> Path:
+    """The trade tables (Tables 1, 2, 5-8) and their overview figure into folder ``out``."""
+    from ttdesign import plots
+    from ttdesign.sections import todays_tables
+    from ttdesign.trades import trade_tables
+
+    tables = trade_tables(design, todays_tables())
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        write_figure(tmp, "trades", plots.trades(tables))
+        atomic_write(tmp / "trades.md", "\n".join(t.to_markdown() for t in tables) + "\n![trades](trades.png)\n")
+    return Path(out)
+
+
+def write_montecarlo(
+    design: Design, out: str | Path, samples: int, seed: int, scheduler: str | None = None, workers: int | None = None
+) -> Path:
+    """The Monte Carlo pointing study (random errors and angles against the certified worst case)."""
+    from ttdesign import plots, units
+    from ttdesign.montecarlo import histogram, montecarlo_table, pointing_monte_carlo
+    from ttdesign.sections import histogram_table
+
+    result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
+    hist = histogram_table(*histogram(result))
+    table = montecarlo_table(result)
+    with output_folder(out) as tmp:
+        write_table(tmp, table)
+        write_table(tmp, hist)
+        write_figure(
+            tmp, "montecarlo", plots.montecarlo(hist, result.worst_case_arcsec, design.pointing.goal / units.ARCSEC)
+        )
+    return Path(out)

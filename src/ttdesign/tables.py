@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import html
 import io
 import math
 from collections.abc import Sequence
@@ -58,6 +59,26 @@ class Table:
             lines.append("")
             lines.extend(f"- {note}" for note in self.notes)
         return "\n".join(lines) + "\n"
+
+    def to_html(self, digits: int = 4, csv_href: str | None = None) -> str:
+        """The table as an HTML ``<table>`` with its title, notes and a link to its CSV."""
+        esc = html.escape
+        out = [f'<table id="{esc(self.name)}">', f"<caption>{esc(self.title)}</caption>", "<thead><tr>"]
+        out += [f"<th>{esc(str(c))}</th>" for c in self.columns]
+        out.append("</tr></thead><tbody>")
+        for row in self.rows:
+            cells = []
+            for v in row:
+                text = fmt(v, digits)
+                cls = ' class="fail"' if text == "FAIL" else (' class="pass"' if text == "pass" else "")
+                cells.append(f"<td{cls}>{esc(text)}</td>")
+            out.append("<tr>" + "".join(cells) + "</tr>")
+        out.append("</tbody></table>")
+        if self.notes:
+            out.append('<ul class="notes">' + "".join(f"<li>{esc(n)}</li>" for n in self.notes) + "</ul>")
+        if csv_href:
+            out.append(f'<p class="csv"><a href="{esc(csv_href)}">{esc(csv_href)}</a></p>')
+        return "\n".join(out) + "\n"
 
     def as_dicts(self) -> list[dict[str, Any]]:
         return [dict(zip(self.columns, row, strict=True)) for row in self.rows]

@@ -51,6 +51,8 @@ INCH = 0.0254
 LB_PER_IN = 4.4482216152605 / INCH
 #: One part per million (fraction).
 PPM = 1e-6
+#: One revolution per minute, in rad/s.
+RPM = 2.0 * math.pi / 60.0
 #: Standard gravity, m/s^2.
 G0 = 9.80665
 

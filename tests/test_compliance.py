@@ -1,0 +1,66 @@
+"""Table 10 compliance: one line per requirement, predictions from the component models."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ttdesign import units
+from ttdesign.compliance import compliance, compliance_table
+from ttdesign.pointing import ErrorSet, closed_form_encoders_only, closed_form_wobble_only, from_section, worst_case
+
+A = units.ARCSEC
+
+
+@pytest.fixture(scope="module")
+def lines(design):
+    return {ln.line: ln for ln in compliance(design)}
+
+
+def test_every_table10_line_has_a_numeric_prediction(lines, paper):
+    # Table 10 has 19 numeric entries (the rate range counts twice: its two ends).
+    assert len(paper["table10"]) + 1 == len(lines)
+    required = sorted(v for k, v in paper["table10"].items() if k != "rate_range_dps")
+    required += paper["table10"]["rate_range_dps"]
+    assert sorted(ln.required for ln in lines.values()) == sorted(required)
+    assert all(math.isfinite(ln.predicted) and ln.model for ln in lines.values())
+
+
+def test_pointing_line_within_closed_form_bounds(design, lines):
+    bearing = design.bearing.magnetic
+    peak = lines["encoder position accuracy"].predicted * A
+    _, conv = from_section(design.pointing)
+    orth = worst_case(ErrorSet((0.0,) * 3, bearing.orthogonality, (0.0,) * 3), conv).value
+    parts = [closed_form_encoders_only((peak,) * 3), closed_form_wobble_only(bearing.wobble), orth]
+    assert max(parts) / A <= lines["pointing accuracy"].predicted <= sum(parts) / A * (1 + 1e-6)
+
+
+def test_closed_form_lines(design, lines):
+    ind = design.sensor.inductosyn
+    noise = lines["encoder broadband noise"]
+    # The Inductosyn's drive noise alone equals the requirement; thermal noise adds in quadrature,
+    # so the line fails by 4.5e-6 arcsec: the model keeps that visible.
+    assert noise.predicted * A == pytest.approx(math.hypot(ind.drive_noise, ind.thermal_noise), rel=1e-12)
+    assert not noise.passed and noise.margin == pytest.approx(0.01 - math.hypot(0.01, 0.0003), rel=1e-9)
+    # 32-bit rate register over +-200 deg/s: LSB / sqrt(12).
+    assert lines["rate mode command noise"].predicted == pytest.approx(400 / 2**32 / math.sqrt(12), rel=1e-12)
+    # Table 5 input, CFRP: 0.0013 arcsec against 0.001 fails.
+    assert lines["gimbal deflection"].predicted == pytest.approx(0.0013) and not lines["gimbal deflection"].passed
+    assert lines["axis wobble"].passed and lines["axes orthogonality"].predicted == pytest.approx(0.01)
+
+
+def test_rate_line_is_the_sweep_worst(design, lines):
+    from ttdesign.rate_stability import RateAnalyzer, sweep_rates
+
+    analyzer = RateAnalyzer(design)
+    worst = max(analyzer.analyze(axis, float(r)).interval_ppm for axis in range(3) for r in sweep_rates(design)[-3:])
+    assert lines["rate stability over 1 deg, all axes"].predicted == pytest.approx(worst, rel=1e-6)
+
+
+def test_table_verdicts(design, lines):
+    table = compliance_table(list(lines.values()), design)
+    verdicts = dict(zip(table.column("requirement"), table.column("verdict"), strict=True))
+    assert verdicts["rate stability over 1 deg, all axes"] == "FAIL"
+    assert verdicts["actuator peak torque"] == "pass"
+    assert "17 of 20 lines pass" in table.notes[0]
