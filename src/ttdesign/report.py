@@ -316,6 +316,11 @@ def _figures(name: str, result, design: Design) -> dict[str, Figure]:
     return {}
 
 
+def _data_only(table: Table) -> bool:
+    """Tables behind a figure: linked as CSV, not printed in the report."""
+    return table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation")
+
+
 def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram: str, meta: dict) -> str:
     import html as _h
 
@@ -336,7 +341,7 @@ def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram:
     for name, result in results.items():
         parts.append(f'<section id="{name}"><h2>{_h.escape(SECTIONS[name].title)}</h2>')
         for table in result.tables:
-            if table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation"):
+            if _data_only(table):
                 parts.append(f'<p class="csv">data: <a href="{table.name}.csv">{table.name}.csv</a></p>')
                 continue
             parts.append(table.to_html(csv_href=f"{table.name}.csv"))
@@ -359,7 +364,7 @@ def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diag
     for name, result in results.items():
         out.append(f"## {SECTIONS[name].title}\n")
         for table in result.tables:
-            if table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation"):
+            if _data_only(table):
                 out.append(f"Data: [{table.name}.csv]({table.name}.csv)\n")
                 continue
             out.append(table.to_markdown())
