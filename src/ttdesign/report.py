@@ -286,7 +286,7 @@ th { background: #eee; }
 td.pass { background: #d8f0d8; } td.fail { background: #f6d0d0; font-weight: bold; }
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
 ul.notes { font-size: 0.85em; color: #444; } p.csv { font-size: 0.8em; }
-nav a { margin-right: 1em; }
+nav { line-height: 1.8; } nav a { margin-right: 1em; display: inline-block; white-space: nowrap; }
 """
 
 
@@ -344,7 +344,9 @@ def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram:
             if _data_only(table):
                 parts.append(f'<p class="csv">data: <a href="{table.name}.csv">{table.name}.csv</a></p>')
                 continue
-            parts.append(table.to_html(csv_href=f"{table.name}.csv"))
+            # compliance: enough digits that a near miss does not print as the requirement itself
+            digits = 6 if table.name == "compliance" else 4
+            parts.append(table.to_html(digits=digits, csv_href=f"{table.name}.csv"))
         for fig in figures.get(name, []):
             parts.append(f'<figure><img src="{fig}.png" alt="{fig}"><figcaption>{fig}</figcaption></figure>')
         parts.append("</section>")
@@ -367,7 +369,7 @@ def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diag
             if _data_only(table):
                 out.append(f"Data: [{table.name}.csv]({table.name}.csv)\n")
                 continue
-            out.append(table.to_markdown())
+            out.append(table.to_markdown(digits=6 if table.name == "compliance" else 4))
         out.extend(f"![{fig}]({fig}.png)\n" for fig in figures.get(name, []))
     out.append(f"## The Drake Diagram (Fig. 4)\n\n[{diagram}]({diagram})\n")
     return "\n".join(out)
