@@ -88,3 +88,10 @@ def test_console_script_runs():
         check=True,
     )
     assert json.loads(result.stdout)["meets_goal"] is False
+
+
+def test_unstable_loop_is_one_line_not_a_traceback(capsys):
+    """Slip rings' falling friction makes the linearized loop unstable at 0.001 deg/s."""
+    code = main(["rate", "--axis", "inner", "--rate", "0.001", "--set", "signal_transmission.type=slip_rings"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and "unstable" in err[0]

@@ -458,11 +458,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ttdesign: error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # a PlantError and the like: one line, no traceback
+        from ttdesign.linearize import MarginalModeError
         from ttdesign.plant import PlantError
 
         if isinstance(exc, PlantError):
             print(f"ttdesign: error: {exc}", file=sys.stderr)
             return 2
+        if isinstance(exc, MarginalModeError):  # the design's loop, not the input, is the problem
+            print(f"ttdesign: {exc} (`ttdesign report` reports such points as failures)", file=sys.stderr)
+            return 1
         raise
 
 
