@@ -55,7 +55,8 @@ def test_compliance_table_has_every_table10_line(built, paper):
         assert row["verdict"] in ("pass", "FAIL")
     assert summary["computed"] and not summary["cached"]
     assert sorted(summary["computed"]) == sorted(
-        ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration"]
+        ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning"]
+        + [f"tuning_{a}" for a in ("outer", "middle", "inner")]
         + [f"trade_{t}" for t in ("bearings", "transducers", "actuators", "transmission", "structure", "todays_tables")]
     )
 
@@ -82,13 +83,14 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     _, again = write_report(
         load_design(), base / "again", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
-    assert again["computed"] == [] and len(again["cached"]) == 13
+    assert again["computed"] == [] and len(again["cached"]) == 17
     changed = load_design(overrides=["pointing.wobble_arcsec=0.01"])
     _, third = write_report(
         changed, base / "third", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
     # The pointing tolerances feed pointing, Monte Carlo, budget, compliance and the trades that
-    # compute pointing errors; the rate sweep, Fig. 5, calibration and the other trades do not.
+    # compute pointing errors; the rate sweep, Fig. 5, calibration, tuning and the other trades
+    # do not.
     assert sorted(third["cached"]) == [
         "calibration",
         "fig5",
@@ -96,6 +98,10 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
         "trade_actuators",
         "trade_structure",
         "trade_transmission",
+        "tuning",
+        "tuning_inner",
+        "tuning_middle",
+        "tuning_outer",
     ]
 
 
@@ -139,7 +145,7 @@ def test_report_renders_in_headless_chromium(built, tmp_path):
 def test_second_design_gives_its_own_report(built):
     base, _, summary = built
     _, air = write_report(
-        load_design(AIR), base / "air", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
+        load_design(AIR), base / "air", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES, tune=False
     )
     ours = {ln["line"]: ln["predicted"] for ln in summary["compliance"]}
     theirs = {ln["line"]: ln["predicted"] for ln in air["compliance"]}
@@ -173,45 +179,17 @@ def test_failure_while_writing_leaves_no_report(built, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-TUNED = [
-    # The loops `ttdesign tune` finds for the default design (README, tuning section).
-    "servo.position_bandwidth_hz=[0.196, 0.05, 0.603]",
-    "servo.rate_bandwidth_hz=[3.55, 6.54, 13.4]",
-    "servo.integral_hz=[0.893, 1.93, 4.44]",
-    "estimator.process_noise_scale=[1e6, 1e6, 1e6]",
-]
-
-
-def test_tune_option_puts_the_tuned_loop_into_fig6_and_compliance(built, monkeypatch):
-    """The report's --tune plumbing, with the tuner replaced by the loops it found (tuning
-    itself is tested in test_tuning): the tuned Fig. 6 is drawn and the compliance's rate line
-    is computed with the tuned loop."""
-    import dataclasses
-
-    from ttdesign import sections
-    from ttdesign.design import design_to_dict, with_overrides
-    from ttdesign.tuning_study import comparison_table
-
-    def fake_tuning(design, **_):
-        tuned = with_overrides(design, TUNED)
-        table = comparison_table({"baseline": design, "tuned_two_state": tuned})
-        return sections.SectionResult([table, table], {"tuned_design": design_to_dict(tuned)})
-
-    monkeypatch.setitem(
-        sections.SECTIONS, "tuning", dataclasses.replace(sections.SECTIONS["tuning"], compute=fake_tuning)
-    )
-    base, _, summary = built
-    out, tuned = write_report(
-        load_design(),
-        base / "tuned",
-        cache_dir=base / "cache",
-        workers=1,
-        tune=True,
-        progress=False,
-        montecarlo_samples=SAMPLES,
-    )
-    assert sorted(tuned["computed"]) == ["compliance", "tuning"]
-    rate = {ln["line"]: ln for ln in tuned["compliance"]}["rate stability over 1 deg, all axes"]
-    before = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
-    assert "tuned loop" in rate["model"] and rate["predicted"] < before["predicted"] / 5
-    assert (out / "tuning_fig6.png").is_file()
+def test_fig6_shows_baseline_and_tuned_and_compliance_uses_the_tuned_loop(built):
+    """The report tunes each axis (tuning itself is tested in test_tuning): the tuned Fig. 6 is
+    drawn, and the compliance's rate line, by the fast closed form, equals the worst of the
+    tuned Fig. 6 table, computed by the full analysis."""
+    _, out, summary = built
+    with open(out / "tuning_fig6.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    baseline = max(float(r["baseline_interval_ppm"]) for r in rows)
+    tuned = max(float(r["tuned_two_state_interval_ppm"]) for r in rows)
+    rate = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
+    assert "tuned loop" in rate["model"]
+    assert rate["predicted"] == pytest.approx(tuned, rel=1e-5)
+    assert tuned < baseline / 5  # 17.8 ppm before
+    assert (out / "tuning_fig6.png").is_file() and (out / "tuning.csv").is_file()

@@ -439,7 +439,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler", metavar="ADDRESS", help="run the sections on this Dask scheduler (pip install ttdesign[dask])"
     )
     p_report.add_argument("--workers", type=int, help="local worker processes (default: the CPUs)")
-    p_report.add_argument("--tune", action="store_true", help="also tune the loops (adds minutes; cached)")
+    p_report.add_argument(
+        "--no-tune", dest="tune", action="store_false", help="skip the servo tuning (the tuned Fig. 6 and rate line)"
+    )
     p_report.add_argument("--cache", metavar="DIR", help="result cache (default: .ttdesign-cache beside --out)")
     p_report.add_argument("--no-cache", action="store_true", help="compute everything, store nothing")
     p_report.add_argument("--samples", type=int, help="Monte Carlo pointing samples (default 200000)")

@@ -206,7 +206,10 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
     if sdim < n:
         leak = np.abs(q_u.T @ b).max(axis=0) / np.maximum(np.abs(b).max(axis=0), 1e-300)
         worst = int(np.argmax(leak))
-        if leak[worst] > 1e-7:
+        # Roundoff leaks into the unreachable unit modes grow as the loop's slowest stable mode
+        # nears them (a 0.05 Hz position loop sits at 1 - 3e-4: leaks ~1e-7); a reachable
+        # unstable mode leaks at a good fraction of B (the slip rings at 0.001 deg/s: 0.08).
+        if leak[worst] > 1e-5:
             radius = float(np.abs(np.linalg.eigvals(t[sdim:, sdim:])).max())
             raise MarginalModeError(
                 f"the loop has a mode with |lambda| = {radius:.9f} (on or outside the unit circle)"

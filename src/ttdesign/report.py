@@ -275,7 +275,16 @@ REPORT_ORDER = (
     "trade_todays_tables",
 )
 #: Longest sections first, so the pool is not left waiting on one at the end.
-_SUBMIT_FIRST = ("tuning", "trade_transmission", "trade_transducers", "budget", "fig5", "trade_actuators")
+_SUBMIT_FIRST = (
+    "tuning_outer",
+    "tuning_inner",
+    "tuning_middle",
+    "trade_transmission",
+    "trade_transducers",
+    "budget",
+    "fig5",
+    "trade_actuators",
+)
 
 _CSS = """
 body { font-family: sans-serif; margin: 2em auto; max-width: 1250px; color: #222; }
@@ -310,7 +319,7 @@ def _figures(name: str, result, design: Design) -> dict[str, Figure]:
     if name == "fig5" and len(t) == 3:
         return {"fig5": plots.fig5(t[0]), "allan": plots.allan(t[2])}
     if name == "tuning":
-        return {"tuning_fig6": plots.tuning_fig6(t[1])}
+        return {"tuning_fig6": plots.tuning_fig6(t[-1])}
     if name == "calibration":
         return {"calibration": plots.calibration(t[0], t[1])}
     return {}
@@ -381,7 +390,7 @@ def write_report(
     cache_dir: str | Path | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
-    tune: bool = False,
+    tune: bool = True,
     progress: bool = True,
     montecarlo_samples: int | None = None,
     montecarlo_seed: int | None = None,
@@ -414,6 +423,8 @@ def write_report(
     options: dict[str, dict] = {name: {} for name in REPORT_ORDER}
     options["montecarlo"] = {"samples": samples, "seed": seed}
     names = [n for n in REPORT_ORDER if n != "tuning" or tune]
+    for name in sections.TUNING_SECTIONS:
+        options[name] = {}
     cache = Path(cache_dir) if cache_dir is not None else None
 
     def cache_path(name: str) -> Path | None:
@@ -437,12 +448,19 @@ def write_report(
 
     results: dict[str, Any] = {}
     computed, cached = [], []
-    bar = tqdm(total=len(names) + 1, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress)
-    # Compliance uses the tuned loop when the report tunes: it runs after the tuning.
-    late = ["compliance"] if tune else []
-    for phase in ([n for n in names if n not in late], late):
-        if "compliance" in phase and "tuning" in results:
-            options["compliance"] = {"tuned_design": results["tuning"].extra["tuned_design"]}
+    # The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
+    # and the compliance (whose rate line uses the tuned loop) follow once all three are done.
+    late = ["tuning", "compliance"] if tune else []
+    first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
+    bar = tqdm(
+        total=len(first) + len(late) + 1, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress
+    )
+    for phase in (first, late):
+        if tune and phase is late:
+            axis_results = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+            tuned = design_to_dict(sections.tuned_design(design, axis_results))
+            options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
+            options["compliance"] = {"tuned_design": tuned}
         todo = []
         for name in sorted(phase, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST)):
             hit = load(name)
@@ -460,6 +478,18 @@ def write_report(
             store(name, result)
             bar.set_postfix_str(name)
             bar.update(1)
+    if tune:
+        from ttdesign.tuning_study import tuning_table
+
+        tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+        table = tuning_table([r for r in tuned_axes if r is not None])
+        table.notes += [
+            f"{n.removeprefix('tuning_')} axis not tuned: {results[n].extra['reason']}"
+            for n in sections.TUNING_SECTIONS
+            if results[n].extra["tuning"] is None
+        ]
+        table.notes.append("Each axis tuned with the other axes at the design's loops (two-state estimator).")
+        results["tuning"] = sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
     results = {n: results[n] for n in names}
 
     with output_folder(out) as tmp:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ __all__ = [
     "MONTE_CARLO_SEED",
     "SECTIONS",
     "TRADE_SECTIONS",
+    "TUNING_SECTIONS",
     "Section",
     "SectionResult",
     "code_fingerprint",
@@ -32,6 +33,7 @@ __all__ = [
     "run_task",
     "section_key",
     "todays_tables",
+    "tuned_design",
 ]
 
 #: Monte Carlo pointing study of the report: sample count and seed.
@@ -169,14 +171,43 @@ def _trade(which: str) -> Callable[..., SectionResult]:
     return compute
 
 
-def _tuning(design: Design, **_: Any) -> SectionResult:
-    from ttdesign.tuning import tune
-    from ttdesign.tuning_study import comparison_table, tuning_table, verdict
+def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
+    def compute(design: Design, **_: Any) -> SectionResult:
+        from ttdesign.linearize import MarginalModeError
+        from ttdesign.tuning import TuningError, tune_axis
 
-    results, tuned = tune(design, kind="two_state")
+        two_state = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+        try:
+            return SectionResult([], {"tuning": tune_axis(two_state, axis, "two_state")})
+        except (TuningError, MarginalModeError) as exc:
+            return SectionResult([], {"tuning": None, "reason": str(exc)})
+
+    compute.__name__ = compute.__qualname__ = f"_tuning_{axis}"
+    return compute
+
+
+def tuned_design(design: Design, axis_results: Sequence[Any]) -> Design:
+    """``design`` with the two-state estimator and every axis's tuned loop (axes not tuned keep
+    the design's loop)."""
+    from ttdesign.tuning import with_gains
+
+    tuned = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+    for r in axis_results:
+        if r is not None:
+            tuned = with_gains(tuned, r.axis, r.after.gains, "two_state")
+    return tuned
+
+
+def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
+    """Fig. 6 of the baseline and the tuned loops (the axes are tuned by the ``tuning_<axis>``
+    sections, each with the other axes at the design's loops). ``tuned_loops``: the tuned
+    design's ``servo`` and ``estimator`` sections (file units)."""
+    from ttdesign.tuning_study import comparison_table, verdict
+
+    tuned = design_from_dict({**design_to_dict(design), **(tuned_loops or {})})
     comparison = comparison_table({"baseline": design, "tuned_two_state": tuned})
     comparison.notes = verdict(comparison)
-    return SectionResult([tuning_table(results), comparison], {"tuned_design": design_to_dict(tuned)})
+    return SectionResult([comparison], {"tuned_design": design_to_dict(tuned)})
 
 
 def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
@@ -189,6 +220,9 @@ def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, *
 
 _RATE_EXCLUDE = ("name", "pointing", "budget", "tuning")
 _TRADE = ("name", "budget", "tuning")
+_TUNE = ("name", "pointing", "budget")
+#: The per-axis tuning sections.
+TUNING_SECTIONS = ("tuning_outer", "tuning_middle", "tuning_inner")
 SECTIONS: dict[str, Section] = {
     s.name: s
     for s in (
@@ -197,8 +231,10 @@ SECTIONS: dict[str, Section] = {
         Section("montecarlo", "Pointing error with random errors (Monte Carlo)", _montecarlo, ("pointing",)),
         Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate, exclude=_RATE_EXCLUDE),
         Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5, exclude=_RATE_EXCLUDE),
-        Section(
-            "tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning, exclude=("name", "pointing", "budget")
+        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning, exclude=_TUNE),
+        *(
+            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i), exclude=_TUNE)
+            for i, name in enumerate(("outer", "middle", "inner"))
         ),
         Section("budget", "Error budgets (MathematicalProgram)", _budget, exclude=("name", "tuning")),
         Section(
