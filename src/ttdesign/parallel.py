@@ -81,21 +81,14 @@ def map_tasks(
 
     Raises :class:`SchedulerError` if Dask is not installed or the scheduler does not answer.
     """
-    tasks = list(tasks)
-    if scheduler is not None:
-        return _map_dask(func, tasks, scheduler, timeout)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    count = min(len(tasks), available_cpus()) if workers is None else min(len(tasks), int(workers))
-    if count <= 1:
-        return [func(task) for task in tasks]
-    context = multiprocessing.get_context(_MP_CONTEXT)
-    with concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
-        return list(pool.map(func, tasks))
+    results: list[Any] = [None] * len(tasks)
+    for i, result in iter_tasks(func, tasks, scheduler, workers, timeout):
+        results[i] = result
+    return results
 
 
-def _map_dask(func: Callable[[Any], Any], tasks: list[Any], scheduler: str, timeout: float) -> list[Any]:
-    """Run the tasks on the Dask scheduler at ``scheduler``; clear errors for the usual failures."""
+def _check_dask(scheduler: str, timeout: float) -> None:
+    """Dask is installed and ``scheduler`` is a well-formed address; clear errors otherwise."""
     try:
         import distributed  # noqa: F401  (is it installed?)
         from distributed.comm.addressing import get_address_host_port
@@ -111,18 +104,10 @@ def _map_dask(func: Callable[[Any], Any], tasks: list[Any], scheduler: str, time
         get_address_host_port(scheduler)
     except ValueError as exc:
         raise SchedulerError(f"scheduler {scheduler!r} is not a valid Dask address: {exc}") from None
-    if not tasks:
-        return []
-    client = _client(scheduler, timeout)
-    try:
-        futures = client.map(func, tasks, pure=False)
-        return list(client.gather(futures))
-    finally:
-        client.close()
 
 
 def _client(scheduler: str, timeout: float):
-    """A Dask client on ``scheduler`` (already checked by :func:`_check_dask`), or a clear error."""
+    """A Dask client on ``scheduler`` (checked by :func:`_check_dask`), or a clear error."""
     import distributed
 
     try:
@@ -144,7 +129,9 @@ def iter_tasks(
     progress bar); the caller puts them back in order."""
     tasks = list(tasks)
     if scheduler is not None:
-        _map_dask(func, [], scheduler, timeout)  # the same checks, no work
+        _check_dask(scheduler, timeout)
+        if not tasks:
+            return
         client = _client(scheduler, timeout)
         try:
             futures = client.map(func, tasks, pure=False)
@@ -155,6 +142,8 @@ def iter_tasks(
         finally:
             client.close()
         return
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     count = min(len(tasks), available_cpus()) if workers is None else min(len(tasks), int(workers))
     if count <= 1:
         for i, task in enumerate(tasks):
