@@ -12,8 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
-
 from ttdesign import units
 from ttdesign.design import Design
 from ttdesign.diagram import AXIS_NAMES, steady_joint_friction
@@ -23,7 +21,7 @@ from ttdesign.rate_stability import RateAnalyzer
 from ttdesign.systems.servo import rate_command_lsb
 from ttdesign.tables import Table
 
-__all__ = ["ComplianceLine", "compliance", "compliance_table", "sensor_peak_error"]
+__all__ = ["ComplianceLine", "compliance", "compliance_table"]
 
 A = units.ARCSEC
 
@@ -50,38 +48,13 @@ class ComplianceLine:
         return bool(self.margin >= -1e-12 * max(abs(self.required), 1e-300))
 
 
-def sensor_peak_error(design: Design) -> float:
-    """Peak static error (rad) of the design's angle transducer after what it is calibrated
-    by: the Inductosyn's Eq. 10 residual (raw, or the coefficients' long-term drift when
-    calibrated) for the phases of ``simulation.seed``, or the optical encoder's harmonic bound
-    after head averaging."""
-    from ttdesign.systems.encoder import OpticalEncoderParams, peak_error_bound
-    from ttdesign.systems.inductosyn import InductosynParams, eq10_error
-
-    rng = np.random.default_rng(design.simulation.seed)
-    if design.sensor.type == "inductosyn":
-        params = InductosynParams.from_design(design, rng)
-        theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
-        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
-    params = OpticalEncoderParams.from_design(design, rng)
-    return peak_error_bound(params, averaged=params.heads > 1)
-
-
-def _sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
-    from ttdesign.systems.encoder import OpticalEncoderParams
-
-    if design.sensor.type == "inductosyn":
-        s = design.sensor.inductosyn
-        return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(design.simulation.seed))
-    return params.noise_rms, params.resolution
-
-
 def compliance(design: Design, rate_design: Design | None = None) -> list[ComplianceLine]:
     """Every Table 10 line for ``design``. ``rate_design`` (default ``design``): the design whose
     servo and estimator the rate-stability line uses (the report passes the tuned one)."""
-    from ttdesign.pointing import ErrorSet, from_section, worst_case
+    from ttdesign.pointing import ErrorSet
+    from ttdesign.pointing_study import worst_case_with
     from ttdesign.rate_stability import sweep_rates
+    from ttdesign.trades import rate_summary, sensor_noise_and_resolution, sensor_peak_error
     from ttdesign.tuning import peak_torque
 
     ref = reference()["table10"]
@@ -89,24 +62,18 @@ def compliance(design: Design, rate_design: Design | None = None) -> list[Compli
     ring = getattr(design.signal_transmission, design.signal_transmission.type)
     material = design.material
     sensor_peak = sensor_peak_error(design)
-    noise, resolution = _sensor_noise_and_resolution(design)
+    noise, resolution = sensor_noise_and_resolution(design)
 
-    _, conv = from_section(design.pointing)
     errors = ErrorSet((sensor_peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
-    pointing = worst_case(errors, conv, design.pointing.certificate_gap).value
+    pointing = worst_case_with(design, errors).value
 
     rate_design = design if rate_design is None else rate_design
     analyzer = RateAnalyzer(rate_design)
     rates = sweep_rates(rate_design)
-    worst, unstable = 0.0, []
-    for axis in range(3):
-        for r in rates:
-            try:
-                worst = max(worst, analyzer.interval_ppm(axis, float(r)))
-            except MarginalModeError:  # no steady rate there (stick-slip): unbounded in the linear model
-                unstable.append(float(r))
-    if unstable:
-        worst = math.inf
+    summary = rate_summary(rate_design, rates, analyzer)
+    # An unstable point has no steady rate (stick-slip): unbounded in the linear model.
+    unstable = [r for axis in summary.axes for r in axis.unstable]
+    worst = math.inf if unstable else summary.worst_ppm
 
     own = analyzer if rate_design is design else RateAnalyzer(design)
     model = own.table.model

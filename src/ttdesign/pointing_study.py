@@ -35,6 +35,7 @@ __all__ = [
     "table1_comparison",
     "table3_comparison",
     "table10_budget",
+    "worst_case_with",
 ]
 
 A = units.ARCSEC
@@ -82,6 +83,13 @@ def design_worst_case(design: Design) -> tuple[WorstCase, ErrorSet, Convention]:
     """The certified worst case of a design's ``[pointing]`` errors."""
     errors, conv = from_section(design.pointing)
     return worst_case(errors, conv, gap=design.pointing.certificate_gap), errors, conv
+
+
+def worst_case_with(design: Design, errors: ErrorSet) -> WorstCase:
+    """The certified worst case of other peak ``errors`` (rad) under the design's conventions
+    and certificate gap (the trades' candidates, the compliance's component values)."""
+    _, conv = from_section(design.pointing)
+    return worst_case(errors, conv, gap=design.pointing.certificate_gap)
 
 
 def _uniform(encoder: float, orthogonality: float, wobble: float) -> ErrorSet:
@@ -207,7 +215,6 @@ def fig3_slopes(series: Table, design: Design) -> Table:
 def table1_comparison(design: Design) -> Table:
     """Table 1: the root-sum-square figure of merit next to Eq. 4 on the same values."""
     ref = reference()["table1"]
-    _, conv = from_section(design.pointing)
     rows = []
     for i, system in enumerate(ref["systems"]):
         wobble = ref["wobble_rms_arcsec"][i]
@@ -215,7 +222,7 @@ def table1_comparison(design: Design) -> Table:
         accuracy = ref["position_accuracy_rms_arcsec"][i]
         rss = rss_figure_of_merit([*wobble, k_im, k_mo, *accuracy])
         errors = ErrorSet(tuple(a * A for a in accuracy), (0.0, k_mo * A, k_im * A), tuple(w * A for w in wobble))
-        wc = worst_case(errors, conv, design.pointing.certificate_gap)
+        wc = worst_case_with(design, errors)
         rows.append([system, ref["pointing_error_rss_arcsec"][i], rss, wc.value / A, wc.eq4_literal / A])
     notes = [
         "Table 1's figure of merit is the root sum square of its eight values; ttdesign reproduces it.",

@@ -20,7 +20,8 @@ from ttdesign import units
 from ttdesign.design import Design, with_overrides
 from ttdesign.diagram import AXIS_NAMES, axis_inertias, supported_masses
 from ttdesign.linearize import MarginalModeError
-from ttdesign.pointing import ErrorSet, from_section, rss_figure_of_merit, worst_case
+from ttdesign.pointing import ErrorSet, rss_figure_of_merit
+from ttdesign.pointing_study import worst_case_with
 from ttdesign.rate_stability import RateAnalyzer, eq6_average_ppm, sweep_rates
 from ttdesign.structure import mass_properties
 from ttdesign.systems.encoder import OpticalEncoderParams, peak_error_bound
@@ -33,6 +34,8 @@ __all__ = [
     "actuator_trade",
     "bearing_trade",
     "rate_summary",
+    "sensor_noise_and_resolution",
+    "sensor_peak_error",
     "structure_trade",
     "todays_tables_trade",
     "trade_tables",
@@ -47,13 +50,18 @@ COMPONENTS = "simulation.disturbances=components"
 @dataclasses.dataclass(frozen=True)
 class AxisRate:
     """One axis over the sweep: worst 1-deg rate stability (ppm), where, and its dominant source;
-    ``unstable_below`` (rad/s) when the linearized loop is unstable at some sweep rates."""
+    ``unstable``: the sweep rates (rad/s) at which the linearized loop is unstable."""
 
     axis: str
     worst_ppm: float
     worst_rate: float
     dominant: str
-    unstable_below: float | None = None
+    unstable: tuple[float, ...] = ()
+
+    @property
+    def unstable_below(self) -> float | None:
+        """The highest unstable sweep rate (rad/s), if any."""
+        return max(self.unstable) if self.unstable else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,12 +82,14 @@ class RateSummary:
         return f"{worst.dominant} ({worst.axis}, {worst.worst_rate / units.DEG:.3g} deg/s)"
 
 
-def rate_summary(design: Design, rates: Sequence[float] | None = None) -> RateSummary:
+def rate_summary(
+    design: Design, rates: Sequence[float] | None = None, analyzer: RateAnalyzer | None = None
+) -> RateSummary:
     """Worst 1-deg rate stability of each axis over the sweep's rates (closed form, Eq. 5-9).
 
     Rates at which the linearized loop is unstable (the slip rings' falling friction at low
-    rates) are skipped and reported as ``unstable_below``."""
-    analyzer = RateAnalyzer(design)
+    rates) are skipped and listed in ``unstable``. ``analyzer``: one already built for ``design``."""
+    analyzer = analyzer or RateAnalyzer(design)
     rates = sweep_rates(design) if rates is None else np.asarray(rates, dtype=float)
     out = []
     for axis, name in enumerate(AXIS_NAMES):
@@ -90,19 +100,17 @@ def rate_summary(design: Design, rates: Sequence[float] | None = None) -> RateSu
             except MarginalModeError:
                 unstable.append(float(rate))
         if not values:
-            out.append(AxisRate(name, math.inf, float(rates[0]), "unstable", max(unstable)))
+            out.append(AxisRate(name, math.inf, float(rates[0]), "unstable", tuple(unstable)))
             continue
         ppm, rate = max(values)
         dominant = analyzer.analyze(axis, rate).dominant()
-        out.append(AxisRate(name, ppm, rate, dominant, max(unstable) if unstable else None))
+        out.append(AxisRate(name, ppm, rate, dominant, tuple(unstable)))
     return RateSummary(tuple(out))
 
 
 def _pointing(design: Design, encoder, orthogonality, wobble) -> float:
     """Certified worst-case pointing error (rad, Eq. 4) of the given peak errors (rad)."""
-    _, conv = from_section(design.pointing)
-    errors = ErrorSet(tuple(encoder), tuple(orthogonality), tuple(wobble))
-    return worst_case(errors, conv, design.pointing.certificate_gap).value
+    return worst_case_with(design, ErrorSet(tuple(encoder), tuple(orthogonality), tuple(wobble))).value
 
 
 def _arcsec3(values) -> str:
@@ -188,62 +196,69 @@ def _inlb3(values) -> str:
 # -- Table 7: transducers ---------------------------------------------------------------------
 
 
-def _inductosyn_peak(design: Design, calibrated: bool) -> float:
-    """Peak Eq. 10 error (rad) of the Inductosyn, raw or what calibration leaves, over a dense
-    grid of angles, for the phases drawn with ``simulation.seed``."""
+def sensor_peak_error(design: Design) -> float:
+    """Peak static error (rad) of the design's angle transducer after what it is calibrated
+    by: the Inductosyn's Eq. 10 residual (raw, or the coefficients' long-term drift when
+    calibrated) for the phases of ``simulation.seed``, or the optical encoder's harmonic bound
+    after head averaging."""
     from ttdesign.systems.inductosyn import InductosynParams, eq10_error
 
-    variant = with_overrides(design, [f"sensor.inductosyn.calibrated={'true' if calibrated else 'false'}"])
-    params = InductosynParams.from_design(variant, np.random.default_rng(design.simulation.seed))
-    theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
-    return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
+    rng = np.random.default_rng(design.simulation.seed)
+    if design.sensor.type == "inductosyn":
+        params = InductosynParams.from_design(design, rng)
+        theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
+        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
+    params = OpticalEncoderParams.from_design(design, rng)
+    return peak_error_bound(params, averaged=params.heads > 1)
+
+
+def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
+    """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer."""
+
+    if design.sensor.type == "inductosyn":
+        s = design.sensor.inductosyn
+        return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
+    params = OpticalEncoderParams.from_design(design, np.random.default_rng(design.simulation.seed))
+    return params.noise_rms, params.resolution
 
 
 def transducer_trade(design: Design) -> Table:
     """Table 7: Inductosyn against the optical encoder, raw and calibrated, through pointing
     (the sensor's peak systematic error as the encoder term of Eq. 4), position jitter (its
     broadband noise) and rate stability (components mode)."""
-    ind = design.sensor.inductosyn
     enc = design.sensor.optical_encoder
-    raw, calibrated = (_inductosyn_peak(design, c) for c in (False, True))
-    noise = math.hypot(ind.drive_noise, ind.thermal_noise)
     candidates = [
         (
             "Inductosyn, raw",
             ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=false"],
-            raw,
-            noise,
             "about 1 arcsec peak systematic error before calibration",
         ),
         (
             "Inductosyn, calibrated (Eq. 10 fit)",
             ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=true"],
-            calibrated,
-            noise,
             "calibrated by the compact Eq. 10 formula to its 0.001 arcsec long-term stability; low cost;"
             " sensitive to translation and EMI (chosen, Table 9)",
         ),
-    ]
-    for heads in (1, enc.heads):
-        variant = with_overrides(design, [f"sensor.optical_encoder.heads={heads}"])
-        params = OpticalEncoderParams.from_design(variant, np.random.default_rng(design.simulation.seed))
-        candidates.append(
+        *(
             (
                 f"optical encoder, {heads} head{'s' if heads > 1 else ''}",
                 ["sensor.type=optical_encoder", f"sensor.optical_encoder.heads={heads}"],
-                peak_error_bound(params, averaged=heads > 1),
-                params.noise_rms,
                 "1 arcsec peak systematic error; 0.05 arcsec peak with 32 heads, point-by-point calibration"
                 " beyond that (36e6 words); insensitive to translation; high cost"
                 if heads > 1
                 else "one head: the whole 1 arcsec reference-track error",
             )
-        )
+            for heads in (1, enc.heads)
+        ),
+    ]
     rows = []
     theta0 = design.rate_test.interval
-    for name, overrides, peak, noise, verdict in candidates:
+    for name, overrides, verdict in candidates:
+        variant = with_overrides(design, overrides)
+        peak = sensor_peak_error(variant)
+        noise, _ = sensor_noise_and_resolution(variant)
         pointing = _pointing(design, (peak,) * 3, design.pointing.orthogonality, design.pointing.wobble)
-        rate = rate_summary(with_overrides(design, [*overrides, COMPONENTS]))
+        rate = rate_summary(with_overrides(variant, [COMPONENTS]))
         rows.append(
             [
                 name,
