@@ -64,3 +64,17 @@ def test_table_verdicts(design, lines):
     assert verdicts["rate stability over 1 deg, all axes"] == "FAIL"
     assert verdicts["actuator peak torque"] == "pass"
     assert "17 of 20 lines pass" in table.notes[0]
+
+
+def test_a_weakly_reached_unstable_mode_still_counts_as_unstable():
+    """The air-bearing table's slip rings make the inner loop unstable at the lowest rate
+    (|lambda| = 1.004); the commanded acceleration reaches that mode only weakly (2.8e-6 of
+    the input), yet the linear model has no steady rate to accelerate from: no finite torque."""
+    from pathlib import Path
+
+    from ttdesign.design import load_design
+
+    air = load_design(Path(__file__).parents[1] / "src" / "ttdesign" / "data" / "designs" / "air_bearing_table.toml")
+    lines = {ln.line: ln for ln in compliance(air)}
+    assert lines["actuator peak torque"].predicted == math.inf
+    assert lines["rate stability over 1 deg, all axes"].predicted == math.inf

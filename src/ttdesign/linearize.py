@@ -204,12 +204,19 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
     t, z, sdim = linalg.schur(a, output="real", sort=lambda re, im: re * re + im * im < limit * limit)
     q_s, q_u = z[:, :sdim], z[:, sdim:]
     if sdim < n:
-        leak = np.abs(q_u.T @ b).max(axis=0) / np.maximum(np.abs(b).max(axis=0), 1e-300)
-        worst = int(np.argmax(leak))
-        # Roundoff leaks into the unreachable unit modes grow as the loop's slowest stable mode
-        # nears them (a 0.05 Hz position loop sits at 1 - 3e-4: leaks ~1e-7); a reachable
-        # unstable mode leaks at a good fraction of B (the slip rings at 0.001 deg/s: 0.08).
-        if leak[worst] > 1e-5:
+
+        def leak(q: np.ndarray) -> np.ndarray:  # how much of each input reaches the span of q
+            return np.abs(q.T @ b).max(axis=0, initial=0.0) / np.maximum(np.abs(b).max(axis=0), 1e-300)
+
+        # Modes strictly outside the circle must not be reached beyond roundoff (1e-7 of B).
+        # The exact unit modes (the anchors) get 1e-5: roundoff mixes them with the loop's
+        # slowest stable mode as it nears 1 (a 0.05 Hz position loop sits at 1 - 3e-4 and
+        # leaks 1.6e-7), while a reachable unstable mode leaks far more (slip rings: 0.08).
+        _, z_on, on = linalg.schur(a, output="real", sort=lambda re, im: re * re + im * im <= (1.0 + margin) ** 2)
+        outside, unit = leak(z_on[:, on:]), leak(q_u)
+        exceeds = np.maximum(outside / 1e-7, unit / 1e-5)
+        worst = int(np.argmax(exceeds))
+        if exceeds[worst] > 1.0:
             radius = float(np.abs(np.linalg.eigvals(t[sdim:, sdim:])).max())
             raise MarginalModeError(
                 f"the loop has a mode with |lambda| = {radius:.9f} (on or outside the unit circle)"
