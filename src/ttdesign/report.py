@@ -101,6 +101,19 @@ def write_json(path: Path, data: Any) -> Path:
     return atomic_write(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
 
 
+def _write_study(out: str | Path, tables, figures: dict[str, Figure], texts: dict[str, str]) -> Path:
+    """A study folder: the CSV and Markdown of every table, the figures, and text files
+    (summaries in Markdown, design files) by name."""
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        for name, fig in figures.items():
+            write_figure(tmp, name, fig)
+        for name, text in texts.items():
+            atomic_write(tmp / name, text)
+    return Path(out)
+
+
 def write_pointing_study(design: Design, out: str | Path) -> Path:
     """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``."""
     from ttdesign import plots
@@ -108,21 +121,13 @@ def write_pointing_study(design: Design, out: str | Path) -> Path:
     from ttdesign.pointing_study import pointing_tables
 
     tables = pointing_tables(design)
-    with output_folder(out) as tmp:
-        for table in tables.values():
-            write_table(tmp, table)
-        write_figure(
-            tmp,
-            "fig3",
-            plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"]),
-        )
-        summary = [f"# Pointing study: {design.name}", ""]
-        for name in ("table3", "fig3_slopes", "table1", "table10_pointing"):
-            summary.append(tables[name].to_markdown())
-        summary.append("![Fig. 3](fig3.png)\n")
-        atomic_write(tmp / "pointing_study.md", "\n".join(summary))
-        atomic_write(tmp / "design.toml", to_toml(design_to_dict(design)))
-    return Path(out)
+    figure = plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
+    summary = [f"# Pointing study: {design.name}", ""]
+    for name in ("table3", "fig3_slopes", "table1", "table10_pointing"):
+        summary.append(tables[name].to_markdown())
+    summary.append("![Fig. 3](fig3.png)\n")
+    texts = {"pointing_study.md": "\n".join(summary), "design.toml": to_toml(design_to_dict(design))}
+    return _write_study(out, tables.values(), {"fig3": figure}, texts)
 
 
 def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> tuple[Path, str | None]:
@@ -178,12 +183,8 @@ def write_sweep(design: Design, out: str | Path) -> Path:
     table = sweep_table(results)
     table.notes = sweep_verdict(results)
     tables = [table, aliasing_table(design), table2_check(results, design)]
-    with output_folder(out) as tmp:
-        for t in tables:
-            write_table(tmp, t)
-        write_figure(tmp, "fig6", plots.fig6(table))
-        atomic_write(tmp / "sweep.md", "\n".join(t.to_markdown() for t in tables) + "\n![Fig. 6](fig6.png)\n")
-    return Path(out)
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![Fig. 6](fig6.png)\n"
+    return _write_study(out, tables, {"fig6": plots.fig6(table)}, {"sweep.md": markdown})
 
 
 def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: int | None = None) -> Path:
@@ -195,13 +196,12 @@ def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: in
     analyzer = RateAnalyzer(design)
     table, summary = fig5_table(design, duration=duration, seed=seed, analyzer=analyzer)
     adev = allan_table(analyzer.analyze(2, 1.0))
-    with output_folder(out) as tmp:
-        for t in (table, summary, adev):
-            write_table(tmp, t)
-        write_figure(tmp, "fig5", plots.fig5(table))
-        write_figure(tmp, "allan", plots.allan(adev))
-        atomic_write(tmp / "fig5.md", summary.to_markdown() + adev.to_markdown() + "\n![Fig. 5](fig5.png)\n")
-    return Path(out)
+    return _write_study(
+        out,
+        (table, summary, adev),
+        {"fig5": plots.fig5(table), "allan": plots.allan(adev)},
+        {"fig5.md": summary.to_markdown() + adev.to_markdown() + "\n![Fig. 5](fig5.png)\n"},
+    )
 
 
 def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
@@ -210,12 +210,8 @@ def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
     from ttdesign.calibration import encoder_table, inductosyn_table
 
     tables = [inductosyn_table(design, seed=seed), encoder_table(design)]
-    with output_folder(out) as tmp:
-        for t in tables:
-            write_table(tmp, t)
-        write_figure(tmp, "calibration", plots.calibration(tables[0], tables[1]))
-        atomic_write(tmp / "calibration.md", "\n".join(t.to_markdown() for t in tables) + "\n![](calibration.png)\n")
-    return Path(out)
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![](calibration.png)\n"
+    return _write_study(out, tables, {"calibration": plots.calibration(*tables)}, {"calibration.md": markdown})
 
 
 def write_budget(design: Design, out: str | Path) -> Path:
@@ -223,11 +219,7 @@ def write_budget(design: Design, out: str | Path) -> Path:
     from ttdesign.budget_study import budget_tables
 
     tables = budget_tables(design)
-    with output_folder(out) as tmp:
-        for t in tables:
-            write_table(tmp, t)
-        atomic_write(tmp / "budget.md", "\n".join(t.to_markdown() for t in tables))
-    return Path(out)
+    return _write_study(out, tables, {}, {"budget.md": "\n".join(t.to_markdown() for t in tables)})
 
 
 def write_tuning(design: Design, out: str | Path, max_iterations: int | None = None, progress=None) -> Path:
@@ -242,17 +234,11 @@ def write_tuning(design: Design, out: str | Path, max_iterations: int | None = N
     designs = {"baseline": design} | {f"tuned_{kind}": d for kind, (_, d) in tuned.items()}
     comparison = comparison_table(designs)
     comparison.notes = verdict(comparison)
-    with output_folder(out) as tmp:
-        for t in (summary, comparison):
-            write_table(tmp, t)
-        write_figure(tmp, "tuning_fig6", plots.tuning_fig6(comparison))
-        for kind, (_, d) in tuned.items():
-            atomic_write(tmp / f"tuned_{kind}.toml", to_toml(design_to_dict(d)))
-        atomic_write(
-            tmp / "tuning.md",
-            summary.to_markdown() + "\n" + comparison.to_markdown() + "\n![Fig. 6, tuned](tuning_fig6.png)\n",
-        )
-    return Path(out)
+    texts = {f"tuned_{kind}.toml": to_toml(design_to_dict(d)) for kind, (_, d) in tuned.items()}
+    texts["tuning.md"] = (
+        summary.to_markdown() + "\n" + comparison.to_markdown() + "\n![Fig. 6, tuned](tuning_fig6.png)\n"
+    )
+    return _write_study(out, (summary, comparison), {"tuning_fig6": plots.tuning_fig6(comparison)}, texts)
 
 
 # -- the design report (ttdesign report) -----------------------------------------------------
@@ -540,29 +526,16 @@ def write_trades(design: Design, out: str | Path) -> Path:
     from ttdesign.trades import trade_tables
 
     tables = trade_tables(design, todays_tables())
-    with output_folder(out) as tmp:
-        for t in tables:
-            write_table(tmp, t)
-        write_figure(tmp, "trades", plots.trades(tables))
-        atomic_write(tmp / "trades.md", "\n".join(t.to_markdown() for t in tables) + "\n![trades](trades.png)\n")
-    return Path(out)
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![trades](trades.png)\n"
+    return _write_study(out, tables, {"trades": plots.trades(tables)}, {"trades.md": markdown})
 
 
 def write_montecarlo(
     design: Design, out: str | Path, samples: int, seed: int, scheduler: str | None = None, workers: int | None = None
 ) -> Path:
-    """The Monte Carlo pointing study (random errors and angles against the certified worst case)."""
-    from ttdesign import plots, units
-    from ttdesign.montecarlo import histogram, montecarlo_table, pointing_monte_carlo
-    from ttdesign.sections import histogram_table
+    """The Monte Carlo pointing study (random errors and angles against the certified worst case):
+    the report's section, on the local pool (``workers``) or the Dask ``scheduler``."""
+    from ttdesign.sections import SECTIONS
 
-    result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
-    hist = histogram_table(*histogram(result))
-    table = montecarlo_table(result)
-    with output_folder(out) as tmp:
-        write_table(tmp, table)
-        write_table(tmp, hist)
-        write_figure(
-            tmp, "montecarlo", plots.montecarlo(hist, result.worst_case_arcsec, design.pointing.goal / units.ARCSEC)
-        )
-    return Path(out)
+    result = SECTIONS["montecarlo"].compute(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
+    return _write_study(out, result.tables, _figures("montecarlo", result, design), {})

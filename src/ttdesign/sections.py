@@ -91,11 +91,17 @@ def _pointing(design: Design, **_: Any) -> SectionResult:
 
 
 def _montecarlo(
-    design: Design, samples: int = MONTE_CARLO_SAMPLES, seed: int = MONTE_CARLO_SEED, scheduler=None, **_: Any
+    design: Design,
+    samples: int = MONTE_CARLO_SAMPLES,
+    seed: int = MONTE_CARLO_SEED,
+    scheduler: str | None = None,
+    workers: int | None = 1,
+    **_: Any,
 ) -> SectionResult:
+    """``workers=1`` by default: in the report this already runs in a worker process."""
     from ttdesign.montecarlo import histogram, montecarlo_table, pointing_monte_carlo
 
-    result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=1)
+    result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
     hist = histogram_table(*histogram(result))
     return SectionResult([montecarlo_table(result), hist], {"worst_case_arcsec": result.worst_case_arcsec})
 
