@@ -12,9 +12,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from ttdesign import units
-from ttdesign.design import load_design
-from ttdesign.simulate import prepare, rate_commands
+from ttdesign.analysis.simulate import prepare, rate_commands
+from ttdesign.design import load_design, units
 
 
 def main() -> None:

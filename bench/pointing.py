@@ -14,8 +14,9 @@ import math
 import statistics
 import time
 
-from ttdesign import units
-from ttdesign.pointing import ErrorSet, brute_force_worst_case, convention, worst_case
+from ttdesign.analysis.pointing import brute_force_worst_case, worst_case
+from ttdesign.design import units
+from ttdesign.models.kinematics import ErrorSet, convention
 
 
 def main() -> None:

@@ -19,9 +19,8 @@ import time
 
 import numpy as np
 
-from ttdesign import units
-from ttdesign.design import load_design
-from ttdesign.rate_stability import RateAnalyzer, simulate_point, sweep_rates
+from ttdesign.analysis.rate_stability import RateAnalyzer, simulate_point, sweep_rates
+from ttdesign.design import load_design, units
 
 
 def main() -> None:

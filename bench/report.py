@@ -16,9 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from ttdesign.analysis.parallel import available_cpus
 from ttdesign.design import load_design
-from ttdesign.parallel import available_cpus
-from ttdesign.report import write_report
+from ttdesign.report.writer import write_report
 
 
 def main() -> None:

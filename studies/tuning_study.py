@@ -5,7 +5,7 @@ three-state estimator, with the dominant source named at each rate.
 
 Each axis is tuned by SNOPT through MathematicalProgram (a few minutes for all six). Starting
 points: the design's loop and 24 samples of the search box drawn with seed 0
-(ttdesign.tuning.START_SEED, START_SAMPLES); the closed form is deterministic.
+(ttdesign.optimization.tuning.START_SEED, START_SAMPLES); the closed form is deterministic.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import argparse
 import sys
 
 from ttdesign.design import load_design
-from ttdesign.report import write_tuning
+from ttdesign.report.writer import write_tuning
 
 
 def main(argv: list[str] | None = None) -> int:

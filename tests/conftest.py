@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from ttdesign.design import Design, load_design
-from ttdesign.paper import reference
+from ttdesign.design.paper import reference
 
 
 @pytest.fixture(scope="session")

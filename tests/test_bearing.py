@@ -11,9 +11,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator, VectorLogSink
 
-from ttdesign import units
-from ttdesign.design import load_design
-from ttdesign.systems.bearing import (
+from ttdesign.design import load_design, units
+from ttdesign.models.systems.bearing import (
     AirBearing,
     AirBearingParams,
     MagneticBearing,

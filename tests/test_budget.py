@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.budget import BudgetInfeasible, allocate_pointing, allocate_rate, rate_design
+from ttdesign.analysis.pointing import worst_case
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.cli import main
-from ttdesign.design import load_design
-from ttdesign.pointing import ErrorSet, from_section, worst_case
-from ttdesign.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.design import load_design, units
+from ttdesign.models.kinematics import ErrorSet, from_section
+from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate, rate_design
 
 A = units.ARCSEC
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ttdesign import units
-from ttdesign.calibration import calibrate_inductosyn, encoder_table, inductosyn_table
+from ttdesign.design import units
+from ttdesign.optimization.calibration import calibrate_inductosyn
+from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
 A = units.ARCSEC
 

@@ -6,9 +6,10 @@ import math
 
 import pytest
 
-from ttdesign import units
-from ttdesign.compliance import compliance, compliance_table
-from ttdesign.pointing import ErrorSet, closed_form_encoders_only, closed_form_wobble_only, from_section, worst_case
+from ttdesign.analysis.pointing import closed_form_encoders_only, closed_form_wobble_only, worst_case
+from ttdesign.design import units
+from ttdesign.models.kinematics import ErrorSet, from_section
+from ttdesign.report.compliance import compliance, compliance_table
 
 A = units.ARCSEC
 
@@ -51,7 +52,7 @@ def test_closed_form_lines(design, lines):
 
 
 def test_rate_line_is_the_sweep_worst(design, lines):
-    from ttdesign.rate_stability import RateAnalyzer, sweep_rates
+    from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 
     analyzer = RateAnalyzer(design)
     worst = max(analyzer.analyze(axis, float(r)).interval_ppm for axis in range(3) for r in sweep_rates(design)[-3:])
@@ -70,11 +71,10 @@ def test_a_weakly_reached_unstable_mode_still_counts_as_unstable():
     """The air-bearing table's slip rings make the inner loop unstable at the lowest rate
     (|lambda| = 1.004); the commanded acceleration reaches that mode only weakly (2.8e-6 of
     the input), yet the linear model has no steady rate to accelerate from: no finite torque."""
-    from pathlib import Path
 
-    from ttdesign.design import load_design
+    from ttdesign.design import builtin_design_path, load_design
 
-    air = load_design(Path(__file__).parents[1] / "src" / "ttdesign" / "data" / "designs" / "air_bearing_table.toml")
+    air = load_design(builtin_design_path("air_bearing_table"))
     lines = {ln.line: ln for ln in compliance(air)}
     assert lines["actuator peak torque"].predicted == math.inf
     assert lines["rate stability over 1 deg, all axes"].predicted == math.inf

@@ -5,7 +5,6 @@ import tomllib
 
 import pytest
 
-from ttdesign import units
 from ttdesign.design import (
     DesignError,
     default_design_text,
@@ -13,6 +12,7 @@ from ttdesign.design import (
     design_to_dict,
     load_design,
     to_toml,
+    units,
 )
 
 

@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 from pydrake.math import RealDiscreteLyapunovEquation
 
-from ttdesign import units
-from ttdesign.design import load_design
-from ttdesign.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagram, subsystem_names, table_model
-from ttdesign.linearize import impulse_response, linearize_table, stable_part
-from ttdesign.plant import build_plant
-from ttdesign.report import write_diagram_svg
-from ttdesign.simulate import rate_commands, simulate
+from ttdesign.analysis.linearize import impulse_response, linearize_table, stable_part
+from ttdesign.analysis.simulate import rate_commands, simulate
+from ttdesign.design import load_design, units
+from ttdesign.models.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagram, subsystem_names, table_model
+from ttdesign.models.plant import build_plant
+from ttdesign.report.writer import write_diagram_svg
 
 AXES = ("outer", "middle", "inner")
 

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
-from ttdesign import units
-from ttdesign.design import load_design
-from ttdesign.systems.encoder import (
+from ttdesign.design import load_design, units
+from ttdesign.models.systems.encoder import (
     OpticalEncoder,
     OpticalEncoderParams,
     averaged_error,

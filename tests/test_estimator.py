@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from ttdesign import units
-from ttdesign.systems.estimator import AxisEstimator, EstimatorParams, kalman_gains, model_matrices
+from ttdesign.design import units
+from ttdesign.models.systems.estimator import AxisEstimator, EstimatorParams, kalman_gains, model_matrices
 
 T = 1 / 1024
 

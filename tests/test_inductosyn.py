@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
-from ttdesign import units
-from ttdesign.systems.inductosyn import (
+from ttdesign.design import units
+from ttdesign.models.systems.inductosyn import (
     N_COEFFICIENTS,
     Inductosyn,
     InductosynParams,

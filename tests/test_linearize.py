@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.diagram import build_table_diagram, set_operating_point, table_model
-from ttdesign.linearize import MarginalModeError, jacobians, linearize_table, stable_part
+from ttdesign.analysis.linearize import MarginalModeError, jacobians, linearize_table, stable_part
+from ttdesign.design import units
+from ttdesign.models.diagram import build_table_diagram, set_operating_point, table_model
 
 
 def _groups(context):
@@ -87,8 +87,8 @@ def test_operating_point_is_steady_for_both_estimators(kind):
     """One servo period from the operating point: the estimates advance by rate x T, the
     torque command and the disturbance estimate stay (the three-state estimator carries the
     constant load in its disturbance state, the integral rests)."""
+    from ttdesign.analysis.rate_stability import broadband_only
     from ttdesign.design import load_design
-    from ttdesign.rate_stability import broadband_only
 
     design = load_design(overrides=[f"estimator.kind={kind}"])
     table = build_table_diagram(broadband_only(table_model(design)), mode="analysis")
@@ -116,8 +116,8 @@ def test_operating_point_is_steady_for_both_estimators(kind):
 def test_doubling_lyapunov_equals_the_summed_impulse_response(design):
     """The angle variance for unit white sensor noise, outer axis at 72.3 deg/s, against the
     sum of the squared Markov parameters (a second method: no equation solved)."""
-    from ttdesign.linearize import discrete_lyapunov
-    from ttdesign.rate_stability import RateAnalyzer
+    from ttdesign.analysis.linearize import discrete_lyapunov
+    from ttdesign.analysis.rate_stability import RateAnalyzer
 
     model = RateAnalyzer(design).linear_model(0, 72.3 * units.DEG)
     a, b, c = model.A, model.B[:, model.input_index("outer_sensor_noise")], model.C[0]

@@ -9,22 +9,22 @@ import time
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.montecarlo import (
+from ttdesign.analysis.montecarlo import (
     CHUNK_SAMPLES,
     MAX_SAMPLES,
     ChunkTask,
     draw_chunk,
     histogram,
-    montecarlo_table,
     pointing_error_batch,
     pointing_monte_carlo,
     run_chunk,
     sample_pointing_errors,
 )
-from ttdesign.parallel import SchedulerError, map_tasks, task_seeds
-from ttdesign.pointing import ErrorSet, convention, pointing_error_exact, worst_case
-from ttdesign.pointing_study import design_worst_case
+from ttdesign.analysis.parallel import SchedulerError, map_tasks, task_seeds
+from ttdesign.analysis.pointing import design_worst_case, worst_case
+from ttdesign.design import units
+from ttdesign.models.kinematics import ErrorSet, convention, pointing_error_exact
+from ttdesign.report.pointing_tables import montecarlo_table
 
 A = units.ARCSEC
 #: Roundoff of sqrt(tr(dR^T dR)/2) from two products of O(1) rotation entries: each entry carries

@@ -8,8 +8,8 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator
 
-from ttdesign import units
-from ttdesign.systems.motor import (
+from ttdesign.design import units
+from ttdesign.models.systems.motor import (
     MOTOR_TYPE_NAMES,
     InductionMotorDrive,
     MotorDriveParams,

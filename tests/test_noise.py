@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ttdesign.systems.noise import NoiseParams, noise_samples
+from ttdesign.models.systems.noise import NoiseParams, noise_samples
 
 
 def test_white_with_the_stated_rms():

@@ -6,10 +6,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.plant import PlantError, build_plant, package_rotation_in_table, sdf_path
-from ttdesign.pointing import convention, pointing_error_exact, pointing_error_linear
-from ttdesign.structure import mass_properties
+from ttdesign.design import units
+from ttdesign.models.kinematics import convention, pointing_error_exact, pointing_error_linear
+from ttdesign.models.plant import PlantError, build_plant, package_rotation_in_table, sdf_path
+from ttdesign.models.structure import mass_properties
 
 A = units.ARCSEC
 

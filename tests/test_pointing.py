@@ -7,19 +7,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ttdesign import units
-from ttdesign.pointing import (
-    ErrorSet,
-    as_built_rotation,
+from ttdesign.analysis.pointing import (
     brute_force_worst_case,
     closed_form_encoders_only,
     closed_form_wobble_only,
+    worst_case,
+)
+from ttdesign.design import units
+from ttdesign.models.kinematics import (
+    ErrorSet,
+    as_built_rotation,
     convention,
     error_vectors,
     nominal_rotation,
     pointing_error_exact,
     pointing_error_linear,
-    worst_case,
 )
 
 A = units.ARCSEC

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from ttdesign.pointing_study import (
+from ttdesign.report.pointing_tables import (
     fig3_series,
     fig3_slopes,
     table1_comparison,

@@ -7,11 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.cli import main
-from ttdesign.design import load_design
-from ttdesign.diagram import table_model
-from ttdesign.rate_stability import (
+from ttdesign.analysis.rate_stability import (
     IntervalAccumulator,
     RateAnalyzer,
     StreamingAutocorrelator,
@@ -19,6 +15,9 @@ from ttdesign.rate_stability import (
     eq6_average_ppm,
     simulate_point,
 )
+from ttdesign.cli import main
+from ttdesign.design import load_design, units
+from ttdesign.models.diagram import table_model
 
 DEG = units.DEG
 

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from ttdesign.cli import main
-from ttdesign.design import load_design
-from ttdesign.report import write_report
+from ttdesign.design import builtin_design_path, load_design
+from ttdesign.report.writer import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
-AIR = ROOT / "src" / "ttdesign" / "data" / "designs" / "air_bearing_table.toml"
+AIR = builtin_design_path("air_bearing_table")
 SAMPLES = 40_000
 
 
@@ -165,13 +165,13 @@ def test_malformed_design_gives_one_error_and_no_folder(tmp_path, capsys):
 
 
 def test_failure_while_writing_leaves_no_report(built, tmp_path, monkeypatch):
-    from ttdesign import report
+    from ttdesign.report import writer
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
     base, _, _ = built
-    monkeypatch.setattr(report, "_markdown", broken)
+    monkeypatch.setattr(writer, "_markdown", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         write_report(
             load_design(), tmp_path / "report", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES

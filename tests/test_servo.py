@@ -8,8 +8,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from ttdesign import units
-from ttdesign.systems.servo import (
+from ttdesign.design import units
+from ttdesign.models.systems.servo import (
     AxisServo,
     CommandGenerator,
     CommandParams,

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ttdesign import units
-from ttdesign.structure import mass_properties, solid_box, spherical_skin, square_tube
+from ttdesign.design import units
+from ttdesign.models.structure import mass_properties, solid_box, spherical_skin, square_tube
 
 
 def test_thin_spherical_skin_limit():

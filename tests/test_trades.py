@@ -7,17 +7,12 @@ import math
 
 import pytest
 
-from ttdesign import units
-from ttdesign.pointing import (
-    ErrorSet,
-    closed_form_encoders_only,
-    closed_form_wobble_only,
-    from_section,
-    worst_case,
-)
-from ttdesign.sections import todays_tables
-from ttdesign.structure import mass_properties
-from ttdesign.trades import (
+from ttdesign.analysis.pointing import closed_form_encoders_only, closed_form_wobble_only, worst_case
+from ttdesign.design import units
+from ttdesign.models.kinematics import ErrorSet, from_section
+from ttdesign.models.structure import mass_properties
+from ttdesign.report.sections import todays_tables
+from ttdesign.report.trades import (
     actuator_trade,
     bearing_trade,
     structure_trade,

@@ -11,13 +11,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator
 from scipy.integrate import solve_ivp
 
-from ttdesign import units
-from ttdesign.systems.transmission import (
-    RingFrictionParams,
-    SignalTransmission,
-    check_rate,
-    steady_friction,
-)
+from ttdesign.design import units
+from ttdesign.models.systems.transmission import RingFrictionParams, SignalTransmission, check_rate, steady_friction
 
 A, DPS, OZ = units.ARCSEC, units.DEG, units.IN_OZ
 RPM = 2.0 * math.pi / 60.0

@@ -8,13 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from ttdesign import units
+from ttdesign.analysis.linearize import LinearModel, stable_part
+from ttdesign.analysis.rate_stability import RateAnalyzer, simulate_point
 from ttdesign.cli import main
-from ttdesign.design import load_design
-from ttdesign.diagram import axis_inertias
-from ttdesign.linearize import LinearModel, stable_part
-from ttdesign.rate_stability import RateAnalyzer, simulate_point
-from ttdesign.tuning import LoopGains, gains_of, loop_margins, loop_model, peak_torque, tune_axis, with_gains
+from ttdesign.design import load_design, units
+from ttdesign.models.diagram import axis_inertias
+from ttdesign.optimization.tuning import (
+    LoopGains,
+    gains_of,
+    loop_margins,
+    loop_model,
+    peak_torque,
+    tune_axis,
+    with_gains,
+)
 
 DEG = units.DEG
 INNER = 2
@@ -75,7 +82,7 @@ def test_tuned_loop_beats_the_baseline(tuned):
     assert tuned.after.worst_ppm < 0.2 * tuned.before.worst_ppm  # 17.8 ppm before
     # Re-evaluated from scratch with the tuned design file values, the same objective.
     analyzer = RateAnalyzer(tuned.design)
-    from ttdesign.rate_stability import sweep_rates
+    from ttdesign.analysis.rate_stability import sweep_rates
 
     worst = max(analyzer.analyze(INNER, r).interval_ppm for r in sweep_rates(tuned.design))
     assert worst == pytest.approx(tuned.after.worst_ppm, rel=1e-6)
@@ -167,7 +174,7 @@ def test_tuned_design_stays_in_the_box_and_loads_again(tuned):
     """The tuned loop is inside the search box (and so inside the design file's allowed
     ranges): a design written by `ttdesign tune --write` loads again unchanged."""
     from ttdesign.design import design_from_dict, design_to_dict
-    from ttdesign.tuning import SEARCH_BOX
+    from ttdesign.optimization.tuning import SEARCH_BOX
 
     gains = gains_of(tuned.design, INNER)
     for name in gains.names():

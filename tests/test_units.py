@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ttdesign import units
+from ttdesign.design import units
 
 # Definitions: 1 in = 0.0254 m exactly, 1 lbf = 0.45359237 kg x 9.80665 m/s^2 exactly.
 LBF = 0.45359237 * 9.80665

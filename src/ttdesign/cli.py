@@ -56,8 +56,9 @@ def cmd_design_show(args: argparse.Namespace) -> int:
 
 
 def cmd_pointing(args: argparse.Namespace) -> int:
-    from ttdesign import units
-    from ttdesign.pointing_study import design_worst_case, summary
+    from ttdesign.analysis.pointing import design_worst_case
+    from ttdesign.design import units
+    from ttdesign.report.pointing_tables import summary
 
     extra = []
     for flag, key in (
@@ -98,8 +99,8 @@ def cmd_pointing(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from ttdesign.parallel import SchedulerError
-    from ttdesign.report import write_report
+    from ttdesign.analysis.parallel import SchedulerError
+    from ttdesign.report.writer import write_report
 
     design = _design(args)
     out = Path(args.out)
@@ -137,15 +138,15 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def _passes(line: dict) -> bool:
-    from ttdesign.compliance import ComplianceLine
+    from ttdesign.report.compliance import ComplianceLine
 
     return ComplianceLine(**line).passed
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
-    from ttdesign.diagram import build_table_diagram, table_model
-    from ttdesign.report import write_diagram_svg
-    from ttdesign.simulate import rate_commands
+    from ttdesign.analysis.simulate import rate_commands
+    from ttdesign.models.diagram import build_table_diagram, table_model
+    from ttdesign.report.writer import write_diagram_svg
 
     design = _design(args)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
@@ -156,7 +157,7 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 
 def _rate_arg(design: Design, value: float) -> float:
     """A commanded rate in deg/s from the command line, checked against the rate range."""
-    from ttdesign import units
+    from ttdesign.design import units
 
     lo, hi = design.rate_test.rate_min / units.DEG, design.rate_test.rate_max / units.DEG
     if not (lo <= abs(value) <= hi):
@@ -170,8 +171,8 @@ def _rate_arg(design: Design, value: float) -> float:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ttdesign.report import write_simulation
-    from ttdesign.simulate import simulate
+    from ttdesign.analysis.simulate import simulate
+    from ttdesign.report.writer import write_simulation
 
     design = _design(args)
     rate = _rate_arg(design, args.rate)
@@ -188,8 +189,8 @@ AXIS_CHOICES = ("outer", "middle", "inner")
 
 
 def cmd_rate(args: argparse.Namespace) -> int:
-    from ttdesign import units
-    from ttdesign.rate_stability import RateAnalyzer, result_summary, simulate_point
+    from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point
+    from ttdesign.design import units
 
     design = _design(args)
     rate = _rate_arg(design, args.rate)
@@ -237,7 +238,7 @@ def cmd_rate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ttdesign.report import write_sweep
+    from ttdesign.report.writer import write_sweep
 
     design = _design(args)
     out = write_sweep(design, args.out)
@@ -246,8 +247,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
-    from ttdesign import units
-    from ttdesign.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+    from ttdesign.design import units
+    from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
 
     design = _design(args)
     try:
@@ -280,7 +281,7 @@ def _positive(flag: str, value: float, unit: str) -> float:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from ttdesign.calibration import encoder_table, inductosyn_table
+    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
     design = _design(args)
     table = inductosyn_table(design, seed=args.seed) if args.sensor == "inductosyn" else encoder_table(design)
@@ -289,8 +290,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ttdesign.report import atomic_write
-    from ttdesign.tuning import TuningError, tune
+    from ttdesign.optimization.tuning import TuningError, tune
+    from ttdesign.report.writer import atomic_write
 
     design = _design(args)
     goal = design.tuning.goal_ppm if args.goal is None else _positive("--goal", args.goal, "ppm")
@@ -460,8 +461,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ttdesign: error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # a PlantError and the like: one line, no traceback
-        from ttdesign.linearize import MarginalModeError
-        from ttdesign.plant import PlantError
+        from ttdesign.analysis.linearize import MarginalModeError
+        from ttdesign.models.plant import PlantError
 
         if isinstance(exc, PlantError):
             print(f"ttdesign: error: {exc}", file=sys.stderr)

@@ -1,0 +1,323 @@
+"""The table Diagram linearized exactly by Drake's automatic differentiation.
+
+The Diagram built by :func:`ttdesign.models.diagram.build_table_diagram` in ``analysis`` mode is a
+difference equation (every system discrete at the servo period, the gimbal plant integrated
+by ``DiscreteTimeApproximation``). Drake's ``Linearize`` refuses a Diagram with several discrete
+state groups, so this module does what it does internally: the Diagram is converted to
+AutoDiffXd, every state and exported input is seeded, one periodic discrete update and the
+exported outputs are evaluated, and the derivatives are read off:
+
+    x+ = A x + B u,    y = C x + D u     (deviations from the operating point, SI)
+
+No second model of the loop is written anywhere: A, B, C, D are the Jacobians of the very
+systems the simulation runs. :func:`stable_part` drops the modes the inputs cannot
+reach (a held bearing anchor has eigenvalue exactly one), so Lyapunov equations and frequency
+responses are well posed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from scipy import linalg
+
+from ttdesign.models.diagram import TableDiagram, TableModel, build_table_diagram, retune, set_operating_point
+
+__all__ = [
+    "LinearModel",
+    "Linearizer",
+    "MarginalModeError",
+    "linearize_table",
+    "jacobians",
+    "discrete_lyapunov",
+    "simulate_linear",
+    "stable_part",
+    "impulse_response",
+    "l1_gain",
+]
+
+
+@dataclasses.dataclass
+class LinearModel:
+    """Discrete linear model ``x+ = A x + B u, y = C x + D u`` at the servo period."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    period: float
+    input_names: list[str]
+    output_names: list[str]
+
+    def input_index(self, name: str) -> int:
+        return self.input_names.index(name)
+
+    def output_index(self, name: str) -> int:
+        return self.output_names.index(name)
+
+    def select(self, inputs: Sequence[str], outputs: Sequence[str]) -> LinearModel:
+        """The same model restricted to some inputs and outputs (by name)."""
+        bi = [self.input_index(n) for n in inputs]
+        ci = [self.output_index(n) for n in outputs]
+        return LinearModel(
+            self.A,
+            self.B[:, bi],
+            self.C[ci],
+            self.D[np.ix_(ci, bi)],
+            self.period,
+            list(inputs),
+            list(outputs),
+        )
+
+    def frequency_response(self, omega: float | np.ndarray) -> np.ndarray:
+        """``H(e^{j w T}) = C (zI - A)^-1 B + D`` for angular frequencies ``omega`` (rad/s);
+        shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does."""
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        n = self.A.shape[0]
+        out = np.empty((omega.size, self.C.shape[0], self.B.shape[1]), dtype=complex)
+        eye = np.eye(n)
+        for start in range(0, omega.size, 64):  # batched solves, bounded memory
+            z = np.exp(1j * omega[start : start + 64] * self.period)
+            x = np.linalg.solve(z[:, None, None] * eye - self.A, np.broadcast_to(self.B, (z.size, *self.B.shape)))
+            out[start : start + z.size] = self.C @ x + self.D
+        return out
+
+    def spectral_radius(self) -> float:
+        return float(np.abs(np.linalg.eigvals(self.A)).max()) if self.A.size else 0.0
+
+
+def _group_sizes(context) -> list[int]:
+    ds = context.get_discrete_state()
+    return [ds.get_vector(i).size() for i in range(ds.num_groups())]
+
+
+class Linearizer:
+    """Exact linear models of one analysis Diagram at any number of operating points.
+
+    The Diagram and its AutoDiffXd conversion are built once; each :meth:`at` only resets the
+    context, so a sweep costs one seeded discrete update per point.
+    """
+
+    def __init__(self, table: TableDiagram):
+        if table.mode != "analysis":
+            raise ValueError("linearize the analysis-mode Diagram (every input exported)")
+        self.table = table
+        self.context = table.diagram.CreateDefaultContext()
+        self._ad = table.diagram.ToAutoDiffXd()
+        self._ad_context = self._ad.CreateDefaultContext()
+        self._sizes = _group_sizes(self.context)
+        inputs = [table.diagram.get_input_port(i) for i in range(table.diagram.num_input_ports())]
+        self.input_names = [
+            p.get_name() if p.size() == 1 else f"{p.get_name()}[{j}]" for p in inputs for j in range(p.size())
+        ]
+        self.output_names = [
+            self._ad.get_output_port(i).get_name()
+            if self._ad.get_output_port(i).size() == 1
+            else f"{self._ad.get_output_port(i).get_name()}[{j}]"
+            for i in range(self._ad.num_output_ports())
+            for j in range(self._ad.get_output_port(i).size())
+        ]
+        self._n = sum(self._sizes)
+        self._m = sum(p.size() for p in inputs)
+
+    def retune(self, model: TableModel) -> None:
+        """Give the Diagram (and its AutoDiff copy) the servo and estimator of ``model``."""
+        retune(self.table, model, [self._ad])
+
+    def at(self, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
+        """The linear model at the steady operating point (``angles`` rad, ``rates`` rad/s)."""
+        set_operating_point(self.table, self.context, angles, rates)
+        return self.of_context(self.context)
+
+    def of_context(self, context) -> LinearModel:
+        """The linear model at ``context`` (every exported input fixed)."""
+        diagram, ad, ad_context = self.table.diagram, self._ad, self._ad_context
+        n, m = self._n, self._m
+        total = n + m
+        eye = np.eye(total)
+        ad_context.SetTimeStateAndParametersFrom(context)
+        ds = context.get_discrete_state()
+        ad_ds = ad_context.get_mutable_discrete_state()
+        offset = 0
+        for g, size in enumerate(self._sizes):
+            values = ds.get_vector(g).CopyToVector()
+            ad_ds.get_mutable_vector(g).SetFromVector(
+                np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(size)], dtype=object)
+            )
+            offset += size
+        for i in range(diagram.num_input_ports()):
+            port = diagram.get_input_port(i)
+            values = port.Eval(context)
+            seeded = np.array([AutoDiffXd(values[j], eye[offset + j]) for j in range(port.size())], dtype=object)
+            ad.get_input_port(i).FixValue(ad_context, seeded)
+            offset += port.size()
+        update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context)
+        zero = np.zeros(total)
+        rows = [
+            v.derivatives() if v.derivatives().size else zero
+            for g in range(update.num_groups())
+            for v in update.get_vector(g).CopyToVector()
+        ]
+        ab = np.array(rows)
+        out = [
+            v.derivatives() if v.derivatives().size else zero
+            for i in range(ad.num_output_ports())
+            for v in ad.get_output_port(i).Eval(ad_context)
+        ]
+        cd = np.array(out)
+        period = self.table.model.design.simulation.servo_period
+        return LinearModel(
+            ab[:, :n],
+            ab[:, n:],
+            cd[:, :n],
+            cd[:, n:],
+            period,
+            list(self.input_names),
+            list(self.output_names),
+        )
+
+
+def jacobians(table: TableDiagram, context) -> LinearModel:
+    """A, B, C, D of ``table``'s Diagram at ``context`` (analysis mode: every input exported)."""
+    return Linearizer(table).of_context(context)
+
+
+class MarginalModeError(RuntimeError):
+    """The loop has a mode on or outside the unit circle that an input reaches."""
+
+
+def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
+    """Restrict to the invariant subspace of the modes inside the unit circle.
+
+    A held axis's bearing anchor and bristle anchor are exact unit eigenvalues that no input
+    reaches (``Q_u^T B = 0`` for the Schur vectors of those modes), so the state never leaves
+    the stable invariant subspace; restricting to it makes the Lyapunov equation and
+    ``(zI - A)^-1`` well posed. A reachable mode with ``|lambda| >= 1 - margin`` means the
+    loop is unstable (or marginal) and raises :class:`MarginalModeError` naming the input.
+    """
+    a, b = model.A, model.B
+    n = a.shape[0]
+    limit = 1.0 - margin
+    t, z, sdim = linalg.schur(a, output="real", sort=lambda re, im: re * re + im * im < limit * limit)
+    q_s, q_u = z[:, :sdim], z[:, sdim:]
+    if sdim < n:
+
+        def leak(q: np.ndarray) -> np.ndarray:  # how much of each input reaches the span of q
+            return np.abs(q.T @ b).max(axis=0, initial=0.0) / np.maximum(np.abs(b).max(axis=0), 1e-300)
+
+        # Modes strictly outside the circle must not be reached beyond roundoff (1e-7 of B).
+        # The exact unit modes (the anchors) get 1e-5: roundoff mixes them with the loop's
+        # slowest stable mode as it nears 1 (a 0.05 Hz position loop sits at 1 - 3e-4 and
+        # leaks 1.6e-7), while a reachable unstable mode leaks far more (slip rings: 0.08).
+        _, z_on, on = linalg.schur(a, output="real", sort=lambda re, im: re * re + im * im <= (1.0 + margin) ** 2)
+        outside, unit = leak(z_on[:, on:]), leak(q_u)
+        exceeds = np.maximum(outside / 1e-7, unit / 1e-5)
+        worst = int(np.argmax(exceeds))
+        if exceeds[worst] > 1.0:
+            radius = float(np.abs(np.linalg.eigvals(t[sdim:, sdim:])).max())
+            raise MarginalModeError(
+                f"the loop has a mode with |lambda| = {radius:.9f} (on or outside the unit circle)"
+                f" reached by input {model.input_names[worst]}: the servo is unstable at this operating point"
+            )
+    return LinearModel(
+        t[:sdim, :sdim],
+        q_s.T @ b,
+        model.C @ q_s,
+        model.D,
+        model.period,
+        model.input_names,
+        model.output_names,
+    )
+
+
+def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
+    """The linear model of the whole table at the steady operating point (``angles`` rad,
+    ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
+    return Linearizer(build_table_diagram(model, mode="analysis")).at(angles, rates)
+
+
+def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> np.ndarray:
+    """The stationary covariance ``P = sum_k A^k Q A^k^T`` (``A P A^T - P + Q = 0``) of a stable
+    discrete system, by Smith's doubling (``P <- P + A^k P A^k^T``, ``A^k <- A^2k``).
+
+    Every step adds a positive semidefinite term, so the small angle block of a state that
+    mixes N m and rad keeps its accuracy: here it agrees with the summed squared impulse
+    response to 1e-12, where a Bartels-Stewart solve (Drake's RealDiscreteLyapunovEquation)
+    was off by up to 7e-4. Raises ``ValueError`` when ``A`` is too close to the unit circle
+    for ``max_doublings`` (2^64 steps) to converge.
+    """
+    p = np.array(q, dtype=float)
+    power = np.array(a, dtype=float)
+    scale = max(float(np.abs(p).max()), 1e-300)
+    for _ in range(max_doublings):
+        term = power @ p @ power.T
+        p = p + term
+        power = power @ power
+        if float(np.abs(term).max()) <= 1e-17 * scale and float(np.abs(power).max()) < 1e-8:
+            return 0.5 * (p + p.T)
+        scale = max(float(np.abs(p).max()), scale)
+    raise ValueError("discrete Lyapunov sum did not converge: a mode is on or too near the unit circle")
+
+
+def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
+    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs).
+
+    Lifted by blocks of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few
+    hundred matrix products instead of one Python step per sample.
+    """
+    a, b, c, d = model.A, model.B, model.C, model.D
+    n, m = a.shape[0], b.shape[1]
+    steps = inputs.shape[0]
+    # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
+    obs = np.empty((block, c.shape[0], n))
+    power = np.eye(n)
+    for i in range(block):
+        obs[i] = c @ power
+        power = a @ power
+    a_block = power
+    markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
+    toeplitz = np.zeros((block, c.shape[0], block, m))
+    for i in range(block):
+        toeplitz[i, :, i] = d
+        for j in range(i):
+            toeplitz[i, :, j] = markov[i - 1 - j]
+    reach = np.empty((n, block, m))  # A^(block-1-j) B
+    vec = b.copy()
+    for j in range(block - 1, -1, -1):
+        reach[:, j] = vec
+        vec = a @ vec
+    out = np.empty((steps, c.shape[0]))
+    x = np.zeros(n)
+    flat_t = toeplitz.reshape(block * c.shape[0], block * m)
+    flat_r = reach.reshape(n, block * m)
+    for start in range(0, steps, block):
+        u = inputs[start : start + block]
+        size = u.shape[0]
+        if size < block:
+            u = np.vstack([u, np.zeros((block - size, m))])
+        y = obs.reshape(block * c.shape[0], n) @ x + flat_t @ u.ravel()
+        out[start : start + size] = y.reshape(block, c.shape[0])[:size]
+        x = a_block @ x + flat_r @ u.ravel()
+    return out
+
+
+def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
+    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``: shape (steps, outputs, inputs)."""
+    out = np.empty((steps, model.C.shape[0], model.B.shape[1]))
+    out[0] = model.D
+    x = model.B.copy()
+    for k in range(1, steps):
+        out[k] = model.C @ x
+        x = model.A @ x
+    return out
+
+
+def l1_gain(model: LinearModel, steps: int) -> np.ndarray:
+    """``sum_k |h[k]|`` per output and input: the peak output per unit peak input (any signal).
+
+    ``steps`` must cover the impulse response's decay; the caller checks the tail is small.
+    """
+    return np.abs(impulse_response(model, steps)).sum(axis=0)

@@ -1,0 +1,116 @@
+"""Component performance the report's trades and the compliance both read: the sensor's peak
+error and noise after calibration or averaging, the worst 1-deg rate stability over a sweep
+(closed form, Eq. 5-9), and stick-slip by simulation. SI units throughout."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ttdesign.analysis.linearize import MarginalModeError
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.simulate import simulate
+from ttdesign.design import Design, units
+from ttdesign.models.diagram import AXIS_NAMES
+from ttdesign.models.systems.encoder import OpticalEncoderParams, peak_error_bound
+from ttdesign.models.systems.inductosyn import InductosynParams, eq10_error
+
+__all__ = ["AxisRate", "RateSummary", "rate_summary", "sensor_noise_and_resolution", "sensor_peak_error", "stick_slip"]
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisRate:
+    """One axis over the sweep: worst 1-deg rate stability (ppm), where, and its dominant source;
+    ``unstable``: the sweep rates (rad/s) at which the linearized loop is unstable."""
+
+    axis: str
+    worst_ppm: float
+    worst_rate: float
+    dominant: str
+    unstable: tuple[float, ...] = ()
+
+    @property
+    def unstable_below(self) -> float | None:
+        """The highest unstable sweep rate (rad/s), if any."""
+        return max(self.unstable) if self.unstable else None
+
+
+@dataclasses.dataclass(frozen=True)
+class RateSummary:
+    axes: tuple[AxisRate, ...]
+
+    @property
+    def worst_ppm(self) -> float:
+        return max(a.worst_ppm for a in self.axes)
+
+    def text(self) -> str:
+        """``outer/middle/inner`` worst ppm, e.g. ``0.79 / 0.98 / 30``."""
+        return " / ".join(f"{a.worst_ppm:.3g}" for a in self.axes)
+
+    @property
+    def dominant(self) -> str:
+        worst = max(self.axes, key=lambda a: a.worst_ppm)
+        return f"{worst.dominant} ({worst.axis}, {worst.worst_rate / units.DEG:.3g} deg/s)"
+
+
+def rate_summary(
+    design: Design, rates: Sequence[float] | None = None, analyzer: RateAnalyzer | None = None
+) -> RateSummary:
+    """Worst 1-deg rate stability of each axis over the sweep's rates (closed form, Eq. 5-9).
+
+    Rates at which the linearized loop is unstable (the slip rings' falling friction at low
+    rates) are skipped and listed in ``unstable``. ``analyzer``: one already built for ``design``."""
+    analyzer = analyzer or RateAnalyzer(design)
+    rates = sweep_rates(design) if rates is None else np.asarray(rates, dtype=float)
+    out = []
+    for axis, name in enumerate(AXIS_NAMES):
+        values, unstable = [], []
+        for rate in rates:
+            try:
+                values.append((analyzer.interval_ppm(axis, float(rate)), float(rate)))
+            except MarginalModeError:
+                unstable.append(float(rate))
+        if not values:
+            out.append(AxisRate(name, math.inf, float(rates[0]), "unstable", tuple(unstable)))
+            continue
+        ppm, rate = max(values)
+        dominant = analyzer.analyze(axis, rate).dominant()
+        out.append(AxisRate(name, ppm, rate, dominant, tuple(unstable)))
+    return RateSummary(tuple(out))
+
+
+def sensor_peak_error(design: Design) -> float:
+    """Peak static error (rad) of the design's angle transducer after what it is calibrated
+    by: the Inductosyn's Eq. 10 residual (raw, or the coefficients' long-term drift when
+    calibrated) for the phases of ``simulation.seed``, or the optical encoder's harmonic bound
+    after head averaging."""
+
+    rng = np.random.default_rng(design.simulation.seed)
+    if design.sensor.type == "inductosyn":
+        params = InductosynParams.from_design(design, rng)
+        theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
+        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
+    params = OpticalEncoderParams.from_design(design, rng)
+    return peak_error_bound(params, averaged=params.heads > 1)
+
+
+def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
+    """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer."""
+
+    if design.sensor.type == "inductosyn":
+        s = design.sensor.inductosyn
+        return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
+    params = OpticalEncoderParams.from_design(design, np.random.default_rng(design.simulation.seed))
+    return params.noise_rms, params.resolution
+
+
+def stick_slip(design: Design, rate: float, duration: float = 12.0) -> tuple[float, float]:
+    """Simulate the inner axis at ``rate`` (rad/s) for ``duration`` s: the fraction of time
+    it moves at less than half the commanded rate and its largest rate over the command."""
+
+    result = simulate(design, [0.0, 0.0, rate], duration)
+    v = result.rate[round(2.0 / design.simulation.servo_period) :, 2]
+    return float(np.mean(np.abs(v) < 0.5 * rate)), float(np.abs(v).max() / rate)

@@ -1,0 +1,327 @@
+"""Static pointing error of the three-axis table (Eq. 1-4, Table 3, Fig. 3): the certified worst case.
+
+Gimbal kinematics in the table frame T (outer axis = z_T, horizontal in the world):
+``R0 = Rz(alpha) Ry(beta) Rx(gamma)`` (outer, middle, inner). The as-built rotation R' carries
+nine signed peak errors: an encoder error per axis (the joint turns by angle + eps), three
+orthogonality errors and a wobble tilt per rotating member, placed in the chain by a
+:class:`Convention`. All angles and errors are in rad.
+
+Two measures of the error rotation ``dR = R0 - R'`` are reported:
+
+- the *worst pointing error over directions*, ``max |dR eta0| = sqrt(tr(dR^T dR) / 2)``, the
+  quantity Table 3 was evidently computed with (``max_average_pointing_error``);
+- the literal Eq. 3-4 value ``sqrt(tr(dR^T dR) / 3)``, smaller by ``sqrt(2/3)``.
+
+The worst case over gimbal angles and error signs is found by a branch-and-bound search on the
+small-angle (first-order) model ``e = sum_j s_j m_j u_j(angles)``, with a second-order Taylor
+bound on every cell: the result is a global maximum with a certified upper bound, not a sample.
+The exact rotation product (:func:`as_built_rotation`) and Drake's kinematics of the as-built
+MultibodyPlant (:mod:`ttdesign.models.plant`) check the small-angle model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from ttdesign.design import Design
+from ttdesign.models.kinematics import (
+    AXIS_NAMES,
+    Convention,
+    ErrorSet,
+    convention,
+    error_vectors,
+    from_section,
+    pointing_error_exact,
+    rotation,
+    skew,
+)
+
+__all__ = [
+    "design_worst_case",
+    "worst_case_with",
+    "WorstCase",
+    "brute_force_worst_case",
+    "closed_form_encoders_only",
+    "closed_form_wobble_only",
+    "rss_figure_of_merit",
+    "worst_case",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class WorstCase:
+    """The certified worst case of Eq. 4 over gimbal angles and error signs (rad)."""
+
+    value: float  #: attained worst pointing error over directions, exact rotations
+    value_linear: float  #: the same point in the small-angle model
+    upper_bound: float  #: certified: no angles and signs give more (exact model)
+    upper_bound_linear: float  #: certified bound of the small-angle model
+    linearization_bound: float  #: max |exact - small-angle| for these magnitudes
+    angles: tuple[float, float, float]  #: worst-case gimbal angles (outer, middle, inner), rad
+    signs: tuple[int, ...]  #: signs of the 9 errors at the worst case (0 where magnitude is 0)
+    sensitivity: tuple[float, ...]  #: d(worst)/d(magnitude_j), 9 values (rad/rad)
+    contributions: tuple[float, ...]  #: m_j * sensitivity_j / value_linear; sums to 1
+    searched_angles: tuple[str, ...]  #: angles searched by branch and bound (inner is analytic)
+    cells: int  #: branch-and-bound cells evaluated
+    seconds: float
+
+    @property
+    def eq4_literal(self) -> float:
+        """Eq. 4 as printed: ``sqrt(max tr(dR^T dR) / 3) = sqrt(2/3) * value``."""
+        return math.sqrt(2.0 / 3.0) * self.value
+
+
+def _sign_patterns(k: int) -> np.ndarray:
+    """All sign vectors of length k with the first sign +1 (the global sign does not matter)."""
+    if k <= 1:
+        return np.ones((k, 1))
+    rest = np.array(list(itertools.product((1.0, -1.0), repeat=k - 1)))
+    return np.hstack([np.ones((rest.shape[0], 1)), rest]).T
+
+
+def _active_angles(conv: Convention, mask: np.ndarray) -> list[int]:
+    """Gimbal angles the error vectors depend on (the outer one only if an error sits in the base)."""
+    positions = [p for index, p, _, _ in conv.pieces() if mask[index]]
+    lowest = min(positions) if positions else 3
+    return list(range(lowest, 3))
+
+
+def _position_sums(conv: Convention, m: np.ndarray, signs_full: np.ndarray) -> list[np.ndarray]:
+    """``c_p`` (3, P): the signed error rotations sitting at chain position p, per sign pattern."""
+    c = [np.zeros((3, signs_full.shape[1])) for _ in range(4)]
+    for index, position, direction, coef in conv.pieces():
+        if m[index] > 0:
+            c[position][direction] += coef * m[index] * signs_full[index]
+    return c
+
+
+def _distinct_patterns(conv: Convention, m: np.ndarray) -> np.ndarray:
+    """Sign patterns (9, P) that can give different pointing errors.
+
+    Errors entering the chain identically (same pieces) are merged (their worst case is the
+    sum of magnitudes with equal signs); patterns that differ only in signs the analytic
+    maximum over the inner angle cannot see (``|c3_yz|``) are dropped. The global sign never
+    matters.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for index in np.flatnonzero(m > 0):
+        key = tuple(sorted((p, d, c) for i, p, d, c in conv.pieces() if i == index))
+        groups.setdefault(key, []).append(int(index))
+    leaders = [members for members in groups.values()]
+    signs = _sign_patterns(len(leaders))
+    full = np.zeros((9, signs.shape[1]))
+    for row, members in zip(signs, leaders, strict=True):
+        full[members] = row
+    c0, c1, c2, c3 = _position_sums(conv, m, full)
+    features = np.vstack([c0, c1, c2, c3[0], np.hypot(c3[1], c3[2])])
+    _, first = np.unique(np.round(features / max(m.max(), 1e-300), 12), axis=1, return_index=True)
+    return full[:, np.sort(first)]
+
+
+def _phi_norm(b: np.ndarray, c3: np.ndarray) -> np.ndarray:
+    """``max over gamma |b + Rx(gamma) c3| = |(b_x + c3_x, |b_yz| + |c3_yz|)|`` along axis -2."""
+    along = b[..., 0, :] + c3[0]
+    across = np.hypot(b[..., 1, :], b[..., 2, :]) + np.hypot(c3[1], c3[2])
+    return np.hypot(along, across)
+
+
+def worst_case(
+    errors: ErrorSet,
+    conv: Convention | None = None,
+    gap: float = 1e-5 * math.pi / 648000.0,
+    initial_cells: int = 48,
+    max_cells: int = 200_000,
+) -> WorstCase:
+    """Certified worst case of the pointing error over all gimbal angles and error signs.
+
+    In the inner-gimbal frame rotated by the inner angle, the small-angle error vector is
+    ``b(alpha, beta) + Rx(gamma) c3`` with ``c3`` the errors after the inner joint, so the
+    maximum over the inner angle is analytic: ``|(b_x + c3_x, |b_yz| + |c3_yz|)|``. What is
+    left (the middle angle; the outer one too if an error sits in the base) is searched by
+    branch and bound: on a cell of half-width h the bound is the largest value of the
+    linearised ``b`` at the cell's corners (the analytic maximum is convex in ``b``) plus the
+    Taylor remainder ``0.5 (|c0| (h_a + h_b)^2 + |c1| h_b^2)``. Cells whose bound is within
+    ``gap`` (rad) of the best value are discarded; the certified bound is the largest bound
+    among them.
+    """
+    t0 = time.perf_counter()
+    conv = conv or convention()
+    m = errors.vector()
+    mask = m > 0
+    if not mask.any():
+        zeros = (0.0,) * 9
+        return WorstCase(0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0,) * 9, zeros, zeros, (), 0, 0.0)
+    signs_full = _distinct_patterns(conv, m)
+    c0, c1, c2, c3 = _position_sums(conv, m, signs_full)
+    active = [a for a in _active_angles(conv, mask) if a < 2]
+    d = len(active)
+    ky, kz = skew(1), skew(2)
+
+    def b_and_derivatives(points: np.ndarray, want: bool):
+        beta = points[:, -1] if d else np.zeros(points.shape[0])
+        ry = rotation(1, -beta)  # (N,3,3)
+        inner = c1[None] if d < 2 else rotation(2, -points[:, 0]) @ c0 + c1
+        b = ry @ inner + c2
+        if not want:
+            return b, []
+        derivs = []
+        if d == 2:
+            derivs.append(-ry @ (rotation(2, -points[:, 0]) @ (kz @ c0)))
+        derivs.append(-ry @ (ky @ inner))
+        return b, derivs
+
+    best = {"value": -1.0, "point": np.zeros(d), "pattern": 0}
+
+    def consider(points: np.ndarray, norms: np.ndarray) -> None:
+        i, p = divmod(int(np.argmax(norms)), norms.shape[1])
+        if norms[i, p] > best["value"]:
+            best.update(value=float(norms[i, p]), point=points[i].copy(), pattern=p)
+
+    cells = 1
+    if d == 0:
+        norms = _phi_norm(c2[None], c3)
+        consider(np.zeros((1, 0)), norms)
+        upper_lin = best["value"]
+    else:
+        r0 = np.linalg.norm(c0, axis=0).max()
+        r1 = np.linalg.norm(c1, axis=0).max()
+        h = math.pi / initial_cells
+        grid = -math.pi + h + 2 * h * np.arange(initial_cells)
+        centers = np.array(list(itertools.product(grid, repeat=d)))
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=d)))
+        discarded = 0.0
+        cells = 0
+        bound = np.zeros(0)
+        keep = np.zeros(0, dtype=bool)
+        while centers.shape[0] and cells + centers.shape[0] <= max_cells:
+            cells += centers.shape[0]
+            b, derivs = b_and_derivatives(centers, True)
+            consider(centers, _phi_norm(b, c3))
+            bound = np.zeros(centers.shape[0])
+            for corner in corners:
+                shifted = b + h * sum(c * dv for c, dv in zip(corner, derivs, strict=True))
+                bound = np.maximum(bound, _phi_norm(shifted, c3).max(axis=1))
+            bound += 0.5 * (r0 * (d * h) ** 2 + r1 * h * h)
+            keep = bound > best["value"] + gap
+            if (~keep).any():
+                discarded = max(discarded, float(bound[~keep].max()))
+            centers = centers[keep]
+            if centers.shape[0]:
+                h /= 2.0
+                centers = (centers[:, None, :] + h * corners[None, :, :]).reshape(-1, d)
+        upper_lin = max(discarded, best["value"])
+        if centers.shape[0]:  # budget spent: the cells left still bound the maximum
+            upper_lin = max(upper_lin, float(bound[keep].max()))
+        # One parabolic step in each searched angle sharpens the attained value.
+        for axis in range(d):
+            step = np.zeros(d)
+            step[axis] = h
+            pts = np.array([best["point"] - step, best["point"], best["point"] + step])
+            vals = _phi_norm(b_and_derivatives(pts, False)[0], c3)[:, best["pattern"]]
+            denom = vals[0] - 2 * vals[1] + vals[2]
+            if denom < 0:
+                cand = best["point"] + step * 0.5 * (vals[0] - vals[2]) / denom
+                val = _phi_norm(b_and_derivatives(cand[None], False)[0], c3)[0, best["pattern"]]
+                if val > best["value"]:
+                    best.update(value=float(val), point=cand)
+
+    point = np.zeros(3)
+    point[active] = best["point"]
+    b = b_and_derivatives(best["point"][None], False)[0][0][:, best["pattern"]]
+    c3p = c3[:, best["pattern"]]
+    point[2] = math.atan2(b[2], b[1]) - math.atan2(c3p[2], c3p[1])
+    point = (point + math.pi) % (2 * math.pi) - math.pi
+    signed = signs_full[:, best["pattern"]] * m
+    u = error_vectors(point[None, :], conv)[0]
+    e = u @ signed
+    value_linear = float(np.linalg.norm(e))
+    value_exact = float(pointing_error_exact(point, signed, conv))
+    # Sensitivity by the envelope theorem: d|e|/dm_j = |u_j . e| / |e| at the optimum (for an
+    # error in play this is s_j u_j . e; for an absent one, the rate with its worse sign).
+    s_full = signs_full[:, best["pattern"]]
+    if value_linear > 0:
+        sens = np.abs(u.T @ e) / value_linear
+        shares = m * sens / value_linear
+    else:
+        sens = shares = np.zeros(9)
+    # Exact minus small-angle (BCH): second order <= 0.5 sum_{i<j} |d_i||d_j| over the factor
+    # rotations of the chain; (sum |d|)^3 covers the higher orders.
+    sizes = np.array([m[index] * abs(coef) for index, _, _, coef in conv.pieces() if mask[index]])
+    total = sizes.sum()
+    lin_bound = 0.25 * (total**2 - (sizes**2).sum()) + total**3
+    return WorstCase(
+        value=value_exact,
+        value_linear=value_linear,
+        upper_bound=upper_lin + lin_bound,
+        upper_bound_linear=upper_lin,
+        linearization_bound=lin_bound,
+        angles=tuple(float(a) for a in point),
+        signs=tuple(int(v) for v in s_full),
+        sensitivity=tuple(float(v) for v in sens),
+        contributions=tuple(float(v) for v in shares),
+        searched_angles=tuple(AXIS_NAMES[a] for a in active),
+        cells=cells,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def brute_force_worst_case(
+    errors: ErrorSet, conv: Convention | None = None, step: float = math.radians(2.0), chunk: int = 4096
+) -> tuple[float, np.ndarray]:
+    """Reference search: a full grid of ``step`` over the angles the errors depend on, every
+    sign pattern, small-angle model; returns (max, angles)."""
+    conv = conv or convention()
+    m = errors.vector()
+    mask = m > 0
+    cols = np.flatnonzero(mask)
+    signs = _sign_patterns(cols.size)
+    active = _active_angles(conv, mask)
+    grid_1d = np.arange(-math.pi, math.pi, step)
+    grid = np.array(list(itertools.product(grid_1d, repeat=len(active)))).reshape(-1, len(active))
+    best, where = -1.0, np.zeros(3)
+    for start in range(0, grid.shape[0], chunk):
+        full = np.zeros((min(chunk, grid.shape[0] - start), 3))
+        full[:, active] = grid[start : start + chunk]
+        w = error_vectors(full, conv)[:, :, cols] * m[cols]
+        norms = np.linalg.norm(w @ signs, axis=1).max(axis=1)
+        i = int(np.argmax(norms))
+        if norms[i] > best:
+            best, where = float(norms[i]), full[i].copy()
+    return best, where
+
+
+def closed_form_encoders_only(encoder: Sequence[float]) -> float:
+    """Worst case with encoder errors alone (any convention): ``sqrt((e1 + e3)^2 + e2^2)``,
+    reached at middle angle +-90 deg where the outer and inner axes line up."""
+    e1, e2, e3 = (abs(float(v)) for v in encoder)
+    return math.hypot(e1 + e3, e2)
+
+
+def closed_form_wobble_only(wobble: Sequence[float]) -> float:
+    """Worst case with wobble alone (``table3`` wobble convention): ``sqrt((w1 + w3)^2 + w2^2)``."""
+    w1, w2, w3 = (abs(float(v)) for v in wobble)
+    return math.hypot(w1 + w3, w2)
+
+
+def rss_figure_of_merit(values: Sequence[float]) -> float:
+    """Table 1's pointing-error figure of merit: the plain root sum square of the listed errors."""
+    return math.sqrt(sum(float(v) ** 2 for v in values))
+
+
+def design_worst_case(design: Design) -> tuple[WorstCase, ErrorSet, Convention]:
+    """The certified worst case of a design's ``[pointing]`` errors."""
+    errors, conv = from_section(design.pointing)
+    return worst_case(errors, conv, gap=design.pointing.certificate_gap), errors, conv
+
+
+def worst_case_with(design: Design, errors: ErrorSet) -> WorstCase:
+    """The certified worst case of other peak ``errors`` (rad) under the design's conventions
+    and certificate gap (the trades' candidates, the compliance's component values)."""
+    _, conv = from_section(design.pointing)
+    return worst_case(errors, conv, gap=design.pointing.certificate_gap)

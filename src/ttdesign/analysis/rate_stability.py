@@ -1,0 +1,776 @@
+"""Rate stability of one axis (Eq. 5-9, Fig. 5-6, Tables 2 and 4): closed form and simulation.
+
+At an operating point (one axis at a steady rate, the others holding the rate-test attitude)
+the Diagram is linear in its disturbances. Every source of Eq. 7-9 (and the gravity unbalance
+the feedforward leaves) enters at an exported input of the analysis Diagram:
+
+- broadband noises (phi1 command, phi2 torque, phi3 sensor): white, sampled and held at the
+  servo period; stationary covariance from a discrete Lyapunov equation of the exact linear
+  model (:mod:`ttdesign.analysis.linearize`), autocorrelation ``R(k T) = C A^k P C^T + ...``;
+- harmonics (torque ripple B at m cycles/rev, the sensor's Eq. 9/10 harmonics, the unbalance
+  residual at one cycle/rev): sinusoids at ``order * rate``; their response is the loop's
+  discrete frequency response at that frequency (above Nyquist it aliases, as sampling does).
+
+Contributions are reported per source (variances add: the sources are independent). Metrics:
+
+- instantaneous rate stability (Eq. 5): rms of (rate - commanded) / commanded;
+- position jitter: rms of the angle error;
+- average rate stability over theta0 (Eq. 6): jitter / theta0;
+- interval rate stability: the rms error of the mean rate over theta0,
+  ``sqrt(2 (R(0) - R(T))) / theta0`` with ``T = theta0 / rate`` and R the angle error's
+  autocorrelation (the 360-, 720- and 1440-speed harmonics cancel exactly over 1 deg).
+
+:func:`simulate_point` runs the nonlinear Diagram at the same point and estimates the same
+metrics with batch-means confidence intervals; :class:`StreamingAutocorrelator` and
+:class:`IntervalAccumulator` process the record on line with memory bounded by the window.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, stable_part
+from ttdesign.design import Design
+from ttdesign.models.diagram import TableModel, build_table_diagram, retuned_model, table_model
+from ttdesign.models.kinematics import AXIS_NAMES
+from ttdesign.models.plant import build_plant
+from ttdesign.models.systems.inductosyn import InductosynParams, _orders
+from ttdesign.models.systems.transmission import steady_friction
+
+__all__ = [
+    "Source",
+    "Contribution",
+    "RateResult",
+    "RateAnalyzer",
+    "StreamingAutocorrelator",
+    "IntervalAccumulator",
+    "SimulatedPoint",
+    "simulate_point",
+    "eq6_average_ppm",
+    "check_rate",
+    "broadband_only",
+    "sweep_rates",
+    "result_summary",
+]
+
+BROADBAND_INPUTS = {"phi1": "commanded_angle", "phi2": "torque_noise", "phi3": "sensor_noise"}
+
+
+def check_rate(design: Design, rate: float) -> None:
+    """Raise ValueError unless ``rate_min <= |rate| <= rate_max`` (rad/s, either sign)."""
+    lo, hi = design.rate_test.rate_min, design.rate_test.rate_max
+    if not (lo <= abs(rate) <= hi) or not math.isfinite(rate):
+        raise ValueError(
+            f"rate {math.degrees(rate):g} deg/s is outside the range +-{math.degrees(lo):g} to"
+            f" {math.degrees(hi):g} deg/s (rate_test.rate_min_dps, rate_test.rate_max_dps)"
+        )
+
+
+def eq6_average_ppm(jitter: float, interval: float) -> float:
+    """Eq. 6: average rate stability = position jitter / observation interval (ppm)."""
+    return jitter / interval * 1e6
+
+
+@dataclasses.dataclass(frozen=True)
+class Source:
+    """One disturbance: broadband (``rms``) or a harmonic (``amplitude`` at ``order`` cycles
+    per revolution of the axis) entering at exported input ``input`` (SI)."""
+
+    name: str
+    kind: str  # "broadband" | "harmonic" | "unbalance" (gravity less its feedforward)
+    input: str  # exported input name, e.g. "inner_sensor_noise"
+    rms: float = 0.0
+    amplitude: float = 0.0
+    order: float = 0.0
+    description: str = ""
+    phasor: complex = 0j  #: harmonic as Re(phasor exp(j order angle)), |phasor| = amplitude
+
+
+@dataclasses.dataclass(frozen=True)
+class Contribution:
+    """What one source does at the operating point (SI; variances)."""
+
+    source: Source
+    position_variance: float
+    rate_variance: float
+    interval_variance: float  #: variance of e(t + T) - e(t), T = theta0 / rate
+    frequency: float = 0.0  #: physical frequency, Hz (harmonics)
+    aliased_frequency: float = 0.0  #: where sampling at the servo period puts it, Hz
+    response: tuple[complex, complex] = (0j, 0j)  #: harmonics: angle and rate phasors (SI)
+
+
+@dataclasses.dataclass
+class RateResult:
+    """The closed-form rate stability of one axis at one rate."""
+
+    axis: int
+    rate: float  #: rad/s
+    interval: float  #: theta0, rad
+    contributions: list[Contribution]
+    model: LinearModel  #: stable part, inputs of this axis, outputs angle and rate of this axis
+    period: float
+
+    @property
+    def axis_name(self) -> str:
+        return AXIS_NAMES[self.axis]
+
+    def _total(self, attr: str) -> float:
+        return float(sum(getattr(c, attr) for c in self.contributions))
+
+    @property
+    def position_jitter(self) -> float:
+        """rms angle error (rad)."""
+        return math.sqrt(self._total("position_variance"))
+
+    @property
+    def instantaneous_ppm(self) -> float:
+        """Eq. 5: rms rate error over the commanded rate (ppm)."""
+        return math.sqrt(self._total("rate_variance")) / abs(self.rate) * 1e6
+
+    @property
+    def average_ppm(self) -> float:
+        """Eq. 6: jitter over theta0 (ppm)."""
+        return eq6_average_ppm(self.position_jitter, self.interval)
+
+    @property
+    def interval_ppm(self) -> float:
+        """rms error of the mean rate over theta0 (ppm): ``sqrt(2 (R(0) - R(T))) / theta0``."""
+        return math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval * 1e6
+
+    def coherent_totals(self) -> tuple[float, float, float]:
+        """Angle, rate and interval variances for the design's particular harmonic phases:
+        harmonics at the same order add as phasors (what one simulation realises); the
+        contributions and the metrics above are the expectation over random phases (Eq. 8-9)."""
+        pos = rate = interval = 0.0
+        groups: dict[float, list[Contribution]] = {}
+        for c in self.contributions:
+            if c.source.kind == "broadband":
+                pos += c.position_variance
+                rate += c.rate_variance
+                interval += c.interval_variance
+            else:
+                groups.setdefault(c.source.order, []).append(c)
+        for order, members in groups.items():
+            y0 = sum(c.response[0] for c in members)
+            y1 = sum(c.response[1] for c in members)
+            pos += 0.5 * abs(y0) ** 2
+            rate += 0.5 * abs(y1) ** 2
+            interval += abs(y0) ** 2 * (1.0 - math.cos(order * self.interval))
+        return pos, rate, interval
+
+    def dominant(self, metric: str = "interval_variance") -> str:
+        best = max(self.contributions, key=lambda c: getattr(c, metric))
+        return best.source.name
+
+    def ppm_by_source(self, metric: str = "interval") -> dict[str, float]:
+        """Each source's metric alone (ppm; for the jitter, arcsec-free fraction of theta0)."""
+        out = {}
+        for c in self.contributions:
+            if metric == "interval":
+                out[c.source.name] = math.sqrt(max(c.interval_variance, 0.0)) / self.interval * 1e6
+            elif metric == "instantaneous":
+                out[c.source.name] = math.sqrt(c.rate_variance) / abs(self.rate) * 1e6
+            elif metric == "average":
+                out[c.source.name] = math.sqrt(c.position_variance) / self.interval * 1e6
+        return out
+
+    def autocorrelation(self, lags: np.ndarray, output: str = "rate") -> np.ndarray:
+        """R(tau) of the rate (or angle) error at lags (s), summed over the sources."""
+        index = 1 if output == "rate" else 0
+        lags = np.asarray(lags, dtype=float)
+        total = np.zeros(lags.shape)
+        for c in self.contributions:
+            total += _source_autocorrelation(self.model, c, lags, index, self.rate, self.period)
+        return total
+
+
+def _source_autocorrelation(model, c: Contribution, lags, index, rate, period):
+    s = c.source
+    if s.kind in ("harmonic", "unbalance"):
+        var = c.rate_variance if index == 1 else c.position_variance
+        omega = abs(s.order * rate)
+        return var * np.cos(omega * lags)
+    j = model.input_index(s.input)
+    b, d = model.B[:, j], model.D[:, j]
+    p = discrete_lyapunov(model.A, np.outer(b, b))
+    steps = np.rint(np.abs(lags) / period).astype(int)
+    top = int(steps.max()) if steps.size else 0
+    # R(0) = c P c' + d d;  R(k) = c A^(k-1) (A P c' + b d), k >= 1, by iteration.
+    row = model.C[index]
+    series = np.zeros(top + 1)
+    series[0] = row @ p @ row + d[index] ** 2
+    w = model.A @ p @ row + b * d[index]
+    scale = np.abs(w).max()
+    for k in range(1, top + 1):
+        series[k] = row @ w
+        w = model.A @ w
+        if k % 256 == 0 and np.abs(w).max() < 1e-18 * scale:
+            break  # decayed: the rest of the series is zero
+    return series[steps] * s.rms**2
+
+
+def _broadband_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, i: int, j: int, k: int) -> float:
+    """Autocorrelation of outputs i and j at lag k samples for unit white noise on one input."""
+    c = model.C
+    if k == 0:
+        return float(c[i] @ p @ c[j] + d[i] * d[j])
+    ak = np.linalg.matrix_power(model.A, k - 1)
+    return float(c[i] @ ak @ (model.A @ p @ c[j] + b * d[j]))
+
+
+def _alias(frequency: float, period: float) -> float:
+    fs = 1.0 / period
+    f = math.fmod(abs(frequency), fs)
+    return min(f, fs - f)
+
+
+class RateAnalyzer:
+    """Closed-form rate stability for a design: one linearized Diagram, any number of points."""
+
+    def __init__(self, design: Design, model: TableModel | None = None):
+        self.design = design
+        self.model = model or table_model(design)
+        # The loop is linearized with the harmonics taken out (their slopes with angle would
+        # otherwise enter A at the particular angle of the operating point); they are put back
+        # as inputs at their frequencies.
+        self.table = build_table_diagram(broadband_only(self.model), mode="analysis")
+        self.linearizer = Linearizer(self.table)
+        self._plant = build_plant(design)
+        self._plant_context = self._plant.CreateDefaultContext()
+
+    def retune(self, design: Design) -> None:
+        """Analyse ``design``'s servo and estimator from now on, reusing the built Diagram (the
+        design's other sections must be this analyzer's)."""
+        self.design = design
+        self.model = retuned_model(self.model, design)
+        self.linearizer.retune(retuned_model(self.linearizer.table.model, design))
+
+    # -- the sources --------------------------------------------------------------------------
+
+    def unbalance_phasor(self, axis: int) -> complex:
+        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
+        phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at
+        four quadrature angles)."""
+        q = np.array(self.design.rate_test.hold_angles, dtype=float)
+        values = []
+        for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
+            q[axis] = angle
+            self._plant.SetPositions(self._plant_context, q)
+            values.append(self._plant.CalcGravityGeneralizedForces(self._plant_context)[axis])
+        return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))
+
+    def unbalance_amplitude(self, axis: int) -> float:
+        """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude."""
+        return abs(self.unbalance_phasor(axis))
+
+    def unbalance_response(self, model: LinearModel, axis: int, rate: float) -> np.ndarray:
+        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward.
+
+        Gravity acts on the gimbals continuously (in the plant's midpoint step: the
+        ``joint_torque`` input half a period early); the feedforward enters the servo as
+        ``f`` times the unbalance sampled every P and held (``sinc(w P / 2)``, visible one tick
+        after its sample, so a delay of ``(P + 1) / 2`` periods). Both paths come from the same
+        linearized Diagram.
+        """
+        omega = abs(rate)
+        period = model.period
+        f, hold = self.model.unbalance.fraction, self.model.unbalance.period
+        h = model.frequency_response(omega)[0]
+        gravity = h[:, model.input_index(f"joint_torque[{axis}]")]
+        ff = h[:, model.input_index(f"{AXIS_NAMES[axis]}_torque_feedforward")]
+        x = omega * hold / 2.0
+        sinc = math.sin(x) / x if x > 0 else 1.0
+        steps = hold / period
+        return (
+            gravity * np.exp(1j * omega * period / 2) - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
+        )
+
+    def sources(self, axis: int, rate: float) -> list[Source]:
+        """Every disturbance source of ``axis`` at ``rate`` (SI)."""
+        ax = self.model.axes[axis]
+        n = ax.name
+        out = [
+            Source(
+                "phi1",
+                "broadband",
+                f"{n}_commanded_angle",
+                rms=ax.command_noise_rms,
+                description="broadband command noise (Eq. 7)",
+            ),
+            Source(
+                "phi2",
+                "broadband",
+                f"{n}_torque_noise",
+                rms=ax.torque_noise_rms,
+                description="broadband torque noise N2 (Eq. 8)",
+            ),
+            Source(
+                "phi3",
+                "broadband",
+                f"{n}_sensor_noise",
+                rms=ax.sensor_noise_rms,
+                description="broadband sensor noise N3 (Eq. 9)",
+            ),
+        ]
+        drive = ax.drive
+        torque = abs(_steady_torque(ax, rate))
+
+        def sine(amplitude: float, phase: float) -> complex:  # a sin(k angle + phase)
+            return complex(amplitude * math.sin(phase), -amplitude * math.cos(phase))
+
+        ripple = drive.ripple_peak + drive.ripple_fraction * torque
+        if ripple > 0:
+            out.append(
+                Source(
+                    "B",
+                    "harmonic",
+                    f"{n}_torque_noise",
+                    amplitude=ripple,
+                    order=drive.ripple_cycles,
+                    description=f"torque ripple, {drive.ripple_cycles} cycles/rev (Eq. 8)",
+                    phasor=sine(ripple, drive.ripple_phase),
+                )
+            )
+        cogging = drive.cogging_fraction * torque
+        if cogging > 0:
+            out.append(
+                Source(
+                    "cogging",
+                    "harmonic",
+                    f"{n}_torque_noise",
+                    amplitude=cogging,
+                    order=drive.cogging_cycles,
+                    description=f"cogging, {drive.cogging_cycles} cycles/rev",
+                    phasor=sine(cogging, drive.cogging_phase),
+                )
+            )
+        for name, phasor, order in _sensor_harmonics(ax.sensor):
+            out.append(
+                Source(
+                    name,
+                    "harmonic",
+                    f"{n}_sensor_noise",
+                    amplitude=abs(phasor),
+                    order=order,
+                    description=f"sensor harmonic, {order:g} cycles/rev (Eq. 9/10)",
+                    phasor=phasor,
+                )
+            )
+        unbalance = self.unbalance_phasor(axis)
+        if abs(unbalance) > 0:
+            out.append(
+                Source(
+                    "unbalance",
+                    "unbalance",
+                    f"joint_torque[{axis}]",
+                    amplitude=abs(unbalance),
+                    order=1.0,
+                    description="gravity unbalance left by the feedforward, 1 cycle/rev",
+                    phasor=unbalance,
+                )
+            )
+        return out
+
+    # -- the analysis ---------------------------------------------------------------------------
+
+    def linear_model(self, axis: int, rate: float) -> LinearModel:
+        """The stable part of the loop at the point, inputs this axis's disturbance inputs,
+        outputs this axis's angle and rate."""
+        angles = list(self.design.rate_test.hold_angles)
+        rates = [0.0, 0.0, 0.0]
+        rates[axis] = rate
+        full = self.linearizer.at(angles, rates)
+        n = AXIS_NAMES[axis]
+        inputs = [
+            f"{n}_commanded_angle",
+            f"{n}_torque_noise",
+            f"{n}_sensor_noise",
+            f"{n}_torque_feedforward",
+            f"joint_torque[{axis}]",
+        ]
+        return stable_part(full.select(inputs, [f"state[{axis}]", f"state[{3 + axis}]"]))
+
+    def interval_ppm(self, axis: int, rate: float) -> float:
+        """The 1-deg interval rate stability (ppm) of :meth:`analyze`, total only: the broadband
+        sources share one Lyapunov equation (their input covariance is diagonal, so the output
+        covariances add) and the harmonics one batched frequency response. For the tuner, which
+        needs the total at many candidates."""
+        check_rate(self.design, rate)
+        interval = self.design.rate_test.interval
+        model = self.linear_model(axis, rate)
+        steps = interval / abs(rate) / model.period
+        sources = self.sources(axis, rate)
+        broadband = [s for s in sources if s.kind == "broadband"]
+        columns = [model.input_index(s.input) for s in broadband]
+        rms = np.array([s.rms for s in broadband])
+        b, d = model.B[:, columns] * rms, model.D[:, columns] * rms
+        p = discrete_lyapunov(model.A, b @ b.T)
+        c = model.C[0]
+        r0 = float(c @ p @ c + d[0] @ d[0])
+        k0 = math.floor(steps)
+        frac = steps - k0
+        radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+
+        def r(k: int) -> float:
+            if radius ** max(k, 1) < 1e-18:
+                return 0.0
+            ak = np.linalg.matrix_power(model.A, k - 1)
+            return float(c @ ak @ (model.A @ p @ c + b @ d[0]))
+
+        r_t = r(k0) if frac == 0.0 else (1 - frac) * r(k0) + frac * r(k0 + 1)
+        variance = 2.0 * (r0 - r_t)
+        harmonics = [s for s in sources if s.kind != "broadband"]
+        if harmonics:
+            h = model.frequency_response(np.array([abs(s.order * rate) for s in harmonics]))
+            for k, source in enumerate(harmonics):
+                if source.kind == "unbalance":
+                    angle = self.unbalance_response(model, axis, rate)[0]
+                else:
+                    angle = h[k, 0, model.input_index(source.input)]
+                var_pos = 0.5 * abs(source.phasor * angle) ** 2
+                variance += 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
+        return math.sqrt(max(variance, 0.0)) / interval * 1e6
+
+    def analyze(self, axis: int, rate: float, interval: float | None = None) -> RateResult:
+        """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad)."""
+        check_rate(self.design, rate)
+        interval = self.design.rate_test.interval if interval is None else interval
+        model = self.linear_model(axis, rate)
+        period = model.period
+        lag = interval / abs(rate)
+        contributions = []
+        lyapunov: dict[str, np.ndarray] = {}
+        for source in self.sources(axis, rate):
+            j = model.input_index(source.input)
+            b, d = model.B[:, j], model.D[:, j]
+            if source.kind == "broadband":
+                if source.input not in lyapunov:
+                    lyapunov[source.input] = discrete_lyapunov(model.A, np.outer(b, b))
+                p = lyapunov[source.input]
+                var_pos = _broadband_r(model, p, b, d, 0, 0, 0) * source.rms**2
+                var_rate = _broadband_r(model, p, b, d, 1, 1, 0) * source.rms**2
+                r_t = _interpolated_r(model, p, b, d, lag / period) * source.rms**2
+                contributions.append(Contribution(source, var_pos, var_rate, 2.0 * (var_pos - r_t)))
+            else:
+                omega = abs(source.order * rate)
+                if source.kind == "unbalance":
+                    h = self.unbalance_response(model, axis, rate)
+                else:
+                    h = model.frequency_response(omega)[0][:, j]
+                response = (source.phasor * h[0], source.phasor * h[1])
+                var_pos = 0.5 * abs(response[0]) ** 2
+                var_rate = 0.5 * abs(response[1]) ** 2
+                # Over T the harmonic's phase advances by order * theta0 exactly.
+                interval_var = 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
+                freq = omega / (2 * math.pi)
+                contributions.append(
+                    Contribution(source, var_pos, var_rate, interval_var, freq, _alias(freq, period), response)
+                )
+        return RateResult(axis, rate, interval, contributions, model, period)
+
+    def sweep(self, rates: Sequence[float], axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
+        return [self.analyze(axis, rate) for axis in axes for rate in rates]
+
+
+def _interpolated_r(model, p, b, d, steps: float) -> float:
+    """R(T) of the angle at a non-integer number of samples: linear between neighbours (zero
+    beyond the correlation time, where A^k has decayed)."""
+    k0 = math.floor(steps)
+    frac = steps - k0
+    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+    if radius ** max(k0, 1) < 1e-18:
+        return 0.0
+    r0 = _broadband_r(model, p, b, d, 0, 0, k0)
+    if frac == 0.0:
+        return r0
+    r1 = _broadband_r(model, p, b, d, 0, 0, k0 + 1)
+    return (1 - frac) * r0 + frac * r1
+
+
+def _steady_torque(axis, rate: float) -> float:
+    rings = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
+    if axis.bearing_kind == "magnetic":
+        bearing = -math.copysign(axis.bearing.running_torque, rate)
+    else:
+        bearing = -axis.bearing.viscous * rate
+    return -(rings + bearing)
+
+
+_BUDGET_NAMES = {1: "A1", 2: "A0", 16: "A2"}
+
+
+def _sensor_harmonics(sensor) -> list[tuple[str, complex, float]]:
+    """(name, phasor rad, cycles/rev) of the sensor's residual systematic error, the error
+    being ``Re(phasor exp(j order angle))`` (``a sin + b cos`` has phasor ``b - j a``)."""
+    out = []
+    if isinstance(sensor, InductosynParams):
+        c = sensor.residual()
+        orders = _orders(sensor.speed)
+        sin_c = np.r_[c[:16], c[32:36]]
+        cos_c = np.r_[c[16:32], c[36:40]]
+        speed_names = {sensor.speed: "C1", 2 * sensor.speed: "C2", 4 * sensor.speed: "C3"}
+        for order, a, b in zip(orders, sin_c, cos_c, strict=True):
+            if a != 0.0 or b != 0.0:
+                name = _BUDGET_NAMES.get(int(order)) or speed_names.get(int(order)) or f"k{int(order)}"
+                out.append((name, complex(b, -a), float(order)))
+    else:  # optical encoder: the orders the heads do not cancel
+        from ttdesign.models.systems.encoder import residual_coefficients
+
+        orders, a, b = residual_coefficients(sensor)
+        for order, x, y in zip(orders, a, b, strict=True):
+            if x != 0.0 or y != 0.0:
+                out.append((f"k{int(order)}", complex(y, -x), float(order)))
+    return out
+
+
+# -- time domain ---------------------------------------------------------------------------------
+
+
+class StreamingAutocorrelator:
+    """On-line autocorrelation of a stream for lags 0..L-1 samples; memory O(L), not the run.
+
+    ``push`` takes chunks; :meth:`autocorrelation` returns ``R(k) = E[(x_t - m)(x_{t-k} - m)]``
+    with m the running mean (the product sums and the sums of each lag's two factors are kept,
+    so the mean is removed exactly at the end).
+    """
+
+    def __init__(self, lags: int):
+        self.lags = lags
+        self._tail = np.zeros(0)
+        self._prod = np.zeros(lags)
+        self._sum_now = np.zeros(lags)
+        self._sum_then = np.zeros(lags)
+        self._count = np.zeros(lags)
+
+    def push(self, chunk: np.ndarray) -> None:
+        x = np.concatenate([self._tail, np.asarray(chunk, dtype=float)])
+        start = self._tail.size
+        n = x.size
+        for k in range(self.lags):
+            lo = max(start, k)
+            if lo >= n:
+                continue
+            now, then = x[lo:n], x[lo - k : n - k]
+            self._prod[k] += now @ then
+            self._sum_now[k] += now.sum()
+            self._sum_then[k] += then.sum()
+            self._count[k] += now.size
+        self._tail = x[max(n - (self.lags - 1), 0) :] if self.lags > 1 else np.zeros(0)
+
+    def autocorrelation(self) -> np.ndarray:
+        count = np.maximum(self._count, 1)
+        mean = self._sum_now[0] / count[0]
+        return self._prod / count - mean * (self._sum_now + self._sum_then) / count + mean * mean
+
+    @property
+    def samples(self) -> int:
+        return int(self._count[0])
+
+
+class IntervalAccumulator:
+    """On-line variance of ``x(t + L) - x(t)`` (a delay line of L samples: memory O(L))."""
+
+    def __init__(self, lag: int):
+        self.lag = lag
+        self._tail = np.zeros(0)
+        self._sum = 0.0
+        self._sum_sq = 0.0
+        self._count = 0
+
+    def push(self, chunk: np.ndarray) -> None:
+        x = np.concatenate([self._tail, np.asarray(chunk, dtype=float)])
+        if x.size > self.lag:
+            diff = x[self.lag :] - x[: -self.lag]
+            first = max(self._tail.size - self.lag, 0)
+            diff = diff[first:] if self._tail.size >= self.lag else diff
+            self._sum += diff.sum()
+            self._sum_sq += diff @ diff
+            self._count += diff.size
+        self._tail = x[-self.lag :] if x.size >= self.lag else x
+
+    def variance(self) -> float:
+        if self._count < 2:
+            return float("nan")
+        mean = self._sum / self._count
+        return self._sum_sq / self._count - mean * mean
+
+    def mean_square(self) -> float:
+        """``E[(x(t + L) - x(t))^2]`` without removing a mean (for a zero-mean process)."""
+        return self._sum_sq / self._count if self._count else float("nan")
+
+    @property
+    def count(self) -> int:
+        return self._count
+
+
+@dataclasses.dataclass
+class SimulatedPoint:
+    """Simulated metrics at one point with 95% confidence half-widths (batch means), SI."""
+
+    axis: int
+    rate: float
+    duration: float
+    seed: int
+    position_jitter: float
+    position_jitter_ci: float
+    instantaneous_ppm: float
+    instantaneous_ppm_ci: float
+    interval_ppm: float
+    interval_ppm_ci: float
+    average_ppm: float
+    rate_autocorrelation: np.ndarray | None = None
+    autocorrelation_lags: np.ndarray | None = None
+    steps: int = 0
+
+
+def _batch_ci(values: np.ndarray) -> float:
+    """95% half-width of the mean of independent batch estimates (Student t)."""
+    from scipy import stats
+
+    values = np.asarray(values, dtype=float)
+    if values.size < 2:
+        return float("inf")
+    return float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / math.sqrt(values.size))
+
+
+def simulate_point(
+    design: Design,
+    axis: int,
+    rate: float,
+    duration: float,
+    seed: int | None = None,
+    warmup: float = 2.0,
+    batches: int = 10,
+    correlation_window: float = 0.0,
+    model: TableModel | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulatedPoint:
+    """Simulate ``axis`` at ``rate`` for ``duration`` s after ``warmup`` s; metrics on line.
+
+    The angle error is taken against the exact ramp (the command without its noise) and the
+    rate error against the commanded rate; both are zero-mean in steady state, so their
+    second moments are used directly (no batch mean removed: a slow harmonic is not
+    mistaken for an offset). The record is cut into ``batches`` equal batches; the spread of
+    the batch estimates gives the 95% confidence half-widths (Student t), so a batch should
+    span whole periods of the slowest harmonic. With ``correlation_window`` (s) the rate's
+    autocorrelation up to that lag is accumulated on line as well (Fig. 5).
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from ttdesign.analysis.simulate import rate_commands, run_chunks
+    from ttdesign.models.diagram import set_operating_point
+
+    check_rate(design, rate)
+    rates = [0.0, 0.0, 0.0]
+    rates[axis] = rate
+    commands = rate_commands(design, rates)
+    table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=())
+    simulator = Simulator(table.diagram)
+    set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
+    simulator.Initialize()
+    period = design.simulation.servo_period
+    command = commands[axis]
+    for _ in run_chunks(table, simulator, warmup, chunk=max(warmup, period)):
+        pass
+    lag = max(round(design.rate_test.interval / abs(rate) / period), 1)
+    per_batch = round(duration / batches / period)
+    correlator = StreamingAutocorrelator(round(correlation_window / period) + 1) if correlation_window else None
+    moments = []
+    for _ in range(batches):
+        e_sq = v_sq = 0.0
+        count = 0
+        interval = IntervalAccumulator(lag)
+        for time, signals in run_chunks(
+            table, simulator, per_batch * period, chunk=min(per_batch * period, 4.0), progress=progress
+        ):
+            error = signals["state"][:, axis] - (command.start + command.rate * time)
+            velocity = signals["state"][:, 3 + axis] - command.rate
+            e_sq += error @ error
+            v_sq += velocity @ velocity
+            count += error.size
+            interval.push(error)
+            if correlator is not None:
+                correlator.push(velocity)
+        moments.append((e_sq / count, v_sq / count, interval.mean_square()))
+    arr = np.array(moments)
+    theta0 = design.rate_test.interval
+    jitter = math.sqrt(arr[:, 0].mean())
+    out = SimulatedPoint(
+        axis,
+        command.rate,
+        duration,
+        design.simulation.seed if seed is None else seed,
+        jitter,
+        _batch_ci(np.sqrt(arr[:, 0])),
+        math.sqrt(arr[:, 1].mean()) / abs(command.rate) * 1e6,
+        _batch_ci(np.sqrt(arr[:, 1]) / abs(command.rate) * 1e6),
+        math.sqrt(max(np.nanmean(arr[:, 2]), 0.0)) / theta0 * 1e6 if np.isfinite(arr[:, 2]).any() else math.nan,
+        _batch_ci(np.sqrt(np.maximum(arr[:, 2], 0.0)) / theta0 * 1e6),
+        eq6_average_ppm(jitter, theta0),
+        steps=round((duration + warmup) / period),
+    )
+    if correlator is not None:
+        out.rate_autocorrelation = correlator.autocorrelation()
+        out.autocorrelation_lags = np.arange(correlator.lags) * period
+    return out
+
+
+def broadband_only(model: TableModel) -> TableModel:
+    """The same table with every harmonic source removed (sensor harmonics, ripple, cogging,
+    unbalance residual): only the broadband noises of Eq. 7-9 remain."""
+    axes = []
+    for ax in model.axes:
+        sensor = ax.sensor
+        if isinstance(sensor, InductosynParams):
+            sensor = dataclasses.replace(sensor, coefficients=(0.0,) * len(sensor.coefficients), calibration=None)
+        else:
+            sensor = dataclasses.replace(
+                sensor,
+                sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
+                cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
+            )
+        drive = dataclasses.replace(ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0)
+        axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
+    return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
+
+
+def sweep_rates(design: Design) -> np.ndarray:
+    """The Fig. 6 operating points: ``sweep_points`` log-spaced rates, rate_min to rate_max (rad/s)."""
+    t = design.rate_test
+    return np.geomspace(t.rate_min, t.rate_max, t.sweep_points)
+
+
+def result_summary(result: RateResult, goal_ppm: float = 1.0) -> dict:
+    """JSON-ready metrics (edge units: ppm, arcsec, deg/s, Hz) with every source's share."""
+    from ttdesign.design import units
+
+    contributions = {}
+    for c in result.contributions:
+        contributions[c.source.name] = {
+            "kind": c.source.kind,
+            "description": c.source.description,
+            "instantaneous_ppm": math.sqrt(c.rate_variance) / abs(result.rate) * 1e6,
+            "position_jitter_arcsec": math.sqrt(c.position_variance) / units.ARCSEC,
+            "average_ppm": math.sqrt(c.position_variance) / result.interval * 1e6,
+            "interval_ppm": math.sqrt(max(c.interval_variance, 0.0)) / result.interval * 1e6,
+            "frequency_hz": c.frequency,
+            "aliased_frequency_hz": c.aliased_frequency,
+        }
+    return {
+        "axis": result.axis_name,
+        "rate_dps": result.rate / units.DEG,
+        "interval_deg": result.interval / units.DEG,
+        "method": "analytic",
+        "instantaneous_rate_stability_ppm": result.instantaneous_ppm,
+        "position_jitter_arcsec": result.position_jitter / units.ARCSEC,
+        "average_rate_stability_ppm": result.average_ppm,
+        "interval_rate_stability_ppm": result.interval_ppm,
+        "dominant_source": result.dominant(),
+        "goal_ppm": goal_ppm,
+        "meets_goal": bool(result.interval_ppm <= goal_ppm),
+        "contributions": contributions,
+    }

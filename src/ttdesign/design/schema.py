@@ -1,0 +1,242 @@
+"""Typed design-file sections: fields that know their file key, unit and allowed range.
+
+A section of the design file is a frozen dataclass whose fields are declared with
+:func:`quantity`, :func:`axes`, :func:`choice`, :func:`integer` or :func:`flag`. The field
+name is the SI quantity used by the models (``wobble``, rad); the metadata carries the key the
+file uses (``wobble_arcsec``), the unit of that key and the allowed range in that unit. Reading
+and writing a section (:func:`section_from_dict`, :func:`section_to_dict`) convert at this edge
+only, and every rejected value raises :class:`DesignError` naming the dotted key and the range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from collections.abc import Mapping
+from typing import Any
+
+from ttdesign.design import units
+
+__all__ = [
+    "DesignError",
+    "axes",
+    "choice",
+    "file_key",
+    "flag",
+    "integer",
+    "quantity",
+    "section_from_dict",
+    "section_to_dict",
+    "text",
+]
+
+
+class DesignError(ValueError):
+    """A design file or ``--set`` value is invalid; the message names the key and the range."""
+
+
+AXES = ("outer", "middle", "inner")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Spec:
+    key: str
+    kind: str  # "quantity" | "axes" | "choice" | "integer" | "flag" | "text" | "list"
+    unit: str | None = None
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    doc: str = ""
+
+    def range_text(self) -> str:
+        unit = f" {self.unit}" if self.unit and self.unit not in ("1", "count") else ""
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "flag":
+            return "true or false"
+        if self.kind == "text":
+            return "a string"
+        parts = []
+        if self.lo is not None:
+            parts.append(f">= {self.lo:g}{unit}")
+        if self.hi is not None:
+            parts.append(f"<= {self.hi:g}{unit}")
+        what = "an integer" if self.kind == "integer" else "a finite number"
+        if self.kind == "axes":
+            what = "one number or three (outer, middle, inner), each a finite number"
+        if self.kind == "list":
+            what = f"a list of {self.length} finite numbers" if self.length else "a list of finite numbers"
+        return what + (" " + " and ".join(parts) if parts else "")
+
+
+def _field(spec: _Spec) -> Any:
+    return dataclasses.field(metadata={"spec": spec})
+
+
+def quantity(key: str, unit: str, lo: float | None = 0.0, hi: float | None = None, doc: str = "") -> Any:
+    """A scalar physical quantity, stored in SI; the file gives it in ``unit``."""
+    return _field(_Spec(key, "quantity", unit, lo, hi, doc=doc))
+
+
+def axes(key: str, unit: str, lo: float | None = 0.0, hi: float | None = None, doc: str = "") -> Any:
+    """One value per axis (outer, middle, inner), stored in SI as a 3-tuple."""
+    return _field(_Spec(key, "axes", unit, lo, hi, doc=doc))
+
+
+def values(
+    key: str,
+    unit: str,
+    length: int | None = None,
+    lo: float | None = 0.0,
+    hi: float | None = None,
+    doc: str = "",
+) -> Any:
+    """A list of quantities in ``unit``, stored in SI as a tuple."""
+    return _field(_Spec(key, "list", unit, lo, hi, length=length, doc=doc))
+
+
+def choice(key: str, choices: tuple[str, ...], doc: str = "") -> Any:
+    """One of a fixed set of strings."""
+    return _field(_Spec(key, "choice", choices=choices, doc=doc))
+
+
+def integer(key: str, lo: int | None = None, hi: int | None = None, doc: str = "") -> Any:
+    """An integer count."""
+    return _field(_Spec(key, "integer", "count", lo, hi, doc=doc))
+
+
+def flag(key: str, doc: str = "") -> Any:
+    """A boolean switch."""
+    return _field(_Spec(key, "flag", doc=doc))
+
+
+def text(key: str, doc: str = "") -> Any:
+    """A free string (names, descriptions)."""
+    return _field(_Spec(key, "text", doc=doc))
+
+
+def file_key(cls: type, name: str) -> str:
+    """The design-file key of field ``name`` of section class ``cls``."""
+    for f in dataclasses.fields(cls):
+        if f.name == name:
+            spec = f.metadata.get("spec")
+            return spec.key if spec else f.name
+    raise KeyError(name)
+
+
+def _finite(value: float, where: str, spec: _Spec) -> float:
+    if not math.isfinite(value):
+        raise DesignError(f"{where}: got {value!r}; allowed: {spec.range_text()}")
+    return value
+
+
+def _check_range(value_in_unit: float, where: str, spec: _Spec, shown: object) -> None:
+    if (spec.lo is not None and value_in_unit < spec.lo) or (spec.hi is not None and value_in_unit > spec.hi):
+        raise DesignError(f"{where}: got {shown!r}; allowed: {spec.range_text()}")
+
+
+def _read_quantity(raw: object, where: str, spec: _Spec) -> float:
+    assert spec.unit is not None
+    try:
+        si = units.parse_quantity(raw, spec.unit)
+    except units.UnitError as exc:
+        raise DesignError(f"{where}: {exc}; allowed: {spec.range_text()}") from None
+    _finite(si, where, spec)
+    _check_range(units.from_si(si, spec.unit), where, spec, raw)
+    return si
+
+
+def _read(raw: object, where: str, spec: _Spec) -> Any:
+    if spec.kind == "quantity":
+        return _read_quantity(raw, where, spec)
+    if spec.kind == "axes":
+        if not isinstance(raw, list):
+            return (_read_quantity(raw, where, spec),) * 3
+        if len(raw) != 3:
+            raise DesignError(f"{where}: got {len(raw)} values; allowed: {spec.range_text()}")
+        return tuple(_read_quantity(v, f"{where}[{AXES[i]}]", spec) for i, v in enumerate(raw))
+    if spec.kind == "list":
+        if not isinstance(raw, list):
+            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+        if spec.length is not None and len(raw) != spec.length:
+            raise DesignError(f"{where}: got {len(raw)} values; allowed: {spec.range_text()}")
+        return tuple(_read_quantity(v, f"{where}[{i}]", spec) for i, v in enumerate(raw))
+    if spec.kind == "integer":
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            if isinstance(raw, float) and raw.is_integer():
+                raw = int(raw)
+            else:
+                raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+        _check_range(raw, where, spec, raw)
+        return int(raw)
+    if spec.kind == "choice":
+        if raw not in spec.choices:
+            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+        return raw
+    if spec.kind == "flag":
+        if not isinstance(raw, bool):
+            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+        return raw
+    if spec.kind == "text":
+        if not isinstance(raw, str):
+            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+        return raw
+    raise AssertionError(spec.kind)
+
+
+def _is_section(tp: object) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    """Build section ``cls`` from its design-file table ``data`` (file units) at ``where``."""
+    if not isinstance(data, Mapping):
+        raise DesignError(f"{where}: expected a table, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    by_key: dict[str, dataclasses.Field] = {}
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        by_key[spec.key if spec else f.name] = f
+    unknown = sorted(set(data) - set(by_key))
+    if unknown:
+        prefix = f"{where}." if where else ""
+        raise DesignError(f"unknown key {prefix}{unknown[0]}; allowed keys here: {', '.join(sorted(by_key))}")
+    kwargs = {}
+    for key, f in by_key.items():
+        dotted = f"{where}.{key}" if where else key
+        if key not in data:
+            raise DesignError(f"missing key {dotted}")
+        tp = hints[f.name]
+        if _is_section(tp):
+            kwargs[f.name] = section_from_dict(tp, data[key], dotted)
+        else:
+            kwargs[f.name] = _read(data[key], dotted, f.metadata["spec"])
+    return cls(**kwargs)
+
+
+def _write(value: Any, spec: _Spec) -> Any:
+    if spec.kind == "quantity":
+        return _tidy(units.from_si(value, spec.unit))
+    if spec.kind in ("axes", "list"):
+        return [_tidy(units.from_si(v, spec.unit)) for v in value]
+    return value
+
+
+def _tidy(x: float) -> float:
+    # Conversions through SI leave 1e-16 residue (0.019999999999999997); print 15 digits.
+    return float(f"{x:.15g}")
+
+
+def section_to_dict(obj: Any) -> dict[str, Any]:
+    """The design-file table (file units) of section ``obj``; inverse of section_from_dict."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        spec = f.metadata.get("spec")
+        if dataclasses.is_dataclass(value):
+            out[f.name if spec is None else spec.key] = section_to_dict(value)
+        else:
+            out[spec.key] = _write(value, spec)
+    return out

@@ -1,0 +1,186 @@
+"""Inductosyn angle transducer with the Eq. 10 systematic error.
+
+``error(theta) = sum_{k=1..16} (A_k sin k theta + B_k cos k theta)
+               + sum_{m=1..4} (C_m sin n m theta + D_m cos n m theta)``, n the speed (360).
+Coefficients are stored as a 40-vector ``[A_1..A_16, B_1..B_16, C_1..C_4, D_1..D_4]`` (rad).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ttdesign.design import Design, RateBudget
+from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
+
+__all__ = [
+    "N_COEFFICIENTS",
+    "InductosynParams",
+    "eq10_error",
+    "eq10_basis",
+    "coefficients_from_amplitudes",
+    "eq9_coefficients",
+    "Inductosyn",
+    "Inductosyn_",
+]
+
+N_LOW, N_SPEED = 16, 4
+N_COEFFICIENTS = 2 * (N_LOW + N_SPEED)
+
+
+def eq10_basis(theta: np.ndarray, speed: int) -> np.ndarray:
+    """The 40 Eq. 10 basis functions at angles ``theta`` (rad), shape (len(theta), 40)."""
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    k = np.arange(1, N_LOW + 1)
+    m = speed * np.arange(1, N_SPEED + 1)
+    low = np.outer(theta, k)
+    high = np.outer(theta, m)
+    return np.hstack([np.sin(low), np.cos(low), np.sin(high), np.cos(high)])
+
+
+def _orders(speed: int) -> np.ndarray:
+    return np.r_[np.arange(1, N_LOW + 1), speed * np.arange(1, N_SPEED + 1)].astype(float)
+
+
+#: Index of the sine and cosine coefficient of each of the 20 orders in the 40-vector.
+_SIN = np.r_[np.arange(N_LOW), 2 * N_LOW + np.arange(N_SPEED)]
+_COS = np.r_[N_LOW + np.arange(N_LOW), 2 * N_LOW + N_SPEED + np.arange(N_SPEED)]
+
+
+def eq10_error(theta, coefficients: np.ndarray, speed: int):
+    """Eq. 10 error at ``theta`` (rad; float, array or AutoDiffXd) for 40 coefficients (rad)."""
+    c = np.asarray(coefficients, dtype=float)
+    orders = _orders(speed)
+    if isinstance(theta, (float, int, np.floating)) or (isinstance(theta, np.ndarray) and theta.dtype != object):
+        arg = np.multiply.outer(np.asarray(theta, dtype=float), orders)
+        return np.sin(arg) @ c[_SIN] + np.cos(arg) @ c[_COS]
+    total = 0.0
+    for order, a, b in zip(orders, c[_SIN], c[_COS], strict=True):
+        if a != 0.0 or b != 0.0:
+            total = total + a * np.sin(order * theta) + b * np.cos(order * theta)
+    return total
+
+
+def coefficients_from_amplitudes(low: np.ndarray, speed: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """Eq. 10 coefficients for peak amplitudes and phases: ``a sin(k theta + psi)``.
+
+    ``low`` (16) and ``speed`` (4) amplitudes in rad; ``phases`` (20) in rad.
+    """
+    low, speed, phases = (np.asarray(v, dtype=float) for v in (low, speed, phases))
+    c = np.zeros(N_COEFFICIENTS)
+    c[:N_LOW] = low * np.cos(phases[:N_LOW])
+    c[N_LOW : 2 * N_LOW] = low * np.sin(phases[:N_LOW])
+    c[2 * N_LOW : 2 * N_LOW + N_SPEED] = speed * np.cos(phases[N_LOW:])
+    c[2 * N_LOW + N_SPEED :] = speed * np.sin(phases[N_LOW:])
+    return c
+
+
+def eq9_coefficients(budget: RateBudget, psi2: float, psi3: float) -> np.ndarray:
+    """Eq. 9's sensor harmonics as Eq. 10 coefficients (n = 360): A0 at 2, A1 at 1 and A2 at 16
+    cycles/rev, C1, C2, C3 at n, 2n and 4n; A0 and the C's share phase psi2, A1 and A2 psi3."""
+    low = np.zeros(N_LOW)
+    speed = np.zeros(N_SPEED)
+    phases = np.zeros(N_LOW + N_SPEED)
+    low[1], low[0], low[15] = budget.A0, budget.A1, budget.A2
+    phases[1], phases[0], phases[15] = psi2, psi3, psi3
+    speed[0], speed[1], speed[3] = budget.C1, budget.C2, budget.C3
+    phases[N_LOW:] = psi2
+    return coefficients_from_amplitudes(low, speed, phases)
+
+
+@dataclasses.dataclass(frozen=True)
+class InductosynParams:
+    """Inductosyn parameters (rad): speed n, as-built Eq. 10 coefficients, the calibration
+    subtracted from them (or none), broadband noise and output resolution."""
+
+    speed: int
+    coefficients: tuple[float, ...]
+    calibration: tuple[float, ...] | None
+    noise_rms: float
+    resolution: float
+
+    @classmethod
+    def from_design(cls, design: Design, rng: np.random.Generator) -> InductosynParams:
+        """Components view: raw Eq. 10 error with random phases; if calibrated, a calibration
+        equal to it up to the coefficients' long-term drift (random, of the stated peak size)."""
+        s = design.sensor.inductosyn
+        phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
+        raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
+        calibration = None
+        if s.calibrated:
+            drift_phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
+            amps = np.where(np.r_[s.low_harmonics, s.speed_harmonics] > 0, s.long_term_stability, 0.0)
+            drift = coefficients_from_amplitudes(amps[:N_LOW], amps[N_LOW:], drift_phase)
+            calibration = tuple(raw - drift)
+        noise = math.hypot(s.drive_noise, s.thermal_noise)
+        return cls(s.speed, tuple(raw), calibration, noise, s.resolution)
+
+    @classmethod
+    def from_budget(cls, design: Design, psi2: float, psi3: float) -> InductosynParams:
+        """Budget view (Table 4): the residual harmonics of Eq. 9, broadband noise phi3; the
+        quantization is part of phi3, so no separate quantizer."""
+        c = eq9_coefficients(design.rate_budget, psi2, psi3)
+        return cls(design.sensor.inductosyn.speed, tuple(c), None, design.rate_budget.phi3, 0.0)
+
+    def residual(self) -> np.ndarray:
+        """The Eq. 10 coefficients of the error left after calibration (rad)."""
+        c = np.asarray(self.coefficients, dtype=float)
+        return c - np.asarray(self.calibration, dtype=float) if self.calibration is not None else c
+
+
+@TemplateSystem.define("Inductosyn_", T_list=SCALARS)
+def Inductosyn_(T):
+    class Impl(LeafSystem_[T]):
+        """Inductosyn: ``measured_angle = Q(theta + error(theta) - calibration(theta) + noise)``.
+
+        Ports: ``true_angle`` (rad) and ``sensor_noise`` (rad, broadband drive and thermal noise,
+        fed by a noise source) in; ``measured_angle`` (rad) out, direct feedthrough. The
+        numeric parameter holds the residual Eq. 10 coefficients of the orders present at
+        construction, ``[sin..., cos...]`` (a sweep may change their amplitudes and phases;
+        orders that are exactly zero cost nothing per step).
+        """
+
+        def _construct(self, params: InductosynParams, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self.params = params
+            self._angle = self.DeclareVectorInputPort("true_angle", 1)
+            self._noise = self.DeclareVectorInputPort("sensor_noise", 1)
+            c = params.residual()
+            orders = _orders(params.speed)
+            active = np.flatnonzero((c[_SIN] != 0.0) | (c[_COS] != 0.0))
+            self._active_orders = tuple(float(orders[i]) for i in active)
+            self._coeffs = self.DeclareNumericParameter(BasicVector_[T](np.r_[c[_SIN][active], c[_COS][active]]))
+            self._n = len(active)
+            self._fast = T is float
+            self.DeclareVectorOutputPort("measured_angle", 1, self._calc)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params, converter=converter)
+
+        def _calc(self, context, output):
+            theta = self._angle.Eval(context)[0]
+            n = self._n
+            if self._fast:  # the hot path: plain floats over the orders present
+                theta = float(theta)
+                c = context.get_numeric_parameter(self._coeffs).value().tolist()
+                error = 0.0
+                for i, order in enumerate(self._active_orders):
+                    arg = order * theta
+                    error += c[i] * math.sin(arg) + c[n + i] * math.cos(arg)
+            else:  # AutoDiffXd: the coefficients are not differentiated
+                c = [value_of(v) for v in context.get_numeric_parameter(self._coeffs).CopyToVector()]
+                error = 0.0
+                for i, order in enumerate(self._active_orders):
+                    error = error + c[i] * np.sin(order * theta) + c[n + i] * np.cos(order * theta)
+            noise = self._noise.Eval(context)[0]
+            measured = theta + error + (float(noise) if self._fast else noise)
+            output.SetAtIndex(0, quantize(measured, self.params.resolution))
+
+    return Impl
+
+
+Inductosyn = Inductosyn_[None]

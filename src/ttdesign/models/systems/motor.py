@@ -1,0 +1,286 @@
+"""Two-phase ac induction motor drive: torque command in, axis torque out (paper: torque actuators).
+
+The drive chain is an input differential amplifier (isolation, unit gain), an absolute-value
+circuit that senses the sign of the command (only one phase reverses to reverse the field), a
+square-root torque linearizer (torque is the product of the two phase currents, so each is driven
+as the square root of the commanded magnitude), analog multipliers that modulate the two-phase
+carrier, and linear power amplifiers. Averaged over the carrier the torque is proportional to the
+command up to the peak torque (Table 10: 5 ft-lb), where it limits.
+
+Imperfections: a first-order electrical lag (time constant tau), torque ripple at m cycles per
+revolution (Eq. 8: ``dT = B sin(m theta + psi1) + N2(t)``), cogging at the slot count, the
+Table 8 ripple and cogging as fractions of the command, broadband torque noise N2 (fed in by a
+noise source) and a linearizer gain error. Everything is SI: N m, rad, s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ttdesign.design import Design, MotorTypes
+from ttdesign.models.systems._scalar import SCALARS, is_autodiff, value_of
+
+__all__ = [
+    "MOTOR_TYPE_NAMES",
+    "MotorDriveParams",
+    "absolute_value_circuit",
+    "square_root_linearizer",
+    "phase_currents",
+    "torque_from_currents",
+    "saturate",
+    "static_torque",
+    "InductionMotorDrive",
+    "InductionMotorDrive_",
+]
+
+#: The four motors and drives of Table 8, as the design file names them.
+MOTOR_TYPE_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(MotorTypes))
+
+
+def absolute_value_circuit(u: Any) -> tuple[Any, float]:
+    """Magnitude (N m) and sign (+1 or -1; +1 at zero) of a torque command ``u`` (N m).
+
+    The sign selects the polarity of the one phase that reverses; works for double and AutoDiffXd.
+    """
+    if value_of(u) < 0.0:
+        return -u, -1.0
+    return u, 1.0
+
+
+def square_root_linearizer(magnitude: Any, peak_torque: float) -> Any:
+    """Normalised phase current ``sqrt(magnitude / peak_torque)`` (1 at peak torque).
+
+    ``magnitude`` (N m) is non-negative (the absolute-value circuit's output); the product of two
+    such currents is then proportional to the commanded magnitude.
+    """
+    x = magnitude / peak_torque
+    if value_of(x) < 0.0:
+        raise ValueError(f"the linearizer takes a magnitude >= 0, got {value_of(magnitude)!r} N m")
+    return np.sqrt(x) if is_autodiff(x) else math.sqrt(x)
+
+
+def phase_currents(u: Any, peak_torque: float) -> tuple[Any, Any]:
+    """Normalised currents ``(i_a, i_b)`` of the two phases for a command ``u`` (N m).
+
+    Both have magnitude ``sqrt(|u| / peak_torque)``; phase a carries the sign of ``u``.
+    """
+    magnitude, sign = absolute_value_circuit(u)
+    current = square_root_linearizer(magnitude, peak_torque)
+    return sign * current, current
+
+
+def torque_from_currents(i_a: Any, i_b: Any, peak_torque: float, gain_error: float = 0.0) -> Any:
+    """Carrier-averaged torque (N m) of two phase currents: ``(1 + gain_error) peak i_a i_b``.
+
+    The multipliers modulate a two-phase carrier; averaged over the carrier the torque is the
+    product of the two current amplitudes (unit currents give the peak torque).
+    """
+    return (1.0 + gain_error) * peak_torque * i_a * i_b
+
+
+def saturate(u: Any, limit: float) -> Any:
+    """``u`` clipped to ``[-limit, limit]`` (N m); a clipped AutoDiffXd has zero derivative."""
+    v = value_of(u)
+    if v > limit:
+        return 0.0 * u + limit if is_autodiff(u) else limit
+    if v < -limit:
+        return 0.0 * u - limit if is_autodiff(u) else -limit
+    return u
+
+
+def static_torque(u: Any, params: MotorDriveParams) -> Any:
+    """Steady-state torque (N m) of the drive chain for a command ``u`` (N m), no lag or ripple.
+
+    Unit-gain input amplifier, command limited at the peak torque, absolute value, square-root
+    linearizer, multipliers (carrier average) and power amplifiers: ``(1 + gain_error) sat(u)``.
+    For AutoDiffXd the value comes from the chain and the derivative from the chain's identity
+    ``i_a i_b = u / peak`` (the square root alone has an infinite slope at zero command).
+    """
+    peak, gain = params.peak_torque, params.gain_error
+    command = saturate(u, peak)
+    if is_autodiff(command):
+        v = command.value()
+        i_a, i_b = phase_currents(v, peak)
+        return torque_from_currents(i_a, i_b, peak, gain) + (1.0 + gain) * (command - v)
+    i_a, i_b = phase_currents(command, peak)
+    return torque_from_currents(i_a, i_b, peak, gain)
+
+
+@dataclasses.dataclass(frozen=True)
+class MotorDriveParams:
+    """Motor drive parameters, SI.
+
+    ``period`` (s): update period; ``peak_torque`` (N m); ``time_constant`` (s): electrical lag
+    tau; ``ripple_cycles`` (m of Eq. 8) with ``ripple_peak`` (N m, B of Eq. 8, independent of the
+    command), ``ripple_fraction`` (of the command, Table 8) and ``ripple_phase`` (rad, psi1);
+    ``cogging_cycles`` with ``cogging_fraction`` (of the command) and ``cogging_phase`` (rad);
+    ``gain_error`` (fraction) of the linearizer; ``noise_rms`` (N m): the broadband torque noise
+    N2 the noise source feeding ``torque_noise`` should have (the system adds its input as is).
+    """
+
+    period: float
+    peak_torque: float
+    time_constant: float
+    ripple_cycles: int
+    ripple_peak: float
+    ripple_fraction: float
+    ripple_phase: float
+    cogging_cycles: int
+    cogging_fraction: float
+    cogging_phase: float
+    gain_error: float
+    noise_rms: float
+
+    def __post_init__(self) -> None:
+        if not self.period > 0.0:
+            raise ValueError(f"period must be > 0 s, got {self.period!r}")
+        if not self.peak_torque > 0.0:
+            raise ValueError(f"peak_torque must be > 0 N m, got {self.peak_torque!r}")
+        if not self.time_constant >= 0.0:
+            raise ValueError(f"time_constant must be >= 0 s, got {self.time_constant!r}")
+
+    @property
+    def lag_factor(self) -> float:
+        """Discrete pole ``a = exp(-period / tau)`` of the electrical lag (0 when tau = 0)."""
+        if self.time_constant == 0.0:
+            return 0.0
+        return math.exp(-self.period / self.time_constant)
+
+    @classmethod
+    def from_design(cls, design: Design, rng: np.random.Generator) -> MotorDriveParams:
+        """Components view: Table 8 ripple and cogging of ``design.motor.type`` as fractions of
+        the command with random phases (uniform on [0, 2 pi)), no absolute ripple, the drive
+        electronics' broadband noise ``design.motor.noise``."""
+        m = design.motor
+        kind = getattr(m.types, m.type)
+        ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+        return cls(
+            period=design.simulation.servo_period,
+            peak_torque=m.peak_torque,
+            time_constant=m.electrical_time_constant,
+            ripple_cycles=m.ripple_cycles_per_rev,
+            ripple_peak=0.0,
+            ripple_fraction=kind.ripple,
+            ripple_phase=float(ripple_phase),
+            cogging_cycles=m.cogging_cycles_per_rev,
+            cogging_fraction=kind.cogging,
+            cogging_phase=float(cogging_phase),
+            gain_error=m.linearizer_gain_error,
+            noise_rms=m.noise,
+        )
+
+    @classmethod
+    def from_budget(cls, design: Design, psi1: float) -> MotorDriveParams:
+        """Budget view (Table 4, Eq. 8): ripple ``B sin(m theta + psi1)`` independent of the
+        command, no Table 8 fractions or cogging, broadband noise phi2. The drive's own transfer
+        (peak torque, lag, linearizer gain error) stays that of ``design.motor``."""
+        m, budget = design.motor, design.rate_budget
+        return cls(
+            period=design.simulation.servo_period,
+            peak_torque=m.peak_torque,
+            time_constant=m.electrical_time_constant,
+            ripple_cycles=m.ripple_cycles_per_rev,
+            ripple_peak=budget.B,
+            ripple_fraction=0.0,
+            ripple_phase=float(psi1),
+            cogging_cycles=m.cogging_cycles_per_rev,
+            cogging_fraction=0.0,
+            cogging_phase=0.0,
+            gain_error=m.linearizer_gain_error,
+            noise_rms=budget.phi2,
+        )
+
+
+@TemplateSystem.define("InductionMotorDrive_", T_list=SCALARS)
+def InductionMotorDrive_(T):
+    class Impl(LeafSystem_[T]):
+        """Two-phase ac induction motor drive, discrete at ``params.period`` (s).
+
+        Inputs: ``torque_command`` (N m), ``true_angle`` (rad, axis angle theta) and
+        ``torque_noise`` (N m, broadband N2, already scaled). Discrete state
+        ``[lagged_torque, axis_torque]`` (N m). Each tick::
+
+            lagged <- a lagged + (1 - a) static_torque(command),   a = exp(-period / tau)
+            ripple  = (B + r |lagged|) sin(m theta + psi1) + c |lagged| sin(m_c theta + psi_c)
+            axis   <- lagged + ripple + noise
+
+        Outputs (held, discrete state only): ``axis_torque`` (N m, applied to the axis until the
+        next tick) and ``modelled_torque`` (N m, the lagged torque without ripple and noise: what
+        the controller knows it applied).
+        """
+
+        def _construct(self, params: MotorDriveParams, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self.params = params
+            self._command = self.DeclareVectorInputPort("torque_command", 1)
+            self._angle = self.DeclareVectorInputPort("true_angle", 1)
+            self._noise = self.DeclareVectorInputPort("torque_noise", 1)
+            self._state = self.DeclareDiscreteState(2)
+            self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._update)
+            # Outputs mirror the state in groups of their own: state output ports, no Python call.
+            self._axis_out = self.DeclareDiscreteState(1)
+            self._modelled_out = self.DeclareDiscreteState(1)
+            self.DeclareStateOutputPort("axis_torque", self._axis_out)
+            self.DeclareStateOutputPort("modelled_torque", self._modelled_out)
+            self._a = params.lag_factor
+            self._b = 1.0 - self._a
+            self._fast = T is float
+            self._sin = math.sin if T is float else np.sin
+            self._m = float(params.ripple_cycles)
+            self._mc = float(params.cogging_cycles)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params, converter=converter)
+
+        def _update(self, context, discrete_state):
+            p = self.params
+            x = context.get_discrete_state(self._state)
+            command = self._command.Eval(context)[0]
+            if self._fast:
+                command = float(command)
+                # The chain of static_torque in plain floats: limit, absolute value (sign),
+                # square-root linearizer, product of the two phase currents.
+                magnitude = min(abs(command), p.peak_torque)
+                current = math.sqrt(magnitude / p.peak_torque)
+                phase_a = -current if command < 0.0 else current
+                target = (1.0 + p.gain_error) * p.peak_torque * phase_a * current
+            else:
+                target = static_torque(command, p)
+            lagged = self._a * x.GetAtIndex(0) + self._b * target
+            theta = self._angle.Eval(context)[0]
+            if self._fast:
+                theta = float(theta)
+            magnitude = absolute_value_circuit(lagged)[0]
+            ripple = (p.ripple_peak + p.ripple_fraction * magnitude) * self._sin(self._m * theta + p.ripple_phase)
+            if p.cogging_fraction != 0.0:
+                ripple = ripple + p.cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
+            noise = self._noise.Eval(context)[0]
+            axis = lagged + ripple + (float(noise) if self._fast else noise)
+            if self._fast:
+                state = discrete_state.get_mutable_value(self._state)
+                state[0], state[1] = lagged, axis
+                discrete_state.get_mutable_value(self._axis_out)[0] = axis
+                discrete_state.get_mutable_value(self._modelled_out)[0] = lagged
+            else:
+                out = discrete_state.get_mutable_vector(self._state)
+                out.SetAtIndex(0, lagged)
+                out.SetAtIndex(1, axis)
+                discrete_state.get_mutable_vector(self._axis_out).SetAtIndex(0, axis)
+                discrete_state.get_mutable_vector(self._modelled_out).SetAtIndex(0, lagged)
+
+        def set_torque(self, context, lagged, axis) -> None:
+            """Set the lagged and applied torques (N m) in ``context``."""
+            context.get_mutable_discrete_state(self._state).SetFromVector([lagged, axis])
+            context.get_mutable_discrete_state(self._axis_out).SetAtIndex(0, axis)
+            context.get_mutable_discrete_state(self._modelled_out).SetAtIndex(0, lagged)
+
+    return Impl
+
+
+InductionMotorDrive = InductionMotorDrive_[None]

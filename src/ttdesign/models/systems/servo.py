@@ -1,0 +1,228 @@
+"""The axis servo compensation of Fig. 4 and the command system (Eq. 7, Table 10).
+
+Position loop ``G_p(s) = w_p`` on the position estimate, rate loop
+``G_R(s) = J w_r (1 + w_i / s)`` on the rate estimate:
+
+    rate_reference = commanded_rate + w_p (commanded_angle - estimated_angle)
+    torque_command = J w_r (e + w_i integral(e)) - estimated_disturbance + torque_feedforward,
+    e = rate_reference - estimated_rate.
+
+With the estimator exact, the closed loop's characteristic polynomial is
+``s^3 + w_r s^2 + w_r (w_p + w_i) s + w_r w_i w_p``; the rate-loop integrator makes the
+position loop type 2 (a ramp is followed without steady error) and rejects constant drag.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    DiscreteTimeIntegrator,
+    LinearSystem,
+    Multiplexer,
+)
+
+from ttdesign.design import Design
+from ttdesign.models.systems._scalar import quantize
+
+__all__ = [
+    "ServoParams",
+    "CommandParams",
+    "closed_loop_polynomial",
+    "AxisServo",
+    "CommandGenerator",
+    "rate_command_lsb",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoParams:
+    """Servo gains (rad/s) and the model inertia J (kg m^2); ``peak_torque`` limits the
+    integrator (anti-windup). ``integral_compensates``: the integral term is reported as
+    compensation (two-state estimator); with a three-state estimator the estimated disturbance
+    carries the constant load and the compensation is the feedforward alone."""
+
+    period: float
+    inertia: float
+    position_gain: float
+    rate_gain: float
+    integral_gain: float
+    peak_torque: float
+    integral_compensates: bool = True
+
+    @classmethod
+    def from_design(cls, design: Design, axis: int, inertia: float) -> ServoParams:
+        s = design.servo
+        two_pi = 2 * math.pi
+        return cls(
+            design.simulation.servo_period,
+            inertia,
+            two_pi * s.position_bandwidth[axis],
+            two_pi * s.rate_bandwidth[axis],
+            two_pi * s.integral_corner[axis],
+            design.motor.peak_torque,
+            design.estimator.kind == "two_state",
+        )
+
+    def gains(self) -> np.ndarray:
+        """``[w_p, w_r, w_i, J]``, the servo's numeric parameter."""
+        return np.array([self.position_gain, self.rate_gain, self.integral_gain, self.inertia])
+
+
+def closed_loop_polynomial(params: ServoParams) -> np.ndarray:
+    """Continuous-time closed-loop characteristic polynomial (exact estimator), highest power first."""
+    wp, wr, wi = params.position_gain, params.rate_gain, params.integral_gain
+    return np.array([1.0, wr, wr * (wp + wi), wr * wi * wp])
+
+
+class AxisServo(Diagram):
+    """Cascade position and rate loops with rate-loop integral action (Fig. 4), discrete at the
+    servo period, from Drake primitives (a discrete ``LinearSystem``; no Python per step).
+
+    Inputs (SI): ``commanded_angle``, ``commanded_rate``, ``estimated_angle``,
+    ``estimated_rate``, ``estimated_disturbance`` (N m), ``torque_feedforward`` (N m). State:
+    the integral of the rate error (rad) and the last period's compensation torque (N m).
+    Outputs: ``torque_command`` (N m, direct feedthrough) and ``compensation_torque`` (N m,
+    from state): the part of the last period's command that cancels what the estimator's model
+    leaves out, the integral term ``J w_r w_i integral`` (constant drag, residual unbalance)
+    plus the unbalance feedforward. The estimator takes it off the applied torque, so a constant
+    drag does not bias its estimates. With a three-state estimator (``integral_compensates``
+    false) the compensation is the feedforward alone: the estimator's disturbance state then
+    takes the constant load (had it also been told the integral's torque, the two would cancel
+    and leave the integral uncontrolled, an unstable loop). The drive limits the torque; the
+    integral is not clamped.
+    """
+
+    INPUTS = (
+        "commanded_angle",
+        "commanded_rate",
+        "estimated_angle",
+        "estimated_rate",
+        "estimated_disturbance",
+        "torque_feedforward",
+    )
+
+    def __init__(self, params: ServoParams):
+        super().__init__()
+        self.params = params
+        loop, hold = self.coefficients(params)
+        builder = DiagramBuilder()
+        inputs = builder.AddNamedSystem("inputs", Multiplexer(len(self.INPUTS)))
+        self._loop = builder.AddNamedSystem("G_p, G_R", LinearSystem(*loop, params.period))
+        # compensation+ = J w_r w_i I + feedforward = torque - J w_r e + disturbance, held one
+        # period (state output, no feedthrough: it closes no algebraic loop with the estimator).
+        hold_inputs = builder.AddNamedSystem("torque and inputs", Multiplexer(1 + len(self.INPUTS)))
+        self._hold = builder.AddNamedSystem("compensation, last period", LinearSystem(*hold, params.period))
+        builder.Connect(inputs.get_output_port(), self._loop.get_input_port())
+        builder.Connect(self._loop.get_output_port(), hold_inputs.get_input_port(0))
+        builder.Connect(hold_inputs.get_output_port(), self._hold.get_input_port())
+        for i, name in enumerate(self.INPUTS):
+            builder.ExportInput(inputs.get_input_port(i), name)
+            builder.ConnectInput(name, hold_inputs.get_input_port(1 + i))
+        builder.ExportOutput(self._loop.get_output_port(), "torque_command")
+        builder.ExportOutput(self._hold.get_output_port(), "compensation_torque")
+        builder.BuildInto(self)
+
+    @classmethod
+    def coefficients(cls, params: ServoParams) -> tuple[tuple, tuple]:
+        """``(A, B, C, D)`` of the loop and of the compensation hold for ``params``."""
+        wp, wr, wi, j = params.gains()
+        # Rate error e = [w_p, 1, -w_p, -1, 0, 0] . inputs; I+ = I + T e;
+        # torque = J w_r (e + w_i I) - disturbance + feedforward;
+        # compensation+ = J w_r w_i I + feedforward (output one period later), or the
+        # feedforward alone.
+        e = np.array([[wp, 1.0, -wp, -1.0, 0.0, 0.0]])
+        d = j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, -1.0, 1.0]])
+        loop = (np.eye(1), params.period * e, np.array([[j * wr * wi]]), d)
+        if params.integral_compensates:
+            hold_b = np.hstack([[[1.0]], -j * wr * e + np.array([[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]])])
+        else:
+            hold_b = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]])
+        hold = (np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(cls.INPUTS))))
+        return loop, hold
+
+    @classmethod
+    def update_coefficients(cls, servo: Diagram, params: ServoParams) -> None:
+        """Set the gains of a built servo ``servo`` (this class, or its scalar-converted copy)
+        to ``params`` in place (same period and sizes)."""
+        loop, hold = cls.coefficients(params)
+        for name, (a, b, c, d) in (("G_p, G_R", loop), ("compensation, last period", hold)):
+            servo.GetSubsystemByName(name).UpdateCoefficients(
+                A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0])
+            )
+
+    def set_integral(self, context, value: float, compensation: float | None = None) -> None:
+        """Set the rate-error integral (rad) and the last compensation (N m; default: the
+        integral's torque, or zero when the integral is not compensation) in the root
+        ``context``."""
+        p = self.params
+        if compensation is None:
+            compensation = p.inertia * p.rate_gain * p.integral_gain * value if p.integral_compensates else 0.0
+        self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
+        self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
+
+    def integral(self, context) -> float:
+        return float(self._loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))
+
+
+def rate_command_lsb(design: Design) -> float:
+    """One count of the rate command register (rad/s): full scale +-rate_max over the word."""
+    return 2.0 * design.rate_test.rate_max / 2.0**design.servo.rate_command_bits
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandParams:
+    """Command of one axis (SI): rate mode (a ramp from ``start`` at ``rate``) or position mode
+    (hold ``start``); the rate is quantized to the rate resolution and the register count, the
+    held position to the position resolution."""
+
+    period: float
+    mode: str  # "rate" | "position"
+    start: float
+    rate: float
+
+    @classmethod
+    def rate_mode(cls, design: Design, rate: float, start: float = 0.0) -> CommandParams:
+        rate = quantize(rate, design.servo.rate_resolution)
+        rate = quantize(rate, rate_command_lsb(design))
+        return cls(design.simulation.servo_period, "rate", start, float(rate))
+
+    @classmethod
+    def position_mode(cls, design: Design, angle: float) -> CommandParams:
+        return cls(
+            design.simulation.servo_period,
+            "position",
+            float(quantize(angle, design.servo.position_resolution)),
+            0.0,
+        )
+
+
+class CommandGenerator(Diagram):
+    """Axis command from Drake primitives: ``commanded_angle = ramp + command_noise`` (Eq. 7),
+    the ramp a discrete integrator of the (quantized) rate; ``commanded_rate`` constant.
+
+    Input ``command_noise`` (rad); outputs ``commanded_angle`` (rad), ``commanded_rate`` (rad/s).
+    """
+
+    def __init__(self, params: CommandParams):
+        super().__init__()
+        self.params = params
+        builder = DiagramBuilder()
+        rate = builder.AddNamedSystem("rate command", ConstantVectorSource([params.rate]))
+        self._ramp = builder.AddNamedSystem("ramp", DiscreteTimeIntegrator(1, params.period))
+        total = builder.AddNamedSystem("plus command noise", Adder(2, 1))
+        builder.Connect(rate.get_output_port(), self._ramp.get_input_port())
+        builder.Connect(self._ramp.get_output_port(), total.get_input_port(0))
+        builder.ExportInput(total.get_input_port(1), "command_noise")
+        builder.ExportOutput(total.get_output_port(), "commanded_angle")
+        builder.ExportOutput(rate.get_output_port(), "commanded_rate")
+        builder.BuildInto(self)
+
+    def set_ramp(self, context, angle: float) -> None:
+        """Set the ramp's present value (rad) in the root ``context``."""
+        self._ramp.set_integral_value(self._ramp.GetMyMutableContextFromRoot(context), [angle])

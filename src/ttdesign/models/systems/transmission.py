@@ -1,0 +1,241 @@
+"""Signal-transmission friction: slip rings or roll rings on an axis (paper, signal transmission).
+
+The 100 electrical lines to the test package pass every axis, which rotates continuously, so
+each axis carries slip rings or roll rings. Slip rings (brushes on rings) have a starting
+friction of 30-50 in-oz and a running friction of 15-25 in-oz per 100 lines; that drop from
+starting to running friction makes a servoed axis stick-slip at very low rates (0.001 deg/s).
+Roll rings (rolling flexures) run below 1 in-oz per 100 lines with no breakaway peak, but are
+limited to 100 rpm (more than the 200 deg/s rate range).
+
+The friction is a LuGre model without damping terms, discretised exactly for a rate held
+constant over each servo period:
+
+``dz/dt = v - sigma0 |v| z / g(v)``,  ``g(v) = T_run + (T_start - T_run) exp(-(v / v_s)^2)``,
+``friction_torque = -sigma0 z``,
+
+z the bristle (brush or flexure) deflection in rad, sigma0 = T_start / presliding displacement
+(N m/rad). Neither the LuGre micro-damping ``sigma1 dz/dt`` nor a viscous ``sigma2 v`` term is
+modelled: the torque is the bristle spring alone. Torques are in N m, rates in rad/s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from ttdesign.design import Design
+from ttdesign.models.systems._scalar import SCALARS, value_of
+
+__all__ = [
+    "RING_KINDS",
+    "RingFrictionParams",
+    "steady_friction",
+    "check_rate",
+    "SignalTransmission",
+    "SignalTransmission_",
+]
+
+#: The ring technologies a design file may select (``signal_transmission.type``).
+RING_KINDS = ("roll_rings", "slip_rings")
+
+_RPM = 2.0 * math.pi / 60.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RingFrictionParams:
+    """LuGre friction of one axis's rings, SI.
+
+    ``period`` (s) is the update period; ``starting_torque`` and ``running_torque`` (N m) are
+    totals for the configured number of lines (the paper's per-100-lines value times lines/100);
+    ``stribeck_velocity`` (rad/s); ``stiffness`` sigma0 (N m/rad) = starting torque / presliding
+    displacement; ``max_rate`` (rad/s) the rings' rated speed; ``name`` the ring type;
+    ``damping`` sigma1 (N m s/rad), the bristles' micro-damping (0: none).
+    """
+
+    period: float
+    starting_torque: float
+    running_torque: float
+    stribeck_velocity: float
+    stiffness: float
+    max_rate: float
+    name: str
+    damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.period > 0.0:
+            raise ValueError(f"{self.name}: period must be positive, got {self.period!r} s")
+        if not (self.starting_torque >= 0.0 and self.running_torque >= 0.0):
+            raise ValueError(f"{self.name}: friction torques must be >= 0 N m")
+        if not self.stribeck_velocity > 0.0:
+            raise ValueError(f"{self.name}: Stribeck velocity must be positive (rad/s)")
+        if not self.stiffness >= 0.0:
+            raise ValueError(f"{self.name}: stiffness must be >= 0 N m/rad")
+        if not self.max_rate >= 0.0:
+            raise ValueError(f"{self.name}: max_rate must be >= 0 rad/s")
+        if self.stiffness == 0.0 and (self.starting_torque > 0.0 or self.running_torque > 0.0):
+            raise ValueError(f"{self.name}: friction torque needs a positive stiffness (starting torque)")
+
+    @classmethod
+    def from_design(cls, design: Design, kind: str | None = None, inertia: float | None = None) -> RingFrictionParams:
+        """The rings of ``kind`` ("roll_rings" or "slip_rings"; default the design's
+        ``signal_transmission.type``) for the design's number of lines, at the servo period.
+
+        With the axis ``inertia`` (kg m^2) the micro-damping is ``sigma1 = 2 zeta sqrt(sigma0 J)``
+        for ``signal_transmission.bristle_damping_ratio`` zeta; without it, none."""
+        section = design.signal_transmission
+        kind = section.type if kind is None else kind
+        if kind not in RING_KINDS:
+            raise ValueError(f"unknown ring type {kind!r} (use one of: {', '.join(RING_KINDS)})")
+        ring = getattr(section, kind)
+        scale = section.lines / 100.0
+        starting = ring.starting_torque * scale
+        stiffness = starting / ring.presliding_displacement
+        damping = 0.0 if inertia is None else 2.0 * section.bristle_damping_ratio * math.sqrt(stiffness * inertia)
+        return cls(
+            period=design.simulation.servo_period,
+            starting_torque=starting,
+            running_torque=ring.running_torque * scale,
+            stribeck_velocity=ring.stribeck_velocity,
+            stiffness=stiffness,
+            max_rate=ring.max_rate,
+            name=kind,
+            damping=damping,
+        )
+
+    @property
+    def label(self) -> str:
+        """The ring type in words ("slip rings", "roll rings")."""
+        return self.name.replace("_", " ")
+
+
+def _magnitude(rate: Any, params: RingFrictionParams) -> Any:
+    """Stribeck curve g(v) (N m) for a rate (rad/s; float, array or AutoDiffXd)."""
+    w = rate / params.stribeck_velocity
+    return params.running_torque + (params.starting_torque - params.running_torque) * np.exp(-(w * w))
+
+
+def steady_friction(rate: Any, params: RingFrictionParams) -> Any:
+    """LuGre steady sliding torque (N m) at a constant ``rate`` (rad/s): ``-sign(v) g(v)``.
+
+    Zero at v = 0 (at rest the static torque is anywhere within the starting torque). Accepts a
+    float, a numpy array or an AutoDiffXd.
+    """
+    if isinstance(rate, (np.ndarray, list, tuple)):
+        r = np.asarray(rate, dtype=float)
+        return -np.sign(r) * _magnitude(r, params)
+    v = value_of(rate)
+    if v == 0.0:
+        return 0.0 * rate
+    return _magnitude(rate, params) * (-1.0 if v > 0.0 else 1.0)
+
+
+def check_rate(rate: Any, params: RingFrictionParams) -> None:
+    """Raise ValueError if ``|rate|`` (rad/s) exceeds the rings' rated speed ``max_rate``."""
+    v = value_of(rate)
+    if not abs(v) <= params.max_rate:
+        raise ValueError(
+            f"{params.label}: rate {math.degrees(v):.6g} deg/s exceeds the limit of"
+            f" {math.degrees(params.max_rate):.6g} deg/s ({params.max_rate / _RPM:.6g} rpm)"
+        )
+
+
+@TemplateSystem.define("SignalTransmission_", T_list=SCALARS)
+def SignalTransmission_(T):
+    class Impl(LeafSystem_[T]):
+        """Discrete LuGre friction of an axis's slip rings or roll rings (paper, signal
+        transmission), updated every ``params.period`` (s) at offset 0.
+
+        Port ``true_angle`` (1, rad) in, sampled at each tick. Discrete state
+        ``[z, friction_torque, previous_angle]``: the bristle deflection z (rad), the torque
+        ``-sigma0 z - sigma1 dz/T`` (N m) and the angle of the last tick. The LuGre equation
+        ``dz/dt = v - sigma0 |v| z / g(v)`` is integrated exactly over the displacement of the
+        last period, ``dx``, with the rate ``v = dx / T`` taken constant over it:
+        ``z+ = z_ss + (z - z_ss) exp(-|dx| / z_ss)``, ``z_ss = sign(dx) g(v) / sigma0``; with no
+        displacement ``z+ = z``. Driving z by the plant's own displacement keeps ``angle - z``
+        exactly constant while the bristles stick (a spring to a fixed point, no creep). Port
+        ``friction_torque`` (1, N m) out: the held torque, from state only (no direct
+        feedthrough). The micro-damping sigma1 acts on the bristle rate ``dz / T`` of the last
+        period; there is no viscous term.
+        """
+
+        def _construct(self, params: RingFrictionParams, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self.params = params
+            self._angle = self.DeclareVectorInputPort("true_angle", 1)
+            self._state = self.DeclareDiscreteState(3)
+            self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._update)
+            # The held torque mirrored in a group of its own: a state output port, no Python call.
+            self._torque_out = self.DeclareDiscreteState(1)
+            self.DeclareStateOutputPort("friction_torque", self._torque_out)
+            sigma0 = params.stiffness
+            self._sigma0 = sigma0
+            self._sigma1_over_t = params.damping / params.period
+            self._period = params.period
+            self._inv_vs = 1.0 / params.stribeck_velocity
+            # g(v) / sigma0 = a + b exp(-(v / v_s)^2): the bristle deflection in steady sliding (rad).
+            self._a = params.running_torque / sigma0 if sigma0 > 0.0 else 0.0
+            self._b = (params.starting_torque - params.running_torque) / sigma0 if sigma0 > 0.0 else 0.0
+            self._step = self._step_double if T is float else self._step_scalar
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params, converter=converter)
+
+        def _step_double(self, z, dx):
+            if dx == 0.0 or self._sigma0 == 0.0:
+                return z
+            w = dx / self._period * self._inv_vs
+            zs = self._a + self._b * math.exp(-w * w)
+            if zs <= 0.0:  # no running friction and far above v_s: the bristles carry nothing
+                return 0.0
+            target = zs if dx > 0.0 else -zs
+            return target + (z - target) * math.exp(-abs(dx) / zs)
+
+        def _step_scalar(self, z, dx):
+            sx = value_of(dx)
+            if self._sigma0 == 0.0:
+                return z
+            if sx == 0.0:
+                # z+ = z in value; the derivative in dx is 1, the mean of the two one-sided
+                # derivatives 1 -/+ z / z_ss: the presliding spring seen by linearization.
+                return z + dx
+            w = dx * (self._inv_vs / self._period)
+            zs = self._a + self._b * np.exp(-(w * w))
+            if value_of(zs) <= 0.0:
+                return 0.0 * z
+            s = 1.0 if sx > 0.0 else -1.0
+            target = s * zs
+            return target + (z - target) * np.exp(-s * dx / zs)
+
+        def set_deflection(self, context, z, angle) -> None:
+            """Set the bristle deflection z (rad), the held torque and the last angle (rad)."""
+            context.get_mutable_discrete_state(self._state).SetFromVector([z, -self._sigma0 * z, angle])
+            context.get_mutable_discrete_state(self._torque_out).SetAtIndex(0, -self._sigma0 * z)
+
+        def _update(self, context, discrete_state):
+            angle = self._angle.Eval(context)[0]
+            state = context.get_discrete_state(self._state)
+            z, previous = state.GetAtIndex(0), state.GetAtIndex(2)
+            if T is float:
+                angle = float(angle)
+            z_next = self._step(z, angle - previous)
+            torque = -self._sigma0 * z_next - self._sigma1_over_t * (z_next - z)
+            if T is float:
+                out = discrete_state.get_mutable_value(self._state)
+                out[0], out[1], out[2] = z_next, torque, angle
+                discrete_state.get_mutable_value(self._torque_out)[0] = torque
+            else:
+                out = discrete_state.get_mutable_vector(self._state)
+                out.SetAtIndex(0, z_next)
+                out.SetAtIndex(1, torque)
+                out.SetAtIndex(2, angle)
+                discrete_state.get_mutable_vector(self._torque_out).SetAtIndex(0, torque)
+
+    return Impl
+
+
+SignalTransmission = SignalTransmission_[None]

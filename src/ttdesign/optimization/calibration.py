@@ -1,0 +1,72 @@
+"""Sensor calibration (paper: angle transducer; Table 7).
+
+**Inductosyn**: a calibration run against a divided-circle reference: at N evenly spaced
+angles the Inductosyn's reading is compared with the reference (noise ~0.008 arcsec rms) after
+averaging ``readings`` Inductosyn samples (drive noise 0.01 arcsec rms each); the 40 Eq. 10
+coefficients are fitted by least squares. What is left is the fit's error, which the
+reference noise sets: its rms over the circle is ``sigma sqrt(40 / N)`` for white point
+errors of rms sigma, against the coefficients' 0.001 arcsec long-term stability. N must
+exceed twice the highest order (4n = 1440 cycles/rev), or the speed harmonics alias.
+
+**Optical encoder**: the reference track's systematic error left after averaging N evenly
+spaced heads (only orders that are multiples of N survive), and the memory a point-by-point
+correction needs instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ttdesign.design import Design, units
+from ttdesign.models.systems.inductosyn import InductosynParams, eq10_basis
+
+__all__ = ["CalibrationRun", "calibrate_inductosyn"]
+
+A = units.ARCSEC
+#: Divided-circle reference noise (paper: about 0.008 arcsec rms).
+REFERENCE_NOISE = 0.008 * A
+
+
+@dataclasses.dataclass(frozen=True)
+class CalibrationRun:
+    """One simulated calibration: N points, the fitted coefficients and what they leave (rad)."""
+
+    points: int
+    point_noise: float  #: rms error of one reference point (reference and averaged Inductosyn noise)
+    residual_rms: float  #: rms over the circle of (true error - fitted error)
+    residual_peak: float
+    floor_rms: float  #: the least-squares noise floor sigma sqrt(40 / N)
+    coefficients: np.ndarray
+
+
+def calibrate_inductosyn(
+    design: Design, points: int, readings: int = 16, seed: int = 0, reference_noise: float = REFERENCE_NOISE
+) -> CalibrationRun:
+    """Fit Eq. 10 to a simulated divided-circle calibration with ``points`` reference angles."""
+    rng = np.random.default_rng(seed)
+    params = InductosynParams.from_design(design, np.random.default_rng(design.simulation.seed))
+    true = np.asarray(params.coefficients)  # the raw, uncalibrated error
+    if points <= 2 * 4 * params.speed:
+        raise ValueError(
+            f"{points} reference points cannot resolve the {4 * params.speed}-cycle harmonic of Eq. 10:"
+            f" use more than {2 * 4 * params.speed}"
+        )
+    theta = 2 * math.pi * (np.arange(points) + rng.uniform()) / points
+    basis = eq10_basis(theta, params.speed)
+    sensor_noise = params.noise_rms / math.sqrt(readings)
+    sigma = math.hypot(reference_noise, sensor_noise)
+    observed = basis @ true + sigma * rng.standard_normal(points)
+    fitted, *_ = np.linalg.lstsq(basis, observed, rcond=None)
+    grid = np.linspace(0.0, 2 * math.pi, 20 * 4 * params.speed * 8, endpoint=False)
+    residual = eq10_basis(grid, params.speed) @ (true - fitted)
+    return CalibrationRun(
+        points,
+        sigma,
+        float(np.sqrt(np.mean(residual**2))),
+        float(np.abs(residual).max()),
+        sigma * math.sqrt(true.size / points),
+        fitted,
+    )

@@ -1,0 +1,272 @@
+"""Figures (matplotlib, headless). Each function returns a Figure; report.py saves them."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from ttdesign.report.tables import Table
+
+__all__ = [
+    "allan",
+    "calibration",
+    "fig3",
+    "fig5",
+    "fig6",
+    "montecarlo",
+    "simulation",
+    "simulation_csv",
+    "trades",
+    "tuning_fig6",
+]
+
+
+def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
+    """Fig. 3: worst pointing error against orthogonality error, one line per encoder/wobble."""
+    data = np.array([[float(v) for v in row] for row in series.rows])
+    fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=110)
+    styles = {0.01: "-", 0.02: "--"}
+    for enc in sorted(set(data[:, 0])):
+        for wob in sorted(set(data[:, 1])):
+            sel = (data[:, 0] == enc) & (data[:, 1] == wob)
+            ax.plot(
+                data[sel, 2],
+                data[sel, 3],
+                styles.get(enc, "-"),
+                marker="o",
+                ms=3,
+                label=f"encoder {enc:g}, wobble {wob:g}",
+            )
+    x0 = float(data[:, 2].min())
+    y0 = float(data[data[:, 2] == x0, 3].min())
+    xs = np.array([x0, float(data[:, 2].max())])
+    ax.plot(xs, y0 + paper_slope * (xs - x0), ":", color="k", label=f"paper slope {paper_slope:g} arcsec/arcsec")
+    fitted = slopes.column("fitted_slope")
+    ax.set_title(f"Pointing error vs orthogonality (fitted slopes {min(fitted):.2f}-{max(fitted):.2f})")
+    ax.set_xlabel("orthogonality error per axis, arcsec")
+    ax.set_ylabel("max average pointing error, arcsec")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def simulation_csv(result) -> str:
+    """CSV of the logged signals in edge units (deg, arcsec, deg/s, N m)."""
+    import io
+
+    from ttdesign.design import units
+
+    out = io.StringIO()
+    names = ["time_s"]
+    columns = [result.time]
+    axes = ("outer", "middle", "inner")
+    for i, axis in enumerate(axes):
+        err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
+        names += [f"{axis}_angle_deg", f"{axis}_rate_dps", f"{axis}_error_arcsec", f"{axis}_torque_Nm"]
+        columns += [
+            result.angle[:, i] / units.DEG,
+            result.rate[:, i] / units.DEG,
+            err,
+            result.signals["axis_torque"][:, i],
+        ]
+    out.write(",".join(names) + "\n")
+    for row in np.column_stack(columns):
+        out.write(",".join(f"{v:.12g}" for v in row) + "\n")
+    return out.getvalue()
+
+
+def simulation(result) -> Figure:
+    """Rate error (ppm of the command), position error (arcsec) and torque of each axis."""
+    from ttdesign.design import units
+
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), dpi=110, sharex=True)
+    names = ("outer", "middle", "inner")
+    for i, name in enumerate(names):
+        rate = result.rates[i]
+        err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
+        if rate != 0.0:
+            axes[0].plot(result.time, (result.rate[:, i] / rate - 1.0) * 1e6, lw=0.8, label=name)
+        else:
+            axes[0].plot(result.time, result.rate[:, i] / units.ARCSEC, lw=0.8, label=f"{name} (arcsec/s)")
+        axes[1].plot(result.time, err, lw=0.8, label=name)
+        axes[2].plot(result.time, result.signals["axis_torque"][:, i], lw=0.8, label=name)
+    axes[0].set_ylabel("rate error, ppm")
+    axes[1].set_ylabel("angle - command, arcsec")
+    axes[2].set_ylabel("motor torque, N m")
+    axes[2].set_xlabel("time, s")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Three-axis simulation (rate mode)")
+    fig.tight_layout()
+    return fig
+
+
+def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
+    """Fig. 6: rate stability (interval, Eq. 6, instantaneous) and position jitter vs rate."""
+    axes_names = ("outer", "middle", "inner")
+    fig, axes = plt.subplots(2, 3, figsize=(12.0, 6.5), dpi=100, sharex=True)
+    rows = table.as_dicts()
+    for j, name in enumerate(axes_names):
+        data = [r for r in rows if r["axis"] == name]
+        rate = np.array([r["rate_dps"] for r in data])
+        ax = axes[0, j]
+        ax.loglog(rate, [r["interval_1deg_ppm"] for r in data], "o-", ms=3, label="over 1 deg (exact)")
+        ax.loglog(rate, [r["eq6_average_ppm"] for r in data], "s--", ms=3, label="Eq. 6 (jitter / 1 deg)")
+        ax.loglog(rate, [r["instantaneous_ppm"] for r in data], "^:", ms=3, label="instantaneous (Eq. 5)")
+        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        ax.set_title(f"{name} axis")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("rate stability, ppm")
+            ax.legend(fontsize=7)
+        bx = axes[1, j]
+        bx.loglog(rate, [r["position_jitter_arcsec"] for r in data], "o-", ms=3, color="k")
+        bx.grid(True, which="both", alpha=0.3)
+        bx.set_xlabel("rate, deg/s")
+        if j == 0:
+            bx.set_ylabel("position jitter, arcsec rms")
+    fig.suptitle("Rate and position stability against operating point (closed form, Table 4 budgets)")
+    fig.tight_layout()
+    return fig
+
+
+def fig5(table: Table) -> Figure:
+    """Fig. 5: autocorrelation of the rate process, simulated and closed form."""
+    rows = table.as_dicts()
+    lag = [r["lag_s"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
+    ax.plot(lag, [r["simulated_ppm2"] for r in rows], lw=0.9, label="simulation (on-line autocorrelator)")
+    ax.plot(lag, [r["closed_form_ppm2"] for r in rows], "--", lw=1.2, label="closed form")
+    ax.set_xlabel("lag, s")
+    ax.set_ylabel("R(lag) of rate error / rate^2, ppm^2")
+    ax.set_title("Autocorrelation of the rate process at 1 rad/s")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def allan(table: Table) -> Figure:
+    rows = table.as_dicts()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0), dpi=110)
+    ax.loglog([r["tau_s"] for r in rows], [r["allan_deviation_ppm"] for r in rows], "o-", ms=3)
+    ax.set_xlabel("averaging time tau, s")
+    ax.set_ylabel("Allan deviation of the rate, ppm")
+    ax.set_title(table.title)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def calibration(inductosyn: Table, encoder: Table) -> Figure:
+    """Inductosyn residual against reference points, and encoder error against heads."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10.0, 4.0), dpi=110)
+    rows = inductosyn.as_dicts()
+    n = [r["reference_points"] for r in rows]
+    a.loglog(n, [r["residual_rms_arcsec"] for r in rows], "o-", label="fitted residual, rms")
+    a.loglog(n, [r["residual_peak_arcsec"] for r in rows], "s-", label="fitted residual, peak")
+    a.loglog(n, [r["floor_rms_arcsec"] for r in rows], "k--", label="floor sigma sqrt(40/N)")
+    a.axhline(rows[0]["long_term_stability_arcsec"], color="r", lw=1, label="long-term stability")
+    a.set_xlabel("reference points N")
+    a.set_ylabel("arcsec")
+    a.set_title("Inductosyn: Eq. 10 fit against a divided circle")
+    a.grid(True, which="both", alpha=0.3)
+    a.legend(fontsize=7)
+    erows = encoder.as_dicts()
+    b.semilogy(
+        [r["heads"] for r in erows],
+        [r["averaged_peak_arcsec"] for r in erows],
+        "o-",
+        label="systematic, peak",
+    )
+    b.axhline(0.05, color="r", lw=1, label="0.05 arcsec (paper, 32 heads)")
+    b.set_xlabel("read heads")
+    b.set_ylabel("arcsec")
+    b.set_title("Optical encoder: multi-head averaging")
+    b.grid(True, which="both", alpha=0.3)
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
+    """Fig. 6 for the baseline and the tuned loops: 1-deg rate stability against rate."""
+    labels = [c[: -len("_interval_ppm")] for c in table.columns if c.endswith("_interval_ppm")]
+    rows = table.as_dicts()
+    fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.8), dpi=100, sharey=True)
+    styles = ["o-", "s--", "^:", "d-."]
+    for j, name in enumerate(("outer", "middle", "inner")):
+        data = [r for r in rows if r["axis"] == name]
+        rate = np.array([r["rate_dps"] for r in data])
+        ax = axes[j]
+        for k, label in enumerate(labels):
+            ax.loglog(rate, [r[f"{label}_interval_ppm"] for r in data], styles[k % 4], ms=3, label=label)
+        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        ax.set_title(f"{name} axis")
+        ax.set_xlabel("rate, deg/s")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("rate stability over 1 deg, ppm")
+            ax.legend(fontsize=7)
+    fig.suptitle("Baseline and tuned loops (closed form)")
+    fig.tight_layout()
+    return fig
+
+
+def montecarlo(histogram: Table, worst_case_arcsec: float, goal_arcsec: float) -> Figure:
+    """Distribution of pointing error with random errors, against the certified worst case."""
+    rows = histogram.as_dicts()
+    lower = np.array([r["lower_arcsec"] for r in rows])
+    upper = np.array([r["upper_arcsec"] for r in rows])
+    counts = np.array([r["count"] for r in rows], dtype=float)
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=100)
+    ax.bar(lower, counts / counts.sum(), width=upper - lower, align="edge", color="0.6", label="random errors")
+    ax.axvline(worst_case_arcsec, color="k", lw=1.5, label=f"certified worst case {worst_case_arcsec:.4g}")
+    ax.axvline(goal_arcsec, color="r", lw=1, ls="--", label=f"goal {goal_arcsec:g}")
+    ax.set_xlabel("pointing error, arcsec")
+    ax.set_ylabel("fraction of samples")
+    ax.legend(fontsize=8)
+    ax.set_title("Pointing error, errors and angles drawn at random (Eq. 1-4)")
+    fig.tight_layout()
+    return fig
+
+
+def trades(tables: list[Table]) -> Figure:
+    """Trade overview: certified pointing and worst 1-deg rate stability of each candidate."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.0, 5.0), dpi=100)
+    labels, pointing, rate = [], [], []
+    for t in tables:
+        if "pointing_worst_arcsec" in t.columns:
+            for row in t.as_dicts():
+                labels.append(f"{t.name.removeprefix('trade_')}: {row[t.columns[0]]}")
+                pointing.append(float(row["pointing_worst_arcsec"]))
+        key = next((c for c in t.columns if c.startswith("worst_interval_ppm")), None)
+        if key is not None:
+            for row in t.as_dicts():
+                values = [float(v) for v in str(row[key]).split(" / ")]
+                rate.append((f"{t.name.removeprefix('trade_')}: {row[t.columns[0]]}", values))
+    y = np.arange(len(labels))
+    ax.barh(y, pointing, color="0.5")
+    ax.set_yticks(y, labels, fontsize=7)
+    ax.set_xscale("log")
+    ax.axvline(0.1, color="r", lw=1, label="0.1 arcsec goal")
+    ax.set_xlabel("certified worst-case pointing error, arcsec")
+    ax.legend(fontsize=7)
+    y = np.arange(len(rate))
+    for j, (name, color) in enumerate((("outer", "C0"), ("middle", "C1"), ("inner", "C2"))):
+        bx.barh(y + (j - 1) * 0.27, [v[j] for _, v in rate], height=0.27, color=color, label=name)
+    bx.set_yticks(y, [n for n, _ in rate], fontsize=7)
+    bx.set_xscale("log")
+    bx.axvline(1.0, color="r", lw=1, label="1 ppm goal")
+    bx.set_xlabel("worst 1-deg rate stability over 0.001-200 deg/s, ppm")
+    bx.legend(fontsize=7)
+    fig.suptitle("Trade studies through the pointing and rate models")
+    fig.tight_layout()
+    return fig

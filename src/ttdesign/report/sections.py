@@ -1,0 +1,310 @@
+"""The design report's sections: what each computes, from which parts of the design.
+
+A section is a pure function of the design (and a few stated options) returning tables; the
+report (:mod:`ttdesign.report.writer`) runs the sections on a process pool or a Dask cluster, caches
+their results keyed by exactly the design sections they read, draws the figures and writes
+the files. Nothing here writes files or draws.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ttdesign.design import Design, builtin_design_path, design_from_dict, design_to_dict, load_design
+from ttdesign.report.tables import Table
+
+__all__ = [
+    "MONTE_CARLO_SAMPLES",
+    "MONTE_CARLO_SEED",
+    "SECTIONS",
+    "TRADE_SECTIONS",
+    "TUNING_SECTIONS",
+    "Section",
+    "SectionResult",
+    "code_fingerprint",
+    "histogram_table",
+    "run_section",
+    "run_task",
+    "section_key",
+    "todays_tables",
+    "tuned_design",
+]
+
+#: Monte Carlo pointing study of the report: sample count and seed.
+MONTE_CARLO_SAMPLES = 200_000
+MONTE_CARLO_SEED = 0
+#: Simulated seconds behind the report's Fig. 5.
+FIG5_SECONDS = 10.0
+#: The present-day tables of Table 1 shipped as design files (package data).
+TODAYS_TABLES = (
+    ("air-bearing table", "air_bearing_table"),
+    ("mechanical-bearing table", "mechanical_bearing_table"),
+)
+
+
+@dataclasses.dataclass
+class SectionResult:
+    """Tables of one section, and data the report needs besides (e.g. a tuned design)."""
+
+    tables: list[Table]
+    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def table(self, name: str) -> Table:
+        return next(t for t in self.tables if t.name == name)
+
+
+@dataclasses.dataclass(frozen=True)
+class Section:
+    """A report section: ``include`` lists the design's top-level keys it reads (``None``: all
+    but ``exclude``)."""
+
+    name: str
+    title: str
+    compute: Callable[..., SectionResult]
+    include: tuple[str, ...] | None = None
+    exclude: tuple[str, ...] = ()
+
+    def design_part(self, data: Mapping[str, Any]) -> dict[str, Any]:
+        keys = self.include if self.include is not None else [k for k in data if k not in self.exclude]
+        return {k: data[k] for k in sorted(keys) if k in data}
+
+
+def todays_tables() -> list[tuple[str, Design]]:
+    """The present-day tables of Table 1 (air and mechanical bearings) as designs."""
+    return [(label, load_design(builtin_design_path(name))) for label, name in TODAYS_TABLES]
+
+
+# -- the sections' computations (top-level functions: they run in worker processes) ----------
+
+
+def _pointing(design: Design, **_: Any) -> SectionResult:
+    from ttdesign.report.pointing_tables import pointing_tables
+
+    return SectionResult(list(pointing_tables(design).values()))
+
+
+def _montecarlo(
+    design: Design,
+    samples: int = MONTE_CARLO_SAMPLES,
+    seed: int = MONTE_CARLO_SEED,
+    scheduler: str | None = None,
+    workers: int | None = 1,
+    **_: Any,
+) -> SectionResult:
+    """``workers=1`` by default: in the report this already runs in a worker process."""
+    from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
+    from ttdesign.report.pointing_tables import montecarlo_table
+
+    result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
+    hist = histogram_table(*histogram(result))
+    return SectionResult([montecarlo_table(result), hist], {"worst_case_arcsec": result.worst_case_arcsec})
+
+
+def histogram_table(counts, edges) -> Table:
+    """The Monte Carlo histogram (counts per bin, bin edges in arcsec) as a table."""
+    return Table(
+        "pointing_montecarlo_histogram",
+        "Monte Carlo pointing error: histogram",
+        ["lower_arcsec", "upper_arcsec", "count"],
+        [[float(edges[i]), float(edges[i + 1]), int(c)] for i, c in enumerate(counts)],
+    )
+
+
+def _rate(design: Design, **_: Any) -> SectionResult:
+    from ttdesign.analysis.rate_stability import RateAnalyzer
+    from ttdesign.report.rate_tables import (
+        aliasing_table,
+        stable_sweep,
+        sweep_table,
+        sweep_verdict,
+        table2_check,
+        unstable_note,
+    )
+
+    results, unstable = stable_sweep(design, RateAnalyzer(design))
+    table = sweep_table(results)
+    table.notes = sweep_verdict(results) + ([unstable_note(unstable)] if unstable else [])
+    return SectionResult([table, aliasing_table(design), table2_check(results, design)])
+
+
+def _fig5(design: Design, duration: float = FIG5_SECONDS, **_: Any) -> SectionResult:
+    from ttdesign.analysis.linearize import MarginalModeError
+    from ttdesign.analysis.rate_stability import RateAnalyzer
+    from ttdesign.report.rate_tables import allan_table, fig5_table
+
+    analyzer = RateAnalyzer(design)
+    try:
+        table, summary = fig5_table(design, duration=duration, analyzer=analyzer)
+        adev = allan_table(analyzer.analyze(2, 1.0))
+    except MarginalModeError as exc:
+        return SectionResult([Table("fig5_summary", "Fig. 5: not computed", ["reason"], [[str(exc)]])])
+    return SectionResult([table, summary, adev])
+
+
+def _budget(design: Design, **_: Any) -> SectionResult:
+    from ttdesign.analysis.linearize import MarginalModeError
+    from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
+
+    tables = [pointing_budget_table(design)]
+    try:
+        tables.append(rate_budget_table(design))
+    except MarginalModeError as exc:
+        tables.append(Table("rate_budget", "Rate budget: no allocation", ["reason"], [[str(exc)]]))
+    return SectionResult(tables)
+
+
+def _calibration(design: Design, **_: Any) -> SectionResult:
+    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+
+    return SectionResult([inductosyn_table(design, seed=0), encoder_table(design)])
+
+
+def _trade(which: str) -> Callable[..., SectionResult]:
+    def compute(design: Design, **_: Any) -> SectionResult:
+        from ttdesign.report import trades
+
+        if which == "todays_tables":
+            return SectionResult([trades.todays_tables_trade(design, todays_tables())])
+        return SectionResult([getattr(trades, f"{which}_trade")(design)])
+
+    compute.__name__ = compute.__qualname__ = f"_trade_{which}"
+    return compute
+
+
+def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
+    def compute(design: Design, **_: Any) -> SectionResult:
+        from ttdesign.analysis.linearize import MarginalModeError
+        from ttdesign.optimization.tuning import TuningError, tune_axis
+
+        two_state = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+        try:
+            return SectionResult([], {"tuning": tune_axis(two_state, axis, "two_state")})
+        except (TuningError, MarginalModeError) as exc:
+            return SectionResult([], {"tuning": None, "reason": str(exc)})
+
+    compute.__name__ = compute.__qualname__ = f"_tuning_{axis}"
+    return compute
+
+
+def tuned_design(design: Design, axis_results: Sequence[Any]) -> Design:
+    """``design`` with the two-state estimator and every axis's tuned loop (axes not tuned keep
+    the design's loop)."""
+    from ttdesign.optimization.tuning import with_gains
+
+    tuned = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+    for r in axis_results:
+        if r is not None:
+            tuned = with_gains(tuned, r.axis, r.after.gains, "two_state")
+    return tuned
+
+
+def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
+    """Fig. 6 of the baseline and the tuned loops (the axes are tuned by the ``tuning_<axis>``
+    sections, each with the other axes at the design's loops). ``tuned_loops``: the tuned
+    design's ``servo`` and ``estimator`` sections (file units)."""
+    from ttdesign.report.tuning_tables import comparison_table, verdict
+
+    tuned = design_from_dict({**design_to_dict(design), **(tuned_loops or {})})
+    comparison = comparison_table({"baseline": design, "tuned_two_state": tuned})
+    comparison.notes = verdict(comparison)
+    return SectionResult([comparison], {"tuned_design": design_to_dict(tuned)})
+
+
+def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
+    from ttdesign.report.compliance import compliance, compliance_table
+
+    rate_design = design_from_dict(tuned_design) if tuned_design is not None else None
+    lines = compliance(design, rate_design)
+    return SectionResult([compliance_table(lines, design)], {"lines": [dataclasses.asdict(ln) for ln in lines]})
+
+
+_RATE_EXCLUDE = ("name", "pointing", "budget", "tuning")
+_TRADE = ("name", "budget", "tuning")
+_TUNE = ("name", "pointing", "budget")
+#: The per-axis tuning sections.
+TUNING_SECTIONS = ("tuning_outer", "tuning_middle", "tuning_inner")
+SECTIONS: dict[str, Section] = {
+    s.name: s
+    for s in (
+        Section("compliance", "Table 10 compliance", _compliance),
+        Section("pointing", "Static pointing error (Eq. 1-4, Table 3, Fig. 3, Table 1)", _pointing, ("pointing",)),
+        Section("montecarlo", "Pointing error with random errors (Monte Carlo)", _montecarlo, ("pointing",)),
+        Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate, exclude=_RATE_EXCLUDE),
+        Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5, exclude=_RATE_EXCLUDE),
+        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning, exclude=_TUNE),
+        *(
+            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i), exclude=_TUNE)
+            for i, name in enumerate(("outer", "middle", "inner"))
+        ),
+        Section("budget", "Error budgets (MathematicalProgram)", _budget, exclude=("name", "tuning")),
+        Section(
+            "calibration", "Sensor calibration (Eq. 10, multi-head encoder)", _calibration, ("sensor", "simulation")
+        ),
+        Section("trade_bearings", "Trade: air against magnetic bearings (Table 6)", _trade("bearing"), exclude=_TRADE),
+        Section(
+            "trade_transducers",
+            "Trade: Inductosyn against optical encoder (Table 7)",
+            _trade("transducer"),
+            exclude=_TRADE,
+        ),
+        Section("trade_actuators", "Trade: the ac motors (Table 8)", _trade("actuator"), exclude=(*_TRADE, "pointing")),
+        Section(
+            "trade_transmission",
+            "Trade: slip rings against roll rings",
+            _trade("transmission"),
+            exclude=(*_TRADE, "pointing"),
+        ),
+        Section(
+            "trade_structure",
+            "Trade: aluminum against CFRP (Table 5)",
+            _trade("structure"),
+            exclude=(*_TRADE, "pointing"),
+        ),
+        Section(
+            "trade_todays_tables",
+            "Trade: today's tables against the recommended (Tables 1-2)",
+            _trade("todays_tables"),
+            exclude=_TRADE,
+        ),
+    )
+}
+#: The trade sections, in report order.
+TRADE_SECTIONS = tuple(n for n in SECTIONS if n.startswith("trade_"))
+
+
+def code_fingerprint() -> str:
+    """A hash of ttdesign's own source and data files: a cached result is reused only by the
+    code that made it."""
+    root = Path(str(resources.files("ttdesign")))
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*")):
+        if path.suffix in (".py", ".toml", ".sdf") and "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(root)).encode())
+            digest.update(path.read_bytes())
+    sdf = root.parent.parent / "sdf"
+    if sdf.is_dir():
+        for path in sorted(sdf.glob("*.sdf")):
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def section_key(name: str, data: Mapping[str, Any], options: Mapping[str, Any], fingerprint: str) -> str:
+    """Cache key of section ``name``: the design sections it reads, its options, the code."""
+    payload = {"section": name, "design": SECTIONS[name].design_part(data), "options": options, "code": fingerprint}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
+
+
+def run_section(name: str, data: Mapping[str, Any], options: Mapping[str, Any]) -> SectionResult:
+    """Compute section ``name`` for the design table ``data`` (a worker-process entry point)."""
+    return SECTIONS[name].compute(design_from_dict(data), **options)
+
+
+def run_task(task: tuple[str, Mapping[str, Any], Mapping[str, Any]]) -> SectionResult:
+    """``run_section(*task)``: the picklable entry point for the process pool and Dask."""
+    return run_section(*task)

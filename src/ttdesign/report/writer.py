@@ -1,0 +1,543 @@
+"""Writing results: tables (CSV, Markdown), figures (PNG, SVG), JSON; always atomically.
+
+Files are first written to a temporary sibling and renamed into place, and a whole output
+folder is assembled in a temporary folder and renamed, so an interrupted or failed run never
+leaves a half-written file or report behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from ttdesign.design import Design, design_to_dict, to_toml
+from ttdesign.report.tables import Table
+
+__all__ = [
+    "atomic_write",
+    "output_folder",
+    "write_figure",
+    "write_json",
+    "write_pointing_study",
+    "write_table",
+]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data.encode() if isinstance(data, str) else data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+@contextlib.contextmanager
+def output_folder(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder; on success it replaces ``path`` whole, on failure it is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp.", dir=path.parent))
+    os.chmod(tmp, 0o777 & ~_umask())
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if path.exists():
+        old = path.with_name(f".{path.name}.old.{os.getpid()}")
+        os.replace(path, old)
+    os.replace(tmp, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_table(folder: Path, table: Table) -> list[Path]:
+    """``<name>.csv`` and ``<name>.md`` of ``table`` in ``folder``."""
+    return [
+        atomic_write(folder / f"{table.name}.csv", table.to_csv()),
+        atomic_write(folder / f"{table.name}.md", table.to_markdown()),
+    ]
+
+
+def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it."""
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for ext in formats:
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=ext, metadata={"Date": None} if ext == "svg" else None)
+        paths.append(atomic_write(folder / f"{name}.{ext}", buffer.getvalue()))
+    plt.close(fig)
+    return paths
+
+
+def write_json(path: Path, data: Any) -> Path:
+    return atomic_write(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def _write_study(out: str | Path, tables, figures: dict[str, Figure], texts: dict[str, str]) -> Path:
+    """A study folder: the CSV and Markdown of every table, the figures, and text files
+    (summaries in Markdown, design files) by name."""
+    with output_folder(out) as tmp:
+        for t in tables:
+            write_table(tmp, t)
+        for name, fig in figures.items():
+            write_figure(tmp, name, fig)
+        for name, text in texts.items():
+            atomic_write(tmp / name, text)
+    return Path(out)
+
+
+def write_pointing_study(design: Design, out: str | Path) -> Path:
+    """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``."""
+    from ttdesign.design.paper import reference
+    from ttdesign.report import plots
+    from ttdesign.report.pointing_tables import pointing_tables
+
+    tables = pointing_tables(design)
+    figure = plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
+    summary = [f"# Pointing study: {design.name}", ""]
+    for name in ("table3", "fig3_slopes", "table1", "table10_pointing"):
+        summary.append(tables[name].to_markdown())
+    summary.append("![Fig. 3](fig3.png)\n")
+    texts = {"pointing_study.md": "\n".join(summary), "design.toml": to_toml(design_to_dict(design))}
+    return _write_study(out, tables.values(), {"fig3": figure}, texts)
+
+
+def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> tuple[Path, str | None]:
+    """Write the Diagram as SVG (through Graphviz ``dot``); without Graphviz, the DOT file.
+
+    Returns the path written and, when only DOT could be written, a one-line hint.
+    """
+    import shutil as _shutil
+    import subprocess
+
+    path = Path(path)
+    dot_text = diagram.GetGraphvizString(max_depth=max_depth)
+    dot = _shutil.which("dot")
+    if dot is None:
+        dot_path = path.with_suffix(".dot")
+        atomic_write(dot_path, dot_text)
+        return dot_path, (
+            f"Graphviz is not installed: wrote {dot_path}; get the SVG with"
+            f" `apt-get install graphviz && dot -Tsvg {dot_path} -o {path}`"
+        )
+    result = subprocess.run([dot, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True)
+    atomic_write(path, result.stdout)
+    return path, None
+
+
+def write_simulation(result, out: str | Path) -> Path:
+    """The logged signals of a simulation as NPZ and CSV, and a plot, into folder ``out``."""
+    import numpy as np
+
+    from ttdesign.report import plots
+
+    with output_folder(out) as tmp:
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, time=result.time, **result.signals)
+        atomic_write(tmp / "signals.npz", buffer.getvalue())
+        atomic_write(tmp / "signals.csv", plots.simulation_csv(result))
+        write_figure(tmp, "simulation", plots.simulation(result))
+        write_json(
+            tmp / "run.json",
+            {"seed": result.seed, "rates_rad_per_s": list(result.rates), "samples": int(result.time.size)},
+        )
+    return Path(out)
+
+
+def write_sweep(design: Design, out: str | Path) -> Path:
+    """Fig. 6 (the closed-form sweep), its verdict, the aliasing and Table 2 tables into ``out``."""
+    from ttdesign.analysis.rate_stability import RateAnalyzer
+    from ttdesign.report import plots
+    from ttdesign.report.rate_tables import aliasing_table, sweep_results, sweep_table, sweep_verdict, table2_check
+
+    analyzer = RateAnalyzer(design)
+    results = sweep_results(design, analyzer)
+    table = sweep_table(results)
+    table.notes = sweep_verdict(results)
+    tables = [table, aliasing_table(design), table2_check(results, design)]
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![Fig. 6](fig6.png)\n"
+    return _write_study(out, tables, {"fig6": plots.fig6(table)}, {"sweep.md": markdown})
+
+
+def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: int | None = None) -> Path:
+    """Fig. 5 (simulated and closed-form autocorrelation at 1 rad/s) and the Allan deviation."""
+    from ttdesign.analysis.rate_stability import RateAnalyzer
+    from ttdesign.report import plots
+    from ttdesign.report.rate_tables import allan_table, fig5_table
+
+    analyzer = RateAnalyzer(design)
+    table, summary = fig5_table(design, duration=duration, seed=seed, analyzer=analyzer)
+    adev = allan_table(analyzer.analyze(2, 1.0))
+    return _write_study(
+        out,
+        (table, summary, adev),
+        {"fig5": plots.fig5(table), "allan": plots.allan(adev)},
+        {"fig5.md": summary.to_markdown() + adev.to_markdown() + "\n![Fig. 5](fig5.png)\n"},
+    )
+
+
+def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
+    """The Inductosyn and optical-encoder calibration tables and the residual plot."""
+    from ttdesign.report import plots
+    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+
+    tables = [inductosyn_table(design, seed=seed), encoder_table(design)]
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![](calibration.png)\n"
+    return _write_study(out, tables, {"calibration": plots.calibration(*tables)}, {"calibration.md": markdown})
+
+
+def write_budget(design: Design, out: str | Path) -> Path:
+    """Pointing allocations (equal difficulty, cost) and the rate allocation, as tables."""
+    from ttdesign.report.budget_tables import budget_tables
+
+    tables = budget_tables(design)
+    return _write_study(out, tables, {}, {"budget.md": "\n".join(t.to_markdown() for t in tables)})
+
+
+def write_tuning(design: Design, out: str | Path, max_iterations: int | None = None, progress=None) -> Path:
+    """The tuning study into ``out``: the tuned loops for both estimators, Fig. 6 of the
+    baseline and the tuned loops with the dominant source at each rate, and the tuned designs."""
+    from ttdesign.design import design_to_dict, to_toml
+    from ttdesign.report import plots
+    from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
+
+    tuned = tune_both_estimators(design, max_iterations, progress)
+    summary = tuning_table([r for results, _ in tuned.values() for r in results])
+    designs = {"baseline": design} | {f"tuned_{kind}": d for kind, (_, d) in tuned.items()}
+    comparison = comparison_table(designs)
+    comparison.notes = verdict(comparison)
+    texts = {f"tuned_{kind}.toml": to_toml(design_to_dict(d)) for kind, (_, d) in tuned.items()}
+    texts["tuning.md"] = (
+        summary.to_markdown() + "\n" + comparison.to_markdown() + "\n![Fig. 6, tuned](tuning_fig6.png)\n"
+    )
+    return _write_study(out, (summary, comparison), {"tuning_fig6": plots.tuning_fig6(comparison)}, texts)
+
+
+# -- the design report (ttdesign report) -----------------------------------------------------
+
+#: Section order in the report.
+REPORT_ORDER = (
+    "compliance",
+    "pointing",
+    "montecarlo",
+    "rate",
+    "fig5",
+    "tuning",
+    "budget",
+    "calibration",
+    "trade_bearings",
+    "trade_transducers",
+    "trade_actuators",
+    "trade_transmission",
+    "trade_structure",
+    "trade_todays_tables",
+)
+#: Longest sections first, so the pool is not left waiting on one at the end.
+_SUBMIT_FIRST = (
+    "tuning_outer",
+    "tuning_inner",
+    "tuning_middle",
+    "trade_transmission",
+    "trade_transducers",
+    "budget",
+    "fig5",
+    "trade_actuators",
+)
+
+_CSS = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 1250px; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
+caption { font-weight: bold; text-align: left; padding: 0.3em 0; }
+th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: left; }
+th { background: #eee; }
+td.pass { background: #d8f0d8; } td.fail { background: #f6d0d0; font-weight: bold; }
+img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
+ul.notes { font-size: 0.85em; color: #444; } p.csv { font-size: 0.8em; }
+nav { line-height: 1.8; } nav a { margin-right: 1em; display: inline-block; white-space: nowrap; }
+"""
+
+
+def _figures(name: str, result, design: Design) -> dict[str, Figure]:
+    """The figures of one section, drawn from its tables."""
+    from ttdesign.design import units
+    from ttdesign.design.paper import reference
+    from ttdesign.report import plots
+
+    t = result.tables
+    if name == "pointing":
+        by = {x.name: x for x in t}
+        return {
+            "fig3": plots.fig3(by["fig3_series"], by["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
+        }
+    if name == "montecarlo":
+        return {
+            "montecarlo": plots.montecarlo(t[1], result.extra["worst_case_arcsec"], design.pointing.goal / units.ARCSEC)
+        }
+    if name == "rate" and t[0].rows:
+        return {"fig6": plots.fig6(t[0])}
+    if name == "fig5" and len(t) == 3:
+        return {"fig5": plots.fig5(t[0]), "allan": plots.allan(t[2])}
+    if name == "tuning":
+        return {"tuning_fig6": plots.tuning_fig6(t[-1])}
+    if name == "calibration":
+        return {"calibration": plots.calibration(t[0], t[1])}
+    return {}
+
+
+def _data_only(table: Table) -> bool:
+    """Tables behind a figure: linked as CSV, not printed in the report."""
+    return table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation")
+
+
+def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram: str, meta: dict) -> str:
+    import html as _h
+
+    from ttdesign.report.sections import SECTIONS
+
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>ttdesign report: {_h.escape(design.name)}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>Design report: {_h.escape(design.name)}</h1>",
+        f"<p>ttdesign {meta['version']}; sections computed {meta['computed']}, from cache {meta['cached']};"
+        f" Monte Carlo seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples.</p>",
+        '<nav><a href="report.md">Markdown</a><a href="design.toml">design.toml</a>'
+        + "".join(f'<a href="#{n}">{_h.escape(n)}</a>' for n in results)
+        + '<a href="#diagram">diagram</a></nav>',
+    ]
+    for name, result in results.items():
+        parts.append(f'<section id="{name}"><h2>{_h.escape(SECTIONS[name].title)}</h2>')
+        for table in result.tables:
+            if _data_only(table):
+                parts.append(f'<p class="csv">data: <a href="{table.name}.csv">{table.name}.csv</a></p>')
+                continue
+            # compliance: enough digits that a near miss does not print as the requirement itself
+            digits = 6 if table.name == "compliance" else 4
+            parts.append(table.to_html(digits=digits, csv_href=f"{table.name}.csv"))
+        for fig in figures.get(name, []):
+            parts.append(f'<figure><img src="{fig}.png" alt="{fig}"><figcaption>{fig}</figcaption></figure>')
+        parts.append("</section>")
+    parts.append('<section id="diagram"><h2>The Drake Diagram (Fig. 4)</h2>')
+    if diagram.endswith(".svg"):
+        parts.append(f'<img src="{diagram}" alt="Diagram of the three-axis table">')
+    else:
+        parts.append(f'<p>Graphviz is not installed; the Diagram as DOT: <a href="{diagram}">{diagram}</a></p>')
+    parts.append("</section></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diagram: str) -> str:
+    from ttdesign.report.sections import SECTIONS
+
+    out = [f"# Design report: {design.name}", ""]
+    for name, result in results.items():
+        out.append(f"## {SECTIONS[name].title}\n")
+        for table in result.tables:
+            if _data_only(table):
+                out.append(f"Data: [{table.name}.csv]({table.name}.csv)\n")
+                continue
+            out.append(table.to_markdown(digits=6 if table.name == "compliance" else 4))
+        out.extend(f"![{fig}]({fig}.png)\n" for fig in figures.get(name, []))
+    out.append(f"## The Drake Diagram (Fig. 4)\n\n[{diagram}]({diagram})\n")
+    return "\n".join(out)
+
+
+def write_report(
+    design: Design,
+    out: str | Path,
+    cache_dir: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    tune: bool = True,
+    progress: bool = True,
+    montecarlo_samples: int | None = None,
+    montecarlo_seed: int | None = None,
+) -> tuple[Path, dict]:
+    """The design report into folder ``out``: ``report.html`` and ``report.md``, the CSV and
+    Markdown of every table, the figures (PNG, SVG), the Diagram SVG and the design.
+
+    Sections run on a local process pool (``workers``, default the CPUs) or on the Dask
+    scheduler at ``scheduler``; each result is cached in ``cache_dir`` under a key of the
+    design sections it reads, its options and the code, and reused when they are unchanged
+    (``cache_dir=None``: no cache). The folder is assembled in a temporary folder and renamed.
+    Returns the folder and a summary (sections computed and cached, seconds).
+    """
+    import pickle
+    import sys
+    import time
+
+    from tqdm import tqdm
+
+    from ttdesign import __version__
+    from ttdesign.analysis.parallel import iter_tasks
+    from ttdesign.analysis.simulate import rate_commands
+    from ttdesign.models.diagram import build_table_diagram, table_model
+    from ttdesign.report import sections
+
+    start = time.perf_counter()
+    data = design_to_dict(design)
+    fingerprint = sections.code_fingerprint()
+    samples = sections.MONTE_CARLO_SAMPLES if montecarlo_samples is None else montecarlo_samples
+    seed = sections.MONTE_CARLO_SEED if montecarlo_seed is None else montecarlo_seed
+    options: dict[str, dict] = {name: {} for name in REPORT_ORDER}
+    options["montecarlo"] = {"samples": samples, "seed": seed}
+    names = [n for n in REPORT_ORDER if n != "tuning" or tune]
+    for name in sections.TUNING_SECTIONS:
+        options[name] = {}
+    cache = Path(cache_dir) if cache_dir is not None else None
+
+    def cache_path(name: str) -> Path | None:
+        if cache is None:
+            return None
+        return cache / f"{name}-{sections.section_key(name, data, options[name], fingerprint)}.pkl"
+
+    def load(name: str):
+        path = cache_path(name)
+        if path is None or not path.exists():
+            return None
+        try:
+            return pickle.loads(path.read_bytes())
+        except Exception:  # a stale or truncated cache entry is recomputed
+            return None
+
+    def store(name: str, result) -> None:
+        path = cache_path(name)
+        if path is not None:
+            atomic_write(path, pickle.dumps(result))
+
+    results: dict[str, Any] = {}
+    computed, cached = [], []
+    # The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
+    # and the compliance (whose rate line uses the tuned loop) follow once all three are done.
+    late = ["tuning", "compliance"] if tune else []
+    first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
+    bar = tqdm(
+        total=len(first) + len(late) + 1, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress
+    )
+    for phase in (first, late):
+        if tune and phase is late:
+            axis_results = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+            tuned = design_to_dict(sections.tuned_design(design, axis_results))
+            options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
+            options["compliance"] = {"tuned_design": tuned}
+        todo = []
+        for name in sorted(phase, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST)):
+            hit = load(name)
+            if hit is not None:
+                results[name] = hit
+                cached.append(name)
+                bar.update(1)
+            else:
+                todo.append(name)
+        tasks = [(name, data, options[name]) for name in todo]
+        for i, result in iter_tasks(sections.run_task, tasks, scheduler=scheduler, workers=workers):
+            name = todo[i]
+            results[name] = result
+            computed.append(name)
+            store(name, result)
+            bar.set_postfix_str(name)
+            bar.update(1)
+    if tune:
+        from ttdesign.report.tuning_tables import tuning_table
+
+        tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+        table = tuning_table([r for r in tuned_axes if r is not None])
+        table.notes += [
+            f"{n.removeprefix('tuning_')} axis not tuned: {results[n].extra['reason']}"
+            for n in sections.TUNING_SECTIONS
+            if results[n].extra["tuning"] is None
+        ]
+        table.notes.append("Each axis tuned with the other axes at the design's loops (two-state estimator).")
+        results["tuning"] = sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
+    results = {n: results[n] for n in names}
+
+    with output_folder(out) as tmp:
+        figures: dict[str, list[str]] = {}
+        for name, result in results.items():
+            for table in result.tables:
+                write_table(tmp, table)
+            for fig_name, fig in _figures(name, result, design).items():
+                write_figure(tmp, fig_name, fig)
+                figures.setdefault(name, []).append(fig_name)
+        trade_names = [n for n in results if n.startswith("trade_")]
+        if trade_names:  # one overview of every trade, after the last trade section
+            from ttdesign.report import plots
+
+            write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
+            figures.setdefault(trade_names[-1], []).append("trades")
+        table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
+        diagram, _ = write_diagram_svg(table.diagram, tmp / "diagram.svg")
+        diagram_name = Path(diagram).name
+        meta = {
+            "version": __version__,
+            "computed": ", ".join(computed) or "none",
+            "cached": ", ".join(cached) or "none",
+            "montecarlo_seed": seed,
+            "montecarlo_samples": samples,
+        }
+        atomic_write(tmp / "report.html", _html(design, results, figures, diagram_name, meta))
+        atomic_write(tmp / "report.md", _markdown(design, results, figures, diagram_name))
+        atomic_write(tmp / "design.toml", to_toml(data))
+        summary = {
+            "design": design.name,
+            "computed": computed,
+            "cached": cached,
+            "seconds": round(time.perf_counter() - start, 2),
+            "montecarlo": {"seed": seed, "samples": samples},
+            "compliance": results["compliance"].extra["lines"],
+        }
+        write_json(tmp / "summary.json", summary)
+        bar.update(1)
+    bar.close()
+    return Path(out), summary
+
+
+def write_trades(design: Design, out: str | Path) -> Path:
+    """The trade tables (Tables 1, 2, 5-8) and their overview figure into folder ``out``."""
+    from ttdesign.report import plots
+    from ttdesign.report.sections import todays_tables
+    from ttdesign.report.trades import trade_tables
+
+    tables = trade_tables(design, todays_tables())
+    markdown = "\n".join(t.to_markdown() for t in tables) + "\n![trades](trades.png)\n"
+    return _write_study(out, tables, {"trades": plots.trades(tables)}, {"trades.md": markdown})
+
+
+def write_montecarlo(
+    design: Design, out: str | Path, samples: int, seed: int, scheduler: str | None = None, workers: int | None = None
+) -> Path:
+    """The Monte Carlo pointing study (random errors and angles against the certified worst case):
+    the report's section, on the local pool (``workers``) or the Dask ``scheduler``."""
+    from ttdesign.report.sections import SECTIONS
+
+    result = SECTIONS["montecarlo"].compute(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
+    return _write_study(out, result.tables, _figures("montecarlo", result, design), {})
