@@ -1,7 +1,6 @@
 """The table Diagram: structure, names, SVG, and system-level behaviour against justified bounds."""
 
 import html
-import shutil
 
 import numpy as np
 import pytest
@@ -50,12 +49,9 @@ def test_every_axis_has_the_fig4_components(table):
 
 
 def test_svg_names_every_subsystem(table, tmp_path):
-    path, hint = write_diagram_svg(table.diagram, tmp_path / "table.svg")
+    path = write_diagram_svg(table.diagram, tmp_path / "table.svg")
     text = path.read_text()
-    if shutil.which("dot") is None:
-        assert hint and "graphviz" in hint.lower() and path.suffix == ".dot"
-    else:
-        assert hint is None and text.lstrip().startswith(("<?xml", "<svg"))
+    assert text.lstrip().startswith(("<?xml", "<svg")) and text.rstrip().endswith("</svg>")
     plain = html.unescape(text)
     for name in subsystem_names(table.diagram, max_depth=2):
         if name.startswith("log"):

@@ -150,8 +150,7 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 
     design = _design(args)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
-    path, hint = write_diagram_svg(table.diagram, args.svg, max_depth=args.depth)
-    print(hint if hint else f"wrote {path}")
+    print(f"wrote {write_diagram_svg(table.diagram, args.svg, max_depth=args.depth)}")
     return 0
 
 
@@ -377,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_point.add_argument("--json", action="store_true", help="print the result as JSON")
     p_point.set_defaults(func=cmd_pointing)
 
-    p_diag = sub.add_parser("diagram", parents=[common], help="the whole Diagram as SVG (Graphviz)")
+    p_diag = sub.add_parser("diagram", parents=[common], help="the whole Diagram as SVG")
     p_diag.add_argument("--svg", required=True, metavar="PATH", help="output SVG file")
     p_diag.add_argument("--depth", type=int, default=2, help="nesting depth shown (default 2: inside each axis)")
     p_diag.set_defaults(func=cmd_diagram)

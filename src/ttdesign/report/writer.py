@@ -20,6 +20,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from ttdesign.design import Design, design_to_dict, to_toml
+from ttdesign.report.graphviz import diagram_svg
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -130,27 +131,10 @@ def write_pointing_study(design: Design, out: str | Path) -> Path:
     return _write_study(out, tables.values(), {"fig3": figure}, texts)
 
 
-def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> tuple[Path, str | None]:
-    """Write the Diagram as SVG (through Graphviz ``dot``); without Graphviz, the DOT file.
-
-    Returns the path written and, when only DOT could be written, a one-line hint.
-    """
-    import shutil as _shutil
-    import subprocess
-
-    path = Path(path)
-    dot_text = diagram.GetGraphvizString(max_depth=max_depth)
-    dot = _shutil.which("dot")
-    if dot is None:
-        dot_path = path.with_suffix(".dot")
-        atomic_write(dot_path, dot_text)
-        return dot_path, (
-            f"Graphviz is not installed: wrote {dot_path}; get the SVG with"
-            f" `apt-get install graphviz && dot -Tsvg {dot_path} -o {path}`"
-        )
-    result = subprocess.run([dot, "-Tsvg"], input=dot_text.encode(), capture_output=True, check=True)
-    atomic_write(path, result.stdout)
-    return path, None
+def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> Path:
+    """Write the Diagram as SVG (:func:`ttdesign.report.graphviz.diagram_svg`: Graphviz in
+    WebAssembly, in process; the same Diagram always gives the same bytes)."""
+    return atomic_write(path, diagram_svg(diagram, max_depth))
 
 
 def write_simulation(result, out: str | Path) -> Path:
@@ -347,10 +331,7 @@ def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram:
             parts.append(f'<figure><img src="{fig}.png" alt="{fig}"><figcaption>{fig}</figcaption></figure>')
         parts.append("</section>")
     parts.append('<section id="diagram"><h2>The Drake Diagram (Fig. 4)</h2>')
-    if diagram.endswith(".svg"):
-        parts.append(f'<img src="{diagram}" alt="Diagram of the three-axis table">')
-    else:
-        parts.append(f'<p>Graphviz is not installed; the Diagram as DOT: <a href="{diagram}">{diagram}</a></p>')
+    parts.append(f'<img src="{diagram}" alt="Diagram of the three-axis table">')
     parts.append("</section></body></html>")
     return "\n".join(parts) + "\n"
 
@@ -495,8 +476,7 @@ def write_report(
             write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
             figures.setdefault(trade_names[-1], []).append("trades")
         table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
-        diagram, _ = write_diagram_svg(table.diagram, tmp / "diagram.svg")
-        diagram_name = Path(diagram).name
+        diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
         meta = {
             "version": __version__,
             "computed": ", ".join(computed) or "none",
