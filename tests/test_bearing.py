@@ -12,14 +12,12 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator, VectorLogSink
 
 from ttdesign.design import load_design, units
+from ttdesign.models.params import air_bearing_params, bearing_system, magnetic_bearing_params
 from ttdesign.models.systems.bearing import (
     AirBearing,
-    AirBearingParams,
     MagneticBearing,
-    MagneticBearingParams,
     dynamic_stiffness,
     hysteresis_step,
-    make_bearing,
     suspension_matrices,
     transmissibility,
     wobble_amplitude,
@@ -31,12 +29,12 @@ M_INNER = 200.0 * units.LB  # the weight the paper's inner-axis magnetic bearing
 
 @pytest.fixture(scope="module")
 def outer(design):
-    return MagneticBearingParams.from_design(design, 0, 400.0 * units.LB, np.random.default_rng(3))
+    return magnetic_bearing_params(design, 0, 400.0 * units.LB, np.random.default_rng(3))
 
 
 @pytest.fixture(scope="module")
 def inner(design):
-    return MagneticBearingParams.from_design(design, 2, M_INNER, np.random.default_rng(4))
+    return magnetic_bearing_params(design, 2, M_INNER, np.random.default_rng(4))
 
 
 def _advance(system, context):
@@ -83,9 +81,9 @@ def test_params_from_design(design, outer, inner):
     assert inner.span == mb.bearing_span[2]
     assert 0.0 <= inner.runout_phase < REV
     with pytest.raises(ValueError):
-        MagneticBearingParams.from_design(design, 3, 1.0, np.random.default_rng(0))
+        magnetic_bearing_params(design, 3, 1.0, np.random.default_rng(0))
     with pytest.raises(ValueError):
-        MagneticBearingParams.from_design(design, 0, 0.0, np.random.default_rng(0))
+        magnetic_bearing_params(design, 0, 0.0, np.random.default_rng(0))
 
 
 def test_drag_linear_then_saturates_at_the_running_torque(outer):
@@ -277,7 +275,7 @@ def _ports(system):
 def test_ports_and_state(design, outer):
     expected = (2, 2, [("true_angle", 1), ("true_rate", 1)], [("drag_torque", 1), ("wobble", 1)])
     magnetic = MagneticBearing(outer)
-    air = AirBearing(AirBearingParams.from_design(design, 0))
+    air = AirBearing(air_bearing_params(design, 0))
     for system in (magnetic, air):
         assert _ports(system) == expected
         for i in range(2):
@@ -312,7 +310,7 @@ def test_ports_and_state(design, outer):
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_air_bearing_viscous_drag_and_fixed_wobble(design, axis):
-    params = AirBearingParams.from_design(design, axis)
+    params = air_bearing_params(design, axis)
     assert params.stiffness == pytest.approx(10e6 * units.LB_PER_IN, rel=1e-12)
     system = AirBearing(params)
     context = system.CreateDefaultContext()
@@ -363,7 +361,7 @@ def test_magnetic_bearing_autodiff(inner):
 
 
 def test_air_bearing_autodiff(design):
-    params = AirBearingParams.from_design(design, 1)
+    params = air_bearing_params(design, 1)
     ad, context, update = _autodiff_update(AirBearing(params), 0.2, 0.7)
     assert update[0].value() == -params.viscous * 0.7
     assert update[0].derivatives() == pytest.approx([0.0, -params.viscous], rel=1e-15)
@@ -373,6 +371,6 @@ def test_air_bearing_autodiff(design):
 def test_make_bearing_follows_the_design_type(design):
     rng = np.random.default_rng(0)
     assert design.bearing.type == "magnetic"
-    assert isinstance(make_bearing(design, 2, M_INNER, rng), MagneticBearing)
+    assert isinstance(bearing_system(design, 2, M_INNER, rng), MagneticBearing)
     air = load_design(overrides=["bearing.type=air"])
-    assert isinstance(make_bearing(air, 2, M_INNER, rng), AirBearing)
+    assert isinstance(bearing_system(air, 2, M_INNER, rng), AirBearing)

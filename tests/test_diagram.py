@@ -9,7 +9,8 @@ from pydrake.math import RealDiscreteLyapunovEquation
 from ttdesign.analysis.linearize import impulse_response, linearize_table, stable_part
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
-from ttdesign.models.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagram, subsystem_names, table_model
+from ttdesign.models.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagram, subsystem_names
+from ttdesign.models.params import table_model
 from ttdesign.models.plant import build_plant
 from ttdesign.report.writer import write_diagram_svg
 
@@ -22,7 +23,8 @@ def table(design):
 
 
 def test_axis_servo_ports(table):
-    for axis, servo in zip(AXES, table.axes, strict=True):
+    for axis, handles in zip(AXES, table.axes, strict=True):
+        servo = handles.diagram
         assert servo.get_name() == f"{axis} axis servo"
         assert [servo.get_input_port(i).get_name() for i in range(servo.num_input_ports())] == list(AXIS_INPUTS)
         assert [servo.get_output_port(i).get_name() for i in range(servo.num_output_ports())] == list(AXIS_OUTPUTS)

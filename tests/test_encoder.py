@@ -8,6 +8,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
 from ttdesign.design import load_design, units
+from ttdesign.models.params import encoder_params
 from ttdesign.models.systems.encoder import (
     OpticalEncoder,
     OpticalEncoderParams,
@@ -70,7 +71,7 @@ def test_default_design_peak_errors(design):
     over k = 1..128 the 32-head residual (orders 32, 64, 96, 128) is H_4 / (32 H_128) arcsec."""
     s = design.sensor.optical_encoder
     assert (s.bits, s.heads, s.systematic_harmonics) == (25, 32, 128)
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(7))
+    params = encoder_params(design, np.random.default_rng(7))
     assert peak_error_bound(params, averaged=False) == pytest.approx(s.systematic_error, rel=1e-12)
     assert s.systematic_error == pytest.approx(1.0 * A)
     harmonic = sum(1.0 / k for k in range(1, 129))
@@ -90,7 +91,7 @@ def test_default_design_peak_errors(design):
 def test_from_design_amplitudes_phases_and_noise():
     design = load_design(overrides=["sensor.optical_encoder.harmonic_decay=2", "sensor.optical_encoder.heads=4"])
     s = design.sensor.optical_encoder
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(3))
+    params = encoder_params(design, np.random.default_rng(3))
     amp = np.hypot(params.sin_coefficients, params.cos_coefficients)
     k = np.arange(1, 129)
     assert params.orders == tuple(k)
@@ -101,12 +102,12 @@ def test_from_design_amplitudes_phases_and_noise():
     phase = np.arctan2(params.cos_coefficients, params.sin_coefficients) % (2 * math.pi)
     expected = np.random.default_rng(3).uniform(0.0, 2 * math.pi, 128)
     assert np.allclose(phase, expected, atol=1e-9)
-    other = OpticalEncoderParams.from_design(design, np.random.default_rng(4))
+    other = encoder_params(design, np.random.default_rng(4))
     assert other.sin_coefficients != params.sin_coefficients
 
 
 def test_noise_is_head_noise_over_sqrt_heads(design):
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(0))
+    params = encoder_params(design, np.random.default_rng(0))
     s = design.sensor.optical_encoder
     assert s.head_noise == pytest.approx(0.005 * A)
     assert params.noise_rms == pytest.approx(s.head_noise / math.sqrt(32), rel=1e-12)
@@ -114,7 +115,7 @@ def test_noise_is_head_noise_over_sqrt_heads(design):
 
 def test_resolution_and_point_by_point_memory(design):
     """2^25 counts per revolution: 0.0386 arcsec; 1e-5 deg needs 36 million words."""
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(0))
+    params = encoder_params(design, np.random.default_rng(0))
     assert params.bits == 25
     assert params.resolution == 2 * math.pi / 2**25
     assert round(params.resolution / A, 4) == 0.0386
@@ -131,7 +132,7 @@ def fixed_context(system, theta, noise):
 
 
 def test_ports_and_numeric_parameter(design):
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(0))
+    params = encoder_params(design, np.random.default_rng(0))
     system = OpticalEncoder(params)
     assert system.num_input_ports() == 2 and system.num_output_ports() == 1
     assert system.get_input_port(0).get_name() == "true_angle"
@@ -154,9 +155,7 @@ def test_ports_and_numeric_parameter(design):
 def test_output_is_quantized_to_one_count(design, heads):
     """measured = Q(theta + e_avg + noise): a whole number of 2 pi / 2^25 counts, within half a
     count of the unquantized value, and zero error with a table that has no surviving orders."""
-    params = OpticalEncoderParams.from_design(
-        load_design(overrides=[f"sensor.optical_encoder.heads={heads}"]), np.random.default_rng(5)
-    )
+    params = encoder_params(load_design(overrides=[f"sensor.optical_encoder.heads={heads}"]), np.random.default_rng(5))
     system = OpticalEncoder(params)
     step = 2 * math.pi / 2**25
     for theta, noise in zip(ANGLES, np.linspace(-3, 3, ANGLES.size) * params.noise_rms, strict=True):
@@ -185,9 +184,7 @@ def test_autodiff_slope_is_one_plus_error_slope(design, heads):
     """d measured / d theta = 1 + d e_avg / d theta, against the closed-form slope of the
     surviving orders and a central difference of the head-by-head average (within its h^2
     truncation bound); d measured / d noise = 1; the values match the double system."""
-    params = OpticalEncoderParams.from_design(
-        load_design(overrides=[f"sensor.optical_encoder.heads={heads}"]), np.random.default_rng(2)
-    )
+    params = encoder_params(load_design(overrides=[f"sensor.optical_encoder.heads={heads}"]), np.random.default_rng(2))
     system = OpticalEncoder(params)
     ad = system.ToAutoDiffXd()
     k = np.arange(1, 129)

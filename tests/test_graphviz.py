@@ -7,7 +7,8 @@ import re
 import pytest
 
 from ttdesign.analysis.simulate import rate_commands
-from ttdesign.models.diagram import build_table_diagram, table_model
+from ttdesign.models.diagram import build_table_diagram
+from ttdesign.models.params import table_model
 from ttdesign.report.graphviz import canonical_dot, diagram_svg, record_dot
 
 

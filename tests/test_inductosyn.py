@@ -7,6 +7,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
 from ttdesign.design import units
+from ttdesign.models.params import inductosyn_params
 from ttdesign.models.systems.inductosyn import (
     N_COEFFICIENTS,
     Inductosyn,
@@ -64,7 +65,7 @@ def test_eq9_is_a_special_case_of_eq10(design):
     """Eq. 9's harmonics (A0 at 2, A1 at 1, A2 at 16, C1-C3 at n, 2n, 4n) written as Eq. 10."""
     b = design.rate_budget
     psi2, psi3 = 0.4, 2.1
-    c = eq9_coefficients(b, psi2, psi3)
+    c = eq9_coefficients({k: getattr(b, k) for k in ("A0", "A1", "A2", "C1", "C2", "C3")}, psi2, psi3)
     for theta in (0.2, 1.1, 3.0):
         eq9 = (
             b.A0 * math.sin(2 * theta + psi2)
@@ -79,7 +80,7 @@ def test_eq9_is_a_special_case_of_eq10(design):
 
 def test_from_design_raw_and_calibrated(design):
     rng = np.random.default_rng(0)
-    params = InductosynParams.from_design(design, rng)
+    params = inductosyn_params(design, rng)
     raw = np.array(params.coefficients)
     amps = np.hypot(raw[[0, 15]], raw[[16, 31]])
     assert amps / A == pytest.approx([0.25, 0.25])  # k = 1 and 16, the dominant low harmonics

@@ -5,7 +5,8 @@ import pytest
 
 from ttdesign.analysis.linearize import MarginalModeError, jacobians, linearize_table, stable_part
 from ttdesign.design import units
-from ttdesign.models.diagram import build_table_diagram, set_operating_point, table_model
+from ttdesign.models.diagram import build_table_diagram, set_operating_point
+from ttdesign.models.params import table_model
 
 
 def _groups(context):

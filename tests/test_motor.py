@@ -9,8 +9,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator
 
 from ttdesign.design import units
+from ttdesign.models.params import MOTOR_TYPE_NAMES, drive_budget_params, drive_params
 from ttdesign.models.systems.motor import (
-    MOTOR_TYPE_NAMES,
     InductionMotorDrive,
     MotorDriveParams,
     absolute_value_circuit,
@@ -34,7 +34,7 @@ TABLE8_PERCENT = {
 
 
 def _params(design, **changes) -> MotorDriveParams:
-    base = MotorDriveParams.from_design(design, np.random.default_rng(3))
+    base = drive_params(design, np.random.default_rng(3))
     return dataclasses.replace(base, **changes)
 
 
@@ -236,7 +236,7 @@ def test_table8_types(design, name):
     cogging, ripple = (v / 100 for v in TABLE8_PERCENT[name])
     kind = getattr(design.motor.types, name)
     assert (kind.cogging, kind.ripple) == pytest.approx((cogging, ripple), rel=1e-12, abs=0.0)
-    params = MotorDriveParams.from_design(_with_motor_type(design, name), np.random.default_rng(5))
+    params = drive_params(_with_motor_type(design, name), np.random.default_rng(5))
     assert (params.cogging_fraction, params.ripple_fraction) == (kind.cogging, kind.ripple)
     assert params.ripple_peak == 0.0
     u = 1.0 * FT_LB
@@ -253,9 +253,9 @@ def test_table8_types(design, name):
 
 
 def test_from_design_components_view(design):
-    p1 = MotorDriveParams.from_design(design, np.random.default_rng(11))
-    p2 = MotorDriveParams.from_design(design, np.random.default_rng(11))
-    p3 = MotorDriveParams.from_design(design, np.random.default_rng(12))
+    p1 = drive_params(design, np.random.default_rng(11))
+    p2 = drive_params(design, np.random.default_rng(11))
+    p3 = drive_params(design, np.random.default_rng(12))
     assert p1 == p2 and p1.ripple_phase != p3.ripple_phase
     for p in (p1, p3):
         assert 0.0 <= p.ripple_phase < 2 * math.pi and 0.0 <= p.cogging_phase < 2 * math.pi
@@ -271,7 +271,7 @@ def test_from_budget_ripple_is_B_at_m_cycles(design, paper):
     """Table 4 view: B = 5e-5 ft-lb peak at m cycles/rev whatever the command, noise phi2; both
     inside the Table 10 actuator limits."""
     psi1 = 0.7
-    params = MotorDriveParams.from_budget(design, psi1)
+    params = drive_budget_params(design, psi1)
     assert params.ripple_peak == pytest.approx(5e-5 * FT_LB)
     assert params.noise_rms == pytest.approx(5e-5 * FT_LB)
     assert params.ripple_fraction == 0.0 and params.cogging_fraction == 0.0

@@ -17,7 +17,7 @@ from ttdesign.analysis.rate_stability import (
 )
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
-from ttdesign.models.diagram import table_model
+from ttdesign.models.params import table_model
 
 DEG = units.DEG
 

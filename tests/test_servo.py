@@ -9,20 +9,18 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from ttdesign.design import units
+from ttdesign.models.params import position_command, rate_command, rate_command_lsb, servo_params
 from ttdesign.models.systems.servo import (
     AxisServo,
     CommandGenerator,
-    CommandParams,
-    ServoParams,
     closed_loop_polynomial,
-    rate_command_lsb,
 )
 
 
 def test_closed_loop_poles_are_stable_and_at_the_design_bandwidths(design):
     """s^3 + w_r s^2 + w_r (w_p + w_i) s + w_r w_i w_p: stable; for w_i << w_p << w_r the poles
     sit near -w_r, -w_p and -w_i (the cascade separation the bandwidths are chosen for)."""
-    p = ServoParams.from_design(design, 2, 2.8)
+    p = servo_params(design, 2, 2.8)
     roots = np.roots(closed_loop_polynomial(p))
     assert np.all(roots.real < 0)
     wp, wr, wi = p.position_gain, p.rate_gain, p.integral_gain
@@ -34,7 +32,7 @@ def test_closed_loop_poles_are_stable_and_at_the_design_bandwidths(design):
 
 
 def test_torque_formula(design):
-    p = ServoParams.from_design(design, 1, 17.0)
+    p = servo_params(design, 1, 17.0)
     servo = AxisServo(p)
     context = servo.CreateDefaultContext()
     values = dict(
@@ -47,7 +45,7 @@ def test_torque_formula(design):
     )
     for name, value in values.items():
         servo.GetInputPort(name).FixValue(context, [value])
-    servo.set_integral(context, 1e-4)
+    servo.set_integral(context, 1e-4, 0.0)
     e = (
         values["commanded_rate"]
         + p.position_gain * (values["commanded_angle"] - values["estimated_angle"])
@@ -69,7 +67,7 @@ def test_torque_formula(design):
 def test_command_ramp_resolution_and_noise(design):
     """Rate mode: the rate is quantized to 0.001 deg/s (Table 10) and ramps exactly; the noise
     input adds to the angle (Eq. 7). Position mode holds the angle quantized to 0.001 deg."""
-    command = CommandParams.rate_mode(design, 10.00049 * units.DEG, start=0.2)
+    command = rate_command(design, 10.00049 * units.DEG, start=0.2)
     # 0.001 deg/s resolution, then the register count (400 deg/s over 2^32: 9.3e-8 deg/s).
     lsb = rate_command_lsb(design)
     assert lsb / units.DEG == pytest.approx(400 / 2**32)
@@ -85,6 +83,6 @@ def test_command_ramp_resolution_and_noise(design):
     angle = gen.GetOutputPort("commanded_angle").Eval(ctx)[0]
     assert angle == pytest.approx(0.2 + 100 * command.period * command.rate + 1e-7, rel=1e-14)
     assert gen.GetOutputPort("commanded_rate").Eval(ctx)[0] == command.rate
-    held = CommandParams.position_mode(design, math.radians(12.3456))
+    held = position_command(design, math.radians(12.3456))
     assert math.degrees(held.start) == pytest.approx(12.346, abs=1e-12)
     assert held.rate == 0.0

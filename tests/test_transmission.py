@@ -12,7 +12,8 @@ from pydrake.systems.primitives import ConstantVectorSource, Integrator
 from scipy.integrate import solve_ivp
 
 from ttdesign.design import units
-from ttdesign.models.systems.transmission import RingFrictionParams, SignalTransmission, check_rate, steady_friction
+from ttdesign.models.params import check_ring_rate, ring_params
+from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
 
 A, DPS, OZ = units.ARCSEC, units.DEG, units.IN_OZ
 RPM = 2.0 * math.pi / 60.0
@@ -50,8 +51,8 @@ def test_params_from_design(design):
     """Paper defaults per 100 lines: slip rings 40 in-oz starting, 20 running; roll rings 1 and 1
     (no breakaway peak), rated 100 rpm; sigma0 = starting torque / presliding displacement."""
     assert design.signal_transmission.lines == 100
-    slip = RingFrictionParams.from_design(design, "slip_rings")
-    roll = RingFrictionParams.from_design(design)  # the default design's type
+    slip = ring_params(design, "slip_rings")
+    roll = ring_params(design)  # the default design's type
     assert roll.name == design.signal_transmission.type == "roll_rings"
     assert slip.starting_torque == pytest.approx(40 * OZ, rel=1e-12)
     assert slip.running_torque == pytest.approx(20 * OZ, rel=1e-12)
@@ -61,11 +62,11 @@ def test_params_from_design(design):
     assert slip.stiffness == pytest.approx(40 * OZ / (1.0 * A), rel=1e-12)  # 1 arcsec presliding
     assert slip.period == design.simulation.servo_period == 1 / 1024
     with pytest.raises(ValueError, match="ring type"):
-        RingFrictionParams.from_design(design, "brushes")
+        ring_params(design, "brushes")
 
 
 def test_ports_state_and_event(design):
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     assert system.num_input_ports() == 1 and system.num_output_ports() == 1
     assert system.get_input_port(0).get_name() == "true_angle"
@@ -100,7 +101,7 @@ def test_ports_state_and_event(design):
 
 def test_steady_friction_stribeck_curve(design):
     """g(v_s) = T_run + (T_start - T_run)/e; opposite in sign to the rate; zero at rest."""
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     vs = p.stribeck_velocity
     assert steady_friction(vs, p) == pytest.approx(-(20 + 20 / math.e) * OZ, rel=1e-12)
     assert steady_friction(-vs, p) == pytest.approx((20 + 20 / math.e) * OZ, rel=1e-12)
@@ -114,7 +115,7 @@ def test_steady_friction_stribeck_curve(design):
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_fast_sliding_gives_running_torque(design, kind, running_inoz, sign):
     """Far above the Stribeck velocity (10 deg/s = 1000 v_s) the torque is -T_run sign(v)."""
-    system = SignalTransmission(RingFrictionParams.from_design(design, kind))
+    system = SignalTransmission(ring_params(design, kind))
     context = system.CreateDefaultContext()
     torque = run(system, context, sign * 10 * DPS, 20)
     assert torque == pytest.approx(-sign * running_inoz * OZ, rel=1e-9)
@@ -127,7 +128,7 @@ def test_slow_sliding_approaches_starting_torque(design):
     v = 0.001 * DPS
     ticks = 8 * 1024
     for kind, start_inoz in (("slip_rings", 40.0), ("roll_rings", 1.0)):
-        p = RingFrictionParams.from_design(design, kind)
+        p = ring_params(design, kind)
         system = SignalTransmission(p)
         torque = run(system, system.CreateDefaultContext(), v, ticks)
         g = g_closed(v, p.starting_torque, p.running_torque, p.stribeck_velocity)
@@ -135,13 +136,13 @@ def test_slow_sliding_approaches_starting_torque(design):
         closed = -p.stiffness * z_ss * (1 - math.exp(-ticks * v * p.period / z_ss))
         assert torque == pytest.approx(closed, rel=1e-9)
         assert torque == pytest.approx(-start_inoz * OZ, rel=0.01)
-    assert abs(steady_friction(v, RingFrictionParams.from_design(design, "slip_rings"))) > 1.9 * 20 * OZ
+    assert abs(steady_friction(v, ring_params(design, "slip_rings"))) > 1.9 * 20 * OZ
 
 
 def test_presliding_is_a_spring(design):
     """Small displacement x from rest: torque = -sigma0 z_ss (1 - exp(-x / z_ss)), which lies
     between -sigma0 x (1 - x / (2 z_ss)) and -sigma0 x: a spring of stiffness sigma0."""
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     for v in (1e-4 * DPS, -3e-4 * DPS):
         context = system.CreateDefaultContext()
@@ -162,7 +163,7 @@ def test_presliding_is_a_spring(design):
 )
 def test_exact_update_matches_ode(design, z0_arcsec, v_dps):
     """One tick equals a fine numerical integration of the LuGre ODE over one period."""
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     context = system.CreateDefaultContext()
     z0, v = z0_arcsec * A, v_dps * DPS
@@ -188,7 +189,7 @@ def test_exact_update_matches_ode(design, z0_arcsec, v_dps):
 
 def test_rest_keeps_deflection(design):
     """At v = 0 the bristles hold their deflection: the static torque stays."""
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     context = system.CreateDefaultContext()
     system.set_deflection(context, 0.5 * A, 0.7)
@@ -200,7 +201,7 @@ def test_torque_scales_with_lines(design):
     v = 0.002 * DPS
     results = {}
     for lines in (50, 100, 200):
-        p = RingFrictionParams.from_design(with_lines(design, lines), "slip_rings")
+        p = ring_params(with_lines(design, lines), "slip_rings")
         assert p.running_torque == pytest.approx(20 * OZ * lines / 100, rel=1e-12)
         system = SignalTransmission(p)
         context = system.CreateDefaultContext()
@@ -217,20 +218,20 @@ def test_torque_scales_with_lines(design):
 
 def test_check_rate(design):
     """Roll rings are rated 100 rpm: 101 rpm (606 deg/s) is rejected, 200 deg/s accepted."""
-    roll = RingFrictionParams.from_design(design, "roll_rings")
+    roll = ring_params(design, "roll_rings")
     for rate in (101 * RPM, -101 * RPM):
         with pytest.raises(ValueError, match=r"roll rings.*606 deg/s.*600 deg/s.*100 rpm"):
-            check_rate(rate, roll)
-    check_rate(200 * DPS, roll)
-    check_rate(-200 * DPS, roll)
-    check_rate(101 * RPM, RingFrictionParams.from_design(design, "slip_rings"))  # 1000 rpm rated
+            check_ring_rate(rate, roll)
+    check_ring_rate(200 * DPS, roll)
+    check_ring_rate(-200 * DPS, roll)
+    check_ring_rate(101 * RPM, ring_params(design, "slip_rings"))  # 1000 rpm rated
 
 
 def test_simulator_holds_running_torque(design):
     """In a Diagram under a Simulator, a constant 1 deg/s (the angle ramp integrated from it) gives
     -20 in-oz (slip rings)."""
     builder = DiagramBuilder()
-    rings = builder.AddSystem(SignalTransmission(RingFrictionParams.from_design(design, "slip_rings")))
+    rings = builder.AddSystem(SignalTransmission(ring_params(design, "slip_rings")))
     source = builder.AddSystem(ConstantVectorSource([1.0 * DPS]))
     angle = builder.AddSystem(Integrator(1))
     builder.Connect(source.get_output_port(), angle.get_input_port())
@@ -264,7 +265,7 @@ def _double_update(system, z, v):
 
 @pytest.mark.parametrize(("z_arcsec", "v_dps"), [(0.2, 0.05), (-0.4, -0.02), (0.1, 0.005)])
 def test_autodiff_derivatives_match_finite_differences(design, z_arcsec, v_dps):
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     ad = system.ToAutoDiffXd()
     z, v = z_arcsec * A, v_dps * DPS
@@ -280,7 +281,7 @@ def test_autodiff_derivatives_match_finite_differences(design, z_arcsec, v_dps):
 def test_autodiff_at_rest_is_the_presliding_spring(design):
     """Linearized at rest (z = 0, v = 0) one tick gives d torque / dv = -sigma0 T (the symmetric
     finite difference agrees) and d torque / dz = -sigma0."""
-    p = RingFrictionParams.from_design(design, "slip_rings")
+    p = ring_params(design, "slip_rings")
     system = SignalTransmission(p)
     torque = _ad_update(system.ToAutoDiffXd(), 0.0, 0.0)
     assert torque.value() == 0.0
@@ -293,7 +294,7 @@ def test_autodiff_at_rest_is_the_presliding_spring(design):
 
 def test_no_lines_no_friction(design):
     """Zero lines: no torque at any rate, with either scalar type."""
-    p = RingFrictionParams.from_design(with_lines(design, 0), "slip_rings")
+    p = ring_params(with_lines(design, 0), "slip_rings")
     assert p.starting_torque == p.running_torque == p.stiffness == 0.0
     system = SignalTransmission(p)
     assert run(system, system.CreateDefaultContext(), 1e-3 * DPS, 3) == 0.0

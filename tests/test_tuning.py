@@ -12,7 +12,7 @@ from ttdesign.analysis.linearize import LinearModel, stable_part
 from ttdesign.analysis.rate_stability import RateAnalyzer, simulate_point
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
-from ttdesign.models.diagram import axis_inertias
+from ttdesign.models.params import axis_inertias
 from ttdesign.optimization.tuning import (
     LoopGains,
     gains_of,

@@ -145,7 +145,8 @@ def _passes(line: dict) -> bool:
 
 def cmd_diagram(args: argparse.Namespace) -> int:
     from ttdesign.analysis.simulate import rate_commands
-    from ttdesign.models.diagram import build_table_diagram, table_model
+    from ttdesign.models.diagram import build_table_diagram
+    from ttdesign.models.params import table_model
     from ttdesign.report.writer import write_diagram_svg
 
     design = _design(args)

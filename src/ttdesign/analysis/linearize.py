@@ -24,7 +24,8 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from scipy import linalg
 
-from ttdesign.models.diagram import TableDiagram, TableModel, build_table_diagram, retune, set_operating_point
+from ttdesign.models.diagram import TableDiagram, build_table_diagram, retune, set_operating_point
+from ttdesign.models.params import TableModel
 
 __all__ = [
     "LinearModel",

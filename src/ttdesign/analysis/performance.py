@@ -15,8 +15,9 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.simulate import simulate
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES
-from ttdesign.models.systems.encoder import OpticalEncoderParams, peak_error_bound
-from ttdesign.models.systems.inductosyn import InductosynParams, eq10_error
+from ttdesign.models.params import encoder_params, inductosyn_params
+from ttdesign.models.systems.encoder import peak_error_bound
+from ttdesign.models.systems.inductosyn import eq10_error
 
 __all__ = ["AxisRate", "RateSummary", "rate_summary", "sensor_noise_and_resolution", "sensor_peak_error", "stick_slip"]
 
@@ -90,10 +91,10 @@ def sensor_peak_error(design: Design) -> float:
 
     rng = np.random.default_rng(design.simulation.seed)
     if design.sensor.type == "inductosyn":
-        params = InductosynParams.from_design(design, rng)
+        params = inductosyn_params(design, rng)
         theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
         return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
-    params = OpticalEncoderParams.from_design(design, rng)
+    params = encoder_params(design, rng)
     return peak_error_bound(params, averaged=params.heads > 1)
 
 
@@ -103,7 +104,7 @@ def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
     if design.sensor.type == "inductosyn":
         s = design.sensor.inductosyn
         return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
-    params = OpticalEncoderParams.from_design(design, np.random.default_rng(design.simulation.seed))
+    params = encoder_params(design, np.random.default_rng(design.simulation.seed))
     return params.noise_rms, params.resolution
 
 

@@ -131,6 +131,111 @@ def _phi_norm(b: np.ndarray, c3: np.ndarray) -> np.ndarray:
     return np.hypot(along, across)
 
 
+@dataclasses.dataclass
+class _Best:
+    """The best point found so far: value (rad), searched angles, sign pattern."""
+
+    value: float
+    point: np.ndarray
+    pattern: int = 0
+
+
+class _Search:
+    """The branch-and-bound search of :func:`worst_case` over the searched angles, for one set
+    of magnitudes ``m`` (rad) and their distinct sign patterns."""
+
+    def __init__(self, conv: Convention, m: np.ndarray, mask: np.ndarray):
+        self.signs = _distinct_patterns(conv, m)
+        self.c0, self.c1, self.c2, self.c3 = _position_sums(conv, m, self.signs)
+        self.active = [a for a in _active_angles(conv, mask) if a < 2]
+        self.d = len(self.active)
+        self.best = _Best(-1.0, np.zeros(self.d))
+        self._ky, self._kz = skew(1), skew(2)
+
+    def b_and_derivatives(self, points: np.ndarray, want: bool):
+        """``b`` at ``points`` (N, d) for every pattern, and its derivatives in each angle."""
+        d, c0, c1 = self.d, self.c0, self.c1
+        beta = points[:, -1] if d else np.zeros(points.shape[0])
+        ry = rotation(1, -beta)  # (N,3,3)
+        inner = c1[None] if d < 2 else rotation(2, -points[:, 0]) @ c0 + c1
+        b = ry @ inner + self.c2
+        if not want:
+            return b, []
+        derivs = []
+        if d == 2:
+            derivs.append(-ry @ (rotation(2, -points[:, 0]) @ (self._kz @ c0)))
+        derivs.append(-ry @ (self._ky @ inner))
+        return b, derivs
+
+    def consider(self, points: np.ndarray, norms: np.ndarray) -> None:
+        i, p = divmod(int(np.argmax(norms)), norms.shape[1])
+        if norms[i, p] > self.best.value:
+            self.best = _Best(float(norms[i, p]), points[i].copy(), p)
+
+    def branch_and_bound(self, gap: float, initial_cells: int, max_cells: int) -> tuple[float, int, float]:
+        """Search the cells; returns the certified bound of the small-angle model, the cells
+        evaluated and the last cell half-width."""
+        d = self.d
+        if d == 0:
+            self.consider(np.zeros((1, 0)), _phi_norm(self.c2[None], self.c3))
+            return self.best.value, 1, 0.0
+        r0 = np.linalg.norm(self.c0, axis=0).max()
+        r1 = np.linalg.norm(self.c1, axis=0).max()
+        h = math.pi / initial_cells
+        grid = -math.pi + h + 2 * h * np.arange(initial_cells)
+        centers = np.array(list(itertools.product(grid, repeat=d)))
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=d)))
+        discarded = 0.0
+        cells = 0
+        bound = np.zeros(0)
+        keep = np.zeros(0, dtype=bool)
+        while centers.shape[0] and cells + centers.shape[0] <= max_cells:
+            cells += centers.shape[0]
+            b, derivs = self.b_and_derivatives(centers, True)
+            self.consider(centers, _phi_norm(b, self.c3))
+            bound = np.zeros(centers.shape[0])
+            for corner in corners:
+                shifted = b + h * sum(c * dv for c, dv in zip(corner, derivs, strict=True))
+                bound = np.maximum(bound, _phi_norm(shifted, self.c3).max(axis=1))
+            bound += 0.5 * (r0 * (d * h) ** 2 + r1 * h * h)
+            keep = bound > self.best.value + gap
+            if (~keep).any():
+                discarded = max(discarded, float(bound[~keep].max()))
+            centers = centers[keep]
+            if centers.shape[0]:
+                h /= 2.0
+                centers = (centers[:, None, :] + h * corners[None, :, :]).reshape(-1, d)
+        upper = max(discarded, self.best.value)
+        if centers.shape[0]:  # budget spent: the cells left still bound the maximum
+            upper = max(upper, float(bound[keep].max()))
+        return upper, cells, h
+
+    def refine(self, h: float) -> None:
+        """One parabolic step in each searched angle sharpens the attained value."""
+        best = self.best
+        for axis in range(self.d):
+            step = np.zeros(self.d)
+            step[axis] = h
+            pts = np.array([best.point - step, best.point, best.point + step])
+            vals = _phi_norm(self.b_and_derivatives(pts, False)[0], self.c3)[:, best.pattern]
+            denom = vals[0] - 2 * vals[1] + vals[2]
+            if denom < 0:
+                cand = best.point + step * 0.5 * (vals[0] - vals[2]) / denom
+                val = _phi_norm(self.b_and_derivatives(cand[None], False)[0], self.c3)[0, best.pattern]
+                if val > best.value:
+                    best.value, best.point = float(val), cand
+
+    def angles(self) -> np.ndarray:
+        """The gimbal angles of the best point, the inner one from its analytic maximum."""
+        best = self.best
+        point = np.zeros(3)
+        point[self.active] = best.point
+        b = self.b_and_derivatives(best.point[None], False)[0][0][:, best.pattern]
+        c3p = self.c3[:, best.pattern]
+        point[2] = math.atan2(b[2], b[1]) - math.atan2(c3p[2], c3p[1])
+        return (point + math.pi) % (2 * math.pi) - math.pi
+
+
 def worst_case(
     errors: ErrorSet,
     conv: Convention | None = None,
@@ -157,94 +262,18 @@ def worst_case(
     if not mask.any():
         zeros = (0.0,) * 9
         return WorstCase(0.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0,) * 9, zeros, zeros, (), 0, 0.0)
-    signs_full = _distinct_patterns(conv, m)
-    c0, c1, c2, c3 = _position_sums(conv, m, signs_full)
-    active = [a for a in _active_angles(conv, mask) if a < 2]
-    d = len(active)
-    ky, kz = skew(1), skew(2)
-
-    def b_and_derivatives(points: np.ndarray, want: bool):
-        beta = points[:, -1] if d else np.zeros(points.shape[0])
-        ry = rotation(1, -beta)  # (N,3,3)
-        inner = c1[None] if d < 2 else rotation(2, -points[:, 0]) @ c0 + c1
-        b = ry @ inner + c2
-        if not want:
-            return b, []
-        derivs = []
-        if d == 2:
-            derivs.append(-ry @ (rotation(2, -points[:, 0]) @ (kz @ c0)))
-        derivs.append(-ry @ (ky @ inner))
-        return b, derivs
-
-    best = {"value": -1.0, "point": np.zeros(d), "pattern": 0}
-
-    def consider(points: np.ndarray, norms: np.ndarray) -> None:
-        i, p = divmod(int(np.argmax(norms)), norms.shape[1])
-        if norms[i, p] > best["value"]:
-            best.update(value=float(norms[i, p]), point=points[i].copy(), pattern=p)
-
-    cells = 1
-    if d == 0:
-        norms = _phi_norm(c2[None], c3)
-        consider(np.zeros((1, 0)), norms)
-        upper_lin = best["value"]
-    else:
-        r0 = np.linalg.norm(c0, axis=0).max()
-        r1 = np.linalg.norm(c1, axis=0).max()
-        h = math.pi / initial_cells
-        grid = -math.pi + h + 2 * h * np.arange(initial_cells)
-        centers = np.array(list(itertools.product(grid, repeat=d)))
-        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=d)))
-        discarded = 0.0
-        cells = 0
-        bound = np.zeros(0)
-        keep = np.zeros(0, dtype=bool)
-        while centers.shape[0] and cells + centers.shape[0] <= max_cells:
-            cells += centers.shape[0]
-            b, derivs = b_and_derivatives(centers, True)
-            consider(centers, _phi_norm(b, c3))
-            bound = np.zeros(centers.shape[0])
-            for corner in corners:
-                shifted = b + h * sum(c * dv for c, dv in zip(corner, derivs, strict=True))
-                bound = np.maximum(bound, _phi_norm(shifted, c3).max(axis=1))
-            bound += 0.5 * (r0 * (d * h) ** 2 + r1 * h * h)
-            keep = bound > best["value"] + gap
-            if (~keep).any():
-                discarded = max(discarded, float(bound[~keep].max()))
-            centers = centers[keep]
-            if centers.shape[0]:
-                h /= 2.0
-                centers = (centers[:, None, :] + h * corners[None, :, :]).reshape(-1, d)
-        upper_lin = max(discarded, best["value"])
-        if centers.shape[0]:  # budget spent: the cells left still bound the maximum
-            upper_lin = max(upper_lin, float(bound[keep].max()))
-        # One parabolic step in each searched angle sharpens the attained value.
-        for axis in range(d):
-            step = np.zeros(d)
-            step[axis] = h
-            pts = np.array([best["point"] - step, best["point"], best["point"] + step])
-            vals = _phi_norm(b_and_derivatives(pts, False)[0], c3)[:, best["pattern"]]
-            denom = vals[0] - 2 * vals[1] + vals[2]
-            if denom < 0:
-                cand = best["point"] + step * 0.5 * (vals[0] - vals[2]) / denom
-                val = _phi_norm(b_and_derivatives(cand[None], False)[0], c3)[0, best["pattern"]]
-                if val > best["value"]:
-                    best.update(value=float(val), point=cand)
-
-    point = np.zeros(3)
-    point[active] = best["point"]
-    b = b_and_derivatives(best["point"][None], False)[0][0][:, best["pattern"]]
-    c3p = c3[:, best["pattern"]]
-    point[2] = math.atan2(b[2], b[1]) - math.atan2(c3p[2], c3p[1])
-    point = (point + math.pi) % (2 * math.pi) - math.pi
-    signed = signs_full[:, best["pattern"]] * m
+    search = _Search(conv, m, mask)
+    upper_lin, cells, h = search.branch_and_bound(gap, initial_cells, max_cells)
+    if search.d:
+        search.refine(h)
+    point = search.angles()
+    s_full = search.signs[:, search.best.pattern]
+    signed = s_full * m
     u = error_vectors(point[None, :], conv)[0]
     e = u @ signed
     value_linear = float(np.linalg.norm(e))
-    value_exact = float(pointing_error_exact(point, signed, conv))
     # Sensitivity by the envelope theorem: d|e|/dm_j = |u_j . e| / |e| at the optimum (for an
     # error in play this is s_j u_j . e; for an absent one, the rate with its worse sign).
-    s_full = signs_full[:, best["pattern"]]
     if value_linear > 0:
         sens = np.abs(u.T @ e) / value_linear
         shares = m * sens / value_linear
@@ -256,7 +285,7 @@ def worst_case(
     total = sizes.sum()
     lin_bound = 0.25 * (total**2 - (sizes**2).sum()) + total**3
     return WorstCase(
-        value=value_exact,
+        value=float(pointing_error_exact(point, signed, conv)),
         value_linear=value_linear,
         upper_bound=upper_lin + lin_bound,
         upper_bound_linear=upper_lin,
@@ -265,7 +294,7 @@ def worst_case(
         signs=tuple(int(v) for v in s_full),
         sensitivity=tuple(float(v) for v in sens),
         contributions=tuple(float(v) for v in shares),
-        searched_angles=tuple(AXIS_NAMES[a] for a in active),
+        searched_angles=tuple(AXIS_NAMES[a] for a in search.active),
         cells=cells,
         seconds=time.perf_counter() - t0,
     )

@@ -32,14 +32,18 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
+from scipy import stats
 
 from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, stable_part
-from ttdesign.design import Design
-from ttdesign.models.diagram import TableModel, build_table_diagram, retuned_model, table_model
+from ttdesign.analysis.simulate import rate_commands, run_chunks
+from ttdesign.design import Design, units
+from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.plant import build_plant
-from ttdesign.models.systems.inductosyn import InductosynParams, _orders
-from ttdesign.models.systems.transmission import steady_friction
+from ttdesign.models.params import TableModel, retuned_model, table_model
+from ttdesign.models.systems.disturbance import Disturbance
+from ttdesign.models.systems.inductosyn import InductosynParams
+from ttdesign.models.systems.servo import command_disturbances
 
 __all__ = [
     "Source",
@@ -88,6 +92,11 @@ class Source:
     order: float = 0.0
     description: str = ""
     phasor: complex = 0j  #: harmonic as Re(phasor exp(j order angle)), |phasor| = amplitude
+
+
+def _source(d: Disturbance, input_name: str) -> Source:
+    """A component's disturbance record at the analysis input ``input_name`` where it enters."""
+    return Source(d.name, d.kind, input_name, d.rms, d.amplitude, d.order, d.description, d.phasor)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -195,31 +204,51 @@ def _source_autocorrelation(model, c: Contribution, lags, index, rate, period):
         omega = abs(s.order * rate)
         return var * np.cos(omega * lags)
     j = model.input_index(s.input)
-    b, d = model.B[:, j], model.D[:, j]
-    p = discrete_lyapunov(model.A, np.outer(b, b))
+    b, d = model.B[:, [j]], model.D[:, [j]]
+    p = discrete_lyapunov(model.A, b @ b.T)
     steps = np.rint(np.abs(lags) / period).astype(int)
+    return _autocovariance(model, p, b, d, steps, index, index) * s.rms**2
+
+
+def _autocovariance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, steps, i: int = 0, j: int = 0):
+    """Covariance of outputs i and j at lags ``steps`` (samples) for unit white noise on the
+    inputs whose columns are ``b``, ``d`` (stationary state covariance ``p``):
+    ``R(0) = c_i P c_j' + d_i d_j'``, ``R(k) = c_i A^(k-1) (A P c_j' + b d_j')``.
+
+    One lag (an int): by a matrix power (the interval statistic's lag can be 10^6 samples).
+    An array of lags: the whole series by iteration up to the largest, stopping once decayed."""
+    c = model.C
+    if np.ndim(steps) == 0:
+        k = int(steps)
+        if k == 0:
+            return float(c[i] @ p @ c[j] + d[i] @ d[j])
+        ak = np.linalg.matrix_power(model.A, k - 1)
+        return float(c[i] @ ak @ (model.A @ p @ c[j] + b @ d[j]))
     top = int(steps.max()) if steps.size else 0
-    # R(0) = c P c' + d d;  R(k) = c A^(k-1) (A P c' + b d), k >= 1, by iteration.
-    row = model.C[index]
     series = np.zeros(top + 1)
-    series[0] = row @ p @ row + d[index] ** 2
-    w = model.A @ p @ row + b * d[index]
+    series[0] = c[i] @ p @ c[j] + d[i] @ d[j]
+    w = model.A @ p @ c[j] + b @ d[j]
     scale = np.abs(w).max()
     for k in range(1, top + 1):
-        series[k] = row @ w
+        series[k] = c[i] @ w
         w = model.A @ w
         if k % 256 == 0 and np.abs(w).max() < 1e-18 * scale:
             break  # decayed: the rest of the series is zero
-    return series[steps] * s.rms**2
+    return series[steps]
 
 
-def _broadband_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, i: int, j: int, k: int) -> float:
-    """Autocorrelation of outputs i and j at lag k samples for unit white noise on one input."""
-    c = model.C
-    if k == 0:
-        return float(c[i] @ p @ c[j] + d[i] * d[j])
-    ak = np.linalg.matrix_power(model.A, k - 1)
-    return float(c[i] @ ak @ (model.A @ p @ c[j] + b * d[j]))
+def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, steps: float) -> float:
+    """R(T) of the angle at a non-integer number of samples: linear between neighbours (zero
+    beyond the correlation time, where A^k has decayed)."""
+    k0 = math.floor(steps)
+    frac = steps - k0
+    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+    if radius ** max(k0, 1) < 1e-18:
+        return 0.0
+    r0 = _autocovariance(model, p, b, d, k0)
+    if frac == 0.0:
+        return r0
+    return (1 - frac) * r0 + frac * _autocovariance(model, p, b, d, k0 + 1)
 
 
 def _alias(frequency: float, period: float) -> float:
@@ -239,7 +268,7 @@ class RateAnalyzer:
         # as inputs at their frequencies.
         self.table = build_table_diagram(broadband_only(self.model), mode="analysis")
         self.linearizer = Linearizer(self.table)
-        self._plant = build_plant(design)
+        self._plant = self.model.plant
         self._plant_context = self._plant.CreateDefaultContext()
 
     def retune(self, design: Design) -> None:
@@ -290,76 +319,10 @@ class RateAnalyzer:
         )
 
     def sources(self, axis: int, rate: float) -> list[Source]:
-        """Every disturbance source of ``axis`` at ``rate`` (SI)."""
-        ax = self.model.axes[axis]
-        n = ax.name
-        out = [
-            Source(
-                "phi1",
-                "broadband",
-                f"{n}_commanded_angle",
-                rms=ax.command_noise_rms,
-                description="broadband command noise (Eq. 7)",
-            ),
-            Source(
-                "phi2",
-                "broadband",
-                f"{n}_torque_noise",
-                rms=ax.torque_noise_rms,
-                description="broadband torque noise N2 (Eq. 8)",
-            ),
-            Source(
-                "phi3",
-                "broadband",
-                f"{n}_sensor_noise",
-                rms=ax.sensor_noise_rms,
-                description="broadband sensor noise N3 (Eq. 9)",
-            ),
-        ]
-        drive = ax.drive
-        torque = abs(_steady_torque(ax, rate))
-
-        def sine(amplitude: float, phase: float) -> complex:  # a sin(k angle + phase)
-            return complex(amplitude * math.sin(phase), -amplitude * math.cos(phase))
-
-        ripple = drive.ripple_peak + drive.ripple_fraction * torque
-        if ripple > 0:
-            out.append(
-                Source(
-                    "B",
-                    "harmonic",
-                    f"{n}_torque_noise",
-                    amplitude=ripple,
-                    order=drive.ripple_cycles,
-                    description=f"torque ripple, {drive.ripple_cycles} cycles/rev (Eq. 8)",
-                    phasor=sine(ripple, drive.ripple_phase),
-                )
-            )
-        cogging = drive.cogging_fraction * torque
-        if cogging > 0:
-            out.append(
-                Source(
-                    "cogging",
-                    "harmonic",
-                    f"{n}_torque_noise",
-                    amplitude=cogging,
-                    order=drive.cogging_cycles,
-                    description=f"cogging, {drive.cogging_cycles} cycles/rev",
-                    phasor=sine(cogging, drive.cogging_phase),
-                )
-            )
-        for name, phasor, order in _sensor_harmonics(ax.sensor):
-            out.append(
-                Source(
-                    name,
-                    "harmonic",
-                    f"{n}_sensor_noise",
-                    amplitude=abs(phasor),
-                    order=order,
-                    description=f"sensor harmonic, {order:g} cycles/rev (Eq. 9/10)",
-                    phasor=phasor,
-                )
-            )
+        """Every disturbance source of ``axis`` at ``rate`` (SI), as the components describe
+        them (:meth:`disturbances`), at the analysis Diagram's input where each enters, and the
+        gravity unbalance the feedforward leaves."""
+        out = [_source(d, analysis_input(axis, d.port)) for d in self.disturbances(axis, rate)]
         unbalance = self.unbalance_phasor(axis)
         if abs(unbalance) > 0:
             out.append(
@@ -374,6 +337,18 @@ class RateAnalyzer:
                 )
             )
         return out
+
+    def disturbances(self, axis: int, rate: float) -> list[Disturbance]:
+        """The components' own disturbance records of ``axis`` turning at ``rate`` (rad/s):
+        command noise, the drive's (at the torque that holds the steady joint friction), the
+        sensor's; broadband first, then harmonics."""
+        ax = self.model.axes[axis]
+        records = (
+            command_disturbances(ax.command_noise_rms)
+            + ax.drive.disturbances(steady_joint_friction(ax, rate))
+            + ax.sensor.disturbances()
+        )
+        return [d for d in records if d.kind == "broadband"] + [d for d in records if d.kind != "broadband"]
 
     # -- the analysis ---------------------------------------------------------------------------
 
@@ -409,19 +384,8 @@ class RateAnalyzer:
         rms = np.array([s.rms for s in broadband])
         b, d = model.B[:, columns] * rms, model.D[:, columns] * rms
         p = discrete_lyapunov(model.A, b @ b.T)
-        c = model.C[0]
-        r0 = float(c @ p @ c + d[0] @ d[0])
-        k0 = math.floor(steps)
-        frac = steps - k0
-        radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
-
-        def r(k: int) -> float:
-            if radius ** max(k, 1) < 1e-18:
-                return 0.0
-            ak = np.linalg.matrix_power(model.A, k - 1)
-            return float(c @ ak @ (model.A @ p @ c + b @ d[0]))
-
-        r_t = r(k0) if frac == 0.0 else (1 - frac) * r(k0) + frac * r(k0 + 1)
+        r0 = _autocovariance(model, p, b, d, 0)
+        r_t = _interpolated_r(model, p, b, d, steps)
         variance = 2.0 * (r0 - r_t)
         harmonics = [s for s in sources if s.kind != "broadband"]
         if harmonics:
@@ -446,13 +410,13 @@ class RateAnalyzer:
         lyapunov: dict[str, np.ndarray] = {}
         for source in self.sources(axis, rate):
             j = model.input_index(source.input)
-            b, d = model.B[:, j], model.D[:, j]
+            b, d = model.B[:, [j]], model.D[:, [j]]
             if source.kind == "broadband":
                 if source.input not in lyapunov:
-                    lyapunov[source.input] = discrete_lyapunov(model.A, np.outer(b, b))
+                    lyapunov[source.input] = discrete_lyapunov(model.A, b @ b.T)
                 p = lyapunov[source.input]
-                var_pos = _broadband_r(model, p, b, d, 0, 0, 0) * source.rms**2
-                var_rate = _broadband_r(model, p, b, d, 1, 1, 0) * source.rms**2
+                var_pos = _autocovariance(model, p, b, d, 0, 0, 0) * source.rms**2
+                var_rate = _autocovariance(model, p, b, d, 0, 1, 1) * source.rms**2
                 r_t = _interpolated_r(model, p, b, d, lag / period) * source.rms**2
                 contributions.append(Contribution(source, var_pos, var_rate, 2.0 * (var_pos - r_t)))
             else:
@@ -474,57 +438,6 @@ class RateAnalyzer:
 
     def sweep(self, rates: Sequence[float], axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
         return [self.analyze(axis, rate) for axis in axes for rate in rates]
-
-
-def _interpolated_r(model, p, b, d, steps: float) -> float:
-    """R(T) of the angle at a non-integer number of samples: linear between neighbours (zero
-    beyond the correlation time, where A^k has decayed)."""
-    k0 = math.floor(steps)
-    frac = steps - k0
-    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
-    if radius ** max(k0, 1) < 1e-18:
-        return 0.0
-    r0 = _broadband_r(model, p, b, d, 0, 0, k0)
-    if frac == 0.0:
-        return r0
-    r1 = _broadband_r(model, p, b, d, 0, 0, k0 + 1)
-    return (1 - frac) * r0 + frac * r1
-
-
-def _steady_torque(axis, rate: float) -> float:
-    rings = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
-    if axis.bearing_kind == "magnetic":
-        bearing = -math.copysign(axis.bearing.running_torque, rate)
-    else:
-        bearing = -axis.bearing.viscous * rate
-    return -(rings + bearing)
-
-
-_BUDGET_NAMES = {1: "A1", 2: "A0", 16: "A2"}
-
-
-def _sensor_harmonics(sensor) -> list[tuple[str, complex, float]]:
-    """(name, phasor rad, cycles/rev) of the sensor's residual systematic error, the error
-    being ``Re(phasor exp(j order angle))`` (``a sin + b cos`` has phasor ``b - j a``)."""
-    out = []
-    if isinstance(sensor, InductosynParams):
-        c = sensor.residual()
-        orders = _orders(sensor.speed)
-        sin_c = np.r_[c[:16], c[32:36]]
-        cos_c = np.r_[c[16:32], c[36:40]]
-        speed_names = {sensor.speed: "C1", 2 * sensor.speed: "C2", 4 * sensor.speed: "C3"}
-        for order, a, b in zip(orders, sin_c, cos_c, strict=True):
-            if a != 0.0 or b != 0.0:
-                name = _BUDGET_NAMES.get(int(order)) or speed_names.get(int(order)) or f"k{int(order)}"
-                out.append((name, complex(b, -a), float(order)))
-    else:  # optical encoder: the orders the heads do not cancel
-        from ttdesign.models.systems.encoder import residual_coefficients
-
-        orders, a, b = residual_coefficients(sensor)
-        for order, x, y in zip(orders, a, b, strict=True):
-            if x != 0.0 or y != 0.0:
-                out.append((f"k{int(order)}", complex(y, -x), float(order)))
-    return out
 
 
 # -- time domain ---------------------------------------------------------------------------------
@@ -629,7 +542,6 @@ class SimulatedPoint:
 
 def _batch_ci(values: np.ndarray) -> float:
     """95% half-width of the mean of independent batch estimates (Student t)."""
-    from scipy import stats
 
     values = np.asarray(values, dtype=float)
     if values.size < 2:
@@ -659,10 +571,6 @@ def simulate_point(
     span whole periods of the slowest harmonic. With ``correlation_window`` (s) the rate's
     autocorrelation up to that lag is accumulated on line as well (Fig. 5).
     """
-    from pydrake.systems.analysis import Simulator
-
-    from ttdesign.analysis.simulate import rate_commands, run_chunks
-    from ttdesign.models.diagram import set_operating_point
 
     check_rate(design, rate)
     rates = [0.0, 0.0, 0.0]
@@ -746,7 +654,6 @@ def sweep_rates(design: Design) -> np.ndarray:
 
 def result_summary(result: RateResult, goal_ppm: float = 1.0) -> dict:
     """JSON-ready metrics (edge units: ppm, arcsec, deg/s, Hz) with every source's share."""
-    from ttdesign.design import units
 
     contributions = {}
     for c in result.contributions:

@@ -15,7 +15,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from ttdesign.design import Design
-from ttdesign.models.diagram import TableDiagram, build_table_diagram, set_operating_point, table_model
+from ttdesign.models.diagram import TableDiagram, build_table_diagram, set_operating_point
+from ttdesign.models.params import position_command, rate_command, table_model
 from ttdesign.models.systems.servo import CommandParams
 
 __all__ = ["SimulationResult", "prepare", "run_chunks", "simulate", "rate_commands"]
@@ -46,9 +47,9 @@ def rate_commands(design: Design, rates: Sequence[float], start: Sequence[float]
     out = []
     for rate, angle in zip(rates, start, strict=True):
         if rate == 0.0:
-            out.append(CommandParams.position_mode(design, angle))
+            out.append(position_command(design, angle))
         else:
-            out.append(CommandParams.rate_mode(design, rate, angle))
+            out.append(rate_command(design, rate, angle))
     return out
 
 

@@ -1,8 +1,7 @@
 """The three-axis table as one Drake Diagram (Fig. 4 for each axis, over the gimbal plant).
 
-:func:`table_model` turns a design into the parameters of every component of every axis
-(the Table 4 residuals in ``budget`` mode, the component models in ``components`` mode);
-:func:`build_table_diagram` wires them, the only place where the Diagram is assembled:
+:func:`build_table_diagram` is the only place the Diagram is wired, from the parameters
+:func:`ttdesign.models.params.table_model` makes of a design:
 
 - per axis, an *axis servo* sub-diagram: sensor (Inductosyn or optical encoder) -> state
   estimator -> servo (G_p, G_R) -> ac induction motor drive, and the joint friction of the
@@ -14,7 +13,9 @@
   gravity-unbalance feedforward and loggers; in ``analysis`` mode those inputs are exported
   instead, so the linear model sees each disturbance where it enters.
 
-All signals SI. Axis order everywhere: outer, middle, inner.
+The builder returns typed handles (:class:`AxisHandles` per axis); retuning and operating
+points go through them, never through display names. All signals SI. Axis order everywhere:
+outer, middle, inner.
 """
 
 from __future__ import annotations
@@ -24,9 +25,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import (
     Adder,
     Demultiplexer,
@@ -35,35 +35,31 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from ttdesign.design import Design
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.plant import build_plant, load_plant
-from ttdesign.models.structure import mass_properties
-from ttdesign.models.systems.bearing import AirBearing, AirBearingParams, MagneticBearing, MagneticBearingParams
-from ttdesign.models.systems.encoder import OpticalEncoder, OpticalEncoderParams
-from ttdesign.models.systems.estimator import AxisEstimator, EstimatorParams
-from ttdesign.models.systems.inductosyn import Inductosyn, InductosynParams
-from ttdesign.models.systems.motor import InductionMotorDrive, MotorDriveParams
+from ttdesign.models.params import AxisModel, TableModel
+from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
+from ttdesign.models.systems.encoder import OpticalEncoder
+from ttdesign.models.systems.estimator import AxisEstimator
+from ttdesign.models.systems.inductosyn import Inductosyn
+from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
-from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams, ServoParams
-from ttdesign.models.systems.transmission import RingFrictionParams, SignalTransmission, steady_friction
-from ttdesign.models.systems.unbalance import UnbalanceCompensation, UnbalanceParams
+from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams
+from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
+from ttdesign.models.systems.unbalance import UnbalanceCompensation
 
 __all__ = [
+    "ANALYSIS_INPUTS",
     "AXIS_INPUTS",
+    "AXIS_NAMES",
     "AXIS_OUTPUTS",
-    "AxisModel",
-    "TableModel",
+    "AxisHandles",
     "TableDiagram",
-    "table_model",
-    "axis_inertias",
+    "analysis_input",
     "build_axis_servo",
-    "retune",
-    "steady_joint_friction",
-    "supported_masses",
-    "retuned_model",
     "build_table_diagram",
+    "retune",
     "set_operating_point",
+    "steady_joint_friction",
     "subsystem_names",
 ]
 
@@ -87,181 +83,51 @@ AXIS_OUTPUTS = (
     "torque_command",
     "wobble",
 )
+#: The per-axis inputs the analysis Diagram exports as ``<axis>_<input>``.
+ANALYSIS_INPUTS = (
+    "commanded_angle",
+    "commanded_rate",
+    "sensor_noise",
+    "torque_noise",
+    "torque_feedforward",
+    "torque_injection",
+)
+#: Where a component's disturbance enters the analysis Diagram: the input port a source adds
+#: to (``Disturbance.port`` of the systems) -> the exported per-axis input carrying it.
+_PORT_TO_INPUT = {
+    "sensor_noise": "sensor_noise",  # sensor: added to the measured angle
+    "torque_noise": "torque_noise",  # drive: added to the axis torque
+    "command_noise": "commanded_angle",  # command generator: added to the commanded angle
+}
 
 SENSOR_LABEL = {"inductosyn": "Inductosyn", "optical_encoder": "optical encoder"}
 BEARING_LABEL = {"magnetic": "magnetic bearing", "air": "air bearing"}
 RING_LABEL = {"roll_rings": "roll rings", "slip_rings": "slip rings"}
 
 
+def analysis_input(axis: int, port: str) -> str:
+    """The analysis Diagram's exported input where a disturbance entering at ``port`` (a
+    component's input: ``sensor_noise``, ``torque_noise``, ``command_noise``) of ``axis``
+    enters."""
+    return f"{AXIS_NAMES[axis]}_{_PORT_TO_INPUT[port]}"
+
+
 @dataclasses.dataclass(frozen=True)
-class AxisModel:
-    """Every component parameter of one axis (SI)."""
+class AxisHandles:
+    """The systems of one axis servo inside a built table Diagram (typed handles)."""
 
     name: str
     index: int
-    inertia: float
-    sensor_kind: str
-    sensor: InductosynParams | OpticalEncoderParams
-    estimator: EstimatorParams
-    servo: ServoParams
-    drive: MotorDriveParams
-    bearing_kind: str
-    bearing: MagneticBearingParams | AirBearingParams
-    rings: RingFrictionParams
-    command_noise_rms: float
-
-    @property
-    def sensor_noise_rms(self) -> float:
-        return self.sensor.noise_rms
-
-    @property
-    def torque_noise_rms(self) -> float:
-        return self.drive.noise_rms
+    diagram: Diagram  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS``
+    sensor: System
+    estimator: AxisEstimator
+    servo: AxisServo
+    drive: System
+    bearing: System
+    rings: System
 
 
-@dataclasses.dataclass(frozen=True)
-class TableModel:
-    """The parameters of the whole table: three axes and the unbalance feedforward."""
-
-    design: Design
-    axes: tuple[AxisModel, AxisModel, AxisModel]
-    unbalance: UnbalanceParams
-    phases: dict[str, float]
-    hold_angles: tuple[float, float, float]
-
-
-def axis_inertias(design: Design, angles: Sequence[float] | None = None) -> np.ndarray:
-    """Diagonal of the gimbal mass matrix (kg m^2) at ``angles`` (default: the rate-test hold
-    angles): the inertia J each axis's estimator and servo model."""
-    plant = build_plant(design)
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, np.asarray(angles if angles is not None else design.rate_test.hold_angles))
-    return np.diag(plant.CalcMassMatrix(context)).copy()
-
-
-def supported_masses(design: Design) -> list[float]:
-    """Mass each axis's bearings carry (kg): its gimbal and everything inside it."""
-    mp = mass_properties(design)
-    chain = ["outer_gimbal", "middle_gimbal", "inner_gimbal", "test_package"]
-    return [sum(mp[name].mass for name in chain[i:]) for i in range(3)]
-
-
-def _estimator_params(design: Design, i: int, inertia: float, sensor, drive) -> EstimatorParams:
-    """Kalman estimator of axis ``i`` from the noise budgets and the design's weights."""
-    t = design.simulation.servo_period
-    est = design.estimator
-    sensor_variance = sensor.noise_rms**2 + sensor.resolution**2 / 12.0
-    return EstimatorParams.design(
-        t,
-        inertia,
-        est.kind,
-        max(drive.noise_rms**2, 1e-30) * est.process_noise_scale[i],
-        max(sensor_variance, 1e-30) * est.measurement_noise_scale[i],
-        (est.disturbance_rate_noise[i] ** 2) * t,
-    )
-
-
-def retuned_model(model: TableModel, design: Design) -> TableModel:
-    """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
-    ``estimator`` sections; every other section must be ``model``'s)."""
-    axes = tuple(
-        dataclasses.replace(
-            ax,
-            servo=ServoParams.from_design(design, ax.index, ax.inertia),
-            estimator=_estimator_params(design, ax.index, ax.inertia, ax.sensor, ax.drive),
-        )
-        for ax in model.axes
-    )
-    return dataclasses.replace(model, design=design, axes=axes)
-
-
-def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] = ()) -> None:
-    """Give the built ``table`` (and its scalar-converted copies ``converted``) the servo and
-    estimator coefficients of ``model`` in place, without building a new Diagram (Python
-    systems are not freed by pydrake, so rebuilding per candidate would leak).
-
-    The estimator kinds (state sizes) must not change."""
-    for axis, old in zip(model.axes, table.model.axes, strict=True):
-        if axis.estimator.kind != old.estimator.kind:
-            raise ValueError("retune cannot change the estimator kind; build a new Diagram")
-        n = axis.name
-        for root in (table.diagram, *converted):
-            servo = root.GetSubsystemByName(f"{n} axis servo")
-            AxisServo.update_coefficients(servo.GetSubsystemByName(f"{n} servo G_p, G_R"), axis.servo)
-            AxisEstimator.update_coefficients(servo.GetSubsystemByName(f"{n} state estimator (l1, l2)"), axis.estimator)
-        double = table.axes[axis.index]
-        double.GetSubsystemByName(f"{n} servo G_p, G_R").params = axis.servo
-        double.GetSubsystemByName(f"{n} state estimator (l1, l2)").params = axis.estimator
-    table.model = model
-
-
-def table_model(design: Design) -> TableModel:
-    """Component parameters of all three axes for ``design``.
-
-    ``simulation.disturbances = "budget"``: the sensor error is Eq. 9 with the Table 4
-    amplitudes (random phases psi2, psi3 from ``rate_budget.phase_seed``), torque ripple B at
-    the motor's m cycles/rev (phase psi1), noises phi1-phi3. ``"components"``: the sensor's raw
-    or calibrated Eq. 10 error, the motor type's ripple and cogging, the drive's noise.
-    """
-    t = design.simulation.servo_period
-    budget_mode = design.simulation.disturbances == "budget"
-    phase_rng = np.random.default_rng(design.rate_budget.phase_seed)
-    psi1, psi2, psi3 = phase_rng.uniform(0.0, 2 * math.pi, 3)
-    inertias = axis_inertias(design)
-    masses = supported_masses(design)
-    component_rng = np.random.default_rng(design.simulation.seed)
-    axes = []
-    for i, name in enumerate(AXIS_NAMES):
-        kind = design.sensor.type
-        if budget_mode:
-            sensor = (
-                InductosynParams.from_budget(design, psi2, psi3)
-                if kind == "inductosyn"
-                else dataclasses.replace(
-                    OpticalEncoderParams.from_design(design, component_rng), noise_rms=design.rate_budget.phi3
-                )
-            )
-            drive = MotorDriveParams.from_budget(design, psi1)
-        else:
-            sensor = (
-                InductosynParams.from_design(design, component_rng)
-                if kind == "inductosyn"
-                else OpticalEncoderParams.from_design(design, component_rng)
-            )
-            drive = MotorDriveParams.from_design(design, component_rng)
-        estimator = _estimator_params(design, i, float(inertias[i]), sensor, drive)
-        bearing_kind = design.bearing.type
-        bearing = (
-            MagneticBearingParams.from_design(design, i, masses[i], component_rng)
-            if bearing_kind == "magnetic"
-            else AirBearingParams.from_design(design, i)
-        )
-        axes.append(
-            AxisModel(
-                name=name,
-                index=i,
-                inertia=float(inertias[i]),
-                sensor_kind=kind,
-                sensor=sensor,
-                estimator=estimator,
-                servo=ServoParams.from_design(design, i, float(inertias[i])),
-                drive=drive,
-                bearing_kind=bearing_kind,
-                bearing=bearing,
-                rings=RingFrictionParams.from_design(design, inertia=float(inertias[i])),
-                command_noise_rms=design.rate_budget.phi1,
-            )
-        )
-    return TableModel(
-        design,
-        tuple(axes),
-        UnbalanceParams(8 * t, design.servo.unbalance_compensation),
-        {"psi1": float(psi1), "psi2": float(psi2), "psi3": float(psi3)},
-        tuple(design.rate_test.hold_angles),
-    )
-
-
-def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> Diagram:
+def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> AxisHandles:
     """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``.
 
     ``loop_break``: the drive's torque command is the servo's plus an extra input
@@ -316,7 +182,7 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> Diagram:
     builder.ExportOutput(bearing.GetOutputPort("wobble"), "wobble")
     diagram = builder.Build()
     diagram.set_name(f"{n} axis servo")
-    return diagram
+    return AxisHandles(n, axis.index, diagram, sensor, estimator, servo, drive, bearing, rings)
 
 
 @dataclasses.dataclass
@@ -325,10 +191,9 @@ class TableDiagram:
 
     diagram: Diagram
     model: TableModel
-    plant: MultibodyPlant  # the continuous plant wrapped inside the discrete gimbals system
-    gimbals: object  # the DiscreteTimeApproximation system
-    axes: tuple[Diagram, Diagram, Diagram]
-    commands: tuple | None
+    gimbals: System  #: the DiscreteTimeApproximation of the plant
+    axes: tuple[AxisHandles, AxisHandles, AxisHandles]
+    commands: tuple[CommandGenerator, ...] | None
     compensation: UnbalanceCompensation | None
     loggers: dict[str, VectorLogSink]
     mode: str
@@ -338,6 +203,100 @@ class TableDiagram:
 #: Axis signals logged by default: all held in state (no Python call to log them). The
 #: measured angle and the torque command are computed by Python on demand; ask for them.
 LOGGED = ("estimated_angle", "estimated_rate", "axis_torque", "joint_friction_torque", "wobble")
+
+
+def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
+    """The discrete gimbals, the state split and the torque multiplexers; with ``analysis``
+    a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does)."""
+    t = model.design.simulation.servo_period
+    # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
+    # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
+    config = SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=t, use_error_control=False)
+    # The approximation owns its plant: a clone of the design's one plant.
+    gimbals = builder.AddNamedSystem(
+        "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(model.plant.Clone(), t, config)
+    )
+    state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
+    torque_mux = builder.AddNamedSystem("motor torques", Multiplexer(3))
+    friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
+    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
+    builder.Connect(torque_mux.get_output_port(), gimbals.GetInputPort("actuation"))
+    if analysis:
+        joint_torques = builder.AddNamedSystem("joint torques", Adder(2, 3))
+        builder.Connect(friction_mux.get_output_port(), joint_torques.get_input_port(0))
+        builder.ExportInput(joint_torques.get_input_port(1), "joint_torque")
+        builder.Connect(joint_torques.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
+    else:
+        builder.Connect(friction_mux.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
+    return gimbals, state_split, torque_mux, friction_mux
+
+
+def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, seed: int):
+    """Simulate mode: command generators, one seeded noise source for the broadband terms of
+    Eq. 7-9 of every axis, and the gravity-unbalance feedforward."""
+    if commands is None or len(commands) != 3:
+        raise ValueError("simulate mode needs one command per axis")
+    generators = []
+    for axis, handles, command in zip(model.axes, axes, commands, strict=True):
+        generator = builder.AddNamedSystem(f"{axis.name} command generator", CommandGenerator(command))
+        generators.append(generator)
+        builder.Connect(generator.GetOutputPort("commanded_angle"), handles.diagram.GetInputPort("commanded_angle"))
+        builder.Connect(generator.GetOutputPort("commanded_rate"), handles.diagram.GetInputPort("commanded_rate"))
+    # One source for every axis (one Python call per period); each axis reads its channels.
+    channels, rms = [], []
+    for axis in model.axes:
+        channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
+        rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
+    t = model.design.simulation.servo_period
+    noise = builder.AddNamedSystem(
+        "noise sources dc, N2, N3 (phi1, phi2, phi3)", BroadbandNoise(NoiseParams(t, seed, tuple(channels), tuple(rms)))
+    )
+    for axis, handles, generator in zip(model.axes, axes, generators, strict=True):
+        n, servo = axis.name, handles.diagram
+        builder.Connect(noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise"))
+        builder.Connect(noise.GetOutputPort(f"{n}_torque_noise"), servo.GetInputPort("torque_noise"))
+        builder.Connect(noise.GetOutputPort(f"{n}_sensor_noise"), servo.GetInputPort("sensor_noise"))
+    compensation = builder.AddNamedSystem("unbalance feedforward", UnbalanceCompensation(model.unbalance, model.plant))
+    estimates = builder.AddNamedSystem("estimated angles", Multiplexer(3))
+    feedforward = builder.AddNamedSystem("feedforward torques", Demultiplexer(3, 1))
+    for i, handles in enumerate(axes):
+        builder.Connect(handles.diagram.GetOutputPort("estimated_angle"), estimates.get_input_port(i))
+        builder.Connect(feedforward.get_output_port(i), handles.diagram.GetInputPort("torque_feedforward"))
+    builder.Connect(estimates.get_output_port(), compensation.GetInputPort("estimated_angles"))
+    builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
+    return tuple(generators), compensation
+
+
+def _add_logger(builder: DiagramBuilder, gimbals, axes, generators, period: float, logged: Sequence[str]):
+    """One logger for everything (one publish per period): the gimbal state, then each logged
+    signal of the three axes, then the three commanded angles. Returns it and its layout."""
+    layout = [("state", 6)] + [(signal, 3) for signal in logged] + [("commanded_angle", 3)]
+    sizes = [6] + [1] * (3 * len(logged)) + [1, 1, 1]
+    bus = builder.AddNamedSystem("logged signals", Multiplexer(sizes))
+    builder.Connect(gimbals.GetOutputPort("state"), bus.get_input_port(0))
+    port = 1
+    for signal in logged:
+        for handles in axes:
+            builder.Connect(handles.diagram.GetOutputPort(signal), bus.get_input_port(port))
+            port += 1
+    for generator in generators:
+        builder.Connect(generator.GetOutputPort("commanded_angle"), bus.get_input_port(port))
+        port += 1
+    logger = LogVectorOutput(bus.get_output_port(), builder, period)
+    logger.set_name("log: signals")
+    return logger, tuple(layout)
+
+
+def _export_analysis(builder: DiagramBuilder, model: TableModel, gimbals, axes) -> None:
+    """Analysis mode: every per-axis input exported as ``<axis>_<input>``, the gimbal state
+    and every axis output as ``<axis>_<output>``."""
+    for axis, handles in zip(model.axes, axes, strict=True):
+        for name in ANALYSIS_INPUTS:
+            builder.ExportInput(handles.diagram.GetInputPort(name), f"{axis.name}_{name}")
+    builder.ExportOutput(gimbals.GetOutputPort("state"), "state")
+    for axis, handles in zip(model.axes, axes, strict=True):
+        for name in AXIS_OUTPUTS:
+            builder.ExportOutput(handles.diagram.GetOutputPort(name), f"{axis.name}_{name}")
 
 
 def build_table_diagram(
@@ -351,150 +310,128 @@ def build_table_diagram(
     """Build the Diagram of the whole table; the one place it is wired.
 
     ``mode="simulate"``: ``commands`` (one :class:`CommandParams` per axis) drive command
-    generators; Eq. 7-9 broadband noises come from seeded ``RandomSource``s (sample and hold
-    at the servo period, scaled by their rms, seeded by ``seed``, default ``simulation.seed``);
-    the unbalance feedforward and loggers (every
-    ``log_period``, default the servo period) are added. ``mode="analysis"``: the per-axis
-    inputs ``<axis>_<input>`` (commands, noises, feedforward, and the loop-break injection at
-    the drive's torque command) are exported instead.
+    generators; Eq. 7-9 broadband noises come from seeded sources (sample and hold at the
+    servo period, scaled by their rms, seeded by ``seed``, default ``simulation.seed``); the
+    unbalance feedforward and loggers (every ``log_period``, default the servo period) are
+    added. ``mode="analysis"``: the per-axis inputs ``<axis>_<input>`` (commands, noises,
+    feedforward, and the loop-break injection at the drive's torque command) are exported.
     """
+    if mode not in ("simulate", "analysis"):
+        raise ValueError(f"unknown mode {mode!r}")
     design = model.design
-    t = design.simulation.servo_period
     seed = design.simulation.seed if seed is None else seed
     builder = DiagramBuilder()
-    continuous = MultibodyPlant(time_step=0.0)
-    load_plant(continuous, design)
-    continuous.Finalize()
-    # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
-    # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
-    config = SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=t, use_error_control=False)
-    gimbals = builder.AddNamedSystem("gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(continuous, t, config))
-    state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
-    torque_mux = builder.AddNamedSystem("motor torques", Multiplexer(3))
-    friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
-    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
-    builder.Connect(torque_mux.get_output_port(), gimbals.GetInputPort("actuation"))
-    if mode == "analysis":
-        # A joint torque applied at the gimbals themselves (what gravity does), for the analysis.
-        joint_torques = builder.AddNamedSystem("joint torques", Adder(2, 3))
-        builder.Connect(friction_mux.get_output_port(), joint_torques.get_input_port(0))
-        builder.ExportInput(joint_torques.get_input_port(1), "joint_torque")
-        builder.Connect(joint_torques.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
-    else:
-        builder.Connect(friction_mux.get_output_port(), gimbals.GetInputPort("applied_generalized_force"))
-
+    gimbals, state_split, torque_mux, friction_mux = _add_gimbals(builder, model, mode == "analysis")
     axes = []
     for i, axis in enumerate(model.axes):
-        servo = builder.AddSystem(build_axis_servo(axis, loop_break=mode == "analysis"))
-        axes.append(servo)
+        handles = build_axis_servo(axis, loop_break=mode == "analysis")
+        servo = builder.AddSystem(handles.diagram)
+        axes.append(handles)
         builder.Connect(state_split.get_output_port(i), servo.GetInputPort("true_angle"))
         builder.Connect(state_split.get_output_port(3 + i), servo.GetInputPort("true_rate"))
         builder.Connect(servo.GetOutputPort("axis_torque"), torque_mux.get_input_port(i))
         builder.Connect(servo.GetOutputPort("joint_friction_torque"), friction_mux.get_input_port(i))
-
-    generators = None
-    compensation = None
-    loggers: dict[str, VectorLogSink] = {}
-    log_layout: tuple = ()
+    generators, compensation, loggers, layout = None, None, {}, ()
     if mode == "simulate":
-        if commands is None or len(commands) != 3:
-            raise ValueError("simulate mode needs one command per axis")
-        generators = []
-        for axis, servo, command in zip(model.axes, axes, commands, strict=True):
-            n = axis.name
-            generator = builder.AddNamedSystem(f"{n} command generator", CommandGenerator(command))
-            generators.append(generator)
-            builder.Connect(generator.GetOutputPort("commanded_angle"), servo.GetInputPort("commanded_angle"))
-            builder.Connect(generator.GetOutputPort("commanded_rate"), servo.GetInputPort("commanded_rate"))
-        # One seeded source for the broadband terms of Eq. 7-9 of every axis (one Python call
-        # per period); each axis reads its own three channels.
-        channels, rms = [], []
-        for axis in model.axes:
-            channels += [
-                f"{axis.name}_command_noise",
-                f"{axis.name}_torque_noise",
-                f"{axis.name}_sensor_noise",
-            ]
-            rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
-        noise = builder.AddNamedSystem(
-            "noise sources dc, N2, N3 (phi1, phi2, phi3)",
-            BroadbandNoise(NoiseParams(t, seed, tuple(channels), tuple(rms))),
-        )
-        for axis, servo, generator in zip(model.axes, axes, generators, strict=True):
-            n = axis.name
-            builder.Connect(noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise"))
-            builder.Connect(noise.GetOutputPort(f"{n}_torque_noise"), servo.GetInputPort("torque_noise"))
-            builder.Connect(noise.GetOutputPort(f"{n}_sensor_noise"), servo.GetInputPort("sensor_noise"))
-        plant_model = build_plant(design)
-        compensation = builder.AddNamedSystem(
-            "unbalance feedforward", UnbalanceCompensation(model.unbalance, plant_model)
-        )
-        estimates = builder.AddNamedSystem("estimated angles", Multiplexer(3))
-        feedforward = builder.AddNamedSystem("feedforward torques", Demultiplexer(3, 1))
-        for i, servo in enumerate(axes):
-            builder.Connect(servo.GetOutputPort("estimated_angle"), estimates.get_input_port(i))
-            builder.Connect(feedforward.get_output_port(i), servo.GetInputPort("torque_feedforward"))
-        builder.Connect(estimates.get_output_port(), compensation.GetInputPort("estimated_angles"))
-        builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
-        # One logger for everything (one publish per period): the gimbal state, then each
-        # logged signal of the three axes, then the three commanded angles.
-        period = log_period or t
-        layout = [("state", 6)] + [(signal, 3) for signal in logged] + [("commanded_angle", 3)]
-        sizes = [6] + [1] * (3 * len(logged)) + [1, 1, 1]
-        bus = builder.AddNamedSystem("logged signals", Multiplexer(sizes))
-        builder.Connect(gimbals.GetOutputPort("state"), bus.get_input_port(0))
-        port = 1
-        for signal in logged:
-            for servo in axes:
-                builder.Connect(servo.GetOutputPort(signal), bus.get_input_port(port))
-                port += 1
-        for generator in generators:
-            builder.Connect(generator.GetOutputPort("commanded_angle"), bus.get_input_port(port))
-            port += 1
-        loggers["signals"] = LogVectorOutput(bus.get_output_port(), builder, period)
-        loggers["signals"].set_name("log: signals")
-        log_layout = tuple(layout)
-    elif mode == "analysis":
-        for axis, servo in zip(model.axes, axes, strict=True):
-            for name in (
-                "commanded_angle",
-                "commanded_rate",
-                "sensor_noise",
-                "torque_noise",
-                "torque_feedforward",
-                "torque_injection",
-            ):
-                builder.ExportInput(servo.GetInputPort(name), f"{axis.name}_{name}")
-        builder.ExportOutput(gimbals.GetOutputPort("state"), "state")
-        for axis, servo in zip(model.axes, axes, strict=True):
-            for name in AXIS_OUTPUTS:
-                builder.ExportOutput(servo.GetOutputPort(name), f"{axis.name}_{name}")
+        generators, compensation = _add_sources(builder, model, axes, commands, seed)
+        period = log_period or design.simulation.servo_period
+        loggers["signals"], layout = _add_logger(builder, gimbals, axes, generators, period, logged)
     else:
-        raise ValueError(f"unknown mode {mode!r}")
+        _export_analysis(builder, model, gimbals, axes)
     diagram = builder.Build()
     diagram.set_name("three-axis test table")
-    return TableDiagram(
-        diagram,
-        model,
-        continuous,
-        gimbals,
-        tuple(axes),
-        tuple(generators) if generators else None,
-        compensation,
-        loggers,
-        mode,
-        log_layout,
-    )
+    return TableDiagram(diagram, model, gimbals, tuple(axes), generators, compensation, loggers, mode, layout)
+
+
+# -- retuning a built Diagram --------------------------------------------------------------------
+
+
+def _path(root: Diagram, target: System) -> tuple[int, ...] | None:
+    """Indices leading from ``root`` through nested diagrams to ``target`` (pydrake hands out
+    one Python object per system, so identity finds it)."""
+    for i, system in enumerate(root.GetSystems()):
+        if system is target:
+            return (i,)
+        if isinstance(system, Diagram):
+            inner = _path(system, target)
+            if inner is not None:
+                return (i, *inner)
+    return None
+
+
+def _at(root: Diagram, path: tuple[int, ...]) -> System:
+    """The system at ``path`` in ``root`` or in a scalar-converted copy of it (conversion keeps
+    the order of every diagram's systems)."""
+    system = root
+    for i in path:
+        system = system.GetSystems()[i]
+    return system
+
+
+def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] = ()) -> None:
+    """Give the built ``table`` (and its scalar-converted copies ``converted``) the servo and
+    estimator coefficients of ``model`` in place, without building a new Diagram (Python
+    systems are not freed by pydrake, so rebuilding per candidate would leak).
+
+    The estimator kinds (state sizes) must not change."""
+    for axis, old, handles in zip(model.axes, table.model.axes, table.axes, strict=True):
+        if axis.estimator.kind != old.estimator.kind:
+            raise ValueError("retune cannot change the estimator kind; build a new Diagram")
+        targets = handles.servo.coefficient_targets(axis.servo) + handles.estimator.coefficient_targets(axis.estimator)
+        for system, (a, b, c, d) in targets:
+            path = _path(table.diagram, system)
+            for root in (table.diagram, *converted):
+                _at(root, path).UpdateCoefficients(A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0]))
+    table.model = model
+
+
+# -- the steady operating point ------------------------------------------------------------------
 
 
 def steady_joint_friction(axis: AxisModel, rate: float) -> float:
-    """Joint friction torque (N m) at a steady rate: bearing drag plus ring friction."""
-    rings = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
+    """Joint friction torque (N m) at a steady rate (rad/s): bearing drag plus ring friction;
+    zero at rest (the static friction is anywhere within the breakaway torque)."""
+    if rate == 0.0:
+        return 0.0
+    rings = float(steady_friction(rate, axis.rings))
     if axis.bearing_kind == "magnetic":
-        bearing = -math.copysign(axis.bearing.running_torque, rate) if rate != 0.0 else 0.0
+        bearing = -math.copysign(axis.bearing.running_torque, rate)
     else:
         bearing = -axis.bearing.viscous * rate
     return bearing + rings
+
+
+def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, f: float):
+    """One axis on its steady operating point (see :func:`set_operating_point`)."""
+    # The integral holds what the feedforward leaves: friction and the unbalance residual.
+    torque = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity
+    p = axis.servo
+    if p.integral_compensates:
+        handles.estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
+        integral = torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300))
+        handles.servo.set_integral(context, integral, torque - f * gravity)
+    else:
+        # Three-state: the disturbance estimate carries the load, the integral rests at 0;
+        # the model torque (applied less the feedforward) is ``torque``, balanced by it.
+        handles.estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
+        handles.servo.set_integral(context, 0.0, -f * gravity)
+    applied = torque - f * gravity
+    handles.drive.set_torque(handles.drive.GetMyMutableContextFromRoot(context), applied, applied)
+    c = handles.bearing.GetMyMutableContextFromRoot(context)
+    if axis.bearing_kind == "magnetic":
+        sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
+        x = c.get_discrete_state(0).CopyToVector()
+        # Sliding: the last tick moved the anchor to one linear range behind that tick's angle.
+        x[0] = angle - rate * axis.bearing.period - sign * axis.bearing.linear_range
+        x[1] = -sign * axis.bearing.running_torque
+        handles.bearing.set_state(c, x)
+    else:
+        c.get_mutable_discrete_state(0).SetFromVector([-axis.bearing.viscous * rate])
+    friction = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
+    # The last tick's angle, one period of steady motion back.
+    previous = angle - rate * axis.rings.period
+    deflection = -friction / axis.rings.stiffness if axis.rings.stiffness > 0 else 0.0
+    handles.rings.set_deflection(handles.rings.GetMyMutableContextFromRoot(context), deflection, previous)
 
 
 def set_operating_point(table: TableDiagram, context, angles: Sequence[float], rates: Sequence[float]) -> None:
@@ -506,54 +443,14 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
     holds that torque, bearing and ring states are in steady sliding.
     """
     gimbal_angles = np.array(angles, dtype=float)
-    plant_context = table.plant.CreateDefaultContext()
-    table.plant.SetPositions(plant_context, gimbal_angles)
-    gravity = table.plant.CalcGravityGeneralizedForces(plant_context)
+    plant = table.model.plant
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, gimbal_angles)
+    gravity = plant.CalcGravityGeneralizedForces(plant_context)
     fraction = table.model.unbalance.fraction
-    for axis, servo in zip(table.model.axes, table.axes, strict=True):
-        i, n = axis.index, axis.name
-        angle, rate = float(angles[i]), float(rates[i])
-        # The integral holds what the feedforward leaves: friction and the unbalance residual.
-        torque = -steady_joint_friction(axis, rate) - (1.0 - fraction) * gravity[i]
-        true_angle = angle
-        p = axis.servo
-        estimator = servo.GetSubsystemByName(f"{n} state estimator (l1, l2)")
-        controller = servo.GetSubsystemByName(f"{n} servo G_p, G_R")
-        if p.integral_compensates:
-            estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
-            controller.set_integral(
-                context,
-                torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300)),
-                torque - fraction * gravity[i],
-            )
-        else:
-            # Three-state: the disturbance estimate carries the load, the integral rests at 0;
-            # the model torque (applied less the feedforward) is ``torque``, balanced by it.
-            estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
-            controller.set_integral(context, 0.0, -fraction * gravity[i])
-
-        def system_and_context(label, servo=servo):
-            system = servo.GetSubsystemByName(label)
-            return system, system.GetMyMutableContextFromRoot(context)
-
-        drive, c = system_and_context(f"{n} ac induction motor drive")
-        applied = torque - fraction * gravity[i]
-        drive.set_torque(c, applied, applied)
-        bearing, c = system_and_context(f"{n} {BEARING_LABEL[axis.bearing_kind]}")
-        if axis.bearing_kind == "magnetic":
-            sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
-            x = c.get_discrete_state(0).CopyToVector()
-            # Sliding: the last tick moved the anchor to one linear range behind that tick's angle.
-            x[0] = true_angle - rate * axis.bearing.period - sign * axis.bearing.linear_range
-            x[1] = -sign * axis.bearing.running_torque
-            bearing.set_state(c, x)
-        else:
-            c.get_mutable_discrete_state(0).SetFromVector([-axis.bearing.viscous * rate])
-        rings, c = system_and_context(f"{n} {RING_LABEL[axis.rings.name]}")
-        f = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
-        # The last tick's angle, one period of steady motion back.
-        previous = true_angle - rate * axis.rings.period
-        rings.set_deflection(c, -f / axis.rings.stiffness if axis.rings.stiffness > 0 else 0.0, previous)
+    for axis, handles in zip(table.model.axes, table.axes, strict=True):
+        i = axis.index
+        _set_axis(handles, axis, context, float(angles[i]), float(rates[i]), float(gravity[i]), fraction)
     gimbal_context = table.gimbals.GetMyMutableContextFromRoot(context)
     gimbal_context.get_mutable_discrete_state(0).SetFromVector(np.r_[gimbal_angles, rates])
     if table.commands is not None:

@@ -21,7 +21,8 @@ import math
 import numpy as np
 
 from ttdesign.design import Design, units
-from ttdesign.models.systems.inductosyn import InductosynParams, eq10_basis
+from ttdesign.models.params import inductosyn_params
+from ttdesign.models.systems.inductosyn import eq10_basis
 
 __all__ = ["CalibrationRun", "calibrate_inductosyn"]
 
@@ -47,7 +48,7 @@ def calibrate_inductosyn(
 ) -> CalibrationRun:
     """Fit Eq. 10 to a simulated divided-circle calibration with ``points`` reference angles."""
     rng = np.random.default_rng(seed)
-    params = InductosynParams.from_design(design, np.random.default_rng(design.simulation.seed))
+    params = inductosyn_params(design, np.random.default_rng(design.simulation.seed))
     true = np.asarray(params.coefficients)  # the raw, uncalibrated error
     if points <= 2 * 4 * params.speed:
         raise ValueError(

@@ -40,7 +40,8 @@ from scipy import optimize
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, simulate_linear, stable_part
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, sweep_rates
 from ttdesign.design import Design, units
-from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction, supported_masses
+from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
+from ttdesign.models.params import supported_masses
 from ttdesign.optimization.budget import RATE_ITEMS
 
 __all__ = [

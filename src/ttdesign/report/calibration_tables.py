@@ -9,8 +9,9 @@ import math
 import numpy as np
 
 from ttdesign.design import Design, units
-from ttdesign.models.systems.encoder import OpticalEncoderParams, peak_error_bound, point_by_point_memory_words
-from ttdesign.models.systems.inductosyn import InductosynParams, eq10_basis
+from ttdesign.models.params import encoder_params, inductosyn_params
+from ttdesign.models.systems.encoder import peak_error_bound, point_by_point_memory_words
+from ttdesign.models.systems.inductosyn import eq10_basis
 from ttdesign.optimization.calibration import REFERENCE_NOISE, calibrate_inductosyn
 from ttdesign.report.tables import Table
 
@@ -38,7 +39,7 @@ def inductosyn_table(
                 bool(run.residual_peak <= stability),
             ]
         )
-    raw = np.asarray(InductosynParams.from_design(design, np.random.default_rng(design.simulation.seed)).coefficients)
+    raw = np.asarray(inductosyn_params(design, np.random.default_rng(design.simulation.seed)).coefficients)
     grid = np.linspace(0.0, 2 * math.pi, 23040, endpoint=False)
     raw_peak = float(np.abs(eq10_basis(grid, design.sensor.inductosyn.speed) @ raw).max()) / A
     need = next((r[0] for r in rows if r[-1]), None)
@@ -81,7 +82,7 @@ def encoder_table(design: Design, heads=(1, 2, 4, 8, 16, 32)) -> Table:
                 design.sensor, optical_encoder=dataclasses.replace(design.sensor.optical_encoder, heads=n)
             ),
         )
-        params = OpticalEncoderParams.from_design(d, np.random.default_rng(design.simulation.seed))
+        params = encoder_params(d, np.random.default_rng(design.simulation.seed))
         rows.append(
             [
                 n,

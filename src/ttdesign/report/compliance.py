@@ -13,11 +13,15 @@ import dataclasses
 import math
 
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error
+from ttdesign.analysis.pointing import worst_case_with
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
 from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
-from ttdesign.models.systems.servo import rate_command_lsb
+from ttdesign.models.kinematics import ErrorSet
+from ttdesign.models.params import rate_command_lsb
+from ttdesign.optimization.tuning import peak_torque
 from ttdesign.report.tables import Table
 
 __all__ = ["ComplianceLine", "compliance", "compliance_table"]
@@ -50,217 +54,266 @@ class ComplianceLine:
 def compliance(design: Design, rate_design: Design | None = None) -> list[ComplianceLine]:
     """Every Table 10 line for ``design``. ``rate_design`` (default ``design``): the design whose
     servo and estimator the rate-stability line uses (the report passes the tuned one)."""
-    from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error
-    from ttdesign.analysis.pointing import worst_case_with
-    from ttdesign.analysis.rate_stability import sweep_rates
-    from ttdesign.models.kinematics import ErrorSet
-    from ttdesign.optimization.tuning import peak_torque
-
     ref = reference()["table10"]
-    bearing = getattr(design.bearing, design.bearing.type)
-    ring = getattr(design.signal_transmission, design.signal_transmission.type)
-    material = design.material
-    sensor_peak = sensor_peak_error(design)
-    noise, resolution = sensor_noise_and_resolution(design)
-
-    errors = ErrorSet((sensor_peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
-    pointing = worst_case_with(design, errors).value
-
     rate_design = design if rate_design is None else rate_design
     analyzer = RateAnalyzer(rate_design)
+    own = analyzer if rate_design is design else RateAnalyzer(design)
+    sensor_peak = sensor_peak_error(design)
+    return [
+        *_overall_lines(design, rate_design, analyzer, sensor_peak, ref),
+        *_gimbal_lines(design, ref),
+        *_encoder_lines(design, sensor_peak, ref),
+        *_actuator_lines(design, own, analyzer, ref),
+        *_control_lines(design, ref),
+        *_package_lines(design, ref),
+    ]
+
+
+def _lines(ref: dict, rows) -> list[ComplianceLine]:
+    """ComplianceLines from ``(line, Table 10 key or (key, index), predicted, unit, sense,
+    model)`` rows; the required value is read from the paper's Table 10."""
+    out = []
+    for line, key, predicted, unit, sense, model in rows:
+        required = ref[key[0]][key[1]] if isinstance(key, tuple) else ref[key]
+        out.append(ComplianceLine(line, required, predicted, unit, sense, model))
+    return out
+
+
+def _overall_lines(design: Design, rate_design: Design, analyzer: RateAnalyzer, sensor_peak: float, ref: dict):
+    """Overall performance: pointing (Eq. 1-4 of the component values), rate stability over
+    1 deg (closed form, every sweep rate and axis) and the two ends of the rate range."""
+    bearing = getattr(design.bearing, design.bearing.type)
+    ring = getattr(design.signal_transmission, design.signal_transmission.type)
+    errors = ErrorSet((sensor_peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
+    pointing = worst_case_with(design, errors).value
     rates = sweep_rates(rate_design)
     summary = rate_summary(rate_design, rates, analyzer)
     # An unstable point has no steady rate (stick-slip): unbounded in the linear model.
     unstable = [r for axis in summary.axes for r in axis.unstable]
     worst = math.inf if unstable else summary.worst_ppm
+    rate_model = (
+        f"Eq. 5-9 closed form of the linearized Diagram, worst over {len(rates)} rates x 3 axes"
+        + (" (tuned loop)" if rate_design is not design else " (design's loop)")
+        + (
+            f"; the loop is unstable (stick-slip) at {len(unstable)} points up to {max(unstable) / units.DEG:.3g} deg/s"
+            if unstable
+            else ""
+        )
+    )
+    rings = design.signal_transmission.type.replace("_", " ")
+    bearing_name = f"{design.bearing.type} bearing"
+    return _lines(
+        ref,
+        [
+            (
+                "pointing accuracy",
+                "pointing_accuracy_arcsec",
+                pointing / A,
+                "arcsec",
+                "<=",
+                f"Eq. 1-4 certified worst case: {design.sensor.type} residual, {bearing_name} wobble and orthogonality",
+            ),
+            ("rate stability over 1 deg, all axes", "rate_stability_ppm", worst, "ppm", "<=", rate_model),
+            (
+                "rate range (upper end)",
+                ("rate_range_dps", 1),
+                min(design.rate_test.rate_max, ring.max_rate) / units.DEG,
+                "deg/s",
+                ">=",
+                f"sweep upper end and the {rings}' speed limit",
+            ),
+            (
+                "rate range (lower end)",
+                ("rate_range_dps", 0),
+                design.rate_test.rate_min / units.DEG,
+                "deg/s",
+                "<=",
+                "sweep lower end (the rate line above covers it)",
+            ),
+        ],
+    )
 
-    own = analyzer if rate_design is design else RateAnalyzer(design)
-    model = own.table.model
+
+def _gimbal_lines(design: Design, ref: dict) -> list[ComplianceLine]:
+    """Gimbal system: deflection (Table 5's finite-element input), wobble, orthogonality."""
+    bearing = getattr(design.bearing, design.bearing.type)
+    name = f"{design.bearing.type} bearing"
+    material = design.structure.gimbal_material
+    return _lines(
+        ref,
+        [
+            (
+                "gimbal deflection",
+                "gimbal_deflection_arcsec",
+                design.material.gravity_unbalance_rotation / A,
+                "arcsec",
+                "<=",
+                f"Table 5 finite-element input ({material}, 1 in-lb unbalance)",
+            ),
+            ("axis wobble", "axis_wobble_arcsec", max(bearing.wobble) / A, "arcsec", "<=", f"{name} (Table 6)"),
+            (
+                "axes orthogonality",
+                "axes_orthogonality_arcsec",
+                max(bearing.orthogonality) / A,
+                "arcsec",
+                "<=",
+                f"{name} (Table 6)",
+            ),
+        ],
+    )
+
+
+def _encoder_lines(design: Design, sensor_peak: float, ref: dict) -> list[ComplianceLine]:
+    """Encoding system: position accuracy (the sensor's residual), noise, resolution."""
+    noise, resolution = sensor_noise_and_resolution(design)
+    kind = design.sensor.type
+    return _lines(
+        ref,
+        [
+            (
+                "encoder position accuracy",
+                "encoder_accuracy_arcsec",
+                sensor_peak / A,
+                "arcsec",
+                "<=",
+                f"{kind} model, peak over 2^18 angles (Eq. 10)",
+            ),
+            (
+                "encoder broadband noise",
+                "encoder_noise_arcsec_rms",
+                noise / A,
+                "arcsec rms",
+                "<=",
+                f"{kind} noise (drive and thermal, or heads averaged)",
+            ),
+            ("encoder resolution", "encoder_resolution_arcsec", resolution / A, "arcsec", "<=", f"{kind} output word"),
+        ],
+    )
+
+
+def _actuator_lines(design: Design, own: RateAnalyzer, analyzer: RateAnalyzer, ref: dict) -> list[ComplianceLine]:
+    """Actuator system: the peak torque the loop needs, the ripple on the largest steady
+    command, the drive's broadband noise."""
     try:
         needed = max(peak_torque(own.linearizer, own, axis, design.tuning.max_acceleration[axis]) for axis in range(3))
     except MarginalModeError:  # the linear loop has no steady low rate to accelerate from
         needed = math.inf
     # The drive's ripple is a fraction of the command; the largest steady command in a rate test
     # holds the whole gravity unbalance (feedforward included) and the joint drag.
+    model = own.table.model
     steady = max(
         analyzer.unbalance_amplitude(i) + abs(steady_joint_friction(model.axes[i], design.rate_test.rate_max))
         for i in range(3)
     )
     motor = getattr(design.motor.types, design.motor.type)
     ripple = motor.ripple * steady + motor.cogging * steady
-
-    bearing_name = f"{design.bearing.type} bearing"
-    s = design.structure
-    lines = [
-        ComplianceLine(
-            "pointing accuracy",
-            ref["pointing_accuracy_arcsec"],
-            pointing / A,
-            "arcsec",
-            "<=",
-            f"Eq. 1-4 certified worst case: {design.sensor.type} residual, {bearing_name} wobble and orthogonality",
-        ),
-        ComplianceLine(
-            "rate stability over 1 deg, all axes",
-            ref["rate_stability_ppm"],
-            worst,
-            "ppm",
-            "<=",
-            f"Eq. 5-9 closed form of the linearized Diagram, worst over {len(rates)} rates x 3 axes"
-            + (" (tuned loop)" if rate_design is not design else " (design's loop)")
-            + (
-                f"; the loop is unstable (stick-slip) at {len(unstable)} points up to"
-                f" {max(unstable) / units.DEG:.3g} deg/s"
-                if unstable
-                else ""
+    return _lines(
+        ref,
+        [
+            (
+                "actuator peak torque",
+                "actuator_peak_torque_ftlb",
+                needed / units.FT_LB,
+                "ft-lb",
+                "<=",
+                "torque needed at tuning.max_acceleration on the linearized loop plus the holding torque",
             ),
-        ),
-        ComplianceLine(
-            "rate range (upper end)",
-            ref["rate_range_dps"][1],
-            min(design.rate_test.rate_max, ring.max_rate) / units.DEG,
-            "deg/s",
-            ">=",
-            f"sweep upper end and the {design.signal_transmission.type.replace('_', ' ')}' speed limit",
-        ),
-        ComplianceLine(
-            "rate range (lower end)",
-            ref["rate_range_dps"][0],
-            design.rate_test.rate_min / units.DEG,
-            "deg/s",
-            "<=",
-            "sweep lower end (the rate line above covers it)",
-        ),
-        ComplianceLine(
-            "gimbal deflection",
-            ref["gimbal_deflection_arcsec"],
-            material.gravity_unbalance_rotation / A,
-            "arcsec",
-            "<=",
-            f"Table 5 finite-element input ({s.gimbal_material}, 1 in-lb unbalance)",
-        ),
-        ComplianceLine(
-            "axis wobble",
-            ref["axis_wobble_arcsec"],
-            max(bearing.wobble) / A,
-            "arcsec",
-            "<=",
-            f"{bearing_name} (Table 6)",
-        ),
-        ComplianceLine(
-            "axes orthogonality",
-            ref["axes_orthogonality_arcsec"],
-            max(bearing.orthogonality) / A,
-            "arcsec",
-            "<=",
-            f"{bearing_name} (Table 6)",
-        ),
-        ComplianceLine(
-            "encoder position accuracy",
-            ref["encoder_accuracy_arcsec"],
-            sensor_peak / A,
-            "arcsec",
-            "<=",
-            f"{design.sensor.type} model, peak over 2^18 angles (Eq. 10)",
-        ),
-        ComplianceLine(
-            "encoder broadband noise",
-            ref["encoder_noise_arcsec_rms"],
-            noise / A,
-            "arcsec rms",
-            "<=",
-            f"{design.sensor.type} noise (drive and thermal, or heads averaged)",
-        ),
-        ComplianceLine(
-            "encoder resolution",
-            ref["encoder_resolution_arcsec"],
-            resolution / A,
-            "arcsec",
-            "<=",
-            f"{design.sensor.type} output word",
-        ),
-        ComplianceLine(
-            "actuator peak torque",
-            ref["actuator_peak_torque_ftlb"],
-            needed / units.FT_LB,
-            "ft-lb",
-            "<=",
-            "torque needed at tuning.max_acceleration on the linearized loop plus the holding torque",
-        ),
-        ComplianceLine(
-            "actuator torque ripple",
-            ref["actuator_ripple_ftlb"],
-            ripple / units.FT_LB,
-            "ft-lb peak",
-            "<=",
-            f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command",
-        ),
-        ComplianceLine(
-            "actuator broadband noise",
-            ref["actuator_noise_ftlb_rms"],
-            design.motor.noise / units.FT_LB,
-            "ft-lb rms",
-            "<=",
-            "drive electronics (motor section)",
-        ),
-        ComplianceLine(
-            "position mode resolution",
-            ref["position_resolution_deg"],
-            design.servo.position_resolution / units.DEG,
-            "deg",
-            "<=",
-            "command quantizer (servo section)",
-        ),
-        ComplianceLine(
-            "position mode command noise",
-            ref["position_command_noise_arcsec_rms"],
-            design.rate_budget.phi1 / A,
-            "arcsec rms",
-            "<=",
-            "command noise phi1 (Table 4)",
-        ),
-        ComplianceLine(
-            "rate mode resolution",
-            ref["rate_resolution_dps"],
-            design.servo.rate_resolution / units.DEG,
-            "deg/s",
-            "<=",
-            "command quantizer (servo section)",
-        ),
-        ComplianceLine(
-            "rate mode command noise",
-            ref["rate_command_noise_dps_rms"],
-            rate_command_lsb(design) / math.sqrt(12.0) / units.DEG,
-            "deg/s rms",
-            "<=",
-            f"quantization of the {design.servo.rate_command_bits}-bit rate register (LSB/sqrt 12)",
-        ),
-        ComplianceLine(
-            "test package mass",
-            ref["test_package_mass_lb"],
-            s.test_package_mass / units.LB,
-            "lb",
-            ">=",
-            "structure section (the SDF's package)",
-        ),
-        ComplianceLine(
-            "test package cube",
-            ref["test_package_cube_in"],
-            min(s.test_package_cube, s.inner_hole) / units.INCH,
-            "in",
-            ">=",
-            "package cube and the inner gimbal's square hole",
-        ),
-        ComplianceLine(
-            "electrical lines",
-            ref["electrical_lines"],
-            float(design.signal_transmission.lines),
-            "lines",
-            ">=",
-            "signal transmission section",
-        ),
-    ]
-    return lines
+            (
+                "actuator torque ripple",
+                "actuator_ripple_ftlb",
+                ripple / units.FT_LB,
+                "ft-lb peak",
+                "<=",
+                f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command",
+            ),
+            (
+                "actuator broadband noise",
+                "actuator_noise_ftlb_rms",
+                design.motor.noise / units.FT_LB,
+                "ft-lb rms",
+                "<=",
+                "drive electronics (motor section)",
+            ),
+        ],
+    )
+
+
+def _control_lines(design: Design, ref: dict) -> list[ComplianceLine]:
+    """Control system: position and rate mode resolution and command noise."""
+    servo = design.servo
+    quantizer = "command quantizer (servo section)"
+    register = f"quantization of the {servo.rate_command_bits}-bit rate register (LSB/sqrt 12)"
+    return _lines(
+        ref,
+        [
+            (
+                "position mode resolution",
+                "position_resolution_deg",
+                servo.position_resolution / units.DEG,
+                "deg",
+                "<=",
+                quantizer,
+            ),
+            (
+                "position mode command noise",
+                "position_command_noise_arcsec_rms",
+                design.rate_budget.phi1 / A,
+                "arcsec rms",
+                "<=",
+                "command noise phi1 (Table 4)",
+            ),
+            (
+                "rate mode resolution",
+                "rate_resolution_dps",
+                servo.rate_resolution / units.DEG,
+                "deg/s",
+                "<=",
+                quantizer,
+            ),
+            (
+                "rate mode command noise",
+                "rate_command_noise_dps_rms",
+                rate_command_lsb(design) / math.sqrt(12.0) / units.DEG,
+                "deg/s rms",
+                "<=",
+                register,
+            ),
+        ],
+    )
+
+
+def _package_lines(design: Design, ref: dict) -> list[ComplianceLine]:
+    """Test package: mass, cube (and the inner gimbal's hole), electrical lines."""
+    s = design.structure
+    return _lines(
+        ref,
+        [
+            (
+                "test package mass",
+                "test_package_mass_lb",
+                s.test_package_mass / units.LB,
+                "lb",
+                ">=",
+                "structure section (the SDF's package)",
+            ),
+            (
+                "test package cube",
+                "test_package_cube_in",
+                min(s.test_package_cube, s.inner_hole) / units.INCH,
+                "in",
+                ">=",
+                "package cube and the inner gimbal's square hole",
+            ),
+            (
+                "electrical lines",
+                "electrical_lines",
+                float(design.signal_transmission.lines),
+                "lines",
+                ">=",
+                "signal transmission section",
+            ),
+        ],
+    )
 
 
 def compliance_table(lines: list[ComplianceLine], design: Design) -> Table:

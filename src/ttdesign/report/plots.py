@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import io
+
 import matplotlib
+
+from ttdesign.design import units
 
 matplotlib.use("Agg")
 
@@ -58,9 +62,6 @@ def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
 
 def simulation_csv(result) -> str:
     """CSV of the logged signals in edge units (deg, arcsec, deg/s, N m)."""
-    import io
-
-    from ttdesign.design import units
 
     out = io.StringIO()
     names = ["time_s"]
@@ -83,7 +84,6 @@ def simulation_csv(result) -> str:
 
 def simulation(result) -> Figure:
     """Rate error (ppm of the command), position error (arcsec) and torque of each axis."""
-    from ttdesign.design import units
 
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), dpi=110, sharex=True)
     names = ("outer", "middle", "inner")

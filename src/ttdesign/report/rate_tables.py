@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, simulate_point, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
@@ -43,7 +44,6 @@ def stable_sweep(
     """Like :func:`sweep_results`, but an operating point where the linearized loop is unstable
     (e.g. slip rings' falling friction at low rates: stick-slip) is skipped and returned as
     ``(axis, rate)`` in the second list."""
-    from ttdesign.analysis.linearize import MarginalModeError
 
     analyzer = analyzer or RateAnalyzer(design)
     results, unstable = [], []
@@ -58,7 +58,6 @@ def stable_sweep(
 
 def unstable_note(unstable: list[tuple[int, float]]) -> str:
     """One sentence naming where the linearized loop is unstable."""
-    from ttdesign.models.diagram import AXIS_NAMES
 
     parts = []
     for axis, name in enumerate(AXIS_NAMES):

@@ -20,9 +20,11 @@ from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolut
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, eq6_average_ppm
 from ttdesign.design import Design, units, with_overrides
-from ttdesign.models.diagram import axis_inertias, supported_masses
+from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
+from ttdesign.models.params import axis_inertias, magnetic_bearing_params, supported_masses
 from ttdesign.models.structure import mass_properties
+from ttdesign.models.systems.bearing import dynamic_stiffness
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -71,9 +73,7 @@ def bearing_trade(design: Design) -> Table:
             stiffness = section.stiffness
             friction = f"viscous {section.viscous / (units.IN_LB):.3g} in-lb/(rad/s)"
         else:
-            from ttdesign.models.systems.bearing import MagneticBearingParams, dynamic_stiffness
-
-            params = MagneticBearingParams.from_design(design, 2, masses[2], np.random.default_rng(0))
+            params = magnetic_bearing_params(design, 2, masses[2], np.random.default_rng(0))
             stiffness = float(np.abs(dynamic_stiffness(np.array([10.0]), params))[0])
             friction = f"hysteresis {_inlb3(section.running_torque)} in-lb, rate independent"
         sag = masses[2] * 9.80665 / stiffness
@@ -355,7 +355,6 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
     """Tables 1 and 2: present-day tables (design files) through the same models, next to the
     recommended ``design``: pointing (Table 1's root sum square and the certified worst case)
     and rate (jitter and 1-deg rate stability at the lowest rate)."""
-    from ttdesign.design.paper import reference
 
     ref = reference()
     rows = []

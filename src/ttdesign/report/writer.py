@@ -381,7 +381,8 @@ def write_report(
     from ttdesign import __version__
     from ttdesign.analysis.parallel import iter_tasks
     from ttdesign.analysis.simulate import rate_commands
-    from ttdesign.models.diagram import build_table_diagram, table_model
+    from ttdesign.models.diagram import build_table_diagram
+    from ttdesign.models.params import table_model
     from ttdesign.report import sections
 
     start = time.perf_counter()

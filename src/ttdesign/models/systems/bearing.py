@@ -27,7 +27,6 @@ import scipy.linalg
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.design import Design
 from ttdesign.models.systems._scalar import SCALARS, value_of
 
 __all__ = [
@@ -42,16 +41,10 @@ __all__ = [
     "MagneticBearing_",
     "AirBearing",
     "AirBearing_",
-    "make_bearing",
 ]
 
 #: Layout of the magnetic bearing's discrete state.
 ANCHOR, DRAG, X, XDOT, X_INTEGRAL = range(5)
-
-
-def _check_axis(axis: int) -> None:
-    if axis not in (0, 1, 2):
-        raise ValueError(f"axis must be 0 (outer), 1 (middle) or 2 (inner), got {axis!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,29 +67,6 @@ class MagneticBearingParams:
     runout: float
     span: float
     runout_phase: float
-
-    @classmethod
-    def from_design(
-        cls, design: Design, axis: int, rotor_mass: float, rng: np.random.Generator
-    ) -> MagneticBearingParams:
-        """Axis 0 (outer), 1 (middle) or 2 (inner) of ``design.bearing.magnetic``; ``rotor_mass``
-        (kg) is what the suspension carries; the runout phase is uniform on [0, 2 pi)."""
-        _check_axis(axis)
-        if not rotor_mass > 0.0:
-            raise ValueError(f"rotor_mass must be positive (kg), got {rotor_mass!r}")
-        mb = design.bearing.magnetic
-        return cls(
-            period=design.simulation.servo_period,
-            running_torque=mb.running_torque[axis],
-            linear_range=2.0 * mb.airgap / mb.journal_radius[axis],
-            rotor_mass=float(rotor_mass),
-            natural_frequency=2.0 * math.pi * mb.natural_frequency,
-            damping_ratio=mb.damping_ratio,
-            integral_corner=2.0 * math.pi * mb.integral_corner,
-            runout=mb.runout,
-            span=mb.bearing_span[axis],
-            runout_phase=float(rng.uniform(0.0, 2.0 * math.pi)),
-        )
 
     @property
     def hysteresis_slope(self) -> float:
@@ -288,13 +258,6 @@ class AirBearingParams:
     wobble: float
     stiffness: float
 
-    @classmethod
-    def from_design(cls, design: Design, axis: int) -> AirBearingParams:
-        """Axis 0 (outer), 1 (middle) or 2 (inner) of ``design.bearing.air``."""
-        _check_axis(axis)
-        ab = design.bearing.air
-        return cls(design.simulation.servo_period, ab.viscous, ab.wobble[axis], ab.stiffness)
-
 
 @TemplateSystem.define("AirBearing_", T_list=SCALARS)
 def AirBearing_(T):
@@ -329,11 +292,3 @@ def AirBearing_(T):
 
 
 AirBearing = AirBearing_[None]
-
-
-def make_bearing(design: Design, axis: int, rotor_mass: float, rng: np.random.Generator):
-    """The bearing ``design.bearing.type`` selects for ``axis`` (0 outer, 1 middle, 2 inner);
-    ``rotor_mass`` (kg) and ``rng`` are used by the magnetic bearing only."""
-    if design.bearing.type == "magnetic":
-        return MagneticBearing(MagneticBearingParams.from_design(design, axis, rotor_mass, rng))
-    return AirBearing(AirBearingParams.from_design(design, axis))

@@ -26,8 +26,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.design import Design
 from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
+from ttdesign.models.systems.disturbance import Disturbance
 
 __all__ = [
     "OpticalEncoderParams",
@@ -61,27 +61,33 @@ class OpticalEncoderParams:
         if not len(self.orders) == len(self.sin_coefficients) == len(self.cos_coefficients):
             raise ValueError("orders, sin_coefficients and cos_coefficients must have one length")
 
+    def disturbances(self) -> list[Disturbance]:
+        """The averaged heads' broadband noise (``phi3``) and every harmonic the averaging
+        leaves (``k<order>``), all added to the measured angle (``sensor_noise``)."""
+        out = [
+            Disturbance(
+                "phi3", "broadband", "sensor_noise", rms=self.noise_rms, description="broadband sensor noise N3 (Eq. 9)"
+            )
+        ]
+        orders, a, b = residual_coefficients(self)
+        for order, x, y in zip(orders, a, b, strict=True):
+            if x != 0.0 or y != 0.0:
+                out.append(
+                    Disturbance(
+                        f"k{int(order)}",
+                        "harmonic",
+                        "sensor_noise",
+                        order=float(order),
+                        phasor=complex(y, -x),
+                        description=f"sensor harmonic, {float(order):g} cycles/rev (Eq. 9/10)",
+                    )
+                )
+        return out
+
     @property
     def resolution(self) -> float:
         """One count, ``2 pi / 2**bits`` (rad)."""
         return 2.0 * math.pi / 2**self.bits
-
-    @classmethod
-    def from_design(cls, design: Design, rng: np.random.Generator) -> OpticalEncoderParams:
-        """Track harmonics k = 1..``systematic_harmonics`` with amplitude proportional to
-        ``k**-harmonic_decay``, scaled so the amplitudes sum to ``systematic_error`` (the peak
-        bound, rad), each with a random phase uniform on [0, 2 pi) drawn from ``rng``."""
-        s = design.sensor.optical_encoder
-        k = np.arange(1, s.systematic_harmonics + 1, dtype=float)
-        shape = k**-s.harmonic_decay
-        amplitude = s.systematic_error * shape / shape.sum()
-        phase = rng.uniform(0.0, 2.0 * math.pi, k.size)
-        # amplitude sin(k theta + phase) = a sin(k theta) + b cos(k theta)
-        a = amplitude * np.cos(phase)
-        b = amplitude * np.sin(phase)
-        orders = tuple(range(1, s.systematic_harmonics + 1))
-        noise = s.head_noise / math.sqrt(s.heads)
-        return cls(s.bits, s.heads, orders, tuple(a.tolist()), tuple(b.tolist()), noise)
 
 
 def _is_double(theta) -> bool:

@@ -163,14 +163,10 @@ class AxisEstimator(Diagram):
             np.column_stack([np.zeros(3), pick @ b, -(pick @ b)]),
         )
 
-    @classmethod
-    def update_coefficients(cls, estimator: Diagram, params: EstimatorParams) -> None:
-        """Set the gains of a built ``estimator`` (this class, or its scalar-converted copy) to
-        ``params`` in place (same kind, period and inertia)."""
-        a, b, c, d = cls.coefficients(params)
-        estimator.GetSubsystemByName("Kalman filter").UpdateCoefficients(
-            A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0])
-        )
+    def coefficient_targets(self, params: EstimatorParams) -> list[tuple[LinearSystem, tuple]]:
+        """The filter's ``LinearSystem`` with its ``(A, B, C, D)`` for ``params`` (same kind,
+        period and inertia): what retuning a built Diagram replaces."""
+        return [(self._filter, self.coefficients(params))]
 
     def set_estimate(self, context, estimate, model_torque: float = 0.0) -> None:
         """Make the estimate for the next tick ``estimate`` (angle, rate[, disturbance]) when

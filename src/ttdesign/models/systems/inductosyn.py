@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.design import Design, RateBudget
 from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
+from ttdesign.models.systems.disturbance import Disturbance
 
 __all__ = [
     "N_COEFFICIENTS",
@@ -79,17 +80,29 @@ def coefficients_from_amplitudes(low: np.ndarray, speed: np.ndarray, phases: np.
     return c
 
 
-def eq9_coefficients(budget: RateBudget, psi2: float, psi3: float) -> np.ndarray:
-    """Eq. 9's sensor harmonics as Eq. 10 coefficients (n = 360): A0 at 2, A1 at 1 and A2 at 16
-    cycles/rev, C1, C2, C3 at n, 2n and 4n; A0 and the C's share phase psi2, A1 and A2 psi3."""
+def eq9_coefficients(amplitudes: Mapping[str, float], psi2: float, psi3: float) -> np.ndarray:
+    """Eq. 9's sensor harmonics as Eq. 10 coefficients (n = 360): ``amplitudes`` (rad peak) by
+    the paper's names, A0 at 2, A1 at 1 and A2 at 16 cycles/rev, C1, C2, C3 at n, 2n and 4n;
+    A0 and the C's share phase psi2, A1 and A2 psi3 (rad)."""
+    a = amplitudes
     low = np.zeros(N_LOW)
     speed = np.zeros(N_SPEED)
     phases = np.zeros(N_LOW + N_SPEED)
-    low[1], low[0], low[15] = budget.A0, budget.A1, budget.A2
+    low[1], low[0], low[15] = a["A0"], a["A1"], a["A2"]
     phases[1], phases[0], phases[15] = psi2, psi3, psi3
-    speed[0], speed[1], speed[3] = budget.C1, budget.C2, budget.C3
+    speed[0], speed[1], speed[3] = a["C1"], a["C2"], a["C3"]
     phases[N_LOW:] = psi2
     return coefficients_from_amplitudes(low, speed, phases)
+
+
+#: Eq. 9's names of the low harmonics (cycles/rev -> symbol).
+_BUDGET_NAMES = {1: "A1", 2: "A0", 16: "A2"}
+NOISE_TEXT = "broadband sensor noise N3 (Eq. 9)"
+
+
+def _harmonic(name: str, phasor: complex, order: float) -> Disturbance:
+    text = f"sensor harmonic, {order:g} cycles/rev (Eq. 9/10)"
+    return Disturbance(name, "harmonic", "sensor_noise", order=order, phasor=phasor, description=text)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,28 +116,19 @@ class InductosynParams:
     noise_rms: float
     resolution: float
 
-    @classmethod
-    def from_design(cls, design: Design, rng: np.random.Generator) -> InductosynParams:
-        """Components view: raw Eq. 10 error with random phases; if calibrated, a calibration
-        equal to it up to the coefficients' long-term drift (random, of the stated peak size)."""
-        s = design.sensor.inductosyn
-        phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
-        raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
-        calibration = None
-        if s.calibrated:
-            drift_phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
-            amps = np.where(np.r_[s.low_harmonics, s.speed_harmonics] > 0, s.long_term_stability, 0.0)
-            drift = coefficients_from_amplitudes(amps[:N_LOW], amps[N_LOW:], drift_phase)
-            calibration = tuple(raw - drift)
-        noise = math.hypot(s.drive_noise, s.thermal_noise)
-        return cls(s.speed, tuple(raw), calibration, noise, s.resolution)
-
-    @classmethod
-    def from_budget(cls, design: Design, psi2: float, psi3: float) -> InductosynParams:
-        """Budget view (Table 4): the residual harmonics of Eq. 9, broadband noise phi3; the
-        quantization is part of phi3, so no separate quantizer."""
-        c = eq9_coefficients(design.rate_budget, psi2, psi3)
-        return cls(design.sensor.inductosyn.speed, tuple(c), None, design.rate_budget.phi3, 0.0)
+    def disturbances(self) -> list[Disturbance]:
+        """The broadband noise N3 (``phi3``, Eq. 9) and every residual Eq. 10 harmonic, each
+        named by Eq. 9's symbol where it has one (A1, A0, A2 at 1, 2, 16 cycles/rev; C1, C2, C3
+        at n, 2n, 4n) or ``k<order>``; all added to the measured angle (``sensor_noise``)."""
+        out = [Disturbance("phi3", "broadband", "sensor_noise", rms=self.noise_rms, description=NOISE_TEXT)]
+        c = self.residual()
+        speed_names = {self.speed: "C1", 2 * self.speed: "C2", 4 * self.speed: "C3"}
+        for order, a, b in zip(_orders(self.speed), c[_SIN], c[_COS], strict=True):
+            if a != 0.0 or b != 0.0:
+                name = _BUDGET_NAMES.get(int(order)) or speed_names.get(int(order)) or f"k{int(order)}"
+                # a sin + b cos = Re((b - j a) exp(j order angle))
+                out.append(_harmonic(name, complex(b, -a), float(order)))
+        return out
 
     def residual(self) -> np.ndarray:
         """The Eq. 10 coefficients of the error left after calibration (rad)."""

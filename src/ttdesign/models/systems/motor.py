@@ -23,11 +23,10 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.design import Design, MotorTypes
 from ttdesign.models.systems._scalar import SCALARS, is_autodiff, value_of
+from ttdesign.models.systems.disturbance import Disturbance, sine_phasor
 
 __all__ = [
-    "MOTOR_TYPE_NAMES",
     "MotorDriveParams",
     "absolute_value_circuit",
     "square_root_linearizer",
@@ -38,9 +37,6 @@ __all__ = [
     "InductionMotorDrive",
     "InductionMotorDrive_",
 ]
-
-#: The four motors and drives of Table 8, as the design file names them.
-MOTOR_TYPE_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(MotorTypes))
 
 
 def absolute_value_circuit(u: Any) -> tuple[Any, float]:
@@ -145,56 +141,41 @@ class MotorDriveParams:
         if not self.time_constant >= 0.0:
             raise ValueError(f"time_constant must be >= 0 s, got {self.time_constant!r}")
 
+    def disturbances(self, torque: float) -> list[Disturbance]:
+        """What the drive adds to the axis torque (``torque_noise``) while it holds a steady
+        ``torque`` (N m): the broadband noise N2 (``phi2``, Eq. 8), the ripple ``B`` at
+        ``ripple_cycles`` (the absolute B plus the Table 8 fraction of the command) and the
+        cogging at ``cogging_cycles`` (a fraction of the command)."""
+        out = [
+            Disturbance(
+                "phi2", "broadband", "torque_noise", rms=self.noise_rms, description="broadband torque noise N2 (Eq. 8)"
+            )
+        ]
+        magnitude = abs(torque)
+        ripple = self.ripple_peak + self.ripple_fraction * magnitude
+        if ripple > 0:
+            text = f"torque ripple, {self.ripple_cycles} cycles/rev (Eq. 8)"
+            phasor = sine_phasor(ripple, self.ripple_phase)
+            out.append(
+                Disturbance("B", "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text)
+            )
+        cogging = self.cogging_fraction * magnitude
+        if cogging > 0:
+            text = f"cogging, {self.cogging_cycles} cycles/rev"
+            phasor = sine_phasor(cogging, self.cogging_phase)
+            out.append(
+                Disturbance(
+                    "cogging", "harmonic", "torque_noise", order=self.cogging_cycles, phasor=phasor, description=text
+                )
+            )
+        return out
+
     @property
     def lag_factor(self) -> float:
         """Discrete pole ``a = exp(-period / tau)`` of the electrical lag (0 when tau = 0)."""
         if self.time_constant == 0.0:
             return 0.0
         return math.exp(-self.period / self.time_constant)
-
-    @classmethod
-    def from_design(cls, design: Design, rng: np.random.Generator) -> MotorDriveParams:
-        """Components view: Table 8 ripple and cogging of ``design.motor.type`` as fractions of
-        the command with random phases (uniform on [0, 2 pi)), no absolute ripple, the drive
-        electronics' broadband noise ``design.motor.noise``."""
-        m = design.motor
-        kind = getattr(m.types, m.type)
-        ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
-        return cls(
-            period=design.simulation.servo_period,
-            peak_torque=m.peak_torque,
-            time_constant=m.electrical_time_constant,
-            ripple_cycles=m.ripple_cycles_per_rev,
-            ripple_peak=0.0,
-            ripple_fraction=kind.ripple,
-            ripple_phase=float(ripple_phase),
-            cogging_cycles=m.cogging_cycles_per_rev,
-            cogging_fraction=kind.cogging,
-            cogging_phase=float(cogging_phase),
-            gain_error=m.linearizer_gain_error,
-            noise_rms=m.noise,
-        )
-
-    @classmethod
-    def from_budget(cls, design: Design, psi1: float) -> MotorDriveParams:
-        """Budget view (Table 4, Eq. 8): ripple ``B sin(m theta + psi1)`` independent of the
-        command, no Table 8 fractions or cogging, broadband noise phi2. The drive's own transfer
-        (peak torque, lag, linearizer gain error) stays that of ``design.motor``."""
-        m, budget = design.motor, design.rate_budget
-        return cls(
-            period=design.simulation.servo_period,
-            peak_torque=m.peak_torque,
-            time_constant=m.electrical_time_constant,
-            ripple_cycles=m.ripple_cycles_per_rev,
-            ripple_peak=budget.B,
-            ripple_fraction=0.0,
-            ripple_phase=float(psi1),
-            cogging_cycles=m.cogging_cycles_per_rev,
-            cogging_fraction=0.0,
-            cogging_phase=0.0,
-            gain_error=m.linearizer_gain_error,
-            noise_rms=budget.phi2,
-        )
 
 
 @TemplateSystem.define("InductionMotorDrive_", T_list=SCALARS)

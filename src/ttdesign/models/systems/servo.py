@@ -15,7 +15,6 @@ position loop type 2 (a ramp is followed without steady error) and rejects const
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -27,8 +26,7 @@ from pydrake.systems.primitives import (
     Multiplexer,
 )
 
-from ttdesign.design import Design
-from ttdesign.models.systems._scalar import quantize
+from ttdesign.models.systems.disturbance import Disturbance
 
 __all__ = [
     "ServoParams",
@@ -36,7 +34,7 @@ __all__ = [
     "closed_loop_polynomial",
     "AxisServo",
     "CommandGenerator",
-    "rate_command_lsb",
+    "command_disturbances",
 ]
 
 
@@ -54,20 +52,6 @@ class ServoParams:
     integral_gain: float
     peak_torque: float
     integral_compensates: bool = True
-
-    @classmethod
-    def from_design(cls, design: Design, axis: int, inertia: float) -> ServoParams:
-        s = design.servo
-        two_pi = 2 * math.pi
-        return cls(
-            design.simulation.servo_period,
-            inertia,
-            two_pi * s.position_bandwidth[axis],
-            two_pi * s.rate_bandwidth[axis],
-            two_pi * s.integral_corner[axis],
-            design.motor.peak_torque,
-            design.estimator.kind == "two_state",
-        )
 
     def gains(self) -> np.ndarray:
         """``[w_p, w_r, w_i, J]``, the servo's numeric parameter."""
@@ -146,33 +130,20 @@ class AxisServo(Diagram):
         hold = (np.zeros((1, 1)), hold_b, np.eye(1), np.zeros((1, 1 + len(cls.INPUTS))))
         return loop, hold
 
-    @classmethod
-    def update_coefficients(cls, servo: Diagram, params: ServoParams) -> None:
-        """Set the gains of a built servo ``servo`` (this class, or its scalar-converted copy)
-        to ``params`` in place (same period and sizes)."""
-        loop, hold = cls.coefficients(params)
-        for name, (a, b, c, d) in (("G_p, G_R", loop), ("compensation, last period", hold)):
-            servo.GetSubsystemByName(name).UpdateCoefficients(
-                A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0])
-            )
+    def coefficient_targets(self, params: ServoParams) -> list[tuple[LinearSystem, tuple]]:
+        """The servo's two ``LinearSystem`` primitives with their ``(A, B, C, D)`` for
+        ``params`` (same period and sizes): what retuning a built Diagram replaces."""
+        loop, hold = self.coefficients(params)
+        return [(self._loop, loop), (self._hold, hold)]
 
-    def set_integral(self, context, value: float, compensation: float | None = None) -> None:
-        """Set the rate-error integral (rad) and the last compensation (N m; default: the
-        integral's torque, or zero when the integral is not compensation) in the root
-        ``context``."""
-        p = self.params
-        if compensation is None:
-            compensation = p.inertia * p.rate_gain * p.integral_gain * value if p.integral_compensates else 0.0
+    def set_integral(self, context, value: float, compensation: float) -> None:
+        """Set the rate-error integral (rad) and the last period's compensation torque (N m)
+        in the root ``context``."""
         self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
         self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
 
     def integral(self, context) -> float:
         return float(self._loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))
-
-
-def rate_command_lsb(design: Design) -> float:
-    """One count of the rate command register (rad/s): full scale +-rate_max over the word."""
-    return 2.0 * design.rate_test.rate_max / 2.0**design.servo.rate_command_bits
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,20 +157,13 @@ class CommandParams:
     start: float
     rate: float
 
-    @classmethod
-    def rate_mode(cls, design: Design, rate: float, start: float = 0.0) -> CommandParams:
-        rate = quantize(rate, design.servo.rate_resolution)
-        rate = quantize(rate, rate_command_lsb(design))
-        return cls(design.simulation.servo_period, "rate", start, float(rate))
 
-    @classmethod
-    def position_mode(cls, design: Design, angle: float) -> CommandParams:
-        return cls(
-            design.simulation.servo_period,
-            "position",
-            float(quantize(angle, design.servo.position_resolution)),
-            0.0,
-        )
+def command_disturbances(noise_rms: float) -> list[Disturbance]:
+    """What the command generator adds to the commanded angle (``command_noise``): the
+    broadband command noise delta_c (``phi1``, Eq. 7) of rms ``noise_rms`` (rad)."""
+    return [
+        Disturbance("phi1", "broadband", "command_noise", rms=noise_rms, description="broadband command noise (Eq. 7)")
+    ]
 
 
 class CommandGenerator(Diagram):

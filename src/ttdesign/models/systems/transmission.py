@@ -28,22 +28,18 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.design import Design
 from ttdesign.models.systems._scalar import SCALARS, value_of
 
 __all__ = [
     "RING_KINDS",
     "RingFrictionParams",
     "steady_friction",
-    "check_rate",
     "SignalTransmission",
     "SignalTransmission_",
 ]
 
 #: The ring technologies a design file may select (``signal_transmission.type``).
 RING_KINDS = ("roll_rings", "slip_rings")
-
-_RPM = 2.0 * math.pi / 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,33 +76,6 @@ class RingFrictionParams:
         if self.stiffness == 0.0 and (self.starting_torque > 0.0 or self.running_torque > 0.0):
             raise ValueError(f"{self.name}: friction torque needs a positive stiffness (starting torque)")
 
-    @classmethod
-    def from_design(cls, design: Design, kind: str | None = None, inertia: float | None = None) -> RingFrictionParams:
-        """The rings of ``kind`` ("roll_rings" or "slip_rings"; default the design's
-        ``signal_transmission.type``) for the design's number of lines, at the servo period.
-
-        With the axis ``inertia`` (kg m^2) the micro-damping is ``sigma1 = 2 zeta sqrt(sigma0 J)``
-        for ``signal_transmission.bristle_damping_ratio`` zeta; without it, none."""
-        section = design.signal_transmission
-        kind = section.type if kind is None else kind
-        if kind not in RING_KINDS:
-            raise ValueError(f"unknown ring type {kind!r} (use one of: {', '.join(RING_KINDS)})")
-        ring = getattr(section, kind)
-        scale = section.lines / 100.0
-        starting = ring.starting_torque * scale
-        stiffness = starting / ring.presliding_displacement
-        damping = 0.0 if inertia is None else 2.0 * section.bristle_damping_ratio * math.sqrt(stiffness * inertia)
-        return cls(
-            period=design.simulation.servo_period,
-            starting_torque=starting,
-            running_torque=ring.running_torque * scale,
-            stribeck_velocity=ring.stribeck_velocity,
-            stiffness=stiffness,
-            max_rate=ring.max_rate,
-            name=kind,
-            damping=damping,
-        )
-
     @property
     def label(self) -> str:
         """The ring type in words ("slip rings", "roll rings")."""
@@ -132,16 +101,6 @@ def steady_friction(rate: Any, params: RingFrictionParams) -> Any:
     if v == 0.0:
         return 0.0 * rate
     return _magnitude(rate, params) * (-1.0 if v > 0.0 else 1.0)
-
-
-def check_rate(rate: Any, params: RingFrictionParams) -> None:
-    """Raise ValueError if ``|rate|`` (rad/s) exceeds the rings' rated speed ``max_rate``."""
-    v = value_of(rate)
-    if not abs(v) <= params.max_rate:
-        raise ValueError(
-            f"{params.label}: rate {math.degrees(v):.6g} deg/s exceeds the limit of"
-            f" {math.degrees(params.max_rate):.6g} deg/s ({params.max_rate / _RPM:.6g} rpm)"
-        )
 
 
 @TemplateSystem.define("SignalTransmission_", T_list=SCALARS)

@@ -1,0 +1,69 @@
+"""The package's shape, read from its source: imports point one way (report -> optimization ->
+analysis -> models -> design), the component systems know only their own parameters, and the
+built Diagram is reached through typed handles, never through display names."""
+
+from __future__ import annotations
+
+import ast
+import importlib.resources
+from pathlib import Path
+
+import pytest
+
+#: Layers, lowest first; a module may import its own layer and those below it.
+LAYERS = ("design", "models", "analysis", "optimization", "report")
+ROOT = Path(str(importlib.resources.files("ttdesign")))
+
+
+def _modules() -> list[Path]:
+    return sorted(p for p in ROOT.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _layer(module: str) -> int | None:
+    parts = module.split(".")
+    if parts[0] != "ttdesign" or len(parts) < 2:
+        return None
+    return LAYERS.index(parts[1]) if parts[1] in LAYERS else None
+
+
+def _imports(path: Path) -> list[str]:
+    """Every ttdesign module ``path`` imports (top level or inside functions)."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ttdesign"):
+            out.append(node.module)
+            out += [f"{node.module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            out += [a.name for a in node.names if a.name.startswith("ttdesign")]
+    return out
+
+
+def _module_name(path: Path) -> str:
+    return ".".join(("ttdesign", *path.relative_to(ROOT).with_suffix("").parts)).removesuffix(".__init__")
+
+
+def test_every_module_is_in_a_layer_or_the_cli():
+    loose = [_module_name(p) for p in _modules() if _layer(_module_name(p)) is None]
+    assert sorted(loose) == ["ttdesign", "ttdesign.cli"]
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
+def test_imports_point_one_way(path):
+    own = _layer(_module_name(path))
+    if own is None:
+        return  # the CLI sits on top of everything
+    upward = [m for m in _imports(path) if (_layer(m) or 0) > own]
+    assert not upward, f"{_module_name(path)} ({LAYERS[own]}) imports upward: {upward}"
+
+
+def test_the_component_systems_know_only_their_own_parameters():
+    systems = sorted((ROOT / "models" / "systems").glob("*.py"))
+    assert len(systems) >= 10
+    for path in systems:
+        imported = [m for m in _imports(path) if not m.startswith("ttdesign.models.systems")]
+        assert not imported, f"{path.name} imports {imported}"
+
+
+def test_no_lookup_by_display_name():
+    for path in _modules():
+        assert "GetSubsystemByName" not in path.read_text(), _module_name(path)
