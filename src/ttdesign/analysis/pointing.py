@@ -62,7 +62,7 @@ class WorstCase:
     value_linear: float  #: the same point in the small-angle model
     upper_bound: float  #: certified: no angles and signs give more (exact model)
     upper_bound_linear: float  #: certified bound of the small-angle model
-    linearization_bound: float  #: max |exact - small-angle| for these magnitudes
+    linearization_bound: float  #: max ``|exact - small-angle|`` for these magnitudes
     angles: tuple[float, float, float]  #: worst-case gimbal angles (outer, middle, inner), rad
     signs: tuple[int, ...]  #: signs of the 9 errors at the worst case (0 where magnitude is 0)
     sensitivity: tuple[float, ...]  #: d(worst)/d(magnitude_j), 9 values (rad/rad)

@@ -87,7 +87,7 @@ class Source:
     amplitude: float = 0.0
     order: float = 0.0
     description: str = ""
-    phasor: complex = 0j  #: harmonic as Re(phasor exp(j order angle)), |phasor| = amplitude
+    phasor: complex = 0j  #: harmonic as ``Re(phasor exp(j order angle))``, ``|phasor|`` = amplitude
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,7 +1,11 @@
 """Inductosyn angle transducer with the Eq. 10 systematic error.
 
-``error(theta) = sum_{k=1..16} (A_k sin k theta + B_k cos k theta)
-               + sum_{m=1..4} (C_m sin n m theta + D_m cos n m theta)``, n the speed (360).
+::
+
+    error(theta) = sum_{k=1..16} (A_k sin k theta + B_k cos k theta)
+                 + sum_{m=1..4} (C_m sin n m theta + D_m cos n m theta)
+
+n the speed (360).
 Coefficients are stored as a 40-vector ``[A_1..A_16, B_1..B_16, C_1..C_4, D_1..D_4]`` (rad).
 """
 
