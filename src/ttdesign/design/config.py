@@ -80,13 +80,45 @@ class PointingSection:
     own rotation axis (``wobble_convention``).
     """
 
-    encoder: tuple[float, float, float] = axes("encoder_arcsec", "arcsec", 0.0, 3600.0)
-    orthogonality: tuple[float, float, float] = axes("orthogonality_arcsec", "arcsec", 0.0, 3600.0)
-    wobble: tuple[float, float, float] = axes("wobble_arcsec", "arcsec", 0.0, 3600.0)
-    orthogonality_convention: str = choice("orthogonality_convention", ("table3", "k2_fixed", "k3_base"))
-    wobble_convention: str = choice("wobble_convention", ("table3", "alternate"))
-    goal: float = quantity("goal_arcsec", "arcsec", 0.0, 3600.0)
-    certificate_gap: float = quantity("certificate_gap_arcsec", "arcsec", 1e-9, 1.0)
+    encoder: tuple[float, float, float] = axes(
+        "encoder_arcsec",
+        "arcsec",
+        0.0,
+        3600.0,
+        doc="Peak angle-encoder error per axis, arcsec; enters Eq. 1-4 with either sign (Table 10: 0.02).",
+    )
+    orthogonality: tuple[float, float, float] = axes(
+        "orthogonality_arcsec",
+        "arcsec",
+        0.0,
+        3600.0,
+        doc="Peak non-orthogonality [K3, K1, K2], arcsec: K1 middle vs outer, K2 inner vs middle, K3 the third pair.",
+    )
+    wobble: tuple[float, float, float] = axes(
+        "wobble_arcsec",
+        "arcsec",
+        0.0,
+        3600.0,
+        doc="Peak wobble of each rotating member, arcsec: a tilt square to its own rotation axis.",
+    )
+    orthogonality_convention: str = choice(
+        "orthogonality_convention",
+        ("table3", "k2_fixed", "k3_base"),
+        doc="How K1-K3 enter: table3 reproduces Table 3; k2_fixed: K2 a fixed offset; k3_base: K3 tilts outer axis.",
+    )
+    wobble_convention: str = choice(
+        "wobble_convention",
+        ("table3", "alternate"),
+        doc="Body axes of the wobble tilts (outer, middle, inner): table3 y, x, y; alternate x, z, z.",
+    )
+    goal: float = quantity("goal_arcsec", "arcsec", 0.0, 3600.0, doc="Pointing-accuracy goal, arcsec (Table 10: 0.1).")
+    certificate_gap: float = quantity(
+        "certificate_gap_arcsec",
+        "arcsec",
+        1e-9,
+        1.0,
+        doc="The certified search stops when its bound is within this of the best value, arcsec.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,20 +131,64 @@ class StructureSection:
     axis carries about the 200 lb the magnetic-bearing text quotes.
     """
 
-    gimbal_material: str = choice("gimbal_material", ("cfrp", "aluminum"))
-    skin_thickness: float = quantity("skin_thickness_in", "in", 0.01, 6.0)
-    outer_od: float = quantity("outer_od_in", "in", 1.0, 400.0)
-    outer_id: float = quantity("outer_id_in", "in", 1.0, 400.0)
-    middle_od: float = quantity("middle_od_in", "in", 1.0, 400.0)
-    middle_id: float = quantity("middle_id_in", "in", 1.0, 400.0)
-    inner_od: float = quantity("inner_od_in", "in", 1.0, 400.0)
-    inner_hole: float = quantity("inner_square_hole_in", "in", 1.0, 400.0)
-    center_height: float = quantity("center_height_in", "in", 1.0, 1000.0)
-    base_block: tuple[float, ...] = values("base_block_in", "in", 3, 1.0, 1000.0)
-    base_density: float = quantity("base_density_kg_per_m3", "kg/m^3", 100.0, 30000.0)
-    test_package_mass: float = quantity("test_package_mass_lb", "lb", 0.0, 10000.0)
-    test_package_cube: float = quantity("test_package_cube_in", "in", 0.1, 100.0)
-    test_package_unbalance: float = quantity("test_package_unbalance_inlb", "in-lb", 0.0, 1000.0)
+    gimbal_material: str = choice(
+        "gimbal_material",
+        ("cfrp", "aluminum"),
+        doc="Material of the gimbal shells; its density and Table 5 rotations are under [materials].",
+    )
+    skin_thickness: float = quantity(
+        "skin_thickness_in",
+        "in",
+        0.01,
+        6.0,
+        doc="Wall thickness of every shell skin, in; not in the paper (inner axis carries about 200 lb).",
+    )
+    outer_od: float = quantity(
+        "outer_od_in", "in", 1.0, 400.0, doc="Outer gimbal: diameter of its outer spherical skin, in."
+    )
+    outer_id: float = quantity(
+        "outer_id_in", "in", 1.0, 400.0, doc="Outer gimbal: diameter of its inner spherical skin, in."
+    )
+    middle_od: float = quantity(
+        "middle_od_in",
+        "in",
+        1.0,
+        400.0,
+        doc="Middle gimbal: diameter of its outer spherical skin, in (its oval taken as a sphere).",
+    )
+    middle_id: float = quantity(
+        "middle_id_in", "in", 1.0, 400.0, doc="Middle gimbal: diameter of its inner spherical skin, in."
+    )
+    inner_od: float = quantity("inner_od_in", "in", 1.0, 400.0, doc="Inner gimbal: diameter of its spherical skin, in.")
+    inner_hole: float = quantity(
+        "inner_square_hole_in",
+        "in",
+        1.0,
+        400.0,
+        doc="Inner gimbal: inside width of the square tube through it that holds the test package, in.",
+    )
+    center_height: float = quantity(
+        "center_height_in", "in", 1.0, 1000.0, doc="Height of the axes intersection above the floor, in."
+    )
+    base_block: tuple[float, ...] = values(
+        "base_block_in", "in", 3, 1.0, 1000.0, doc="Granite base block [x, y, z], in."
+    )
+    base_density: float = quantity(
+        "base_density_kg_per_m3", "kg/m^3", 100.0, 30000.0, doc="Density of the base block, kg/m^3."
+    )
+    test_package_mass: float = quantity(
+        "test_package_mass_lb", "lb", 0.0, 10000.0, doc="Mass of the test package, lb (Table 10: 100)."
+    )
+    test_package_cube: float = quantity(
+        "test_package_cube_in", "in", 0.1, 100.0, doc="Edge of the cubic test package, in."
+    )
+    test_package_unbalance: float = quantity(
+        "test_package_unbalance_inlb",
+        "in-lb",
+        0.0,
+        1000.0,
+        doc="Residual unbalance of the test package after counterbalancing, in-lb (1 lb at 1 in).",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,10 +199,30 @@ class Material:
     budget inputs, it does not compute them.
     """
 
-    density: float = quantity("density_kg_per_m3", "kg/m^3", 100.0, 30000.0)
-    gravity_unbalance_rotation: float = quantity("gravity_1inlb_unbalance_arcsec", "arcsec", 0.0, 100.0)
-    gravity_counterweighted_rotation: float = quantity("gravity_100inlb_counterweighted_arcsec", "arcsec", 0.0, 100.0)
-    thermal_offaxis_rotation: float = quantity("thermal_offaxis_1W_arcsec", "arcsec", 0.0, 100.0)
+    density: float = quantity(
+        "density_kg_per_m3", "kg/m^3", 100.0, 30000.0, doc="Density of the shell material, kg/m^3."
+    )
+    gravity_unbalance_rotation: float = quantity(
+        "gravity_1inlb_unbalance_arcsec",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Table 5: test-package rotation under gravity, 1 in-lb unbalance, arcsec (paper's FE model).",
+    )
+    gravity_counterweighted_rotation: float = quantity(
+        "gravity_100inlb_counterweighted_arcsec",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Table 5: test-package rotation under gravity with 100 in-lb counterweighted, arcsec.",
+    )
+    thermal_offaxis_rotation: float = quantity(
+        "thermal_offaxis_1W_arcsec",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Table 5: test-package rotation from 1 W of off-axis heating, arcsec.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,9 +237,24 @@ class Materials:
 class SimulationSection:
     """Time base and randomness of the servo Diagram."""
 
-    servo_period: float = quantity("servo_period_s", "s", 1e-5, 0.1)
-    seed: int = integer("seed", 0, 2**31 - 1)
-    disturbances: str = choice("disturbances", ("budget", "components"))
+    servo_period: float = quantity(
+        "servo_period_s",
+        "s",
+        1e-5,
+        0.1,
+        doc="Sample period of servo, sensor, estimator and drive, s (1/1024: the paper's 1 ms, exact in binary).",
+    )
+    seed: int = integer(
+        "seed",
+        0,
+        2**31 - 1,
+        doc="Seed of the broadband noise (Eq. 7-9) and of the component models' random phases (Eq. 10).",
+    )
+    disturbances: str = choice(
+        "disturbances",
+        ("budget", "components"),
+        doc="Disturbances of the Diagram: budget (Table 4 residuals, Fig. 6) or components (component models).",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,28 +267,48 @@ class RateBudget:
     noise (rad rms); phi1: broadband command noise (rad rms).
     """
 
-    B: float = quantity("B", "ft-lb", 0.0, 10.0)
-    phi1: float = quantity("phi1", "arcsec", 0.0, 100.0)
-    phi2: float = quantity("phi2", "ft-lb", 0.0, 10.0)
-    phi3: float = quantity("phi3", "arcsec", 0.0, 100.0)
-    A0: float = quantity("A0", "arcsec", 0.0, 100.0)
-    A1: float = quantity("A1", "arcsec", 0.0, 100.0)
-    A2: float = quantity("A2", "arcsec", 0.0, 100.0)
-    C1: float = quantity("C1", "arcsec", 0.0, 100.0)
-    C2: float = quantity("C2", "arcsec", 0.0, 100.0)
-    C3: float = quantity("C3", "arcsec", 0.0, 100.0)
-    phase_seed: int = integer("phase_seed", 0, 2**31 - 1)
+    B: float = quantity(
+        "B", "ft-lb", 0.0, 10.0, doc="Peak torque ripple at motor.ripple_cycles_per_rev cycles/rev (Eq. 8), ft-lb."
+    )
+    phi1: float = quantity("phi1", "arcsec", 0.0, 100.0, doc="Broadband command noise (Eq. 7), arcsec rms.")
+    phi2: float = quantity("phi2", "ft-lb", 0.0, 10.0, doc="Broadband torque noise (Eq. 8), ft-lb rms.")
+    phi3: float = quantity("phi3", "arcsec", 0.0, 100.0, doc="Broadband sensor noise (Eq. 9), arcsec rms.")
+    A0: float = quantity("A0", "arcsec", 0.0, 100.0, doc="Coarse sensor harmonic at 2 cycles/rev (Eq. 9), arcsec peak.")
+    A1: float = quantity("A1", "arcsec", 0.0, 100.0, doc="Coarse sensor harmonic at 1 cycle/rev (Eq. 9), arcsec peak.")
+    A2: float = quantity(
+        "A2", "arcsec", 0.0, 100.0, doc="Coarse sensor harmonic at 16 cycles/rev (Eq. 9), arcsec peak."
+    )
+    C1: float = quantity("C1", "arcsec", 0.0, 100.0, doc="Fine sensor harmonic at 360 cycles/rev (Eq. 9), arcsec peak.")
+    C2: float = quantity("C2", "arcsec", 0.0, 100.0, doc="Fine sensor harmonic at 720 cycles/rev (Eq. 9), arcsec peak.")
+    C3: float = quantity(
+        "C3", "arcsec", 0.0, 100.0, doc="Fine sensor harmonic at 1440 cycles/rev (Eq. 9), arcsec peak."
+    )
+    phase_seed: int = integer(
+        "phase_seed", 0, 2**31 - 1, doc="Seed of the harmonics' random phases psi1-psi3 (uniform on [0, 2 pi))."
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class RateTest:
     """How a rate-stability operating point is run (Eq. 5-6, Fig. 6)."""
 
-    hold_angles: tuple[float, float, float] = axes("hold_angles_deg", "deg", -360.0, 360.0)
-    interval: float = quantity("interval_deg", "deg", 1e-6, 360.0)
-    rate_min: float = quantity("rate_min_dps", "deg/s", 1e-6, 1000.0)
-    rate_max: float = quantity("rate_max_dps", "deg/s", 1e-6, 1000.0)
-    sweep_points: int = integer("sweep_points", 2, 1000)
+    hold_angles: tuple[float, float, float] = axes(
+        "hold_angles_deg",
+        "deg",
+        -360.0,
+        360.0,
+        doc="Angles the axes not under test hold, deg; outer 90: inner axis horizontal, square to the outer.",
+    )
+    interval: float = quantity(
+        "interval_deg",
+        "deg",
+        1e-6,
+        360.0,
+        doc="Observation interval theta0 of the average rate stability, deg (Tables 2 and 10: 1).",
+    )
+    rate_min: float = quantity("rate_min_dps", "deg/s", 1e-6, 1000.0, doc="Lowest rate of the Fig. 6 sweep, deg/s.")
+    rate_max: float = quantity("rate_max_dps", "deg/s", 1e-6, 1000.0, doc="Highest rate of the Fig. 6 sweep, deg/s.")
+    sweep_points: int = integer("sweep_points", 2, 1000, doc="Number of log-spaced rates in the sweep, per axis.")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,23 +318,67 @@ class ServoSection:
     ``G_p = 2 pi f_p``; ``G_R = J 2 pi f_r (1 + 2 pi f_i / s)``; per axis (outer, middle, inner).
     """
 
-    position_bandwidth: tuple[float, float, float] = axes("position_bandwidth_hz", "Hz", 1e-3, 200.0)
-    rate_bandwidth: tuple[float, float, float] = axes("rate_bandwidth_hz", "Hz", 1e-3, 400.0)
-    integral_corner: tuple[float, float, float] = axes("integral_hz", "Hz", 0.0, 200.0)
-    rate_resolution: float = quantity("rate_resolution_dps", "deg/s", 0.0, 1.0)
-    position_resolution: float = quantity("position_resolution_deg", "deg", 0.0, 1.0)
-    rate_command_bits: int = integer("rate_command_word_bits", 8, 64)
-    unbalance_compensation: float = quantity("unbalance_compensation_fraction", "1", 0.0, 1.0)
+    position_bandwidth: tuple[float, float, float] = axes(
+        "position_bandwidth_hz", "Hz", 1e-3, 200.0, doc="Position-loop bandwidth f_p per axis, Hz: G_p = 2 pi f_p."
+    )
+    rate_bandwidth: tuple[float, float, float] = axes(
+        "rate_bandwidth_hz",
+        "Hz",
+        1e-3,
+        400.0,
+        doc="Rate-loop bandwidth f_r per axis, Hz: G_R = J 2 pi f_r (1 + 2 pi f_i / s).",
+    )
+    integral_corner: tuple[float, float, float] = axes(
+        "integral_hz", "Hz", 0.0, 200.0, doc="Integral corner f_i of the rate loop per axis, Hz."
+    )
+    rate_resolution: float = quantity(
+        "rate_resolution_dps", "deg/s", 0.0, 1.0, doc="Resolution of the rate command, deg/s (Table 10: 0.001)."
+    )
+    position_resolution: float = quantity(
+        "position_resolution_deg", "deg", 0.0, 1.0, doc="Resolution of the position command, deg (Table 10: 0.001)."
+    )
+    rate_command_bits: int = integer(
+        "rate_command_word_bits", 8, 64, doc="Word length of the rate command register, bits."
+    )
+    unbalance_compensation: float = quantity(
+        "unbalance_compensation_fraction",
+        "1",
+        0.0,
+        1.0,
+        doc="Share of the modelled gravity-unbalance torque the feedforward cancels, 0 (none) to 1.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorSection:
     """The state estimator of Fig. 4; gains are steady-state Kalman gains (never typed in)."""
 
-    kind: str = choice("kind", ("two_state", "three_state"))
-    process_noise_scale: tuple[float, float, float] = axes("process_noise_scale", "1", 1e-6, 1e6)
-    measurement_noise_scale: tuple[float, float, float] = axes("measurement_noise_scale", "1", 1e-6, 1e6)
-    disturbance_rate_noise: tuple[float, float, float] = axes("disturbance_noise_ftlb_per_s", "ft-lb", 0.0, 100.0)
+    kind: str = choice(
+        "kind",
+        ("two_state", "three_state"),
+        doc="two_state: angle and rate (Fig. 4); three_state: also a torque disturbance.",
+    )
+    process_noise_scale: tuple[float, float, float] = axes(
+        "process_noise_scale",
+        "1",
+        1e-6,
+        1e6,
+        doc="Kalman weight on the budget's torque-noise variance per axis (ttdesign tune sets it).",
+    )
+    measurement_noise_scale: tuple[float, float, float] = axes(
+        "measurement_noise_scale",
+        "1",
+        1e-6,
+        1e6,
+        doc="Kalman design weight per axis on the budget's sensor-noise variance.",
+    )
+    disturbance_rate_noise: tuple[float, float, float] = axes(
+        "disturbance_noise_ftlb_per_s",
+        "ft-lb",
+        0.0,
+        100.0,
+        doc="Three-state estimator only: random-walk rate of the disturbance torque, ft-lb per sqrt(s).",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,45 +388,110 @@ class TuningSection:
     frequency divided by ``bandwidth_factor``; the peak torque at ``max_acceleration`` (rad/s^2,
     per axis) within the drive's peak torque."""
 
-    goal_ppm: float = quantity("goal_ppm", "1", 1e-6, 1e6)
-    gain_margin_db: float = quantity("gain_margin_db", "1", 0.0, 60.0)
-    phase_margin: float = quantity("phase_margin_deg", "deg", 0.0, 90.0)
-    bandwidth_factor: float = quantity("bandwidth_factor", "1", 1.0, 1000.0)
-    max_acceleration: tuple[float, float, float] = axes("max_acceleration_dps2", "deg/s^2", 0.0, 1e5)
-    max_iterations: int = integer("max_iterations", 1, 1000)
+    goal_ppm: float = quantity(
+        "goal_ppm", "1", 1e-6, 1e6, doc="Goal for the worst 1-deg rate stability over the sweep, ppm (Table 10: 1)."
+    )
+    gain_margin_db: float = quantity(
+        "gain_margin_db",
+        "1",
+        0.0,
+        60.0,
+        doc="Least gain margin in both directions, dB, of the loop broken at the drive's torque command.",
+    )
+    phase_margin: float = quantity(
+        "phase_margin_deg", "deg", 0.0, 90.0, doc="Least phase margin at every crossover, deg."
+    )
+    bandwidth_factor: float = quantity(
+        "bandwidth_factor",
+        "1",
+        1.0,
+        1000.0,
+        doc="Crossover at most the bearing's suspension (or radial) natural frequency divided by this.",
+    )
+    max_acceleration: tuple[float, float, float] = axes(
+        "max_acceleration_dps2",
+        "deg/s^2",
+        0.0,
+        1e5,
+        doc="Largest commanded acceleration per axis, deg/s^2; its peak torque must fit the drive's.",
+    )
+    max_iterations: int = integer(
+        "max_iterations",
+        1,
+        1000,
+        doc="Iteration limit of the solver (SNOPT major iterations, IPOPT max_iter) per start.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class InductosynSection:
     """Inductosyn angle transducer (Eq. 10), rad."""
 
-    speed: int = integer("speed", 1, 4096)
-    low_harmonics: tuple[float, ...] = values("low_harmonic_amplitudes_arcsec", "arcsec", 16, 0.0, 100.0)
-    speed_harmonics: tuple[float, ...] = values("speed_harmonic_amplitudes_arcsec", "arcsec", 4, 0.0, 100.0)
-    drive_noise: float = quantity("drive_noise_arcsec_rms", "arcsec", 0.0, 100.0)
-    thermal_noise: float = quantity("thermal_noise_arcsec_rms", "arcsec", 0.0, 100.0)
-    resolution: float = quantity("resolution_arcsec", "arcsec", 0.0, 3600.0)
-    calibrated: bool = flag("calibrated")
-    long_term_stability: float = quantity("long_term_stability_arcsec", "arcsec", 0.0, 100.0)
+    speed: int = integer("speed", 1, 4096, doc="Speed n: electrical cycles of the fine track per revolution.")
+    low_harmonics: tuple[float, ...] = values(
+        "low_harmonic_amplitudes_arcsec",
+        "arcsec",
+        16,
+        0.0,
+        100.0,
+        doc="Raw Eq. 10 error at harmonics k = 1..16, arcsec peak (16 values; phases seeded by simulation.seed).",
+    )
+    speed_harmonics: tuple[float, ...] = values(
+        "speed_harmonic_amplitudes_arcsec",
+        "arcsec",
+        4,
+        0.0,
+        100.0,
+        doc="Raw Eq. 10 error at n, 2n, 3n, 4n cycles/rev, arcsec peak (4 values).",
+    )
+    drive_noise: float = quantity(
+        "drive_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Broadband noise of the drive electronics, arcsec rms."
+    )
+    thermal_noise: float = quantity("thermal_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Thermal noise, arcsec rms.")
+    resolution: float = quantity(
+        "resolution_arcsec", "arcsec", 0.0, 3600.0, doc="Output resolution, arcsec (Table 10: 0.04)."
+    )
+    calibrated: bool = flag(
+        "calibrated", doc="If true the Eq. 10 coefficients are subtracted; what is left is their long-term drift."
+    )
+    long_term_stability: float = quantity(
+        "long_term_stability_arcsec",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Long-term stability of the calibrated coefficients, arcsec.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class OpticalEncoderSection:
     """Absolute optical encoder with multi-head averaging, rad."""
 
-    bits: int = integer("bits", 8, 40)
-    heads: int = integer("heads", 1, 32)
-    systematic_error: float = quantity("systematic_error_arcsec_peak", "arcsec", 0.0, 100.0)
-    systematic_harmonics: int = integer("systematic_harmonics", 1, 4096)
-    harmonic_decay: float = quantity("harmonic_decay", "1", 0.0, 10.0)
-    head_noise: float = quantity("head_noise_arcsec_rms", "arcsec", 0.0, 100.0)
+    bits: int = integer("bits", 8, 40, doc="Word length of the absolute encoder, bits.")
+    heads: int = integer(
+        "heads", 1, 32, doc="Read heads averaged; only reference-track harmonics at multiples of this count survive."
+    )
+    systematic_error: float = quantity(
+        "systematic_error_arcsec_peak",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Peak total systematic error of the reference track, arcsec.",
+    )
+    systematic_harmonics: int = integer(
+        "systematic_harmonics", 1, 4096, doc="Number N of reference-track harmonics k = 1..N."
+    )
+    harmonic_decay: float = quantity("harmonic_decay", "1", 0.0, 10.0, doc="Harmonic amplitudes fall as k^-decay.")
+    head_noise: float = quantity(
+        "head_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Broadband noise of one read head, arcsec rms."
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class SensorSection:
     """Which angle transducer the axes use, and the two candidates (Table 7)."""
 
-    type: str = choice("type", ("inductosyn", "optical_encoder"))
+    type: str = choice("type", ("inductosyn", "optical_encoder"), doc="Angle transducer of every axis (Table 7).")
     inductosyn: InductosynSection = dataclasses.field(metadata={})
     optical_encoder: OpticalEncoderSection = dataclasses.field(metadata={})
 
@@ -260,8 +500,10 @@ class SensorSection:
 class MotorType:
     """One of Table 8's ac motors: cogging and ripple as fractions of the command."""
 
-    cogging: float = quantity("cogging_percent", "%", 0.0, 100.0)
-    ripple: float = quantity("ripple_percent", "%", 0.0, 100.0)
+    cogging: float = quantity(
+        "cogging_percent", "%", 0.0, 100.0, doc="Cogging torque, percent of the command (Table 8)."
+    )
+    ripple: float = quantity("ripple_percent", "%", 0.0, 100.0, doc="Torque ripple, percent of the command (Table 8).")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -286,13 +528,34 @@ class MotorSection:
             "induction_laminated_copper",
             "induction_ironless_drag_cup",
         ),
+        doc="Table 8 motor of every axis; its cogging and ripple are under [motor.types].",
     )
-    peak_torque: float = quantity("peak_torque_ftlb", "ft-lb", 1e-6, 1000.0)
-    electrical_time_constant: float = quantity("electrical_time_constant_s", "s", 0.0, 1.0)
-    ripple_cycles_per_rev: int = integer("ripple_cycles_per_rev", 1, 10000)
-    cogging_cycles_per_rev: int = integer("cogging_cycles_per_rev", 1, 10000)
-    linearizer_gain_error: float = quantity("linearizer_gain_error", "1", -0.5, 0.5)
-    noise: float = quantity("noise_ftlb_rms", "ft-lb", 0.0, 10.0)
+    peak_torque: float = quantity(
+        "peak_torque_ftlb", "ft-lb", 1e-6, 1000.0, doc="Peak torque of the drive, ft-lb; larger commands saturate."
+    )
+    electrical_time_constant: float = quantity(
+        "electrical_time_constant_s", "s", 0.0, 1.0, doc="Electrical lag of the drive, s."
+    )
+    ripple_cycles_per_rev: int = integer(
+        "ripple_cycles_per_rev", 1, 10000, doc="Torque ripple cycles per revolution (Eq. 8's m)."
+    )
+    cogging_cycles_per_rev: int = integer(
+        "cogging_cycles_per_rev", 1, 10000, doc="Cogging cycles per revolution (the slot count)."
+    )
+    linearizer_gain_error: float = quantity(
+        "linearizer_gain_error",
+        "1",
+        -0.5,
+        0.5,
+        doc="Relative torque gain error of the drive chain, 0 for exact: torque (1 + error) times the command.",
+    )
+    noise: float = quantity(
+        "noise_ftlb_rms",
+        "ft-lb",
+        0.0,
+        10.0,
+        doc="Broadband torque noise of the drive electronics, ft-lb rms (Table 10: below 5e-5).",
+    )
     types: MotorTypes = dataclasses.field(metadata={})
 
 
@@ -300,33 +563,77 @@ class MotorSection:
 class MagneticBearingSection:
     """Active magnetic bearing (Fig. 12-14, Table 6), SI; per-axis lists are outer, middle, inner."""
 
-    running_torque: tuple[float, float, float] = axes("running_torque_inlb", "in-lb", 0.0, 1000.0)
-    airgap: float = quantity("airgap_mm", "mm", 1e-3, 100.0)
-    journal_radius: tuple[float, float, float] = axes("journal_radius_in", "in", 0.01, 100.0)
-    bearing_span: tuple[float, float, float] = axes("bearing_span_in", "in", 0.1, 1000.0)
-    natural_frequency: float = quantity("suspension_natural_frequency_hz", "Hz", 0.1, 10000.0)
-    damping_ratio: float = quantity("suspension_damping_ratio", "1", 0.01, 10.0)
-    integral_corner: float = quantity("suspension_integral_hz", "Hz", 0.0, 10000.0)
-    runout: float = quantity("reference_ring_runout_um", "um", 0.0, 1000.0)
-    wobble: tuple[float, float, float] = axes("wobble_arcsec", "arcsec", 0.0, 3600.0)
-    orthogonality: tuple[float, float, float] = axes("orthogonality_arcsec", "arcsec", 0.0, 3600.0)
+    running_torque: tuple[float, float, float] = axes(
+        "running_torque_inlb",
+        "in-lb",
+        0.0,
+        1000.0,
+        doc="Hysteresis drag per axis, rate independent, in-lb (paper: 0.8 outer; the others scaled).",
+    )
+    airgap: float = quantity("airgap_mm", "mm", 1e-3, 100.0, doc="Radial airgap, mm.")
+    journal_radius: tuple[float, float, float] = axes(
+        "journal_radius_in", "in", 0.01, 100.0, doc="Journal radius per axis, in."
+    )
+    bearing_span: tuple[float, float, float] = axes(
+        "bearing_span_in", "in", 0.1, 1000.0, doc="Distance between the two bearings of each axis, in."
+    )
+    natural_frequency: float = quantity(
+        "suspension_natural_frequency_hz",
+        "Hz",
+        0.1,
+        10000.0,
+        doc="Natural frequency of the radial suspension servo (type 3, Fig. 14), Hz.",
+    )
+    damping_ratio: float = quantity(
+        "suspension_damping_ratio", "1", 0.01, 10.0, doc="Damping ratio of the suspension servo."
+    )
+    integral_corner: float = quantity(
+        "suspension_integral_hz", "Hz", 0.0, 10000.0, doc="Integral corner of the suspension servo, Hz."
+    )
+    runout: float = quantity(
+        "reference_ring_runout_um",
+        "um",
+        0.0,
+        1000.0,
+        doc="Reference-ring runout seen by the gap sensors (opposite phase at the two ends), um.",
+    )
+    wobble: tuple[float, float, float] = axes(
+        "wobble_arcsec",
+        "arcsec",
+        0.0,
+        3600.0,
+        doc="Axis wobble the bearing leaves, arcsec (Table 6: 0.04 down to 0.02).",
+    )
+    orthogonality: tuple[float, float, float] = axes(
+        "orthogonality_arcsec",
+        "arcsec",
+        0.0,
+        3600.0,
+        doc="Orthogonality the bearing regulates to, arcsec (Table 6: 0.01).",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class AirBearingSection:
     """Externally pressurised air bearing (Table 6), SI."""
 
-    viscous: float = quantity("viscous_inlb_per_rad_s", "in-lb/(rad/s)", 0.0, 1000.0)
-    stiffness: float = quantity("stiffness_lb_per_in", "lb/in", 1.0, 1e12)
-    wobble: tuple[float, float, float] = axes("wobble_arcsec", "arcsec", 0.0, 3600.0)
-    orthogonality: tuple[float, float, float] = axes("orthogonality_arcsec", "arcsec", 0.0, 3600.0)
+    viscous: float = quantity(
+        "viscous_inlb_per_rad_s", "in-lb/(rad/s)", 0.0, 1000.0, doc="Viscous drag, in-lb per rad/s."
+    )
+    stiffness: float = quantity("stiffness_lb_per_in", "lb/in", 1.0, 1e12, doc="Radial stiffness, lb/in.")
+    wobble: tuple[float, float, float] = axes(
+        "wobble_arcsec", "arcsec", 0.0, 3600.0, doc="Axis wobble, arcsec (Table 6)."
+    )
+    orthogonality: tuple[float, float, float] = axes(
+        "orthogonality_arcsec", "arcsec", 0.0, 3600.0, doc="Axis orthogonality, arcsec (Table 6)."
+    )
 
 
 @dataclasses.dataclass(frozen=True)
 class BearingSection:
     """Which bearing the axes use, and both candidates (Table 6)."""
 
-    type: str = choice("type", ("magnetic", "air"))
+    type: str = choice("type", ("magnetic", "air"), doc="Bearing of every axis (Table 6).")
     magnetic: MagneticBearingSection = dataclasses.field(metadata={})
     air: AirBearingSection = dataclasses.field(metadata={})
 
@@ -335,20 +642,48 @@ class BearingSection:
 class RingSection:
     """Friction of one ring technology per 100 lines (starting and running), SI."""
 
-    starting_torque: float = quantity("starting_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0)
-    running_torque: float = quantity("running_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0)
-    stribeck_velocity: float = quantity("stribeck_velocity_dps", "deg/s", 1e-9, 100.0)
-    presliding_displacement: float = quantity("presliding_displacement_arcsec", "arcsec", 1e-6, 3600.0)
-    max_rate: float = quantity("max_rpm", "rpm", 0.0, 1e6)
+    starting_torque: float = quantity(
+        "starting_torque_inoz_per_100_lines",
+        "in-oz",
+        0.0,
+        1000.0,
+        doc="Breakaway (starting) friction per 100 lines, in-oz.",
+    )
+    running_torque: float = quantity(
+        "running_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0, doc="Running friction per 100 lines, in-oz."
+    )
+    stribeck_velocity: float = quantity(
+        "stribeck_velocity_dps",
+        "deg/s",
+        1e-9,
+        100.0,
+        doc="Stribeck velocity of the LuGre model (friction falls from starting to running over it), deg/s.",
+    )
+    presliding_displacement: float = quantity(
+        "presliding_displacement_arcsec",
+        "arcsec",
+        1e-6,
+        3600.0,
+        doc="Presliding displacement of the LuGre bristles, arcsec.",
+    )
+    max_rate: float = quantity("max_rpm", "rpm", 0.0, 1e6, doc="Rated speed of the rings, rpm.")
 
 
 @dataclasses.dataclass(frozen=True)
 class SignalTransmissionSection:
     """Signal transmission to the test package: slip rings or roll rings, on every axis."""
 
-    type: str = choice("type", ("roll_rings", "slip_rings"))
-    lines: int = integer("lines", 0, 10000)
-    bristle_damping_ratio: float = quantity("bristle_damping_ratio", "1", 0.0, 10.0)
+    type: str = choice("type", ("roll_rings", "slip_rings"), doc="Ring technology on every axis.")
+    lines: int = integer(
+        "lines", 0, 10000, doc="Electrical lines to the test package; the friction scales with lines / 100."
+    )
+    bristle_damping_ratio: float = quantity(
+        "bristle_damping_ratio",
+        "1",
+        0.0,
+        10.0,
+        doc="Micro-damping of the brushes (LuGre sigma1 = 2 zeta sqrt(sigma0 J)); 1 is critical.",
+    )
     slip_rings: RingSection = dataclasses.field(metadata={})
     roll_rings: RingSection = dataclasses.field(metadata={})
 
@@ -358,9 +693,13 @@ class PointingCost:
     """Cost model of one kind of pointing error: ``weight * reference / tolerance`` (halving a
     tolerance doubles its cost), never tighter than the technology ``floor`` (rad)."""
 
-    weight: float = quantity("weight", "1", 0.0, 1e6)
-    reference: float = quantity("reference_arcsec", "arcsec", 1e-6, 3600.0)
-    floor: float = quantity("floor_arcsec", "arcsec", 0.0, 3600.0)
+    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Weight of this error in the cost model.")
+    reference: float = quantity(
+        "reference_arcsec", "arcsec", 1e-6, 3600.0, doc="Tolerance at which the cost equals the weight, arcsec."
+    )
+    floor: float = quantity(
+        "floor_arcsec", "arcsec", 0.0, 3600.0, doc="Tightest tolerance the technology reaches, arcsec."
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -378,7 +717,7 @@ class BudgetSection:
 class Design:
     """A whole test-table design; each field is one top-level table of the design file."""
 
-    name: str = text("name")
+    name: str = text("name", doc="Name of the design, shown in the outputs.")
     pointing: PointingSection = dataclasses.field(metadata={})
     structure: StructureSection = dataclasses.field(metadata={})
     materials: Materials = dataclasses.field(metadata={})

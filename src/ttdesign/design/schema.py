@@ -11,6 +11,7 @@ only, and every rejected value raises :class:`DesignError` naming the dotted key
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import typing
 from collections.abc import Mapping
@@ -20,12 +21,14 @@ from ttdesign.design import units
 
 __all__ = [
     "DesignError",
+    "ReferenceRow",
     "axes",
     "choice",
     "file_key",
     "flag",
     "integer",
     "quantity",
+    "reference_rows",
     "section_from_dict",
     "section_to_dict",
     "text",
@@ -240,3 +243,68 @@ def section_to_dict(obj: Any) -> dict[str, Any]:
         else:
             out[spec.key] = _write(value, spec)
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceRow:
+    """One key of the design file as the reference documentation lists it (file units, not SI).
+
+    ``section`` is the dotted table holding the key (``""`` at the top level) and
+    ``section_doc`` the first paragraph of that table's class docstring; ``key`` is the full
+    dotted key (as ``--set`` takes it); ``unit``, ``allowed`` and ``doc`` come from the field's
+    spec (``allowed`` is the text a rejected value's error message shows); ``default`` is the
+    value in the defaults given to :func:`reference_rows` (``None`` where they have none).
+    """
+
+    section: str
+    section_doc: str
+    key: str
+    kind: str
+    unit: str | None
+    allowed: str
+    default: Any
+    doc: str
+
+
+def _first_paragraph(cls: type) -> str:
+    doc = inspect.getdoc(cls) or ""
+    if doc.startswith(f"{cls.__name__}("):  # the signature dataclasses write when there is no docstring
+        return ""
+    return " ".join(doc.split("\n\n")[0].split())
+
+
+def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: str = "") -> list[ReferenceRow]:
+    """Every key of section ``cls`` and of its subsections, one row each, in file order.
+
+    A section's own keys come first (declaration order), then its subsections, depth first, as
+    in a TOML file. ``defaults`` is the matching design table in file units, e.g.
+    ``design_to_dict(load_design())`` for :class:`~ttdesign.design.config.Design`.
+    """
+    defaults = {} if defaults is None else defaults
+    hints = typing.get_type_hints(cls)
+    rows: list[ReferenceRow] = []
+    subsections: list[tuple[str, type]] = []
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        key = spec.key if spec else f.name
+        if _is_section(hints[f.name]):
+            subsections.append((key, hints[f.name]))
+            continue
+        rows.append(
+            ReferenceRow(
+                section=where,
+                section_doc=_first_paragraph(cls),
+                key=f"{where}.{key}" if where else key,
+                kind=spec.kind,
+                unit=spec.unit,
+                allowed=spec.range_text(),
+                default=defaults.get(key),
+                doc=spec.doc,
+            )
+        )
+    for key, sub in subsections:
+        sub_defaults = defaults.get(key)
+        rows += reference_rows(
+            sub, sub_defaults if isinstance(sub_defaults, Mapping) else None, f"{where}.{key}" if where else key
+        )
+    return rows

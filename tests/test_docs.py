@@ -1,0 +1,88 @@
+"""The generated design-file reference (docs/_ext/design_reference.py) lists every key of the
+schema with its unit, allowed range and default."""
+
+import dataclasses
+import importlib.util
+import typing
+from pathlib import Path
+
+import pytest
+
+from ttdesign.design import Design, design_to_dict, load_design
+from ttdesign.design.schema import reference_rows
+
+EXTENSION = Path(__file__).resolve().parents[1] / "docs" / "_ext" / "design_reference.py"
+
+
+@pytest.fixture(scope="module")
+def extension():
+    spec = importlib.util.spec_from_file_location("design_reference", EXTENSION)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _specs(cls, where=""):
+    """Every (dotted key, spec) of the schema, walked here independently of reference_rows."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        key = spec.key if spec else f.name
+        dotted = f"{where}.{key}" if where else key
+        if dataclasses.is_dataclass(hints[f.name]):
+            yield from _specs(hints[f.name], dotted)
+        else:
+            yield dotted, spec
+
+
+def _flat_keys(table, where=""):
+    for key, value in table.items():
+        dotted = f"{where}.{key}" if where else key
+        if isinstance(value, dict):
+            yield from _flat_keys(value, dotted)
+        else:
+            yield dotted
+
+
+def test_schema_walk_covers_the_default_design_file():
+    assert sorted(k for k, _ in _specs(Design)) == sorted(_flat_keys(design_to_dict(load_design())))
+
+
+def test_every_key_is_in_the_reference_with_unit_and_range(extension):
+    text = extension.reference_markdown()
+    lines = {line.split(" | ")[0]: line for line in text.splitlines() if line.startswith("| `")}
+    specs = dict(_specs(Design))
+    assert len(specs) > 100
+    for key, spec in specs.items():
+        line = lines.get(f"| `{key}`")
+        assert line is not None, f"{key} is missing from the design-file reference"
+        if spec.unit:
+            assert f"| `{spec.unit}` |" in line, key
+        assert f"| {spec.range_text()} |" in line, key
+    assert len(lines) == len(specs)
+
+
+def test_reference_shows_defaults_and_docs(extension):
+    text = extension.reference_markdown()
+    line = next(x for x in text.splitlines() if x.startswith("| `simulation.servo_period_s`"))
+    assert "`0.0009765625`" in line and "1/1024" in line
+    line = next(x for x in text.splitlines() if x.startswith("| `pointing.wobble_arcsec`"))
+    assert "`[0.02, 0.02, 0.02]`" in line
+    assert "### `[bearing.magnetic]`" in text
+
+
+def test_reference_rows_follow_the_schema():
+    rows = reference_rows(Design, design_to_dict(load_design()))
+    assert sorted(r.key for r in rows) == sorted(k for k, _ in _specs(Design))
+    assert rows[0].key == "name" and rows[1].key == "pointing.encoder_arcsec"
+    by_key = {r.key: r for r in rows}
+    assert by_key["structure.skin_thickness_in"].unit == "in"
+    assert by_key["structure.skin_thickness_in"].default == 0.5
+    assert by_key["sensor.type"].allowed == "one of 'inductosyn', 'optical_encoder'"
+    assert by_key["tuning.goal_ppm"].section == "tuning"
+
+
+def test_write_reference_writes_the_rendered_text(extension, tmp_path):
+    path = extension.write_reference(tmp_path)
+    assert path == tmp_path / "_generated" / "design_reference.md"
+    assert path.read_text() == extension.reference_markdown()
