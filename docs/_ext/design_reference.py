@@ -40,7 +40,9 @@ def _value(value: Any) -> str:
     if isinstance(value, str):
         return f'"{value}"'
     if isinstance(value, float):
-        return f"{value:.15g}"
+        if abs(value) < 1e6:
+            return repr(value)
+        return next(t for t in (f"{value:.{p}g}" for p in range(1, 18)) if float(t) == value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_value(v) for v in value) + "]"
     return str(value)
