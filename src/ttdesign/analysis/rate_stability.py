@@ -91,7 +91,7 @@ class Source:
     amplitude: float = 0.0
     order: float = 0.0
     description: str = ""
-    phasor: complex = 0j  #: harmonic as Re(phasor exp(j order angle)), |phasor| = amplitude
+    phasor: complex = 0j  #: harmonic as ``Re(phasor exp(j order angle))``, ``|phasor|`` = amplitude
 
 
 def _source(d: Disturbance, input_name: str) -> Source:
