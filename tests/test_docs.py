@@ -2,7 +2,9 @@
 schema with its unit, allowed range and default."""
 
 import dataclasses
+import importlib.resources
 import importlib.util
+import re
 import typing
 from pathlib import Path
 
@@ -11,7 +13,8 @@ import pytest
 from ttdesign.design import Design, design_to_dict, load_design
 from ttdesign.design.schema import reference_rows
 
-EXTENSION = Path(__file__).resolve().parents[1] / "docs" / "_ext" / "design_reference.py"
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+EXTENSION = DOCS / "_ext" / "design_reference.py"
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +89,15 @@ def test_write_reference_writes_the_rendered_text(extension, tmp_path):
     path = extension.write_reference(tmp_path)
     assert path == tmp_path / "_generated" / "design_reference.md"
     assert path.read_text() == extension.reference_markdown()
+
+
+def test_every_public_module_is_in_the_api_reference():
+    """docs/api.md lists its modules by hand: a new module must be added there."""
+    root = Path(str(importlib.resources.files("ttdesign")))
+    listed = set(re.findall(r"automodule:: (\S+)", (DOCS / "api.md").read_text()))
+    modules = {
+        ".".join(("ttdesign", *p.relative_to(root).with_suffix("").parts)).removesuffix(".__init__")
+        for p in root.rglob("*.py")
+        if "__pycache__" not in p.parts and not p.name.startswith("_")
+    }
+    assert sorted(modules - listed) == []
