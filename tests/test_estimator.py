@@ -93,3 +93,31 @@ def test_ports_and_three_state_disturbance():
         prior = a @ x_hat
         x_hat = prior + gain * (x_true[0] - prior[0])
     assert x_hat[2] == pytest.approx(d, rel=1e-3)
+
+
+@pytest.mark.parametrize("lam_scale", [1e-14, 1e-6, 1.0, 1e6])
+def test_two_state_gains_hold_for_any_tracking_index(lam_scale):
+    """The closed form at tracking indices from 1e-14 to 1e6 of the default (where a Riccati
+    solver loses the problem): the a-priori covariance is reproduced by one predict-update
+    cycle, and the gains are those of the Riccati update ``L = P c / (c P c + r)``."""
+    j, q, r = 2.8, (5e-5 * units.FT_LB) ** 2 * lam_scale**2, (0.01 * units.ARCSEC) ** 2
+    gain, p = kalman_gains(T, j, q, r)
+    a, b, c = model_matrices(T, j, "two_state")
+    assert np.all(np.isfinite(gain)) and 0 < gain[0] < 1 and gain[1] > 0
+    assert gain == pytest.approx(p @ c / (c @ p @ c + r), rel=1e-9)
+    post = (np.eye(2) - np.outer(gain, c)) @ p
+    assert a @ post @ a.T + q * np.outer(b, b) == pytest.approx(p, rel=1e-6, abs=1e-12 * np.abs(p).max())
+
+
+def test_three_state_below_the_tracking_index_limit_is_an_error_not_an_abort():
+    """Drake's DARE aborts the process on a numerically unstabilizable problem; the design is
+    refused first, with the tracking index."""
+    from ttdesign.models.systems.estimator import MIN_TRACKING_INDEX, EstimatorDesignError, tracking_index
+
+    j, r = 2.8, (0.01 * units.ARCSEC) ** 2
+    q = (MIN_TRACKING_INDEX * 0.5 * np.sqrt(r) * j / T**2) ** 2
+    assert tracking_index(T, j, q, r) == pytest.approx(0.5 * MIN_TRACKING_INDEX)
+    with pytest.raises(EstimatorDesignError, match="tracking index"):
+        kalman_gains(T, j, q, r, "three_state", 1e-12)
+    gain, _ = kalman_gains(T, j, 4 * q, r, "three_state", 1e-12)  # twice the limit: designed
+    assert np.all(np.isfinite(gain))

@@ -196,3 +196,36 @@ def test_fig5_study_writes_autocorrelation_and_allan(tmp_path):
     closed_inst = float(summary["instantaneous_ppm"][2])
     r0 = float(rows[1].split(",")[2])
     assert r0 == pytest.approx(closed_inst**2, rel=1e-9)  # R(0) is the Eq. 5 variance
+
+
+ITEMS = ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
+
+
+@pytest.fixture(scope="module")
+def full_run(design):
+    analyzer = RateAnalyzer(design)
+    return {rate: analyzer.analyze(2, rate) for rate in (0.01 * units.DEG, 1.0 * units.DEG, 150 * units.DEG)}
+
+
+@pytest.mark.parametrize("item", ITEMS)
+def test_zeroing_one_budget_item_isolates_the_others(design, full_run, item):
+    """An engineer looks at one source alone by zeroing the others (or one): the loop does not
+    change (the estimator has noise settings of its own), so with ``item`` at zero every other
+    source contributes exactly what it did in the full run and ``item`` nothing."""
+    analyzer = RateAnalyzer(load_design(overrides=[f"rate_budget.{item}=0"]))
+    for rate, full in full_run.items():
+        zeroed = {c.source.name: c.interval_variance for c in analyzer.analyze(2, rate).contributions}
+        for c in full.contributions:
+            expected = 0.0 if c.source.name == item else c.interval_variance
+            assert zeroed.get(c.source.name, 0.0) == pytest.approx(expected, rel=1e-9, abs=1e-30), c.source.name
+
+
+def test_every_item_zero_but_one_is_that_source_alone(design, full_run):
+    """Every Table 4 item zero but phi3: the total (the tuner's fast path) is phi3 and the
+    gravity unbalance the feedforward leaves (not a Table 4 item), as in the full run."""
+    others = [f"rate_budget.{k}=0" for k in ITEMS if k != "phi3"]
+    analyzer = RateAnalyzer(load_design(overrides=others))
+    for rate, full in full_run.items():
+        alone = analyzer.interval_ppm(2, rate)
+        by = full.ppm_by_source("interval")
+        assert alone == pytest.approx(math.hypot(by["phi3"], by["unbalance"]), rel=1e-9)

@@ -351,26 +351,42 @@ class ServoSection:
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorSection:
-    """The state estimator of Fig. 4; gains are steady-state Kalman gains (never typed in)."""
+    """The state estimator of Fig. 4; gains are steady-state Kalman gains (never typed in),
+    designed for the estimator's own noise levels (``design_*_noise``, weighted by the scales),
+    not for the disturbances under study: zeroing a disturbance leaves the loop as it is."""
 
     kind: str = choice(
         "kind",
         ("two_state", "three_state"),
         doc="two_state: angle and rate (Fig. 4); three_state: also a torque disturbance.",
     )
+    design_torque_noise: tuple[float, float, float] = axes(
+        "design_torque_noise_ftlb_rms",
+        "ft-lb",
+        1e-12,
+        10.0,
+        doc="Torque noise the Kalman filter is designed for, ft-lb rms per servo period (Table 4: 5e-5).",
+    )
+    design_sensor_noise: tuple[float, float, float] = axes(
+        "design_sensor_noise_arcsec_rms",
+        "arcsec",
+        1e-9,
+        100.0,
+        doc="Sensor noise the Kalman filter is designed for, arcsec rms (Table 4: 0.01).",
+    )
     process_noise_scale: tuple[float, float, float] = axes(
         "process_noise_scale",
         "1",
         1e-6,
         1e6,
-        doc="Kalman weight on the budget's torque-noise variance per axis (ttdesign tune sets it).",
+        doc="Kalman weight per axis on the design torque-noise variance (ttdesign tune sets it).",
     )
     measurement_noise_scale: tuple[float, float, float] = axes(
         "measurement_noise_scale",
         "1",
         1e-6,
         1e6,
-        doc="Kalman design weight per axis on the budget's sensor-noise variance.",
+        doc="Kalman weight per axis on the design sensor-noise variance.",
     )
     disturbance_rate_noise: tuple[float, float, float] = axes(
         "disturbance_noise_ftlb_per_s",

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
-from ttdesign.design import Design, MotorTypes, units
+from ttdesign.design import Design, DesignError, MotorTypes, units
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.plant import build_plant
 from ttdesign.models.structure import mass_properties
@@ -33,7 +33,7 @@ from ttdesign.models.systems.bearing import (
     MagneticBearingParams,
 )
 from ttdesign.models.systems.encoder import OpticalEncoderParams
-from ttdesign.models.systems.estimator import EstimatorParams
+from ttdesign.models.systems.estimator import EstimatorDesignError, EstimatorParams
 from ttdesign.models.systems.inductosyn import (
     N_LOW,
     N_SPEED,
@@ -271,21 +271,28 @@ def servo_params(design: Design, axis: int, inertia: float) -> ServoParams:
     )
 
 
-def estimator_params(design: Design, axis: int, inertia: float, sensor, drive: MotorDriveParams) -> EstimatorParams:
-    """The Kalman estimator of ``axis`` (Fig. 4): steady-state gains for the torque noise of
-    ``drive`` and the noise and resolution of ``sensor``, weighted by the ``estimator``
-    section's scales, on the model inertia ``inertia`` (kg m^2)."""
+def estimator_params(design: Design, axis: int, inertia: float) -> EstimatorParams:
+    """The Kalman estimator of ``axis`` (Fig. 4): steady-state gains for the estimator's own
+    design noise (``estimator.design_torque_noise``, ``design_sensor_noise``, weighted by
+    the scales), on the model inertia ``inertia`` (kg m^2). The disturbances the loop is
+    analysed against do not enter: a zero budget item leaves the loop unchanged."""
     t = design.simulation.servo_period
     est = design.estimator
-    sensor_variance = sensor.noise_rms**2 + sensor.resolution**2 / 12.0
-    return EstimatorParams.design(
-        t,
-        inertia,
-        est.kind,
-        max(drive.noise_rms**2, 1e-30) * est.process_noise_scale[axis],
-        max(sensor_variance, 1e-30) * est.measurement_noise_scale[axis],
-        (est.disturbance_rate_noise[axis] ** 2) * t,
-    )
+    try:
+        return EstimatorParams.design(
+            t,
+            inertia,
+            est.kind,
+            est.design_torque_noise[axis] ** 2 * est.process_noise_scale[axis],
+            est.design_sensor_noise[axis] ** 2 * est.measurement_noise_scale[axis],
+            (est.disturbance_rate_noise[axis] ** 2) * t,
+        )
+    except EstimatorDesignError as exc:
+        raise DesignError(
+            f"{AXIS_NAMES[axis]} axis estimator: {exc}; raise estimator.design_torque_noise_ftlb_rms or"
+            " estimator.process_noise_scale, lower estimator.design_sensor_noise_arcsec_rms or"
+            " estimator.measurement_noise_scale, or lengthen simulation.servo_period_s (the index grows as its square)"
+        ) from None
 
 
 def rate_command_lsb(design: Design) -> float:
@@ -391,7 +398,7 @@ def _axis(design: Design, i: int, inertia: float, mass: float, phases, rng: np.r
         inertia=inertia,
         sensor_kind=kind,
         sensor=sensor,
-        estimator=estimator_params(design, i, inertia, sensor, drive),
+        estimator=estimator_params(design, i, inertia),
         servo=servo_params(design, i, inertia),
         drive=drive,
         bearing_kind=bearing_kind,
@@ -434,7 +441,7 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
         dataclasses.replace(
             ax,
             servo=servo_params(design, ax.index, ax.inertia),
-            estimator=estimator_params(design, ax.index, ax.inertia, ax.sensor, ax.drive),
+            estimator=estimator_params(design, ax.index, ax.inertia),
         )
         for ax in model.axes
     )

@@ -32,6 +32,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 from ttdesign.analysis.pointing import WorstCase, worst_case
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, RateBudget, units
+from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES, ERROR_KINDS, ErrorSet, error_vectors, from_section
 
 __all__ = [
@@ -256,27 +257,35 @@ def _items(budget: RateBudget) -> dict[str, float]:
 
 
 def rate_design(design: Design, items: dict[str, float]) -> Design:
-    """``design`` with the Table 4 items replaced (file units) and the estimator's noise weights
-    rescaled so its Kalman gains stay those the loop was designed with."""
+    """``design`` with the Table 4 items replaced (file units); the loop, its Kalman gains
+    included, stays as designed (the estimator has noise settings of its own)."""
     new = {k: items[k] * RATE_ITEMS[k][0] for k in items}
-    budget = dataclasses.replace(design.rate_budget, **new)
-    old = design.rate_budget
-    est = design.estimator
-    estimator = dataclasses.replace(
-        est,
-        process_noise_scale=tuple(s * (old.phi2 / budget.phi2) ** 2 for s in est.process_noise_scale),
-        measurement_noise_scale=tuple(s * (old.phi3 / budget.phi3) ** 2 for s in est.measurement_noise_scale),
-    )
-    return dataclasses.replace(design, rate_budget=budget, estimator=estimator)
+    return dataclasses.replace(design, rate_budget=dataclasses.replace(design.rate_budget, **new))
+
+
+def table4_items() -> dict[str, float]:
+    """The paper's Table 4 budgets by item, in their file units (the allocation's reference)."""
+    t = reference()["table4"]
+    c = t["C_arcsec"]
+    return {
+        "B": t["B_ftlb"],
+        "phi1": t["phi1_arcsec"],
+        "phi2": t["phi2_ftlb"],
+        "phi3": t["phi3_arcsec"],
+        "A0": t["A0_arcsec"],
+        "A1": t["A1_arcsec"],
+        "A2": t["A2_arcsec"],
+        "C1": c,
+        "C2": c,
+        "C3": c,
+    }
 
 
 def _unit_responses(design: Design, analyzer: RateAnalyzer, rates) -> list[tuple[str, float, np.ndarray, float]]:
     """Per operating point: (axis, rate, interval variance per unit item^2 for each item, fixed
     variance of what the budget does not cover), in units of theta0^2 ppm^2."""
-    values = _items(design.rate_budget)
-    for name, value in values.items():
-        if value <= 0:
-            raise ValueError(f"rate_budget.{name} is zero: the allocation scales the design's budgets, give it a value")
+    # Each item's share is its unit response times the item squared (the sources are
+    # independent and the loop does not depend on them), so the analysis runs at one unit each.
     theta0 = design.rate_test.interval
     scale = (theta0 * 1e-6) ** 2  # one ppm over theta0, squared
     out = []
@@ -291,7 +300,7 @@ def _unit_responses(design: Design, analyzer: RateAnalyzer, rates) -> list[tuple
                 if item is None:
                     fixed += c.interval_variance / scale
                 else:
-                    unit[names.index(item)] += c.interval_variance / scale / values[item] ** 2
+                    unit[names.index(item)] += c.interval_variance / scale
             out.append((AXIS_NAMES[axis], rate, unit, fixed))
     return out
 
@@ -308,11 +317,11 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
         raise ValueError("the rate budget has one objective: 'equal' (equal difficulty relative to Table 4)")
     if not (goal_ppm > 0 and math.isfinite(goal_ppm)):
         raise ValueError(f"goal must be a positive number of ppm, got {goal_ppm!r}")
-    analyzer = RateAnalyzer(design)
+    unit = rate_design(design, dict.fromkeys(RATE_ITEMS, 1.0))
     rates = sweep_rates(design)
-    points = _unit_responses(design, analyzer, rates)
+    points = _unit_responses(unit, RateAnalyzer(unit), rates)
     names = list(RATE_ITEMS)
-    table4 = _items(design.rate_budget)
+    table4 = table4_items()
     floors = _items(design.budget.rate_floors)
     caps = _items(design.budget.rate_caps)
     goal2 = goal_ppm**2

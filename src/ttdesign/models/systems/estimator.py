@@ -13,13 +13,22 @@ noise variance q (N^2 m^2, per sample) and sensor noise variance r (rad^2), neve
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.math import DiscreteAlgebraicRiccatiEquation
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, LinearSystem, Multiplexer
 
-__all__ = ["EstimatorParams", "model_matrices", "kalman_gains", "AxisEstimator"]
+__all__ = [
+    "MIN_TRACKING_INDEX",
+    "AxisEstimator",
+    "EstimatorDesignError",
+    "EstimatorParams",
+    "kalman_gains",
+    "model_matrices",
+    "tracking_index",
+]
 
 
 def model_matrices(period: float, inertia: float, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -38,6 +47,44 @@ def model_matrices(period: float, inertia: float, kind: str) -> tuple[np.ndarray
     return a, b, c
 
 
+#: The smallest tracking index the three-state Riccati solve accepts: below it the filter
+#: barely weighs its measurement, and Drake's DARE finds the problem numerically
+#: unstabilizable (it aborts; seen near 1e-7 at the default period).
+MIN_TRACKING_INDEX = 1e-6
+
+
+class EstimatorDesignError(ValueError):
+    """The Kalman gains cannot be designed for these noise levels and period."""
+
+
+def tracking_index(period: float, inertia: float, torque_variance: float, sensor_variance: float) -> float:
+    """Kalata's tracking index ``lambda = sigma_a T^2 / sigma_v`` of the axis model: the
+    acceleration noise ``sigma_a = sqrt(torque_variance) / J`` (rad/s^2) against the sensor
+    noise ``sigma_v`` (rad); the steady-state gains depend on nothing else."""
+    return math.sqrt(torque_variance) / inertia * period**2 / math.sqrt(sensor_variance)
+
+
+def _alpha_beta(period: float, lam: float) -> np.ndarray:
+    """Steady-state gains ``[alpha, beta / T]`` of the two-state filter (the discrete white
+    noise acceleration model) from the tracking index: with ``s = sqrt(lam^2 + 8 lam)`` and
+    ``r = 4 / (4 + lam + s)``, ``alpha = 1 - r^2`` and ``beta = 2 (1 - r)^2`` (Kalata's
+    solution of the Riccati equation, written without cancellation for any ``lam > 0``)."""
+    s = math.sqrt(lam * lam + 8.0 * lam)
+    one_minus_r = (lam + s) / (4.0 + lam + s)
+    r = 1.0 - one_minus_r
+    return np.array([one_minus_r * (1.0 + r), 2.0 * one_minus_r**2 / period])
+
+
+def _prior_covariance(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: float, gain: np.ndarray) -> np.ndarray:
+    """The a-priori covariance of the filter with ``gain``: ``P = F P F' + A L r L' A' + Q``,
+    ``F = A (I - L C)`` (a linear equation, solved exactly by vectorisation)."""
+    n = len(gain)
+    f = a @ (np.eye(n) - np.outer(gain, c))
+    rhs = r * np.outer(a @ gain, a @ gain) + q
+    p = np.linalg.solve(np.eye(n * n) - np.kron(f, f), rhs.ravel()).reshape(n, n)
+    return 0.5 * (p + p.T)
+
+
 def kalman_gains(
     period: float,
     inertia: float,
@@ -46,26 +93,45 @@ def kalman_gains(
     kind: str = "two_state",
     disturbance_variance: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Steady-state Kalman gain L and a-priori covariance P (Drake's DARE, by duality).
+    """Steady-state Kalman gain L and a-priori covariance P.
 
     ``torque_variance`` (N^2 m^2) is the per-sample variance of torque noise held over the
     period; ``disturbance_variance`` (N^2 m^2) the per-sample increment of the random-walk
-    disturbance (three_state only). The update is ``x = x- + L (y - C x-)``.
+    disturbance (three_state only). The update is ``x = x- + L (y - C x-)``. Two-state: the
+    exact closed form of the tracking index (:func:`tracking_index`), valid for any positive
+    variances. Three-state: Drake's DARE (by duality), for tracking indices of at least
+    :data:`MIN_TRACKING_INDEX`; below, :class:`EstimatorDesignError`.
     """
+    if not (torque_variance > 0.0 and sensor_variance > 0.0 and period > 0.0 and inertia > 0.0):
+        raise EstimatorDesignError(
+            f"the Kalman design needs positive noise variances, period and inertia (got torque {torque_variance!r},"
+            f" sensor {sensor_variance!r}, period {period!r}, inertia {inertia!r})"
+        )
     a, b, c = model_matrices(period, inertia, kind)
     q = torque_variance * np.outer(b, b)
-    if kind == "three_state":
-        q[2, 2] += disturbance_variance
+    lam = tracking_index(period, inertia, torque_variance, sensor_variance)
+    if kind == "two_state":
+        gain = _alpha_beta(period, lam)
+        return gain, _prior_covariance(a, c, q, sensor_variance, gain)
+    q[2, 2] += disturbance_variance
+    if lam < MIN_TRACKING_INDEX:
+        raise EstimatorDesignError(
+            f"the three-state Kalman design is degenerate: tracking index {lam:.3g} < {MIN_TRACKING_INDEX:g}"
+            " (the filter would hardly use its measurement)"
+        )
     # Solved in states scaled by what one sample of torque noise does to each (the angle, rate
     # and torque entries of Q span 20 orders of magnitude; the disturbance is a torque), and
     # Q's rank-one part gets 1e-12 on its diagonal so the solver's LDL^T check sees it positive
     # (Drake aborts the process on a roundoff-negative pivot).
-    sigma = max(np.sqrt(torque_variance), 1e-300)
+    sigma = np.sqrt(torque_variance)
     scale = sigma * np.where(np.abs(b) > 0, np.abs(b), 1.0)
     a_s = a * scale[None, :] / scale[:, None]
     c_s = c * scale
     q_s = q / np.outer(scale, scale) + 1e-12 * np.eye(len(b))
-    p_s = DiscreteAlgebraicRiccatiEquation(a_s.T, c_s[:, None], q_s, np.array([[sensor_variance]]))
+    try:
+        p_s = DiscreteAlgebraicRiccatiEquation(a_s.T, c_s[:, None], q_s, np.array([[sensor_variance]]))
+    except (RuntimeError, SystemExit) as exc:  # pydrake reports a failed precondition as SystemExit
+        raise EstimatorDesignError(f"the three-state Kalman design failed (tracking index {lam:.3g}): {exc}") from None
     p = p_s * np.outer(scale, scale)
     gain = p @ c / (c @ p @ c + sensor_variance)
     return gain, p
