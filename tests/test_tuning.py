@@ -8,11 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from ttdesign.analysis.linearize import LinearModel, stable_part
-from ttdesign.analysis.rate_stability import RateAnalyzer, simulate_point
+from ttdesign.analysis.linearize import Linearizer, LinearModel, reduced
+from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, simulate_point
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
-from ttdesign.models.params import axis_inertias
+from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
+from ttdesign.models.params import axis_inertias, table_model
 from ttdesign.optimization.tuning import (
     LoopGains,
     gains_of,
@@ -38,7 +39,24 @@ def _closed_loop_radius(model: LinearModel, gain: complex) -> float:
 
 
 def _loop(design, axis, rate):
-    return loop_model(RateAnalyzer(design).linearizer, design, axis, rate)
+    """The loop from the injection to the torque command of the design's closed-loop Diagram,
+    linearized afresh (not the assembled loop the tuner uses)."""
+    n = AXIS_NAMES[axis]
+    linearizer = Linearizer(build_table_diagram(broadband_only(table_model(design)), mode="analysis"))
+    speeds = [0.0, 0.0, 0.0]
+    speeds[axis] = rate
+    full = linearizer.at(list(design.rate_test.hold_angles), speeds)
+    return reduced(full.select([f"{n}_torque_injection"], [f"{n}_torque_command"]))
+
+
+def test_the_assembled_loop_is_the_diagrams(design):
+    """:func:`loop_model` (assembled) and the Diagram's own loop, at the margins' rate."""
+    omega = 2 * np.pi * np.array([0.1, 2.0, 30.0])
+    rate = design.rate_test.rate_min
+    assembled = loop_model(RateAnalyzer(design), 0, rate)
+    np.testing.assert_allclose(
+        assembled.frequency_response(omega), _loop(design, 0, rate).frequency_response(omega), rtol=1e-9
+    )
 
 
 @pytest.fixture(scope="module")
@@ -70,10 +88,10 @@ def test_peak_torque_settles_to_inertia_times_acceleration(design):
     analyzer = RateAnalyzer(design)
     a = design.tuning.max_acceleration[INNER]
     j = axis_inertias(design)[INNER]
-    hold = peak_torque(analyzer.linearizer, analyzer, INNER, 0.0)
-    peak = peak_torque(analyzer.linearizer, analyzer, INNER, a)
+    hold = peak_torque(analyzer, INNER, 0.0)
+    peak = peak_torque(analyzer, INNER, a)
     assert j * a + hold <= peak <= 1.5 * j * a + hold
-    doubled = peak_torque(analyzer.linearizer, analyzer, INNER, 2 * a)
+    doubled = peak_torque(analyzer, INNER, 2 * a)
     assert doubled - hold == pytest.approx(2 * (peak - hold), rel=1e-9)  # linear in a
 
 
@@ -154,20 +172,6 @@ def test_impossible_goal_names_what_binds_and_writes_the_design(tmp_path, capsys
 def test_bad_goal_is_a_usage_error(capsys):
     assert main(["tune", "--goal", "-1"]) == 2
     assert "--goal" in capsys.readouterr().err
-
-
-def test_stable_part_of_the_loop_drops_only_unreached_modes(design):
-    """The loop model keeps every mode the injection reaches (its frequency response equals the
-    unreduced one)."""
-    analyzer = RateAnalyzer(design)
-    rates = [0.0, 0.0, 0.0]
-    rates[INNER] = design.rate_test.rate_min
-    full = analyzer.linearizer.at(list(design.rate_test.hold_angles), rates)
-    sel = full.select(["inner_torque_injection"], ["inner_torque_command"])
-    omega = 2 * math.pi * np.array([0.01, 1.0, 30.0])
-    np.testing.assert_allclose(
-        stable_part(sel).frequency_response(omega), sel.frequency_response(omega), rtol=1e-8, atol=0
-    )
 
 
 def test_tuned_design_stays_in_the_box_and_loads_again(tuned):

@@ -18,6 +18,7 @@ responses are well posed.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,6 +36,7 @@ __all__ = [
     "jacobians",
     "discrete_lyapunov",
     "simulate_linear",
+    "reduced",
     "stable_part",
     "impulse_response",
     "l1_gain",
@@ -86,8 +88,42 @@ class LinearModel:
             out[start : start + z.size] = self.C @ x + self.D
         return out
 
+    def siso_response(self, omega: float | np.ndarray) -> np.ndarray:
+        """The frequency response of a one-input, one-output model at ``omega`` (rad/s), from
+        its eigendecomposition (after balancing): ``H = d + sum_i r_i / (z - lambda_i)``, a few
+        operations per frequency. The decomposition is checked against the direct solve at
+        three frequencies once; where it is not accurate to 1e-10 the direct solve is used."""
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        if self.__dict__.get("_modal") is None:
+            self._modal = _modal_form(self)
+        poles, residues, d = self._modal
+        if poles is None:
+            return self.frequency_response(omega)[:, 0, 0]
+        z = np.exp(1j * omega * self.period)
+        return d + (residues[None, :] / (z[:, None] - poles[None, :])).sum(axis=1)
+
     def spectral_radius(self) -> float:
         return float(np.abs(np.linalg.eigvals(self.A)).max()) if self.A.size else 0.0
+
+
+def _modal_form(model: LinearModel):
+    """``(poles, residues, d)`` of a SISO model, or ``(None, None, None)`` if inaccurate."""
+    a, b, c, d = model.A, model.B[:, 0], model.C[0], complex(model.D[0, 0])
+    balanced, scale = linalg.matrix_balance(a, permute=False, separate=True)
+    s = scale[0]
+    poles, vectors = linalg.eig(balanced)
+    try:
+        right = np.linalg.solve(vectors, b / s)
+    except np.linalg.LinAlgError:
+        return None, None, None
+    residues = ((c * s) @ vectors) * right
+    probe = np.array([1e-2, 1.0, 0.5 * math.pi / model.period])
+    z = np.exp(1j * probe * model.period)
+    modal = d + (residues[None, :] / (z[:, None] - poles[None, :])).sum(axis=1)
+    direct = model.frequency_response(probe)[:, 0, 0]
+    if np.abs(modal - direct).max() > 1e-10 * max(np.abs(direct).max(), 1e-300):
+        return None, None, None
+    return poles, residues, d
 
 
 def _group_sizes(context) -> list[int]:
@@ -234,6 +270,47 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
     )
 
 
+def _closure(graph: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """States reached from ``start`` along the edges ``graph[i, j]`` (j influences i)."""
+    seen = start.copy()
+    while True:
+        grown = seen | graph[:, seen].any(axis=1)
+        if (grown == seen).all():
+            return seen
+        seen = grown
+
+
+def reduced(model: LinearModel) -> LinearModel:
+    """The same input-output map without the states that do not matter to it, exactly:
+
+    1. structurally: states no input reaches or no output sees (a structural zero of A, B or C
+       means no path, whatever the values), e.g. a bearing suspension that only moves the wobble;
+    2. the exact unit modes no input reaches (the left null space of ``[A - I, B]``: a held
+       bearing's hysteresis anchor, a resting ring's stick point). Their left eigenvectors W
+       satisfy ``W' A = W'`` and ``W' B = 0``, so the deviation ``W' x`` stays zero and the
+       subspace ``W' x = 0`` is invariant: the model is restricted to it (an orthonormal
+       basis V, ``V' A V``). Closing any loop around the model keeps them unreachable, so this
+       is done once, not per loop.
+    """
+    a, b, c = model.A, model.B, model.C
+    keep = _closure(a != 0.0, np.abs(b).max(axis=1, initial=0.0) > 0.0)
+    keep &= _closure(a.T != 0.0, np.abs(c).max(axis=0, initial=0.0) > 0.0)
+    idx = np.flatnonzero(keep)
+    a, b, c = a[np.ix_(idx, idx)], b[idx], c[:, idx]
+    n = a.shape[0]
+    m = np.hstack([a - np.eye(n), b])
+    # Column scaling does not move the left null space; it makes the tolerance unit-free.
+    m = m / np.maximum(np.abs(m).max(axis=0), 1e-300)
+    u, s, _ = np.linalg.svd(m)
+    null = u[:, np.r_[s, np.zeros(n - s.size)] <= 1e-12 * s.max(initial=1.0)]
+    if null.shape[1]:
+        # A basis of the complement of the null space, orthonormal.
+        q, _ = np.linalg.qr(np.hstack([null, np.eye(n)]))
+        v = q[:, null.shape[1] : n]
+        a, b, c = v.T @ a @ v, v.T @ b, c @ v
+    return LinearModel(a, b, c, model.D, model.period, model.input_names, model.output_names)
+
+
 def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
     """The linear model of the whole table at the steady operating point (``angles`` rad,
     ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
@@ -274,11 +351,11 @@ def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> 
     steps = inputs.shape[0]
     # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
     obs = np.empty((block, c.shape[0], n))
-    power = np.eye(n)
+    row = c
     for i in range(block):
-        obs[i] = c @ power
-        power = a @ power
-    a_block = power
+        obs[i] = row
+        row = row @ a
+    a_block = np.linalg.matrix_power(a, block)
     markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
     toeplitz = np.zeros((block, c.shape[0], block, m))
     for i in range(block):

@@ -35,7 +35,23 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from scipy import stats
 
-from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, stable_part
+from ttdesign.analysis.closed_loop import (
+    Controller,
+    OpenLoop,
+    check_stable,
+    close_loop,
+    close_loops,
+    closed_loop_names,
+    controller_matrices,
+)
+from ttdesign.analysis.interval import (
+    UNSTABLE_MARGIN,
+    IntervalProblem,
+    IntervalResult,
+    interval_variance,
+    unbalance_weights,
+)
+from ttdesign.analysis.linearize import LinearModel, MarginalModeError, discrete_lyapunov
 from ttdesign.analysis.simulate import rate_commands, run_chunks
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
@@ -237,6 +253,138 @@ def _autocovariance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     return series[steps]
 
 
+class LoopSweep:
+    """The interval statistic of one axis at many rates for any controller (and, with its
+    derivatives, the gradient): the plants linearized once, the closed loops assembled and
+    evaluated together (:func:`ttdesign.analysis.interval.interval_variance`), rates grouped
+    by the size of their reduced plant."""
+
+    def __init__(self, analyzer: RateAnalyzer, axis: int, rates: Sequence[float]):
+        self.axis = axis
+        self.rates = np.array([float(r) for r in rates])
+        self.interval = analyzer.design.rate_test.interval
+        loop = analyzer.open_loop(axis)
+        plants = [loop.plant_at(r) for r in self.rates]
+        inputs, _ = closed_loop_names(axis)
+        groups: dict[int, list[int]] = {}
+        for i, plant in enumerate(plants):
+            groups.setdefault(plant.A.shape[0], []).append(i)
+        self.groups = [np.array(g) for g in groups.values()]
+        self.stacks = [tuple(np.stack([getattr(plants[i], m) for i in g]) for m in "ABCD") for g in self.groups]
+        self.problems = [interval_problem(analyzer, axis, self.rates[g], inputs) for g in self.groups]
+
+    @staticmethod
+    def _angle(a, b, c, d):
+        return a, b, c[:, 0], d[:, 0]
+
+    def _check(self, result: IntervalResult, group: np.ndarray) -> None:
+        unstable = result.radius >= 1.0 - UNSTABLE_MARGIN
+        if unstable.any():
+            k = int(np.argmax(result.radius))
+            where = math.degrees(self.rates[group[k]])
+            raise MarginalModeError(
+                f"the loop has a mode with |lambda| = {result.radius[k]:.9f} at {where:.4g} deg/s"
+                " (on or outside the unit circle): the servo is unstable at this operating point"
+            )
+        if not np.isfinite(result.variance).all():
+            raise MarginalModeError(
+                "the loop's transient growth overflows the variance sum (a mode within"
+                f" {1.0 - result.radius.max():.3g} of the unit circle): the servo is effectively unstable"
+            )
+
+    def variance(self, controller: Controller) -> np.ndarray:
+        """Variance (rad^2) of the change of angle error over the interval, per rate. Raises
+        :class:`MarginalModeError` if a loop is unstable."""
+        out = np.empty(self.rates.size)
+        for g, stack, problem in zip(self.groups, self.stacks, self.problems, strict=True):
+            result = interval_variance(*self._angle(*close_loops(*stack, controller)), problem)
+            self._check(result, g)
+            out[g] = result.variance
+        return out
+
+    def ppm(self, controller: Controller) -> np.ndarray:
+        """Interval rate stability (ppm) per rate."""
+        return np.sqrt(np.maximum(self.variance(controller), 0.0)) / self.interval * 1e6
+
+    def ppm_and_gradient(self, controller: Controller, derivatives: Sequence[Controller]):
+        """Interval rate stability (ppm) per rate and its derivative with respect to each
+        parameter whose controller derivative is in ``derivatives``: ``(ppm (R,), jac (R, p))``."""
+        ppm = np.empty(self.rates.size)
+        jac = np.empty((self.rates.size, len(derivatives)))
+        for g, stack, problem in zip(self.groups, self.stacks, self.problems, strict=True):
+            result = interval_variance(*self._angle(*close_loops(*stack, controller)), problem, gradient=True)
+            self._check(result, g)
+            value = np.sqrt(np.maximum(result.variance, 0.0))
+            ppm[g] = value / self.interval * 1e6
+            scale = 0.5 / np.maximum(value, 1e-300) / self.interval * 1e6  # d sqrt(V) = dV / 2 sqrt(V)
+            for j, dk in enumerate(derivatives):
+                da, db, dc, dd = self._angle(*close_loops(*stack, dk, derivative=True))
+                dv = (
+                    np.einsum("rij,rij->r", result.grad_a, da)
+                    + np.einsum("rij,rij->r", result.grad_b, db)
+                    + np.einsum("ri,ri->r", result.grad_c, dc)
+                    + np.einsum("ri,ri->r", result.grad_d, dd)
+                )
+                jac[g, j] = scale * dv
+        return ppm, jac
+
+    def ppm_of_loops(self, loops: Sequence[LinearModel]) -> np.ndarray:
+        """Interval rate stability (ppm) per rate of closed loops given whole, one per rate
+        (e.g. by linearizing a retuned closed-loop Diagram), same inputs and outputs."""
+        out = np.empty(self.rates.size)
+        for g, problem in zip(self.groups, self.problems, strict=True):
+            models = [loops[i] for i in g]
+            sizes: dict[int, list[int]] = {}
+            for k, m in enumerate(models):
+                sizes.setdefault(m.A.shape[0], []).append(k)
+            for members in sizes.values():
+                sub = dataclasses.replace(problem, **{f: getattr(problem, f)[members] for f in _PER_RATE})
+                stacked = tuple(np.stack([getattr(models[k], m) for k in members]) for m in "ABCD")
+                result = interval_variance(*self._angle(*stacked), sub)
+                self._check(result, g[members])
+                out[g[members]] = result.variance
+        return np.sqrt(np.maximum(out, 0.0)) / self.interval * 1e6
+
+
+#: The fields of an IntervalProblem that hold one entry per rate.
+_PER_RATE = ("rates", "broadband_rms", "harmonic_weights", "harmonic_omega", "harmonic_factor", "steps")
+
+
+def interval_problem(analyzer: RateAnalyzer, axis: int, rates: np.ndarray, inputs: Sequence[str]) -> IntervalProblem:
+    """The loop-independent data of the interval statistic of ``axis`` at ``rates``: the
+    components' sources (broadband rms per rate, harmonics as input weights with their phasor
+    folded in), the unbalance left by the feedforward, the interval in servo periods."""
+    design = analyzer.design
+    theta0, period = design.rate_test.interval, design.simulation.servo_period
+    sources = [analyzer.sources(axis, float(r)) for r in rates]
+    broadband = [[s for s in ss if s.kind == "broadband"] for ss in sources]
+    harmonics = [[s for s in ss if s.kind != "broadband"] for ss in sources]
+    columns = tuple(inputs.index(s.input) for s in broadband[0])
+    rms = np.array([[s.rms for s in bb] for bb in broadband])
+    # Harmonics a whole number of cycles per interval (the speed harmonics over 1 deg) cancel
+    # exactly: they are left out.
+    harmonics = [[s for s in hs if 1.0 - math.cos(s.order * theta0) != 0.0] for hs in harmonics]
+    count = max((len(h) for h in harmonics), default=0)
+    weights = np.zeros((rates.size, count, len(inputs)), dtype=complex)
+    omega = np.zeros((rates.size, count))
+    factor = np.zeros((rates.size, count))
+    unbalance = analyzer.model.unbalance
+    gravity, feedforward = inputs.index(f"joint_torque[{axis}]"), inputs.index(f"{AXIS_NAMES[axis]}_torque_feedforward")
+    for r, (rate, hs) in enumerate(zip(rates, harmonics, strict=True)):
+        for h, s in enumerate(hs):
+            if s.kind == "unbalance":
+                w = unbalance_weights(
+                    abs(rate), period, unbalance.fraction, unbalance.period, gravity, feedforward, len(inputs)
+                )
+            else:
+                w = np.zeros(len(inputs), dtype=complex)
+                w[inputs.index(s.input)] = 1.0
+            weights[r, h] = s.phasor * w
+            omega[r, h] = abs(s.order * rate)
+            factor[r, h] = 1.0 - math.cos(s.order * theta0)
+    return IntervalProblem(rates, columns, rms, weights, omega, factor, theta0 / np.abs(rates) / period, period, theta0)
+
+
 def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, steps: float) -> float:
     """R(T) of the angle at a non-integer number of samples: linear between neighbours (zero
     beyond the correlation time, where A^k has decayed)."""
@@ -258,25 +406,47 @@ def _alias(frequency: float, period: float) -> float:
 
 
 class RateAnalyzer:
-    """Closed-form rate stability for a design: one linearized Diagram, any number of points."""
+    """Closed-form rate stability for a design, any number of points and loops.
+
+    Each axis's plant (its controller taken out, the other axes with theirs) is linearized
+    once per rate (:class:`~ttdesign.analysis.closed_loop.OpenLoop`); the closed loop for the
+    design's (or any retuned) servo and estimator is assembled around it by matrix algebra.
+    The Diagram is linearized with the harmonics taken out (their slopes with angle would
+    otherwise enter A at the particular angle of the operating point); they are put back as
+    inputs at their frequencies."""
 
     def __init__(self, design: Design, model: TableModel | None = None):
         self.design = design
         self.model = model or table_model(design)
-        # The loop is linearized with the harmonics taken out (their slopes with angle would
-        # otherwise enter A at the particular angle of the operating point); they are put back
-        # as inputs at their frequencies.
-        self.table = build_table_diagram(broadband_only(self.model), mode="analysis")
-        self.linearizer = Linearizer(self.table)
+        self._open: dict[int, OpenLoop] = {}
         self._plant = self.model.plant
         self._plant_context = self._plant.CreateDefaultContext()
 
+    def open_loop(self, axis: int) -> OpenLoop:
+        """The plant of ``axis`` (built and linearized on first use)."""
+        if axis not in self._open:
+            self._open[axis] = OpenLoop(broadband_only(self.model), axis)
+        return self._open[axis]
+
+    def controller(self, axis: int) -> Controller:
+        """The estimator and servo of ``axis`` as one linear system."""
+        ax = self.model.axes[axis]
+        return controller_matrices(ax.servo, ax.estimator)
+
     def retune(self, design: Design) -> None:
-        """Analyse ``design``'s servo and estimator from now on, reusing the built Diagram (the
-        design's other sections must be this analyzer's)."""
-        self.design = design
-        self.model = retuned_model(self.model, design)
-        self.linearizer.retune(retuned_model(self.linearizer.table.model, design))
+        """Analyse ``design``'s servo and estimator from now on (the design's other sections
+        must be this analyzer's): the closed loops are reassembled; a plant whose other axes'
+        loops changed is retuned and linearized again."""
+        new = retuned_model(self.model, design)
+        changed = {
+            ax.index
+            for ax, old in zip(new.axes, self.model.axes, strict=True)
+            if (ax.servo, ax.estimator) != (old.servo, old.estimator)
+        }
+        self.design, self.model = design, new
+        for axis, loop in self._open.items():
+            if changed - {axis}:
+                loop.retune(broadband_only(new))
 
     # -- the sources --------------------------------------------------------------------------
 
@@ -352,22 +522,14 @@ class RateAnalyzer:
 
     # -- the analysis ---------------------------------------------------------------------------
 
-    def linear_model(self, axis: int, rate: float) -> LinearModel:
-        """The stable part of the loop at the point, inputs this axis's disturbance inputs,
-        outputs this axis's angle and rate."""
-        angles = list(self.design.rate_test.hold_angles)
-        rates = [0.0, 0.0, 0.0]
-        rates[axis] = rate
-        full = self.linearizer.at(angles, rates)
-        n = AXIS_NAMES[axis]
-        inputs = [
-            f"{n}_commanded_angle",
-            f"{n}_torque_noise",
-            f"{n}_sensor_noise",
-            f"{n}_torque_feedforward",
-            f"joint_torque[{axis}]",
-        ]
-        return stable_part(full.select(inputs, [f"state[{axis}]", f"state[{3 + axis}]"]))
+    def linear_model(self, axis: int, rate: float, controller: Controller | None = None) -> LinearModel:
+        """The closed loop of ``axis`` at ``rate`` (rad/s; :func:`.closed_loop.close_loop`:
+        inputs the axis's commands, noises, feedforward, gravity torque and loop-break
+        injection; outputs angle, rate, torque command, axis torque), for ``controller``
+        (default the design's). Raises :class:`MarginalModeError` when it is unstable."""
+        model = close_loop(self.open_loop(axis).plant_at(rate), controller or self.controller(axis), axis)
+        check_stable(model)
+        return model
 
     def interval_ppm(self, axis: int, rate: float) -> float:
         """The 1-deg interval rate stability (ppm) of :meth:`analyze`, total only: the broadband
@@ -398,6 +560,17 @@ class RateAnalyzer:
                 var_pos = 0.5 * abs(source.phasor * angle) ** 2
                 variance += 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
         return math.sqrt(max(variance, 0.0)) / interval * 1e6
+
+    def sweep_model(self, axis: int, rates: Sequence[float]) -> LoopSweep:
+        """The batched closed-form sweep of ``axis`` over ``rates`` for any controller."""
+        for rate in rates:
+            check_rate(self.design, rate)
+        return LoopSweep(self, axis, rates)
+
+    def interval_ppms(self, axis: int, rates: Sequence[float]) -> np.ndarray:
+        """:meth:`interval_ppm` at every rate of ``rates`` at once (batched)."""
+        sweep = self.sweep_model(axis, rates)
+        return sweep.ppm(self.controller(axis))
 
     def analyze(self, axis: int, rate: float, interval: float | None = None) -> RateResult:
         """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad)."""

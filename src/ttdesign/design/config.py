@@ -378,8 +378,8 @@ class EstimatorSection:
         "process_noise_scale",
         "1",
         1e-6,
-        1e6,
-        doc="Kalman weight per axis on the design torque-noise variance (ttdesign tune sets it).",
+        1e16,
+        doc="Kalman weight per axis on the design torque-noise variance (ttdesign tune sets it; large: deadbeat).",
     )
     measurement_noise_scale: tuple[float, float, float] = axes(
         "measurement_noise_scale",

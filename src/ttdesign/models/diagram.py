@@ -49,6 +49,8 @@ from ttdesign.models.systems.unbalance import UnbalanceCompensation
 
 __all__ = [
     "ANALYSIS_INPUTS",
+    "OPEN_AXIS_INPUTS",
+    "OPEN_AXIS_OUTPUTS",
     "AXIS_INPUTS",
     "AXIS_NAMES",
     "AXIS_OUTPUTS",
@@ -83,6 +85,9 @@ AXIS_OUTPUTS = (
     "torque_command",
     "wobble",
 )
+#: Ports of the open-loop axis (:func:`build_axis_servo` with ``open_loop``), in order.
+OPEN_AXIS_INPUTS = ("true_angle", "true_rate", "sensor_noise", "torque_noise", "torque_command")
+OPEN_AXIS_OUTPUTS = ("axis_torque", "joint_friction_torque", "measured_angle", "modelled_torque", "wobble")
 #: The per-axis inputs the analysis Diagram exports as ``<axis>_<input>``.
 ANALYSIS_INPUTS = (
     "commanded_angle",
@@ -120,19 +125,25 @@ class AxisHandles:
     index: int
     diagram: Diagram  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS``
     sensor: System
-    estimator: AxisEstimator
-    servo: AxisServo
+    estimator: AxisEstimator | None  #: None on the open-loop axis
+    servo: AxisServo | None  #: None on the open-loop axis
     drive: System
     bearing: System
     rings: System
 
 
-def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> AxisHandles:
+def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool = False) -> AxisHandles:
     """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``.
 
     ``loop_break``: the drive's torque command is the servo's plus an extra input
     ``torque_injection`` (N m), the point where the loop is broken for its stability margins.
+    ``open_loop``: the axis without its controller (estimator and servo), the ports of
+    ``OPEN_AXIS_INPUTS`` and ``OPEN_AXIS_OUTPUTS``: the drive's ``torque_command`` comes in,
+    the controller's measurements (``measured_angle``, ``modelled_torque``) go out; the
+    controller is then closed around it by matrix algebra (:mod:`ttdesign.analysis.closed_loop`).
     """
+    if open_loop:
+        return _build_open_axis(axis)
     builder = DiagramBuilder()
     n = axis.name
     sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
@@ -185,6 +196,36 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False) -> AxisHandles:
     return AxisHandles(n, axis.index, diagram, sensor, estimator, servo, drive, bearing, rings)
 
 
+def _build_open_axis(axis: AxisModel) -> AxisHandles:
+    """The axis servo of :func:`build_axis_servo` without estimator and servo (open loop)."""
+    builder = DiagramBuilder()
+    n = axis.name
+    sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
+    sensor = builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+    drive = builder.AddNamedSystem(f"{n} ac induction motor drive", InductionMotorDrive(axis.drive))
+    bearing_cls = MagneticBearing if axis.bearing_kind == "magnetic" else AirBearing
+    bearing = builder.AddNamedSystem(f"{n} {BEARING_LABEL[axis.bearing_kind]}", bearing_cls(axis.bearing))
+    rings = builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", SignalTransmission(axis.rings))
+    friction = builder.AddNamedSystem(f"{n} joint friction sum", Adder(2, 1))
+    builder.ExportInput(sensor.GetInputPort("true_angle"), "true_angle")
+    for system in (drive, bearing, rings):
+        builder.ConnectInput("true_angle", system.GetInputPort("true_angle"))
+    builder.ExportInput(bearing.GetInputPort("true_rate"), "true_rate")
+    builder.ExportInput(sensor.GetInputPort("sensor_noise"), "sensor_noise")
+    builder.ExportInput(drive.GetInputPort("torque_noise"), "torque_noise")
+    builder.ExportInput(drive.GetInputPort("torque_command"), "torque_command")
+    builder.Connect(bearing.GetOutputPort("drag_torque"), friction.get_input_port(0))
+    builder.Connect(rings.GetOutputPort("friction_torque"), friction.get_input_port(1))
+    builder.ExportOutput(drive.GetOutputPort("axis_torque"), "axis_torque")
+    builder.ExportOutput(friction.get_output_port(), "joint_friction_torque")
+    builder.ExportOutput(sensor.GetOutputPort("measured_angle"), "measured_angle")
+    builder.ExportOutput(drive.GetOutputPort("modelled_torque"), "modelled_torque")
+    builder.ExportOutput(bearing.GetOutputPort("wobble"), "wobble")
+    diagram = builder.Build()
+    diagram.set_name(f"{n} axis servo (open loop)")
+    return AxisHandles(n, axis.index, diagram, sensor, None, None, drive, bearing, rings)
+
+
 @dataclasses.dataclass
 class TableDiagram:
     """The built Diagram and handles to what simulation and analysis need."""
@@ -198,6 +239,7 @@ class TableDiagram:
     loggers: dict[str, VectorLogSink]
     mode: str
     log_layout: tuple = ()  #: (signal, width) blocks of the one logger's vector, in order
+    open_axis: int | None = None  #: the axis built without its controller (analysis only)
 
 
 #: Axis signals logged by default: all held in state (no Python call to log them). The
@@ -287,15 +329,16 @@ def _add_logger(builder: DiagramBuilder, gimbals, axes, generators, period: floa
     return logger, tuple(layout)
 
 
-def _export_analysis(builder: DiagramBuilder, model: TableModel, gimbals, axes) -> None:
+def _export_analysis(builder: DiagramBuilder, model: TableModel, gimbals, axes, open_axis: int | None) -> None:
     """Analysis mode: every per-axis input exported as ``<axis>_<input>``, the gimbal state
-    and every axis output as ``<axis>_<output>``."""
+    and every axis output as ``<axis>_<output>`` (the open axis: its own ports)."""
     for axis, handles in zip(model.axes, axes, strict=True):
-        for name in ANALYSIS_INPUTS:
+        names = OPEN_AXIS_INPUTS[2:] if axis.index == open_axis else ANALYSIS_INPUTS
+        for name in names:
             builder.ExportInput(handles.diagram.GetInputPort(name), f"{axis.name}_{name}")
     builder.ExportOutput(gimbals.GetOutputPort("state"), "state")
     for axis, handles in zip(model.axes, axes, strict=True):
-        for name in AXIS_OUTPUTS:
+        for name in OPEN_AXIS_OUTPUTS if axis.index == open_axis else AXIS_OUTPUTS:
             builder.ExportOutput(handles.diagram.GetOutputPort(name), f"{axis.name}_{name}")
 
 
@@ -306,6 +349,7 @@ def build_table_diagram(
     log_period: float | None = None,
     seed: int | None = None,
     logged: Sequence[str] = LOGGED,
+    open_axis: int | None = None,
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
@@ -314,17 +358,21 @@ def build_table_diagram(
     servo period, scaled by their rms, seeded by ``seed``, default ``simulation.seed``); the
     unbalance feedforward and loggers (every ``log_period``, default the servo period) are
     added. ``mode="analysis"``: the per-axis inputs ``<axis>_<input>`` (commands, noises,
-    feedforward, and the loop-break injection at the drive's torque command) are exported.
+    feedforward, and the loop-break injection at the drive's torque command) are exported;
+    ``open_axis`` (analysis only): that axis without its controller, its drive's
+    ``torque_command`` an input and ``measured_angle``, ``modelled_torque`` outputs.
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
+    if open_axis is not None and mode != "analysis":
+        raise ValueError("only the analysis Diagram has an open-loop axis")
     design = model.design
     seed = design.simulation.seed if seed is None else seed
     builder = DiagramBuilder()
     gimbals, state_split, torque_mux, friction_mux = _add_gimbals(builder, model, mode == "analysis")
     axes = []
     for i, axis in enumerate(model.axes):
-        handles = build_axis_servo(axis, loop_break=mode == "analysis")
+        handles = build_axis_servo(axis, loop_break=mode == "analysis", open_loop=i == open_axis)
         servo = builder.AddSystem(handles.diagram)
         axes.append(handles)
         builder.Connect(state_split.get_output_port(i), servo.GetInputPort("true_angle"))
@@ -337,10 +385,12 @@ def build_table_diagram(
         period = log_period or design.simulation.servo_period
         loggers["signals"], layout = _add_logger(builder, gimbals, axes, generators, period, logged)
     else:
-        _export_analysis(builder, model, gimbals, axes)
+        _export_analysis(builder, model, gimbals, axes, open_axis)
     diagram = builder.Build()
     diagram.set_name("three-axis test table")
-    return TableDiagram(diagram, model, gimbals, tuple(axes), generators, compensation, loggers, mode, layout)
+    return TableDiagram(
+        diagram, model, gimbals, tuple(axes), generators, compensation, loggers, mode, layout, open_axis
+    )
 
 
 # -- retuning a built Diagram --------------------------------------------------------------------
@@ -377,6 +427,8 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
     for axis, old, handles in zip(model.axes, table.model.axes, table.axes, strict=True):
         if axis.estimator.kind != old.estimator.kind:
             raise ValueError("retune cannot change the estimator kind; build a new Diagram")
+        if handles.servo is None:
+            continue  # the open-loop axis has no controller in the Diagram
         targets = handles.servo.coefficient_targets(axis.servo) + handles.estimator.coefficient_targets(axis.estimator)
         for system, (a, b, c, d) in targets:
             path = _path(table.diagram, system)
@@ -406,7 +458,9 @@ def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate
     # The integral holds what the feedforward leaves: friction and the unbalance residual.
     torque = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity
     p = axis.servo
-    if p.integral_compensates:
+    if handles.servo is None:
+        pass  # open loop: the command is an input (set with the others)
+    elif p.integral_compensates:
         handles.estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
         integral = torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300))
         handles.servo.set_integral(context, integral, torque - f * gravity)
@@ -463,16 +517,21 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
         diagram = table.diagram
         diagram.GetInputPort("joint_torque").FixValue(context, np.zeros(3))
         for axis in table.model.axes:
+            i = axis.index
+            # The command the closed loop's servo gives there: the torque the drive holds.
+            command = -steady_joint_friction(axis, float(rates[i])) - float(gravity[i])
             values = {
-                "commanded_angle": float(angles[axis.index]),
-                "commanded_rate": float(rates[axis.index]),
+                "commanded_angle": float(angles[i]),
+                "commanded_rate": float(rates[i]),
                 "sensor_noise": 0.0,
                 "torque_noise": 0.0,
-                "torque_feedforward": -fraction * float(gravity[axis.index]),
+                "torque_feedforward": -fraction * float(gravity[i]),
                 "torque_injection": 0.0,
+                "torque_command": command,
             }
-            for name, value in values.items():
-                diagram.GetInputPort(f"{axis.name}_{name}").FixValue(context, [value])
+            names = OPEN_AXIS_INPUTS[2:] if i == table.open_axis else ANALYSIS_INPUTS
+            for name in names:
+                diagram.GetInputPort(f"{axis.name}_{name}").FixValue(context, [values[name]])
 
 
 def subsystem_names(diagram: Diagram, max_depth: int = 99) -> list[str]:

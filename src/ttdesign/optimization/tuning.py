@@ -3,27 +3,30 @@ Table 4, Table 10).
 
 Per axis the knobs are the position-loop bandwidth ``f_p``, the rate-loop bandwidth ``f_r``,
 the integral corner ``f_i`` (``G_p = 2 pi f_p``, ``G_R = J 2 pi f_r (1 + 2 pi f_i / s)``) and
-the estimator's Kalman weights: the steady-state gains depend only on the ratio of the torque
-to the sensor noise weight, so the torque weight ``process_noise_scale`` is the knob (and, for
-the three-state estimator, the random-walk rate of the disturbance torque). They are searched
-in log space.
+the estimator's Kalman weight on its design torque noise, ``process_noise_scale`` (the
+two-state gains depend only on the tracking index, which grows as the square root of it;
+three-state: also the random-walk rate of the disturbance torque). They are searched in log
+space.
 
-The problem, one per axis, in Drake's MathematicalProgram and solved by SNOPT (IPOPT where
-SNOPT is not available)::
+The problem, one per axis, in Drake's MathematicalProgram, solved by SNOPT (IPOPT where SNOPT
+is not available)::
 
     minimise   t
-    subject to interval_ppm(x, rate_k) <= t          every rate of the sweep (active set)
+    subject to interval_ppm(x, rate_k) <= t          every rate of the sweep
                gain margin >= tuning.gain_margin_db   both directions, loop broken at the drive
                phase margin >= tuning.phase_margin_deg
                crossover <= bearing natural frequency / tuning.bandwidth_factor
                peak torque at tuning.max_acceleration <= motor.peak_torque
                x inside the search box
 
-The functions come from the linearized Diagram (the closed form of
-:mod:`ttdesign.analysis.rate_stability`, the margins of :func:`loop_margins`); they have no analytic
-gradient, so each evaluator returns forward differences in log space (step ``FD_STEP``) to the
-solver. The sweep's rates enter by an active set: the program holds a subset, the solution is
-checked at every sweep rate, the worst one missing is added and the program solved again.
+Every function comes with its exact gradient (:mod:`ttdesign.optimization.loop_evaluation`):
+the axis's plant is linearized once per sweep rate and each candidate's closed loop assembled
+by matrix algebra, its interval statistic differentiated in reverse mode, the margins by the
+envelope theorem at their least frequency. ``gradient="finite_difference"`` keeps the former
+method for comparison (``bench/tune.py``): every candidate's Diagram retuned and linearized
+again at every rate, the gradient by forward differences in log space (step ``FD_STEP``).
+The program is solved from the best few of seeded starts and run to SNOPT's optimality
+tolerance; the status says whether it converged.
 """
 
 from __future__ import annotations
@@ -37,12 +40,14 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 from scipy import optimize
 
-from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, simulate_linear, stable_part
-from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, sweep_rates
+from ttdesign.analysis.closed_loop import closed_loop_names
+from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
 from ttdesign.design import Design, units
-from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
-from ttdesign.models.params import supported_masses
+from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
+from ttdesign.models.params import retuned_model, supported_masses
 from ttdesign.optimization.budget import RATE_ITEMS
+from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues, holding_torque, peak_torque_of
 
 __all__ = [
     "AxisTuning",
@@ -54,6 +59,7 @@ __all__ = [
     "limiting_items",
     "loop_margins",
     "loop_model",
+    "loop_slacks",
     "open_loop",
     "peak_torque",
     "tune",
@@ -67,30 +73,27 @@ SEARCH_BOX = {
     "rate_bandwidth_hz": (0.2, 100.0),
     # At least 0.05 Hz: a constant drag (Fig. 13) integrated out within seconds in position mode.
     "integral_hz": (0.05, 20.0),
-    "process_noise_scale": (1e-4, 1e6),
+    "process_noise_scale": (1e-4, 1e14),
     "disturbance_noise_ftlb_per_s": (1e-8, 1e-1),
 }
-#: Forward-difference step in log space (0.01 % of each knob).
+#: Forward-difference step in log space (0.01 % of each knob), the finite-difference option.
 FD_STEP = 1e-4
-#: SNOPT's major optimality tolerance: the worst-ppm landscape is flat near its minimum (the
-#: outer axis gains 10% over hundreds of evaluations below 1e-2), so 1e-2 stops there.
-OPTIMALITY_TOLERANCE = 1e-2
-#: Candidates one axis may evaluate (each with its finite differences) before the solver is
-#: stopped and the best feasible candidate so far taken; about a minute of computing.
-MAX_EVALUATIONS = 500
-#: Seeded samples of the search box tried as starting points, besides the design's own loop.
+#: SNOPT's major optimality and feasibility tolerances: with exact gradients it converges.
+OPTIMALITY_TOLERANCE = 1e-6
+FEASIBILITY_TOLERANCE = 1e-7
+#: Seeded samples of the search box tried as starting points, besides the design's own loop;
+#: the program is solved from the best ``SOLVES`` of them (stable and feasible first).
 START_SAMPLES = 24
 START_SEED = 0
+SOLVES = 2
 #: Number of frequencies of the margin search grid, log spaced up to Nyquist.
 GRID_POINTS = 240
+#: The rate stability an unstable candidate is given (ppm), so the solver moves away from it.
+UNSTABLE_PPM = 1e4
 
 
 class TuningError(RuntimeError):
     """The tuning could not produce a loop (no feasible, stable candidate)."""
-
-
-class _BudgetSpent(Exception):
-    """Raised inside an evaluator to stop the solver when the evaluation budget is spent."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,6 +121,10 @@ class LoopGains:
 
     def as_dict(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in self.names()}
+
+    def within(self, box: dict[str, tuple[float, float]]) -> LoopGains:
+        """The knobs clipped into ``box`` (file units): ``exp(log(x))`` may step past a bound."""
+        return dataclasses.replace(self, **{k: min(max(getattr(self, k), box[k][0]), box[k][1]) for k in self.names()})
 
 
 def gains_of(design: Design, axis: int) -> LoopGains:
@@ -165,14 +172,11 @@ def with_gains(design: Design, axis: int, gains: LoopGains, kind: str | None = N
 # -- the loop broken at the drive --------------------------------------------------------------
 
 
-def loop_model(linearizer: Linearizer, design: Design, axis: int, rate: float) -> LinearModel:
-    """The closed loop from the injection at ``axis``'s drive input to the servo's torque command
-    (stable part), at the rate-test attitude with ``axis`` turning at ``rate`` (rad/s)."""
-    rates = [0.0, 0.0, 0.0]
-    rates[axis] = rate
-    full = linearizer.at(list(design.rate_test.hold_angles), rates)
+def loop_model(analyzer: RateAnalyzer, axis: int, rate: float) -> LinearModel:
+    """The closed loop of ``analyzer``'s design from the injection at ``axis``'s drive input to
+    the servo's torque command, with ``axis`` turning at ``rate`` (rad/s)."""
     n = AXIS_NAMES[axis]
-    return stable_part(full.select([f"{n}_torque_injection"], [f"{n}_torque_command"]))
+    return analyzer.linear_model(axis, rate).select([f"{n}_torque_injection"], [f"{n}_torque_command"])
 
 
 def open_loop(model: LinearModel, omega: float | np.ndarray) -> np.ndarray:
@@ -182,7 +186,7 @@ def open_loop(model: LinearModel, omega: float | np.ndarray) -> np.ndarray:
     ``T = c / d = -L / (1 + L)``, so ``L = -T / (1 + T)``: exact, with no loop cut open in the
     Diagram (and so no need for the open loop to be stable).
     """
-    t = model.frequency_response(omega)[:, 0, 0]
+    t = model.siso_response(omega)
     return -t / (1.0 + t)
 
 
@@ -210,7 +214,14 @@ class Margins:
 
 def loop_margins(model: LinearModel, rate: float = 0.0, points: int = GRID_POINTS) -> Margins:
     """Margins of :func:`open_loop` from a log grid (1 mHz to Nyquist), each crossing refined
-    by Brent's method on the exact frequency response."""
+    by Brent's method on the exact frequency response (kept with ``model``: computed once)."""
+    cached = model.__dict__.setdefault("_margins", {})
+    if points not in cached:
+        cached[points] = _margins(model, rate, points)
+    return dataclasses.replace(cached[points], rate=rate)
+
+
+def _margins(model: LinearModel, rate: float, points: int) -> Margins:
     nyquist = math.pi / model.period
     omega = np.geomspace(2 * math.pi * 1e-3, nyquist * (1 - 1e-9), points)
     loop = open_loop(model, omega)
@@ -262,13 +273,97 @@ GM_BAND_DEG = 10.0
 PM_BAND_DB = 1.0
 
 
+def _least(f: Callable, grid: np.ndarray, extra: Sequence[float] = ()) -> tuple[float, float]:
+    """The least of ``f`` over ``grid`` and ``extra`` frequencies, refined by a bounded search
+    around the grid's least: ``(value, frequency)``."""
+    values = f(grid)
+    k = int(np.argmin(values))
+    best, where = float(values[k]), float(grid[k])
+    if extra:
+        extra = np.asarray(extra, dtype=float)
+        more = f(extra)
+        if float(more.min()) < best:
+            best, where = float(more.min()), float(extra[int(np.argmin(more))])
+    a, b = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, grid.size - 1)])
+    if b > a:
+        found = optimize.minimize_scalar(
+            lambda u: float(f(np.array([math.exp(u)]))[0]), bounds=(a, b), method="bounded", options={"xatol": 1e-10}
+        )
+        if float(found.fun) < best:
+            best, where = float(found.fun), math.exp(float(found.x))
+    return best, where
+
+
+def _band_pieces(loop: np.ndarray, log_g: float, log_d: float, p: float, e: float):
+    """The four pieces of the margin bands at loop gains ``loop`` (gain band: ``rho / log_g - 1``,
+    ``theta / e - 1``; phase band: ``rho / log_d - 1``, ``theta / p - 1``, ``rho = |ln |L||``,
+    ``theta = |arg(-L)|``) and their sensitivities ``kappa`` to ``d ln L`` (``d piece =
+    Re(kappa dL / L)``)."""
+    log_l = np.log(loop)
+    rho, theta = np.abs(log_l.real), np.abs(np.angle(-loop))
+    s_rho, s_theta = np.sign(log_l.real), np.sign(np.angle(-loop))
+    pieces = np.stack([rho / log_g - 1.0, theta / e - 1.0, rho / log_d - 1.0, theta / p - 1.0])
+    kappas = np.stack([s_rho / log_g + 0j, -1j * s_theta / e, s_rho / log_d + 0j, -1j * s_theta / p])
+    return pieces, kappas
+
+
+def _outside(pieces: np.ndarray) -> np.ndarray:
+    """The distance out of both bands: the least of the two bands, each the larger piece."""
+    return np.minimum(np.maximum(pieces[0], pieces[1]), np.maximum(pieces[2], pieces[3]))
+
+
+def _margin_sensitivity(model: LinearModel, omega: float, bands) -> tuple:
+    """How the margin slack moves at its least frequency ``omega``: ``("smooth", kappa)`` when
+    one piece is active (the envelope theorem), or ``("kink", k1, k2, s1, s2)`` when the least
+    sits where the band's two pieces cross (their slopes in frequency of opposite sign), so the
+    crossing moves with the loop: ``d = (d1 s2 - d2 s1) / (s2 - s1)``."""
+    loop = open_loop(model, np.array([omega]))
+    pieces, kappas = _band_pieces(loop, *bands)
+    pieces, kappas = pieces[:, 0], kappas[:, 0]
+    band = (0, 1) if max(pieces[0], pieces[1]) <= max(pieces[2], pieces[3]) else (2, 3)
+    i1, i2 = band if pieces[band[0]] >= pieces[band[1]] else band[::-1]
+    # d ln L / d omega: dT/dz = -C (zI - A)^-2 B, dz/domega = j T_s z.
+    z = np.exp(1j * omega * model.period)
+    resolvent = z * np.eye(model.A.shape[0]) - model.A
+    y = np.linalg.solve(resolvent, model.B[:, 0])
+    xi = np.linalg.solve(resolvent.T, model.C[0])
+    t = model.C[0] @ y + model.D[0, 0]
+    dlog = (-(xi @ y) * 1j * model.period * z) / (t * (1.0 + t))
+    s1, s2 = float(np.real(kappas[i1] * dlog)), float(np.real(kappas[i2] * dlog))
+    if abs(pieces[i1] - pieces[i2]) <= 1e-5 and s1 * s2 < 0:
+        return ("kink", complex(kappas[i1]), complex(kappas[i2]), s1, s2)
+    return ("smooth", complex(kappas[i1]))
+
+
+def _refine_kink(model: LinearModel, outside: Callable, margin: float, omega: float, bands) -> tuple[float, float]:
+    """Where the least sits on a crossing of two pieces (a kink, :func:`_margin_sensitivity`),
+    the crossing found to roundoff (Brent's method on the pieces' difference), so that the
+    slack and its derivative are exact there, not to the frequency search's tolerance."""
+    kind = _margin_sensitivity(model, omega, bands)
+    if kind[0] != "kink":
+        return margin, omega
+    pieces = _band_pieces(open_loop(model, np.array([omega])), *bands)[0][:, 0]
+    band = (0, 1) if max(pieces[0], pieces[1]) <= max(pieces[2], pieces[3]) else (2, 3)
+
+    def gap(w: float) -> float:
+        p = _band_pieces(open_loop(model, np.array([w])), *bands)[0][:, 0]
+        return float(p[band[0]] - p[band[1]])
+
+    lo, hi = omega * (1 - 1e-4), omega * (1 + 1e-4)
+    if gap(lo) * gap(hi) >= 0:
+        return margin, omega
+    w = optimize.brentq(gap, lo, hi, xtol=1e-15 * omega, rtol=1e-15)
+    value = float(outside(np.array([w]))[0])
+    return (value, w) if value <= margin + 1e-9 else (margin, omega)
+
+
 def loop_slacks(
     model: LinearModel,
     gain_margin_db: float,
     phase_margin_deg: float,
     max_crossover_hz: float,
     points: int = GRID_POINTS,
-) -> tuple[float, float]:
+) -> tuple[float, float, tuple]:
     """Continuous forms of the loop constraints, for the solver. The classical margins jump
     when a crossover appears or vanishes (the solver then stalls), so the program asks instead
     that the Nyquist curve keep out of two thin bands around the points the margins test:
@@ -282,7 +377,9 @@ def loop_slacks(
       above the limit).
 
     The least is taken over a log grid, the exact gain and phase crossings, and a bounded
-    search around the grid's least.
+    search around the grid's least. ``model``: the injection-to-command loop (:func:`loop_model`).
+    Returns the two slacks and, for each, ``(frequency rad/s, kappa)`` with ``d slack = Re(kappa dL / L)``
+    at that frequency (None where the slack does not move).
     """
     nyquist = math.pi / model.period
     omega = np.geomspace(2 * math.pi * 1e-3, nyquist * (1 - 1e-9), points)
@@ -290,36 +387,22 @@ def loop_slacks(
     log_d = math.log(10 ** (PM_BAND_DB / 20.0))
     p, e = math.radians(phase_margin_deg), math.radians(GM_BAND_DEG)
 
-    def outside(w: np.ndarray) -> np.ndarray:
-        loop = open_loop(model, w)
-        rho, theta = np.abs(np.log(np.abs(loop))), np.abs(np.angle(-loop))
-        gain_band = np.maximum(rho / log_g - 1.0, theta / e - 1.0)
-        phase_band = np.maximum(rho / log_d - 1.0, theta / p - 1.0)
-        return np.minimum(gain_band, phase_band)
+    bands = (log_g, log_d, p, e)
 
-    def least(f, grid: np.ndarray, extra: Sequence[float] = ()) -> float:
-        values = f(grid)
-        k = int(np.argmin(values))
-        best = float(values[k])
-        if extra:
-            best = min(best, float(f(np.asarray(extra)).min()))
-        a, b = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, grid.size - 1)])
-        if b > a:
-            found = optimize.minimize_scalar(
-                lambda u: float(f(np.array([math.exp(u)]))[0]), bounds=(a, b), method="bounded", options={"xatol": 1e-6}
-            )
-            best = min(best, float(found.fun))
-        return best
+    def outside(w: np.ndarray) -> np.ndarray:
+        return _outside(_band_pieces(open_loop(model, w), *bands)[0])
 
     m = loop_margins(model, points=points)
     crossings = [2 * math.pi * f for f in (*m.gain_crossovers_hz, *m.phase_crossovers_hz)]
-    margin = least(outside, omega, crossings)
+    margin, w_margin = _least(outside, omega, crossings)
+    margin, w_margin = _refine_kink(model, outside, margin, w_margin, bands)
+    sensitivity = (w_margin, _margin_sensitivity(model, w_margin, bands))
     w_limit = 2 * math.pi * max_crossover_hz
     if w_limit >= nyquist:
-        return margin, math.inf
+        return margin, math.inf, (sensitivity, None)
     high = np.concatenate([[w_limit], omega[omega > w_limit]])
-    peak = -least(lambda w: -np.log(np.abs(open_loop(model, w))), high)
-    return margin, -peak
+    peak, w_peak = _least(lambda w: -np.log(np.abs(open_loop(model, w))), high)
+    return margin, peak, (sensitivity, (w_peak, ("smooth", -1.0 + 0j)))
 
 
 def bearing_frequency(design: Design, axis: int) -> float:
@@ -332,28 +415,14 @@ def bearing_frequency(design: Design, axis: int) -> float:
     return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
 
 
-def peak_torque(linearizer: Linearizer, analyzer: RateAnalyzer, axis: int, acceleration: float) -> float:
+def peak_torque(analyzer: RateAnalyzer, axis: int, acceleration: float) -> float:
     """Peak motor torque (N m) to follow a command accelerating at ``acceleration`` (rad/s^2):
     the drive's response to the parabolic command (``commanded_rate = a t``, ``commanded_angle
-    = a t^2 / 2``) on the linearized Diagram, at its largest over the transient, plus what
-    holds the axis at the top rate (bearing drag, ring friction, the whole gravity unbalance)."""
-    design = linearizer.table.model.design
-    rates = [0.0, 0.0, 0.0]
-    rates[axis] = design.rate_test.rate_min
-    full = linearizer.at(list(design.rate_test.hold_angles), rates)
-    n = AXIS_NAMES[axis]
-    model = stable_part(full.select([f"{n}_commanded_angle", f"{n}_commanded_rate"], [f"{n}_axis_torque"]))
-    t = model.period
-    steps = round(12.0 / t)
-    k = np.arange(steps) * t
-    # commanded_rate = a k T; commanded_angle = the command generator's sum of the rate.
-    rate = acceleration * k
-    angle = acceleration * t * t * np.arange(steps) * (np.arange(steps) - 1) / 2.0
-    response = simulate_linear(model, np.column_stack([angle, rate]))
-    peak = float(np.abs(response[:, 0]).max())
-    axis_model = linearizer.table.model.axes[axis]
-    hold = abs(steady_joint_friction(axis_model, design.rate_test.rate_max)) + analyzer.unbalance_amplitude(axis)
-    return peak + hold
+    = a t^2 / 2``) on the closed loop at the lowest sweep rate, at its largest over the
+    transient, plus what holds the axis at the top rate (bearing drag, ring friction, the whole
+    gravity unbalance)."""
+    loop = analyzer.linear_model(axis, analyzer.design.rate_test.rate_min)
+    return peak_torque_of(loop, acceleration, holding_torque(analyzer, axis))
 
 
 # -- one axis ----------------------------------------------------------------------------------
@@ -361,15 +430,17 @@ def peak_torque(linearizer: Linearizer, analyzer: RateAnalyzer, axis: int, accel
 
 @dataclasses.dataclass
 class Evaluation:
-    """Everything the program needs at one candidate."""
+    """Everything the program needs at one candidate (and, once asked, the gradients: one
+    column per knob)."""
 
     gains: LoopGains
     ppm: dict[float, float]  #: rate (rad/s) -> interval ppm
     margins: list[Margins]
     peak_torque: float  #: N m
     stable: bool = True
-    margin_slack: float = -1.0  #: :func:`loop_slacks`, least over the margin rates
+    margin_slack: float = -1.0  #: :func:`loop_slacks`
     bandwidth_slack: float = -1.0
+    grad: dict[str, np.ndarray] | None = None  #: "ppm" (rates, knobs), "margin", "bandwidth", "torque"
 
     @property
     def worst_ppm(self) -> float:
@@ -388,132 +459,387 @@ class Evaluation:
         return max(m.crossover_hz for m in self.margins) if self.margins else math.inf
 
 
-class _AxisProblem:
-    """Evaluations of one axis's candidates, cached by value. One Diagram serves every
-    candidate: its servo and estimator coefficients are replaced in place (pydrake never frees
-    Python systems, so a Diagram per candidate would grow without bound)."""
+class _Relinearized:
+    """The former evaluation, kept for comparison (``gradient="finite_difference"``): every
+    candidate's servo and estimator put into the closed-loop Diagram and the Diagram linearized
+    again at every rate. Returns the same :class:`LoopValues` as the exact evaluator."""
 
-    UNSTABLE_PPM = 1e4
+    def __init__(self, exact: AxisEvaluator):
+        self.exact = exact
+        self.table = build_table_diagram(broadband_only(exact.analyzer.model), mode="analysis")
+        self.linearizer = Linearizer(self.table)
+        self.inputs, self.outputs = closed_loop_names(exact.axis)
 
-    def __init__(self, design: Design, axis: int, kind: str):
-        self.design = design
-        self.limits = _constraint_limits(design, axis)
-        self.axis = axis
-        self.kind = kind
-        self.three_state = kind == "three_state"
-        self.names = list(SEARCH_BOX)[: 5 if self.three_state else 4]
-        # The loop hardly changes with the rate (the bearing and rings slide at every rate of
-        # the sweep); the search checks the margins at the lowest, the result at both ends.
-        self.margin_rates = (design.rate_test.rate_min,)
+    def _loop(self, rate: float) -> LinearModel:
+        speeds = [0.0, 0.0, 0.0]
+        speeds[self.exact.axis] = rate
+        full = self.linearizer.at(list(self.exact.design.rate_test.hold_angles), speeds)
+        loop = reduced(full.select(self.inputs, self.outputs))
+        check_stable(loop)
+        return loop
+
+    def evaluate(self, x: np.ndarray, gradient: bool = False) -> LoopValues:
+        ev = self.exact
+        design = with_gains(ev.design, ev.axis, LoopGains.from_vector(x, ev.kind == "three_state"), ev.kind)
+        self.linearizer.retune(retuned_model(broadband_only(ev.analyzer.model), design))
+        loops = [self._loop(r) for r in ev.rates]
+        loop = loops[ev.rates.index(ev.margin_rate)] if ev.margin_rate in ev.rates else self._loop(ev.margin_rate)
+        margin, bandwidth, _ = ev.slacks(loop)
+        siso = ev.margin_loop(loop)
+        return LoopValues(ev.sweep.ppm_of_loops(loops), margin, bandwidth, ev.torque(loop), loop, siso)
+
+
+class _Candidates:
+    """Evaluations of one axis's candidates, cached by value, with gradients on request: exact
+    (:class:`AxisEvaluator`) or forward differences of :class:`_Relinearized`."""
+
+    def __init__(self, evaluator: AxisEvaluator, gradient: str):
+        self.evaluator = evaluator
+        self.gradient = gradient
+        self.values_of = evaluator.evaluate if gradient == "exact" else _Relinearized(evaluator).evaluate
+        self.rates = evaluator.rates
+        self.three_state = evaluator.kind == "three_state"
         self._cache: dict[tuple, Evaluation] = {}
-        self.budget = math.inf  #: new candidates allowed before the solver is stopped
-        self._analyzer: RateAnalyzer | None = None
-        self._current: tuple | None = None
         self.evaluations = 0
 
-    def design_at(self, x: np.ndarray) -> Design:
-        return with_gains(self.design, self.axis, LoopGains.from_vector(x, self.three_state), self.kind)
+    def _evaluation(self, x: np.ndarray, values: LoopValues | None) -> Evaluation:
+        gains = LoopGains.from_vector(x, self.three_state)
+        if values is None:
+            return Evaluation(gains, dict.fromkeys(self.rates, UNSTABLE_PPM), [], math.inf, False)
+        return Evaluation(
+            gains,
+            dict(zip(self.rates, (float(v) for v in values.ppm), strict=True)),
+            [loop_margins(values.margin_model, self.evaluator.margin_rate)],
+            values.peak_torque,
+            True,
+            values.margin_slack,
+            values.bandwidth_slack,
+        )
 
-    def analyzer(self, x: np.ndarray) -> RateAnalyzer:
-        """The one analyzer of this problem, retuned to candidate ``x``."""
-        key = _key(x)
-        if self._analyzer is None:
-            self._analyzer = RateAnalyzer(self.design_at(np.asarray(x, dtype=float)))
-        elif self._current != key:
-            self._analyzer.retune(self.design_at(np.asarray(x, dtype=float)))
-        self._current = key
-        return self._analyzer
-
-    def evaluate(self, x: np.ndarray, rates: Sequence[float]) -> Evaluation:
+    def evaluate(self, x: np.ndarray, gradient: bool = False) -> Evaluation:
         key = _key(x)
         ev = self._cache.get(key)
-        if ev is None:
-            if self.evaluations >= self.budget:
-                raise _BudgetSpent
+        if ev is None or (gradient and ev.stable and ev.grad is None):
             self.evaluations += 1
-            analyzer = self.analyzer(x)
-            design = analyzer.design
             try:
-                models = [loop_model(analyzer.linearizer, design, self.axis, r) for r in self.margin_rates]
-                margins = [loop_margins(m, r) for m, r in zip(models, self.margin_rates, strict=True)]
-                slacks = [
-                    loop_slacks(
-                        m, self.limits["gain_margin_db"], self.limits["phase_margin_deg"], self.limits["crossover_hz"]
-                    )
-                    for m in models
-                ]
-                torque = peak_torque(
-                    analyzer.linearizer, analyzer, self.axis, design.tuning.max_acceleration[self.axis]
-                )
-                stable = True
-            except (MarginalModeError, RuntimeError):  # unstable, or a mode on the unit circle
-                margins, slacks, torque, stable = [], [(-1.0, -1.0)], math.inf, False
-            ev = Evaluation(
-                LoopGains.from_vector(x, self.three_state),
-                {},
-                margins,
-                torque,
-                stable,
-                min(m for m, _ in slacks),
-                min(b for _, b in slacks),
-            )
+                values = self.values_of(x, gradient=gradient and self.gradient == "exact")
+            except MarginalModeError:  # unstable at some rate
+                values = None
+            ev = self._evaluation(x, values)
+            if gradient and values is not None:
+                ev.grad = self._gradient(x, values)
             self._cache[key] = ev
-        missing = [r for r in rates if r not in ev.ppm]
-        if missing:
-            analyzer = self.analyzer(x) if ev.stable else None
-            for r in missing:
-                try:
-                    ev.ppm[r] = analyzer.interval_ppm(self.axis, r) if analyzer else self.UNSTABLE_PPM
-                except (MarginalModeError, RuntimeError):
-                    ev.ppm[r] = self.UNSTABLE_PPM
         return ev
 
-    def best_feasible(self, rates: Sequence[float], limits: dict[str, float]) -> np.ndarray | None:
-        """The evaluated candidate that meets every loop constraint with the lowest worst ppm
-        over ``rates`` (among those evaluated there)."""
+    def _gradient(self, x: np.ndarray, values: LoopValues) -> dict[str, np.ndarray]:
+        if self.gradient == "exact":
+            return {
+                "ppm": values.ppm_grad,
+                "margin": values.margin_grad,
+                "bandwidth": values.bandwidth_grad,
+                "torque": values.torque_grad,
+            }
+        base = np.array([*values.ppm, values.margin_slack, values.bandwidth_slack, values.peak_torque])
+        jac = np.zeros((base.size, x.size))
+        for j in range(x.size):
+            step = np.array(x, dtype=float)
+            step[j] += FD_STEP
+            self.evaluations += 1
+            try:
+                v = self.values_of(step)
+                moved = np.array([*v.ppm, v.margin_slack, v.bandwidth_slack, v.peak_torque])
+            except MarginalModeError:
+                moved = base
+            jac[:, j] = (moved - base) / FD_STEP
+        r = len(self.rates)
+        return {"ppm": jac[:r], "margin": jac[r], "bandwidth": jac[r + 1], "torque": jac[r + 2]}
+
+    def best_feasible(self, limits: dict[str, float]) -> np.ndarray | None:
+        """The evaluated candidate inside every loop constraint with the lowest worst ppm."""
         best, value = None, math.inf
         for key, ev in self._cache.items():
-            if _feasible(ev, limits) and all(r in ev.ppm for r in rates):
-                worst = max(ev.ppm[r] for r in rates)
-                if worst < value:
-                    best, value = np.array(key), worst
+            if _feasible(ev, limits) and ev.worst_ppm < value:
+                best, value = np.array(key), ev.worst_ppm
         return best
-
-    def results(self, x: np.ndarray, rates: Sequence[float]) -> list[RateResult]:
-        analyzer = self.analyzer(x)
-        return [analyzer.analyze(self.axis, r) for r in rates]
 
 
 def _key(x) -> tuple:
     return tuple(np.round(np.asarray(x, dtype=float), 12))
 
 
-def _finite_difference(f: Callable[[np.ndarray], np.ndarray], n: int, epigraph: bool = False) -> Callable:
-    """A MathematicalProgram evaluator of ``f`` (a function of the first ``n`` variables, the
-    log knobs) whose AutoDiff gradient is a forward difference of step ``FD_STEP``. With
-    ``epigraph`` the evaluator takes one more variable ``t`` and returns ``f - t``."""
-
-    def value(v: np.ndarray) -> np.ndarray:
-        out = f(v)
-        return out - v[n] if epigraph else out
+def _evaluator_function(candidates: _Candidates, n: int, pick: Callable[[Evaluation, bool], tuple]) -> Callable:
+    """A MathematicalProgram evaluator of the first ``n`` variables (the log knobs): ``pick``
+    maps an evaluation to its values (and, with gradients, their Jacobian rows)."""
 
     def evaluator(z):
         if z.dtype != object:
-            return value(np.asarray(z, dtype=float))
+            return pick(candidates.evaluate(np.asarray(z, dtype=float)[:n]), False)[0]
         values = ExtractValue(z).ravel()
-        grad = ExtractGradient(z)
-        f0 = f(values)
-        jac = np.zeros((f0.size, values.size))
-        for j in range(n):
-            step = values.copy()
-            step[j] += FD_STEP
-            jac[:, j] = (f(step) - f0) / FD_STEP
-        if epigraph:
-            jac[:, n] = -1.0
-            f0 = f0 - values[n]
-        return InitializeAutoDiff(f0, jac @ grad).ravel()
+        value, jac = pick(candidates.evaluate(values[:n], gradient=True), True)
+        full = np.zeros((value.size, values.size))
+        full[:, : jac.shape[1]] = jac
+        return InitializeAutoDiff(value, full @ ExtractGradient(z)).ravel()
 
     return evaluator
+
+
+def _ppm_rows(t_index: int):
+    def pick(ev: Evaluation, gradient: bool):
+        value = np.array(list(ev.ppm.values()))
+        if not gradient:
+            return (value, None)
+        jac = ev.grad["ppm"] if ev.grad is not None else np.zeros((value.size, t_index))
+        return value, jac
+
+    return pick
+
+
+def _slack(name: str, limits: dict[str, float]):
+    def pick(ev: Evaluation, gradient: bool):
+        if not ev.stable:
+            return np.array([-100.0]), np.zeros((1, 1))
+        if name == "torque":
+            value, grad = 1.0 - ev.peak_torque / limits["peak_torque"], None
+            if gradient and ev.grad is not None:
+                grad = -ev.grad["torque"] / limits["peak_torque"]
+        else:
+            value = ev.margin_slack if name == "margin" else ev.bandwidth_slack
+            grad = ev.grad[name] if gradient and ev.grad is not None else None
+        if not math.isfinite(value):  # no crossover can occur above the limit: never binds
+            value, grad = 100.0, None
+        return np.array([value]), (np.zeros((1, 1)) if grad is None else np.asarray(grad)[None, :])
+
+    return pick
+
+
+def _program(candidates: _Candidates, limits: dict[str, float], names, lo: np.ndarray, hi: np.ndarray):
+    """The epigraph program: minimise ``t`` with the interval rate stability at every sweep rate
+    at most ``t`` and the three loop constraints, each named."""
+    n = lo.size
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(n, "log_knob")
+    t = prog.NewContinuousVariables(1, "worst_ppm")
+    prog.AddBoundingBoxConstraint(lo, hi, x).evaluator().set_description(
+        "search box: " + ", ".join(f"{k} in [{SEARCH_BOX[k][0]:g}, {SEARCH_BOX[k][1]:g}]" for k in names)
+    )
+    prog.AddBoundingBoxConstraint(0.0, np.inf, t).evaluator().set_description("worst ppm >= 0")
+    prog.AddLinearCost([1.0], 0.0, t)
+    rates = candidates.rates
+    ppm = _evaluator_function(candidates, n, _ppm_rows(n))
+
+    def epigraph(z):
+        return ppm(z) - z[n]
+
+    prog.AddConstraint(
+        epigraph,
+        np.full(len(rates), -np.inf),
+        np.zeros(len(rates)),
+        np.concatenate([x, t]),
+        f"interval rate stability at each of the {len(rates)} sweep rates"
+        f" ({math.degrees(rates[0]):.3g}-{math.degrees(rates[-1]):.3g} deg/s) <= worst_ppm",
+    )
+    ft = units.FT_LB
+    for name, description in (
+        (
+            "margin",
+            f"gain margin >= {limits['gain_margin_db']:g} dB (both directions) and phase margin >="
+            f" {limits['phase_margin_deg']:g} deg (Nyquist curve outside the margin bands)",
+        ),
+        (
+            "bandwidth",
+            f"no crossover above {limits['crossover_hz']:.3g} Hz (bearing natural frequency / bandwidth factor)",
+        ),
+        ("torque", f"peak torque at the largest commanded acceleration <= {limits['peak_torque'] / ft:g} ft-lb"),
+    ):
+        prog.AddConstraint(_evaluator_function(candidates, n, _slack(name, limits)), [0.0], [np.inf], x, description)
+    return prog, x, t
+
+
+def _options(solver, name: str, iterations: int) -> SolverOptions:
+    options = SolverOptions()
+    if name == "SNOPT":
+        options.SetOption(solver.solver_id(), "Major iterations limit", iterations)
+        options.SetOption(solver.solver_id(), "Major optimality tolerance", OPTIMALITY_TOLERANCE)
+        options.SetOption(solver.solver_id(), "Major feasibility tolerance", FEASIBILITY_TOLERANCE)
+    else:
+        options.SetOption(solver.solver_id(), "max_iter", iterations)
+        options.SetOption(solver.solver_id(), "tol", OPTIMALITY_TOLERANCE)
+    return options
+
+
+def _violation(ev: Evaluation, limits: dict[str, float]) -> float:
+    """Summed violation of the program's loop constraints (0 when all hold)."""
+    return (
+        max(-ev.margin_slack, 0.0)
+        + max(-ev.bandwidth_slack, 0.0)
+        + max(ev.peak_torque / limits["peak_torque"] - 1.0, 0.0)
+    )
+
+
+def _merit(ev: Evaluation, limits: dict[str, float]) -> tuple[float, float]:
+    """Ordering of candidates: stable and feasible first (by the worst ppm), then feasible
+    only approximately (by the violation), unstable last."""
+    if not ev.stable:
+        return (2.0, math.inf)
+    violation = _violation(ev, limits)
+    return (1.0, violation) if violation > 1e-6 else (0.0, ev.worst_ppm)
+
+
+def _feasible(ev: Evaluation, limits: dict[str, float]) -> bool:
+    """Stable and inside every loop constraint of the program (which imply the margins)."""
+    return ev.stable and _violation(ev, limits) <= 1e-6
+
+
+def _status(result, name: str) -> tuple[str, bool]:
+    """The solver's outcome in words and whether it converged (met its optimality test)."""
+    solution = result.get_solution_result().name
+    if name == "SNOPT":
+        info = result.get_solver_details().info
+        # SNOPT info 1: optimality conditions satisfied; 3: requested accuracy could not be
+        # achieved (converged as far as the functions allow); 3x: limits reached.
+        converged = info in (1, 3)
+        return f"{solution} (SNOPT info {info})", converged
+    return solution, solution == "kSolutionFound"
+
+
+def _starts(x0: np.ndarray, hints: Sequence[LoopGains], kind: str, lo: np.ndarray, hi: np.ndarray) -> list:
+    """The design's loop, seeded samples of the box (``START_SEED``) and the hints."""
+    rng = np.random.default_rng(START_SEED)
+    starts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * rng.random(lo.size) for _ in range(START_SAMPLES)]
+    for hint in hints:
+        h = hint.vector()[:4]
+        if kind == "three_state":  # with a disturbance estimate that hardly moves
+            h = np.r_[h, lo[4]]
+        starts.append(np.clip(h, lo, hi))
+    return starts
+
+
+def _solve_from(candidates: _Candidates, program, x_start: np.ndarray, solver, name: str, iterations: int):
+    """One solve from ``x_start``: the answer (or None), its status, whether it converged."""
+    prog, x, t = program
+    prog.SetInitialGuess(x, x_start)
+    prog.SetInitialGuess(t, [max(candidates.evaluate(x_start).worst_ppm, 1e-6)])
+    result = solver.Solve(prog, None, _options(solver, name, iterations))
+    status, converged = _status(result, name)
+    return result.GetSolution(x), status, converged
+
+
+def _search(candidates: _Candidates, limits, names, lo, hi, starts, iterations: int, progress) -> tuple:
+    """The best loop from the ``SOLVES`` best starts (by merit): ``(x, status, converged,
+    solves)``; the solver's answer, or the best feasible point it evaluated on the way."""
+    solver, name = _solver()
+    program = _program(candidates, limits, names, lo, hi)
+    ranked = sorted(starts, key=lambda s: _merit(candidates.evaluate(s), limits))
+    chosen = []
+    for s in ranked:
+        if all(_key(s) != _key(c) for c in chosen):
+            chosen.append(s)
+        if len(chosen) == SOLVES:
+            break
+    x_best, status, converged = chosen[0], "not run", False
+    for i, start in enumerate(chosen, start=1):
+        before = candidates.evaluations
+        answer, run_status, run_converged = _solve_from(candidates, program, start, solver, name, iterations)
+        run_status += f", {candidates.evaluations - before} evaluations"
+        for x_new, found in ((answer, run_status), (candidates.best_feasible(limits), "best feasible point evaluated")):
+            if x_new is None:
+                continue
+            # Inside the box (and so the schema's): the solver's bound tolerance may step past it.
+            x_new = np.clip(x_new, lo, hi)
+            if _merit(candidates.evaluate(x_new), limits) < _merit(candidates.evaluate(x_best), limits):
+                x_best = x_new
+                status, converged = found, run_converged and found == run_status
+        if progress:
+            worst = candidates.evaluate(x_best).worst_ppm
+            progress(
+                f"{AXIS_NAMES[candidates.evaluator.axis]} solve {i}/{len(chosen)}: {run_status}, best {worst:.4g} ppm"
+            )
+    return x_best, status, converged, len(chosen), name
+
+
+def tune_axis(
+    design: Design,
+    axis: int,
+    kind: str | None = None,
+    goal_ppm: float | None = None,
+    max_iterations: int | None = None,
+    progress: Callable[[str], None] | None = None,
+    hints: Sequence[LoopGains] = (),
+    gradient: str = "exact",
+) -> AxisTuning:
+    """Tune ``axis``'s loop of ``design`` (estimator ``kind``, default the design's) to minimise
+    its worst interval rate stability over the sweep, within the margins of ``[tuning]``.
+    ``hints``: more starting loops (e.g. the two-state result for a three-state run);
+    ``gradient``: ``"exact"``, or ``"finite_difference"`` (the former method, for comparison)."""
+    if gradient not in ("exact", "finite_difference"):
+        raise ValueError(f"gradient must be 'exact' or 'finite_difference', got {gradient!r}")
+    kind = kind or design.estimator.kind
+    goal = design.tuning.goal_ppm if goal_ppm is None else goal_ppm
+    iterations = max_iterations or design.tuning.max_iterations
+    base = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind=kind))
+    limits = _constraint_limits(base, axis)
+
+    def slacks(loop: LinearModel):
+        return loop_slacks(loop, limits["gain_margin_db"], limits["phase_margin_deg"], limits["crossover_hz"])
+
+    candidates = _Candidates(AxisEvaluator(base, axis, kind, slacks), gradient)
+    x0_gains = gains_of(base, axis)
+    x0 = x0_gains.vector()
+    names = x0_gains.names()
+    lo = np.log([SEARCH_BOX[k][0] for k in names])
+    hi = np.log([SEARCH_BOX[k][1] for k in names])
+    before = candidates.evaluate(x0)
+    starts = _starts(x0, (x0_gains, *hints), kind, lo, hi)
+    x_best, status, converged, solves, solver = _search(candidates, limits, names, lo, hi, starts, iterations, progress)
+    after = candidates.evaluate(x_best)
+    if not _feasible(after, limits):
+        if not _feasible(before, limits):
+            raise TuningError(
+                f"{AXIS_NAMES[axis]} axis: no loop in the search box meets the margins"
+                f" (best: gain margin {after.gain_margin_db:.3g} dB, phase margin {after.phase_margin_deg:.3g} deg,"
+                f" crossover {after.crossover_hz:.3g} Hz, peak torque {after.peak_torque / units.FT_LB:.3g} ft-lb)"
+            )
+        x_best, after, status, converged = x0, before, f"{status}; the design's own loop kept", False
+    after.gains = after.gains.within(SEARCH_BOX)
+    tuned = with_gains(base, axis, after.gains, kind)
+    return _tuning_result(
+        candidates, base, tuned, axis, kind, goal, (before, after), (solver, status, converged, solves), limits, x_best
+    )
+
+
+def _tuning_result(candidates, base, tuned, axis, kind, goal, evaluations, run, limits, x_best) -> AxisTuning:
+    """The tuned axis with its baseline, the rates and sources that bind, the binding limits."""
+    before, after = evaluations
+    solver, status, converged, solves = run
+    analyzer = candidates.evaluator.analyzer
+    rates = candidates.rates
+    before_results = [analyzer.analyze(axis, r) for r in rates]
+    analyzer.retune(tuned)
+    after_results = [analyzer.analyze(axis, r) for r in rates]
+    names = after.gains.names()
+    lo = np.log([SEARCH_BOX[k][0] for k in names])
+    hi = np.log([SEARCH_BOX[k][1] for k in names])
+    worst_before = max(before_results, key=lambda r: r.interval_ppm)
+    worst_after = max(after_results, key=lambda r: r.interval_ppm)
+    return AxisTuning(
+        axis,
+        kind,
+        solver,
+        status,
+        goal,
+        before,
+        after,
+        worst_before.rate,
+        worst_after.rate,
+        worst_before.dominant(),
+        worst_after.dominant(),
+        _binding(after, limits, x_best, lo, hi, names, analyzer.model.axes[axis].estimator),
+        limiting_items(after_results, goal),
+        candidates.evaluations,
+        solves,
+        tuned,
+        converged,
+    )
 
 
 @dataclasses.dataclass
@@ -534,9 +860,10 @@ class AxisTuning:
     dominant_after: str
     binding: list[str]
     limiting: dict[str, dict]  #: :func:`limiting_items` of the tuned loop
-    evaluations: int
-    rounds: int
+    evaluations: int  #: candidates evaluated (finite differences included)
+    solves: int  #: solver runs, one per start
     design: Design  #: the design with this axis's tuned loop
+    converged: bool = False  #: the solver met its optimality test
 
     @property
     def goal_met(self) -> bool:
@@ -573,7 +900,8 @@ class AxisTuning:
                 for k, v in self.limiting.items()
             },
             "evaluations": self.evaluations,
-            "active_set_rounds": self.rounds,
+            "solver_runs": self.solves,
+            "converged": self.converged,
         }
 
 
@@ -626,217 +954,10 @@ def limiting_items(results: Sequence[RateResult], goal: float) -> dict[str, dict
     return out
 
 
-def tune_axis(
-    design: Design,
-    axis: int,
-    kind: str | None = None,
-    goal_ppm: float | None = None,
-    max_iterations: int | None = None,
-    progress: Callable[[str], None] | None = None,
-    hints: Sequence[LoopGains] = (),
-) -> AxisTuning:
-    """Tune ``axis``'s loop of ``design`` (estimator ``kind``, default the design's) to minimise
-    its worst interval rate stability over the sweep, within the margins of ``[tuning]``.
-    ``hints``: more starting loops (e.g. the two-state result for a three-state run)."""
-    kind = kind or design.estimator.kind
-    goal = design.tuning.goal_ppm if goal_ppm is None else goal_ppm
-    iterations = max_iterations or design.tuning.max_iterations
-    problem = _AxisProblem(design, axis, kind)
-    limits = problem.limits
-    all_rates = [float(r) for r in sweep_rates(design)]
-    x0_gains = gains_of(design, axis)
-    if kind == "three_state" and x0_gains.disturbance_noise_ftlb_per_s is None:
-        x0_gains = dataclasses.replace(
-            x0_gains, disturbance_noise_ftlb_per_s=design.estimator.disturbance_rate_noise[axis] / units.FT_LB
-        )
-    if kind == "two_state":
-        x0_gains = dataclasses.replace(x0_gains, disturbance_noise_ftlb_per_s=None)
-    x0 = x0_gains.vector()
-    baseline_design = with_gains(design, axis, x0_gains, kind)
-    baseline = _AxisProblem(baseline_design, axis, kind)
-    before = baseline.evaluate(x0, all_rates)
-    before_results = baseline.results(x0, all_rates)
-    names = x0_gains.names()
-    lo = np.log([SEARCH_BOX[k][0] for k in names])
-    hi = np.log([SEARCH_BOX[k][1] for k in names])
-    n = x0.size
-    solver, solver_name = _solver()
-    active = sorted({all_rates[0], all_rates[-1], *all_rates[:: max(len(all_rates) // 8, 1)]})
-    # A start the solver can move from: the design's loop or the best of seeded samples of
-    # the box (a loop that is unstable gives the finite differences nothing to follow).
-    rng = np.random.default_rng(START_SEED)
-    starts = [np.clip(x0, lo, hi)] + [lo + (hi - lo) * rng.random(n) for _ in range(START_SAMPLES)]
-    for hint in (x0_gains, *hints):
-        h = hint.vector()[:4]
-        if kind == "three_state":  # with a disturbance estimate that hardly moves
-            h = np.r_[h, lo[4]]
-        starts.append(np.clip(h, lo, hi))
-    x_best = min(starts, key=lambda x: _merit(problem.evaluate(x, active), limits))
-    status = "not run"
-    rounds = 0
-    t_best = max(problem.evaluate(x_best, active).worst_ppm, 1e-6)
-    for rounds in range(1, 6):
-        prog, x, t = _program(problem, limits, list(active), lo, hi)
-        prog.SetInitialGuess(x, x_best)
-        prog.SetInitialGuess(t, [t_best])
-        problem.budget = MAX_EVALUATIONS
-        try:
-            result = solver.Solve(prog, None, _options(solver, solver_name, iterations))
-            status = result.get_solution_result().name
-            answer = result.GetSolution(x)
-        except RuntimeError as exc:  # the budget, raised through the solver's callback
-            if "_BudgetSpent" not in str(exc) and not isinstance(exc.__cause__, _BudgetSpent):
-                raise
-            status, answer = f"stopped after {MAX_EVALUATIONS} evaluations", None
-        problem.budget = math.inf
-        # The solver's answer, or the best feasible point it evaluated on the way (an SQP that
-        # stops on a jump of a margin, e.g. a new crossover appearing, may end infeasible).
-        for x_new in (answer, problem.best_feasible(active, limits)):
-            if x_new is None:
-                continue
-            # Inside the box, also the schema's: the solver's bound tolerance and the finite
-            # differences step just past it, and a written design must load again.
-            x_new = np.clip(x_new, lo, hi)
-            candidate = problem.evaluate(x_new, all_rates)
-            if _merit(candidate, limits) < _merit(problem.evaluate(x_best, all_rates), limits):
-                x_best = x_new
-        incumbent = problem.evaluate(x_best, all_rates)
-        t_best = incumbent.worst_ppm
-        if answer is None:
-            break
-        if progress:
-            progress(
-                f"{AXIS_NAMES[axis]} round {rounds}: {status}, worst {incumbent.worst_ppm:.4g} ppm over"
-                f" {len(all_rates)} rates ({len(active)} active), {problem.evaluations} evaluations"
-            )
-        worst_rate = max(incumbent.ppm, key=incumbent.ppm.get)
-        if worst_rate in active or incumbent.ppm[worst_rate] <= max(incumbent.ppm[r] for r in active) * (1 + 1e-3):
-            break
-        active = sorted({*active, worst_rate})
-
-    after = problem.evaluate(x_best, all_rates)
-    if not _feasible(after, limits):
-        if not _feasible(before, limits):
-            raise TuningError(
-                f"{AXIS_NAMES[axis]} axis: no loop in the search box meets the margins"
-                f" (best: gain margin {after.gain_margin_db:.3g} dB, phase margin {after.phase_margin_deg:.3g} deg,"
-                f" crossover {after.crossover_hz:.3g} Hz, peak torque {after.peak_torque / units.FT_LB:.3g} ft-lb)"
-            )
-        x_best, after = x0, before
-    after_results = problem.results(x_best, all_rates)
-    binding = _binding(after, limits, x_best, lo, hi, names)
-    limiting = limiting_items(after_results, goal)
-    worst_before = max(before_results, key=lambda r: r.interval_ppm)
-    worst_after = max(after_results, key=lambda r: r.interval_ppm)
-    return AxisTuning(
-        axis,
-        kind,
-        solver_name,
-        status,
-        goal,
-        before,
-        after,
-        worst_before.rate,
-        worst_after.rate,
-        worst_before.dominant(),
-        worst_after.dominant(),
-        binding,
-        limiting,
-        problem.evaluations + baseline.evaluations,
-        rounds,
-        with_gains(design, axis, after.gains, kind),
-    )
-
-
-def _program(
-    problem: _AxisProblem, limits: dict[str, float], rates: list[float], lo: np.ndarray, hi: np.ndarray
-) -> tuple[MathematicalProgram, np.ndarray, np.ndarray]:
-    """The epigraph program of one active-set round: minimise ``t`` with the interval rate
-    stability at each active rate at most ``t`` and the four loop constraints, each named."""
-    n = lo.size
-    prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(n, "log_knob")
-    t = prog.NewContinuousVariables(1, "worst_ppm")
-    prog.AddBoundingBoxConstraint(lo, hi, x).evaluator().set_description(
-        "search box: " + ", ".join(f"{k} in [{SEARCH_BOX[k][0]:g}, {SEARCH_BOX[k][1]:g}]" for k in problem.names)
-    )
-    prog.AddBoundingBoxConstraint(0.0, np.inf, t).evaluator().set_description("worst ppm >= 0")
-    prog.AddLinearCost([1.0], 0.0, t)
-    z = np.concatenate([x, t])
-    for rate in rates:
-
-        def row(v, rate=rate):
-            return np.array([problem.evaluate(v[:n], rates).ppm[rate]])
-
-        prog.AddConstraint(
-            _finite_difference(row, n, epigraph=True),
-            [-np.inf],
-            [0.0],
-            z,
-            f"interval rate stability at {math.degrees(rate):.4g} deg/s <= worst_ppm",
-        )
-    ft = units.FT_LB
-    loop_constraints = (
-        (
-            f"gain margin >= {limits['gain_margin_db']:g} dB (both directions) and phase margin >="
-            f" {limits['phase_margin_deg']:g} deg (Nyquist curve outside the margin bands)",
-            lambda ev: ev.margin_slack,
-        ),
-        (
-            f"no crossover above {limits['crossover_hz']:.3g} Hz (bearing natural frequency / bandwidth factor)",
-            lambda ev: ev.bandwidth_slack,
-        ),
-        (
-            f"peak torque at the largest commanded acceleration <= {limits['peak_torque'] / ft:g} ft-lb",
-            lambda ev: 1.0 - ev.peak_torque / limits["peak_torque"],
-        ),
-    )
-    for description, slack in loop_constraints:
-
-        def row(v, slack=slack):
-            ev = problem.evaluate(v, rates)
-            return np.array([slack(ev) if ev.stable else -100.0])
-
-        prog.AddConstraint(_finite_difference(row, n), [0.0], [np.inf], x, description)
-    return prog, x, t
-
-
-def _options(solver, name: str, iterations: int) -> SolverOptions:
-    options = SolverOptions()
-    if name == "SNOPT":
-        options.SetOption(solver.solver_id(), "Major iterations limit", iterations)
-        options.SetOption(solver.solver_id(), "Major optimality tolerance", OPTIMALITY_TOLERANCE)
-        options.SetOption(solver.solver_id(), "Major feasibility tolerance", 1e-5)
-    else:
-        options.SetOption(solver.solver_id(), "max_iter", iterations)
-    return options
-
-
-def _violation(ev: Evaluation, limits: dict[str, float]) -> float:
-    """Summed violation of the program's loop constraints (0 when all hold)."""
-    return (
-        max(-ev.margin_slack, 0.0)
-        + max(-ev.bandwidth_slack, 0.0)
-        + max(ev.peak_torque / limits["peak_torque"] - 1.0, 0.0)
-    )
-
-
-def _merit(ev: Evaluation, limits: dict[str, float]) -> tuple[float, float]:
-    """Ordering of candidates: stable and feasible first (by the worst ppm), then feasible
-    only approximately (by the violation), unstable last."""
-    if not ev.stable:
-        return (2.0, math.inf)
-    violation = _violation(ev, limits)
-    return (1.0, violation) if violation > 1e-6 else (0.0, ev.worst_ppm)
-
-
-def _feasible(ev: Evaluation, limits: dict[str, float]) -> bool:
-    """Stable and inside every loop constraint of the program (which imply the margins)."""
-    return ev.stable and _violation(ev, limits) <= 1e-6
-
-
-def _binding(ev: Evaluation, limits: dict[str, float], x, lo, hi, names, tol: float = 0.02) -> list[str]:
-    """Names of the constraints within ``tol`` of their limit at the solution."""
+def _binding(ev: Evaluation, limits: dict[str, float], x, lo, hi, names, estimator, tol: float = 0.02) -> list[str]:
+    """Names of the constraints within ``tol`` of their limit at the solution; a two-state
+    weight at its upper bound is said to be the filter's measurement-trusting limit, with the
+    tuned estimator's gains."""
     out = []
     if ev.margin_slack <= tol:
         out.append(
@@ -854,6 +975,13 @@ def _binding(ev: Evaluation, limits: dict[str, float], x, lo, hi, names, tol: fl
             out.append(f"{name} at its lower search bound {math.exp(lo[j]):g}")
         if x[j] >= hi[j] - 0.02:
             out.append(f"{name} at its upper search bound {math.exp(hi[j]):g}")
+            if name == "process_noise_scale" and estimator.kind == "two_state":
+                alpha, beta = estimator.gains[0], estimator.gains[1] * estimator.period
+                out[-1] += (
+                    f" (the filter's measurement-trusting limit: alpha = 1 - {1.0 - alpha:.1e},"
+                    f" beta = {beta:.6f}, against 1 and 2 as the weight grows without bound: the bound"
+                    " stands for that limit, see docs/model.md)"
+                )
     return out
 
 
@@ -865,6 +993,7 @@ def tune(
     max_iterations: int | None = None,
     progress: Callable[[str], None] | None = None,
     hints: Sequence[LoopGains] | None = None,
+    gradient: str = "exact",
 ) -> tuple[list[AxisTuning], Design]:
     """Tune each of ``axes`` in turn (each with the others' loops as already tuned); returns the
     per-axis results and the design with every tuned loop. ``hints``: one extra starting loop
@@ -875,7 +1004,7 @@ def tune(
         current = dataclasses.replace(current, estimator=dataclasses.replace(current.estimator, kind=kind))
     for i, axis in enumerate(axes):
         extra = [hints[i]] if hints else []
-        result = tune_axis(current, axis, kind, goal_ppm, max_iterations, progress, extra)
+        result = tune_axis(current, axis, kind, goal_ppm, max_iterations, progress, extra, gradient)
         results.append(result)
         current = result.design
     return results, current

@@ -195,12 +195,12 @@ def _actuator_lines(design: Design, own: RateAnalyzer, analyzer: RateAnalyzer, r
     """Actuator system: the peak torque the loop needs, the ripple on the largest steady
     command, the drive's broadband noise."""
     try:
-        needed = max(peak_torque(own.linearizer, own, axis, design.tuning.max_acceleration[axis]) for axis in range(3))
+        needed = max(peak_torque(own, axis, design.tuning.max_acceleration[axis]) for axis in range(3))
     except MarginalModeError:  # the linear loop has no steady low rate to accelerate from
         needed = math.inf
     # The drive's ripple is a fraction of the command; the largest steady command in a rate test
     # holds the whole gravity unbalance (feedforward included) and the joint drag.
-    model = own.table.model
+    model = own.model
     steady = max(
         analyzer.unbalance_amplitude(i) + abs(steady_joint_friction(model.axes[i], design.rate_test.rate_max))
         for i in range(3)
