@@ -1,19 +1,17 @@
 """Writing results: tables (CSV, Markdown), figures (PNG, SVG), JSON; always atomically.
 
 Files are first written to a temporary sibling and renamed into place, and a whole output
-folder is assembled in a temporary folder and renamed, so an interrupted or failed run never
-leaves a half-written file or report behind.
+folder is assembled in a temporary folder and committed by renames
+(:mod:`ttdesign.report.outputs`), so an interrupted or failed run never leaves a half-written
+file or report behind, and no command replaces a folder or file that ttdesign did not write.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator
+import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,60 +19,20 @@ from matplotlib.figure import Figure
 
 from ttdesign.design import Design, design_to_dict, to_toml
 from ttdesign.report.graphviz import diagram_svg
+from ttdesign.report.outputs import atomic_write, output_folder
 from ttdesign.report.tables import Table
 
 __all__ = [
+    "DIAGRAM_MARK",
     "atomic_write",
+    "json_text",
     "output_folder",
+    "write_diagram_svg",
     "write_figure",
     "write_json",
     "write_pointing_study",
     "write_table",
 ]
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write(path: str | Path, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data.encode() if isinstance(data, str) else data)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-@contextlib.contextmanager
-def output_folder(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary folder; on success it replaces ``path`` whole, on failure it is removed."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp.", dir=path.parent))
-    os.chmod(tmp, 0o777 & ~_umask())
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if path.exists():
-        old = path.with_name(f".{path.name}.old.{os.getpid()}")
-        os.replace(path, old)
-    os.replace(tmp, path)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def write_table(folder: Path, table: Table) -> list[Path]:
@@ -85,21 +43,65 @@ def write_table(folder: Path, table: Table) -> list[Path]:
     ]
 
 
+#: The same figure gives the same SVG bytes: matplotlib's element ids are hashes salted by this
+#: (a random salt by default), and the SVG carries no date.
+_SVG_RC = {"svg.hashsalt": "ttdesign"}
+
+
 def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
-    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it."""
+    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it (the same
+    figure always gives the same bytes)."""
+    import matplotlib
     import matplotlib.pyplot as plt
 
     paths = []
-    for ext in formats:
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format=ext, metadata={"Date": None} if ext == "svg" else None)
-        paths.append(atomic_write(folder / f"{name}.{ext}", buffer.getvalue()))
-    plt.close(fig)
+    try:
+        for ext in formats:
+            buffer = io.BytesIO()
+            with matplotlib.rc_context(_SVG_RC):
+                fig.savefig(buffer, format=ext, metadata={"Date": None} if ext == "svg" else None)
+            paths.append(atomic_write(folder / f"{name}.{ext}", buffer.getvalue()))
+    finally:
+        plt.close(fig)
     return paths
 
 
+def _plain(value: Any, where: str, reasons: dict[str, str]) -> Any:
+    """``value`` as plain JSON types; a NaN or infinity becomes None, its reason noted."""
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        x = float(value)
+        if math.isfinite(x):
+            return x
+        reasons[where or "value"] = "not a number (no estimate)" if x != x else f"{'+' if x > 0 else '-'}infinite"
+        return None
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v, f"{where}.{k}" if where else str(k), reasons) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v, f"{where}[{i}]", reasons) for i, v in enumerate(value)]
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def json_text(data: Any) -> str:
+    """Strict JSON of ``data`` (plain floats, no NaN or infinity): each non-finite number is
+    ``null``, and ``null_reasons`` (for a table) maps its place to why."""
+    reasons: dict[str, str] = {}
+    plain = _plain(data, "", reasons)
+    if reasons and isinstance(plain, dict):
+        plain["null_reasons"] = reasons
+    return json.dumps(plain, indent=2, allow_nan=False) + "\n"
+
+
 def write_json(path: Path, data: Any) -> Path:
-    return atomic_write(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    """``data`` as strict JSON (:func:`json_text`) at ``path``."""
+    return atomic_write(path, json_text(data))
 
 
 def _write_study(out: str | Path, tables, figures: dict[str, Figure], texts: dict[str, str]) -> Path:
@@ -131,10 +133,18 @@ def write_pointing_study(design: Design, out: str | Path) -> Path:
     return _write_study(out, tables.values(), {"fig3": figure}, texts)
 
 
+#: The comment that marks a Diagram SVG as ttdesign's (``ttdesign diagram --svg`` replaces only such a file).
+DIAGRAM_MARK = b"<!-- written by ttdesign: the Drake Diagram of the three-axis table -->"
+
+
 def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> Path:
     """Write the Diagram as SVG (:func:`ttdesign.report.graphviz.diagram_svg`: Graphviz in
-    WebAssembly, in process; the same Diagram always gives the same bytes)."""
-    return atomic_write(path, diagram_svg(diagram, max_depth))
+    WebAssembly, in process; the same Diagram always gives the same bytes), marked as
+    ttdesign's (:data:`DIAGRAM_MARK`, after the XML declaration)."""
+    svg = diagram_svg(diagram, max_depth)
+    head, sep, rest = svg.partition(b"\n")
+    marked = head + sep + DIAGRAM_MARK + b"\n" + rest if head.startswith(b"<?xml") else DIAGRAM_MARK + b"\n" + svg
+    return atomic_write(path, marked)
 
 
 def write_simulation(result, out: str | Path) -> Path:

@@ -1,0 +1,358 @@
+"""Output safety: ttdesign writes only where it may, and never loses a file it did not write.
+
+- Every folder ttdesign writes holds a marker (:data:`MARKER`) listing the files it wrote.
+  A folder is written only if it does not exist, is empty, or is marked and holds nothing but
+  the files its marker lists; anything else (a user's folder, a regular file) is refused
+  before any computation starts (:func:`check_output_folder`, :class:`OutputError`).
+- A single output file (``--svg``, ``--write``) replaces only a file that carries ttdesign's
+  mark in its first bytes (:func:`check_output_file`).
+- Files are written under a temporary name in the same folder and renamed
+  (:func:`atomic_write`); a whole folder is assembled in a temporary folder beside (a new
+  folder) or inside (an existing one) its final place, and committed by renames with Ctrl-C
+  held back for those few milliseconds (:func:`deferred_interrupts`). No temporary survives a
+  failure or an interrupt.
+- :func:`note_interrupt` / :func:`interrupt_requested`: an interrupt is remembered, so that one
+  swallowed by a library still stops the command before it commits its output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import re
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+__all__ = [
+    "CACHE_MARKER",
+    "MARKER",
+    "OutputError",
+    "atomic_write",
+    "check_cache_folder",
+    "check_output_file",
+    "check_output_folder",
+    "deferred_interrupts",
+    "interrupt_requested",
+    "mark_cache_folder",
+    "note_interrupt",
+    "output_folder",
+]
+
+#: The marker file of an output folder ttdesign wrote: JSON with the names of its files.
+MARKER = ".ttdesign-output.json"
+#: The marker file of a result cache folder.
+CACHE_MARKER = ".ttdesign-cache.json"
+#: Cache entries written before caches were marked: ``<section>-<hex>.pkl`` (and their index).
+_OLD_CACHE_ENTRY = re.compile(r"^[a-z0-9_]+-[0-9a-f]{16,64}(\.pkl|\.keys\.json)$")
+#: Temporary folder inside an existing output folder while it is being replaced.
+_INPLACE_PREFIX = ".ttdesign-tmp."
+
+_interrupted = False
+
+
+class OutputError(ValueError):
+    """An output path ttdesign must not or cannot write; the message names it and what to do."""
+
+
+# -- interrupts --------------------------------------------------------------------------------
+
+
+def note_interrupt() -> None:
+    """Remember that the user asked to stop (called by the command line's SIGINT handler)."""
+    global _interrupted
+    _interrupted = True
+
+
+def interrupt_requested() -> bool:
+    """Whether an interrupt was noted (even if some library swallowed its KeyboardInterrupt)."""
+    return _interrupted
+
+
+def _raise_if_interrupted() -> None:
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold SIGINT back while the block runs (a commit of renames, a cleanup), then deliver it.
+
+    Only the main thread receives signals; elsewhere this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if received:
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            elif previous != signal.SIG_IGN:
+                raise KeyboardInterrupt
+
+
+# -- checks before the work --------------------------------------------------------------------
+
+
+def _shown(path: Path) -> str:
+    return str(path) if str(path) else "''"
+
+
+def _nearest_existing(path: Path) -> Path:
+    current = path
+    while not current.exists() and not current.is_symlink():
+        if current.parent == current:
+            break
+        current = current.parent
+    return current
+
+
+def _check_writable_folder(folder: Path, flag: str, target: Path) -> None:
+    """``folder`` (an existing directory) accepts new files: probed by making one and removing it."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".ttdesign-probe.", dir=folder)
+    except OSError as exc:
+        raise OutputError(
+            f"{flag} {_shown(target)}: cannot write in {folder} ({exc.strerror or exc});"
+            " give a path in a writable folder"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _check_parent(path: Path, flag: str) -> None:
+    """The nearest existing ancestor of ``path`` is a folder ttdesign can write in."""
+    ancestor = _nearest_existing(path.parent)
+    if not ancestor.is_dir():
+        raise OutputError(f"{flag} {_shown(path)}: {ancestor} is a file, not a folder; give another path")
+    _check_writable_folder(ancestor, flag, path)
+
+
+def _resolved(path: str | Path, flag: str) -> Path:
+    if not str(path).strip():
+        raise OutputError(f"{flag}: empty path; give a file or folder name")
+    return Path(os.path.abspath(os.path.expanduser(str(path))))
+
+
+def _manifest(folder: Path) -> list[str] | None:
+    """The files listed by ``folder``'s marker, or None if it has no readable marker."""
+    try:
+        data = json.loads((folder / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    files = data.get("files") if isinstance(data, dict) else None
+    if data.get("written_by") != "ttdesign" or not isinstance(files, list):
+        return None
+    return [f for f in files if isinstance(f, str) and f and "/" not in f and f not in (".", "..")]
+
+
+def _foreign_entries(folder: Path) -> list[str]:
+    """Entries of ``folder`` that ttdesign did not write (everything, if it is not marked)."""
+    listed = _manifest(folder)
+    entries = sorted(os.listdir(folder))
+    if listed is None:
+        return entries
+    ours = set(listed) | {MARKER}
+    return [e for e in entries if e not in ours or (e != MARKER and not (folder / e).is_file())]
+
+
+def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
+    """Check, before any work, that ``path`` may receive an output folder; return it absolute.
+
+    Allowed: a new path in a writable folder, an empty folder, or a folder ttdesign marked that
+    holds only the files it wrote. Refused with :class:`OutputError` (one line naming the path
+    and what to do): a path that is a file, a folder holding anything ttdesign did not write,
+    a place that cannot be written."""
+    target = _resolved(path, flag)
+    if target.is_symlink() and not target.exists():
+        raise OutputError(f"{flag} {path}: a broken symbolic link; remove it or give another folder")
+    if target.exists() and not target.is_dir():
+        raise OutputError(
+            f"{flag} {path}: is a file, not a folder; give a new folder name (ttdesign does not replace it)"
+        )
+    if target.is_dir():
+        foreign = _foreign_entries(target)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise OutputError(
+                f"{flag} {path}: folder holds files ttdesign did not write ({shown}); give a new or empty folder"
+                " (ttdesign never deletes them)"
+            )
+        _check_writable_folder(target, flag, target)
+    else:
+        _check_parent(target, flag)
+    return target
+
+
+def check_output_file(path: str | Path, flag: str, mark: bytes) -> Path:
+    """Check, before any work, that file ``path`` may be written; return it absolute.
+
+    An existing file is replaced only if its first kilobyte holds ``mark`` (ttdesign wrote it)."""
+    target = _resolved(path, flag)
+    if target.is_dir():
+        raise OutputError(f"{flag} {path}: is a folder; give a file name")
+    if target.exists():
+        try:
+            with open(target, "rb") as handle:
+                head = handle.read(1024)
+        except OSError as exc:
+            reason = exc.strerror or exc
+            raise OutputError(f"{flag} {path}: cannot be read ({reason}); give another file name") from None
+        if mark not in head:
+            raise OutputError(
+                f"{flag} {path}: exists and was not written by ttdesign; give a new file name (ttdesign does not"
+                " replace it)"
+            )
+    _check_parent(target, flag)
+    return target
+
+
+def check_cache_folder(path: str | Path, flag: str = "--cache") -> Path:
+    """Check, before any work, that ``path`` may hold ttdesign's result cache; return it absolute.
+
+    A new folder, an empty one, or one ttdesign marked as its cache (or that holds only cache
+    entries of an earlier version)."""
+    target = _resolved(path, flag)
+    if target.exists() and not target.is_dir():
+        raise OutputError(f"{flag} {path}: is a file, not a folder; give another cache folder or --no-cache")
+    if target.is_dir():
+        entries = os.listdir(target)
+        if CACHE_MARKER not in entries:
+            foreign = sorted(e for e in entries if not _OLD_CACHE_ENTRY.match(e))
+            if foreign:
+                raise OutputError(
+                    f"{flag} {path}: folder holds files that are not ttdesign's cache ({', '.join(foreign[:3])});"
+                    " give another cache folder or --no-cache"
+                )
+        _check_writable_folder(target, flag, target)
+    else:
+        _check_parent(target, flag)
+    return target
+
+
+def mark_cache_folder(folder: Path) -> None:
+    """Create the cache folder if needed and mark it as ttdesign's cache."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / CACHE_MARKER).exists():
+        atomic_write(folder / CACHE_MARKER, json.dumps({"written_by": "ttdesign", "kind": "cache"}) + "\n")
+
+
+# -- writing -----------------------------------------------------------------------------------
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return those created, deepest first."""
+    created = []
+    current = folder
+    while not current.exists():
+        created.append(current)
+        current = current.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return created
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
+def atomic_write(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+    Ctrl-C is held back while the file is written, so that no temporary file is left."""
+    path = Path(path)
+    with deferred_interrupts():
+        created = _make_parents(path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(data.encode() if isinstance(data, str) else data)
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            _remove_empty(created)
+            raise
+    return path
+
+
+def _write_marker(folder: Path, files: list[str]) -> None:
+    data = {"written_by": "ttdesign", "kind": "output", "files": sorted(set(files))}
+    atomic_write(folder / MARKER, json.dumps(data, indent=1) + "\n")
+
+
+def _new_files(tmp: Path) -> list[str]:
+    names = sorted(e for e in os.listdir(tmp) if e != MARKER)
+    folders = [e for e in names if not (tmp / e).is_file()]
+    if folders:
+        raise AssertionError(f"an output folder holds files only, got {folders}")
+    return names
+
+
+@contextlib.contextmanager
+def output_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
+    """Yield a temporary folder to write into; on success it becomes ``path``, on any failure
+    or interrupt it is removed and ``path`` is as it was.
+
+    ``path`` is checked first (:func:`check_output_folder`). A new folder is assembled beside
+    its place and renamed; an existing one (empty, or ttdesign's own) is filled through a
+    temporary folder inside it: the new files are renamed into place, the files of the earlier
+    run that the new one does not have are removed, and the marker lists the new files."""
+    target = check_output_folder(path, flag)
+    existing = target.is_dir()
+    created = [] if existing else _make_parents(target.parent)
+    if existing:
+        tmp = Path(tempfile.mkdtemp(prefix=_INPLACE_PREFIX, dir=target))
+    else:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp.", dir=target.parent))
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())
+        yield tmp
+        _raise_if_interrupted()
+        with deferred_interrupts():
+            names = _new_files(tmp)
+            if existing:
+                _commit_in_place(target, tmp, names, flag)
+            else:
+                _write_marker(tmp, names)
+                try:
+                    os.rename(tmp, target)
+                except OSError as exc:
+                    raise OutputError(f"{flag} {path}: appeared while ttdesign was writing it ({exc})") from None
+    except BaseException:
+        with deferred_interrupts():
+            shutil.rmtree(tmp, ignore_errors=True)
+            _remove_empty(created)
+        raise
+
+
+def _commit_in_place(target: Path, tmp: Path, names: list[str], flag: str) -> None:
+    old = _manifest(target) or []
+    foreign = [e for e in _foreign_entries(target) if e != tmp.name]
+    if foreign:
+        raise OutputError(f"{flag} {target}: {foreign[0]} appeared while ttdesign was writing; nothing replaced")
+    # The marker covers every file of ours in the folder at each step: the old and the new.
+    _write_marker(target, old + names)
+    for name in names:
+        os.replace(tmp / name, target / name)
+    for name in sorted(set(old) - set(names)):
+        with contextlib.suppress(FileNotFoundError):
+            (target / name).unlink()
+    _write_marker(target, names)
+    tmp.rmdir()
