@@ -17,15 +17,19 @@ import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
+
+import tomli_w
 
 from ttdesign.design.schema import (
     DesignError,
+    Rule,
     axes,
     choice,
     flag,
     integer,
     quantity,
+    rule,
     section_from_dict,
     section_to_dict,
     text,
@@ -114,6 +118,41 @@ class StructureSection:
     test_package_cube: float = quantity("test_package_cube_in", "in", 0.1, 100.0)
     test_package_unbalance: float = quantity("test_package_unbalance_inlb", "in-lb", 0.0, 1000.0)
 
+    # Each rule keeps every shell a solid of positive mass, inside the one around it.
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "outer_id_in skin_thickness_in outer_od_in",
+            lambda i, t, o: i + 4 * t <= o,
+            "outer_id_in + 4 skin_thickness_in <= outer_od_in (the outer gimbal's two skins apart)",
+        ),
+        rule(
+            "middle_id_in skin_thickness_in middle_od_in",
+            lambda i, t, o: i + 4 * t <= o,
+            "middle_id_in + 4 skin_thickness_in <= middle_od_in (the middle gimbal's two skins apart)",
+        ),
+        rule(
+            "middle_od_in outer_id_in",
+            lambda m, o: m <= o,
+            "middle_od_in <= outer_id_in (the middle gimbal inside the outer)",
+        ),
+        rule(
+            "inner_od_in middle_id_in",
+            lambda i, m: i <= m,
+            "inner_od_in <= middle_id_in (the inner gimbal inside the middle)",
+        ),
+        rule(
+            "inner_square_hole_in skin_thickness_in inner_od_in",
+            lambda a, t, d: math.sqrt(2.0) * (a + 2 * t) <= d - 2 * t,
+            "sqrt(2) (inner_square_hole_in + 2 skin_thickness_in) <= inner_od_in - 2 skin_thickness_in"
+            " (the square tube inside the inner gimbal's skin)",
+        ),
+        rule(
+            "test_package_cube_in inner_square_hole_in",
+            lambda c, a: c <= a,
+            "test_package_cube_in <= inner_square_hole_in (the test package in the square tube)",
+        ),
+    )
+
 
 @dataclasses.dataclass(frozen=True)
 class Material:
@@ -178,6 +217,10 @@ class RateTest:
     rate_min: float = quantity("rate_min_dps", "deg/s", 1e-6, 1000.0)
     rate_max: float = quantity("rate_max_dps", "deg/s", 1e-6, 1000.0)
     sweep_points: int = integer("sweep_points", 2, 1000)
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule("rate_min_dps rate_max_dps", lambda lo, hi: lo < hi, "rate_min_dps < rate_max_dps"),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -373,6 +416,11 @@ class BudgetSection:
     rate_floors: RateBudget
     rate_caps: RateBudget
 
+    __rules__: ClassVar[tuple[Rule, ...]] = tuple(
+        rule(f"rate_floors.{k} rate_caps.{k}", lambda lo, hi: lo <= hi, f"rate_floors.{k} <= rate_caps.{k}")
+        for k in ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
+    )
+
 
 @dataclasses.dataclass(frozen=True)
 class Design:
@@ -504,34 +552,22 @@ def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
     return design_from_dict(data)
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
+def to_toml(data: Mapping[str, Any]) -> str:
+    """Write a nested table (a design table in file units) as TOML, by tomli-w: every string
+    (newlines, quotes, any Unicode) and every float reads back as the same value."""
+    return tomli_w.dumps(_plain_table(data))
+
+
+def _plain_table(value: Any) -> Any:
+    """``value`` with tuples as lists and numpy scalars as Python numbers (what tomli-w takes)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain_table(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(value)
-
-
-def to_toml(data: Mapping[str, Any], prefix: str = "") -> str:
-    """Write a nested table as TOML (the subset design files use)."""
-    lines: list[str] = []
-    tables = []
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            tables.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    out = "\n".join(lines)
-    for key, value in tables:
-        name = f"{prefix}.{key}" if prefix else key
-        body = to_toml(value, name)
-        has_scalars = any(not isinstance(v, Mapping) for v in value.values())
-        header = f"[{name}]\n" if has_scalars else ""
-        out += ("\n\n" if out else "") + header + body
-    return out.strip() + "\n"
+        return [_plain_table(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, int) or (hasattr(value, "dtype") and value.dtype.kind in "iu"):
+        return int(value)
+    if isinstance(value, float) or hasattr(value, "dtype"):
+        return float(value)
+    return value

@@ -13,21 +13,26 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from ttdesign.design import units
 
 __all__ = [
     "DesignError",
+    "Rule",
     "axes",
     "choice",
     "file_key",
     "flag",
     "integer",
     "quantity",
+    "read_value",
+    "rule",
     "section_from_dict",
     "section_to_dict",
+    "spec",
+    "spec_of",
     "text",
 ]
 
@@ -49,8 +54,16 @@ class _Spec:
     choices: tuple[str, ...] = ()
     length: int | None = None
     doc: str = ""
+    note: str = ""  #: where a range comes from, appended to the allowed range
 
     def range_text(self) -> str:
+        text = self._range_text()
+        return f"{text} ({self.note})" if self.note else text
+
+    def _number(self, x: float) -> str:
+        return str(int(x)) if self.kind == "integer" else f"{x:g}"
+
+    def _range_text(self) -> str:
         unit = f" {self.unit}" if self.unit and self.unit not in ("1", "count") else ""
         if self.kind == "choice":
             return "one of " + ", ".join(repr(c) for c in self.choices)
@@ -60,9 +73,9 @@ class _Spec:
             return "a string"
         parts = []
         if self.lo is not None:
-            parts.append(f">= {self.lo:g}{unit}")
+            parts.append(f">= {self._number(self.lo)}{unit}")
         if self.hi is not None:
-            parts.append(f"<= {self.hi:g}{unit}")
+            parts.append(f"<= {self._number(self.hi)}{unit}")
         what = "an integer" if self.kind == "integer" else "a finite number"
         if self.kind == "axes":
             what = "one number or three (outer, middle, inner), each a finite number"
@@ -126,6 +139,37 @@ def file_key(cls: type, name: str) -> str:
     raise KeyError(name)
 
 
+def spec_of(cls: type, key: str) -> _Spec:
+    """The field spec of design-file key ``key`` of section class ``cls`` (for checking a
+    command-line value against the same range, with the same message)."""
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        if spec is not None and spec.key == key:
+            return spec
+    raise KeyError(key)
+
+
+def spec(
+    kind: str,
+    key: str,
+    unit: str | None = None,
+    lo: float | None = None,
+    hi: float | None = None,
+    note: str = "",
+) -> _Spec:
+    """A spec for a value that is not a design key (a command-line option): ``kind`` is
+    ``"quantity"`` or ``"integer"``; ``note`` says where the range comes from."""
+    if kind not in ("quantity", "integer"):
+        raise ValueError(f"kind must be 'quantity' or 'integer', got {kind!r}")
+    return _Spec(key, kind, unit if kind == "quantity" else "count", lo, hi, note=note)
+
+
+def read_value(raw: object, where: str, field_spec: _Spec) -> Any:
+    """Check ``raw`` (file units, or a string with its own unit) against ``field_spec``; the
+    value in SI, or :class:`DesignError` naming ``where`` and the allowed range."""
+    return _read(raw, where, field_spec)
+
+
 def _finite(value: float, where: str, spec: _Spec) -> float:
     if not math.isfinite(value):
         raise DesignError(f"{where}: got {value!r}; allowed: {spec.range_text()}")
@@ -186,6 +230,48 @@ def _read(raw: object, where: str, spec: _Spec) -> Any:
     raise AssertionError(spec.kind)
 
 
+@dataclasses.dataclass(frozen=True)
+class Rule:
+    """A check between keys of one section: ``test`` takes the values of ``keys`` (file keys,
+    dotted below the section, in file units) and is true when they fit together; ``text``
+    states the rule in those keys."""
+
+    keys: tuple[str, ...]
+    test: Callable[..., bool]
+    text: str
+
+
+def rule(keys: str, test: Callable[..., bool], text: str) -> Rule:
+    """A :class:`Rule` on the space-separated ``keys``."""
+    return Rule(tuple(keys.split()), test, text)
+
+
+def _file_value(obj: Any, dotted: str) -> Any:
+    value = obj
+    for part in dotted.split("."):
+        field = next(f for f in dataclasses.fields(value) if (f.metadata.get("spec") or _NoSpec(f.name)).key == part)
+        value = getattr(value, field.name)
+        spec = field.metadata.get("spec")
+        if spec is not None:
+            return _write(value, spec)
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class _NoSpec:
+    key: str
+
+
+def _check_rules(cls: type, obj: Any, where: str) -> None:
+    for r in getattr(cls, "__rules__", ()):
+        values = [_file_value(obj, k) for k in r.keys]
+        if not r.test(*values):
+            keys = [f"{where}.{k}" if where else k for k in r.keys]
+            others = zip(keys[1:], values[1:], strict=True)
+            shown = f"got {values[0]!r} with " + ", ".join(f"{k} = {v!r}" for k, v in others)
+            raise DesignError(f"{keys[0]}: {shown}; allowed: {r.text}")
+
+
 def _is_section(tp: object) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
@@ -213,7 +299,9 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
             kwargs[f.name] = section_from_dict(tp, data[key], dotted)
         else:
             kwargs[f.name] = _read(data[key], dotted, f.metadata["spec"])
-    return cls(**kwargs)
+    obj = cls(**kwargs)
+    _check_rules(cls, obj, where)
+    return obj
 
 
 def _write(value: Any, spec: _Spec) -> Any:
