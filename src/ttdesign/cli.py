@@ -1,29 +1,51 @@
 """The ``ttdesign`` command line.
 
 Every command takes ``--design FILE`` and ``--set KEY=VALUE`` (dotted keys, repeatable).
-Invalid input ends with one line ``ttdesign: error: ...`` naming the key and the allowed range,
-exit status 2.
+Every value is checked before any work starts, command-line numbers against the same ranges
+and with the same one-line message as the design keys, and every output path against the
+output rules of :mod:`ttdesign.report.outputs`. Exit status: 0 done; 1 a goal or the loop's
+stability not met; 2 bad input (one line ``ttdesign: error: ...`` naming the key or option
+and the allowed range); 130 interrupted (Ctrl-C), with nothing half-written.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ttdesign.design import Design, DesignError, design_to_dict, load_design, to_toml
+from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml
+from ttdesign.design.config import SimulationSection, TuningSection
+from ttdesign.design.schema import read_value, spec, spec_of
 
-__all__ = ["build_parser", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_INTERRUPTED", "build_parser", "main"]
+
+EXIT_GOAL_NOT_MET = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+#: The first line of a design file that ``ttdesign tune --write`` wrote (and may replace).
+TUNED_MARK = "# Written by ttdesign tune"
+#: Shortest simulated time, in servo periods (simulation.servo_period_s).
+MIN_SERVO_PERIODS = 10
 
 
 class UsageError(ValueError):
     """A command-line value outside its allowed range."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (raised, so that :func:`main` prints them)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise UsageError(f"{message} (see: {self.prog} --help)")
+
+
 def _common() -> argparse.ArgumentParser:
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--design", metavar="FILE", help="design file (TOML) laid over the built-in default")
     common.add_argument(
         "--set",
@@ -40,8 +62,58 @@ def _design(args: argparse.Namespace, extra: Sequence[str] = ()) -> Design:
     return load_design(args.design, [*args.overrides, *extra])
 
 
+def _option(flag: str, text: str | None, field_spec) -> Any:
+    """A command-line value read like a design value (TOML number, or a string with its own
+    unit) and checked against ``field_spec``: SI value, or a DesignError naming ``flag``."""
+    if text is None:
+        return None
+    _, raw = parse_override(f"value={text}")
+    return read_value(raw, flag, field_spec)
+
+
+def _seed(text: str | None) -> int | None:
+    seed_spec = dataclasses.replace(spec_of(SimulationSection, "seed"), note="the range of simulation.seed")
+    return _option("--seed", text, seed_spec)
+
+
+def _count(flag: str, text: str | None, lo: int, hi: int) -> int | None:
+    return _option(flag, text, spec("integer", flag, lo=lo, hi=hi))
+
+
+def _duration(design: Design, text: str, hi: float) -> float:
+    """A simulated time (s): at least MIN_SERVO_PERIODS servo periods, at most ``hi``."""
+    lo = MIN_SERVO_PERIODS * design.simulation.servo_period
+    note = f"at least {MIN_SERVO_PERIODS} servo periods of simulation.servo_period_s"
+    return _option("--duration", text, spec("quantity", "--duration", "s", lo, hi, note=note))
+
+
+def _nonempty(flag: str, text: str | None) -> str | None:
+    if text is not None and not text.strip():
+        raise UsageError(f"{flag}: empty; give a value")
+    return text
+
+
 def _print_json(data: Any) -> None:
-    print(json.dumps(data, indent=2))
+    from ttdesign.report.writer import json_text
+
+    print(json_text(data), end="")
+
+
+def _plain(value: Any) -> str:
+    """A value for human-readable output: plain floats to 6 digits, lists and tables inline."""
+    import numbers
+
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_plain(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_plain(v) for v in value) + "]"
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return str(value)
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return f"{float(value):.6g}"
+    return str(value)
 
 
 # -- design ---------------------------------------------------------------------------------
@@ -97,31 +169,32 @@ def cmd_pointing(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ttdesign.analysis.parallel import SchedulerError
+    from ttdesign.report.outputs import check_cache_folder, check_output_folder
     from ttdesign.report.writer import write_report
 
     design = _design(args)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if args.workers is not None and not (1 <= args.workers <= 256):
-        raise UsageError(f"--workers: got {args.workers}; allowed: an integer from 1 to 256")
-    if args.samples is not None and not (1 <= args.samples <= 10_000_000):
-        raise UsageError(f"--samples: got {args.samples}; allowed: an integer from 1 to 10000000")
-    cache = None if args.no_cache else Path(args.cache or out.parent / ".ttdesign-cache")
+    workers = _count("--workers", args.workers, 1, 256)
+    samples = _count("--samples", args.samples, 1, 10_000_000)
+    seed = _seed(args.seed)
+    scheduler = _nonempty("--scheduler", args.scheduler)
+    out = check_output_folder(args.out, "--out")
+    cache = None
+    if not args.no_cache:
+        cache = check_cache_folder(args.cache or out.parent / ".ttdesign-cache", "--cache")
+        if cache == out or out in cache.parents or cache in out.parents:
+            raise UsageError(f"--cache {cache}: inside --out {out} or around it; give a cache folder beside it")
     try:
         folder, summary = write_report(
             design,
             out,
             cache_dir=cache,
-            scheduler=args.scheduler,
-            workers=args.workers,
+            scheduler=scheduler,
+            workers=workers,
             tune=args.tune,
             progress=not args.quiet,
-            montecarlo_samples=args.samples,
-            montecarlo_seed=args.seed,
+            montecarlo_samples=samples,
+            montecarlo_seed=seed,
         )
     except SchedulerError as exc:
         raise UsageError(f"--scheduler: {exc}") from None
@@ -146,41 +219,48 @@ def _passes(line: dict) -> bool:
 def cmd_diagram(args: argparse.Namespace) -> int:
     from ttdesign.analysis.simulate import rate_commands
     from ttdesign.models.diagram import build_table_diagram, table_model
-    from ttdesign.report.writer import write_diagram_svg
+    from ttdesign.report.outputs import check_output_file
+    from ttdesign.report.writer import DIAGRAM_MARK, write_diagram_svg
 
     design = _design(args)
+    depth = _count("--depth", args.depth, 0, 100)
+    path = check_output_file(args.svg, "--svg", DIAGRAM_MARK)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
-    print(f"wrote {write_diagram_svg(table.diagram, args.svg, max_depth=args.depth)}")
+    print(f"wrote {write_diagram_svg(table.diagram, path, max_depth=depth)}")
     return 0
 
 
-def _rate_arg(design: Design, value: float) -> float:
-    """A commanded rate in deg/s from the command line, checked against the rate range."""
+def _rate_arg(design: Design, text: str) -> float:
+    """A commanded rate from the command line (deg/s, or a string with its own unit), checked
+    against the design's rate range; rad/s."""
     from ttdesign.design import units
 
-    lo, hi = design.rate_test.rate_min / units.DEG, design.rate_test.rate_max / units.DEG
-    if not (lo <= abs(value) <= hi):
+    rate = _option("--rate", text, spec("quantity", "--rate", "deg/s", None, None))
+    lo, hi = design.rate_test.rate_min, design.rate_test.rate_max
+    if not (lo <= abs(rate) <= hi):
         raise UsageError(
-            f"--rate: got {value:g} deg/s; allowed: +-{lo:g} to {hi:g} deg/s (rate_test.rate_min_dps,"
+            f"--rate: got {text}; allowed: +-{lo / units.DEG:g} to {hi / units.DEG:g} deg/s (rate_test.rate_min_dps,"
             " rate_test.rate_max_dps), not zero"
         )
-    return value * units.DEG
+    return rate
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ttdesign.analysis.simulate import simulate
+    from ttdesign.report.outputs import check_output_folder
     from ttdesign.report.writer import write_simulation
 
     design = _design(args)
     rate = _rate_arg(design, args.rate)
-    if not (0.0 < args.duration <= 3600.0):
-        raise UsageError(f"--duration: got {args.duration:g} s; allowed: > 0 and <= 3600 s")
-    with tqdm(total=args.duration, unit="s sim", disable=args.quiet, file=sys.stderr) as bar:
-        result = simulate(design, [rate] * 3, args.duration, seed=args.seed, progress=bar.update)
-    out = write_simulation(result, args.out)
-    print(f"wrote {out}/signals.npz, signals.csv, simulation.png (seed {result.seed})")
+    duration = _duration(design, args.duration, 3600.0)
+    seed = _seed(args.seed)
+    out = check_output_folder(args.out, "--out")
+    with tqdm(total=duration, unit="s sim", disable=args.quiet, file=sys.stderr) as bar:
+        result = simulate(design, [rate] * 3, duration, seed=seed, progress=bar.update)
+    write_simulation(result, out)
+    print(f"wrote {args.out}/signals.npz, signals.csv, simulation.png (seed {result.seed})")
     return 0
 
 
@@ -194,16 +274,16 @@ def cmd_rate(args: argparse.Namespace) -> int:
     design = _design(args)
     rate = _rate_arg(design, args.rate)
     axis = AXIS_CHOICES.index(args.axis)
+    duration = _duration(design, args.duration, 36000.0) if args.method == "simulate" else None
+    seed = _seed(args.seed)
     analyzer = RateAnalyzer(design)
     result = analyzer.analyze(axis, rate)
     summary = result_summary(result)
-    if args.method == "simulate":
-        if not (0.0 < args.duration <= 36000.0):
-            raise UsageError(f"--duration: got {args.duration:g} s; allowed: > 0 and <= 36000 s")
-        sim = simulate_point(design, axis, rate, args.duration, seed=args.seed)
+    if duration is not None:
+        sim = simulate_point(design, axis, rate, duration, seed=seed)
         summary.update(
             method="simulate",
-            duration_s=args.duration,
+            duration_s=duration,
             seed=sim.seed,
             instantaneous_rate_stability_ppm=sim.instantaneous_ppm,
             instantaneous_rate_stability_ppm_ci95=sim.instantaneous_ppm_ci,
@@ -237,65 +317,74 @@ def cmd_rate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from ttdesign.report.outputs import check_output_folder
     from ttdesign.report.writer import write_sweep
 
     design = _design(args)
-    out = write_sweep(design, args.out)
-    print(f"wrote {out}/fig6_sweep.csv, fig6.png")
+    out = check_output_folder(args.out, "--out")
+    write_sweep(design, out)
+    print(f"wrote {args.out}/fig6_sweep.csv, fig6.png")
     return 0
 
 
-def cmd_budget(args: argparse.Namespace) -> int:
+def _goal_arcsec(design: Design, text: str | None) -> float:
+    """The pointing budget's goal (rad): at least ten certificate gaps, at most 1e6 arcsec."""
     from ttdesign.design import units
+
+    if text is None:
+        return design.pointing.goal
+    gap = design.pointing.certificate_gap / units.ARCSEC
+    note = "at least 10 pointing.certificate_gap_arcsec"
+    return _option("--goal", text, spec("quantity", "--goal", "arcsec", 10 * gap, 1e6, note=note))
+
+
+def cmd_budget(args: argparse.Namespace) -> int:
     from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
 
     design = _design(args)
     try:
         if args.budget_kind == "pointing":
-            goal = (
-                design.pointing.goal if args.goal is None else _positive("--goal", args.goal, "arcsec") * units.ARCSEC
-            )
+            goal = _goal_arcsec(design, args.goal)
             result = allocate_pointing(design, goal, args.objective).as_dict()
         else:
-            goal = 1.0 if args.goal is None else _positive("--goal", args.goal, "ppm")
+            goal = 1.0 if args.goal is None else _option("--goal", args.goal, spec_of(TuningSection, "goal_ppm"))
             result = allocate_rate(design, goal).as_dict()
     except BudgetInfeasible as exc:
-        raise UsageError(str(exc)) from None
+        print(f"ttdesign: goal not reached: {exc}", file=sys.stderr)
+        return EXIT_GOAL_NOT_MET
     if args.json:
         _print_json(result)
         return 0
     print(f"{args.budget_kind} budget ({result['objective']}, solver {result['solver']}):")
     for key, value in result["allocation"].items():
-        print(f"  {key}: {value}")
+        print(f"  {key}: {_plain(value)}")
     for key in ("achieved_worst_case_arcsec", "certified_upper_bound_arcsec", "cost", "worst_interval_ppm"):
         if key in result:
-            print(f"  {key}: {result[key]:.6g}")
+            print(f"  {key}: {_plain(result[key])}")
+    for note in result.get("notes", []):
+        print(f"  note: {note}")
     return 0
-
-
-def _positive(flag: str, value: float, unit: str) -> float:
-    if not (value > 0 and value == value and value != float("inf")):
-        raise UsageError(f"{flag}: got {value!r}; allowed: a finite number > 0 {unit}")
-    return value
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
     design = _design(args)
-    table = inductosyn_table(design, seed=args.seed) if args.sensor == "inductosyn" else encoder_table(design)
+    seed = _seed(args.seed)
+    table = inductosyn_table(design, seed=seed) if args.sensor == "inductosyn" else encoder_table(design)
     print(table.to_markdown(), end="")
     return 0
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from ttdesign.optimization.tuning import TuningError, tune
-    from ttdesign.report.writer import atomic_write
+    from ttdesign.report.outputs import atomic_write, check_output_file
 
     design = _design(args)
-    goal = design.tuning.goal_ppm if args.goal is None else _positive("--goal", args.goal, "ppm")
-    if args.max_iterations is not None and not (1 <= args.max_iterations <= 1000):
-        raise UsageError(f"--max-iterations: got {args.max_iterations}; allowed: an integer from 1 to 1000")
+    goal = _option("--goal", args.goal, spec_of(TuningSection, "goal_ppm"))
+    goal = design.tuning.goal_ppm if goal is None else goal
+    iterations = _option("--max-iterations", args.max_iterations, spec_of(TuningSection, "max_iterations"))
+    write = check_output_file(args.write, "--write", TUNED_MARK.encode()) if args.write is not None else None
     axes = [AXIS_CHOICES.index(a) for a in (args.axis or AXIS_CHOICES)]
 
     def progress(message: str) -> None:
@@ -303,7 +392,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             print(f"ttdesign tune: {message}", file=sys.stderr)
 
     try:
-        results, tuned = tune(design, axes, args.estimator, goal, args.max_iterations, progress)
+        results, tuned = tune(design, axes, args.estimator, goal, iterations, progress)
     except TuningError as exc:
         raise UsageError(str(exc)) from None
     output = {
@@ -314,9 +403,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         "goal_met": all(r.goal_met for r in results),
         "axes": {r.as_dict()["axis"]: r.as_dict() for r in results},
     }
-    if args.write:
-        path = atomic_write(args.write, to_toml(design_to_dict(tuned)))
-        output["written"] = str(path)
+    if write is not None:
+        header = f"{TUNED_MARK} from {design.name!r} (goal {goal:g} ppm)\n"
+        atomic_write(write, header + to_toml(design_to_dict(tuned)))
+        output["written"] = args.write
     if args.json:
         _print_json(output)
     else:
@@ -356,9 +446,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
-    parser = argparse.ArgumentParser(
-        prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables."
-    )
+    parser = _Parser(prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p_design = sub.add_parser("design", help="show the effective design")
@@ -378,23 +466,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_diag = sub.add_parser("diagram", parents=[common], help="the whole Diagram as SVG")
     p_diag.add_argument("--svg", required=True, metavar="PATH", help="output SVG file")
-    p_diag.add_argument("--depth", type=int, default=2, help="nesting depth shown (default 2: inside each axis)")
+    p_diag.add_argument("--depth", default="2", metavar="N", help="nesting depth shown (default 2: inside each axis)")
     p_diag.set_defaults(func=cmd_diagram)
 
     p_sim = sub.add_parser("simulate", parents=[common], help="simulate all three axes in rate mode")
-    p_sim.add_argument("--rate", type=float, required=True, metavar="DEG_PER_S", help="commanded rate, deg/s")
-    p_sim.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time, s")
-    p_sim.add_argument("--seed", type=int, default=None, help="noise seed (default: simulation.seed)")
+    p_sim.add_argument("--rate", required=True, metavar="DEG_PER_S", help="commanded rate, deg/s")
+    p_sim.add_argument("--duration", required=True, metavar="S", help="simulated time, s")
+    p_sim.add_argument("--seed", default=None, metavar="N", help="noise seed (default: simulation.seed)")
     p_sim.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p_sim.add_argument("--quiet", action="store_true", help="no progress bar")
     p_sim.set_defaults(func=cmd_simulate)
 
     p_rate = sub.add_parser("rate", parents=[common], help="rate stability of one axis at one rate (Eq. 5-9)")
     p_rate.add_argument("--axis", choices=AXIS_CHOICES, default="inner")
-    p_rate.add_argument("--rate", type=float, required=True, metavar="DEG_PER_S")
+    p_rate.add_argument("--rate", required=True, metavar="DEG_PER_S")
     p_rate.add_argument("--method", choices=("analytic", "simulate"), default="analytic")
-    p_rate.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated time (simulate)")
-    p_rate.add_argument("--seed", type=int, default=None)
+    p_rate.add_argument("--duration", default="20", metavar="S", help="simulated time (simulate)")
+    p_rate.add_argument("--seed", default=None, metavar="N", help="noise seed (default: simulation.seed)")
     p_rate.add_argument("--json", action="store_true")
     p_rate.set_defaults(func=cmd_rate)
 
@@ -405,18 +493,18 @@ def build_parser() -> argparse.ArgumentParser:
     p_budget = sub.add_parser("budget", help="error-budget allocation (MathematicalProgram)")
     budget_sub = p_budget.add_subparsers(dest="budget_kind", required=True)
     p_bp = budget_sub.add_parser("pointing", parents=[common], help="allocate the nine pointing tolerances")
-    p_bp.add_argument("--goal", type=float, default=None, metavar="ARCSEC")
+    p_bp.add_argument("--goal", default=None, metavar="ARCSEC")
     p_bp.add_argument("--objective", choices=("equal", "cost"), default="equal")
     p_bp.add_argument("--json", action="store_true")
     p_bp.set_defaults(func=cmd_budget)
     p_br = budget_sub.add_parser("rate", parents=[common], help="allocate the Table 4 items")
-    p_br.add_argument("--goal", type=float, default=None, metavar="PPM")
+    p_br.add_argument("--goal", default=None, metavar="PPM")
     p_br.add_argument("--json", action="store_true")
     p_br.set_defaults(func=cmd_budget, objective="equal")
 
     p_cal = sub.add_parser("calibrate", parents=[common], help="sensor calibration studies")
     p_cal.add_argument("sensor", choices=("inductosyn", "encoder"))
-    p_cal.add_argument("--seed", type=int, default=0)
+    p_cal.add_argument("--seed", default="0", metavar="N")
     p_cal.set_defaults(func=cmd_calibrate)
 
     p_tune = sub.add_parser(
@@ -424,8 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_tune.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis to tune (repeatable; default all)")
     p_tune.add_argument("--estimator", choices=("two_state", "three_state"), default=None)
-    p_tune.add_argument("--goal", type=float, default=None, metavar="PPM", help="default: tuning.goal_ppm")
-    p_tune.add_argument("--max-iterations", type=int, default=None, metavar="N", help="solver major iterations")
+    p_tune.add_argument("--goal", default=None, metavar="PPM", help="default: tuning.goal_ppm")
+    p_tune.add_argument("--max-iterations", default=None, metavar="N", help="solver major iterations")
     p_tune.add_argument("--write", metavar="FILE", help="write the design with the tuned loop (TOML)")
     p_tune.add_argument("--json", action="store_true")
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
@@ -438,38 +526,94 @@ def build_parser() -> argparse.ArgumentParser:
     p_report.add_argument(
         "--scheduler", metavar="ADDRESS", help="run the sections on this Dask scheduler (pip install ttdesign[dask])"
     )
-    p_report.add_argument("--workers", type=int, help="local worker processes (default: the CPUs)")
+    p_report.add_argument("--workers", metavar="N", help="local worker processes (default: the CPUs)")
     p_report.add_argument(
         "--no-tune", dest="tune", action="store_false", help="skip the servo tuning (the tuned Fig. 6 and rate line)"
     )
     p_report.add_argument("--cache", metavar="DIR", help="result cache (default: .ttdesign-cache beside --out)")
     p_report.add_argument("--no-cache", action="store_true", help="compute everything, store nothing")
-    p_report.add_argument("--samples", type=int, help="Monte Carlo pointing samples (default 200000)")
-    p_report.add_argument("--seed", type=int, default=None, help="Monte Carlo seed (default 0)")
+    p_report.add_argument("--samples", metavar="N", help="Monte Carlo pointing samples (default 200000)")
+    p_report.add_argument("--seed", default=None, metavar="N", help="Monte Carlo seed (default 0)")
     p_report.add_argument("--quiet", action="store_true", help="no progress bar")
     p_report.set_defaults(func=cmd_report)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (DesignError, UsageError) as exc:
-        print(f"ttdesign: error: {exc}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # a PlantError and the like: one line, no traceback
-        from ttdesign.analysis.linearize import MarginalModeError
-        from ttdesign.models.plant import PlantError
+def _on_sigint(signum: int, frame: Any) -> None:
+    from ttdesign.report.outputs import note_interrupt
 
-        if isinstance(exc, PlantError):
-            print(f"ttdesign: error: {exc}", file=sys.stderr)
-            return 2
-        if isinstance(exc, MarginalModeError):  # the design's loop, not the input, is the problem
-            print(f"ttdesign: {exc} (`ttdesign report` reports such points as failures)", file=sys.stderr)
-            return 1
-        raise
+    note_interrupt()
+    raise KeyboardInterrupt
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    """Parse and run one command; every failure the user can act on is one line."""
+    from ttdesign.report.outputs import OutputError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except (DesignError, UsageError, OutputError) as exc:
+        return _fail(EXIT_BAD_INPUT, f"error: {exc}")
+    except SystemExit as exc:  # --help (0), or a library that exits: never a bare exit
+        if exc.code in (0, None):
+            return 0
+        return _fail(EXIT_BAD_INPUT, f"error: {exc.code}" if isinstance(exc.code, str) else "error: stopped")
+    except OSError as exc:  # a write the checks could not foresee (disk full, a file removed)
+        where = f" {exc.filename}" if exc.filename else ""
+        return _fail(EXIT_BAD_INPUT, f"error: cannot write{where}: {exc.strerror or exc}")
+    except Exception as exc:
+        return _unexpected(exc)
+
+
+def _unexpected(exc: Exception) -> int:
+    """Errors of the models: one line, the status that says what kind."""
+    from ttdesign.analysis.linearize import MarginalModeError
+    from ttdesign.models.plant import PlantError
+
+    if isinstance(exc, PlantError):
+        return _fail(EXIT_BAD_INPUT, f"error: {exc}")
+    if isinstance(exc, MarginalModeError):  # the design's loop, not the input, is the problem
+        return _fail(EXIT_GOAL_NOT_MET, f"{exc} (`ttdesign report` reports such points as failures)")
+    if os.environ.get("TTDESIGN_TRACEBACK"):
+        raise exc
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    if message.startswith("Failure at "):  # a Drake condition: its text, not its source line
+        message = "Drake: " + message.split(": ", 1)[-1]
+    return _fail(
+        EXIT_GOAL_NOT_MET,
+        f"error: the computation failed ({type(exc).__name__}: {message}); set TTDESIGN_TRACEBACK=1 to see where",
+    )
+
+
+def _fail(code: int, message: str) -> int:
+    print(f"ttdesign: {message}", file=sys.stderr)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ttdesign`` with ``argv``; return the exit status (0, 1, 2, or 130 interrupted).
+
+    Ctrl-C is one line and 130, also when a library swallowed its KeyboardInterrupt."""
+    from ttdesign.report import outputs
+
+    outputs._interrupted = False
+    installed = False
+    try:
+        previous = signal.signal(signal.SIGINT, _on_sigint)
+        installed = True
+    except ValueError:  # not the main thread: no signals here
+        previous = None
+    try:
+        code = _run(argv)
+        if outputs.interrupt_requested():
+            raise KeyboardInterrupt
+        return code
+    except KeyboardInterrupt:
+        return _fail(EXIT_INTERRUPTED, "interrupted; no output written")
+    finally:
+        if installed:
+            signal.signal(signal.SIGINT, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
