@@ -64,9 +64,10 @@ def test_cost_optimal_is_cheapest_at_the_goal(design):
 
 
 def test_impossible_pointing_goal_names_the_floors(capsys):
+    """An unreachable goal is exit 1 (as `tune`), not 2: the input is valid, the goal is not met."""
     code = main(["budget", "pointing", "--goal", "0.001", "--objective", "cost", "--json"])
     err = capsys.readouterr().err
-    assert code == 2
+    assert code == 1
     assert "no allocation meets 0.001 arcsec" in err and "wobble floor 0.02 arcsec" in err
     assert err.count("\n") == 1
 
@@ -88,8 +89,49 @@ def test_rate_allocation_put_back_through_the_closed_form():
 
 
 def test_rate_budget_infeasible_names_the_binding_points(capsys):
-    assert main(["budget", "rate", "--json"]) == 2
+    """Exit 1 (goal not met, as `tune`), naming the binding points and the keys behind them."""
+    assert main(["budget", "rate", "--json"]) == 1
     err = capsys.readouterr().err
     assert "unbalance" in err and "inner axis at 200 deg/s" in err
+    assert "structure.test_package_unbalance_inlb" in err and err.count("\n") == 1
     with pytest.raises(BudgetInfeasible, match="items' floors"):
         allocate_rate(load_design(overrides=["structure.test_package_unbalance_inlb=0"]), goal_ppm=0.01)
+
+
+def test_lenient_pointing_goal_succeeds_with_every_tolerance_at_its_cap(capsys):
+    """A goal any design meets (1e5 arcsec): the program in units of the goal is solved, and
+    with all nine tolerances at the 3600 arcsec the schema allows, the certified worst case
+    (independently recomputed) is within the goal."""
+    code = main(["budget", "pointing", "--goal", "1e5", "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    values = [v for key in ("encoder_arcsec", "orthogonality_arcsec", "wobble_arcsec") for v in data["allocation"][key]]
+    assert values == pytest.approx([3600.0] * 9, rel=1e-6)
+    _, conv = from_section(load_design().pointing)
+    check = worst_case(ErrorSet.from_vector(np.array(values) * A), conv)
+    assert check.upper_bound <= 1e5 * A
+    assert data["notes"] and "does not bind" in data["notes"][0]
+
+
+@pytest.mark.parametrize("goal", [1e-3, 1e3])
+def test_pointing_goal_far_from_one_arcsec_is_met_and_tight(design, goal):
+    """Goals far from 1 arcsec (the program rescaled): the certified bound is within the goal,
+    the goal binds, and equal difficulty beats the equal split (goal / 6.444 on all nine)."""
+    alloc = allocate_pointing(design, goal * A, objective="equal")
+    assert alloc.worst.upper_bound <= goal * A
+    assert alloc.worst.upper_bound >= 0.99 * goal * A
+    assert alloc.equal_split / A == pytest.approx(goal / 6.444, rel=1e-3)
+    assert np.sum(np.log(alloc.tolerances.vector())) > 9 * np.log(alloc.equal_split)
+
+
+def test_unreachable_rate_goal_names_the_binding_floor(capsys):
+    code = main(["budget", "rate", "--goal", "1e-3", "--set", "structure.test_package_unbalance_inlb=0"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1
+    assert "binding:" in err and "budget.rate_floors." in err
+
+
+def test_zero_rate_budget_item_is_bad_input(capsys):
+    assert main(["budget", "rate", "--set", "rate_budget.B=0"]) == 2
+    err = capsys.readouterr().err
+    assert "rate_budget.B" in err and err.count("\n") == 1

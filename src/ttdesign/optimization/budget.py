@@ -31,7 +31,9 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from ttdesign.analysis.pointing import WorstCase, worst_case
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
-from ttdesign.design import Design, RateBudget, units
+from ttdesign.design import Design, DesignError, RateBudget, units
+from ttdesign.design.config import PointingSection
+from ttdesign.design.schema import spec_of
 from ttdesign.models.kinematics import AXIS_NAMES, ERROR_KINDS, ErrorSet, error_vectors, from_section
 
 __all__ = [
@@ -71,6 +73,23 @@ def _solve(prog: MathematicalProgram):
     return result
 
 
+def _status(result) -> str:
+    return f"{SOLVER_NAME} status {result.get_solution_result().name}"
+
+
+#: The largest tolerance an allocation gives (arcsec): what pointing.*_arcsec allows, so that
+#: an allocation can always be put back into a design.
+TOLERANCE_CAP_ARCSEC = float(spec_of(PointingSection, "wobble_arcsec").hi)
+
+
+def _tolerance_unit(goal_arcsec: float) -> float:
+    """The unit (arcsec) of the program's tolerances: 1 arcsec for goals of 0.01-100 arcsec, else
+    the power of ten nearest the goal, so the solver sees numbers near 1 for any goal."""
+    if 0.01 <= goal_arcsec <= 100.0:
+        return 1.0
+    return 10.0 ** round(math.log10(goal_arcsec))
+
+
 @dataclasses.dataclass
 class PointingAllocation:
     """An allocation of the nine pointing tolerances (rad) with its certified worst case."""
@@ -83,6 +102,7 @@ class PointingAllocation:
     iterations: int
     solver: str
     equal_split: float  #: the one tolerance that, on all nine errors, exactly meets the goal
+    notes: list[str] = dataclasses.field(default_factory=list)
 
     def as_dict(self) -> dict:
         m = self.tolerances.vector() / A
@@ -91,9 +111,9 @@ class PointingAllocation:
             "solver": self.solver,
             "goal_arcsec": self.goal / A,
             "allocation": {
-                "encoder_arcsec": list(m[0:3]),
-                "orthogonality_arcsec": list(m[3:6]),
-                "wobble_arcsec": list(m[6:9]),
+                "encoder_arcsec": m[0:3].tolist(),
+                "orthogonality_arcsec": m[3:6].tolist(),
+                "wobble_arcsec": m[6:9].tolist(),
             },
             "axes": list(AXIS_NAMES),
             "achieved_worst_case_arcsec": self.worst.value / A,
@@ -101,6 +121,7 @@ class PointingAllocation:
             "cost": self.cost,
             "cutting_plane_iterations": self.iterations,
             "equal_split_arcsec": self.equal_split / A,
+            "notes": list(self.notes),
         }
 
 
@@ -140,13 +161,17 @@ def allocate_pointing(
     if not (goal > 0 and math.isfinite(goal)):
         raise ValueError(f"goal must be a positive number of arcsec, got {goal / A!r}")
     _, conv = from_section(design.pointing)
+    unit = _tolerance_unit(goal / A)  # the program's tolerances are in this many arcsec
     g = goal / A * (1.0 - 1e-5)  # room for the certificate gap and the linearization bound
+    cap = min(g, TOLERANCE_CAP_ARCSEC)
     floors = (
         np.repeat([getattr(design.budget, kind).floor / A for kind in ERROR_KINDS], 3)
         if objective == "cost"
-        else np.full(9, 1e-9)
+        else np.full(9, 1e-9 * unit)
     )
     if objective == "cost":
+        if np.any(floors > cap):
+            raise BudgetInfeasible(_floor_message(design, conv, goal))
         floor_wc = worst_case(ErrorSet.from_vector(floors * A), conv)
         if floor_wc.value > goal:
             raise BudgetInfeasible(_floor_message(design, conv, goal))
@@ -155,48 +180,30 @@ def allocate_pointing(
 
     cuts: list[np.ndarray] = []
     # Start from the worst orientation of the equal split.
-    start = worst_case(ErrorSet.from_vector(np.full(9, equal_split)), conv)
+    start = worst_case(ErrorSet.from_vector(np.full(9, min(equal_split, cap * A))), conv)
     cuts.append(_cut(start, conv))
     for iteration in range(1, max_iterations + 1):
-        prog = MathematicalProgram()
-        x = prog.NewContinuousVariables(9, "tolerance_arcsec")
-        for j in range(9):
-            c = prog.AddBoundingBoxConstraint(floors[j], g, x[j])
-            c.evaluator().set_description(f"{ERROR_KINDS[j // 3]} {AXIS_NAMES[j % 3]}: floor <= tolerance <= goal")
-        for i, v in enumerate(cuts):
-            a = np.vstack([np.zeros((1, 9)), v])
-            b = np.r_[g, 0.0, 0.0, 0.0]
-            c = prog.AddLorentzConeConstraint(a, b, x)
-            c.evaluator().set_description(f"worst-case cut {i}: |error rotation| <= goal at a found orientation")
-        if objective == "equal":
-            t = prog.NewContinuousVariables(9, "log_tolerance")
-            for j in range(9):
-                c = prog.AddExponentialConeConstraint(
-                    np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), np.array([0.0, 1.0, 0.0]), [x[j], t[j]]
-                )
-                c.evaluator().set_description(f"log of tolerance {j}")
-            prog.AddLinearCost(-np.ones(9), t)
-        else:
-            s = prog.NewContinuousVariables(9, "cost")
-            for j in range(9):
-                cost = getattr(design.budget, ERROR_KINDS[j // 3])
-                k = math.sqrt(max(cost.weight * cost.reference / A, 0.0))
-                c = prog.AddRotatedLorentzConeConstraint(
-                    np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 0.0, k]), [s[j], x[j]]
-                )
-                c.evaluator().set_description(f"cost of tolerance {j} >= weight * reference / tolerance")
-            prog.AddLinearCost(np.ones(9), s)
+        prog, x = _pointing_program(design, objective, floors / unit, min(g, cap) / unit, g / unit, cuts, unit)
         result = _solve(prog)
         if not result.is_success():
             if objective == "cost":
                 raise BudgetInfeasible(_floor_message(design, conv, goal))
-            raise BudgetInfeasible(f"{SOLVER_NAME} found no allocation ({result.get_solution_result()})")
-        xs = np.maximum(result.GetSolution(x), 0.0)
+            raise BudgetInfeasible(
+                f"no allocation found for {goal / A:g} arcsec ({_status(result)} at cutting-plane iteration"
+                f" {iteration}, {len(cuts)} cuts)"
+            )
+        xs = np.maximum(result.GetSolution(x), 0.0) * unit
         tolerances = ErrorSet.from_vector(xs * A)
         wc = worst_case(tolerances, conv)
         if wc.upper_bound <= goal:
+            notes = []
+            if np.all(xs >= TOLERANCE_CAP_ARCSEC * (1 - 1e-6)):
+                notes.append(
+                    f"the goal does not bind: every tolerance is at its cap of {TOLERANCE_CAP_ARCSEC:g} arcsec"
+                    " (the largest pointing.*_arcsec allows)"
+                )
             return PointingAllocation(
-                objective, tolerances, wc, goal, _cost(design, xs), iteration, SOLVER_NAME, equal_split
+                objective, tolerances, wc, goal, _cost(design, xs), iteration, SOLVER_NAME, equal_split, notes
             )
         if wc.upper_bound_linear <= g * (1 + 1e-9):
             # The cuts hold the small-angle worst case; what is left over the goal is the
@@ -204,7 +211,43 @@ def allocate_pointing(
             g -= (wc.upper_bound - goal) / A + 1e-12
         else:
             cuts.append(_cut(wc, conv))
-    raise BudgetInfeasible(f"the cutting planes did not converge in {max_iterations} iterations")
+    raise BudgetInfeasible(
+        f"the cutting planes did not converge in {max_iterations} iterations for {goal / A:g} arcsec ({SOLVER_NAME})"
+    )
+
+
+def _pointing_program(design: Design, objective: str, floors, cap: float, level: float, cuts, unit: float):
+    """The conic program of one cutting-plane iteration, tolerances in ``unit`` arcsec: each
+    between its floor and ``cap``, the small-angle error at every cut within ``level``."""
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(9, "tolerance")
+    for j in range(9):
+        c = prog.AddBoundingBoxConstraint(floors[j], cap, x[j])
+        c.evaluator().set_description(f"{ERROR_KINDS[j // 3]} {AXIS_NAMES[j % 3]}: floor <= tolerance <= cap")
+    for i, v in enumerate(cuts):
+        a = np.vstack([np.zeros((1, 9)), v])
+        b = np.r_[level, 0.0, 0.0, 0.0]
+        c = prog.AddLorentzConeConstraint(a, b, x)
+        c.evaluator().set_description(f"worst-case cut {i}: |error rotation| <= goal at a found orientation")
+    if objective == "equal":
+        t = prog.NewContinuousVariables(9, "log_tolerance")
+        for j in range(9):
+            c = prog.AddExponentialConeConstraint(
+                np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), np.array([0.0, 1.0, 0.0]), [x[j], t[j]]
+            )
+            c.evaluator().set_description(f"log of tolerance {j}")
+        prog.AddLinearCost(-np.ones(9), t)
+    else:
+        s = prog.NewContinuousVariables(9, "cost")
+        for j in range(9):
+            cost = getattr(design.budget, ERROR_KINDS[j // 3])
+            k = math.sqrt(max(cost.weight * cost.reference / A / unit, 0.0))
+            c = prog.AddRotatedLorentzConeConstraint(
+                np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 0.0, k]), [s[j], x[j]]
+            )
+            c.evaluator().set_description(f"cost of tolerance {j} >= weight * reference / tolerance")
+        prog.AddLinearCost(np.ones(9), s)
+    return prog, x
 
 
 def _cut(wc: WorstCase, conv) -> np.ndarray:
@@ -276,7 +319,9 @@ def _unit_responses(design: Design, analyzer: RateAnalyzer, rates) -> list[tuple
     values = _items(design.rate_budget)
     for name, value in values.items():
         if value <= 0:
-            raise ValueError(f"rate_budget.{name} is zero: the allocation scales the design's budgets, give it a value")
+            raise DesignError(
+                f"rate_budget.{name}: got 0; allowed: a number > 0 (the rate allocation scales the design's budgets)"
+            )
     theta0 = design.rate_test.interval
     scale = (theta0 * 1e-6) ** 2  # one ppm over theta0, squared
     out = []
@@ -316,14 +361,25 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
     floors = _items(design.budget.rate_floors)
     caps = _items(design.budget.rate_caps)
     goal2 = goal_ppm**2
+    floor_items = np.array([floors[k] for k in names])
     blocked = [(ax, r, f) for ax, r, _, f in points if f >= goal2]
-    at_floor = [(ax, r, float(u @ np.array([floors[k] for k in names]) ** 2) + f) for ax, r, u, f in points]
+    at_floor = [(ax, r, float(u @ floor_items**2) + f) for ax, r, u, f in points]
     blocked_floor = [(ax, r, v) for ax, r, v in at_floor if v > goal2]
     if blocked or blocked_floor:
         worst = sorted(blocked or blocked_floor, key=lambda p: -p[2])[:3]
-        what = "the unbalance the feedforward leaves (not a Table 4 item)" if blocked else "the items' floors"
         parts = ", ".join(f"{ax} axis at {r / units.DEG:.3g} deg/s ({math.sqrt(v):.3g} ppm)" for ax, r, v in worst)
-        raise BudgetInfeasible(f"no allocation meets {goal_ppm:g} ppm over 1 deg: {what} alone exceed it at {parts}")
+        if blocked:
+            what = "the unbalance the feedforward leaves (not a Table 4 item)"
+            binding = "structure.test_package_unbalance_inlb, servo.unbalance_compensation_fraction"
+        else:
+            what = "the items' floors"
+            ax, r, _ = worst[0]
+            u = next(p[2] for p in points if p[0] == ax and p[1] == r)
+            top = names[int(np.argmax(u * floor_items**2))]
+            binding = f"{top} at its floor budget.rate_floors.{top} = {floors[top]:g}"
+        raise BudgetInfeasible(
+            f"no allocation meets {goal_ppm:g} ppm over 1 deg: {what} alone exceed it at {parts}; binding: {binding}"
+        )
     prog = MathematicalProgram()
     y = prog.NewContinuousVariables(len(names), "item_over_table4")
     t = prog.NewContinuousVariables(len(names), "log_item_over_table4")
@@ -335,16 +391,17 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
         )
         c.evaluator().set_description(f"log of {name}")
     for ax, r, unit, fixed in points:
-        # sum_i (y_i table4_i)^2 unit_i + fixed <= goal^2: a cone in y.
-        weights = np.sqrt(unit) * np.array([table4[k] for k in names])
+        # sum_i (y_i table4_i)^2 unit_i + fixed <= goal^2: a cone in y, divided by the goal so
+        # that the solver sees numbers near 1 for any goal.
+        weights = np.sqrt(unit) * np.array([table4[k] for k in names]) / goal_ppm
         a = np.vstack([np.zeros((1, len(names))), np.diag(weights)])
-        b = np.r_[math.sqrt(goal2 - fixed), np.zeros(len(names))]
+        b = np.r_[math.sqrt(goal2 - fixed) / goal_ppm, np.zeros(len(names))]
         c = prog.AddLorentzConeConstraint(a, b, y)
         c.evaluator().set_description(f"{ax} axis at {r / units.DEG:.4g} deg/s: rate stability over 1 deg <= goal")
     prog.AddLinearCost(-np.ones(len(names)), t)
     result = _solve(prog)
     if not result.is_success():
-        raise BudgetInfeasible(f"{SOLVER_NAME} found no rate allocation ({result.get_solution_result()})")
+        raise BudgetInfeasible(f"no rate allocation found for {goal_ppm:g} ppm over 1 deg ({_status(result)})")
     ys = result.GetSolution(y)
     items = {k: float(ys[i] * table4[k]) for i, k in enumerate(names)}
     totals = [math.sqrt(float(u @ np.array([items[k] for k in names]) ** 2) + f) for _, _, u, f in points]
