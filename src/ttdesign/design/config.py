@@ -25,10 +25,12 @@ from ttdesign.design.schema import (
     DesignError,
     Rule,
     axes,
+    check_rules,
     choice,
     flag,
     integer,
     quantity,
+    read_value,
     rule,
     section_from_dict,
     section_to_dict,
@@ -544,12 +546,40 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -
 
 
 def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
-    """``design`` with the ``KEY=VALUE`` overrides laid over it (the trade studies' variants)."""
-    data = design_to_dict(design)
+    """``design`` with the ``KEY=VALUE`` overrides laid over it (the trade studies' variants).
+
+    Each value is checked as in a design file (same ranges, same messages, the rules of its
+    section) and put in place by :func:`dataclasses.replace` along its key, so the variant
+    shares every untouched part with ``design`` (and reads nothing else of it)."""
     for item in overrides:
         keys, value = parse_override(item)
-        data = _merge(data, _nest(keys, value))
-    return design_from_dict(data)
+        design = _replace_key(design, keys, value, "")
+    return design
+
+
+def _replace_key(obj: Any, keys: list[str], raw: Any, where: str) -> Any:
+    """``obj`` (a section) with the value at dotted ``keys`` read from ``raw`` (file units)."""
+    by_key = {(f.metadata.get("spec").key if f.metadata.get("spec") else f.name): f for f in dataclasses.fields(obj)}
+    dotted = f"{where}.{keys[0]}" if where else keys[0]
+    field = by_key.get(keys[0])
+    if field is None:
+        raise DesignError(f"unknown key {dotted}; allowed keys here: {', '.join(sorted(by_key))}")
+    current = getattr(obj, field.name)
+    if dataclasses.is_dataclass(current):
+        if len(keys) == 1:  # a whole table: laid over the section's, then read as a file's
+            if not isinstance(raw, Mapping):
+                table = section_to_dict(current)
+                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {raw!r}")
+            value = section_from_dict(type(current), _merge(section_to_dict(current), raw, dotted), dotted)
+        else:
+            value = _replace_key(current, keys[1:], raw, dotted)
+    else:
+        if len(keys) > 1:
+            raise DesignError(f"{dotted}: a value, not a table; got keys below it ({'.'.join(keys[1:])})")
+        value = read_value(raw, dotted, field.metadata["spec"])
+    new = dataclasses.replace(obj, **{field.name: value})
+    check_rules(type(new), new, where)
+    return new
 
 
 def to_toml(data: Mapping[str, Any]) -> str:

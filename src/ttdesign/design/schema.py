@@ -22,6 +22,7 @@ __all__ = [
     "DesignError",
     "Rule",
     "axes",
+    "check_rules",
     "choice",
     "file_key",
     "flag",
@@ -262,7 +263,8 @@ class _NoSpec:
     key: str
 
 
-def _check_rules(cls: type, obj: Any, where: str) -> None:
+def check_rules(cls: type, obj: Any, where: str) -> None:
+    """Raise :class:`DesignError` naming the keys if section ``obj`` breaks a rule of ``cls``."""
     for r in getattr(cls, "__rules__", ()):
         values = [_file_value(obj, k) for k in r.keys]
         if not r.test(*values):
@@ -300,7 +302,7 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
         else:
             kwargs[f.name] = _read(data[key], dotted, f.metadata["spec"])
     obj = cls(**kwargs)
-    _check_rules(cls, obj, where)
+    check_rules(cls, obj, where)
     return obj
 
 

@@ -2,8 +2,9 @@
 
 A section is a pure function of the design (and a few stated options) returning tables; the
 report (:mod:`ttdesign.report.writer`) runs the sections on a process pool or a Dask cluster, caches
-their results keyed by exactly the design sections they read, draws the figures and writes
-the files. Nothing here writes files or draws.
+their results keyed by the values of exactly the design keys they read (recorded while they
+run, :mod:`ttdesign.report.recording`), draws the figures and writes the files. Nothing here
+writes files or draws.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import pickle
 from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -27,11 +29,13 @@ __all__ = [
     "TUNING_SECTIONS",
     "Section",
     "SectionResult",
+    "cache_base",
     "code_fingerprint",
+    "design_value",
     "histogram_table",
+    "reads_digest",
     "run_section",
     "run_task",
-    "section_key",
     "todays_tables",
     "tuned_design",
 ]
@@ -61,18 +65,12 @@ class SectionResult:
 
 @dataclasses.dataclass(frozen=True)
 class Section:
-    """A report section: ``include`` lists the design's top-level keys it reads (``None``: all
-    but ``exclude``)."""
+    """A report section: its title and its computation (design, options -> SectionResult).
+    Which design keys it reads is recorded while it runs, not declared."""
 
     name: str
     title: str
     compute: Callable[..., SectionResult]
-    include: tuple[str, ...] | None = None
-    exclude: tuple[str, ...] = ()
-
-    def design_part(self, data: Mapping[str, Any]) -> dict[str, Any]:
-        keys = self.include if self.include is not None else [k for k in data if k not in self.exclude]
-        return {k: data[k] for k in sorted(keys) if k in data}
 
 
 def todays_tables() -> list[tuple[str, Design]]:
@@ -224,53 +222,30 @@ def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, *
     return SectionResult([compliance_table(lines, design)], {"lines": [dataclasses.asdict(ln) for ln in lines]})
 
 
-_RATE_EXCLUDE = ("name", "pointing", "budget", "tuning")
-_TRADE = ("name", "budget", "tuning")
-_TUNE = ("name", "pointing", "budget")
 #: The per-axis tuning sections.
 TUNING_SECTIONS = ("tuning_outer", "tuning_middle", "tuning_inner")
 SECTIONS: dict[str, Section] = {
     s.name: s
     for s in (
         Section("compliance", "Table 10 compliance", _compliance),
-        Section("pointing", "Static pointing error (Eq. 1-4, Table 3, Fig. 3, Table 1)", _pointing, ("pointing",)),
-        Section("montecarlo", "Pointing error with random errors (Monte Carlo)", _montecarlo, ("pointing",)),
-        Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate, exclude=_RATE_EXCLUDE),
-        Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5, exclude=_RATE_EXCLUDE),
-        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning, exclude=_TUNE),
+        Section("pointing", "Static pointing error (Eq. 1-4, Table 3, Fig. 3, Table 1)", _pointing),
+        Section("montecarlo", "Pointing error with random errors (Monte Carlo)", _montecarlo),
+        Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate),
+        Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5),
+        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning),
         *(
-            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i), exclude=_TUNE)
+            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i))
             for i, name in enumerate(("outer", "middle", "inner"))
         ),
-        Section("budget", "Error budgets (MathematicalProgram)", _budget, exclude=("name", "tuning")),
+        Section("budget", "Error budgets (MathematicalProgram)", _budget),
+        Section("calibration", "Sensor calibration (Eq. 10, multi-head encoder)", _calibration),
+        Section("trade_bearings", "Trade: air against magnetic bearings (Table 6)", _trade("bearing")),
+        Section("trade_transducers", "Trade: Inductosyn against optical encoder (Table 7)", _trade("transducer")),
+        Section("trade_actuators", "Trade: the ac motors (Table 8)", _trade("actuator")),
+        Section("trade_transmission", "Trade: slip rings against roll rings", _trade("transmission")),
+        Section("trade_structure", "Trade: aluminum against CFRP (Table 5)", _trade("structure")),
         Section(
-            "calibration", "Sensor calibration (Eq. 10, multi-head encoder)", _calibration, ("sensor", "simulation")
-        ),
-        Section("trade_bearings", "Trade: air against magnetic bearings (Table 6)", _trade("bearing"), exclude=_TRADE),
-        Section(
-            "trade_transducers",
-            "Trade: Inductosyn against optical encoder (Table 7)",
-            _trade("transducer"),
-            exclude=_TRADE,
-        ),
-        Section("trade_actuators", "Trade: the ac motors (Table 8)", _trade("actuator"), exclude=(*_TRADE, "pointing")),
-        Section(
-            "trade_transmission",
-            "Trade: slip rings against roll rings",
-            _trade("transmission"),
-            exclude=(*_TRADE, "pointing"),
-        ),
-        Section(
-            "trade_structure",
-            "Trade: aluminum against CFRP (Table 5)",
-            _trade("structure"),
-            exclude=(*_TRADE, "pointing"),
-        ),
-        Section(
-            "trade_todays_tables",
-            "Trade: today's tables against the recommended (Tables 1-2)",
-            _trade("todays_tables"),
-            exclude=_TRADE,
+            "trade_todays_tables", "Trade: today's tables against the recommended (Tables 1-2)", _trade("todays_tables")
         ),
     )
 }
@@ -294,17 +269,44 @@ def code_fingerprint() -> str:
     return digest.hexdigest()
 
 
-def section_key(name: str, data: Mapping[str, Any], options: Mapping[str, Any], fingerprint: str) -> str:
-    """Cache key of section ``name``: the design sections it reads, its options, the code."""
-    payload = {"section": name, "design": SECTIONS[name].design_part(data), "options": options, "code": fingerprint}
+def cache_base(name: str, options: Mapping[str, Any], fingerprint: str) -> str:
+    """The part of section ``name``'s cache key that is not the design: its options, the code."""
+    payload = {"section": name, "options": options, "code": fingerprint}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
+
+
+_MISSING = "<no such key>"
+
+
+def design_value(data: Mapping[str, Any], dotted: str) -> Any:
+    """The value of dotted key ``dotted`` in the design table ``data`` (file units)."""
+    value: Any = data
+    for part in dotted.split("."):
+        if not isinstance(value, Mapping) or part not in value:
+            return _MISSING
+        value = value[part]
+    return value
+
+
+def reads_digest(reads: Sequence[str], data: Mapping[str, Any]) -> str:
+    """The design part of a cache key: the keys a section read and their values in ``data``."""
+    payload = {key: design_value(data, key) for key in sorted(reads)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
 
 def run_section(name: str, data: Mapping[str, Any], options: Mapping[str, Any]) -> SectionResult:
-    """Compute section ``name`` for the design table ``data`` (a worker-process entry point)."""
+    """Compute section ``name`` for the design table ``data`` (file units)."""
     return SECTIONS[name].compute(design_from_dict(data), **options)
 
 
-def run_task(task: tuple[str, Mapping[str, Any], Mapping[str, Any]]) -> SectionResult:
-    """``run_section(*task)``: the picklable entry point for the process pool and Dask."""
-    return run_section(*task)
+def run_task(task: tuple[str, Mapping[str, Any], Mapping[str, Any]]) -> tuple[tuple[str, ...], bytes]:
+    """Run section ``task = (name, data, options)`` on a recording view of the design: the
+    sorted keys it read and its pickled result (pickled here, so that what the result keeps of
+    the design is recorded too). The picklable entry point for the process pool and Dask."""
+    from ttdesign.report.recording import Reads, recording
+
+    name, data, options = task
+    reads = Reads()
+    result = SECTIONS[name].compute(recording(design_from_dict(data), reads), **options)
+    payload = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
+    return tuple(sorted(reads)), payload

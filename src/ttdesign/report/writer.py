@@ -26,6 +26,7 @@ __all__ = [
     "DIAGRAM_MARK",
     "atomic_write",
     "json_text",
+    "npz_bytes",
     "output_folder",
     "write_diagram_svg",
     "write_figure",
@@ -147,16 +148,31 @@ def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> Path:
     return atomic_write(path, marked)
 
 
+def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
+    """The arrays as a compressed NPZ (what :func:`numpy.savez_compressed` writes, read by
+    :func:`numpy.load`), with a fixed date on every member so the same arrays give the same
+    bytes."""
+    import zipfile
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+    return buffer.getvalue()
+
+
 def write_simulation(result, out: str | Path) -> Path:
     """The logged signals of a simulation as NPZ and CSV, and a plot, into folder ``out``."""
-    import numpy as np
 
     from ttdesign.report import plots
 
     with output_folder(out) as tmp:
-        buffer = io.BytesIO()
-        np.savez_compressed(buffer, time=result.time, **result.signals)
-        atomic_write(tmp / "signals.npz", buffer.getvalue())
+        atomic_write(tmp / "signals.npz", npz_bytes({"time": result.time, **result.signals}))
         atomic_write(tmp / "signals.csv", plots.simulation_csv(result))
         write_figure(tmp, "simulation", plots.simulation(result))
         write_json(
@@ -362,6 +378,168 @@ def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diag
     return "\n".join(out)
 
 
+class _Cache:
+    """Section results on disk, keyed by the section's options, the code, and the values of
+    the design keys the section read when it ran (recorded, :func:`sections.run_task`).
+
+    ``<name>-<base>.keys.json`` lists the key sets that section ``name`` read in earlier runs
+    with the same options and code (a section reads other keys for another design, e.g. the
+    other sensor's); ``<name>-<base>-<digest>.pkl`` holds the result for one set of values."""
+
+    #: Key sets remembered per section and options.
+    KEEP = 8
+
+    def __init__(self, folder: Path, data: dict, fingerprint: str) -> None:
+        from ttdesign.report.outputs import mark_cache_folder
+
+        self.folder, self.data, self.fingerprint = folder, data, fingerprint
+        self.failed = False
+        mark_cache_folder(folder)
+
+    def _base(self, name: str, options: dict) -> str:
+        from ttdesign.report import sections
+
+        return f"{name}-{sections.cache_base(name, options, self.fingerprint)}"
+
+    def _index(self, base: str) -> list[list[str]]:
+        try:
+            index = json.loads((self.folder / f"{base}.keys.json").read_text())
+        except (OSError, ValueError):
+            return []
+        return [keys for keys in index if isinstance(keys, list)] if isinstance(index, list) else []
+
+    def load(self, name: str, options: dict):
+        """The cached result of section ``name``, or None."""
+        import pickle
+
+        from ttdesign.report import sections
+
+        base = self._base(name, options)
+        for keys in self._index(base):
+            path = self.folder / f"{base}-{sections.reads_digest(keys, self.data)}.pkl"
+            try:
+                return pickle.loads(path.read_bytes())
+            except FileNotFoundError:
+                continue
+            except Exception:  # a stale or truncated entry is recomputed
+                continue
+        return None
+
+    def store(self, name: str, options: dict, reads: tuple[str, ...], payload: bytes) -> None:
+        """Keep a result (``payload``, pickled) under the values of the keys it read."""
+        from ttdesign.report import sections
+
+        if self.failed:
+            return
+        base = self._base(name, options)
+        index = [list(reads)] + [keys for keys in self._index(base) if keys != list(reads)]
+        try:
+            atomic_write(self.folder / f"{base}-{sections.reads_digest(reads, self.data)}.pkl", payload)
+            atomic_write(self.folder / f"{base}.keys.json", json.dumps(index[: self.KEEP]) + "\n")
+        except OSError as exc:  # the cache only saves time: the report goes on without it
+            import sys
+
+            self.failed = True
+            print(f"ttdesign: warning: result cache {self.folder} not written ({exc.strerror or exc})", file=sys.stderr)
+
+
+def _order(names: list[str]) -> list[str]:
+    return sorted(names, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST))
+
+
+def _run_phase(phase, data, options, cache, results, done, scheduler, workers, bar) -> None:
+    """Run the sections ``phase`` (from ``cache`` where it has them) into ``results``; note each
+    as computed or cached in ``done``."""
+    import pickle
+
+    from ttdesign.analysis.parallel import iter_tasks
+    from ttdesign.report import sections
+
+    todo = []
+    for name in _order(phase):
+        hit = cache.load(name, options[name]) if cache is not None else None
+        if hit is not None:
+            results[name] = hit
+            done["cached"].append(name)
+            bar.update(1)
+        else:
+            todo.append(name)
+    tasks = [(name, data, options[name]) for name in todo]
+    for i, (reads, payload) in iter_tasks(sections.run_task, tasks, scheduler=scheduler, workers=workers):
+        name = todo[i]
+        results[name] = pickle.loads(payload)
+        done["computed"].append(name)
+        if cache is not None:
+            cache.store(name, options[name], reads, payload)
+        bar.set_postfix_str(name)
+        bar.update(1)
+
+
+def _compute_sections(design, names, tune, options, cache, scheduler, workers, bar) -> tuple[dict, dict]:
+    """Every section's result, and which were computed and which came from the cache.
+
+    The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
+    and the compliance (whose rate line uses the tuned loop) follow once all three are done."""
+    from ttdesign.report import sections
+
+    data = design_to_dict(design)
+    results: dict[str, Any] = {}
+    done: dict[str, list[str]] = {"computed": [], "cached": []}
+    late = ["tuning", "compliance"] if tune else []
+    first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
+    _run_phase(first, data, options, cache, results, done, scheduler, workers, bar)
+    if tune:
+        axis_results = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+        tuned = design_to_dict(sections.tuned_design(design, axis_results))
+        options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
+        options["compliance"] = {"tuned_design": tuned}
+    _run_phase(late, data, options, cache, results, done, scheduler, workers, bar)
+    if tune:
+        results["tuning"] = _tuning_result(results)
+    return {n: results[n] for n in names}, done
+
+
+def _tuning_result(results: dict):
+    """The tuning section: the table of the three tuned axes before the tuned Fig. 6."""
+    from ttdesign.report import sections
+    from ttdesign.report.tuning_tables import tuning_table
+
+    tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+    table = tuning_table([r for r in tuned_axes if r is not None])
+    table.notes += [
+        f"{n.removeprefix('tuning_')} axis not tuned: {results[n].extra['reason']}"
+        for n in sections.TUNING_SECTIONS
+        if results[n].extra["tuning"] is None
+    ]
+    table.notes.append("Each axis tuned with the other axes at the design's loops (two-state estimator).")
+    return sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
+
+
+def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict) -> None:
+    """The report's files into ``tmp``: tables, figures, the Diagram, HTML, Markdown, design."""
+    from ttdesign.analysis.simulate import rate_commands
+    from ttdesign.models.diagram import build_table_diagram, table_model
+
+    figures: dict[str, list[str]] = {}
+    for name, result in results.items():
+        for table in result.tables:
+            write_table(tmp, table)
+        for fig_name, fig in _figures(name, result, design).items():
+            write_figure(tmp, fig_name, fig)
+            figures.setdefault(name, []).append(fig_name)
+    trade_names = [n for n in results if n.startswith("trade_")]
+    if trade_names:  # one overview of every trade, after the last trade section
+        from ttdesign.report import plots
+
+        write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
+        figures.setdefault(trade_names[-1], []).append("trades")
+    table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
+    diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
+    atomic_write(tmp / "report.html", _html(design, results, figures, diagram_name, meta))
+    atomic_write(tmp / "report.md", _markdown(design, results, figures, diagram_name))
+    atomic_write(tmp / "design.toml", to_toml(design_to_dict(design)))
+
+
 def write_report(
     design: Design,
     out: str | Path,
@@ -378,136 +556,55 @@ def write_report(
 
     Sections run on a local process pool (``workers``, default the CPUs) or on the Dask
     scheduler at ``scheduler``; each result is cached in ``cache_dir`` under a key of the
-    design sections it reads, its options and the code, and reused when they are unchanged
-    (``cache_dir=None``: no cache). The folder is assembled in a temporary folder and renamed.
-    Returns the folder and a summary (sections computed and cached, seconds).
+    values of the design keys it read (recorded while it ran), its options and the code, and
+    reused when they are unchanged (``cache_dir=None``: no cache). ``out`` and ``cache_dir``
+    are checked before any work (:mod:`ttdesign.report.outputs`); the folder is assembled in a
+    temporary folder and committed by renames. Returns the folder and a summary (sections
+    computed and cached, seconds).
     """
-    import pickle
     import sys
     import time
 
     from tqdm import tqdm
 
     from ttdesign import __version__
-    from ttdesign.analysis.parallel import iter_tasks
-    from ttdesign.analysis.simulate import rate_commands
-    from ttdesign.models.diagram import build_table_diagram, table_model
     from ttdesign.report import sections
+    from ttdesign.report.outputs import check_cache_folder, check_output_folder
 
     start = time.perf_counter()
-    data = design_to_dict(design)
-    fingerprint = sections.code_fingerprint()
+    check_output_folder(out)
+    cache_folder = check_cache_folder(cache_dir) if cache_dir is not None else None
     samples = sections.MONTE_CARLO_SAMPLES if montecarlo_samples is None else montecarlo_samples
     seed = sections.MONTE_CARLO_SEED if montecarlo_seed is None else montecarlo_seed
-    options: dict[str, dict] = {name: {} for name in REPORT_ORDER}
+    options: dict[str, dict] = {name: {} for name in (*REPORT_ORDER, *sections.TUNING_SECTIONS)}
     options["montecarlo"] = {"samples": samples, "seed": seed}
     names = [n for n in REPORT_ORDER if n != "tuning" or tune]
-    for name in sections.TUNING_SECTIONS:
-        options[name] = {}
-    cache = Path(cache_dir) if cache_dir is not None else None
-
-    def cache_path(name: str) -> Path | None:
-        if cache is None:
-            return None
-        return cache / f"{name}-{sections.section_key(name, data, options[name], fingerprint)}.pkl"
-
-    def load(name: str):
-        path = cache_path(name)
-        if path is None or not path.exists():
-            return None
-        try:
-            return pickle.loads(path.read_bytes())
-        except Exception:  # a stale or truncated cache entry is recomputed
-            return None
-
-    def store(name: str, result) -> None:
-        path = cache_path(name)
-        if path is not None:
-            atomic_write(path, pickle.dumps(result))
-
-    results: dict[str, Any] = {}
-    computed, cached = [], []
-    # The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
-    # and the compliance (whose rate line uses the tuned loop) follow once all three are done.
-    late = ["tuning", "compliance"] if tune else []
-    first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
-    bar = tqdm(
-        total=len(first) + len(late) + 1, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress
-    )
-    for phase in (first, late):
-        if tune and phase is late:
-            axis_results = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
-            tuned = design_to_dict(sections.tuned_design(design, axis_results))
-            options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
-            options["compliance"] = {"tuned_design": tuned}
-        todo = []
-        for name in sorted(phase, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST)):
-            hit = load(name)
-            if hit is not None:
-                results[name] = hit
-                cached.append(name)
-                bar.update(1)
-            else:
-                todo.append(name)
-        tasks = [(name, data, options[name]) for name in todo]
-        for i, result in iter_tasks(sections.run_task, tasks, scheduler=scheduler, workers=workers):
-            name = todo[i]
-            results[name] = result
-            computed.append(name)
-            store(name, result)
-            bar.set_postfix_str(name)
-            bar.update(1)
-    if tune:
-        from ttdesign.report.tuning_tables import tuning_table
-
-        tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
-        table = tuning_table([r for r in tuned_axes if r is not None])
-        table.notes += [
-            f"{n.removeprefix('tuning_')} axis not tuned: {results[n].extra['reason']}"
-            for n in sections.TUNING_SECTIONS
-            if results[n].extra["tuning"] is None
-        ]
-        table.notes.append("Each axis tuned with the other axes at the design's loops (two-state estimator).")
-        results["tuning"] = sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
-    results = {n: results[n] for n in names}
-
-    with output_folder(out) as tmp:
-        figures: dict[str, list[str]] = {}
-        for name, result in results.items():
-            for table in result.tables:
-                write_table(tmp, table)
-            for fig_name, fig in _figures(name, result, design).items():
-                write_figure(tmp, fig_name, fig)
-                figures.setdefault(name, []).append(fig_name)
-        trade_names = [n for n in results if n.startswith("trade_")]
-        if trade_names:  # one overview of every trade, after the last trade section
-            from ttdesign.report import plots
-
-            write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
-            figures.setdefault(trade_names[-1], []).append("trades")
-        table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
-        diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
+    total = len(names) + (len(sections.TUNING_SECTIONS) if tune else 0) + 1
+    bar = tqdm(total=total, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress)
+    try:
+        cache = _Cache(cache_folder, design_to_dict(design), sections.code_fingerprint()) if cache_folder else None
+        results, done = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
         meta = {
             "version": __version__,
-            "computed": ", ".join(computed) or "none",
-            "cached": ", ".join(cached) or "none",
+            "computed": ", ".join(done["computed"]) or "none",
+            "cached": ", ".join(done["cached"]) or "none",
             "montecarlo_seed": seed,
             "montecarlo_samples": samples,
         }
-        atomic_write(tmp / "report.html", _html(design, results, figures, diagram_name, meta))
-        atomic_write(tmp / "report.md", _markdown(design, results, figures, diagram_name))
-        atomic_write(tmp / "design.toml", to_toml(data))
-        summary = {
-            "design": design.name,
-            "computed": computed,
-            "cached": cached,
-            "seconds": round(time.perf_counter() - start, 2),
-            "montecarlo": {"seed": seed, "samples": samples},
-            "compliance": results["compliance"].extra["lines"],
-        }
-        write_json(tmp / "summary.json", summary)
-        bar.update(1)
-    bar.close()
+        with output_folder(out) as tmp:
+            _write_report_files(tmp, design, results, meta)
+            summary = {
+                "design": design.name,
+                "computed": done["computed"],
+                "cached": done["cached"],
+                "seconds": round(time.perf_counter() - start, 2),
+                "montecarlo": {"seed": seed, "samples": samples},
+                "compliance": results["compliance"].extra["lines"],
+            }
+            write_json(tmp / "summary.json", summary)
+            bar.update(1)
+    finally:
+        bar.close()
     return Path(out), summary
 
 

@@ -1,0 +1,143 @@
+"""Which design values a computation reads: a recording view of the Design dataclass tree.
+
+:func:`recording` returns a design that behaves as the given one (same class tree, ``==``,
+hash, pickle, :func:`dataclasses.replace`) and notes each value read, as its dotted
+design-file key (``pointing.wobble_arcsec``). A section of the report runs on such a view, and
+its cache entry is keyed by the values of exactly the keys it read: a section that starts
+reading another key is keyed by it too, without a list to keep by hand.
+
+Whatever reads a whole section at once (``==``, ``hash``, ``repr``, pickling, ``__dict__``)
+records every key below it: a result computed from the whole is keyed by the whole.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+__all__ = ["Reads", "leaf_keys", "recording", "unwrap"]
+
+_CLASSES: dict[type, type] = {}
+_BASE: dict[type, type] = {}
+_FIELDS: dict[type, dict[str, dataclasses.Field]] = {}  # the fields (not ClassVars) of each view class
+_STATE = "_ttdesign_recording"  # (reads, prefix, wrapped children) on a recording instance
+
+
+class Reads(set):
+    """The dotted design-file keys read so far."""
+
+
+def _key(field: dataclasses.Field) -> str:
+    spec = field.metadata.get("spec")
+    return spec.key if spec is not None else field.name
+
+
+def leaf_keys(obj: Any, prefix: str = "") -> list[str]:
+    """Every dotted design-file key below dataclass ``obj`` (its leaves)."""
+    obj = unwrap(obj)
+    keys = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        dotted = f"{prefix}{_key(f)}"
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            keys.extend(leaf_keys(value, dotted + "."))
+        else:
+            keys.append(dotted)
+    return keys
+
+
+def unwrap(obj: Any) -> Any:
+    """The plain dataclass behind a recording view (``obj`` itself if it is not one)."""
+    base = _BASE.get(type(obj))
+    if base is None:
+        return obj
+    values = {f.name: unwrap(object.__getattribute__(obj, f.name)) for f in dataclasses.fields(base) if f.init}
+    return base(**values)
+
+
+def _record_all(obj: Any) -> None:
+    """Note every key below a view (or below the views inside a copy made from one)."""
+    state = object.__getattribute__(obj, "__dict__").get(_STATE)
+    if state is not None:
+        reads, prefix, _ = state
+        reads.update(leaf_keys(obj, prefix))
+        return
+    for name in _FIELDS[type(obj)]:
+        value = object.__getattribute__(obj, name)
+        if type(value) in _BASE:
+            _record_all(value)
+
+
+def _getattribute(self: Any, name: str) -> Any:
+    get = object.__getattribute__
+    if name == "__dict__":
+        _record_all(self)
+        return get(self, name)
+    fields = _FIELDS[type(self)]
+    if name not in fields:
+        return get(self, name)
+    value = get(self, name)
+    state = get(self, "__dict__").get(_STATE)
+    if state is None:  # made by dataclasses.replace from a view: its parts record on their own
+        return value
+    reads, prefix, children = state
+    dotted = prefix + _key(fields[name])
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        child = children.get(name)
+        if child is None:
+            child = children[name] = recording(value, reads, dotted + ".")
+        return child
+    reads.add(dotted)
+    return value
+
+
+def _eq(self: Any, other: Any) -> bool:
+    _record_all(self)
+    if type(other) in _BASE:
+        _record_all(other)
+    return unwrap(self) == unwrap(other)
+
+
+def _hash(self: Any) -> int:
+    _record_all(self)
+    return hash(unwrap(self))
+
+
+def _repr(self: Any) -> str:
+    _record_all(self)
+    return repr(unwrap(self))
+
+
+def _reduce(self: Any) -> tuple:
+    _record_all(self)
+    plain = unwrap(self)
+    return (type(plain), tuple(getattr(plain, f.name) for f in dataclasses.fields(plain) if f.init))
+
+
+def _recording_class(cls: type) -> type:
+    sub = _CLASSES.get(cls)
+    if sub is None:
+        namespace = {
+            "__getattribute__": _getattribute,
+            "__eq__": _eq,
+            "__hash__": _hash,
+            "__repr__": _repr,
+            "__reduce__": _reduce,
+            "__module__": cls.__module__,
+            "__qualname__": f"Recording{cls.__qualname__}",
+        }
+        sub = _CLASSES[cls] = type(f"Recording{cls.__name__}", (cls,), namespace)
+        _BASE[sub] = cls
+        _FIELDS[sub] = {f.name: f for f in dataclasses.fields(cls)}
+    return sub
+
+
+def recording(obj: Any, reads: Reads, prefix: str = "") -> Any:
+    """A view of dataclass ``obj`` that adds to ``reads`` the dotted key (after ``prefix``) of
+    each value read through it."""
+    obj = unwrap(obj)
+    view = object.__new__(_recording_class(type(obj)))
+    for f in dataclasses.fields(obj):
+        object.__setattr__(view, f.name, object.__getattribute__(obj, f.name))
+    object.__getattribute__(view, "__dict__")[_STATE] = (reads, prefix, {})
+    return view
