@@ -11,13 +11,21 @@ result depends only on the seed and the number of tasks, never on where the task
 
 A script that uses the local pool must guard its entry point with ``if __name__ ==
 "__main__":``, because the worker processes are started with ``spawn`` and import it.
+
+Ctrl-C: the worker processes are started with SIGINT blocked (they never see it, so they
+print nothing); the calling process gets the KeyboardInterrupt, terminates the workers at
+once instead of waiting for their tasks, and re-raises it. Any other failure, or a caller
+that stops iterating, ends the pool the same way. On Dask the pending tasks are cancelled.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -133,12 +141,17 @@ def iter_tasks(
         if not tasks:
             return
         client = _client(scheduler, timeout)
+        futures = []
         try:
             futures = client.map(func, tasks, pure=False)
             # In submission order (distributed.as_completed needs a default client, which this
             # module never installs): the tasks still run concurrently on the cluster.
             for i, future in enumerate(futures):
                 yield i, future.result()
+        except BaseException:
+            with contextlib.suppress(Exception):
+                client.cancel(futures)
+            raise
         finally:
             client.close()
         return
@@ -150,7 +163,46 @@ def iter_tasks(
             yield i, func(task)
         return
     context = multiprocessing.get_context(_MP_CONTEXT)
-    with concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context) as pool:
-        futures = {pool.submit(func, task): i for i, task in enumerate(tasks)}
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context, initializer=_ignore_sigint)
+    try:
+        with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
+            futures = {pool.submit(func, task): i for i, task in enumerate(tasks)}
         for future in concurrent.futures.as_completed(futures):
             yield futures[future], future.result()
+    except BaseException:
+        _terminate(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: a Ctrl-C is the parent's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Block SIGINT in this thread while the block runs: processes started meanwhile inherit
+    the mask; a Ctrl-C pressed meanwhile is delivered when the block ends, not lost."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _terminate(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """End the pool now: cancel what has not started and terminate the worker processes
+    (their tasks may run for minutes; a failure or Ctrl-C must not wait for them)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in procs:
+        with contextlib.suppress(Exception):
+            process.terminate()
+    for process in procs:
+        with contextlib.suppress(Exception):
+            process.join(timeout=5.0)
