@@ -189,7 +189,10 @@ def _read_quantity(raw: object, where: str, spec: _Spec) -> float:
     except units.UnitError as exc:
         raise DesignError(f"{where}: {exc}; allowed: {spec.range_text()}") from None
     _finite(si, where, spec)
-    _check_range(units.from_si(si, spec.unit), where, spec, raw)
+    # A plain number is in the key's unit: check it as given (the round trip through SI may
+    # move a range's end by an ulp); a value with its own unit, converted to the key's unit.
+    plain = isinstance(raw, (int, float)) and not isinstance(raw, bool)
+    _check_range(float(raw) if plain else units.from_si(si, spec.unit), where, spec, raw)
     return si
 
 
