@@ -1,0 +1,293 @@
+"""Output paths: a command never deletes, replaces or moves what it did not write; every
+output path is checked before the work; no temporary survives a failure or an interrupt."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ttdesign.cli import main
+from ttdesign.report import outputs
+from ttdesign.report.outputs import MARKER, OutputError, atomic_write, check_output_folder, output_folder
+
+SIM = ["simulate", "--rate", "1", "--duration", "0.05", "--quiet"]
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
+    """Every file below ``folder``: its bytes and modification time."""
+    return {
+        str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file()
+    }
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fail the test if the simulation starts (the checks must come first)."""
+    import ttdesign.analysis.simulate as sim
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the simulation started before the output path was checked")
+
+    monkeypatch.setattr(sim, "simulate", refuse)
+
+
+def test_user_folder_is_kept_and_refused_up_front(capsys, tmp_path, no_simulation):
+    user = tmp_path / "results"
+    user.mkdir()
+    (user / "notes.txt").write_text("my own notes")
+    (user / "sub").mkdir()
+    (user / "sub" / "data.csv").write_text("1,2\n")
+    before = snapshot(user)
+    code, _, err = run(capsys, *SIM, "--out", str(user))
+    assert code == 2
+    line = one_line(err)
+    assert str(user) in line and "notes.txt" in line and "did not write" in line
+    assert snapshot(user) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_file_at_out_is_refused(capsys, tmp_path, no_simulation):
+    path = tmp_path / "results"
+    path.write_text("a file, not a folder")
+    code, _, err = run(capsys, *SIM, "--out", str(path))
+    assert code == 2 and "is a file" in one_line(err)
+    assert path.read_text() == "a file, not a folder"
+    assert [p.name for p in tmp_path.iterdir()] == ["results"]
+
+
+def test_report_refuses_a_user_folder_before_any_section(capsys, tmp_path, monkeypatch):
+    from ttdesign.report import writer
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a section ran before the output path was checked")
+
+    monkeypatch.setattr(writer, "_compute_sections", refuse)
+    user = tmp_path / "report"
+    user.mkdir()
+    (user / "thesis.tex").write_text("\\documentclass{article}")
+    code, _, err = run(capsys, "report", "--out", str(user), "--quiet")
+    assert code == 2 and "thesis.tex" in one_line(err)
+    assert (user / "thesis.tex").read_text() == "\\documentclass{article}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]  # no cache folder either
+
+
+@pytest.mark.parametrize("flag", ["--out", "--cache"])
+def test_report_checks_out_and_cache_paths(capsys, tmp_path, monkeypatch, flag):
+    from ttdesign.report import writer
+
+    monkeypatch.setattr(writer, "_compute_sections", lambda *a, **k: pytest.fail("computed"))
+    blocker = tmp_path / "blocker"
+    blocker.write_text("x")
+    argv = ["report", "--quiet", "--out", str(tmp_path / "rep"), "--cache", str(tmp_path / "cache")]
+    argv[argv.index(flag) + 1] = str(blocker / "inside")
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and flag in one_line(err) and "is a file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["blocker"]
+
+
+def test_cache_inside_the_report_folder_is_refused(capsys, tmp_path):
+    code, _, err = run(capsys, "report", "--quiet", "--out", str(tmp_path / "r"), "--cache", str(tmp_path / "r" / "c"))
+    assert code == 2 and "--cache" in one_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_folder_ttdesign_wrote_is_replaced_and_its_old_files_only_are_removed(capsys, tmp_path):
+    out = tmp_path / "sim"
+    assert run(capsys, *SIM, "--out", str(out))[0] == 0
+    first = snapshot(out)
+    assert MARKER in first and "signals.csv" in first
+    # A file of an earlier run that this run does not write is removed; nothing else is.
+    (out / "old_plot.png").write_bytes(b"png")
+    marker = (out / MARKER).read_text().replace('"run.json"', '"old_plot.png",\n  "run.json"')
+    (out / MARKER).write_text(marker)
+    assert run(capsys, *SIM, "--out", str(out), "--seed", "7")[0] == 0
+    second = snapshot(out)
+    assert set(second) == set(first)
+    assert second["signals.csv"][0] != first["signals.csv"][0]  # another seed, other signals
+    assert [p.name for p in tmp_path.iterdir()] == ["sim"]  # no temporary left beside it
+
+
+def test_user_file_added_to_a_marked_folder_is_kept(capsys, tmp_path):
+    out = tmp_path / "sim"
+    assert run(capsys, *SIM, "--out", str(out))[0] == 0
+    (out / "my_analysis.py").write_text("print(1)\n")
+    before = snapshot(out)
+    code, _, err = run(capsys, *SIM, "--out", str(out))
+    assert code == 2 and "my_analysis.py" in one_line(err)
+    assert snapshot(out) == before
+
+
+def test_out_dot(capsys, tmp_path, monkeypatch):
+    """'.': refused where the working folder holds the user's files; written in place (twice)
+    where it is empty; never a temporary folder left."""
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "paper.pdf").write_bytes(b"%PDF")
+    monkeypatch.chdir(busy)
+    code, _, err = run(capsys, *SIM, "--out", ".")
+    assert code == 2 and "paper.pdf" in one_line(err)
+    assert sorted(os.listdir(busy)) == ["paper.pdf"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    monkeypatch.chdir(empty)
+    for _ in range(2):
+        assert run(capsys, *SIM, "--out", ".")[0] == 0
+        names = sorted(os.listdir(empty))
+        assert names == sorted([MARKER, "run.json", "signals.csv", "signals.npz", "simulation.png", "simulation.svg"])
+    assert sorted(os.listdir(tmp_path)) == ["busy", "empty"]
+
+
+def test_unwritable_parent_is_refused_before_the_work(capsys, tmp_path, no_simulation):
+    # A path below a regular file cannot be made, by anyone (also root).
+    (tmp_path / "file").write_text("x")
+    code, _, err = run(capsys, *SIM, "--out", str(tmp_path / "file" / "sub" / "out"))
+    assert code == 2 and "is a file, not a folder" in one_line(err)
+    # A folder the process may not write in: /proc for root, a read-only folder otherwise.
+    if os.geteuid() == 0:
+        target = "/proc/ttdesign-test/out"
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o555)
+        target = str(locked / "out")
+    code, _, err = run(capsys, *SIM, "--out", target)
+    assert code == 2 and "cannot write in" in one_line(err)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "locked") == ["file"]
+
+
+def test_svg_and_write_replace_only_their_own_files(capsys, tmp_path):
+    user_svg = tmp_path / "logo.svg"
+    user_svg.write_text("<svg>mine</svg>")
+    code, _, err = run(capsys, "diagram", "--svg", str(user_svg))
+    assert code == 2 and "not written by ttdesign" in one_line(err)
+    assert user_svg.read_text() == "<svg>mine</svg>"
+    ours = tmp_path / "diagram.svg"
+    assert run(capsys, "diagram", "--svg", str(ours), "--depth", "0")[0] == 0
+    first = ours.read_bytes()
+    assert run(capsys, "diagram", "--svg", str(ours), "--depth", "0")[0] == 0  # ours: replaced
+    assert ours.read_bytes() == first  # the same Diagram, the same bytes
+    user_toml = tmp_path / "mine.toml"
+    user_toml.write_text('name = "mine"\n')
+    code, _, err = run(capsys, "tune", "--axis", "inner", "--write", str(user_toml), "--quiet")
+    assert code == 2 and "--write" in one_line(err) and "not written by ttdesign" in err
+    assert user_toml.read_text() == 'name = "mine"\n'
+    for flag in ("--svg", "--write"):
+        argv = ["diagram", "--svg", ""] if flag == "--svg" else ["tune", "--write", "", "--quiet"]
+        code, _, err = run(capsys, *argv)
+        assert code == 2 and flag in one_line(err) and "empty" in err
+
+
+def test_failure_mid_write_leaves_the_old_folder_and_no_temporary(tmp_path):
+    out = tmp_path / "out"
+    with output_folder(out) as tmp:
+        atomic_write(tmp / "a.csv", "1\n")
+    before = snapshot(out)
+    for error in (RuntimeError("disk full"), KeyboardInterrupt()):
+        with pytest.raises(type(error)), output_folder(out) as tmp:
+            atomic_write(tmp / "a.csv", "2\n")
+            atomic_write(tmp / "b.csv", "3\n")
+            raise error
+        assert snapshot(out) == before
+        assert sorted(os.listdir(out)) == sorted([MARKER, "a.csv"])
+        assert os.listdir(tmp_path) == ["out"]
+    # A new folder: nothing at all is left, not even the parents it made.
+    with pytest.raises(KeyboardInterrupt), output_folder(tmp_path / "new" / "deep") as tmp:
+        atomic_write(tmp / "a.csv", "1\n")
+        raise KeyboardInterrupt
+    assert os.listdir(tmp_path) == ["out"]
+
+
+def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeypatch):
+    """A Ctrl-C during the write of one file is held back until the file is whole, then
+    delivered; the file is either absent or complete."""
+    real = os.replace
+
+    def replace_with_ctrl_c(src, dst):
+        os.kill(os.getpid(), signal.SIGINT)  # pressed while the file is being put in place
+        real(src, dst)
+
+    monkeypatch.setattr(outputs.os, "replace", replace_with_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(tmp_path / "a.csv", "x" * 100_000)
+    monkeypatch.setattr(outputs.os, "replace", real)
+    assert os.listdir(tmp_path) == ["a.csv"] and (tmp_path / "a.csv").read_text() == "x" * 100_000
+
+
+def test_swallowed_interrupt_still_stops_the_command(capsys, tmp_path, monkeypatch):
+    """A library that catches the KeyboardInterrupt does not make the command finish: the
+    interrupt was noted, the folder is not committed, the status is 130."""
+    import ttdesign.analysis.simulate as sim
+
+    real = sim.simulate
+
+    def swallowing(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+        except KeyboardInterrupt:
+            pass  # what a careless library does
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sim, "simulate", swallowing)
+    code, _, err = run(capsys, *SIM, "--out", str(tmp_path / "out"))
+    assert code == 130 and "interrupted" in one_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_check_output_folder_messages():
+    with pytest.raises(OutputError, match="--out: empty path"):
+        check_output_folder("  ")
+
+
+def _interrupt(argv: list[str], cwd: Path, after: float) -> tuple[int, float, str]:
+    """Run ``ttdesign argv`` in its own session, Ctrl-C its process group after ``after`` s."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ttdesign.cli", *argv],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    time.sleep(after)
+    start = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, time.monotonic() - start, err.decode()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--rate", "1", "--duration", "3000", "--quiet", "--out", "out"],
+        ["report", "--no-tune", "--quiet", "--out", "out", "--samples", "20000"],  # the process pool
+    ],
+    ids=["simulate", "report-pool"],
+)
+def test_ctrl_c_ends_the_command_fast_with_one_line_and_nothing_written(tmp_path, argv):
+    code, seconds, err = _interrupt(argv, tmp_path, after=8.0)
+    assert code == 130, err
+    assert seconds < 3.0
+    assert err.strip().splitlines() == ["ttdesign: interrupted; no output written"]
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name != ".ttdesign-cache"]
+    assert leftovers == []
+    for entry in (tmp_path / ".ttdesign-cache").glob(".*"):  # whole cache entries only: no temporaries
+        assert entry.name == outputs.CACHE_MARKER
