@@ -18,7 +18,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ttdesign.design import Design, builtin_design_path, design_from_dict, design_to_dict, load_design
+from ttdesign.design import (
+    Design,
+    EstimatorSection,
+    ServoSection,
+    builtin_design_path,
+    design_from_dict,
+    load_design,
+)
+from ttdesign.design.schema import section_from_dict
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -182,7 +190,10 @@ def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
 
         two_state = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
         try:
-            return SectionResult([], {"tuning": tune_axis(two_state, axis, "two_state")})
+            result = tune_axis(two_state, axis, "two_state")
+            # The report takes the tuned gains, not the tuned design the result carries: kept,
+            # it would key this section's cache by every value of the design.
+            return SectionResult([], {"tuning": dataclasses.replace(result, design=None)})
         except (TuningError, MarginalModeError) as exc:
             return SectionResult([], {"tuning": None, "reason": str(exc)})
 
@@ -208,10 +219,16 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
     design's ``servo`` and ``estimator`` sections (file units)."""
     from ttdesign.report.tuning_tables import comparison_table, verdict
 
-    tuned = design_from_dict({**design_to_dict(design), **(tuned_loops or {})})
+    tuned = design
+    if tuned_loops:  # section by section, so that only what the comparison reads is read
+        tuned = dataclasses.replace(
+            design,
+            servo=section_from_dict(ServoSection, tuned_loops["servo"], "servo"),
+            estimator=section_from_dict(EstimatorSection, tuned_loops["estimator"], "estimator"),
+        )
     comparison = comparison_table({"baseline": design, "tuned_two_state": tuned})
     comparison.notes = verdict(comparison)
-    return SectionResult([comparison], {"tuned_design": design_to_dict(tuned)})
+    return SectionResult([comparison])
 
 
 def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
