@@ -612,6 +612,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return _fail(EXIT_INTERRUPTED, "interrupted; no output written")
     finally:
+        outputs._interrupted = False  # consumed: the next command in this process starts afresh
         if installed:
             signal.signal(signal.SIGINT, previous)
 
