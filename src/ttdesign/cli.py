@@ -235,7 +235,10 @@ def _rate_arg(design: Design, text: str) -> float:
     against the design's rate range; rad/s."""
     from ttdesign.design import units
 
-    rate = _option("--rate", text, spec("quantity", "--rate", "deg/s", None, None))
+    try:
+        rate = _option("--rate", text, spec("quantity", "--rate", "deg/s", None, None))
+    except DesignError:  # not a number (or a wrong unit): the message gives the range
+        rate = float("nan")
     lo, hi = design.rate_test.rate_min, design.rate_test.rate_max
     if not (lo <= abs(rate) <= hi):
         raise UsageError(
@@ -597,7 +600,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Ctrl-C is one line and 130, also when a library swallowed its KeyboardInterrupt."""
     from ttdesign.report import outputs
 
-    outputs._interrupted = False
+    outputs.clear_interrupt()
     installed = False
     try:
         previous = signal.signal(signal.SIGINT, _on_sigint)
@@ -612,7 +615,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return _fail(EXIT_INTERRUPTED, "interrupted; no output written")
     finally:
-        outputs._interrupted = False  # consumed: the next command in this process starts afresh
+        outputs.clear_interrupt()  # consumed: the next command in this process starts afresh
         if installed:
             signal.signal(signal.SIGINT, previous)
 

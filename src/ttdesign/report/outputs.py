@@ -36,6 +36,7 @@ __all__ = [
     "check_cache_folder",
     "check_output_file",
     "check_output_folder",
+    "clear_interrupt",
     "deferred_interrupts",
     "interrupt_requested",
     "mark_cache_folder",
@@ -66,6 +67,12 @@ def note_interrupt() -> None:
     """Remember that the user asked to stop (called by the command line's SIGINT handler)."""
     global _interrupted
     _interrupted = True
+
+
+def clear_interrupt() -> None:
+    """Forget a noted interrupt (a command line starts, or has reported it)."""
+    global _interrupted
+    _interrupted = False
 
 
 def interrupt_requested() -> bool:
