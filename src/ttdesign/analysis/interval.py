@@ -4,7 +4,7 @@ with its exact gradient (reverse mode) with respect to the loops' matrices.
 For one axis at rate ``w`` the closed loop ``x+ = A x + B u``, angle ``= c x + d u`` (SI) is
 driven by the broadband noises of Eq. 7-9 (white, rms ``phi``, at three of its inputs) and by
 harmonics (Eq. 8-10, the gravity unbalance). The variance of the angle error's change over
-the interval ``T = theta0 / w`` (``k0 + f`` servo periods) is
+the interval ``T = theta0 / w`` (``k0 + f`` servo periods) is::
 
     V = 2 (R(0) - R(T)) + sum_h |c (z_h I - A)^-1 b_h + d_h|^2 (1 - cos(order_h theta0))
 

@@ -17,15 +17,21 @@ import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
+
+import tomli_w
 
 from ttdesign.design.schema import (
     DesignError,
+    Rule,
     axes,
+    check_rules,
     choice,
     flag,
     integer,
     quantity,
+    read_value,
+    rule,
     section_from_dict,
     section_to_dict,
     text,
@@ -190,6 +196,41 @@ class StructureSection:
         doc="Residual unbalance of the test package after counterbalancing, in-lb (1 lb at 1 in).",
     )
 
+    # Each rule keeps every shell a solid of positive mass, inside the one around it.
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "outer_id_in skin_thickness_in outer_od_in",
+            lambda i, t, o: i + 4 * t <= o,
+            "outer_id_in + 4 skin_thickness_in <= outer_od_in (the outer gimbal's two skins apart)",
+        ),
+        rule(
+            "middle_id_in skin_thickness_in middle_od_in",
+            lambda i, t, o: i + 4 * t <= o,
+            "middle_id_in + 4 skin_thickness_in <= middle_od_in (the middle gimbal's two skins apart)",
+        ),
+        rule(
+            "middle_od_in outer_id_in",
+            lambda m, o: m <= o,
+            "middle_od_in <= outer_id_in (the middle gimbal inside the outer)",
+        ),
+        rule(
+            "inner_od_in middle_id_in",
+            lambda i, m: i <= m,
+            "inner_od_in <= middle_id_in (the inner gimbal inside the middle)",
+        ),
+        rule(
+            "inner_square_hole_in skin_thickness_in inner_od_in",
+            lambda a, t, d: math.sqrt(2.0) * (a + 2 * t) <= d - 2 * t,
+            "sqrt(2) (inner_square_hole_in + 2 skin_thickness_in) <= inner_od_in - 2 skin_thickness_in"
+            " (the square tube inside the inner gimbal's skin)",
+        ),
+        rule(
+            "test_package_cube_in inner_square_hole_in",
+            lambda c, a: c <= a,
+            "test_package_cube_in <= inner_square_hole_in (the test package in the square tube)",
+        ),
+    )
+
 
 @dataclasses.dataclass(frozen=True)
 class Material:
@@ -309,6 +350,10 @@ class RateTest:
     rate_min: float = quantity("rate_min_dps", "deg/s", 1e-6, 1000.0, doc="Lowest rate of the Fig. 6 sweep, deg/s.")
     rate_max: float = quantity("rate_max_dps", "deg/s", 1e-6, 1000.0, doc="Highest rate of the Fig. 6 sweep, deg/s.")
     sweep_points: int = integer("sweep_points", 2, 1000, doc="Number of log-spaced rates in the sweep, per axis.")
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule("rate_min_dps rate_max_dps", lambda lo, hi: lo < hi, "rate_min_dps < rate_max_dps"),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -728,6 +773,11 @@ class BudgetSection:
     rate_floors: RateBudget
     rate_caps: RateBudget
 
+    __rules__: ClassVar[tuple[Rule, ...]] = tuple(
+        rule(f"rate_floors.{k} rate_caps.{k}", lambda lo, hi: lo <= hi, f"rate_floors.{k} <= rate_caps.{k}")
+        for k in ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
+    )
+
 
 @dataclasses.dataclass(frozen=True)
 class Design:
@@ -851,42 +901,58 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -
 
 
 def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
-    """``design`` with the ``KEY=VALUE`` overrides laid over it (the trade studies' variants)."""
-    data = design_to_dict(design)
+    """``design`` with the ``KEY=VALUE`` overrides laid over it (the trade studies' variants).
+
+    Each value is checked as in a design file (same ranges, same messages, the rules of its
+    section) and put in place by :func:`dataclasses.replace` along its key, so the variant
+    shares every untouched part with ``design`` (and reads nothing else of it)."""
     for item in overrides:
         keys, value = parse_override(item)
-        data = _merge(data, _nest(keys, value))
-    return design_from_dict(data)
+        design = _replace_key(design, keys, value, "")
+    return design
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(value)
-
-
-def to_toml(data: Mapping[str, Any], prefix: str = "") -> str:
-    """Write a nested table as TOML (the subset design files use)."""
-    lines: list[str] = []
-    tables = []
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            tables.append((key, value))
+def _replace_key(obj: Any, keys: list[str], raw: Any, where: str) -> Any:
+    """``obj`` (a section) with the value at dotted ``keys`` read from ``raw`` (file units)."""
+    by_key = {(f.metadata.get("spec").key if f.metadata.get("spec") else f.name): f for f in dataclasses.fields(obj)}
+    dotted = f"{where}.{keys[0]}" if where else keys[0]
+    field = by_key.get(keys[0])
+    if field is None:
+        raise DesignError(f"unknown key {dotted}; allowed keys here: {', '.join(sorted(by_key))}")
+    current = getattr(obj, field.name)
+    if dataclasses.is_dataclass(current):
+        if len(keys) == 1:  # a whole table: laid over the section's, then read as a file's
+            if not isinstance(raw, Mapping):
+                table = section_to_dict(current)
+                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {raw!r}")
+            value = section_from_dict(type(current), _merge(section_to_dict(current), raw, dotted), dotted)
         else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    out = "\n".join(lines)
-    for key, value in tables:
-        name = f"{prefix}.{key}" if prefix else key
-        body = to_toml(value, name)
-        has_scalars = any(not isinstance(v, Mapping) for v in value.values())
-        header = f"[{name}]\n" if has_scalars else ""
-        out += ("\n\n" if out else "") + header + body
-    return out.strip() + "\n"
+            value = _replace_key(current, keys[1:], raw, dotted)
+    else:
+        if len(keys) > 1:
+            raise DesignError(f"{dotted}: a value, not a table; got keys below it ({'.'.join(keys[1:])})")
+        value = read_value(raw, dotted, field.metadata["spec"])
+    new = dataclasses.replace(obj, **{field.name: value})
+    check_rules(type(new), new, where)
+    return new
+
+
+def to_toml(data: Mapping[str, Any]) -> str:
+    """Write a nested table (a design table in file units) as TOML, by tomli-w: every string
+    (newlines, quotes, any Unicode) and every float reads back as the same value."""
+    return tomli_w.dumps(_plain_table(data))
+
+
+def _plain_table(value: Any) -> Any:
+    """``value`` with tuples as lists and numpy scalars as Python numbers (what tomli-w takes)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain_table(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain_table(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, int) or (hasattr(value, "dtype") and value.dtype.kind in "iu"):
+        return int(value)
+    if isinstance(value, float) or hasattr(value, "dtype"):
+        return float(value)
+    return value
