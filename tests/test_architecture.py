@@ -1,6 +1,7 @@
-"""The package's shape, read from its source: imports point one way (report -> optimization ->
-analysis -> models -> design), the component systems know only their own parameters, and the
-built Diagram is reached through typed handles, never through display names."""
+"""The package's shape, read from its source: imports at the top of each module, pointing one
+way (report -> optimization -> analysis -> models -> design); the component systems know only
+their own parameters; the built Diagram is reached through typed handles, never through
+display names; no function longer than 100 lines."""
 
 from __future__ import annotations
 
@@ -67,3 +68,35 @@ def test_the_component_systems_know_only_their_own_parameters():
 def test_no_lookup_by_display_name():
     for path in _modules():
         assert "GetSubsystemByName" not in path.read_text(), _module_name(path)
+
+
+#: Optional extras imported where they are used, so the package works without them.
+OPTIONAL = ("distributed",)
+
+
+def _functions(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
+def test_imports_are_at_the_top_of_the_module(path):
+    inside = []
+    for fn in _functions(path):
+        for node in ast.walk(fn):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            inside += [f"{fn.name}: {n}" for n in names if n.split(".")[0] not in OPTIONAL]
+    assert not inside, f"{_module_name(path)} imports inside functions: {inside}"
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
+def test_no_function_is_longer_than_100_lines(path):
+    sizes = ((fn.name, fn.end_lineno - fn.lineno + 1) for fn in _functions(path))
+    long = [f"{name} ({n} lines)" for name, n in sizes if n > 100]
+    assert not long, f"{_module_name(path)}: {long}"

@@ -12,15 +12,48 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import numbers
 import os
 import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml
+from tqdm import tqdm
+
+from ttdesign.analysis.linearize import MarginalModeError
+from ttdesign.analysis.parallel import SchedulerError
+from ttdesign.analysis.pointing import design_worst_case
+from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point
+from ttdesign.analysis.simulate import rate_commands, simulate
+from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml, units
 from ttdesign.design.config import SimulationSection, TuningSection
 from ttdesign.design.schema import read_value, spec, spec_of
+from ttdesign.models.diagram import build_table_diagram
+from ttdesign.models.params import table_model
+from ttdesign.models.plant import PlantError
+from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+from ttdesign.optimization.tuning import TuningError, tune
+from ttdesign.report import outputs
+from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+from ttdesign.report.compliance import ComplianceLine
+from ttdesign.report.outputs import (
+    OutputError,
+    atomic_write,
+    check_cache_folder,
+    check_output_file,
+    check_output_folder,
+    note_interrupt,
+)
+from ttdesign.report.pointing_tables import summary
+from ttdesign.report.writer import (
+    DIAGRAM_MARK,
+    json_text,
+    write_diagram_svg,
+    write_report,
+    write_simulation,
+    write_sweep,
+)
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_INTERRUPTED", "build_parser", "main"]
 
@@ -94,14 +127,12 @@ def _nonempty(flag: str, text: str | None) -> str | None:
 
 
 def _print_json(data: Any) -> None:
-    from ttdesign.report.writer import json_text
 
     print(json_text(data), end="")
 
 
 def _plain(value: Any) -> str:
     """A value for human-readable output: plain floats to 6 digits, lists and tables inline."""
-    import numbers
 
     if isinstance(value, dict):
         return "{" + ", ".join(f"{k}: {_plain(v)}" for k, v in value.items()) + "}"
@@ -128,9 +159,6 @@ def cmd_design_show(args: argparse.Namespace) -> int:
 
 
 def cmd_pointing(args: argparse.Namespace) -> int:
-    from ttdesign.analysis.pointing import design_worst_case
-    from ttdesign.design import units
-    from ttdesign.report.pointing_tables import summary
 
     extra = []
     for flag, key in (
@@ -169,9 +197,6 @@ def cmd_pointing(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from ttdesign.analysis.parallel import SchedulerError
-    from ttdesign.report.outputs import check_cache_folder, check_output_folder
-    from ttdesign.report.writer import write_report
 
     design = _design(args)
     workers = _count("--workers", args.workers, 1, 256)
@@ -211,17 +236,11 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def _passes(line: dict) -> bool:
-    from ttdesign.report.compliance import ComplianceLine
 
     return ComplianceLine(**line).passed
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
-    from ttdesign.analysis.simulate import rate_commands
-    from ttdesign.models.diagram import build_table_diagram
-    from ttdesign.models.params import table_model
-    from ttdesign.report.outputs import check_output_file
-    from ttdesign.report.writer import DIAGRAM_MARK, write_diagram_svg
 
     design = _design(args)
     depth = _count("--depth", args.depth, 0, 100)
@@ -234,7 +253,6 @@ def cmd_diagram(args: argparse.Namespace) -> int:
 def _rate_arg(design: Design, text: str) -> float:
     """A commanded rate from the command line (deg/s, or a string with its own unit), checked
     against the design's rate range; rad/s."""
-    from ttdesign.design import units
 
     try:
         rate = _option("--rate", text, spec("quantity", "--rate", "deg/s", None, None))
@@ -250,11 +268,6 @@ def _rate_arg(design: Design, text: str) -> float:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from ttdesign.analysis.simulate import simulate
-    from ttdesign.report.outputs import check_output_folder
-    from ttdesign.report.writer import write_simulation
 
     design = _design(args)
     rate = _rate_arg(design, args.rate)
@@ -272,8 +285,6 @@ AXIS_CHOICES = ("outer", "middle", "inner")
 
 
 def cmd_rate(args: argparse.Namespace) -> int:
-    from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point
-    from ttdesign.design import units
 
     design = _design(args)
     rate = _rate_arg(design, args.rate)
@@ -321,8 +332,6 @@ def cmd_rate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from ttdesign.report.outputs import check_output_folder
-    from ttdesign.report.writer import write_sweep
 
     design = _design(args)
     out = check_output_folder(args.out, "--out")
@@ -333,7 +342,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def _goal_arcsec(design: Design, text: str | None) -> float:
     """The pointing budget's goal (rad): at least ten certificate gaps, at most 1e6 arcsec."""
-    from ttdesign.design import units
 
     if text is None:
         return design.pointing.goal
@@ -343,7 +351,6 @@ def _goal_arcsec(design: Design, text: str | None) -> float:
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
-    from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
 
     design = _design(args)
     try:
@@ -371,7 +378,6 @@ def cmd_budget(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
     design = _design(args)
     seed = _seed(args.seed)
@@ -381,8 +387,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    from ttdesign.optimization.tuning import TuningError, tune
-    from ttdesign.report.outputs import atomic_write, check_output_file
 
     design = _design(args)
     goal = _option("--goal", args.goal, spec_of(TuningSection, "goal_ppm"))
@@ -544,7 +548,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
-    from ttdesign.report.outputs import note_interrupt
 
     note_interrupt()
     raise KeyboardInterrupt
@@ -552,7 +555,6 @@ def _on_sigint(signum: int, frame: Any) -> None:
 
 def _run(argv: Sequence[str] | None) -> int:
     """Parse and run one command; every failure the user can act on is one line."""
-    from ttdesign.report.outputs import OutputError
 
     try:
         args = build_parser().parse_args(argv)
@@ -572,8 +574,6 @@ def _run(argv: Sequence[str] | None) -> int:
 
 def _unexpected(exc: Exception) -> int:
     """Errors of the models: one line, the status that says what kind."""
-    from ttdesign.analysis.linearize import MarginalModeError
-    from ttdesign.models.plant import PlantError
 
     if isinstance(exc, PlantError):
         return _fail(EXIT_BAD_INPUT, f"error: {exc}")
@@ -605,7 +605,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ttdesign`` with ``argv``; return the exit status (0, 1, 2, or 130 interrupted).
 
     Ctrl-C is one line and 130, also when a library swallowed its KeyboardInterrupt."""
-    from ttdesign.report import outputs
 
     outputs.clear_interrupt()
     installed = False

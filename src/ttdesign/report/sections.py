@@ -18,6 +18,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ttdesign.analysis.linearize import MarginalModeError
+from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
+from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.design import (
     Design,
     EstimatorSection,
@@ -27,7 +30,25 @@ from ttdesign.design import (
     load_design,
 )
 from ttdesign.design.schema import section_from_dict
+from ttdesign.optimization.tuning import TuningError, tune_axis, with_gains
+from ttdesign.report import trades
+from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
+from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+from ttdesign.report.compliance import compliance, compliance_table
+from ttdesign.report.pointing_tables import montecarlo_table, pointing_tables
+from ttdesign.report.rate_tables import (
+    aliasing_table,
+    allan_table,
+    fig5_table,
+    stable_sweep,
+    sweep_table,
+    sweep_verdict,
+    table2_check,
+    unstable_note,
+)
+from ttdesign.report.recording import Reads, recording
 from ttdesign.report.tables import Table
+from ttdesign.report.tuning_tables import comparison_table, verdict
 
 __all__ = [
     "MONTE_CARLO_SAMPLES",
@@ -90,7 +111,6 @@ def todays_tables() -> list[tuple[str, Design]]:
 
 
 def _pointing(design: Design, **_: Any) -> SectionResult:
-    from ttdesign.report.pointing_tables import pointing_tables
 
     return SectionResult(list(pointing_tables(design).values()))
 
@@ -104,8 +124,6 @@ def _montecarlo(
     **_: Any,
 ) -> SectionResult:
     """``workers=1`` by default: in the report this already runs in a worker process."""
-    from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
-    from ttdesign.report.pointing_tables import montecarlo_table
 
     result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
     hist = histogram_table(*histogram(result))
@@ -123,15 +141,6 @@ def histogram_table(counts, edges) -> Table:
 
 
 def _rate(design: Design, **_: Any) -> SectionResult:
-    from ttdesign.analysis.rate_stability import RateAnalyzer
-    from ttdesign.report.rate_tables import (
-        aliasing_table,
-        stable_sweep,
-        sweep_table,
-        sweep_verdict,
-        table2_check,
-        unstable_note,
-    )
 
     results, unstable = stable_sweep(design, RateAnalyzer(design))
     table = sweep_table(results)
@@ -140,9 +149,6 @@ def _rate(design: Design, **_: Any) -> SectionResult:
 
 
 def _fig5(design: Design, duration: float = FIG5_SECONDS, **_: Any) -> SectionResult:
-    from ttdesign.analysis.linearize import MarginalModeError
-    from ttdesign.analysis.rate_stability import RateAnalyzer
-    from ttdesign.report.rate_tables import allan_table, fig5_table
 
     analyzer = RateAnalyzer(design)
     try:
@@ -154,8 +160,6 @@ def _fig5(design: Design, duration: float = FIG5_SECONDS, **_: Any) -> SectionRe
 
 
 def _budget(design: Design, **_: Any) -> SectionResult:
-    from ttdesign.analysis.linearize import MarginalModeError
-    from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
 
     tables = [pointing_budget_table(design)]
     try:
@@ -166,14 +170,12 @@ def _budget(design: Design, **_: Any) -> SectionResult:
 
 
 def _calibration(design: Design, **_: Any) -> SectionResult:
-    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
     return SectionResult([inductosyn_table(design, seed=0), encoder_table(design)])
 
 
 def _trade(which: str) -> Callable[..., SectionResult]:
     def compute(design: Design, **_: Any) -> SectionResult:
-        from ttdesign.report import trades
 
         if which == "todays_tables":
             return SectionResult([trades.todays_tables_trade(design, todays_tables())])
@@ -185,8 +187,6 @@ def _trade(which: str) -> Callable[..., SectionResult]:
 
 def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
     def compute(design: Design, **_: Any) -> SectionResult:
-        from ttdesign.analysis.linearize import MarginalModeError
-        from ttdesign.optimization.tuning import TuningError, tune_axis
 
         two_state = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
         try:
@@ -204,7 +204,6 @@ def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
 def tuned_design(design: Design, axis_results: Sequence[Any]) -> Design:
     """``design`` with the two-state estimator and every axis's tuned loop (axes not tuned keep
     the design's loop)."""
-    from ttdesign.optimization.tuning import with_gains
 
     tuned = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
     for r in axis_results:
@@ -217,7 +216,6 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
     """Fig. 6 of the baseline and the tuned loops (the axes are tuned by the ``tuning_<axis>``
     sections, each with the other axes at the design's loops). ``tuned_loops``: the tuned
     design's ``servo`` and ``estimator`` sections (file units)."""
-    from ttdesign.report.tuning_tables import comparison_table, verdict
 
     tuned = design
     if tuned_loops:  # section by section, so that only what the comparison reads is read
@@ -232,7 +230,6 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
 
 
 def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
-    from ttdesign.report.compliance import compliance, compliance_table
 
     rate_design = design_from_dict(tuned_design) if tuned_design is not None else None
     lines = compliance(design, rate_design)
@@ -320,7 +317,6 @@ def run_task(task: tuple[str, Mapping[str, Any], Mapping[str, Any]]) -> tuple[tu
     """Run section ``task = (name, data, options)`` on a recording view of the design: the
     sorted keys it read and its pickled result (pickled here, so that what the result keeps of
     the design is recorded too). The picklable entry point for the process pool and Dask."""
-    from ttdesign.report.recording import Reads, recording
 
     name, data, options = task
     reads = Reads()

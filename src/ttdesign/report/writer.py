@@ -8,19 +8,57 @@ file or report behind, and no command replaces a folder or file that ttdesign di
 
 from __future__ import annotations
 
+import html as _h
 import io
 import json
 import math
+import pickle
+import sys
+import time
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.figure import Figure
+from tqdm import tqdm
 
-from ttdesign.design import Design, design_to_dict, to_toml
+from ttdesign import __version__
+from ttdesign.analysis.parallel import iter_tasks
+from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.analysis.simulate import rate_commands
+from ttdesign.design import Design, design_to_dict, to_toml, units
+from ttdesign.design.paper import reference
+from ttdesign.models.diagram import build_table_diagram
+from ttdesign.models.params import table_model
+from ttdesign.report import plots, sections
+from ttdesign.report.budget_tables import budget_tables
+from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 from ttdesign.report.graphviz import diagram_svg
-from ttdesign.report.outputs import atomic_write, output_folder
+from ttdesign.report.outputs import (
+    atomic_write,
+    check_cache_folder,
+    check_output_folder,
+    mark_cache_folder,
+    output_folder,
+)
+from ttdesign.report.pointing_tables import pointing_tables
+from ttdesign.report.rate_tables import (
+    aliasing_table,
+    allan_table,
+    fig5_table,
+    sweep_results,
+    sweep_table,
+    sweep_verdict,
+    table2_check,
+)
+from ttdesign.report.sections import SECTIONS, todays_tables
 from ttdesign.report.tables import Table
+from ttdesign.report.trades import trade_tables
+from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
 
 __all__ = [
     "DIAGRAM_MARK",
@@ -52,8 +90,6 @@ _SVG_RC = {"svg.hashsalt": "ttdesign"}
 def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it (the same
     figure always gives the same bytes)."""
-    import matplotlib
-    import matplotlib.pyplot as plt
 
     paths = []
     try:
@@ -69,7 +105,6 @@ def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] 
 
 def _plain(value: Any, where: str, reasons: dict[str, str]) -> Any:
     """``value`` as plain JSON types; a NaN or infinity becomes None, its reason noted."""
-    import numpy as np
 
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -120,9 +155,6 @@ def _write_study(out: str | Path, tables, figures: dict[str, Figure], texts: dic
 
 def write_pointing_study(design: Design, out: str | Path) -> Path:
     """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``."""
-    from ttdesign.design.paper import reference
-    from ttdesign.report import plots
-    from ttdesign.report.pointing_tables import pointing_tables
 
     tables = pointing_tables(design)
     figure = plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
@@ -152,9 +184,6 @@ def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
     """The arrays as a compressed NPZ (what :func:`numpy.savez_compressed` writes, read by
     :func:`numpy.load`), with a fixed date on every member so the same arrays give the same
     bytes."""
-    import zipfile
-
-    import numpy as np
 
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -169,8 +198,6 @@ def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
 def write_simulation(result, out: str | Path) -> Path:
     """The logged signals of a simulation as NPZ and CSV, and a plot, into folder ``out``."""
 
-    from ttdesign.report import plots
-
     with output_folder(out) as tmp:
         atomic_write(tmp / "signals.npz", npz_bytes({"time": result.time, **result.signals}))
         atomic_write(tmp / "signals.csv", plots.simulation_csv(result))
@@ -184,9 +211,6 @@ def write_simulation(result, out: str | Path) -> Path:
 
 def write_sweep(design: Design, out: str | Path) -> Path:
     """Fig. 6 (the closed-form sweep), its verdict, the aliasing and Table 2 tables into ``out``."""
-    from ttdesign.analysis.rate_stability import RateAnalyzer
-    from ttdesign.report import plots
-    from ttdesign.report.rate_tables import aliasing_table, sweep_results, sweep_table, sweep_verdict, table2_check
 
     analyzer = RateAnalyzer(design)
     results = sweep_results(design, analyzer)
@@ -199,9 +223,6 @@ def write_sweep(design: Design, out: str | Path) -> Path:
 
 def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: int | None = None) -> Path:
     """Fig. 5 (simulated and closed-form autocorrelation at 1 rad/s) and the Allan deviation."""
-    from ttdesign.analysis.rate_stability import RateAnalyzer
-    from ttdesign.report import plots
-    from ttdesign.report.rate_tables import allan_table, fig5_table
 
     analyzer = RateAnalyzer(design)
     table, summary = fig5_table(design, duration=duration, seed=seed, analyzer=analyzer)
@@ -216,8 +237,6 @@ def write_fig5(design: Design, out: str | Path, duration: float = 20.0, seed: in
 
 def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
     """The Inductosyn and optical-encoder calibration tables and the residual plot."""
-    from ttdesign.report import plots
-    from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
     tables = [inductosyn_table(design, seed=seed), encoder_table(design)]
     markdown = "\n".join(t.to_markdown() for t in tables) + "\n![](calibration.png)\n"
@@ -226,7 +245,6 @@ def write_calibration(design: Design, out: str | Path, seed: int = 0) -> Path:
 
 def write_budget(design: Design, out: str | Path) -> Path:
     """Pointing allocations (equal difficulty, cost) and the rate allocation, as tables."""
-    from ttdesign.report.budget_tables import budget_tables
 
     tables = budget_tables(design)
     return _write_study(out, tables, {}, {"budget.md": "\n".join(t.to_markdown() for t in tables)})
@@ -235,9 +253,6 @@ def write_budget(design: Design, out: str | Path) -> Path:
 def write_tuning(design: Design, out: str | Path, max_iterations: int | None = None, progress=None) -> Path:
     """The tuning study into ``out``: the tuned loops for both estimators, Fig. 6 of the
     baseline and the tuned loops with the dominant source at each rate, and the tuned designs."""
-    from ttdesign.design import design_to_dict, to_toml
-    from ttdesign.report import plots
-    from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
 
     tuned = tune_both_estimators(design, max_iterations, progress)
     summary = tuning_table([r for results, _ in tuned.values() for r in results])
@@ -297,9 +312,6 @@ nav { line-height: 1.8; } nav a { margin-right: 1em; display: inline-block; whit
 
 def _figures(name: str, result, design: Design) -> dict[str, Figure]:
     """The figures of one section, drawn from its tables."""
-    from ttdesign.design import units
-    from ttdesign.design.paper import reference
-    from ttdesign.report import plots
 
     t = result.tables
     if name == "pointing":
@@ -328,9 +340,6 @@ def _data_only(table: Table) -> bool:
 
 
 def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram: str, meta: dict) -> str:
-    import html as _h
-
-    from ttdesign.report.sections import SECTIONS
 
     parts = [
         "<!DOCTYPE html>",
@@ -363,7 +372,6 @@ def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram:
 
 
 def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diagram: str) -> str:
-    from ttdesign.report.sections import SECTIONS
 
     out = [f"# Design report: {design.name}", ""]
     for name, result in results.items():
@@ -390,14 +398,12 @@ class _Cache:
     KEEP = 8
 
     def __init__(self, folder: Path, data: dict, fingerprint: str) -> None:
-        from ttdesign.report.outputs import mark_cache_folder
 
         self.folder, self.data, self.fingerprint = folder, data, fingerprint
         self.failed = False
         mark_cache_folder(folder)
 
     def _base(self, name: str, options: dict) -> str:
-        from ttdesign.report import sections
 
         return f"{name}-{sections.cache_base(name, options, self.fingerprint)}"
 
@@ -410,9 +416,6 @@ class _Cache:
 
     def load(self, name: str, options: dict):
         """The cached result of section ``name``, or None."""
-        import pickle
-
-        from ttdesign.report import sections
 
         base = self._base(name, options)
         for keys in self._index(base):
@@ -427,7 +430,6 @@ class _Cache:
 
     def store(self, name: str, options: dict, reads: tuple[str, ...], payload: bytes) -> None:
         """Keep a result (``payload``, pickled) under the values of the keys it read."""
-        from ttdesign.report import sections
 
         if self.failed:
             return
@@ -437,8 +439,6 @@ class _Cache:
             atomic_write(self.folder / f"{base}-{sections.reads_digest(reads, self.data)}.pkl", payload)
             atomic_write(self.folder / f"{base}.keys.json", json.dumps(index[: self.KEEP]) + "\n")
         except OSError as exc:  # the cache only saves time: the report goes on without it
-            import sys
-
             self.failed = True
             print(f"ttdesign: warning: result cache {self.folder} not written ({exc.strerror or exc})", file=sys.stderr)
 
@@ -450,10 +450,6 @@ def _order(names: list[str]) -> list[str]:
 def _run_phase(phase, data, options, cache, results, done, scheduler, workers, bar) -> None:
     """Run the sections ``phase`` (from ``cache`` where it has them) into ``results``; note each
     as computed or cached in ``done``."""
-    import pickle
-
-    from ttdesign.analysis.parallel import iter_tasks
-    from ttdesign.report import sections
 
     todo = []
     for name in _order(phase):
@@ -480,7 +476,6 @@ def _compute_sections(design, names, tune, options, cache, scheduler, workers, b
 
     The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
     and the compliance (whose rate line uses the tuned loop) follow once all three are done."""
-    from ttdesign.report import sections
 
     data = design_to_dict(design)
     results: dict[str, Any] = {}
@@ -501,8 +496,6 @@ def _compute_sections(design, names, tune, options, cache, scheduler, workers, b
 
 def _tuning_result(results: dict):
     """The tuning section: the table of the three tuned axes before the tuned Fig. 6."""
-    from ttdesign.report import sections
-    from ttdesign.report.tuning_tables import tuning_table
 
     tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
     table = tuning_table([r for r in tuned_axes if r is not None])
@@ -517,9 +510,6 @@ def _tuning_result(results: dict):
 
 def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict) -> None:
     """The report's files into ``tmp``: tables, figures, the Diagram, HTML, Markdown, design."""
-    from ttdesign.analysis.simulate import rate_commands
-    from ttdesign.models.diagram import build_table_diagram
-    from ttdesign.models.params import table_model
 
     figures: dict[str, list[str]] = {}
     for name, result in results.items():
@@ -530,8 +520,6 @@ def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict) ->
             figures.setdefault(name, []).append(fig_name)
     trade_names = [n for n in results if n.startswith("trade_")]
     if trade_names:  # one overview of every trade, after the last trade section
-        from ttdesign.report import plots
-
         write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
         figures.setdefault(trade_names[-1], []).append("trades")
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
@@ -563,14 +551,6 @@ def write_report(
     temporary folder and committed by renames. Returns the folder and a summary (sections
     computed and cached, seconds).
     """
-    import sys
-    import time
-
-    from tqdm import tqdm
-
-    from ttdesign import __version__
-    from ttdesign.report import sections
-    from ttdesign.report.outputs import check_cache_folder, check_output_folder
 
     start = time.perf_counter()
     check_output_folder(out)
@@ -611,9 +591,6 @@ def write_report(
 
 def write_trades(design: Design, out: str | Path) -> Path:
     """The trade tables (Tables 1, 2, 5-8) and their overview figure into folder ``out``."""
-    from ttdesign.report import plots
-    from ttdesign.report.sections import todays_tables
-    from ttdesign.report.trades import trade_tables
 
     tables = trade_tables(design, todays_tables())
     markdown = "\n".join(t.to_markdown() for t in tables) + "\n![trades](trades.png)\n"
@@ -625,7 +602,6 @@ def write_montecarlo(
 ) -> Path:
     """The Monte Carlo pointing study (random errors and angles against the certified worst case):
     the report's section, on the local pool (``workers``) or the Dask ``scheduler``."""
-    from ttdesign.report.sections import SECTIONS
 
     result = SECTIONS["montecarlo"].compute(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
     return _write_study(out, result.tables, _figures("montecarlo", result, design), {})
