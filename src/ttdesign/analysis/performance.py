@@ -68,12 +68,7 @@ def rate_summary(
     rates = sweep_rates(design) if rates is None else np.asarray(rates, dtype=float)
     out = []
     for axis, name in enumerate(AXIS_NAMES):
-        values, unstable = [], []
-        for rate in rates:
-            try:
-                values.append((analyzer.interval_ppm(axis, float(rate)), float(rate)))
-            except MarginalModeError:
-                unstable.append(float(rate))
+        values, unstable = _axis_ppms(analyzer, axis, rates)
         if not values:
             out.append(AxisRate(name, math.inf, float(rates[0]), "unstable", tuple(unstable)))
             continue
@@ -81,6 +76,23 @@ def rate_summary(
         dominant = analyzer.analyze(axis, rate).dominant()
         out.append(AxisRate(name, ppm, rate, dominant, tuple(unstable)))
     return RateSummary(tuple(out))
+
+
+def _axis_ppms(analyzer: RateAnalyzer, axis: int, rates: np.ndarray) -> tuple[list[tuple[float, float]], list[float]]:
+    """(ppm, rate) at every rate where the loop is stable, and the rates where it is not: all
+    rates in one batch, one at a time only when some rate is unstable."""
+    try:
+        ppms = analyzer.interval_ppms(axis, rates)
+        return [(float(p), float(r)) for p, r in zip(ppms, rates, strict=True)], []
+    except MarginalModeError:
+        pass
+    values, unstable = [], []
+    for rate in rates:
+        try:
+            values.append((analyzer.interval_ppm(axis, float(rate)), float(rate)))
+        except MarginalModeError:
+            unstable.append(float(rate))
+    return values, unstable
 
 
 def sensor_peak_error(design: Design) -> float:

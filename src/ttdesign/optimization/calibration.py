@@ -22,7 +22,7 @@ import numpy as np
 
 from ttdesign.design import Design, units
 from ttdesign.models.params import inductosyn_params
-from ttdesign.models.systems.inductosyn import eq10_basis
+from ttdesign.models.systems.inductosyn import eq10_basis, eq10_error
 
 __all__ = ["CalibrationRun", "calibrate_inductosyn"]
 
@@ -60,9 +60,12 @@ def calibrate_inductosyn(
     sensor_noise = params.noise_rms / math.sqrt(readings)
     sigma = math.hypot(reference_noise, sensor_noise)
     observed = basis @ true + sigma * rng.standard_normal(points)
-    fitted, *_ = np.linalg.lstsq(basis, observed, rcond=None)
+    # Evenly spaced points make the 40 columns orthogonal (every order below N/2, no two
+    # orders aliasing onto each other): the normal equations are as well conditioned as the
+    # basis and cost one 40 x 40 solve instead of an SVD of the N x 40 basis.
+    fitted = np.linalg.solve(basis.T @ basis, basis.T @ observed)
     grid = np.linspace(0.0, 2 * math.pi, 20 * 4 * params.speed * 8, endpoint=False)
-    residual = eq10_basis(grid, params.speed) @ (true - fitted)
+    residual = eq10_error(grid, true - fitted, params.speed)
     return CalibrationRun(
         points,
         sigma,
