@@ -9,7 +9,8 @@ import pytest
 from ttdesign.analysis.pointing import closed_form_encoders_only, closed_form_wobble_only, worst_case
 from ttdesign.design import units
 from ttdesign.models.kinematics import ErrorSet, from_section
-from ttdesign.report.compliance import compliance, compliance_table
+from ttdesign.optimization.compliance import compliance
+from ttdesign.report.compliance import compliance_table
 
 A = units.ARCSEC
 

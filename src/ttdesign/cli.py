@@ -33,10 +33,10 @@ from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
 from ttdesign.models.plant import PlantError
 from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.optimization.tuning import TuningError, tune
 from ttdesign.report import outputs
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.compliance import ComplianceLine
 from ttdesign.report.outputs import (
     OutputError,
     atomic_write,

@@ -56,7 +56,7 @@ from ttdesign.analysis.simulate import rate_commands, run_chunks
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.params import TableModel, retuned_model, table_model
+from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
 from ttdesign.models.systems.inductosyn import InductosynParams
 from ttdesign.models.systems.servo import command_disturbances
@@ -419,8 +419,7 @@ class RateAnalyzer:
         self.design = design
         self.model = model or table_model(design)
         self._open: dict[int, OpenLoop] = {}
-        self._plant = self.model.plant
-        self._plant_context = self._plant.CreateDefaultContext()
+        self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
         """The plant of ``axis`` (built and linearized on first use)."""
@@ -451,16 +450,11 @@ class RateAnalyzer:
     # -- the sources --------------------------------------------------------------------------
 
     def unbalance_phasor(self, axis: int) -> complex:
-        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
-        phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at
-        four quadrature angles)."""
-        q = np.array(self.design.rate_test.hold_angles, dtype=float)
-        values = []
-        for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
-            q[axis] = angle
-            self._plant.SetPositions(self._plant_context, q)
-            values.append(self._plant.CalcGravityGeneralizedForces(self._plant_context)[axis])
-        return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))
+        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude
+        (:func:`ttdesign.models.params.unbalance_phasor`)."""
+        if axis not in self._gravity:
+            self._gravity[axis] = unbalance_phasor(self.model, axis)
+        return self._gravity[axis]
 
     def unbalance_amplitude(self, axis: int) -> float:
         """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude."""

@@ -69,6 +69,7 @@ __all__ = [
     "servo_params",
     "supported_masses",
     "table_model",
+    "unbalance_phasor",
 ]
 
 #: The four motors and drives of Table 8, as the design file names them.
@@ -446,3 +447,19 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
         for ax in model.axes
     )
     return dataclasses.replace(model, design=design, axes=axes)
+
+
+def unbalance_phasor(model: TableModel, axis: int) -> complex:
+    """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
+    phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at four
+    quadrature angles)."""
+    _check_axis(axis)
+    plant = model.plant
+    context = plant.CreateDefaultContext()
+    q = np.array(model.design.rate_test.hold_angles, dtype=float)
+    values = []
+    for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
+        q[axis] = angle
+        plant.SetPositions(context, q)
+        values.append(plant.CalcGravityGeneralizedForces(context)[axis])
+    return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))

@@ -30,11 +30,12 @@ from ttdesign.design import (
     load_design,
 )
 from ttdesign.design.schema import section_from_dict
+from ttdesign.optimization.compliance import compliance
 from ttdesign.optimization.tuning import TuningError, tune_axis, with_gains
 from ttdesign.report import trades
 from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.compliance import compliance, compliance_table
+from ttdesign.report.compliance import compliance_table
 from ttdesign.report.pointing_tables import montecarlo_table, pointing_tables
 from ttdesign.report.rate_tables import (
     aliasing_table,
