@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import numbers
 import os
 import signal
@@ -34,6 +35,7 @@ from ttdesign.models.params import table_model
 from ttdesign.models.plant import PlantError
 from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
 from ttdesign.optimization.compliance import ComplianceLine
+from ttdesign.optimization.synthesis import SynthesisInfeasible, synthesize
 from ttdesign.optimization.tuning import TuningError, tune
 from ttdesign.report import outputs
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
@@ -53,6 +55,7 @@ from ttdesign.report.writer import (
     write_report,
     write_simulation,
     write_sweep,
+    write_synthesis,
 )
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_INTERRUPTED", "build_parser", "main"]
@@ -452,16 +455,71 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_synthesize(args: argparse.Namespace) -> int:
+
+    design = _design(args)
+    margin = _option("--margin", args.margin, spec("quantity", "--margin", "1", 0.0, 0.5))
+    max_cost = _option("--max-cost", args.max_cost, spec("quantity", "--max-cost", "1", 1e-9, 1e9))
+    workers = _count("--workers", args.workers, 1, 256)
+    scheduler = _nonempty("--scheduler", args.scheduler)
+    out = check_output_folder(args.out, "--out")
+    with tqdm(total=None, unit="candidate", disable=args.quiet, file=sys.stderr, desc="ttdesign synthesize") as bar:
+
+        def progress(what: str, done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.set_postfix_str(what[:60])
+            bar.refresh()
+
+        try:
+            syn = synthesize(
+                design,
+                margin or 0.0,
+                math.inf if max_cost is None else max_cost,
+                scheduler=scheduler,
+                workers=workers,
+                progress=progress,
+            )
+        except SchedulerError as exc:
+            raise UsageError(f"--scheduler: {exc}") from None
+        except SynthesisInfeasible as exc:
+            bar.close()
+            return _fail(EXIT_GOAL_NOT_MET, str(exc))
+    write_synthesis(syn, out)
+    best = syn.best
+    output = {
+        "written": str(out),
+        "candidate": best.candidate.label,
+        "cost": best.cost,
+        "input_cost": syn.input_cost,
+        "changes": {c.key: {"before": c.before, "after": c.after, "cost": c.cost} for c in syn.changes},
+        "lines_passed": sum(ln.passed for ln in best.lines),
+        "lines": len(best.lines),
+    }
+    if args.json:
+        _print_json(output)
+    else:
+        print(
+            f"{best.candidate.label}: cost {best.cost:.4g} (input {syn.input_cost:.4g}),"
+            f" {output['lines_passed']} of {output['lines']} Table 10 lines pass; {len(syn.changes)} changes;"
+            f" {len(syn.results)} candidates tuned, {syn.screened} of {syn.total} dropped without tuning"
+        )
+        print(f"wrote {out}/design.toml, synthesis.md and the tables")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = _Parser(prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables.")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_analysis_commands(sub, common)
+    _add_design_commands(sub, common)
+    _add_output_commands(sub, common)
+    return parser
 
-    p_design = sub.add_parser("design", help="show the effective design")
-    design_sub = p_design.add_subparsers(dest="design_command", required=True)
-    p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
-    p_show.set_defaults(func=cmd_design_show)
 
+def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
+    """pointing, diagram, simulate, rate, sweep: the models of one design."""
     p_point = sub.add_parser("pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)")
     for flag in ("encoder", "orthogonality", "wobble"):
         p_point.add_argument(
@@ -498,6 +556,14 @@ def build_parser() -> argparse.ArgumentParser:
     p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")
     p_sweep.set_defaults(func=cmd_sweep)
 
+
+def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
+    """design show, budget, calibrate, tune: what to set a design to."""
+    p_design = sub.add_parser("design", help="show the effective design")
+    design_sub = p_design.add_subparsers(dest="design_command", required=True)
+    p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
+    p_show.set_defaults(func=cmd_design_show)
+
     p_budget = sub.add_parser("budget", help="error-budget allocation (MathematicalProgram)")
     budget_sub = p_budget.add_subparsers(dest="budget_kind", required=True)
     p_bp = budget_sub.add_parser("pointing", parents=[common], help="allocate the nine pointing tolerances")
@@ -527,6 +593,23 @@ def build_parser() -> argparse.ArgumentParser:
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
     p_tune.set_defaults(func=cmd_tune)
 
+
+def _add_output_commands(sub, common: argparse.ArgumentParser) -> None:
+    """synthesize, report: the whole-table jobs that write a folder."""
+    p_syn = sub.add_parser(
+        "synthesize",
+        parents=[common],
+        help="the cheapest table (the [cost] model) that meets every Table 10 line",
+    )
+    p_syn.add_argument("--out", required=True, metavar="DIR", help="output folder (design.toml, tables, front)")
+    p_syn.add_argument("--margin", default=None, metavar="FRACTION", help="margin on the modelled lines (default 0)")
+    p_syn.add_argument("--max-cost", default=None, metavar="C", help="largest total cost to consider (cost units)")
+    p_syn.add_argument("--workers", metavar="N", help="local worker processes (default: the CPUs)")
+    p_syn.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://HOST:PORT) instead")
+    p_syn.add_argument("--json", action="store_true")
+    p_syn.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_syn.set_defaults(func=cmd_synthesize)
+
     p_report = sub.add_parser(
         "report", parents=[common], help="the design report: Table 10 compliance, every table, figure and trade"
     )
@@ -544,7 +627,6 @@ def build_parser() -> argparse.ArgumentParser:
     p_report.add_argument("--seed", default=None, metavar="N", help="Monte Carlo seed (default 0)")
     p_report.add_argument("--quiet", action="store_true", help="no progress bar")
     p_report.set_defaults(func=cmd_report)
-    return parser
 
 
 def _on_sigint(signum: int, frame: Any) -> None:

@@ -461,7 +461,14 @@ class RateAnalyzer:
         return abs(self.unbalance_phasor(axis))
 
     def unbalance_response(self, model: LinearModel, axis: int, rate: float) -> np.ndarray:
-        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward.
+        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward,
+        ``gravity - f * feedforward`` of :meth:`unbalance_paths` for the design's fraction."""
+        gravity, feedforward = self.unbalance_paths(model, axis, rate)
+        return gravity - self.model.unbalance.fraction * feedforward
+
+    def unbalance_paths(self, model: LinearModel, axis: int, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """The two paths of the unbalance to the angle and rate (per N m), apart: gravity, and a
+        feedforward of all of it (the response is ``gravity - f * feedforward`` for a fraction f).
 
         Gravity acts on the gimbals continuously (in the plant's midpoint step: the
         ``joint_torque`` input half a period early); the feedforward enters the servo as
@@ -471,7 +478,7 @@ class RateAnalyzer:
         """
         omega = abs(rate)
         period = model.period
-        f, hold = self.model.unbalance.fraction, self.model.unbalance.period
+        hold = self.model.unbalance.period
         h = model.frequency_response(omega)[0]
         gravity = h[:, model.input_index(f"joint_torque[{axis}]")]
         ff = h[:, model.input_index(f"{AXIS_NAMES[axis]}_torque_feedforward")]
@@ -479,7 +486,8 @@ class RateAnalyzer:
         sinc = math.sin(x) / x if x > 0 else 1.0
         steps = hold / period
         return (
-            gravity * np.exp(1j * omega * period / 2) - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
+            gravity * np.exp(1j * omega * period / 2),
+            sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff,
         )
 
     def sources(self, axis: int, rate: float) -> list[Source]:

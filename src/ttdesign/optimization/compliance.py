@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error
+from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution
+from ttdesign.analysis.performance import sensor_peak_error as sensor_error
 from ttdesign.analysis.pointing import worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
@@ -87,19 +89,23 @@ LINES = (
 LOOP_LINES = ("rate stability over 1 deg, all axes", "actuator peak torque")
 
 
-def static_lines(design: Design) -> list[ComplianceLine]:
+def static_lines(design: Design, only: Iterable[str] | None = None) -> list[ComplianceLine]:
     """The Table 10 lines that follow from the components alone (no loop): everything but
-    :data:`LOOP_LINES`; fast (the certified pointing worst case is the slowest, ~0.1 s)."""
+    :data:`LOOP_LINES`; fast (the certified pointing worst case is the slowest, ~0.1 s).
+    ``only``: just the groups holding these lines (the synthesis asks for one at a time)."""
+    wanted = set(LINES) if only is None else set(only)
     ref = reference()["table10"]
-    sensor_peak = sensor_peak_error(design)
-    return [
-        *_overall_lines(design, sensor_peak, ref),
-        *_gimbal_lines(design, ref),
-        *_encoder_lines(design, sensor_peak, ref),
-        *_actuator_lines(design, ref),
-        *_control_lines(design, ref),
-        *_package_lines(design, ref),
-    ]
+    out: list[ComplianceLine] = []
+    sensor_peak = None
+    for names, group in _STATIC_GROUPS:
+        if wanted.isdisjoint(names):
+            continue
+        if group in (_overall_lines, _encoder_lines):
+            sensor_peak = sensor_error(design) if sensor_peak is None else sensor_peak
+            out += group(design, sensor_peak, ref)
+        else:
+            out += group(design, ref)
+    return [ln for ln in out if ln.line in wanted]
 
 
 def loop_lines(design: Design, rate_design: Design | None = None) -> list[ComplianceLine]:
@@ -372,3 +378,17 @@ def _package_lines(design: Design, ref: dict) -> list[ComplianceLine]:
             ),
         ],
     )
+
+
+#: The static lines by the function that predicts them, in Table 10's order.
+_STATIC_GROUPS = (
+    (("pointing accuracy", "rate range (upper end)", "rate range (lower end)"), _overall_lines),
+    (("gimbal deflection", "axis wobble", "axes orthogonality"), _gimbal_lines),
+    (("encoder position accuracy", "encoder broadband noise", "encoder resolution"), _encoder_lines),
+    (("actuator torque ripple", "actuator broadband noise"), _actuator_lines),
+    (
+        ("position mode resolution", "position mode command noise", "rate mode resolution", "rate mode command noise"),
+        _control_lines,
+    ),
+    (("test package mass", "test package cube", "electrical lines"), _package_lines),
+)

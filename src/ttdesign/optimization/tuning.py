@@ -46,6 +46,7 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model, supported_masses
+from ttdesign.models.systems.estimator import EstimatorDesignError
 from ttdesign.optimization.budget import RATE_ITEMS
 from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues, holding_torque, peak_torque_of
 
@@ -523,7 +524,7 @@ class _Candidates:
             self.evaluations += 1
             try:
                 values = self.values_of(x, gradient=gradient and self.gradient == "exact")
-            except MarginalModeError:  # unstable at some rate
+            except (MarginalModeError, EstimatorDesignError):  # unstable, or no Kalman design there
                 values = None
             ev = self._evaluation(x, values)
             if gradient and values is not None:

@@ -25,6 +25,7 @@ __all__ = [
     "montecarlo",
     "simulation",
     "simulation_csv",
+    "synthesis_front",
     "trades",
     "tuning_fig6",
 ]
@@ -268,5 +269,25 @@ def trades(tables: list[Table]) -> Figure:
     bx.set_xlabel("worst 1-deg rate stability over 0.001-200 deg/s, ppm")
     bx.legend(fontsize=7)
     fig.suptitle("Trade studies through the pointing and rate models")
+    fig.tight_layout()
+    return fig
+
+
+def synthesis_front(front: Table, chosen_cost: float, goal_ppm: float = 1.0) -> Figure:
+    """Pareto front of the synthesis: cost against the worst 1-deg rate stability, coloured by
+    the certified pointing error; the chosen design and the Table 10 line marked."""
+    cost = np.array(front.column("cost"), dtype=float)
+    ppm = np.array(front.column("worst_rate_ppm"), dtype=float)
+    arcsec = np.array(front.column("pointing_arcsec"), dtype=float)
+    fig, ax = plt.subplots(figsize=(7.0, 4.4), dpi=110)
+    points = ax.scatter(ppm, cost, c=arcsec, cmap="viridis", s=22, zorder=3)
+    fig.colorbar(points, ax=ax, label="pointing worst case, arcsec")
+    ax.axvline(goal_ppm, color="k", ls=":", lw=1, label=f"Table 10: {goal_ppm:g} ppm")
+    ax.axhline(chosen_cost, color="tab:red", ls="--", lw=1, label=f"chosen: cost {chosen_cost:.4g}")
+    ax.set_xlabel("worst 1-deg interval rate stability, ppm")
+    ax.set_ylabel("relative cost")
+    ax.set_title("Synthesis: cost against rate stability (Pareto front)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig

@@ -188,10 +188,9 @@ def _trade(which: str) -> Callable[..., SectionResult]:
 
 def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
     def compute(design: Design, **_: Any) -> SectionResult:
-
-        two_state = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+        kind = design.estimator.kind
         try:
-            result = tune_axis(two_state, axis, "two_state")
+            result = tune_axis(design, axis, kind)
             # The report takes the tuned gains, not the tuned design the result carries: kept,
             # it would key this section's cache by every value of the design.
             return SectionResult([], {"tuning": dataclasses.replace(result, design=None)})
@@ -203,13 +202,12 @@ def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
 
 
 def tuned_design(design: Design, axis_results: Sequence[Any]) -> Design:
-    """``design`` with the two-state estimator and every axis's tuned loop (axes not tuned keep
-    the design's loop)."""
-
-    tuned = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind="two_state"))
+    """``design`` with every axis's tuned loop (the design's estimator; axes not tuned keep the
+    design's loop)."""
+    tuned = design
     for r in axis_results:
         if r is not None:
-            tuned = with_gains(tuned, r.axis, r.after.gains, "two_state")
+            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
     return tuned
 
 
@@ -225,7 +223,7 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
             servo=section_from_dict(ServoSection, tuned_loops["servo"], "servo"),
             estimator=section_from_dict(EstimatorSection, tuned_loops["estimator"], "estimator"),
         )
-    comparison = comparison_table({"baseline": design, "tuned_two_state": tuned})
+    comparison = comparison_table({"baseline": design, f"tuned_{design.estimator.kind}": tuned})
     comparison.notes = verdict(comparison)
     return SectionResult([comparison])
 

@@ -8,6 +8,7 @@ file or report behind, and no command replaces a folder or file that ttdesign di
 
 from __future__ import annotations
 
+import dataclasses
 import html as _h
 import io
 import json
@@ -34,6 +35,7 @@ from ttdesign.design import Design, design_to_dict, to_toml, units
 from ttdesign.design.paper import reference
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
+from ttdesign.optimization.synthesis import Synthesis
 from ttdesign.report import plots, sections
 from ttdesign.report.budget_tables import budget_tables
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
@@ -56,6 +58,7 @@ from ttdesign.report.rate_tables import (
     table2_check,
 )
 from ttdesign.report.sections import SECTIONS, todays_tables
+from ttdesign.report.synthesis_tables import synthesis_tables
 from ttdesign.report.tables import Table
 from ttdesign.report.trades import trade_tables
 from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
@@ -504,7 +507,8 @@ def _tuning_result(results: dict):
         for n in sections.TUNING_SECTIONS
         if results[n].extra["tuning"] is None
     ]
-    table.notes.append("Each axis tuned with the other axes at the design's loops (two-state estimator).")
+    kinds = ", ".join(sorted({r.kind.replace("_", "-") for r in tuned_axes if r is not None})) or "no"
+    table.notes.append(f"Each axis tuned with the other axes at the design's loops ({kinds} estimator).")
     return sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
 
 
@@ -605,3 +609,38 @@ def write_montecarlo(
 
     result = SECTIONS["montecarlo"].compute(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
     return _write_study(out, result.tables, _figures("montecarlo", result, design), {})
+
+
+#: The first line of a design file the synthesis writes.
+SYNTHESIZED_MARK = "# written by ttdesign synthesize"
+
+
+def write_synthesis(syn: Synthesis, out: str | Path) -> Path:
+    """The synthesis into folder ``out``: ``design.toml`` (the synthesized design, loadable
+    with ``--design``), the changes with their costs, its Table 10 compliance, the candidates
+    tuned, the Pareto front (CSV, Markdown, plot) and ``summary.json``."""
+    tables = synthesis_tables(syn)
+    best = syn.best
+    header = (
+        f"{SYNTHESIZED_MARK} from {syn.input_data['name']!r}: {best.candidate.label};"
+        f" cost {best.cost:.4g} (input {syn.input_cost:.4g}; the [cost] section's assumptions)\n"
+    )
+    summary = {
+        "design": best.data["name"],
+        "candidate": best.candidate.label,
+        "cost": best.cost,
+        "input_cost": syn.input_cost,
+        "margin": syn.margin,
+        "candidates": syn.total,
+        "screened": syn.screened,
+        "tuned": len(syn.results),
+        "changes": [dataclasses.asdict(c) for c in syn.changes],
+        "lines": [dataclasses.asdict(ln) | {"passed": ln.passed} for ln in best.lines],
+    }
+    texts = {
+        "design.toml": header + to_toml(best.data),
+        "summary.json": json_text(summary),
+        "synthesis.md": "\n".join(t.to_markdown() for t in tables) + "\n![Pareto front](synthesis_front.png)\n",
+    }
+    front = plots.synthesis_front(tables[-1], best.cost, best.lines[1].required)
+    return _write_study(out, tables, {"synthesis_front": front}, texts)

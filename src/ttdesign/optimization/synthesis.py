@@ -1,0 +1,733 @@
+"""Design synthesis: the cheapest table that meets every line of Table 10 (``ttdesign
+synthesize``).
+
+The search has two levels.
+
+**Discrete choices** (:func:`candidates`): the angle transducer (Inductosyn raw or calibrated;
+optical encoder with 1-32 heads and 25-28 bits), the bearing (Table 6), the motor (Table 8),
+the rings, the gimbal material (Table 5) and the estimator; each combination costs the sum of
+its ``[cost]`` entries. Candidates are taken in order of a lower bound on their total cost.
+
+**Continuous values** per candidate, the loop gains among them: the Inductosyn's drive noise,
+the share of the gravity unbalance the feedforward leaves, the gimbal skin. Lines that need no
+loop (:func:`ttdesign.optimization.compliance.static_lines`) are monotone in them: each is met
+at the least costly value by bisection (the skin for the deflection, the drive noise for the
+noise line), or the candidate is dropped without tuning when a line fails even at the best
+values (a certified prune: no loop changes those lines). The cost of those forced values adds
+to the candidate's lower bound. The survivors get their loops tuned
+(:func:`ttdesign.optimization.tuning.tune`); with the tuned loop held, the 1-deg interval
+variance at every sweep point and axis is a known function of the continuous values (the
+sensor noise enters in proportion to its variance, the unbalance as a quadratic in the
+feedforward fraction, the rest is fixed), so one MathematicalProgram per candidate chooses
+them at least cost, each constraint named by its Table 10 line and operating point
+(:func:`rate_program`). The loop is then tuned again at the chosen values and the program
+solved again (alternating, so the result is a local optimum of the joint problem). Every
+answer is verified by the full compliance of the written design, the rate line by the closed
+form of its own (tuned) loop. Candidates stop when the cheapest verified one costs no more
+than the next lower bound.
+
+The rate line is evaluated with the component models' own disturbances
+(``simulation.disturbances = "components"``): the synthesis chooses hardware, and the Table 4
+budget view describes an allocation, not a table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import itertools
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+from ttdesign.analysis.linearize import MarginalModeError
+from ttdesign.analysis.parallel import available_cpus, iter_tasks
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.design import Design, DesignError, design_from_dict, design_to_dict, units
+from ttdesign.design.paper import reference
+from ttdesign.models.kinematics import AXIS_NAMES
+from ttdesign.models.params import MOTOR_TYPE_NAMES
+from ttdesign.optimization.compliance import ComplianceLine, compliance, static_lines
+from ttdesign.optimization.tuning import TuningError, tune
+
+__all__ = [
+    "Candidate",
+    "CandidateResult",
+    "Change",
+    "Synthesis",
+    "SynthesisInfeasible",
+    "candidates",
+    "changes",
+    "meets",
+    "rate_points",
+    "screen",
+    "design_cost",
+    "evaluate_candidate",
+    "rate_program",
+    "synthesize",
+]
+
+A = units.ARCSEC
+#: Optical-encoder heads and output bits the search tries.
+ENCODER_HEADS = (1, 2, 4, 8, 16, 32)
+ENCODER_BITS = (25, 26, 27, 28)
+#: The design keys a candidate's discrete choices set (file keys).
+SENSOR = "sensor.type"
+CALIBRATED = "sensor.inductosyn.calibrated"
+HEADS = "sensor.optical_encoder.heads"
+BITS = "sensor.optical_encoder.bits"
+BEARING = "bearing.type"
+MOTOR = "motor.type"
+RINGS = "signal_transmission.type"
+MATERIAL = "structure.gimbal_material"
+ESTIMATOR = "estimator.kind"
+#: The continuous values (file keys).
+DRIVE_NOISE = "sensor.inductosyn.drive_noise_arcsec_rms"
+UNBALANCE = "servo.unbalance_compensation_fraction"
+SKIN = "structure.skin_thickness_in"
+#: Relative tolerance of the bisections on the continuous values.
+BISECTION_TOL = 1e-4
+#: Rounds of tuning and program per candidate (tune at the input values, choose, tune again).
+ROUNDS = 2
+#: The rate program aims this much (relative) inside the goal, so that the verification's
+#: closed form, summed in another order, cannot land a roundoff above it.
+SAFETY = 1e-6
+
+
+class SynthesisInfeasible(ValueError):
+    """No candidate within the bounds meets every line; the message names the lines."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """One combination of discrete choices: the keys it sets (file units) and its cost."""
+
+    settings: tuple[tuple[str, Any], ...]
+    cost: float
+
+    @property
+    def label(self) -> str:
+        s = dict(self.settings)
+        if s[SENSOR] == "inductosyn":
+            sensor = "Inductosyn" + (" calibrated" if s[CALIBRATED] else " raw")
+        else:
+            sensor = f"optical encoder {s[HEADS]} heads {s[BITS]} bits"
+        return ", ".join(
+            [sensor, f"{s[BEARING]} bearing", s[MOTOR], s[RINGS].replace("_", " "), s[MATERIAL], s[ESTIMATOR]]
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Change:
+    """One key the synthesis changed against the input design, with what it costs."""
+
+    key: str
+    before: Any
+    after: Any
+    cost: float  #: cost of this change (cost units; negative: it saves)
+
+
+@dataclasses.dataclass
+class CandidateResult:
+    """What one candidate reached: its design (file units), cost and lines, or why it failed."""
+
+    candidate: Candidate
+    lower_bound: float
+    feasible: bool
+    cost: float = math.inf
+    data: dict | None = None  #: the design, file units (tuned gains and chosen values in)
+    lines: list[ComplianceLine] = dataclasses.field(default_factory=list)
+    reason: str = ""
+    front: list[tuple[float, float, float]] = dataclasses.field(default_factory=list)  #: (cost, ppm, arcsec)
+    tuned: bool = False
+
+
+@dataclasses.dataclass
+class Synthesis:
+    """The cheapest candidate that meets every line, and the search that found it."""
+
+    input_data: dict
+    best: CandidateResult | None
+    changes: list[Change]
+    results: list[CandidateResult]  #: every candidate looked at, in order
+    input_cost: float
+    margin: float
+    screened: int  #: candidates dropped without tuning (a line fails at the best values)
+    total: int  #: candidates in the search
+
+    @property
+    def front(self) -> list[tuple[float, float, float, str]]:
+        """Pareto front over the tuned candidates: (cost, worst ppm, pointing arcsec, label),
+        no point both cheaper and better on both."""
+        points = [(c, p, q, r.candidate.label) for r in self.results for c, p, q in r.front]
+        keep = [
+            pt
+            for pt in points
+            if not any(o[0] <= pt[0] and o[1] <= pt[1] and o[2] <= pt[2] and o[:3] != pt[:3] for o in points)
+        ]
+        return sorted(set(keep))
+
+
+# -- the cost model ------------------------------------------------------------------------------
+
+
+def _sensor_options(costs) -> list[tuple[tuple[tuple[str, Any], ...], float]]:
+    out = [
+        (((SENSOR, "inductosyn"), (CALIBRATED, cal)), costs.inductosyn + (costs.inductosyn_calibration if cal else 0.0))
+        for cal in (False, True)
+    ]
+    for heads, bits in itertools.product(ENCODER_HEADS, ENCODER_BITS):
+        cost = costs.optical_encoder + costs.encoder_head * (heads - 1) + costs.encoder_bit * (bits - 25)
+        out.append((((SENSOR, "optical_encoder"), (HEADS, heads), (BITS, bits)), cost))
+    return out
+
+
+def _discrete_cost(design: Design) -> float:
+    """The discrete part of a design's cost."""
+    c = design.cost
+    s = design.sensor
+    if s.type == "inductosyn":
+        total = c.inductosyn + (c.inductosyn_calibration if s.inductosyn.calibrated else 0.0)
+    else:
+        e = s.optical_encoder
+        total = c.optical_encoder + c.encoder_head * (e.heads - 1) + c.encoder_bit * max(e.bits - 25, 0)
+    total += c.magnetic_bearing if design.bearing.type == "magnetic" else c.air_bearing
+    total += getattr(c, design.motor.type)
+    total += getattr(c, design.signal_transmission.type)
+    total += getattr(c, design.structure.gimbal_material)
+    total += c.three_state_estimator if design.estimator.kind == "three_state" else 0.0
+    return float(total)
+
+
+def _tightening(cost, value: float) -> float:
+    return cost.weight * max(cost.reference / value - 1.0, 0.0)
+
+
+def _continuous_cost(design: Design) -> float:
+    """The continuous part: the drive noise below its reference (Inductosyn only), the
+    unbalance residual below its reference, the skin above its reference."""
+    c = design.cost
+    total = _tightening(c.unbalance_residual, max(1.0 - design.servo.unbalance_compensation, 1e-300))
+    if design.sensor.type == "inductosyn":
+        total += _tightening(c.inductosyn_drive_noise, design.sensor.inductosyn.drive_noise)
+    t = design.structure.skin_thickness
+    total += c.skin_thickness.weight * max(t / c.skin_thickness.reference - 1.0, 0.0)
+    return float(total)
+
+
+def design_cost(design: Design) -> float:
+    """Total relative cost of ``design`` under its own ``[cost]`` model (cost units)."""
+    return _discrete_cost(design) + _continuous_cost(design)
+
+
+def candidates(design: Design) -> list[Candidate]:
+    """Every combination of the discrete choices, cheapest first (ties in a fixed order)."""
+    c = design.cost
+    sensors = _sensor_options(c)
+    bearings = [(((BEARING, b),), getattr(c, f"{b}_bearing")) for b in ("magnetic", "air")]
+    motors = [(((MOTOR, m),), getattr(c, m)) for m in MOTOR_TYPE_NAMES]
+    rings = [(((RINGS, r),), getattr(c, r)) for r in ("roll_rings", "slip_rings")]
+    materials = [(((MATERIAL, m),), getattr(c, m)) for m in ("cfrp", "aluminum")]
+    estimators = [(((ESTIMATOR, "two_state"),), 0.0), (((ESTIMATOR, "three_state"),), c.three_state_estimator)]
+    out = []
+    for parts in itertools.product(sensors, bearings, motors, rings, materials, estimators):
+        settings = tuple(kv for keys, _ in parts for kv in keys)
+        out.append(Candidate(settings, float(sum(cost for _, cost in parts))))
+    return sorted(out, key=lambda k: k.cost)
+
+
+# -- design dictionaries ---------------------------------------------------------------------------
+
+
+def _get(data: Mapping[str, Any], key: str) -> Any:
+    node: Any = data
+    for part in key.split("."):
+        node = node[part]
+    return node
+
+
+def _with(data: Mapping[str, Any], settings: Iterable[tuple[str, Any]]) -> dict:
+    """A copy of the design table ``data`` with the dotted ``settings`` written in."""
+    out = _copy(data)
+    for key, value in settings:
+        *path, last = key.split(".")
+        node = out
+        for part in path:
+            node = node[part]
+        node[last] = value
+    return out
+
+
+def _copy(data: Any) -> Any:
+    if isinstance(data, dict):
+        return {k: _copy(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_copy(v) for v in data]
+    return data
+
+
+# -- the lines and their margin --------------------------------------------------------------------
+
+#: The lines a model of the hardware predicts; ``--margin`` applies to these. The others
+#: (resolutions, command noises, rate range, test package, lines) restate the specification.
+MARGIN_LINES = (
+    "pointing accuracy",
+    "rate stability over 1 deg, all axes",
+    "gimbal deflection",
+    "axis wobble",
+    "axes orthogonality",
+    "encoder position accuracy",
+    "encoder broadband noise",
+    "actuator peak torque",
+    "actuator torque ripple",
+    "actuator broadband noise",
+)
+
+
+def meets(line: ComplianceLine, margin: float) -> bool:
+    """Whether ``line`` passes with ``margin`` (a fraction of the requirement, on the
+    :data:`MARGIN_LINES`; the other lines as Table 10 states them)."""
+    if line.line not in MARGIN_LINES or margin == 0.0:
+        return line.passed
+    if line.sense == "<=":
+        return line.predicted <= line.required * (1.0 - margin)
+    return line.predicted >= line.required * (1.0 + margin)
+
+
+def _goal(line_name: str, required: float, margin: float) -> float:
+    return required * (1.0 - margin) if line_name in MARGIN_LINES else required
+
+
+def _failing(design: Design, margin: float, only: Iterable[str] | None = None) -> list[ComplianceLine]:
+    return [ln for ln in static_lines(design, only) if not meets(ln, margin)]
+
+
+#: The static line groups in the order the screen tries them (cheapest first).
+_SCREEN_ORDER = (
+    ("gimbal deflection", "axis wobble", "axes orthogonality"),
+    ("test package mass", "test package cube", "electrical lines"),
+    ("position mode resolution", "position mode command noise", "rate mode resolution", "rate mode command noise"),
+    ("encoder position accuracy", "encoder broadband noise", "encoder resolution"),
+    ("pointing accuracy", "rate range (upper end)", "rate range (lower end)"),
+    ("actuator torque ripple", "actuator broadband noise"),
+)
+
+
+# -- the continuous values forced by the static lines ---------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _Screen:
+    """A candidate after the static lines: dropped (``failed``), or the values they force."""
+
+    candidate: Candidate
+    data: dict | None  #: the candidate's design with the forced values (None: dropped)
+    lower_bound: float
+    failed: tuple[ComplianceLine, ...] = ()
+
+
+def _bisect(data: dict, key: str, lo: float, hi: float, passes: Callable[[dict], bool], increasing: bool) -> float:
+    """The value of ``key`` in [lo, hi] nearest the cheap end that ``passes``: the smallest if
+    ``increasing`` (a larger value helps), else the largest; ``passes`` holds at the far end."""
+    cheap, costly = (lo, hi) if increasing else (hi, lo)
+    if passes(_with(data, [(key, cheap)])):
+        return cheap
+    while abs(costly - cheap) > BISECTION_TOL * max(abs(costly), abs(cheap)):
+        mid = 0.5 * (cheap + costly)
+        if passes(_with(data, [(key, mid)])):
+            costly = mid
+        else:
+            cheap = mid
+    return costly
+
+
+def _best_values(data: dict, design: Design) -> list[tuple[str, Any]]:
+    """The continuous values at their best (costliest) ends: what the screen tries."""
+    c = design.cost
+    best = [(SKIN, _skin_max(data, design)), (UNBALANCE, 1.0 - c.unbalance_residual.floor)]
+    if _get(data, SENSOR) == "inductosyn":
+        best.append((DRIVE_NOISE, c.inductosyn_drive_noise.floor / A))
+    return best
+
+
+def _valid(data: dict) -> bool:
+    try:
+        design_from_dict(data)
+    except DesignError:
+        return False
+    return True
+
+
+def _skin_max(data: dict, design: Design) -> float:
+    """The thickest skin (in) within ``cost.skin_thickness.max_in`` that the structure's rules
+    allow (the square tube must still fit inside the inner gimbal)."""
+    t_in = _get(data, SKIN)
+    top = max(t_in, design.cost.skin_thickness.max / units.INCH)
+    return _bisect(data, SKIN, t_in, top, _valid, False)
+
+
+def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
+    """Drop ``candidate`` if a static line fails even at the best continuous values; else
+    set the skin and the drive noise the static lines need (the least costly) and bound the
+    candidate's cost from below by the discrete and the forced continuous cost."""
+    data = _with(base, candidate.settings)
+    design = _design(data)
+    best = _design(_with(data, _best_values(data, design)))
+    for group in _SCREEN_ORDER:
+        failed = _failing(best, margin, group)
+        if failed:
+            return _Screen(candidate, None, math.inf, tuple(failed))
+    c = design.cost
+
+    def deflection_ok(d: dict) -> bool:
+        return not _failing(_design(d), margin, ["gimbal deflection"])
+
+    t_in = _get(data, SKIN)
+    skin = _bisect(data, SKIN, t_in, _skin_max(data, design), deflection_ok, True)
+    data = _with(data, [(SKIN, skin)])
+    if _get(data, SENSOR) == "inductosyn":
+
+        def noise_ok(d: dict) -> bool:
+            return not _failing(_design(d), margin, ["encoder broadband noise"])
+
+        floor = c.inductosyn_drive_noise.floor / A
+        noise_in = _get(data, DRIVE_NOISE)
+        data = _with(data, [(DRIVE_NOISE, _bisect(data, DRIVE_NOISE, min(floor, noise_in), noise_in, noise_ok, False))])
+    # The rate program may still loosen the unbalance residual to its free reference: bound with it.
+    free = _with(data, [(UNBALANCE, 1.0 - c.unbalance_residual.reference)])
+    return _Screen(candidate, data, design_cost(_design(free)))
+
+
+def _design(data: Mapping[str, Any]) -> Design:
+    return design_from_dict(data)
+
+
+# -- the rate program ------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class RatePoints:
+    """The 1-deg interval variance at every sweep point of a tuned design as a function of the
+    continuous values, the loop held (ppm^2): ``V = alpha s^2 + beta (1 - mu - w)^2 + gamma``
+    with ``s`` the Inductosyn drive noise (arcsec rms; ``alpha = 0`` for an encoder) and
+    ``w`` the unbalance residual (``1 - unbalance_compensation_fraction``)."""
+
+    names: tuple[str, ...]  #: "<axis> at <rate> deg/s"
+    alpha: np.ndarray
+    beta: np.ndarray
+    mu: np.ndarray
+    gamma: np.ndarray
+    noise_knob: bool
+
+    def variance(self, s: float, w: float) -> np.ndarray:
+        return self.alpha * s**2 + self.beta * (1.0 - self.mu - w) ** 2 + self.gamma
+
+
+def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoints:
+    """:class:`RatePoints` of ``design`` (its own loop). Raises :class:`MarginalModeError` if
+    the loop is unstable at some point."""
+    analyzer = analyzer or RateAnalyzer(design)
+    theta0 = design.rate_test.interval
+    scale = (theta0 * 1e-6) ** 2
+    knob = design.sensor.type == "inductosyn"
+    thermal = design.sensor.inductosyn.thermal_noise / A
+    s0 = design.sensor.inductosyn.drive_noise / A
+    w0 = 1.0 - design.servo.unbalance_compensation
+    names, rows = [], []
+    for axis in range(3):
+        gravity = analyzer.unbalance_phasor(axis)
+        k = abs(gravity) ** 2 * (1.0 - math.cos(theta0)) / scale
+        for rate in sweep_rates(design):
+            result = analyzer.analyze(axis, float(rate))
+            parts = {c.source.name: c.interval_variance / scale for c in result.contributions}
+            total = sum(parts.values())
+            model = analyzer.linear_model(axis, float(rate))
+            g, f = (path[0] for path in analyzer.unbalance_paths(model, axis, float(rate)))
+            a, b, c = abs(g) ** 2, float(np.real(g * np.conj(f))), abs(f) ** 2
+            unbalance = k * (a - 2.0 * (1.0 - w0) * b + (1.0 - w0) ** 2 * c)
+            if not math.isclose(unbalance, parts.get("unbalance", 0.0), rel_tol=1e-6, abs_tol=1e-12 * total):
+                raise AssertionError("the unbalance paths do not add up to the analyzer's unbalance share")
+            noise = parts.get("phi3", 0.0) if knob else 0.0
+            alpha = noise / (s0**2 + thermal**2) if knob else 0.0
+            mu = b / c if c > 0 else 0.0
+            fixed = total - unbalance - noise + alpha * thermal**2 + k * (a - (b * b / c if c > 0 else 0.0))
+            rows.append((alpha, k * c, mu, fixed))
+            names.append(f"{AXIS_NAMES[axis]} at {math.degrees(rate):.4g} deg/s")
+    alpha, beta, mu, gamma = (np.array(col) for col in zip(*rows, strict=True))
+    return RatePoints(tuple(names), alpha, beta, mu, gamma, knob)
+
+
+@dataclasses.dataclass(frozen=True)
+class RateChoice:
+    """The program's answer: drive noise (arcsec rms, or None), unbalance residual, cost."""
+
+    drive_noise_arcsec: float | None
+    unbalance_residual: float
+    cost: float
+    worst_ppm: float
+
+
+def rate_program(
+    points: RatePoints, design: Design, goal_ppm: float, noise_max_arcsec: float | None
+) -> RateChoice | list[str]:
+    """The least costly drive noise and unbalance residual with every point's variance within
+    ``goal_ppm``^2 (one Lorentz cone per point, named by its Table 10 line and point; the
+    costs as rotated cones: a convex program, solved by Clarabel). ``noise_max_arcsec``: the
+    largest drive noise the noise line allows. Returns the choice or the names of the points
+    no value can bring within the goal."""
+    c = design.cost
+    g2 = (goal_ppm * (1.0 - SAFETY)) ** 2
+    s_lo = c.inductosyn_drive_noise.floor / A
+    # Points out of reach even with the quietest drive and the unbalance residual at its best.
+    reach = points.gamma + (points.alpha * s_lo**2 if points.noise_knob else 0.0)
+    hopeless = [n for n, v in zip(points.names, reach, strict=True) if v > g2]
+    if hopeless:
+        return hopeless
+    prog = MathematicalProgram()
+    w = prog.NewContinuousVariables(1, "unbalance_residual")[0]
+    t_w = prog.NewContinuousVariables(1, "unbalance_cost")[0]
+    prog.AddBoundingBoxConstraint(c.unbalance_residual.floor, 1.0, w).evaluator().set_description(
+        "unbalance residual within its floor and 1"
+    )
+    prog.AddBoundingBoxConstraint(0.0, np.inf, t_w)
+    _cost_cone(prog, t_w, w, c.unbalance_residual.weight, c.unbalance_residual.reference, "unbalance residual")
+    variables, costs = [w], [t_w]
+    if points.noise_knob:
+        s = prog.NewContinuousVariables(1, "drive_noise_arcsec")[0]
+        t_s = prog.NewContinuousVariables(1, "drive_noise_cost")[0]
+        ref = c.inductosyn_drive_noise.reference / A
+        hi = max(noise_max_arcsec if noise_max_arcsec is not None else ref, s_lo)
+        prog.AddBoundingBoxConstraint(s_lo, hi, s).evaluator().set_description(
+            "encoder broadband noise: the drive noise between its floor and what the noise line allows"
+        )
+        prog.AddBoundingBoxConstraint(0.0, np.inf, t_s)
+        _cost_cone(prog, t_s, s, c.inductosyn_drive_noise.weight, ref, "drive noise")
+        variables.append(s)
+        costs.append(t_s)
+    for i, name in enumerate(points.names):
+        # [sqrt(goal^2 - gamma), sqrt(alpha) s, sqrt(beta) (1 - mu - w)] in the Lorentz cone.
+        a = np.zeros((3, len(variables)))
+        a[2, 0] = -math.sqrt(points.beta[i])
+        if points.noise_knob:
+            a[1, 1] = math.sqrt(points.alpha[i])
+        b = np.array([math.sqrt(g2 - points.gamma[i]), 0.0, math.sqrt(points.beta[i]) * (1.0 - points.mu[i])])
+        prog.AddLorentzConeConstraint(a, b, variables).evaluator().set_description(
+            f"rate stability over 1 deg, all axes: {name}"
+        )
+    prog.AddLinearCost(np.ones(len(costs)), 0.0, costs)
+    result = ClarabelSolver().Solve(prog)
+    if not result.is_success():
+        return [f"the rate program found no values ({result.get_solution_result()})"]
+    w_star = float(result.GetSolution(w))
+    s_star = float(result.GetSolution(variables[1])) if points.noise_knob else None
+    worst = float(np.sqrt(points.variance(s_star or 0.0, w_star).max()))
+    return RateChoice(s_star, w_star, float(result.get_optimal_cost()), worst)
+
+
+def _cost_cone(prog: MathematicalProgram, t, x, weight: float, reference: float, what: str) -> None:
+    """``t >= weight (reference / x - 1)``: ``(t + weight) x >= weight reference`` as a
+    rotated Lorentz cone."""
+    z = math.sqrt(max(weight * reference, 0.0))
+    prog.AddRotatedLorentzConeConstraint(
+        np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), np.array([weight, 0.0, z]), [t, x]
+    ).evaluator().set_description(f"cost of the {what} >= weight * (reference / value - 1)")
+
+
+# -- one candidate -----------------------------------------------------------------------------
+
+
+def _rate_goal(margin: float) -> float:
+    return _goal("rate stability over 1 deg, all axes", reference()["table10"]["rate_stability_ppm"], margin)
+
+
+def _chosen(data: dict, choice: RateChoice) -> dict:
+    settings = [(UNBALANCE, 1.0 - choice.unbalance_residual)]
+    if choice.drive_noise_arcsec is not None:
+        settings.append((DRIVE_NOISE, choice.drive_noise_arcsec))
+    return _with(data, settings)
+
+
+def _round(design: Design, goal: float, noise_max: float | None) -> tuple[dict, Design, RatePoints] | str:
+    """Tune ``design``'s loops and choose the continuous values for them: the chosen design
+    (file units), the tuned design and its points, or why not."""
+    try:
+        _, tuned = tune(design, kind=design.estimator.kind, goal_ppm=goal)
+        points = rate_points(tuned)
+    except (TuningError, MarginalModeError) as exc:
+        return f"rate stability over 1 deg, all axes: no stable loop ({exc})"
+    choice = rate_program(points, tuned, goal, noise_max)
+    if isinstance(choice, list):
+        return (
+            "rate stability over 1 deg, all axes: out of reach at "
+            + ", ".join(choice[:4])
+            + (f" and {len(choice) - 4} more points" if len(choice) > 4 else "")
+        )
+    return _chosen(design_to_dict(tuned), choice), tuned, points
+
+
+def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROUNDS) -> CandidateResult:
+    """Tune the loop of a screened candidate, choose its continuous values (:func:`rate_program`)
+    and verify every line on the written design; alternate ``rounds`` times (tune again at the
+    chosen values), keeping the cheapest verified answer."""
+    data = screened.data
+    if data is None:
+        raise ValueError("a candidate dropped by the screen has nothing to evaluate")
+    goal = _rate_goal(margin)
+    noise_max = _get(data, DRIVE_NOISE) if _get(data, SENSOR) == "inductosyn" else None
+    design = _design(data)
+    best: CandidateResult | None = None
+    reason = ""
+    for _ in range(rounds):
+        outcome = _round(design, goal, noise_max)
+        if isinstance(outcome, str):
+            reason = outcome
+            break
+        chosen, tuned, points = outcome
+        lines = compliance(_design(chosen))
+        failed = [ln for ln in lines if not meets(ln, margin)]
+        if failed:
+            reason = "verification: " + "; ".join(f"{ln.line} {ln.predicted:.4g} {ln.unit}" for ln in failed)
+            break
+        cost = design_cost(_design(chosen))
+        if best is None or cost < best.cost - 1e-12:
+            pointing = next(ln.predicted for ln in lines if ln.line == "pointing accuracy")
+            best = CandidateResult(
+                screened.candidate,
+                screened.lower_bound,
+                True,
+                cost,
+                chosen,
+                lines,
+                front=_front(points, tuned, chosen, goal, noise_max, pointing),
+                tuned=True,
+            )
+        design = _design(chosen)  # tune again at the chosen values
+    if best is not None:
+        return best
+    return CandidateResult(screened.candidate, screened.lower_bound, False, reason=reason, tuned=True)
+
+
+def _front(points: RatePoints, tuned: Design, chosen: dict, goal: float, noise_max, pointing: float):
+    """(cost, worst ppm, pointing) of this candidate's loop for goals around ``goal``: what a
+    looser or tighter rate line would cost with the continuous values re-chosen."""
+    out = []
+    for g in goal * np.geomspace(0.7, 1.5, 9):
+        choice = rate_program(points, tuned, float(g), noise_max)
+        if isinstance(choice, RateChoice):
+            out.append((design_cost(_design(_chosen(chosen, choice))), choice.worst_ppm, pointing))
+    return out
+
+
+def _evaluate_task(task: tuple[_Screen, float, int]) -> CandidateResult:
+    """Picklable entry point for the process pool and Dask."""
+    return evaluate_candidate(*task)
+
+
+# -- the search ------------------------------------------------------------------------------------
+
+
+def _leaves(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> list[Change]:
+    """Every key whose value differs, with the cost of changing it alone (the design's cost
+    with that one key changed, less the input's; the loop gains cost nothing)."""
+    old, new = _leaves(before), _leaves(after)
+    base = design_cost(_design(before))
+    out = []
+    for key in sorted(k for k in new if new[k] != old.get(k)):
+        try:
+            alone = design_cost(_design(_with(before, [(key, new[key])]))) - base
+        except DesignError:  # valid only together with another change
+            alone = math.nan
+        out.append(Change(key, old.get(key), new[key], alone))
+    return out
+
+
+def _pareto_stats(results: Sequence[CandidateResult], screens: Sequence[_Screen]) -> str:
+    """Which lines stopped the candidates: per line, how many and the best value reached."""
+    stopped: dict[str, list[float]] = {}
+    for s in screens:
+        for ln in s.failed[:1]:
+            stopped.setdefault(ln.line, []).append(ln.predicted)
+    parts = [
+        f"{line} (stopped {len(v)} candidates at the best values; best {min(v):.4g})" for line, v in stopped.items()
+    ]
+    parts += [f"{r.candidate.label}: {r.reason}" for r in results if not r.feasible][:3]
+    return "; ".join(parts)
+
+
+def synthesize(
+    design: Design,
+    margin: float = 0.0,
+    max_cost: float = math.inf,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    rounds: int = ROUNDS,
+) -> Synthesis:
+    """The cheapest candidate (module docstring) meeting every Table 10 line with ``margin``,
+    at most ``max_cost``; candidates are tuned on the local pool (``workers``) or the Dask
+    ``scheduler``. Raises :class:`SynthesisInfeasible` naming the lines when none does.
+    ``progress(what, done, total)`` is called after each candidate."""
+    if not (0.0 <= margin < 1.0):
+        raise DesignError(f"--margin: got {margin!r}; allowed: a fraction >= 0 and < 1")
+    if not (max_cost > 0.0):
+        raise DesignError(f"--max-cost: got {max_cost!r}; allowed: a number > 0 (cost units)")
+    given = design_to_dict(design)
+    base = _with(given, [("simulation.disturbances", "components")])
+    pool = candidates(design)
+    batch = max(1, workers if workers is not None else available_cpus())
+    queue: list[tuple[float, int, _Screen]] = []
+    results: list[CandidateResult] = []
+    dropped: list[_Screen] = []
+    best: CandidateResult | None = None
+    i = 0
+    while True:
+        bound = min(best.cost if best else math.inf, max_cost)
+        while i < len(pool) and pool[i].cost < bound and (not queue or pool[i].cost <= queue[0][0]):
+            s = screen(base, pool[i], margin)
+            i += 1
+            if s.data is None:
+                dropped.append(s)
+            elif s.lower_bound < bound:
+                heapq.heappush(queue, (s.lower_bound, i, s))
+            if progress and i % 25 == 0:
+                progress("screened", i, len(pool))
+        nxt = pool[i].cost if i < len(pool) else math.inf
+        take = []
+        while queue and queue[0][0] < bound and queue[0][0] <= nxt and len(take) < batch:
+            take.append(heapq.heappop(queue)[2])
+        if not take:
+            break
+        for _, r in iter_tasks(_evaluate_task, [(s, margin, rounds) for s in take], scheduler, workers):
+            results.append(r)
+            if r.feasible and (best is None or r.cost < best.cost):
+                best = r
+            if progress:
+                progress(f"tuned {r.candidate.label}", i, len(pool))
+    if best is None:
+        raise SynthesisInfeasible(
+            f"no candidate within the bounds meets every Table 10 line (margin {margin:g}, max cost {max_cost:g}): "
+            + _pareto_stats(results, dropped)
+        )
+    return Synthesis(
+        given,
+        best,
+        changes(given, best.data),
+        results,
+        design_cost(design),
+        margin,
+        len(dropped),
+        len(pool),
+    )
