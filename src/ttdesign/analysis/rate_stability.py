@@ -390,7 +390,7 @@ def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     beyond the correlation time, where A^k has decayed)."""
     k0 = math.floor(steps)
     frac = steps - k0
-    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+    radius = model.spectral_radius()
     if radius ** max(k0, 1) < 1e-18:
         return 0.0
     r0 = _autocovariance(model, p, b, d, k0)
@@ -583,7 +583,11 @@ class RateAnalyzer:
         lag = interval / abs(rate)
         contributions = []
         lyapunov: dict[str, np.ndarray] = {}
-        for source in self.sources(axis, rate):
+        sources = self.sources(axis, rate)
+        harmonic = [s for s in sources if s.kind == "harmonic"]
+        # One batched solve for every harmonic's frequency (each is solved on its own as before).
+        responses = dict(zip(map(id, harmonic), model.frequency_response([abs(s.order * rate) for s in harmonic])))
+        for source in sources:
             j = model.input_index(source.input)
             b, d = model.B[:, [j]], model.D[:, [j]]
             if source.kind == "broadband":
@@ -599,7 +603,7 @@ class RateAnalyzer:
                 if source.kind == "unbalance":
                     h = self.unbalance_response(model, axis, rate)
                 else:
-                    h = model.frequency_response(omega)[0][:, j]
+                    h = responses[id(source)][:, j]
                 response = (source.phasor * h[0], source.phasor * h[1])
                 var_pos = 0.5 * abs(response[0]) ** 2
                 var_rate = 0.5 * abs(response[1]) ** 2
