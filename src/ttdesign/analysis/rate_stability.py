@@ -576,7 +576,7 @@ def simulate_point(
     rates = [0.0, 0.0, 0.0]
     rates[axis] = rate
     commands = rate_commands(design, rates)
-    table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=())
+    table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=(), fast=True)
     simulator = Simulator(table.diagram)
     set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
     simulator.Initialize()

@@ -58,10 +58,13 @@ def prepare(
     commands: Sequence[CommandParams],
     seed: int | None = None,
     log_period: float | None = None,
+    fast: bool = True,
 ) -> tuple[TableDiagram, Simulator]:
     """Build the Diagram for ``commands``, put it on their steady operating point, seed the
-    noise sources (``seed``, default ``simulation.seed``) and return it with its Simulator."""
-    table = build_table_diagram(table_model(design), commands, "simulate", log_period, seed)
+    noise sources (``seed``, default ``simulation.seed``) and return it with its Simulator.
+    ``fast``: the components' fast forms (:mod:`ttdesign.models.fast_diagram`), the same
+    difference equation without a Python call per servo period; else the reference Diagram."""
+    table = build_table_diagram(table_model(design), commands, "simulate", log_period, seed, fast=fast)
     simulator = Simulator(table.diagram)
     context = simulator.get_mutable_context()
     angles = [c.start for c in commands]
@@ -76,6 +79,8 @@ def _drain(table: TableDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarr
     time = log.sample_times().copy()
     data = log.data().T.copy()
     log.Clear()
+    if table.log_matrix is not None:
+        data = data @ table.log_matrix.T
     signals, column = {}, 0
     for name, width in table.log_layout:
         signals[name] = data[:, column : column + width]
@@ -111,11 +116,13 @@ def simulate(
     seed: int | None = None,
     start: Sequence[float] | None = None,
     progress: Callable[[float], None] | None = None,
+    fast: bool = True,
 ) -> SimulationResult:
     """Simulate ``duration`` s with the axes commanded at ``rates`` (rad/s, 0 holds position)
-    from ``start`` (default the rate-test hold angles); all signals logged every period."""
+    from ``start`` (default the rate-test hold angles); all signals logged every period.
+    ``fast``: as :func:`prepare`."""
     commands = rate_commands(design, rates, start)
-    table, simulator = prepare(design, commands, seed)
+    table, simulator = prepare(design, commands, seed, fast=fast)
     times, parts = [], []
     for time, signals in run_chunks(table, simulator, duration, progress=progress):
         times.append(time)

@@ -118,8 +118,8 @@ class AxisHandles:
 
     name: str
     index: int
-    diagram: Diagram  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS``
-    sensor: System
+    diagram: Diagram | None  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS`` (None: fast)
+    sensor: System  #: each a reference system, or its fast form (:mod:`ttdesign.models.systems.fast`)
     estimator: AxisEstimator
     servo: AxisServo
     drive: System
@@ -198,6 +198,10 @@ class TableDiagram:
     loggers: dict[str, VectorLogSink]
     mode: str
     log_layout: tuple = ()  #: (signal, width) blocks of the one logger's vector, in order
+    #: Fast form: maps a raw logged sample to the ``log_layout`` vector (None: logged as laid out).
+    log_matrix: np.ndarray | None = None
+    noise: object = None  #: fast form: its :class:`~ttdesign.models.systems.fast.FastNoise`
+    fast: bool = False  #: built from the fast forms (:mod:`ttdesign.models.fast_diagram`)
 
 
 #: Axis signals logged by default: all held in state (no Python call to log them). The
@@ -205,9 +209,10 @@ class TableDiagram:
 LOGGED = ("estimated_angle", "estimated_rate", "axis_torque", "joint_friction_torque", "wobble")
 
 
-def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
+def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool, actuation_only: bool = False):
     """The discrete gimbals, the state split and the torque multiplexers; with ``analysis``
-    a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does)."""
+    a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does). With
+    ``actuation_only`` no multiplexers (the caller feeds the actuation input itself)."""
     t = model.design.simulation.servo_period
     # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
     # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
@@ -217,9 +222,11 @@ def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
         "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(model.plant.Clone(), t, config)
     )
     state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
+    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
+    if actuation_only:
+        return gimbals, state_split, None, None
     torque_mux = builder.AddNamedSystem("motor torques", Multiplexer(3))
     friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
-    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
     builder.Connect(torque_mux.get_output_port(), gimbals.GetInputPort("actuation"))
     if analysis:
         joint_torques = builder.AddNamedSystem("joint torques", Adder(2, 3))
@@ -306,6 +313,7 @@ def build_table_diagram(
     log_period: float | None = None,
     seed: int | None = None,
     logged: Sequence[str] = LOGGED,
+    fast: bool = False,
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
@@ -315,11 +323,20 @@ def build_table_diagram(
     unbalance feedforward and loggers (every ``log_period``, default the servo period) are
     added. ``mode="analysis"``: the per-axis inputs ``<axis>_<input>`` (commands, noises,
     feedforward, and the loop-break injection at the drive's torque command) are exported.
+
+    ``fast`` (simulate mode only): the same components in their fast forms, wired by
+    :func:`ttdesign.models.fast_diagram.build_fast_table` (no Python call per servo period).
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
     design = model.design
     seed = design.simulation.seed if seed is None else seed
+    if fast:
+        if mode != "simulate":
+            raise ValueError("the fast forms simulate only; linearize the reference (analysis) Diagram")
+        from ttdesign.models.fast_diagram import build_fast_table
+
+        return build_fast_table(model, commands, log_period, seed, logged)
     builder = DiagramBuilder()
     gimbals, state_split, torque_mux, friction_mux = _add_gimbals(builder, model, mode == "analysis")
     axes = []
@@ -374,6 +391,8 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
     systems are not freed by pydrake, so rebuilding per candidate would leak).
 
     The estimator kinds (state sizes) must not change."""
+    if table.fast:
+        raise ValueError("retune a reference Diagram (the fast forms are built per simulation)")
     for axis, old, handles in zip(model.axes, table.model.axes, table.axes, strict=True):
         if axis.estimator.kind != old.estimator.kind:
             raise ValueError("retune cannot change the estimator kind; build a new Diagram")
