@@ -237,12 +237,101 @@ def cmd_rate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``sweep`` options that only the simulated sweep takes, and their defaults.
+SIMULATE_ONLY = {"axis": None, "rates": None, "precision": None, "seed": None, "workers": None, "scheduler": None,
+                 "resume": False, "runs": None, "segment_s": None}  # fmt: skip
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ttdesign.report.writer import write_sweep
 
+    if args.method == "simulate":
+        return _sweep_simulate(args)
+    for name, default in SIMULATE_ONLY.items():
+        if getattr(args, name) != default:
+            raise UsageError(f"--{name.replace('_', '-')}: only with --method simulate")
     design = _design(args)
     out = write_sweep(design, args.out)
     print(f"wrote {out}/fig6_sweep.csv, fig6.png")
+    return 0
+
+
+def _sweep_rates(design: Design, text: str | None) -> tuple[float, ...]:
+    """``--rates`` (deg/s, comma-separated) in rad/s, each within the rate range; default the
+    Fig. 6 sweep's rates."""
+    from ttdesign.analysis.rate_stability import sweep_rates
+    from ttdesign.design import units
+
+    t = design.rate_test
+    allowed = f"allowed: numbers whose magnitude is {t.rate_min / units.DEG:g} to {t.rate_max / units.DEG:g} deg/s"
+    if text is None:
+        return tuple(float(r) for r in sweep_rates(design))
+    rates = []
+    for item in text.split(","):
+        try:
+            value = float(item)
+        except ValueError:
+            raise UsageError(f"--rates: got {item.strip()!r}; {allowed}, comma-separated") from None
+        if not (t.rate_min <= abs(value) * units.DEG <= t.rate_max):  # also refuses nan and inf
+            raise UsageError(f"--rates: got {value:g} deg/s; {allowed}")
+        rates.append(value * units.DEG)
+    return tuple(rates)
+
+
+def _sweep_spec(args: argparse.Namespace, design: Design):
+    from ttdesign.analysis.simulated_sweep import RUNS, SEGMENT_TICKS, SweepSpec
+
+    precision = 0.05 if args.precision is None else args.precision
+    if not 0.0 < precision <= 0.5:
+        raise UsageError(f"--precision: got {precision:g}; allowed: > 0 and <= 0.5 (relative standard error)")
+    seed = design.simulation.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise UsageError(f"--seed: got {seed}; allowed: an integer >= 0")
+    runs = RUNS if args.runs is None else args.runs
+    if not 2 <= runs <= 1000:
+        raise UsageError(f"--runs: got {runs}; allowed: 2 to 1000")
+    period = design.simulation.servo_period
+    ticks = SEGMENT_TICKS if args.segment_s is None else round(args.segment_s / period)
+    if not (args.segment_s is None or (args.segment_s > 0 and 1 <= ticks <= 2**24)):
+        raise UsageError(f"--segment-s: got {args.segment_s:g}; allowed: > 0 and <= {2**24 * period:g} s")
+    axes = tuple(AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES))
+    return SweepSpec(axes, _sweep_rates(design, args.rates), precision, seed, runs, ticks)
+
+
+def _sweep_simulate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ttdesign.analysis.parallel import SchedulerError
+    from ttdesign.analysis.simulated_sweep import check_scheduler
+    from ttdesign.report.simulated_sweep import SweepFolderError, write_simulated_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: got {args.workers}; allowed: an integer >= 1")
+    if args.scheduler is not None:  # before any work
+        try:
+            check_scheduler(args.scheduler)
+        except SchedulerError as exc:
+            raise UsageError(f"--scheduler: {exc}") from None
+    design = _design(args)
+    spec = _sweep_spec(args, design)
+    with tqdm(unit="segment", disable=args.quiet, file=sys.stderr) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        try:
+            out, results = write_simulated_sweep(
+                design, spec, args.out, args.resume, args.scheduler, args.workers, progress
+            )
+        except SweepFolderError as exc:
+            raise UsageError(str(exc)) from None
+    disagree = [r for r in results if not r.agrees]
+    print(
+        f"wrote {out}/simulated_sweep.csv, simulated_sweep.png: {len(results)} points,"
+        f" {len(disagree)} outside the 95% interval of the closed form"
+    )
     return 0
 
 
@@ -401,6 +490,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_sweep = sub.add_parser("sweep", parents=[common], help="the Fig. 6 sweep over the rate range, all axes")
     p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")
+    p_sweep.add_argument(
+        "--method",
+        choices=("analytic", "simulate"),
+        default="analytic",
+        help="closed form, or simulation (checkpointed)",
+    )
+    p_sweep.add_argument("--axis", nargs="+", choices=AXIS_CHOICES, help="simulate: the axes (default all)")
+    p_sweep.add_argument("--rates", metavar="LIST", help="simulate: rates in deg/s, comma-separated (default Fig. 6's)")
+    p_sweep.add_argument("--precision", type=float, help="simulate: relative standard error per point (default 0.05)")
+    p_sweep.add_argument("--seed", type=int, help="simulate: seed of every noise stream (default simulation.seed)")
+    p_sweep.add_argument("--workers", type=int, help="simulate: local worker processes (default: the CPUs)")
+    p_sweep.add_argument("--scheduler", metavar="ADDRESS", help="simulate: run the segments on this Dask scheduler")
+    p_sweep.add_argument("--resume", action="store_true", help="simulate: continue the sweep in --out")
+    p_sweep.add_argument("--runs", type=int, help="simulate: independent runs per point (default 17)")
+    p_sweep.add_argument("--segment-s", type=float, help="simulate: simulated seconds per segment (default 1024)")
+    p_sweep.add_argument("--quiet", action="store_true", help="simulate: no progress bar")
     p_sweep.set_defaults(func=cmd_sweep)
 
     p_budget = sub.add_parser("budget", help="error-budget allocation (MathematicalProgram)")

@@ -238,7 +238,7 @@ def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool, act
     return gimbals, state_split, torque_mux, friction_mux
 
 
-def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, seed: int):
+def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, seed: int, stream: int = 0):
     """Simulate mode: command generators, one seeded noise source for the broadband terms of
     Eq. 7-9 of every axis, and the gravity-unbalance feedforward."""
     if commands is None or len(commands) != 3:
@@ -255,9 +255,8 @@ def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, see
         channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
         rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
     t = model.design.simulation.servo_period
-    noise = builder.AddNamedSystem(
-        "noise sources dc, N2, N3 (phi1, phi2, phi3)", BroadbandNoise(NoiseParams(t, seed, tuple(channels), tuple(rms)))
-    )
+    params = NoiseParams(t, seed, tuple(channels), tuple(rms), stream)
+    noise = builder.AddNamedSystem("noise sources dc, N2, N3 (phi1, phi2, phi3)", BroadbandNoise(params))
     for axis, handles, generator in zip(model.axes, axes, generators, strict=True):
         n, servo = axis.name, handles.diagram
         builder.Connect(noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise"))
@@ -314,6 +313,7 @@ def build_table_diagram(
     seed: int | None = None,
     logged: Sequence[str] = LOGGED,
     fast: bool = False,
+    stream: int = 0,
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
@@ -326,6 +326,7 @@ def build_table_diagram(
 
     ``fast`` (simulate mode only): the same components in their fast forms, wired by
     :func:`ttdesign.models.fast_diagram.build_fast_table` (no Python call per servo period).
+    ``stream`` tells apart noise sources that share a seed (independent runs of one study).
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
@@ -336,7 +337,7 @@ def build_table_diagram(
             raise ValueError("the fast forms simulate only; linearize the reference (analysis) Diagram")
         from ttdesign.models.fast_diagram import build_fast_table
 
-        return build_fast_table(model, commands, log_period, seed, logged)
+        return build_fast_table(model, commands, log_period, seed, logged, stream)
     builder = DiagramBuilder()
     gimbals, state_split, torque_mux, friction_mux = _add_gimbals(builder, model, mode == "analysis")
     axes = []
@@ -350,7 +351,7 @@ def build_table_diagram(
         builder.Connect(servo.GetOutputPort("joint_friction_torque"), friction_mux.get_input_port(i))
     generators, compensation, loggers, layout = None, None, {}, ()
     if mode == "simulate":
-        generators, compensation = _add_sources(builder, model, axes, commands, seed)
+        generators, compensation = _add_sources(builder, model, axes, commands, seed, stream)
         period = log_period or design.simulation.servo_period
         loggers["signals"], layout = _add_logger(builder, gimbals, axes, generators, period, logged)
     else:

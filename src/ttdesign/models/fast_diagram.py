@@ -71,13 +71,13 @@ def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> O
     return mux.get_output_port()
 
 
-def _noise(builder: DiagramBuilder, model: TableModel, seed: int) -> tuple[FastNoise, list[OutputPort]]:
+def _noise(builder: DiagramBuilder, model: TableModel, seed: int, stream: int) -> tuple[FastNoise, list[OutputPort]]:
     channels, rms = [], []
     for axis in model.axes:
         channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
         rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
     period = model.design.simulation.servo_period
-    noise = FastNoise(NoiseParams(period, seed, tuple(channels), tuple(rms)))
+    noise = FastNoise(NoiseParams(period, seed, tuple(channels), tuple(rms), stream))
     builder.AddNamedSystem("noise sources dc, N2, N3 (phi1, phi2, phi3)", noise.source)
     builder.AddNamedSystem("noise window loader (seeded samples)", noise.loader)
     split = builder.AddNamedSystem("noise channels", Demultiplexer(len(channels), 1))
@@ -130,6 +130,9 @@ _SOURCES = {
     "estimated_disturbance": (("estimator", 2),),
     "torque_command": (("servo", 0),),
     "wobble": (("bearing", 1),),
+    # fast form only: the two parts of the joint friction apart
+    "bearing_torque": (("bearing", 0),),
+    "ring_torque": (("rings", 0),),
 }
 
 
@@ -191,6 +194,7 @@ def build_fast_table(
     log_period: float | None,
     seed: int,
     logged: Sequence[str],
+    stream: int = 0,
 ) -> TableDiagram:
     """The simulate-mode table Diagram from the fast forms (see the module docstring); the
     arguments as :func:`ttdesign.models.diagram.build_table_diagram`'s."""
@@ -201,7 +205,7 @@ def build_fast_table(
         raise ValueError(f"cannot log {unknown}; loggable: {', '.join(_SOURCES)}")
     builder = DiagramBuilder()
     gimbals, state_split, _, _ = _add_gimbals(builder, model, analysis=False, actuation_only=True)
-    noise, channels = _noise(builder, model, seed)
+    noise, channels = _noise(builder, model, seed, stream)
     axes, generators = [], []
     for axis, command in zip(model.axes, commands, strict=True):
         angle, rate = state_split.get_output_port(axis.index), state_split.get_output_port(3 + axis.index)

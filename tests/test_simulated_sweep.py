@@ -1,0 +1,183 @@
+"""The simulated Fig. 6 sweep: agreement with the closed form where the model is linear, the
+same table whatever the scheduling (interrupted and resumed, a Dask cluster losing a worker),
+the confidence interval's coverage, and the command line's refusals.
+
+The sweep points are the inner axis at 64 and 128 deg/s: roll rings sliding far above their
+Stribeck velocity, the magnetic bearing's play element saturated (steady drag), and no sensor
+quantizer in the budget view, so the Diagram is linear in its disturbances there and the
+closed form is its exact statistic. Small runs keep the tests short: precision 0.15, 5 runs,
+4-s segments (one warm-up segment and three of statistics per run)."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from ttdesign.analysis.simulated_sweep import interval_sums, rms_estimate
+from ttdesign.cli import main
+from ttdesign.report import simulated_sweep as writer
+from ttdesign.report.simulated_sweep import MARKER
+
+OPTIONS = ["--axis", "inner", "--rates", "64,128", "--precision", "0.15", "--runs", "5", "--segment-s", "4", "--quiet"]
+
+
+def _sweep(out, *extra) -> int:
+    return main(["sweep", "--method", "simulate", *OPTIONS, "--out", str(out), *extra])
+
+
+@pytest.fixture(scope="module")
+def reference_table(tmp_path_factory):
+    """The uninterrupted sweep on the local pool of two workers."""
+    out = tmp_path_factory.mktemp("sweep") / "uninterrupted"
+    assert _sweep(out, "--workers", "2") == 0
+    return out
+
+
+def test_linear_points_agree_with_the_closed_form(reference_table):
+    rows = (reference_table / "simulated_sweep.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    assert len(rows) == 3
+    for line in rows[1:]:
+        row = dict(zip(header, line.split(","), strict=True))
+        simulated, ci, closed = (float(row[k]) for k in ("simulated_ppm", "ci95_ppm", "closed_form_ppm"))
+        assert abs(simulated - closed) <= ci, row
+        assert row["agrees"] == "yes" and row["nonlinear_cause"] == ""
+        assert 0 < ci < 0.5 * closed  # an interval that says something
+    assert (reference_table / "simulated_sweep.png").is_file()
+    assert (reference_table / MARKER).is_file()
+
+
+def test_interrupted_and_resumed_gives_the_same_table(reference_table, tmp_path, monkeypatch):
+    """Ctrl-C after 7 checkpoints (of 40), then --resume, in this process (one worker)."""
+    out = tmp_path / "interrupted"
+    saved = []
+    original = writer.SweepFolder.save
+
+    def interrupting(self, *args):
+        original(self, *args)
+        saved.append(args)
+        if len(saved) == 7:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(writer.SweepFolder, "save", interrupting)
+    with pytest.raises(KeyboardInterrupt):
+        _sweep(out, "--workers", "1")
+    assert not (out / "simulated_sweep.csv").exists()
+    assert len(list((out / "checkpoints").iterdir())) <= 7  # the last checkpoint of each run only
+    monkeypatch.setattr(writer.SweepFolder, "save", original)
+    assert _sweep(out, "--workers", "1", "--resume") == 0
+    assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
+    assert (out / "simulated_sweep.md").read_bytes() == (reference_table / "simulated_sweep.md").read_bytes()
+
+
+def test_dask_cluster_losing_a_worker_gives_the_same_table(reference_table, tmp_path, monkeypatch):
+    """A two-worker LocalCluster on 127.0.0.1; after the third checkpoint one worker process is
+    killed (SIGKILL) while it runs a segment; Dask runs that segment again elsewhere."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        with distributed.Client(cluster, set_as_default=False) as client:
+            pids = list(client.run(os.getpid).values())
+        saved = []
+        original = writer.SweepFolder.save
+
+        def killing(self, *args):
+            original(self, *args)
+            saved.append(args)
+            if len(saved) == 3:
+                os.kill(pids[0], signal.SIGKILL)
+
+        monkeypatch.setattr(writer.SweepFolder, "save", killing)
+        out = tmp_path / "dask"
+        assert _sweep(out, "--scheduler", cluster.scheduler_address) == 0
+    assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
+
+
+def test_interval_covers_the_truth_at_its_nominal_rate():
+    """The sweep's statistic and interval on a process with a known answer: a stationary
+    Gaussian AR(1) sequence, ``x+ = a x + w``, whose interval rms over a lag of L samples is
+    ``sqrt(2 sigma^2 (1 - a^L) / (1 - a^2))``. 17 runs of 20000 samples per case, fed in
+    chunks as the segments are, over 400 seeded cases: the 95% interval must cover the truth
+    in a fraction inside the binomial 99.9% range around 0.95 (0.915 to 0.979 for 400)."""
+    a, sigma, lag, runs, samples, cases = 0.999, 1.0, 200, 17, 20000, 400
+    truth = math.sqrt(2.0 * sigma**2 * (1.0 - a**lag) / (1.0 - a**2))
+    rng = np.random.default_rng(2024)
+    covered = 0
+    for _ in range(cases):
+        w = rng.normal(0.0, sigma, (runs, samples))
+        before = rng.normal(0.0, sigma / math.sqrt(1.0 - a**2), (runs, 1))  # started stationary
+        x, _ = lfilter([1.0], [1.0, -a], w, axis=1, zi=a * before)
+        ms = []
+        for run in range(runs):
+            sums, tail = np.zeros(2), np.zeros(0)
+            for chunk in np.array_split(x[run], 5):  # the segments of a run
+                tail = interval_sums(lag, tail, chunk, sums)
+            ms.append(sums[0] / sums[1])
+        value, half = rms_estimate(np.array(ms))
+        covered += abs(value - truth) <= half
+    assert 0.915 <= covered / cases <= 0.979, covered / cases
+
+
+def test_interval_sums_do_not_depend_on_where_the_stream_is_cut():
+    x = np.random.default_rng(3).normal(size=1000)
+    whole = np.zeros(2)
+    interval_sums(37, np.zeros(0), x, whole)
+    for cuts in ([10], [36, 37, 38], [500, 501, 999]):
+        sums, tail = np.zeros(2), np.zeros(0)
+        for chunk in np.split(x, cuts):
+            tail = interval_sums(37, tail, chunk, sums)
+        assert sums[1] == whole[1] == 1000 - 37
+        assert sums[0] == pytest.approx(whole[0], rel=1e-12)
+
+
+def test_unreachable_scheduler_is_one_line_before_any_work(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert _sweep(out, "--scheduler", "tcp://127.0.0.1:9") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ttdesign: error: --scheduler:"), err
+    assert not out.exists()
+
+
+def test_folder_refusals(tmp_path, capsys):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    assert _sweep(foreign) == 2
+    assert "not a folder of `ttdesign sweep --method simulate`" in capsys.readouterr().err
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # nothing touched
+    ours = tmp_path / "ours"
+    ours.mkdir()
+    (ours / MARKER).write_text('{"key": "another sweep", "options": {}}\n')
+    (ours / "checkpoints").mkdir()
+    assert _sweep(ours) == 2
+    assert "add --resume" in capsys.readouterr().err
+    assert _sweep(ours, "--resume") == 2
+    assert "another design or other options" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--rates", "0.0001"], "--rates: got 0.0001 deg/s; allowed:"),
+        (["--rates", "1,x"], "--rates: got 'x'"),
+        (["--precision", "0"], "--precision: got 0; allowed: > 0 and <= 0.5"),
+        (["--workers", "0"], "--workers: got 0; allowed: an integer >= 1"),
+        (["--runs", "1"], "--runs: got 1; allowed: 2 to 1000"),
+    ],
+)
+def test_bad_options_are_one_line(tmp_path, capsys, args, message):
+    code = main(["sweep", "--method", "simulate", *args, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "x").exists()
+
+
+def test_simulate_options_need_the_simulate_method(tmp_path, capsys):
+    assert main(["sweep", "--precision", "0.1", "--out", str(tmp_path / "x")]) == 2
+    assert "--precision: only with --method simulate" in capsys.readouterr().err
