@@ -96,6 +96,8 @@ def test_dask_cluster_losing_a_worker_gives_the_same_table(reference_table, tmp_
         monkeypatch.setattr(writer.SweepFolder, "save", killing)
         out = tmp_path / "dask"
         assert _sweep(out, "--scheduler", cluster.scheduler_address) == 0
+        with distributed.Client(cluster, set_as_default=False) as client:
+            assert pids[0] not in client.run(os.getpid).values()  # the worker did die (its nanny restarted it)
     assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
 
 

@@ -9,7 +9,7 @@ error against the exact ramp.
 How long (:func:`plan_sweep`). A relative precision P (standard error of that rms) needs
 ``n = ceil(1 / (2 P^2))`` independent intervals (the standard error of an rms of n independent
 samples is ``1 / sqrt(2 n)``), each at least ``T`` and at least the loop's correlation time
-(twice its slowest closed-loop time constant). The point is simulated as ``runs`` (17)
+(twice the slowest time constant of its closed position loop). The point is simulated as ``runs`` (17)
 independent runs, each with its own noise stream, that start at angles evenly spread over one
 revolution of the moving axis: the mean over the runs averages every harmonic whose order is
 not a multiple of 17/2 (none of the model's) over its phase, as a whole revolution would,
@@ -42,6 +42,7 @@ import hashlib
 import math
 import multiprocessing
 import queue
+import socket
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -56,6 +57,7 @@ from ttdesign.design import Design
 from ttdesign.models.diagram import build_table_diagram, set_operating_point, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import rate_command, table_model
+from ttdesign.models.systems.servo import ServoParams, closed_loop_polynomial
 from ttdesign.models.systems.transmission import steady_friction
 
 __all__ = [
@@ -116,12 +118,14 @@ class SweepSpec:
 class PointPlan:
     """One operating point's simulation plan and the closed-form numbers it is judged by (SI).
 
-    ``rate`` is the commanded rate (quantized as the command system does); ``lag`` the
+    ``rate`` is the commanded rate (``requested`` quantized as the command system does, a few
+    parts in 10^5 at the lowest rate); ``lag`` the
     interval in servo periods; each run is ``warmup`` periods of settling and then ``ticks``
     periods of statistics (the first ``lag`` of them fill the delay line)."""
 
     index: int
     axis: int
+    requested: float  #: the rate asked for (rad/s): the closed form's operating point
     rate: float
     period: float
     interval: float  #: theta0 (rad)
@@ -201,10 +205,11 @@ class Store(Protocol):
 # -- planning ------------------------------------------------------------------------------------
 
 
-def _slowest_time_constant(analyzer: RateAnalyzer, axis: int, rate: float) -> float:
-    model = analyzer.linear_model(axis, rate)
-    radius = min(model.spectral_radius(), 1.0 - 1e-12)
-    return -model.period / math.log(radius)
+def _slowest_time_constant(servo: ServoParams) -> float:
+    """The slowest time constant (s) of the axis's closed position loop (its characteristic
+    polynomial with the estimator exact): how long the angle error stays correlated."""
+    roots = np.roots(closed_loop_polynomial(servo))
+    return 1.0 / float(np.min(np.abs(roots.real)))
 
 
 def _sensitivities(analyzer: RateAnalyzer, axis: int, rate: float) -> tuple[float, float, float]:
@@ -234,18 +239,19 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
         for requested in spec.rates:
             check_rate(design, requested)
             rate = rate_command(design, requested).rate
-            tau = _slowest_time_constant(analyzer, axis, rate)
+            tau = _slowest_time_constant(model.axes[axis].servo)
             lag = max(round(theta0 / abs(rate) / period), 1)
             spacing = max(lag, math.ceil(2.0 * tau / period))
             ticks = lag + math.ceil(intervals / spec.runs) * spacing
             warmup = max(math.ceil(5.0 * tau / period), math.ceil(2.0 / period))
-            cf, torque, sensor = _sensitivities(analyzer, axis, rate)
+            cf, torque, sensor = _sensitivities(analyzer, axis, requested)
             ax = model.axes[axis]
             rings = float(steady_friction(rate, ax.rings))
             plans.append(
                 PointPlan(
                     len(plans),
                     axis,
+                    float(requested),
                     rate,
                     period,
                     theta0,
@@ -432,7 +438,12 @@ def check_scheduler(address: str, timeout: float = DEFAULT_TIMEOUT) -> None:
         raise SchedulerError(
             f"scheduler {address!r} needs Dask distributed, which is not installed: pip install ttdesign[dask]"
         ) from None
+    from distributed.comm.addressing import parse_address, parse_host_port
+
     try:
+        scheme, location = parse_address(address)
+        if scheme == "tcp":  # a closed port is refused at once, without the client's retries
+            socket.create_connection(parse_host_port(location), timeout=timeout).close()
         client = distributed.Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise SchedulerError(f"Dask scheduler {address} did not answer within {timeout:g} s ({exc})") from None

@@ -123,7 +123,7 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
         rows.append(
             [
                 r.plan.axis_name,
-                r.plan.rate / units.DEG,
+                r.plan.requested / units.DEG,
                 r.plan.closed_form_ppm,
                 r.simulated_ppm,
                 r.ci95_ppm,
@@ -140,7 +140,9 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
         "axis", "rate_dps", "closed_form_ppm", "simulated_ppm", "ci95_ppm", "agrees", "nonlinear_cause",
         "hysteresis_ppm", "stick_slip_ppm", "quantization_ppm", "runs", "simulated_s",
     ]  # fmt: skip
-    disagree = [f"{r.plan.axis_name} {r.plan.rate / units.DEG:.4g} deg/s ({r.cause})" for r in results if not r.agrees]
+    disagree = [
+        f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s ({r.cause})" for r in results if not r.agrees
+    ]
     notes = [
         f"rate stability over the 1-deg interval; simulated: mean over {spec.runs} independent runs per point"
         f" (seed {spec.seed}) with its 95% interval (Student t); relative precision asked {spec.precision:g}",
@@ -157,13 +159,13 @@ def sweep_figure(results: Sequence[PointResult], goal_ppm: float = 1.0) -> Figur
     axes = sorted({r.plan.axis for r in results})
     fig, panels = plt.subplots(1, len(axes), figsize=(4.2 * len(axes), 3.8), dpi=100, squeeze=False)
     for panel, axis in zip(panels[0], axes, strict=True):
-        data = sorted((r for r in results if r.plan.axis == axis), key=lambda r: abs(r.plan.rate))
-        rate = np.array([abs(r.plan.rate) / units.DEG for r in data])
+        data = sorted((r for r in results if r.plan.axis == axis), key=lambda r: abs(r.plan.requested))
+        rate = np.array([abs(r.plan.requested) / units.DEG for r in data])
         panel.loglog(rate, [r.plan.closed_form_ppm for r in data], "-", color="0.3", label="closed form")
         for agrees, color in ((True, "C0"), (False, "C3")):
             sel = [r for r in data if r.agrees == agrees]
             if sel:
-                x = [abs(r.plan.rate) / units.DEG for r in sel]
+                x = [abs(r.plan.requested) / units.DEG for r in sel]
                 y = np.array([r.simulated_ppm for r in sel])
                 err = np.minimum([r.ci95_ppm for r in sel], 0.999 * y)  # a log axis cannot go below zero
                 label = "simulated, 95%" if agrees else "simulated, disagrees"
