@@ -8,8 +8,8 @@
    ``ttdesign sweep --method simulate``: build, checkpoint restore, statistics), timed: servo
    steps per second of computing.
 3. The simulated sweep's plan at ``--precision`` (:func:`ttdesign.analysis.simulated_sweep.plan_sweep`:
-   17 independent runs per point, each long enough for its share of the ``1 / (2 P^2)``
-   intervals, plus a warm-up): the simulated time of the whole sweep and of its longest run
+   17 independent runs per point, each a warm-up, one interval to fill the delay line and its
+   share of the ``1 / (2 P^2)`` independent samples): the simulated time of the whole sweep and of its longest run
    (the critical path, since a run's segments follow one another). At the measured speed this
    gives the computing time, and the wall time on N workers, ``max(total / N, longest run)``.
 """

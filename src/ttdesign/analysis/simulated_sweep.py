@@ -7,9 +7,13 @@ statistic is the closed form's: the rate stability over the interval theta0 (1 d
 error against the exact ramp.
 
 How long (:func:`plan_sweep`). A relative precision P (standard error of that rms) needs
-``n = ceil(1 / (2 P^2))`` independent intervals (the standard error of an rms of n independent
-samples is ``1 / sqrt(2 n)``), each at least ``T`` and at least the loop's correlation time
-(twice the slowest time constant of its closed position loop). The point is simulated as ``runs`` (17)
+``n = ceil(1 / (2 P^2))`` independent samples of ``e(t + T) - e(t)`` (the standard error of an
+rms of n independent Gaussian samples is ``1 / sqrt(2 n)``). The angle error decorrelates over
+the slowest time constant tau of the closed position loop, so those samples are independent
+every ``3 tau`` whatever ``T`` (``2 tau`` for the correlation of the difference, and half as
+much again for the correlation of ``e(t + T) - e(t)`` with ``e(t + 2T) - e(t + T)``); a run's
+statistic takes ``T`` (to fill the delay line) plus its share of ``n`` such spacings. The point
+is simulated as ``runs`` (17)
 independent runs, each with its own noise stream, that start at angles evenly spread over one
 revolution of the moving axis: the mean over the runs averages every harmonic whose order is
 not a multiple of 17/2 (none of the model's) over its phase, as a whole revolution would,
@@ -241,7 +245,7 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
             rate = rate_command(design, requested).rate
             tau = _slowest_time_constant(model.axes[axis].servo)
             lag = max(round(theta0 / abs(rate) / period), 1)
-            spacing = max(lag, math.ceil(2.0 * tau / period))
+            spacing = math.ceil(3.0 * tau / period)
             ticks = lag + math.ceil(intervals / spec.runs) * spacing
             warmup = max(math.ceil(5.0 * tau / period), math.ceil(2.0 / period))
             cf, torque, sensor = _sensitivities(analyzer, axis, requested)
