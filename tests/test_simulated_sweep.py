@@ -183,3 +183,20 @@ def test_bad_options_are_one_line(tmp_path, capsys, args, message):
 def test_simulate_options_need_the_simulate_method(tmp_path, capsys):
     assert main(["sweep", "--precision", "0.1", "--out", str(tmp_path / "x")]) == 2
     assert "--precision: only with --method simulate" in capsys.readouterr().err
+
+
+def test_no_closed_form_where_the_linear_loop_is_unstable():
+    """Slip rings at 0.001 deg/s: below the Stribeck velocity the linearized friction has a
+    negative slope and the linear loop is unstable (|lambda| > 1), so there is no closed-form
+    value; such a point never agrees, and the larger torque deviation names its cause."""
+    from ttdesign.analysis.simulated_sweep import SUMS, Checkpoint, SweepSpec, plan_sweep, point_result
+    from ttdesign.design import load_design, units
+
+    design = load_design(overrides=["signal_transmission.type=slip_rings"])
+    (plan,) = plan_sweep(design, SweepSpec((2,), (0.001 * units.DEG,), 0.2, 1, runs=3))
+    assert math.isnan(plan.closed_form_ppm) and math.isnan(plan.torque_sensitivity)
+    sums = np.zeros(len(SUMS))
+    sums[[0, 1, 4, 5, 6]] = [1e-16, 1e3, 1e3, 1e-8, 4e-6]  # ring deviations 20 times the bearing's
+    finals = [Checkpoint(0, np.zeros(1), np.zeros(0), sums * (1 + 0.1 * k)) for k in range(3)]
+    result = point_result(plan, finals)
+    assert not result.agrees and result.cause == "stick-slip"

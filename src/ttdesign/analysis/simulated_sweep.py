@@ -54,6 +54,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from scipy import stats
 
+from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, SchedulerError, available_cpus
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
 from ttdesign.analysis.simulate import rate_commands, run_chunks
@@ -137,7 +138,7 @@ class PointPlan:
     warmup: int
     ticks: int
     segment_ticks: int
-    closed_form_ppm: float
+    closed_form_ppm: float  #: nan where the linear loop is unstable
     torque_sensitivity: float  #: interval variance per unit variance of white torque noise (rad^2 / (N m)^2)
     sensor_sensitivity: float  #: the same for white sensor noise (rad^2 / rad^2)
     quantization_step: float  #: the moving axis's sensor count (rad; 0: none)
@@ -219,7 +220,10 @@ def _slowest_time_constant(servo: ServoParams) -> float:
 def _sensitivities(analyzer: RateAnalyzer, axis: int, rate: float) -> tuple[float, float, float]:
     """The closed form's interval ppm, and its interval variance per unit variance of white
     torque (phi2) and sensor (phi3) noise at the point."""
-    result = analyzer.analyze(axis, rate)
+    try:
+        result = analyzer.analyze(axis, rate)
+    except MarginalModeError:  # the linear loop is unstable here (slip rings below their Stribeck velocity)
+        return math.nan, math.nan, math.nan
     sens = {"phi2": math.nan, "phi3": math.nan}
     for c in result.contributions:
         if c.source.name in sens and c.source.rms > 0:
@@ -387,18 +391,27 @@ class PointResult:
     runs: int
     simulated_seconds: float
     causes_ppm: dict[str, float]
+    #: rms deviations from the linear model: bearing and ring torques (N m), quantization (rad)
+    deviations: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @property
     def agrees(self) -> bool:
+        """The closed form inside the simulated 95% interval (never where the closed form's
+        loop is unstable: it has no value there)."""
         return abs(self.simulated_ppm - self.plan.closed_form_ppm) <= self.ci95_ppm
 
     @property
     def cause(self) -> str:
-        """The dominant nonlinear cause of a disagreement ('' when the two agree)."""
+        """The dominant nonlinear cause of a disagreement ('' when the two agree). Where the
+        linear loop is unstable (no sensitivities) the larger torque deviation names it."""
         if self.agrees:
             return ""
         finite = {k: v for k, v in self.causes_ppm.items() if math.isfinite(v)}
-        return max(finite, key=finite.get) if finite else "unknown"
+        if finite:
+            return max(finite, key=finite.get)
+        torques = {k: self.deviations.get(k, math.nan) for k in ("hysteresis", "stick-slip")}
+        torques = {k: v for k, v in torques.items() if math.isfinite(v)}
+        return max(torques, key=torques.get) if torques else "unknown"
 
 
 def rms_estimate(mean_squares: np.ndarray) -> tuple[float, float]:
@@ -422,13 +435,18 @@ def point_result(plan: PointPlan, finals: Sequence[Checkpoint]) -> PointResult:
     def ppm(variance: float, sensitivity: float) -> float:
         return math.sqrt(variance * sensitivity) / theta0 * 1e6 if math.isfinite(sensitivity) else math.nan
 
+    variances = {
+        "hysteresis": sums[:, 5].sum() / samples,
+        "stick-slip": sums[:, 6].sum() / samples,
+        "quantization": plan.quantization_step**2 / 12.0,
+    }
     causes = {
-        "hysteresis": ppm(sums[:, 5].sum() / samples, plan.torque_sensitivity),
-        "stick-slip": ppm(sums[:, 6].sum() / samples, plan.torque_sensitivity),
-        "quantization": ppm(plan.quantization_step**2 / 12.0, plan.sensor_sensitivity),
+        k: ppm(v, plan.sensor_sensitivity if k == "quantization" else plan.torque_sensitivity)
+        for k, v in variances.items()
     }
     seconds = float((plan.warmup + plan.ticks) * plan.period * r)
-    return PointResult(plan, value, ci, r, seconds, causes)
+    deviations = {k: math.sqrt(v) for k, v in variances.items()}
+    return PointResult(plan, value, ci, r, seconds, causes, deviations)
 
 
 # -- scheduling ----------------------------------------------------------------------------------

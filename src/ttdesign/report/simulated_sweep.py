@@ -143,11 +143,15 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
     disagree = [
         f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s ({r.cause})" for r in results if not r.agrees
     ]
+    unstable = [f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s" for r in results]
+    unstable = [u for u, r in zip(unstable, results, strict=True) if np.isnan(r.plan.closed_form_ppm)]
     notes = [
         f"rate stability over the 1-deg interval; simulated: mean over {spec.runs} independent runs per point"
         f" (seed {spec.seed}) with its 95% interval (Student t); relative precision asked {spec.precision:g}",
         "disagreeing beyond the interval: " + (", ".join(disagree) if disagree else "none"),
     ]
+    if unstable:
+        notes.append("no closed form (the linearized loop is unstable there): " + ", ".join(unstable))
     return Table("simulated_sweep", "Fig. 6 by simulation against the closed form", columns, rows, notes)
 
 
