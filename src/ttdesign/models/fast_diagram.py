@@ -227,10 +227,8 @@ def build_fast_table(
     logger, layout, matrix = _add_logger(builder, gimbals, axes, generators, period, logged)
     diagram = builder.Build()
     diagram.set_name("three-axis test table (fast forms)")
-    table = TableDiagram(
-        diagram, model, gimbals, tuple(axes), tuple(generators), compensation, {"signals": logger}, "simulate", layout
-    )
-    table.log_matrix = matrix
-    table.noise = noise
-    table.fast = True
-    return table
+    loggers = {"signals": logger}
+    return TableDiagram(
+        diagram, model, gimbals, tuple(axes), tuple(generators), compensation, loggers, "simulate", layout,
+        log_matrix=matrix, noise=noise, fast=True,
+    )  # fmt: skip

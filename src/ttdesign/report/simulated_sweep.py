@@ -159,6 +159,7 @@ def sweep_figure(results: Sequence[PointResult], goal_ppm: float = 1.0) -> Figur
     """Simulated values with their 95% intervals beside the closed form, one panel per axis;
     points that disagree are drawn in red."""
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
 
     axes = sorted({r.plan.axis for r in results})
     fig, panels = plt.subplots(1, len(axes), figsize=(4.2 * len(axes), 3.8), dpi=100, squeeze=False)
@@ -175,6 +176,8 @@ def sweep_figure(results: Sequence[PointResult], goal_ppm: float = 1.0) -> Figur
                 label = "simulated, 95%" if agrees else "simulated, disagrees"
                 panel.errorbar(x, y, yerr=[err, [r.ci95_ppm for r in sel]], fmt="o", ms=4, color=color, label=label)
         panel.axhline(goal_ppm, color="r", lw=0.8, ls=":")
+        panel.yaxis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+        panel.yaxis.set_minor_formatter(ticker.FormatStrFormatter("%g"))
         panel.set_title(f"{data[0].plan.axis_name} axis")
         panel.set_xlabel("rate, deg/s")
         panel.grid(True, which="both", alpha=0.3)
