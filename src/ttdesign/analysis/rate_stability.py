@@ -54,7 +54,8 @@ from ttdesign.analysis.interval import (
 from ttdesign.analysis.linearize import LinearModel, MarginalModeError, discrete_lyapunov
 from ttdesign.analysis.simulate import rate_commands, run_chunks
 from ttdesign.design import Design, units
-from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
+from ttdesign.models.diagram import analysis_input, set_operating_point, steady_joint_friction
+from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
@@ -586,7 +587,8 @@ class RateAnalyzer:
         sources = self.sources(axis, rate)
         harmonic = [s for s in sources if s.kind == "harmonic"]
         # One batched solve for every harmonic's frequency (each is solved on its own as before).
-        responses = dict(zip(map(id, harmonic), model.frequency_response([abs(s.order * rate) for s in harmonic])))
+        h_all = model.frequency_response([abs(s.order * rate) for s in harmonic])
+        responses = dict(zip(map(id, harmonic), h_all, strict=True))
         for source in sources:
             j = model.input_index(source.input)
             b, d = model.B[:, [j]], model.D[:, [j]]
@@ -755,7 +757,7 @@ def simulate_point(
     rates = [0.0, 0.0, 0.0]
     rates[axis] = rate
     commands = rate_commands(design, rates)
-    table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=())
+    table = simulation_table(model or table_model(design), commands, seed=seed, logged=())
     simulator = Simulator(table.diagram)
     set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
     simulator.Initialize()
