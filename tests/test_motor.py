@@ -8,7 +8,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator
 
-from ttdesign.design import units
+from ttdesign.design import DesignError, load_design, units
 from ttdesign.models.params import MOTOR_TYPE_NAMES, drive_budget_params, drive_params
 from ttdesign.models.systems.motor import (
     InductionMotorDrive,
@@ -288,6 +288,59 @@ def test_from_budget_ripple_is_B_at_m_cycles(design, paper):
         assert phase[0] == pytest.approx(psi1, abs=1e-8)
         assert amp[1] < 1e-15
         assert np.abs(residual).max() < 1e-15 + 1e-14 * abs(u)
+
+
+# --- ripple compensation ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("residual", [0.0, 0.3])
+def test_compensation_table_leaves_the_residual_in_phase(design, residual):
+    """The angle-indexed table takes ``1 - residual`` of each harmonic off: over a revolution the
+    64- and 128-cycle amplitudes are ``residual`` times Table 8's (0.05 % and 0.005 % of the
+    command), at the same phases; with residual 0 the axis torque is the drive's lagged torque
+    exactly (the ripple term is an exact zero, at every angle)."""
+    params = _params(design, ripple_residual=residual)
+    system = InductionMotorDrive(params)
+    context = system.CreateDefaultContext()
+    for u in (2.0 * FT_LB, -4.0 * FT_LB):
+        theta, axis = _revolution_of_updates(system, u, u)
+        if residual == 0.0:
+            lagged = [_step(system, context, [u, 0.0], u, t)[0] for t in theta]
+            assert (axis == np.array(lagged)).all()
+            continue
+        mean, amp, phase, res = _harmonic_fit(theta, axis, [64, 128])
+        assert mean == pytest.approx(u, rel=1e-12)
+        assert amp[0] == pytest.approx(residual * 0.0005 * abs(u), rel=1e-9)
+        assert amp[1] == pytest.approx(residual * 5e-5 * abs(u), rel=1e-9)
+        assert phase[0] == pytest.approx(params.ripple_phase, abs=1e-8)
+        assert phase[1] == pytest.approx(params.cogging_phase, abs=1e-8)
+        assert np.abs(res).max() < 1e-12 * abs(u)
+
+
+@pytest.mark.parametrize("residual", [0.0, 0.25, 1.0])
+def test_compensation_residual_scales_the_disturbance_records(design, residual):
+    """What the closed form reads: each ripple record's phasor is ``residual`` times the
+    uncompensated one (variance ``residual^2``); none at 0. The noise N2 is not touched."""
+    full = {d.name: d for d in _params(design).disturbances(3.0 * FT_LB)}
+    left = {d.name: d for d in _params(design, ripple_residual=residual).disturbances(3.0 * FT_LB)}
+    assert left["phi2"] == full["phi2"]
+    assert set(left) == ({"phi2"} if residual == 0.0 else {"phi2", "B", "cogging"})
+    for name in set(left) - {"phi2"}:
+        assert left[name].phasor == pytest.approx(residual * full[name].phasor, rel=1e-15)
+        assert left[name].order == full[name].order
+
+
+def test_compensation_residual_from_the_design():
+    """``motor.ripple_compensation_residual`` reaches the components view; the budget view's B
+    is already the residual Table 4 allows and stays whole; out of range is one error line."""
+    design = load_design(overrides=["motor.ripple_compensation_residual=0.1"])
+    assert drive_params(design, np.random.default_rng(0)).ripple_residual == pytest.approx(0.1)
+    assert drive_budget_params(design, 0.0).ripple_residual == 1.0
+    assert drive_params(load_design(), np.random.default_rng(0)).ripple_residual == 1.0
+    with pytest.raises(DesignError, match=r"motor.ripple_compensation_residual: got 1.5; allowed: .*<= 1"):
+        load_design(overrides=["motor.ripple_compensation_residual=1.5"])
+    with pytest.raises(ValueError, match="ripple_residual"):
+        _params(design, ripple_residual=-0.1)
 
 
 # --- AutoDiffXd -------------------------------------------------------------------------------

@@ -15,8 +15,9 @@ from ttdesign.analysis.rate_stability import (
     eq6_average_ppm,
     simulate_point,
 )
+from ttdesign.analysis.simulate import simulate
 from ttdesign.cli import main
-from ttdesign.design import load_design, units
+from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.params import table_model
 
 DEG = units.DEG
@@ -229,3 +230,70 @@ def test_every_item_zero_but_one_is_that_source_alone(design, full_run):
         alone = analyzer.interval_ppm(2, rate)
         by = full.ppm_by_source("interval")
         assert alone == pytest.approx(math.hypot(by["phi3"], by["unbalance"]), rel=1e-9)
+
+
+# -- the design options: what the closed form sees ------------------------------------------------
+
+COMPONENTS = ["simulation.disturbances=components"]
+
+
+@pytest.mark.parametrize("kind", ["two_state", "three_state"])
+def test_ripple_compensation_scales_the_ripple_contributions_by_the_residual_squared(kind):
+    """Components view (Table 8 ripple and cogging of the drive): residual r leaves r times
+    each ripple phasor, so its contributions are r^2 times the uncompensated ones (every metric)
+    and the other sources' are unchanged; r = 0 removes them; the analyzer's retune (no new
+    linearization) gives the same as a new analyzer."""
+    base = load_design(overrides=[*COMPONENTS, f"estimator.kind={kind}"])
+    analyzer = RateAnalyzer(base)
+    rate = 10 * DEG
+    full = {c.source.name: c for c in analyzer.analyze(2, rate).contributions}
+    assert {"B", "cogging"} <= set(full)
+    for residual in (0.0, 0.4):
+        variant = with_overrides(base, [f"motor.ripple_compensation_residual={residual}"])
+        analyzer.retune(variant)
+        for result in (analyzer.analyze(2, rate), RateAnalyzer(variant).analyze(2, rate)):
+            left = {c.source.name: c for c in result.contributions}
+            for name, c in full.items():
+                if name in ("B", "cogging"):
+                    if residual == 0.0:
+                        assert name not in left
+                        continue
+                    scale = residual**2
+                else:
+                    scale = 1.0
+                for metric in ("position_variance", "rate_variance", "interval_variance"):
+                    assert getattr(left[name], metric) == pytest.approx(scale * getattr(c, metric), rel=1e-9)
+
+
+def test_ripple_compensation_in_the_simulated_diagram():
+    """The Diagram at 10 deg/s on the inner axis, components view, every other source at 64
+    cycles/rev silenced (noises, unbalance, sensor drift): the angle error's 64 cycles/rev
+    component is the closed form's ripple response without compensation, and gone (below 2 % of
+    it: what the startup and the 128-cycle cogging leak into the fit) with residual 0."""
+    quiet = [
+        *COMPONENTS,
+        "rate_budget.phi1=0",
+        "motor.noise_ftlb_rms=0",
+        "sensor.inductosyn.drive_noise_arcsec_rms=0",
+        "sensor.inductosyn.thermal_noise_arcsec_rms=0",
+        "sensor.inductosyn.long_term_stability_arcsec=0",
+        "structure.test_package_unbalance_inlb=0",
+    ]
+    rate = 10 * DEG
+    amplitude = {}
+    for residual in (1.0, 0.0):
+        design = load_design(overrides=[*quiet, f"motor.ripple_compensation_residual={residual}"])
+        result = simulate(design, [0.0, 0.0, rate], 3.0)
+        keep = result.time >= 0.5
+        theta = result.angle[keep, 2]
+        error = theta - result.signals["commanded_angle"][keep, 2]
+        whole = (theta - theta[0]) < math.floor((theta[-1] - theta[0]) * 64 / (2 * math.pi)) * 2 * math.pi / 64
+        theta, error = theta[whole], error[whole]
+        basis = np.column_stack([np.ones_like(theta), theta - theta[0], np.sin(64 * theta), np.cos(64 * theta)])
+        coef, *_ = np.linalg.lstsq(basis, error, rcond=None)
+        amplitude[residual] = math.hypot(coef[2], coef[3])
+        if residual == 1.0:
+            closed = RateAnalyzer(design).analyze(2, rate)
+            ripple = next(c for c in closed.contributions if c.source.name == "B")
+            assert amplitude[1.0] == pytest.approx(abs(ripple.response[0]), rel=0.05)
+    assert amplitude[0.0] < 0.02 * amplitude[1.0]

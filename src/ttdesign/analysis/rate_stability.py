@@ -814,7 +814,9 @@ def broadband_only(model: TableModel) -> TableModel:
                 sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
                 cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
             )
-        drive = dataclasses.replace(ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0)
+        drive = dataclasses.replace(
+            ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0, ripple_residual=1.0
+        )
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
     return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
 

@@ -617,6 +617,14 @@ class MotorSection:
         10.0,
         doc="Broadband torque noise of the drive electronics, ft-lb rms (Table 10: below 5e-5).",
     )
+    ripple_compensation_residual: float = quantity(
+        "ripple_compensation_residual",
+        "1",
+        0.0,
+        1.0,
+        doc="Fraction of the Table 8 ripple and cogging an angle-indexed compensation table leaves, 1 (none)"
+        " to 0 (exact); components view (the budget view's B is already a residual).",
+    )
     types: MotorTypes = dataclasses.field(metadata={})
 
 

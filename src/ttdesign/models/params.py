@@ -133,7 +133,8 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
 def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
     """Components view of the motor drive: Table 8 ripple and cogging of ``motor.type`` as
     fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``), no
-    absolute ripple, the drive electronics' broadband noise ``motor.noise``."""
+    absolute ripple, the drive electronics' broadband noise ``motor.noise``; the compensation
+    table leaves ``motor.ripple_compensation_residual`` of the ripple and cogging."""
     m = design.motor
     kind = getattr(m.types, m.type)
     ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
@@ -150,13 +151,15 @@ def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
         cogging_phase=float(cogging_phase),
         gain_error=m.linearizer_gain_error,
         noise_rms=m.noise,
+        ripple_residual=m.ripple_compensation_residual,
     )
 
 
 def drive_budget_params(design: Design, psi1: float) -> MotorDriveParams:
     """Budget view of the motor drive (Table 4, Eq. 8): ripple ``B sin(m theta + psi1)``
     independent of the command, no Table 8 fractions or cogging, broadband noise phi2. The
-    drive's own transfer (peak torque, lag, linearizer gain error) stays that of ``motor``."""
+    drive's own transfer (peak torque, lag, linearizer gain error) stays that of ``motor``. B is
+    already the residual the budget allows: the compensation table's residual does not apply."""
     m, budget = design.motor, design.rate_budget
     return MotorDriveParams(
         period=design.simulation.servo_period,
@@ -436,12 +439,16 @@ def table_model(design: Design) -> TableModel:
 
 def retuned_model(model: TableModel, design: Design) -> TableModel:
     """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
-    ``estimator`` sections; every other section must be ``model``'s)."""
+    ``estimator`` sections), and the ripple compensation's residual
+    (``motor.ripple_compensation_residual``), which changes what the disturbances are, not the
+    loop. Every other section must be ``model``'s."""
+    residual = design.motor.ripple_compensation_residual if design.simulation.disturbances == "components" else 1.0
     axes = tuple(
         dataclasses.replace(
             ax,
             servo=servo_params(design, ax.index, ax.inertia),
             estimator=estimator_params(design, ax.index, ax.inertia),
+            drive=dataclasses.replace(ax.drive, ripple_residual=residual),
         )
         for ax in model.axes
     )

@@ -206,7 +206,11 @@ def _actuator_lines(design: Design, own: RateAnalyzer, analyzer: RateAnalyzer, r
         for i in range(3)
     )
     motor = getattr(design.motor.types, design.motor.type)
-    ripple = motor.ripple * steady + motor.cogging * steady
+    residual = design.motor.ripple_compensation_residual
+    ripple = residual * (motor.ripple * steady + motor.cogging * steady)
+    ripple_model = f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command"
+    if residual != 1.0:
+        ripple_model += f", {residual:g} of it left by the compensation table"
     return _lines(
         ref,
         [
@@ -224,7 +228,7 @@ def _actuator_lines(design: Design, own: RateAnalyzer, analyzer: RateAnalyzer, r
                 ripple / units.FT_LB,
                 "ft-lb peak",
                 "<=",
-                f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command",
+                ripple_model,
             ),
             (
                 "actuator broadband noise",

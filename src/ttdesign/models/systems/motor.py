@@ -11,6 +11,13 @@ Imperfections: a first-order electrical lag (time constant tau), torque ripple a
 revolution (Eq. 8: ``dT = B sin(m theta + psi1) + N2(t)``), cogging at the slot count, the
 Table 8 ripple and cogging as fractions of the command, broadband torque noise N2 (fed in by a
 noise source) and a linearizer gain error. Everything is SI: N m, rad, s.
+
+Ripple compensation (optional): an angle-indexed table of the drive's ripple and cogging,
+measured in a calibration run and scaled by the torque, subtracted from the torque. The table
+holds each harmonic's amplitude and phase to the fraction ``1 - residual``: what is left is
+``residual`` times the ripple, in phase (1: no table, 0: exact). Like Table 8's footnote
+("electronic commutation with systematic error correction"), it removes what repeats with angle
+and torque; the broadband noise N2 stays.
 """
 
 from __future__ import annotations
@@ -117,7 +124,9 @@ class MotorDriveParams:
     command), ``ripple_fraction`` (of the command, Table 8) and ``ripple_phase`` (rad, psi1);
     ``cogging_cycles`` with ``cogging_fraction`` (of the command) and ``cogging_phase`` (rad);
     ``gain_error`` (fraction) of the linearizer; ``noise_rms`` (N m): the broadband torque noise
-    N2 the noise source feeding ``torque_noise`` should have (the system adds its input as is).
+    N2 the noise source feeding ``torque_noise`` should have (the system adds its input as is);
+    ``ripple_residual``: the fraction of all of the ripple and cogging (B and the Table 8
+    fractions) that the compensation table leaves (1: no compensation).
     """
 
     period: float
@@ -132,6 +141,7 @@ class MotorDriveParams:
     cogging_phase: float
     gain_error: float
     noise_rms: float
+    ripple_residual: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.period > 0.0:
@@ -140,26 +150,44 @@ class MotorDriveParams:
             raise ValueError(f"peak_torque must be > 0 N m, got {self.peak_torque!r}")
         if not self.time_constant >= 0.0:
             raise ValueError(f"time_constant must be >= 0 s, got {self.time_constant!r}")
+        if not 0.0 <= self.ripple_residual <= 1.0:
+            raise ValueError(f"ripple_residual must be in [0, 1], got {self.ripple_residual!r}")
+
+    @property
+    def residual_ripple_peak(self) -> float:
+        """``B`` left by the compensation table (N m)."""
+        return self.ripple_residual * self.ripple_peak
+
+    @property
+    def residual_ripple_fraction(self) -> float:
+        """Table 8 ripple fraction of the command left by the compensation table."""
+        return self.ripple_residual * self.ripple_fraction
+
+    @property
+    def residual_cogging_fraction(self) -> float:
+        """Table 8 cogging fraction of the command left by the compensation table."""
+        return self.ripple_residual * self.cogging_fraction
 
     def disturbances(self, torque: float) -> list[Disturbance]:
         """What the drive adds to the axis torque (``torque_noise``) while it holds a steady
         ``torque`` (N m): the broadband noise N2 (``phi2``, Eq. 8), the ripple ``B`` at
         ``ripple_cycles`` (the absolute B plus the Table 8 fraction of the command) and the
-        cogging at ``cogging_cycles`` (a fraction of the command)."""
+        cogging at ``cogging_cycles`` (a fraction of the command), both what the compensation
+        table leaves (``ripple_residual`` of them; none at 0)."""
         out = [
             Disturbance(
                 "phi2", "broadband", "torque_noise", rms=self.noise_rms, description="broadband torque noise N2 (Eq. 8)"
             )
         ]
         magnitude = abs(torque)
-        ripple = self.ripple_peak + self.ripple_fraction * magnitude
+        ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
         if ripple > 0:
             text = f"torque ripple, {self.ripple_cycles} cycles/rev (Eq. 8)"
             phasor = sine_phasor(ripple, self.ripple_phase)
             out.append(
                 Disturbance("B", "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text)
             )
-        cogging = self.cogging_fraction * magnitude
+        cogging = self.residual_cogging_fraction * magnitude
         if cogging > 0:
             text = f"cogging, {self.cogging_cycles} cycles/rev"
             phasor = sine_phasor(cogging, self.cogging_phase)
@@ -189,7 +217,9 @@ def InductionMotorDrive_(T):
 
             lagged <- a lagged + (1 - a) static_torque(command),   a = exp(-period / tau)
             ripple  = (B + r |lagged|) sin(m theta + psi1) + c |lagged| sin(m_c theta + psi_c)
-            axis   <- lagged + ripple + noise
+            axis   <- lagged + residual ripple + noise
+
+        (``residual`` = ``params.ripple_residual``: the compensation table subtracts the rest.)
 
         Outputs (held, discrete state only): ``axis_torque`` (N m, applied to the axis until the
         next tick) and ``modelled_torque`` (N m, the lagged torque without ripple and noise: what
@@ -215,6 +245,10 @@ def InductionMotorDrive_(T):
             self._sin = math.sin if T is float else np.sin
             self._m = float(params.ripple_cycles)
             self._mc = float(params.cogging_cycles)
+            # What the compensation table leaves (1 x each when there is none: the same floats).
+            self._ripple_peak = params.residual_ripple_peak
+            self._ripple_fraction = params.residual_ripple_fraction
+            self._cogging_fraction = params.residual_cogging_fraction
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
@@ -238,9 +272,11 @@ def InductionMotorDrive_(T):
             if self._fast:
                 theta = float(theta)
             magnitude = absolute_value_circuit(lagged)[0]
-            ripple = (p.ripple_peak + p.ripple_fraction * magnitude) * self._sin(self._m * theta + p.ripple_phase)
-            if p.cogging_fraction != 0.0:
-                ripple = ripple + p.cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
+            ripple = (self._ripple_peak + self._ripple_fraction * magnitude) * self._sin(
+                self._m * theta + p.ripple_phase
+            )
+            if self._cogging_fraction != 0.0:
+                ripple = ripple + self._cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
             noise = self._noise.Eval(context)[0]
             axis = lagged + ripple + (float(noise) if self._fast else noise)
             if self._fast:
