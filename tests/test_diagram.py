@@ -12,6 +12,7 @@ from ttdesign.design import load_design, units
 from ttdesign.models.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagram, subsystem_names
 from ttdesign.models.params import table_model
 from ttdesign.models.plant import build_plant
+from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
 from ttdesign.report.writer import write_diagram_svg
 
 AXES = ("outer", "middle", "inner")
@@ -126,3 +127,69 @@ def test_slip_rings_stick_slip_that_roll_rings_avoid():
     # Roll rings follow the command all the time.
     assert np.mean(np.abs(roll) < 0.5 * rate) == 0.0
     assert np.abs(roll - rate).max() < 0.5 * rate
+
+
+# -- computed-torque feedforward ------------------------------------------------------------------
+
+
+def test_computed_torque_is_drakes_mass_matrix_and_bias_term(design):
+    """The feedforward system (inverse dynamics less gravity compensation) against two other
+    routines of the same plant: ``M(q) a + C(q, v) v`` from ``CalcMassMatrix`` and
+    ``CalcBiasTerm`` at random states and accelerations."""
+    plant = build_plant(design)
+    system = ComputedTorqueFeedforward(plant)
+    context = system.CreateDefaultContext()
+    plant_context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, v, a = rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
+        system.GetInputPort("commanded_angles").FixValue(context, q)
+        system.GetInputPort("commanded_rates").FixValue(context, v)
+        system.GetInputPort("commanded_accelerations").FixValue(context, a)
+        plant.SetPositions(plant_context, q)
+        plant.SetVelocities(plant_context, v)
+        expected = plant.CalcMassMatrix(plant_context) @ a + plant.CalcBiasTerm(plant_context)
+        got = system.GetOutputPort("torque_feedforward").Eval(context)
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+
+
+def _coupling_error(overrides, window=0.0):
+    """Largest angle error per axis (rad) of 2 s at 10 deg/s on all three axes (seed of the
+    design) from ``window`` s on."""
+    result = simulate(load_design(overrides=overrides), [10 * units.DEG] * 3, 2.0)
+    late = result.time >= window
+    return np.abs(result.angle[late] - result.signals["commanded_angle"][late]).max(axis=0)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "window"),
+    [
+        ([], 0.0),  # the default design: 9, 19, 42 arcsec without
+        (["servo.unbalance_compensation_fraction=1"], 1.0),  # gravity all fed forward, once settled
+        (["estimator.kind=three_state"], 0.0),  # the disturbance estimate takes part of it already
+    ],
+)
+def test_computed_torque_cuts_the_three_axis_coupling_error_tenfold(overrides, window):
+    """With all three axes turning the gimbals' Coriolis and gyroscopic torques (0.085 N m at
+    10 deg/s) set the angle error; the computed-torque feedforward of the commanded motion
+    cancels them on the model of the plant, which the simulation's gimbals are: the largest
+    angle error falls at least tenfold on every axis, same design, seed and run. The second case
+    compares the settled second half with the whole unbalance fed forward (the 10 % of gravity
+    the default leaves is not coupling)."""
+    without = _coupling_error(overrides, window)
+    with_ct = _coupling_error([*overrides, "servo.computed_torque_feedforward=true"], window)
+    assert (with_ct * 10 <= without).all(), (without / units.ARCSEC, with_ct / units.ARCSEC)
+
+
+def test_computed_torque_changes_neither_the_paper_diagram_nor_its_linear_model(design):
+    """Off (the default) the Diagram has no feedforward system; on, the feedforward follows the
+    commanded motion, outside the loop: the linearized loop is the same."""
+    off = subsystem_names(build_table_diagram(table_model(design), rate_commands(design, [0.0] * 3)).diagram)
+    on_design = load_design(overrides=["servo.computed_torque_feedforward=true"])
+    on = subsystem_names(build_table_diagram(table_model(on_design), rate_commands(on_design, [0.0] * 3)).diagram)
+    assert "computed-torque feedforward" in on and "computed-torque feedforward" not in off
+    rates = [0.0, 0.0, 10 * units.DEG]
+    a = linearize_table(table_model(design), design.rate_test.hold_angles, rates)
+    b = linearize_table(table_model(on_design), design.rate_test.hold_angles, rates)
+    np.testing.assert_array_equal(a.A, b.A)
+    np.testing.assert_array_equal(a.B, b.B)

@@ -19,6 +19,7 @@ from ttdesign.analysis.simulate import simulate
 from ttdesign.cli import main
 from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.params import table_model
+from ttdesign.models.plant import build_plant
 
 DEG = units.DEG
 
@@ -297,3 +298,48 @@ def test_ripple_compensation_in_the_simulated_diagram():
             ripple = next(c for c in closed.contributions if c.source.name == "B")
             assert amplitude[1.0] == pytest.approx(abs(ripple.response[0]), rel=0.05)
     assert amplitude[0.0] < 0.02 * amplitude[1.0]
+
+
+def test_the_closed_form_operating_points_carry_no_coupling_torque(design):
+    """The closed form turns one axis at a time: each gimbal turns about a principal axis of
+    everything it carries, so Drake's bias term (Coriolis, centrifugal, gyroscopic) is zero to
+    roundoff there, even at 200 deg/s, and the computed-torque feedforward (the three-axis
+    motion's remedy) has nothing to cancel: the closed form is the same with it."""
+    plant = build_plant(design)
+    context = plant.CreateDefaultContext()
+    hold = np.array(design.rate_test.hold_angles)
+    for axis in range(3):
+        for angle in np.linspace(0.0, 2 * math.pi, 13):
+            q, v = hold.copy(), np.zeros(3)
+            q[axis], v[axis] = angle, 200 * DEG
+            plant.SetPositions(context, q)
+            plant.SetVelocities(context, v)
+            assert np.abs(plant.CalcBiasTerm(context)).max() < 1e-12 * design.rate_budget.phi2
+    on = RateAnalyzer(with_overrides(design, ["servo.computed_torque_feedforward=true"]))
+    assert on.interval_ppm(2, 10 * DEG) == RateAnalyzer(design).interval_ppm(2, 10 * DEG)
+
+
+def test_the_unbalance_fraction_is_a_variable_of_the_closed_form(design):
+    """``servo.unbalance_compensation_fraction`` changes a source, not the loop: the retuned
+    analyzer (no new linearization) gives what a new one does, and the unbalance contribution
+    is quadratic in the fraction (gravity less f times the sampled feedforward), so three
+    fractions give it at any fourth."""
+    analyzer = RateAnalyzer(design)
+    rate = 20 * DEG
+
+    def unbalance(f):
+        variant = with_overrides(design, [f"servo.unbalance_compensation_fraction={f}"])
+        analyzer.retune(variant)
+        got = next(c for c in analyzer.analyze(2, rate).contributions if c.source.name == "unbalance")
+        return got.interval_variance, variant
+
+    values = {}
+    for f in (0.0, 0.5, 1.0, 0.8):
+        values[f], variant = unbalance(f)
+    fresh = RateAnalyzer(variant).analyze(2, rate)
+    assert values[0.8] == pytest.approx(
+        next(c for c in fresh.contributions if c.source.name == "unbalance").interval_variance, rel=1e-12
+    )
+    quadratic = np.polyfit([0.0, 0.5, 1.0], [values[0.0], values[0.5], values[1.0]], 2)
+    assert np.polyval(quadratic, 0.8) == pytest.approx(values[0.8], rel=1e-9)
+    assert values[0.0] > values[0.5] > values[1.0] > 0.0

@@ -434,9 +434,12 @@ class RateAnalyzer:
         return controller_matrices(ax.servo, ax.estimator)
 
     def retune(self, design: Design) -> None:
-        """Analyse ``design``'s servo and estimator from now on (the design's other sections
-        must be this analyzer's): the closed loops are reassembled; a plant whose other axes'
-        loops changed is retuned and linearized again."""
+        """Analyse ``design``'s servo and estimator from now on, and its unbalance feedforward
+        fraction, computed-torque switch and ripple residual (:func:`.params.retuned_model`;
+        the design's other sections must be this analyzer's): the closed loops are reassembled;
+        a plant whose other axes' loops changed is retuned and linearized again. The fraction
+        and the residual change sources only, no plant: the unbalance term's variance is
+        quadratic in the fraction, the ripple's is the residual squared times its own."""
         new = retuned_model(self.model, design)
         changed = {
             ax.index

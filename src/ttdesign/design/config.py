@@ -392,6 +392,11 @@ class ServoSection:
         1.0,
         doc="Share of the modelled gravity-unbalance torque the feedforward cancels, 0 (none) to 1.",
     )
+    computed_torque: bool = flag(
+        "computed_torque_feedforward",
+        doc="If true the servo also feeds forward the torque of the commanded motion from Drake's inverse"
+        " dynamics of the plant (M qdd + Coriolis, gyroscopic and centrifugal terms; gravity stays above).",
+    )
 
 
 @dataclasses.dataclass(frozen=True)

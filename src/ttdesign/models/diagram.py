@@ -29,6 +29,7 @@ from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import (
     Adder,
+    ConstantVectorSource,
     Demultiplexer,
     LogVectorOutput,
     Multiplexer,
@@ -40,6 +41,7 @@ from ttdesign.models.params import AxisModel, TableModel
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
+from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
 from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
@@ -280,7 +282,9 @@ def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, see
         raise ValueError("simulate mode needs one command per axis")
     generators = []
     for axis, handles, command in zip(model.axes, axes, commands, strict=True):
-        generator = builder.AddNamedSystem(f"{axis.name} command generator", CommandGenerator(command))
+        generator = builder.AddNamedSystem(
+            f"{axis.name} command generator", CommandGenerator(command, reference=model.computed_torque)
+        )
         generators.append(generator)
         builder.Connect(generator.GetOutputPort("commanded_angle"), handles.diagram.GetInputPort("commanded_angle"))
         builder.Connect(generator.GetOutputPort("commanded_rate"), handles.diagram.GetInputPort("commanded_rate"))
@@ -305,8 +309,32 @@ def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, see
         builder.Connect(handles.diagram.GetOutputPort("estimated_angle"), estimates.get_input_port(i))
         builder.Connect(feedforward.get_output_port(i), handles.diagram.GetInputPort("torque_feedforward"))
     builder.Connect(estimates.get_output_port(), compensation.GetInputPort("estimated_angles"))
-    builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
+    if model.computed_torque:
+        total = builder.AddNamedSystem("unbalance and computed torque", Adder(2, 3))
+        builder.Connect(compensation.GetOutputPort("torque_feedforward"), total.get_input_port(0))
+        builder.Connect(_add_computed_torque(builder, model, generators), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), feedforward.get_input_port())
+    else:
+        builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
     return tuple(generators), compensation
+
+
+def _add_computed_torque(builder: DiagramBuilder, model: TableModel, generators):
+    """The computed-torque feedforward of the commanded motion (the generators' noise-free
+    ramps and rates; their accelerations are zero), on the controller's model of the plant.
+    Returns its output port (3 torques, N m)."""
+    system = builder.AddNamedSystem("computed-torque feedforward", ComputedTorqueFeedforward(model.plant))
+    angles = builder.AddNamedSystem("reference angles", Multiplexer(3))
+    rates = builder.AddNamedSystem("commanded rates", Multiplexer(3))
+    for i, generator in enumerate(generators):
+        builder.Connect(generator.GetOutputPort("reference_angle"), angles.get_input_port(i))
+        builder.Connect(generator.GetOutputPort("commanded_rate"), rates.get_input_port(i))
+    # Rate and position commands are steps of the rate: between them the acceleration is zero.
+    still = builder.AddNamedSystem("commanded accelerations", ConstantVectorSource(np.zeros(3)))
+    builder.Connect(angles.get_output_port(), system.GetInputPort("commanded_angles"))
+    builder.Connect(rates.get_output_port(), system.GetInputPort("commanded_rates"))
+    builder.Connect(still.get_output_port(), system.GetInputPort("commanded_accelerations"))
+    return system.GetOutputPort("torque_feedforward")
 
 
 def _add_logger(builder: DiagramBuilder, gimbals, axes, generators, period: float, logged: Sequence[str]):

@@ -351,7 +351,8 @@ class TableModel:
     """The parameters of the whole table: three axes, the unbalance feedforward, the harmonic
     phases of the budget view, the rate-test attitude, and the gimbal plant (finalized,
     continuous; built once per design and shared by every user of its kinematics and
-    dynamics; the Diagram takes a clone)."""
+    dynamics; the Diagram takes a clone); ``computed_torque``: the servo feeds forward the
+    inverse dynamics of the commanded motion (``servo.computed_torque_feedforward``)."""
 
     design: Design
     axes: tuple[AxisModel, AxisModel, AxisModel]
@@ -359,6 +360,7 @@ class TableModel:
     phases: dict[str, float]
     hold_angles: tuple[float, float, float]
     plant: MultibodyPlant = dataclasses.field(compare=False, repr=False)
+    computed_torque: bool = False
 
 
 def axis_inertias(design: Design, angles: Sequence[float] | None = None, plant: MultibodyPlant | None = None):
@@ -434,14 +436,17 @@ def table_model(design: Design) -> TableModel:
         {"psi1": float(phases[0]), "psi2": float(phases[1]), "psi3": float(phases[2])},
         tuple(design.rate_test.hold_angles),
         plant,
+        design.servo.computed_torque,
     )
 
 
 def retuned_model(model: TableModel, design: Design) -> TableModel:
     """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
-    ``estimator`` sections), and the ripple compensation's residual
-    (``motor.ripple_compensation_residual``), which changes what the disturbances are, not the
-    loop. Every other section must be ``model``'s."""
+    ``estimator`` sections), and the settings that change only what the disturbances are, not
+    the loop: the unbalance feedforward fraction, the computed-torque switch and the ripple
+    compensation's residual (``servo.unbalance_compensation_fraction``,
+    ``servo.computed_torque_feedforward``, ``motor.ripple_compensation_residual``). Every other
+    section must be ``model``'s."""
     residual = design.motor.ripple_compensation_residual if design.simulation.disturbances == "components" else 1.0
     axes = tuple(
         dataclasses.replace(
@@ -452,4 +457,7 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
         )
         for ax in model.axes
     )
-    return dataclasses.replace(model, design=design, axes=axes)
+    unbalance = dataclasses.replace(model.unbalance, fraction=design.servo.unbalance_compensation)
+    return dataclasses.replace(
+        model, design=design, axes=axes, unbalance=unbalance, computed_torque=design.servo.computed_torque
+    )

@@ -170,10 +170,12 @@ class CommandGenerator(Diagram):
     """Axis command from Drake primitives: ``commanded_angle = ramp + command_noise`` (Eq. 7),
     the ramp a discrete integrator of the (quantized) rate; ``commanded_rate`` constant.
 
-    Input ``command_noise`` (rad); outputs ``commanded_angle`` (rad), ``commanded_rate`` (rad/s).
+    Input ``command_noise`` (rad); outputs ``commanded_angle`` (rad), ``commanded_rate`` (rad/s)
+    and, with ``reference``, ``reference_angle`` (rad, the ramp without the noise: the motion
+    the command asks for, what a computed-torque feedforward follows).
     """
 
-    def __init__(self, params: CommandParams):
+    def __init__(self, params: CommandParams, reference: bool = False):
         super().__init__()
         self.params = params
         builder = DiagramBuilder()
@@ -185,6 +187,8 @@ class CommandGenerator(Diagram):
         builder.ExportInput(total.get_input_port(1), "command_noise")
         builder.ExportOutput(total.get_output_port(), "commanded_angle")
         builder.ExportOutput(rate.get_output_port(), "commanded_rate")
+        if reference:
+            builder.ExportOutput(self._ramp.get_output_port(), "reference_angle")
         builder.BuildInto(self)
 
     def set_ramp(self, context, angle: float) -> None:
