@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ttdesign.design import units
+from ttdesign.design import units, with_overrides
+from ttdesign.models.params import inductosyn_params
 from ttdesign.optimization.calibration import calibrate_inductosyn
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 
@@ -45,3 +46,25 @@ def test_encoder_heads_and_memory(design):
     assert all(a > b for a, b in itertools.pairwise(peaks))
     assert peaks[0] == pytest.approx(1.0) and peaks[-1] < 0.05
     assert any("36,000,000 words" in note for note in encoder_table(design).notes)
+
+
+def test_the_design_calibration_run_is_the_component_models_floor(design):
+    """``calibrate_inductosyn`` takes the design's calibration keys by default; its floor is
+    the rms the component model gives the design's fit error, and over seeds the simulated
+    fit reaches it (the mean of chi^2_40 / 40 ratios within 4 sd of 1, as above)."""
+    variant = with_overrides(
+        design, ["sensor.inductosyn.calibration_points=4096", "sensor.inductosyn.long_term_stability_arcsec=0"]
+    )
+    model_rms = float(np.sqrt(np.sum(inductosyn_params(variant, np.random.default_rng(0)).residual() ** 2) / 2))
+    ratios = []
+    seeds = 8
+    for seed in range(seeds):
+        run = calibrate_inductosyn(variant, seed=seed)
+        assert run.points == 4096
+        assert run.floor_rms == pytest.approx(model_rms, rel=1e-12)
+        ratios.append((run.residual_rms / run.floor_rms) ** 2)
+    assert abs(np.mean(ratios) - 1.0) < 4 * math.sqrt(2 / 40) / math.sqrt(seeds)
+    quieter = with_overrides(variant, ["sensor.inductosyn.calibration_reference_noise_arcsec_rms=0.002"])
+    assert calibrate_inductosyn(quieter).point_noise < calibrate_inductosyn(variant).point_noise
+    with pytest.raises(ValueError, match="no calibration points"):
+        calibrate_inductosyn(design)

@@ -209,3 +209,30 @@ def test_autodiff_slope_is_one_plus_error_slope(design, heads):
         assert e.derivatives()[0] == pytest.approx(exact, rel=1e-9, abs=1e-15)
         slopes.append(exact)
     assert max(np.abs(slopes)) > 1e-7  # far above the 1e-15 resolution of the derivative checks
+
+
+@pytest.mark.parametrize("heads", [1, 4, 32])
+def test_the_closed_form_sees_the_averaged_heads(heads):
+    """Components view with the optical encoder: the sensor's broadband source is Table 7's
+    0.005 arcsec rms over sqrt(heads), and its harmonic sources are exactly the track orders
+    the heads leave (multiples of N), with their unaveraged amplitudes."""
+    from ttdesign.analysis.rate_stability import RateAnalyzer
+
+    design = load_design(
+        overrides=[
+            "simulation.disturbances=components",
+            "sensor.type=optical_encoder",
+            f"sensor.optical_encoder.heads={heads}",
+        ]
+    )
+    analyzer = RateAnalyzer(design)
+    sources = [s for s in analyzer.sources(2, 10 * units.DEG) if s.input == "inner_sensor_noise"]
+    noise = [s for s in sources if s.kind == "broadband"]
+    assert len(noise) == 1 and noise[0].rms == pytest.approx(0.005 * A / math.sqrt(heads), rel=1e-12)
+    orders = sorted(s.order for s in sources if s.kind == "harmonic")
+    assert orders == [float(k) for k in range(heads, 129, heads)]
+    params = analyzer.model.axes[2].sensor
+    amplitude = dict(zip(params.orders, np.hypot(params.sin_coefficients, params.cos_coefficients), strict=True))
+    for s in sources:
+        if s.kind == "harmonic":
+            assert s.amplitude == pytest.approx(amplitude[int(s.order)], rel=1e-12)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
-from ttdesign.design import units
-from ttdesign.models.params import inductosyn_params
+from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.design import DesignError, load_design, units, with_overrides
+from ttdesign.models.params import inductosyn_params, table_model
 from ttdesign.models.systems.inductosyn import (
     N_COEFFICIENTS,
     Inductosyn,
@@ -112,3 +113,76 @@ def test_ports_and_autodiff():
     slope = (eq10_by_hand(theta + h, c, 360) - eq10_by_hand(theta - h, c, 360)) / (2 * h)
     assert d[0] == pytest.approx(1 + slope, rel=1e-6)
     assert d[1] == 1.0
+
+
+# -- the calibration run of the design (sensor.inductosyn.calibration_points) ----------------------
+
+#: One calibration point's error: the divided circle's 0.008 arcsec rms and the Inductosyn's
+#: drive (0.01) and thermal (0.0003) noise averaged over 16 readings (paper, Table 7 text).
+POINT_NOISE = math.hypot(0.008, math.hypot(0.01, 0.0003) / 4) * A
+
+
+def _mean_square(c: np.ndarray) -> float:
+    """Mean square over the circle of an Eq. 10 error: half the sum of the squared coefficients."""
+    return float(np.sum(np.asarray(c) ** 2) / 2)
+
+
+@pytest.mark.parametrize("points", [2881, 16384, 262144])
+def test_calibration_points_leave_the_least_squares_floor(points):
+    """With no drift, what N points leave is the fit's error alone: rms over the circle
+    sigma sqrt(40 / N), checked against a dense grid of Eq. 10 (and its mean square in closed
+    form); it is a fixed pattern scaled by 1/sqrt(N) (its phases do not depend on N)."""
+    design = load_design(
+        overrides=["sensor.inductosyn.long_term_stability_arcsec=0", f"sensor.inductosyn.calibration_points={points}"]
+    )
+    residual = inductosyn_params(design, np.random.default_rng(0)).residual()
+    floor = POINT_NOISE * math.sqrt(40 / points)
+    assert math.sqrt(_mean_square(residual)) == pytest.approx(floor, rel=1e-12)
+    grid = np.linspace(0.0, 2 * math.pi, 8 * 1440, endpoint=False)
+    assert np.sqrt(np.mean(eq10_error(grid, residual, 360) ** 2)) == pytest.approx(floor, rel=1e-9)
+    reference = load_design(
+        overrides=["sensor.inductosyn.long_term_stability_arcsec=0", "sensor.inductosyn.calibration_points=4000"]
+    )
+    pattern = inductosyn_params(reference, np.random.default_rng(0)).residual()
+    # residual = raw - (raw - fit): the subtraction's roundoff is that of the raw 1 arcsec error
+    np.testing.assert_allclose(residual, pattern * math.sqrt(4000 / points), rtol=1e-12, atol=1e-15 * A)
+
+
+def test_more_points_leave_less_and_nothing_else_moves(design):
+    """The fit error adds to the drift: the mean square over the circle falls with N towards
+    the drift's alone (N = 0, the default, an exact fit); the fit error's phases come from a
+    generator of their own, so the other components' random phases stay as they were."""
+    drift = _mean_square(inductosyn_params(design, np.random.default_rng(1)).residual())
+    base = table_model(design)
+    previous = math.inf
+    for points in (2881, 16384, 262144, 10**7):
+        variant = with_overrides(design, [f"sensor.inductosyn.calibration_points={points}"])
+        params = inductosyn_params(variant, np.random.default_rng(1))
+        total = _mean_square(params.residual())
+        fit = (POINT_NOISE * math.sqrt(40 / points)) ** 2
+        # drift and fit have independent random phases: the sum is within their cross term
+        assert abs(total - drift - fit) <= 2 * math.sqrt(drift * fit) + 1e-30
+        assert total < previous or points == 2881
+        previous = total
+        model = table_model(variant)
+        for old, new in zip(base.axes, model.axes, strict=True):
+            assert (new.drive, new.bearing) == (old.drive, old.bearing)
+            assert new.sensor.coefficients == old.sensor.coefficients
+    with pytest.raises(DesignError, match=r"calibration_points: got 2000 with sensor.inductosyn.speed = 360"):
+        load_design(overrides=["sensor.inductosyn.calibration_points=2000"])
+
+
+def test_the_closed_form_reads_the_calibrated_residual(design):
+    """Components view: the sensor's harmonic sources are the residual's harmonics, fit error
+    included, so their mean square is the residual's."""
+    variant = with_overrides(
+        design, ["simulation.disturbances=components", "sensor.inductosyn.calibration_points=2881"]
+    )
+    model = table_model(variant)
+    records = [d for d in model.axes[2].sensor.disturbances() if d.kind == "harmonic"]
+    assert len(records) == 20
+    total = sum(d.amplitude**2 / 2 for d in records)
+    assert total == pytest.approx(_mean_square(model.axes[2].sensor.residual()), rel=1e-12)
+    sources = RateAnalyzer(variant, model).sources(2, 10 * units.DEG)
+    sensor = {s.phasor for s in sources if s.kind == "harmonic" and s.input == "inner_sensor_noise"}
+    assert sensor == {d.phasor for d in records}

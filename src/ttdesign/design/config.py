@@ -527,6 +527,34 @@ class InductosynSection:
         100.0,
         doc="Long-term stability of the calibrated coefficients, arcsec.",
     )
+    calibration_points: int = integer(
+        "calibration_points",
+        0,
+        10**8,
+        doc="Calibrated only: divided-circle points the Eq. 10 fit used; its error (rms sigma sqrt(40/N)) adds"
+        " to the drift. 0: an exact fit (drift alone); else more than 8 speed (the 4n harmonic).",
+    )
+    calibration_reference_noise: float = quantity(
+        "calibration_reference_noise_arcsec_rms",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Noise of one divided-circle reference point, arcsec rms (paper: about 0.008).",
+    )
+    calibration_readings: int = integer(
+        "calibration_readings",
+        1,
+        10**6,
+        doc="Inductosyn readings averaged at each calibration point (their drive and thermal noise / sqrt).",
+    )
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "calibration_points speed",
+            lambda n, speed: n == 0 or n > 8 * speed,
+            "calibration_points = 0 or calibration_points > 8 speed (the 4n-cycle harmonic of Eq. 10 resolved)",
+        ),
+    )
 
 
 @dataclasses.dataclass(frozen=True)

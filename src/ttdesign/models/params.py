@@ -38,6 +38,8 @@ from ttdesign.models.systems.inductosyn import (
     N_LOW,
     N_SPEED,
     InductosynParams,
+    calibration_fit_rms,
+    calibration_point_noise,
     coefficients_from_amplitudes,
     eq9_coefficients,
 )
@@ -53,6 +55,7 @@ __all__ = [
     "air_bearing_params",
     "axis_inertias",
     "bearing_system",
+    "calibration_fit_error",
     "check_ring_rate",
     "drive_budget_params",
     "drive_params",
@@ -86,18 +89,37 @@ def _check_axis(axis: int) -> None:
 def inductosyn_params(design: Design, rng: np.random.Generator) -> InductosynParams:
     """Components view of the Inductosyn (Eq. 10): the raw error with random phases (uniform on
     [0, 2 pi) from ``rng``); if ``sensor.inductosyn.calibrated``, a calibration equal to it up
-    to the coefficients' long-term drift (random, of the stated peak size)."""
+    to the coefficients' long-term drift (random, of the stated peak size) and, with
+    ``calibration_points`` N > 0, the fit's error (:func:`calibration_fit_error`)."""
     s = design.sensor.inductosyn
     phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
     raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
+    noise = math.hypot(s.drive_noise, s.thermal_noise)
     calibration = None
     if s.calibrated:
         drift_phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
         amps = np.where(np.r_[s.low_harmonics, s.speed_harmonics] > 0, s.long_term_stability, 0.0)
         drift = coefficients_from_amplitudes(amps[:N_LOW], amps[N_LOW:], drift_phase)
+        if s.calibration_points:
+            # A generator of its own (spawned: the stream of ``rng`` is left as it was), so the
+            # number of points changes the fit error alone, not the other components' phases.
+            drift = drift + calibration_fit_error(design, noise, rng.spawn(1)[0])
         calibration = tuple(raw - drift)
-    noise = math.hypot(s.drive_noise, s.thermal_noise)
     return InductosynParams(s.speed, tuple(raw), calibration, noise, s.resolution)
+
+
+def calibration_fit_error(design: Design, sensor_noise: float, rng: np.random.Generator) -> np.ndarray:
+    """The Eq. 10 coefficients (rad) of what the divided-circle calibration's fit gets wrong
+    with ``sensor.inductosyn.calibration_points`` N points: every one of the 20 harmonics with
+    the fit's rms amplitude ``2 sigma / sqrt(N)`` (sigma: one point's error, the reference noise
+    and the Inductosyn's ``sensor_noise`` (rad rms) averaged over ``calibration_readings``) and a
+    random phase from ``rng``; their rms over the circle is ``sigma sqrt(40 / N)``."""
+    s = design.sensor.inductosyn
+    sigma = calibration_point_noise(s.calibration_reference_noise, sensor_noise, s.calibration_readings)
+    # 20 harmonics of amplitude a: mean square 20 a^2 / 2 = the fit's sigma^2 40 / N.
+    amplitude = calibration_fit_rms(sigma, s.calibration_points) / math.sqrt((N_LOW + N_SPEED) / 2)
+    phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
+    return coefficients_from_amplitudes(np.full(N_LOW, amplitude), np.full(N_SPEED, amplitude), phase)
 
 
 def inductosyn_budget_params(design: Design, psi2: float, psi3: float) -> InductosynParams:

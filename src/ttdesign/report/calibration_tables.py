@@ -12,7 +12,7 @@ from ttdesign.design import Design, units
 from ttdesign.models.params import encoder_params, inductosyn_params
 from ttdesign.models.systems.encoder import peak_error_bound, point_by_point_memory_words
 from ttdesign.models.systems.inductosyn import eq10_basis
-from ttdesign.optimization.calibration import REFERENCE_NOISE, calibrate_inductosyn
+from ttdesign.optimization.calibration import calibrate_inductosyn
 from ttdesign.report.tables import Table
 
 __all__ = ["encoder_table", "inductosyn_table"]
@@ -45,7 +45,8 @@ def inductosyn_table(
     need = next((r[0] for r in rows if r[-1]), None)
     notes = [
         f"Raw systematic error {raw_peak:.3g} arcsec peak (Eq. 10, the design's amplitudes). Each reference point"
-        f" carries the divided circle's {REFERENCE_NOISE / A:g} arcsec rms and the Inductosyn's own noise averaged"
+        f" carries the divided circle's {design.sensor.inductosyn.calibration_reference_noise / A:g} arcsec rms"
+        " and the Inductosyn's own noise averaged"
         f" over {readings} readings; seed {seed}.",
         "The fitted residual follows the least-squares floor sigma sqrt(40/N) (40 coefficients): the reference"
         " sets how far calibration goes, not the model.",

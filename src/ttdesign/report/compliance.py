@@ -167,6 +167,13 @@ def _encoder_lines(design: Design, sensor_peak: float, ref: dict) -> list[Compli
     """Encoding system: position accuracy (the sensor's residual), noise, resolution."""
     noise, resolution = sensor_noise_and_resolution(design)
     kind = design.sensor.type
+    accuracy_model = f"{kind} model, peak over 2^18 angles (Eq. 10)"
+    ind = design.sensor.inductosyn
+    if kind == "inductosyn" and ind.calibrated and ind.calibration_points:
+        accuracy_model += f"; drift and the fit of a {ind.calibration_points}-point divided-circle calibration"
+    elif kind == "optical_encoder":
+        heads = design.sensor.optical_encoder.heads
+        accuracy_model = f"optical encoder model: sum of the track harmonics {heads} heads averaged leave (peak bound)"
     return _lines(
         ref,
         [
@@ -176,7 +183,7 @@ def _encoder_lines(design: Design, sensor_peak: float, ref: dict) -> list[Compli
                 sensor_peak / A,
                 "arcsec",
                 "<=",
-                f"{kind} model, peak over 2^18 angles (Eq. 10)",
+                accuracy_model,
             ),
             (
                 "encoder broadband noise",

@@ -29,6 +29,8 @@ __all__ = [
     "eq10_basis",
     "coefficients_from_amplitudes",
     "eq9_coefficients",
+    "calibration_fit_rms",
+    "calibration_point_noise",
     "Inductosyn",
     "Inductosyn_",
 ]
@@ -97,6 +99,23 @@ def eq9_coefficients(amplitudes: Mapping[str, float], psi2: float, psi3: float) 
     speed[0], speed[1], speed[3] = a["C1"], a["C2"], a["C3"]
     phases[N_LOW:] = psi2
     return coefficients_from_amplitudes(low, speed, phases)
+
+
+def calibration_point_noise(reference_noise: float, sensor_noise: float, readings: int) -> float:
+    """rms error (rad) of one calibration point: the divided circle's ``reference_noise`` and
+    the Inductosyn's ``sensor_noise`` averaged over ``readings`` readings, in quadrature."""
+    return math.hypot(reference_noise, sensor_noise / math.sqrt(readings))
+
+
+def calibration_fit_rms(point_noise: float, points: int) -> float:
+    """rms over the circle (rad) of the error a least-squares fit of Eq. 10's 40 coefficients
+    to ``points`` evenly spaced points of white error ``point_noise`` leaves:
+    ``point_noise sqrt(40 / points)``. Each coefficient's error has variance
+    ``2 point_noise^2 / points`` (the sine and cosine columns are orthogonal, ``points / 2``
+    each), and each of the 20 harmonics adds half its two coefficients' squares."""
+    if points <= 0:
+        raise ValueError(f"points must be positive, got {points!r}")
+    return point_noise * math.sqrt(N_COEFFICIENTS / points)
 
 
 #: Eq. 9's names of the low harmonics (cycles/rev -> symbol).
