@@ -78,3 +78,41 @@ def test_a_weakly_reached_unstable_mode_still_counts_as_unstable():
     lines = {ln.line: ln for ln in compliance(air)}
     assert lines["actuator peak torque"].predicted == math.inf
     assert lines["rate stability over 1 deg, all axes"].predicted == math.inf
+
+
+@pytest.fixture(scope="module")
+def options_lines():
+    """The default design with the options on: optical encoder (32 heads), 0.75 in skins,
+    ripple compensation leaving 20 %."""
+    from ttdesign.design import load_design
+
+    overrides = [
+        "sensor.type=optical_encoder",
+        "structure.skin_thickness_in=0.75",
+        "motor.ripple_compensation_residual=0.2",
+    ]
+    return {ln.line: ln for ln in compliance(load_design(overrides=overrides))}
+
+
+def test_the_options_reach_their_lines(lines, options_lines):
+    """Each option moves its own Table 10 line: the ripple is 0.2 of the default's (same
+    steady command: the unbalance and drag do not depend on the skin); the optical encoder's
+    lines are Table 7's (0.005 arcsec rms per head, averaged over 32: / sqrt(32); 2^25 counts a
+    revolution, 0.0386 arcsec; 32 heads leave under 0.05 arcsec peak); the deflection is Table
+    5's scaled by the bending compliance, now inside 0.001 arcsec, while the heavier shells
+    need more torque to accelerate."""
+    from ttdesign.design import load_design
+    from ttdesign.models.structure import gimbal_deflection
+
+    ripple = options_lines["actuator torque ripple"]
+    assert ripple.predicted == pytest.approx(0.2 * lines["actuator torque ripple"].predicted, rel=1e-12)
+    assert "0.2 of it left by the compensation table" in ripple.model
+    assert options_lines["encoder broadband noise"].predicted == pytest.approx(0.005 / math.sqrt(32), rel=1e-12)
+    assert options_lines["encoder resolution"].predicted == pytest.approx(360 * 3600 / 2**25, rel=1e-12)
+    assert options_lines["encoder position accuracy"].predicted < 0.05
+    assert all(options_lines[k].passed for k in ("encoder broadband noise", "encoder resolution"))
+    thick = load_design(overrides=["structure.skin_thickness_in=0.75"])
+    deflection = options_lines["gimbal deflection"]
+    assert deflection.predicted == pytest.approx(gimbal_deflection(thick).gravity_unbalance / A, rel=1e-12)
+    assert deflection.predicted < 0.0013 * 0.75 and deflection.passed
+    assert options_lines["actuator peak torque"].predicted > lines["actuator peak torque"].predicted

@@ -195,6 +195,14 @@ class StructureSection:
         1000.0,
         doc="Residual unbalance of the test package after counterbalancing, in-lb (1 lb at 1 in).",
     )
+    deflection_reference_thickness: float = quantity(
+        "deflection_reference_thickness_in",
+        "in",
+        0.01,
+        6.0,
+        doc="Skin thickness at which Table 5's finite-element rotations hold, in; other thicknesses scale"
+        " them by the shells' bending section (the paper gives no thickness: ttdesign's default skin).",
+    )
 
     # Each rule keeps every shell a solid of positive mass, inside the one around it.
     __rules__: ClassVar[tuple[Rule, ...]] = (
@@ -236,8 +244,10 @@ class StructureSection:
 class Material:
     """A gimbal material: density and the FEM test-package rotations of Table 5 (rad).
 
-    The Table 5 rotations came from the paper's finite-element model; ttdesign carries them as
-    budget inputs, it does not compute them.
+    The Table 5 rotations came from the paper's finite-element model; ttdesign takes them as
+    holding at ``structure.deflection_reference_thickness_in`` and scales the gravity ones to
+    another skin by the shells' bending compliance
+    (:func:`ttdesign.models.structure.gimbal_deflection`).
     """
 
     density: float = quantity(

@@ -15,6 +15,16 @@ the gimbal material (``structure.skin_thickness_in``):
 Webs, access holes, bearings and motors are not modelled. Each body's inertia is about its
 own origin at the axes intersection, in its body frame (x along the inner axis for the inner
 gimbal, SI units throughout).
+
+**Deflection** (:func:`gimbal_deflection`): Table 5's finite-element rotations of the test
+package under gravity hold for the material and a reference skin thickness
+(``structure.deflection_reference_thickness_in``). At another thickness they scale by the
+bending compliance of the shells, ``sum_i L_i / I_i(t)`` (:func:`bending_compliance`): each
+gimbal carries the package's moment from its inner bearings to its outer ones like a beam of
+its shell's section, I of the annulus of each spherical skin's great circle (and of the inner
+gimbal's square tube), over its radius L. For thin skins ``I ~ pi r^3 t``: the rotation goes as
+``1 / (E t)``. The gravity rotations are linear in the load, so the 1 in-lb case also scales
+with the package's unbalance.
 """
 
 from __future__ import annotations
@@ -25,9 +35,20 @@ import math
 import numpy as np
 
 from ttdesign.design import Design
-from ttdesign.design.units import G0
+from ttdesign.design.units import G0, IN_LB
 
-__all__ = ["MassProperties", "mass_properties", "solid_box", "spherical_skin", "square_tube"]
+__all__ = [
+    "Deflection",
+    "MassProperties",
+    "annulus_second_moment",
+    "bending_compliance",
+    "gimbal_deflection",
+    "mass_properties",
+    "solid_box",
+    "spherical_skin",
+    "square_tube",
+    "square_tube_second_moment",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,3 +145,70 @@ def mass_properties(design: Design) -> dict[str, MassProperties]:
         "inner_gimbal": inner,
         "test_package": package,
     }
+
+
+# -- deflection ------------------------------------------------------------------------------------
+
+#: Table 5's first gravity case: the test package unbalanced by 1 in-lb (N m).
+TABLE5_UNBALANCE = 1.0 * IN_LB
+
+
+def annulus_second_moment(outer_radius: float, thickness: float) -> float:
+    """Second moment of area (m^4) of an annulus about a diameter: the great-circle section of
+    a spherical skin, ``pi / 4 (r_o^4 - r_i^4)``."""
+    inner = outer_radius - thickness
+    return math.pi / 4.0 * (outer_radius**4 - inner**4)
+
+
+def square_tube_second_moment(inside: float, thickness: float) -> float:
+    """Second moment of area (m^4) of a square tube's section about a central axis parallel to
+    a side: ``((a + 2 t)^4 - a^4) / 12``."""
+    outside = inside + 2.0 * thickness
+    return (outside**4 - inside**4) / 12.0
+
+
+def bending_compliance(design: Design, thickness: float | None = None) -> float:
+    """``sum_i L_i / I_i`` (m^-3) over the three gimbals at skin ``thickness`` (m; default the
+    design's): the outer and middle gimbals' two spherical skins (the double wall, both skins
+    bending together), the inner gimbal's skin and square tube, each over its outer radius
+    L_i. Times ``moment / E`` it is the beam rotation of the chain; ttdesign uses it only in
+    ratios, calibrated to Table 5."""
+    s = design.structure
+    t = s.skin_thickness if thickness is None else thickness
+    if not t > 0.0:
+        raise ValueError(f"skin thickness must be positive (m), got {t!r}")
+    outer = annulus_second_moment(s.outer_od / 2, t) + annulus_second_moment(s.outer_id / 2 + t, t)
+    middle = annulus_second_moment(s.middle_od / 2, t) + annulus_second_moment(s.middle_id / 2 + t, t)
+    inner = annulus_second_moment(s.inner_od / 2, t) + square_tube_second_moment(s.inner_hole, t)
+    return s.outer_od / 2 / outer + s.middle_od / 2 / middle + s.inner_od / 2 / inner
+
+
+@dataclasses.dataclass(frozen=True)
+class Deflection:
+    """Test-package rotations (rad) of the structural model (Table 5's three load cases) and
+    the factor the skin thickness applied to the gravity ones."""
+
+    gravity_unbalance: float  #: gravity, the package's own unbalance (Table 5: 1 in-lb)
+    gravity_counterweighted: float  #: gravity, 100 in-lb balanced by counterweights
+    thermal_offaxis: float  #: 1 W of off-axis heating (not scaled: thermal, not elastic)
+    thickness_factor: float  #: compliance at the design's skin over that at the reference skin
+
+
+def gimbal_deflection(design: Design, thickness: float | None = None) -> Deflection:
+    """Test-package rotations (rad) for the design's material at skin ``thickness`` (m;
+    default the design's): Table 5's finite-element values, which hold at
+    ``structure.deflection_reference_thickness_in``, times the ratio of the bending compliances
+    (:func:`bending_compliance`); the 1 in-lb case also times the package's unbalance over
+    1 in-lb. The thermal rotation is Table 5's (the paper found it the same for both
+    materials: it is set by the heat path, not the stiffness)."""
+    s = design.structure
+    m = design.material
+    t = s.skin_thickness if thickness is None else thickness
+    factor = bending_compliance(design, t) / bending_compliance(design, s.deflection_reference_thickness)
+    load = s.test_package_unbalance / TABLE5_UNBALANCE
+    return Deflection(
+        m.gravity_unbalance_rotation * load * factor,
+        m.gravity_counterweighted_rotation * factor,
+        m.thermal_offaxis_rotation,
+        factor,
+    )

@@ -3,8 +3,10 @@
 Every line of Table 10 gets the required value, ttdesign's prediction for the design, the
 margin, pass or fail, and the model that produced the prediction. Predictions come from the
 component models (the bearing's wobble and orthogonality, the calibrated sensor's residual,
-the motor type's ripple), from the closed-form rate stability of the linearized Diagram, and
-for the gimbal deflection from Table 5's finite-element numbers carried in the design file.
+the motor type's ripple less what its compensation removes), from the closed-form rate
+stability of the linearized Diagram, and for the gimbal deflection from Table 5's
+finite-element numbers carried in the design file, scaled by the structural model to the
+design's skin thickness (:func:`ttdesign.models.structure.gimbal_deflection`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ttdesign.design.paper import reference
 from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
 from ttdesign.models.kinematics import ErrorSet
 from ttdesign.models.params import rate_command_lsb
+from ttdesign.models.structure import gimbal_deflection
 from ttdesign.optimization.tuning import peak_torque
 from ttdesign.report.tables import Table
 
@@ -135,20 +138,31 @@ def _overall_lines(design: Design, rate_design: Design, analyzer: RateAnalyzer, 
 
 
 def _gimbal_lines(design: Design, ref: dict) -> list[ComplianceLine]:
-    """Gimbal system: deflection (Table 5's finite-element input), wobble, orthogonality."""
+    """Gimbal system: deflection (Table 5's finite-element values, scaled by the structural
+    model to the design's skin and unbalance), wobble, orthogonality."""
     bearing = getattr(design.bearing, design.bearing.type)
     name = f"{design.bearing.type} bearing"
-    material = design.structure.gimbal_material
+    s = design.structure
+    material = s.gimbal_material
+    deflection = gimbal_deflection(design)
+    deflection_model = f"Table 5 finite-element input ({material}, 1 in-lb unbalance)"
+    if deflection.thickness_factor != 1.0 or deflection.gravity_unbalance != design.material.gravity_unbalance_rotation:
+        reference_skin = s.deflection_reference_thickness / units.INCH
+        deflection_model = (
+            f"Table 5 finite-element value ({material}, 1 in-lb at a {reference_skin:g} in skin) scaled to a"
+            f" {s.skin_thickness / units.INCH:g} in skin by the shells' bending compliance"
+            f" (x {deflection.thickness_factor:.4g}) and to {s.test_package_unbalance / units.IN_LB:g} in-lb"
+        )
     return _lines(
         ref,
         [
             (
                 "gimbal deflection",
                 "gimbal_deflection_arcsec",
-                design.material.gravity_unbalance_rotation / A,
+                deflection.gravity_unbalance / A,
                 "arcsec",
                 "<=",
-                f"Table 5 finite-element input ({material}, 1 in-lb unbalance)",
+                deflection_model,
             ),
             ("axis wobble", "axis_wobble_arcsec", max(bearing.wobble) / A, "arcsec", "<=", f"{name} (Table 6)"),
             (

@@ -23,7 +23,7 @@ from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
 from ttdesign.models.params import axis_inertias, magnetic_bearing_params, supported_masses
-from ttdesign.models.structure import mass_properties
+from ttdesign.models.structure import gimbal_deflection, mass_properties
 from ttdesign.models.systems.bearing import dynamic_stiffness
 from ttdesign.report.tables import Table
 
@@ -303,12 +303,15 @@ def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
 
 def structure_trade(design: Design) -> Table:
     """Table 5: aluminum against CFRP gimbals: masses and inertias from the structure model,
-    the finite-element test-package rotations of Table 5 (budget inputs, not computed here)
-    against Table 10's 0.001 arcsec gimbal deflection, and the rate stability with each."""
+    the finite-element test-package rotations of Table 5 (budget inputs, scaled to the design's
+    skin by :func:`~ttdesign.models.structure.gimbal_deflection`) against Table 10's 0.001 arcsec
+    gimbal deflection, and the rate stability with each."""
     rows = []
+    factor = 1.0
     for material in ("aluminum", "cfrp"):
         variant = with_overrides(design, [f"structure.gimbal_material={material}"])
-        m = getattr(design.materials, material)
+        m = gimbal_deflection(variant)
+        factor = m.thickness_factor
         props = mass_properties(variant)
         masses = [props[k].mass / units.LB for k in ("outer_gimbal", "middle_gimbal", "inner_gimbal")]
         inertias = axis_inertias(variant)
@@ -318,9 +321,9 @@ def structure_trade(design: Design) -> Table:
                 material,
                 ", ".join(f"{x:.0f}" for x in masses),
                 ", ".join(f"{x:.3g}" for x in inertias),
-                m.gravity_unbalance_rotation / A,
-                m.gravity_counterweighted_rotation / A,
-                m.thermal_offaxis_rotation / A,
+                m.gravity_unbalance / A,
+                m.gravity_counterweighted / A,
+                m.thermal_offaxis / A,
                 rate.text(),
             ]
         )
@@ -344,7 +347,16 @@ def structure_trade(design: Design) -> Table:
             + ".",
             "Rate: the Table 4 budgets with each material's inertias (heavier gimbals are pushed less by the same"
             " torque noise).",
-        ],
+        ]
+        + (
+            [
+                f"Skin {design.structure.skin_thickness / units.INCH:g} in: the gravity rotations are Table 5's at"
+                f" {design.structure.deflection_reference_thickness / units.INCH:g} in times {factor:.4g}, the shells'"
+                " bending compliance ratio (docs: structural model)."
+            ]
+            if factor != 1.0
+            else []
+        ),
     )
 
 
