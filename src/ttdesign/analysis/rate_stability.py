@@ -56,7 +56,7 @@ from ttdesign.analysis.simulate import rate_commands, run_chunks
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.params import TableModel, retuned_model, table_model
+from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
 from ttdesign.models.systems.inductosyn import InductosynParams
 from ttdesign.models.systems.servo import command_disturbances
@@ -390,7 +390,7 @@ def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     beyond the correlation time, where A^k has decayed)."""
     k0 = math.floor(steps)
     frac = steps - k0
-    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+    radius = model.spectral_radius()
     if radius ** max(k0, 1) < 1e-18:
         return 0.0
     r0 = _autocovariance(model, p, b, d, k0)
@@ -419,8 +419,7 @@ class RateAnalyzer:
         self.design = design
         self.model = model or table_model(design)
         self._open: dict[int, OpenLoop] = {}
-        self._plant = self.model.plant
-        self._plant_context = self._plant.CreateDefaultContext()
+        self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
         """The plant of ``axis`` (built and linearized on first use)."""
@@ -454,23 +453,25 @@ class RateAnalyzer:
     # -- the sources --------------------------------------------------------------------------
 
     def unbalance_phasor(self, axis: int) -> complex:
-        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
-        phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at
-        four quadrature angles)."""
-        q = np.array(self.design.rate_test.hold_angles, dtype=float)
-        values = []
-        for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
-            q[axis] = angle
-            self._plant.SetPositions(self._plant_context, q)
-            values.append(self._plant.CalcGravityGeneralizedForces(self._plant_context)[axis])
-        return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))
+        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude
+        (:func:`ttdesign.models.params.unbalance_phasor`)."""
+        if axis not in self._gravity:
+            self._gravity[axis] = unbalance_phasor(self.model, axis)
+        return self._gravity[axis]
 
     def unbalance_amplitude(self, axis: int) -> float:
         """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude."""
         return abs(self.unbalance_phasor(axis))
 
     def unbalance_response(self, model: LinearModel, axis: int, rate: float) -> np.ndarray:
-        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward.
+        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward,
+        ``gravity - f * feedforward`` of :meth:`unbalance_paths` for the design's fraction."""
+        gravity, feedforward = self.unbalance_paths(model, axis, rate)
+        return gravity - self.model.unbalance.fraction * feedforward
+
+    def unbalance_paths(self, model: LinearModel, axis: int, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """The two paths of the unbalance to the angle and rate (per N m), apart: gravity, and a
+        feedforward of all of it (the response is ``gravity - f * feedforward`` for a fraction f).
 
         Gravity acts on the gimbals continuously (in the plant's midpoint step: the
         ``joint_torque`` input half a period early); the feedforward enters the servo as
@@ -480,7 +481,7 @@ class RateAnalyzer:
         """
         omega = abs(rate)
         period = model.period
-        f, hold = self.model.unbalance.fraction, self.model.unbalance.period
+        hold = self.model.unbalance.period
         h = model.frequency_response(omega)[0]
         gravity = h[:, model.input_index(f"joint_torque[{axis}]")]
         ff = h[:, model.input_index(f"{AXIS_NAMES[axis]}_torque_feedforward")]
@@ -488,7 +489,8 @@ class RateAnalyzer:
         sinc = math.sin(x) / x if x > 0 else 1.0
         steps = hold / period
         return (
-            gravity * np.exp(1j * omega * period / 2) - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
+            gravity * np.exp(1j * omega * period / 2),
+            sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff,
         )
 
     def sources(self, axis: int, rate: float) -> list[Source]:
@@ -584,7 +586,11 @@ class RateAnalyzer:
         lag = interval / abs(rate)
         contributions = []
         lyapunov: dict[str, np.ndarray] = {}
-        for source in self.sources(axis, rate):
+        sources = self.sources(axis, rate)
+        harmonic = [s for s in sources if s.kind == "harmonic"]
+        # One batched solve for every harmonic's frequency (each is solved on its own as before).
+        responses = dict(zip(map(id, harmonic), model.frequency_response([abs(s.order * rate) for s in harmonic])))
+        for source in sources:
             j = model.input_index(source.input)
             b, d = model.B[:, [j]], model.D[:, [j]]
             if source.kind == "broadband":
@@ -600,7 +606,7 @@ class RateAnalyzer:
                 if source.kind == "unbalance":
                     h = self.unbalance_response(model, axis, rate)
                 else:
-                    h = model.frequency_response(omega)[0][:, j]
+                    h = responses[id(source)][:, j]
                 response = (source.phasor * h[0], source.phasor * h[1])
                 var_pos = 0.5 * abs(response[0]) ** 2
                 var_rate = 0.5 * abs(response[1]) ** 2
