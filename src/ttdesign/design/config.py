@@ -409,7 +409,7 @@ class ServoSection:
     computed_torque: bool = flag(
         "computed_torque_feedforward",
         doc="If true the servo also feeds forward the torque of the commanded motion from Drake's inverse"
-        " dynamics of the plant (M qdd + Coriolis, gyroscopic and centrifugal terms; gravity stays above).",
+        " dynamics of the plant (M qdd + Coriolis, gyroscopic, centrifugal); gravity stays with the fraction above.",
     )
 
 
@@ -559,7 +559,7 @@ class InductosynSection:
         "calibration_readings",
         1,
         10**6,
-        doc="Inductosyn readings averaged at each calibration point (their drive and thermal noise / sqrt).",
+        doc="Inductosyn readings averaged at each calibration point (their noise falls as 1 / sqrt(readings)).",
     )
 
     __rules__: ClassVar[tuple[Rule, ...]] = (
