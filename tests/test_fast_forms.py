@@ -17,6 +17,7 @@ import pytest
 
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
+from ttdesign.models.diagram import subsystem_names
 from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.params import (
     air_bearing_params,
@@ -92,16 +93,20 @@ def _close(fast, reference, label):
     np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-12 * scale, err_msg=label)
 
 
+_OVERRIDES = ["simulation.disturbances=components", "motor.type=induction_laminated_copper"]
+
+
 def _components_design():
-    return load_design(overrides=["simulation.disturbances=components", "motor.type=induction_laminated_copper"])
+    return load_design(overrides=_OVERRIDES)
 
 
-@pytest.mark.parametrize("view", ["components", "budget"])
+@pytest.mark.parametrize("view", ["components", "budget", "compensated"])
 def test_drive(view):
     design = _components_design()
-    params = (
-        drive_params(design, np.random.default_rng(3)) if view == "components" else drive_budget_params(design, 0.7)
-    )
+    if view == "compensated":
+        # The ripple-compensation table's residual must scale the fast form's harmonics too.
+        design = load_design(overrides=[*_OVERRIDES, "motor.ripple_compensation_residual=0.3"])
+    params = drive_budget_params(design, 0.7) if view == "budget" else drive_params(design, np.random.default_rng(3))
     reference, fast = InductionMotorDrive(params), FastDrive(params)
     rng = np.random.default_rng(1)
     peak = params.peak_torque
@@ -280,8 +285,9 @@ def test_noise_is_the_reference_samples_one_tick_late():
         [],
         ["signal_transmission.type=slip_rings", "sensor.type=optical_encoder", "estimator.kind=three_state"],
         ["simulation.disturbances=components", "bearing.type=air"],
+        ["simulation.disturbances=components", "motor.ripple_compensation_residual=0.25"],
     ],
-    ids=["default", "slip-encoder-3state", "components-air"],
+    ids=["default", "slip-encoder-3state", "components-air", "components-ripple-table"],
 )
 def test_fast_diagram_is_the_reference_diagram(overrides):
     """0.5 s of all three axes moving, both Diagrams, same seed: the same trajectories."""
@@ -296,9 +302,16 @@ def test_fast_diagram_is_the_reference_diagram(overrides):
         assert (np.abs(fast.signals[name] - signal) <= bound * scale).all(), name
 
 
-def test_fast_diagram_names_every_component(design):
-    from ttdesign.models.diagram import subsystem_names
+def test_computed_torque_runs_on_the_reference_systems():
+    """The fast forms have no inverse dynamics: with the computed-torque feedforward on, the
+    simulation Diagram is the reference one (which has it), never a fast one without it."""
+    design = load_design(overrides=["servo.computed_torque_feedforward=true"])
+    table = simulation_table(table_model(design), rate_commands(design, [0.0] * 3))
+    assert not table.fast
+    assert "computed-torque feedforward" in subsystem_names(table.diagram)
 
+
+def test_fast_diagram_names_every_component(design):
     table = simulation_table(table_model(design), rate_commands(design, [0.0] * 3))
     names = subsystem_names(table.diagram)
     for axis in ("outer", "middle", "inner"):

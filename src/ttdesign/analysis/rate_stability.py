@@ -434,9 +434,12 @@ class RateAnalyzer:
         return controller_matrices(ax.servo, ax.estimator)
 
     def retune(self, design: Design) -> None:
-        """Analyse ``design``'s servo and estimator from now on (the design's other sections
-        must be this analyzer's): the closed loops are reassembled; a plant whose other axes'
-        loops changed is retuned and linearized again."""
+        """Analyse ``design``'s servo and estimator from now on, and its unbalance feedforward
+        fraction, computed-torque switch and ripple residual (:func:`.params.retuned_model`;
+        the design's other sections must be this analyzer's): the closed loops are reassembled;
+        a plant whose other axes' loops changed is retuned and linearized again. The fraction
+        and the residual change sources only, no plant: the unbalance term's variance is
+        quadratic in the fraction, the ripple's is the residual squared times its own."""
         new = retuned_model(self.model, design)
         changed = {
             ax.index
@@ -822,7 +825,9 @@ def broadband_only(model: TableModel) -> TableModel:
                 sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
                 cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
             )
-        drive = dataclasses.replace(ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0)
+        drive = dataclasses.replace(
+            ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0, ripple_residual=1.0
+        )
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
     return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
 

@@ -199,6 +199,14 @@ class StructureSection:
         1000.0,
         doc="Residual unbalance of the test package after counterbalancing, in-lb (1 lb at 1 in).",
     )
+    deflection_reference_thickness: float = quantity(
+        "deflection_reference_thickness_in",
+        "in",
+        0.01,
+        6.0,
+        doc="Skin thickness at which Table 5's finite-element rotations hold, in; other thicknesses scale"
+        " them by the shells' bending section (the paper gives no thickness: ttdesign's default skin).",
+    )
 
     # Each rule keeps every shell a solid of positive mass, inside the one around it.
     __rules__: ClassVar[tuple[Rule, ...]] = (
@@ -240,8 +248,10 @@ class StructureSection:
 class Material:
     """A gimbal material: density and the FEM test-package rotations of Table 5 (rad).
 
-    The Table 5 rotations came from the paper's finite-element model; ttdesign carries them as
-    budget inputs, it does not compute them.
+    The Table 5 rotations came from the paper's finite-element model; ttdesign takes them as
+    holding at ``structure.deflection_reference_thickness_in`` and scales the gravity ones to
+    another skin by the shells' bending compliance
+    (:func:`ttdesign.models.structure.gimbal_deflection`).
     """
 
     density: float = quantity(
@@ -396,6 +406,11 @@ class ServoSection:
         1.0,
         doc="Share of the modelled gravity-unbalance torque the feedforward cancels, 0 (none) to 1.",
     )
+    computed_torque: bool = flag(
+        "computed_torque_feedforward",
+        doc="If true the servo also feeds forward the torque of the commanded motion from Drake's inverse"
+        " dynamics of the plant (M qdd + Coriolis, gyroscopic, centrifugal); gravity stays with the fraction above.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -526,6 +541,34 @@ class InductosynSection:
         100.0,
         doc="Long-term stability of the calibrated coefficients, arcsec.",
     )
+    calibration_points: int = integer(
+        "calibration_points",
+        0,
+        10**8,
+        doc="Calibrated only: divided-circle points the Eq. 10 fit used; its error (rms sigma sqrt(40/N)) adds"
+        " to the drift. 0: an exact fit (drift alone); else more than 8 speed (the 4n harmonic).",
+    )
+    calibration_reference_noise: float = quantity(
+        "calibration_reference_noise_arcsec_rms",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Noise of one divided-circle reference point, arcsec rms (paper: about 0.008).",
+    )
+    calibration_readings: int = integer(
+        "calibration_readings",
+        1,
+        10**6,
+        doc="Inductosyn readings averaged at each calibration point (their noise falls as 1 / sqrt(readings)).",
+    )
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "calibration_points speed",
+            lambda n, speed: n == 0 or n > 8 * speed,
+            "calibration_points = 0 or calibration_points > 8 speed (the 4n-cycle harmonic of Eq. 10 resolved)",
+        ),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -620,6 +663,14 @@ class MotorSection:
         0.0,
         10.0,
         doc="Broadband torque noise of the drive electronics, ft-lb rms (Table 10: below 5e-5).",
+    )
+    ripple_compensation_residual: float = quantity(
+        "ripple_compensation_residual",
+        "1",
+        0.0,
+        1.0,
+        doc="Fraction of the Table 8 ripple and cogging an angle-indexed compensation table leaves, 1 (none)"
+        " to 0 (exact); components view (the budget view's B is already a residual).",
     )
     types: MotorTypes = dataclasses.field(metadata={})
 

@@ -247,8 +247,9 @@ def simulation_table(
 ) -> TableDiagram:
     """The simulate-mode table Diagram: from the fast forms (:func:`build_fast_table`), or with
     ``fast=False`` the reference systems (:func:`ttdesign.models.diagram.build_table_diagram`).
-    ``seed`` defaults to ``simulation.seed``."""
+    ``seed`` defaults to ``simulation.seed``. The fast forms have no computed-torque
+    feedforward: with ``servo.computed_torque_feedforward`` on, the reference systems run."""
     seed = model.design.simulation.seed if seed is None else seed
-    if fast:
+    if fast and not model.computed_torque:
         return build_fast_table(model, commands, log_period, seed, logged, stream)
     return build_table_diagram(model, commands, "simulate", log_period, seed, logged, stream=stream)

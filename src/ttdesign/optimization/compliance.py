@@ -4,8 +4,10 @@ report's table is :func:`ttdesign.report.compliance.compliance_table`).
 Every line of Table 10 gets the required value, ttdesign's prediction for the design, the
 margin, pass or fail, and the model that produced the prediction. Predictions come from the
 component models (the bearing's wobble and orthogonality, the calibrated sensor's residual,
-the motor type's ripple), from the closed-form rate stability of the linearized Diagram, and
-for the gimbal deflection from Table 5's finite-element numbers carried in the design file.
+the motor type's ripple less what its compensation removes), from the closed-form rate
+stability of the linearized Diagram, and for the gimbal deflection from Table 5's
+finite-element numbers carried in the design file, scaled by the structural model to the
+design's skin thickness (:func:`ttdesign.models.structure.gimbal_deflection`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from ttdesign.design.paper import reference
 from ttdesign.models.diagram import steady_joint_friction
 from ttdesign.models.kinematics import ErrorSet
 from ttdesign.models.params import rate_command_lsb, table_model, unbalance_phasor
+from ttdesign.models.structure import gimbal_deflection
 from ttdesign.optimization.tuning import peak_torque
 
 __all__ = ["ComplianceLine", "compliance", "loop_lines", "static_lines"]
@@ -190,20 +193,31 @@ def _rate_line(design: Design, rate_design: Design, analyzer: RateAnalyzer, ref:
 
 
 def _gimbal_lines(design: Design, ref: dict) -> list[ComplianceLine]:
-    """Gimbal system: deflection (Table 5's finite-element input), wobble, orthogonality."""
+    """Gimbal system: deflection (Table 5's finite-element values, scaled by the structural
+    model to the design's skin and unbalance), wobble, orthogonality."""
     bearing = getattr(design.bearing, design.bearing.type)
     name = f"{design.bearing.type} bearing"
-    material = design.structure.gimbal_material
+    s = design.structure
+    material = s.gimbal_material
+    deflection = gimbal_deflection(design)
+    deflection_model = f"Table 5 finite-element input ({material}, 1 in-lb unbalance)"
+    if deflection.thickness_factor != 1.0 or deflection.gravity_unbalance != design.material.gravity_unbalance_rotation:
+        reference_skin = s.deflection_reference_thickness / units.INCH
+        deflection_model = (
+            f"Table 5 finite-element value ({material}, 1 in-lb at a {reference_skin:g} in skin) scaled to a"
+            f" {s.skin_thickness / units.INCH:g} in skin by the shells' bending compliance"
+            f" (x {deflection.thickness_factor:.4g}) and to {s.test_package_unbalance / units.IN_LB:g} in-lb"
+        )
     return _lines(
         ref,
         [
             (
                 "gimbal deflection",
                 "gimbal_deflection_arcsec",
-                design.material.gravity_unbalance_rotation / A,
+                deflection.gravity_unbalance / A,
                 "arcsec",
                 "<=",
-                f"Table 5 finite-element input ({material}, 1 in-lb unbalance)",
+                deflection_model,
             ),
             ("axis wobble", "axis_wobble_arcsec", max(bearing.wobble) / A, "arcsec", "<=", f"{name} (Table 6)"),
             (
@@ -222,6 +236,13 @@ def _encoder_lines(design: Design, sensor_peak: float, ref: dict) -> list[Compli
     """Encoding system: position accuracy (the sensor's residual), noise, resolution."""
     noise, resolution = sensor_noise_and_resolution(design)
     kind = design.sensor.type
+    accuracy_model = f"{kind} model, peak over 2^18 angles (Eq. 10)"
+    ind = design.sensor.inductosyn
+    if kind == "inductosyn" and ind.calibrated and ind.calibration_points:
+        accuracy_model += f"; drift and the fit of a {ind.calibration_points}-point divided-circle calibration"
+    elif kind == "optical_encoder":
+        heads = design.sensor.optical_encoder.heads
+        accuracy_model = f"optical encoder model: sum of the track harmonics {heads} heads averaged leave (peak bound)"
     return _lines(
         ref,
         [
@@ -231,7 +252,7 @@ def _encoder_lines(design: Design, sensor_peak: float, ref: dict) -> list[Compli
                 sensor_peak / A,
                 "arcsec",
                 "<=",
-                f"{kind} model, peak over 2^18 angles (Eq. 10)",
+                accuracy_model,
             ),
             (
                 "encoder broadband noise",
@@ -278,7 +299,11 @@ def _actuator_lines(design: Design, ref: dict) -> list[ComplianceLine]:
         for i in range(3)
     )
     motor = getattr(design.motor.types, design.motor.type)
-    ripple = motor.ripple * steady + motor.cogging * steady
+    residual = design.motor.ripple_compensation_residual
+    ripple = residual * (motor.ripple * steady + motor.cogging * steady)
+    ripple_model = f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command"
+    if residual != 1.0:
+        ripple_model += f", {residual:g} of it left by the compensation table"
     return _lines(
         ref,
         [
@@ -288,7 +313,7 @@ def _actuator_lines(design: Design, ref: dict) -> list[ComplianceLine]:
                 ripple / units.FT_LB,
                 "ft-lb peak",
                 "<=",
-                f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command",
+                ripple_model,
             ),
             (
                 "actuator broadband noise",

@@ -176,9 +176,11 @@ class FastDrive(FastComponent):
         a = p.lag_factor
         new_lagged = a * lagged + (1.0 - a) * target
         size = abs(new_lagged)
-        ripple = (p.ripple_peak + p.ripple_fraction * size) * sym.sin(float(p.ripple_cycles) * theta + p.ripple_phase)
-        if p.cogging_fraction != 0.0:
-            ripple = ripple + p.cogging_fraction * size * sym.sin(float(p.cogging_cycles) * theta + p.cogging_phase)
+        # What the compensation table leaves (``ripple_residual`` of each harmonic), as the reference.
+        peak, fraction, cogging = p.residual_ripple_peak, p.residual_ripple_fraction, p.residual_cogging_fraction
+        ripple = (peak + fraction * size) * sym.sin(float(p.ripple_cycles) * theta + p.ripple_phase)
+        if cogging != 0.0:
+            ripple = ripple + cogging * size * sym.sin(float(p.cogging_cycles) * theta + p.cogging_phase)
         new_axis = new_lagged + ripple + noise
         self.system = _svs(
             [lagged, axis], [command, _unused, theta, noise], [new_lagged, new_axis], [axis, lagged], p.period
