@@ -4,15 +4,16 @@ forms, the conic program against a brute-force search."""
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 import pytest
 
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
-from ttdesign.design import design_from_dict, design_to_dict, load_design, units
+from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, units
 from ttdesign.optimization import synthesis as S
+from ttdesign.optimization.compliance import compliance
+from ttdesign.report.writer import write_synthesis
 
 A = units.ARCSEC
 
@@ -91,53 +92,72 @@ def held(components):
 
 
 def test_the_held_loop_model_is_the_closed_form_at_other_values(held):
-    """Quadratic in the unbalance residual, proportional to the sensor variance: checked
-    against fresh closed forms with the values written into the design."""
+    """Quadratic in the unbalance residual, proportional to the sensor variance and to the
+    square of the ripple residual: checked against fresh closed forms with the values
+    written into the design."""
     points, design = held
-    theta0 = design.rate_test.interval
+    assert points.ripple_knob and points.noise_knob
     rates = sweep_rates(design)
-    for noise, residual in ((0.01, 0.1), (0.004, 0.1), (0.01, 0.02), (0.006, 0.5)):
+    for noise, residual, ripple in ((0.01, 0.1, 1.0), (0.004, 0.1, 0.5), (0.01, 0.02, 0.1), (0.006, 0.5, 0.0)):
         changed = load_design(
             overrides=[
                 "simulation.disturbances=components",
                 f"{S.DRIVE_NOISE}={noise}",
                 f"{S.UNBALANCE}={1.0 - residual}",
+                f"{S.RIPPLE}={ripple}",
             ]
         )
         analyzer = RateAnalyzer(changed)
         fresh = np.concatenate([analyzer.interval_ppms(axis, rates) for axis in range(3)])
-        model = np.sqrt(points.variance(noise, residual))
+        model = np.sqrt(points.variance(noise, residual, ripple))
         np.testing.assert_allclose(model, fresh, rtol=1e-8)
-    assert theta0 > 0
+
+
+def _grid_variance(points, s, w, r):
+    """The held-loop variance at every point (last axis) for arrays of values (broadcast)."""
+    s, w, r = (np.asarray(v)[..., None] for v in (s, w, r))
+    return points.alpha * s**2 + points.beta * (1.0 - points.mu - w) ** 2 + points.rho * r**2 + points.gamma
 
 
 def test_the_program_finds_the_cheapest_values_a_grid_finds(held):
-    """Clarabel's optimum against a brute-force grid over (drive noise, residual): no grid
-    point meeting the goal is cheaper, and the optimum meets it."""
+    """Clarabel's optimum against a brute-force grid over (drive noise, unbalance residual,
+    ripple residual): no grid point meeting the goal is cheaper, and the optimum meets it."""
     points, design = held
-    goal = 0.9 * float(np.sqrt(points.variance(0.01, 0.1).max()))
-    choice = S.rate_program(points, design, goal, 0.01)
+    goal = 0.9 * float(np.sqrt(points.variance(0.01, 0.1, 1.0).max()))
+    choice = S.rate_program(points, design, goal, 0.01, 1.0)
     assert isinstance(choice, S.RateChoice)
     assert choice.worst_ppm <= goal
     c = design.cost
 
-    def cost(s: float, w: float) -> float:
-        return S._tightening(c.unbalance_residual, w) + S._tightening(c.inductosyn_drive_noise, s * A)
+    def cost(s, w, r):
+        return (
+            c.unbalance_residual.weight * np.maximum(c.unbalance_residual.reference / w - 1.0, 0.0)
+            + c.inductosyn_drive_noise.weight * np.maximum(c.inductosyn_drive_noise.reference / (s * A) - 1.0, 0.0)
+            + c.ripple_residual.weight * np.maximum(c.ripple_residual.reference / r - 1.0, 0.0)
+        )
 
-    assert choice.cost == pytest.approx(cost(choice.drive_noise_arcsec, choice.unbalance_residual), abs=1e-7)
-    grid_s = np.geomspace(c.inductosyn_drive_noise.floor / A, 0.01, 120)
-    grid_w = np.geomspace(c.unbalance_residual.floor, 1.0, 160)
-    best = min(
-        (cost(s, w) for s, w in itertools.product(grid_s, grid_w) if points.variance(s, w).max() <= goal**2),
-        default=math.inf,
+    s, w, r = choice.drive_noise_arcsec, choice.unbalance_residual, choice.ripple_residual
+    # The program's cost is the design's: the same formula design_cost applies.
+    assert choice.cost == pytest.approx(
+        S._tightening(c.unbalance_residual, w)
+        + S._tightening(c.inductosyn_drive_noise, s * A)
+        + S._tightening(c.ripple_residual, r),
+        abs=1e-7,
     )
+    gs, gw, gr = np.meshgrid(
+        np.geomspace(c.inductosyn_drive_noise.floor / A, 0.01, 60),
+        np.geomspace(c.unbalance_residual.floor, 1.0, 80),
+        np.geomspace(c.ripple_residual.floor, 1.0, 60),
+        indexing="ij",
+    )
+    ok = _grid_variance(points, gs, gw, gr).max(axis=-1) <= goal**2
+    best = float(cost(gs, gw, gr)[ok].min()) if ok.any() else math.inf
     assert choice.cost <= best + 1e-9
     # Locally optimal too: a step toward cheaper (a noisier drive, a larger residual) breaks
     # the goal, unless the value already sits at its cheap end.
-    s, w = choice.drive_noise_arcsec, choice.unbalance_residual
-    for s_step, w_step in ((s * 1.001, w), (s, w * 1.001)):
-        at_end = s_step > 0.01 or w_step > 1.0 or cost(s_step, w_step) == cost(s, w)
-        assert at_end or points.variance(s_step, w_step).max() > goal**2
+    for step in ((s * 1.001, w, r), (s, w * 1.001, r), (s, w, r * 1.001)):
+        at_end = step[0] > 0.01 or step[1] > 1.0 or step[2] > 1.0 or cost(*step) == cost(s, w, r)
+        assert at_end or points.variance(*step).max() > goal**2
 
 
 def test_a_goal_out_of_reach_names_the_points(held):
@@ -145,3 +165,63 @@ def test_a_goal_out_of_reach_names_the_points(held):
     floor = S.rate_program(points, design, 1e-3, 0.01)
     assert isinstance(floor, list) and floor
     assert all("deg/s" in name for name in floor)
+
+
+#: A cost model that prices every discrete alternative to the paper's choices out of reach, so
+#: the search is left with the sensor's calibration, the continuous values and the loops (the
+#: whole search on the default costs is measured in docs/model.md, minutes, not a test).
+PAPER_CHOICES_ONLY = [
+    f"cost.{key}=100"
+    for key in (
+        "optical_encoder",
+        "air_bearing",
+        "synchronous_surface_wound",
+        "synchronous_ironless",
+        "induction_ironless_drag_cup",
+        "slip_rings",
+        "aluminum",
+        "three_state_estimator",
+    )
+]
+
+
+@pytest.fixture(scope="module")
+def synthesized(tmp_path_factory):
+    """The synthesis of the default design under :data:`PAPER_CHOICES_ONLY`, written out."""
+    design = load_design(overrides=PAPER_CHOICES_ONLY)
+    syn = S.synthesize(design, workers=1)
+    out = tmp_path_factory.mktemp("synthesis") / "out"
+    write_synthesis(syn, out)
+    return design, syn, out
+
+
+def test_the_written_design_meets_every_line_by_the_compliance_path(synthesized):
+    """The file the synthesis writes, loaded as a user would, passes every Table 10 line in
+    the compliance that the report runs (its own closed form for the rate line)."""
+    design, syn, out = synthesized
+    loaded = load_design(out / "design.toml")
+    lines = compliance(loaded)
+    assert len(lines) == 20
+    failed = [(ln.line, ln.predicted, ln.required) for ln in lines if not ln.passed]
+    assert not failed
+    # The input fails some lines (that is why it needed a synthesis), and costs less.
+    assert any(not ln.passed for ln in compliance(design))
+    assert S.design_cost(loaded) == pytest.approx(syn.best.cost)
+    assert syn.best.cost >= syn.input_cost
+
+
+def test_no_chosen_change_can_be_undone(synthesized):
+    """Minimality: reverting any one change (back to the input's value) either breaks a line
+    or saves nothing."""
+    _, syn, _ = synthesized
+    chosen = syn.best.data
+    assert syn.changes
+    for change in syn.changes:
+        try:
+            reverted = design_from_dict(S._with(chosen, [(change.key, change.before)]))
+        except DesignError:
+            continue  # valid only together with another change
+        saves = S.design_cost(design_from_dict(chosen)) - S.design_cost(reverted)
+        if saves <= 1e-12:
+            continue
+        assert any(not ln.passed for ln in compliance(reverted)), change.key

@@ -909,6 +909,7 @@ class CostSection:
     three_state_estimator: float = _cost("three_state_estimator", "The three-state estimator (software).")
     inductosyn_drive_noise: NoiseTightening = dataclasses.field(metadata={})
     unbalance_residual: FractionTightening = dataclasses.field(metadata={})
+    ripple_residual: FractionTightening = dataclasses.field(metadata={})
     skin_thickness: ThicknessCost = dataclasses.field(metadata={})
 
 

@@ -9,16 +9,19 @@ the rings, the gimbal material (Table 5) and the estimator; each combination cos
 its ``[cost]`` entries. Candidates are taken in order of a lower bound on their total cost.
 
 **Continuous values** per candidate, the loop gains among them: the Inductosyn's drive noise,
-the share of the gravity unbalance the feedforward leaves, the gimbal skin. Lines that need no
-loop (:func:`ttdesign.optimization.compliance.static_lines`) are monotone in them: each is met
-at the least costly value by bisection (the skin for the deflection, the drive noise for the
-noise line), or the candidate is dropped without tuning when a line fails even at the best
-values (a certified prune: no loop changes those lines). The cost of those forced values adds
+the share of the gravity unbalance the feedforward leaves, the share of the drive's ripple
+and cogging the compensation table leaves, the gimbal skin. Lines that need no loop
+(:func:`ttdesign.optimization.compliance.static_lines`) are monotone in them: each is met at
+the least costly value by bisection (the skin for the deflection, the drive noise for the
+noise line, the ripple residual for the ripple line), or the candidate is dropped without
+tuning when a line fails even at the best values (a certified prune: no loop changes those
+lines). The cost of those forced values adds
 to the candidate's lower bound. The survivors get their loops tuned
 (:func:`ttdesign.optimization.tuning.tune`); with the tuned loop held, the 1-deg interval
 variance at every sweep point and axis is a known function of the continuous values (the
 sensor noise enters in proportion to its variance, the unbalance as a quadratic in the
-feedforward fraction, the rest is fixed), so one MathematicalProgram per candidate chooses
+feedforward fraction, the ripple and cogging as the square of their residual, the rest is
+fixed), so one MathematicalProgram per candidate chooses
 them at least cost, each constraint named by its Table 10 line and operating point
 (:func:`rate_program`). The loop is then tuned again at the chosen values and the program
 solved again (alternating, so the result is a local optimum of the joint problem). Every
@@ -88,6 +91,7 @@ ESTIMATOR = "estimator.kind"
 DRIVE_NOISE = "sensor.inductosyn.drive_noise_arcsec_rms"
 UNBALANCE = "servo.unbalance_compensation_fraction"
 SKIN = "structure.skin_thickness_in"
+RIPPLE = "motor.ripple_compensation_residual"
 #: Relative tolerance of the bisections on the continuous values.
 BISECTION_TOL = 1e-4
 #: Rounds of tuning and program per candidate (tune at the input values, choose, tune again).
@@ -208,9 +212,10 @@ def _tightening(cost, value: float) -> float:
 
 def _continuous_cost(design: Design) -> float:
     """The continuous part: the drive noise below its reference (Inductosyn only), the
-    unbalance residual below its reference, the skin above its reference."""
+    unbalance and ripple residuals below their references, the skin above its reference."""
     c = design.cost
     total = _tightening(c.unbalance_residual, max(1.0 - design.servo.unbalance_compensation, 1e-300))
+    total += _tightening(c.ripple_residual, max(design.motor.ripple_compensation_residual, 1e-300))
     if design.sensor.type == "inductosyn":
         total += _tightening(c.inductosyn_drive_noise, design.sensor.inductosyn.drive_noise)
     t = design.structure.skin_thickness
@@ -347,7 +352,11 @@ def _bisect(data: dict, key: str, lo: float, hi: float, passes: Callable[[dict],
 def _best_values(data: dict, design: Design) -> list[tuple[str, Any]]:
     """The continuous values at their best (costliest) ends: what the screen tries."""
     c = design.cost
-    best = [(SKIN, _skin_max(data, design)), (UNBALANCE, 1.0 - c.unbalance_residual.floor)]
+    best = [
+        (SKIN, _skin_max(data, design)),
+        (UNBALANCE, 1.0 - c.unbalance_residual.floor),
+        (RIPPLE, min(c.ripple_residual.floor, _get(data, RIPPLE))),
+    ]
     if _get(data, SENSOR) == "inductosyn":
         best.append((DRIVE_NOISE, c.inductosyn_drive_noise.floor / A))
     return best
@@ -371,8 +380,9 @@ def _skin_max(data: dict, design: Design) -> float:
 
 def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
     """Drop ``candidate`` if a static line fails even at the best continuous values; else
-    set the skin and the drive noise the static lines need (the least costly) and bound the
-    candidate's cost from below by the discrete and the forced continuous cost."""
+    set the skin, the drive noise and the ripple residual the static lines need (the least
+    costly) and bound the candidate's cost from below by the discrete and the forced
+    continuous cost."""
     data = _with(base, candidate.settings)
     design = _design(data)
     best = _design(_with(data, _best_values(data, design)))
@@ -396,6 +406,12 @@ def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
         floor = c.inductosyn_drive_noise.floor / A
         noise_in = _get(data, DRIVE_NOISE)
         data = _with(data, [(DRIVE_NOISE, _bisect(data, DRIVE_NOISE, min(floor, noise_in), noise_in, noise_ok, False))])
+
+    def ripple_ok(d: dict) -> bool:
+        return not _failing(_design(d), margin, ["actuator torque ripple"])
+
+    r_in = _get(data, RIPPLE)
+    data = _with(data, [(RIPPLE, _bisect(data, RIPPLE, min(c.ripple_residual.floor, r_in), r_in, ripple_ok, False))])
     # The rate program may still loosen the unbalance residual to its free reference: bound with it.
     free = _with(data, [(UNBALANCE, 1.0 - c.unbalance_residual.reference)])
     return _Screen(candidate, data, design_cost(_design(free)))
@@ -411,9 +427,12 @@ def _design(data: Mapping[str, Any]) -> Design:
 @dataclasses.dataclass(frozen=True)
 class RatePoints:
     """The 1-deg interval variance at every sweep point of a tuned design as a function of the
-    continuous values, the loop held (ppm^2): ``V = alpha s^2 + beta (1 - mu - w)^2 + gamma``
-    with ``s`` the Inductosyn drive noise (arcsec rms; ``alpha = 0`` for an encoder) and
-    ``w`` the unbalance residual (``1 - unbalance_compensation_fraction``)."""
+    continuous values, the loop held (ppm^2):
+    ``V = alpha s^2 + beta (1 - mu - w)^2 + rho r^2 + gamma`` with ``s`` the Inductosyn drive
+    noise (arcsec rms; ``alpha = 0`` for an encoder), ``w`` the unbalance residual
+    (``1 - unbalance_compensation_fraction``) and ``r`` the ripple residual
+    (``motor.ripple_compensation_residual``; ``rho = 0`` when the design's is 0, whose ripple
+    term is then unknown and ``r`` stays 0)."""
 
     names: tuple[str, ...]  #: "<axis> at <rate> deg/s"
     alpha: np.ndarray
@@ -421,9 +440,12 @@ class RatePoints:
     mu: np.ndarray
     gamma: np.ndarray
     noise_knob: bool
+    rho: np.ndarray | None = None
+    ripple_knob: bool = False
 
-    def variance(self, s: float, w: float) -> np.ndarray:
-        return self.alpha * s**2 + self.beta * (1.0 - self.mu - w) ** 2 + self.gamma
+    def variance(self, s: float, w: float, r: float) -> np.ndarray:
+        ripple = self.rho * r**2 if self.rho is not None else 0.0
+        return self.alpha * s**2 + self.beta * (1.0 - self.mu - w) ** 2 + ripple + self.gamma
 
 
 def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoints:
@@ -436,6 +458,7 @@ def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoi
     thermal = design.sensor.inductosyn.thermal_noise / A
     s0 = design.sensor.inductosyn.drive_noise / A
     w0 = 1.0 - design.servo.unbalance_compensation
+    r0 = design.motor.ripple_compensation_residual
     names, rows = [], []
     for axis in range(3):
         gravity = analyzer.unbalance_phasor(axis)
@@ -453,78 +476,100 @@ def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoi
             noise = parts.get("phi3", 0.0) if knob else 0.0
             alpha = noise / (s0**2 + thermal**2) if knob else 0.0
             mu = b / c if c > 0 else 0.0
-            fixed = total - unbalance - noise + alpha * thermal**2 + k * (a - (b * b / c if c > 0 else 0.0))
-            rows.append((alpha, k * c, mu, fixed))
+            ripple = parts.get("B", 0.0) + parts.get("cogging", 0.0) if r0 > 0 else 0.0
+            fixed = total - unbalance - noise - ripple + alpha * thermal**2 + k * (a - (b * b / c if c > 0 else 0.0))
+            rows.append((alpha, k * c, mu, fixed, ripple / r0**2 if r0 > 0 else 0.0))
             names.append(f"{AXIS_NAMES[axis]} at {math.degrees(rate):.4g} deg/s")
-    alpha, beta, mu, gamma = (np.array(col) for col in zip(*rows, strict=True))
-    return RatePoints(tuple(names), alpha, beta, mu, gamma, knob)
+    alpha, beta, mu, gamma, rho = (np.array(col) for col in zip(*rows, strict=True))
+    return RatePoints(tuple(names), alpha, beta, mu, gamma, knob, rho, r0 > 0)
 
 
 @dataclasses.dataclass(frozen=True)
 class RateChoice:
-    """The program's answer: drive noise (arcsec rms, or None), unbalance residual, cost."""
+    """The program's answer: drive noise (arcsec rms, or None), unbalance residual, cost,
+    ripple residual (None: not a knob)."""
 
     drive_noise_arcsec: float | None
     unbalance_residual: float
     cost: float
     worst_ppm: float
+    ripple_residual: float | None = None
 
 
 def rate_program(
-    points: RatePoints, design: Design, goal_ppm: float, noise_max_arcsec: float | None
+    points: RatePoints,
+    design: Design,
+    goal_ppm: float,
+    noise_max_arcsec: float | None,
+    ripple_max: float | None = None,
+    fixed: Mapping[str, float] | None = None,
 ) -> RateChoice | list[str]:
-    """The least costly drive noise and unbalance residual with every point's variance within
-    ``goal_ppm``^2 (one Lorentz cone per point, named by its Table 10 line and point; the
-    costs as rotated cones: a convex program, solved by Clarabel). ``noise_max_arcsec``: the
-    largest drive noise the noise line allows. Returns the choice or the names of the points
-    no value can bring within the goal."""
+    """The least costly drive noise, unbalance residual and ripple residual with every point's
+    variance within ``goal_ppm``^2 (one Lorentz cone per point, named by its Table 10 line and
+    point; the costs as rotated cones: a convex program, solved by Clarabel).
+    ``noise_max_arcsec``: the largest drive noise the noise line allows; ``ripple_max``: the
+    largest ripple residual the ripple line allows (default the design's); ``fixed``: values
+    held (``"w"`` unbalance residual, ``"s"`` drive noise, ``"r"`` ripple residual). Returns
+    the choice or the names of the points no value can bring within the goal."""
     c = design.cost
     g2 = (goal_ppm * (1.0 - SAFETY)) ** 2
     s_lo = c.inductosyn_drive_noise.floor / A
-    # Points out of reach even with the quietest drive and the unbalance residual at its best.
-    reach = points.gamma + (points.alpha * s_lo**2 if points.noise_knob else 0.0)
+    r_hi = design.motor.ripple_compensation_residual if ripple_max is None else ripple_max
+    r_lo = min(c.ripple_residual.floor, r_hi)
+    # Points out of reach even with the quietest drive and both residuals at their best.
+    reach = points.variance(s_lo if points.noise_knob else 0.0, 1.0 - points.mu, r_lo if points.ripple_knob else 0.0)
     hopeless = [n for n, v in zip(points.names, reach, strict=True) if v > g2]
     if hopeless:
         return hopeless
     prog = MathematicalProgram()
-    w = prog.NewContinuousVariables(1, "unbalance_residual")[0]
-    t_w = prog.NewContinuousVariables(1, "unbalance_cost")[0]
-    prog.AddBoundingBoxConstraint(c.unbalance_residual.floor, 1.0, w).evaluator().set_description(
-        "unbalance residual within its floor and 1"
-    )
-    prog.AddBoundingBoxConstraint(0.0, np.inf, t_w)
-    _cost_cone(prog, t_w, w, c.unbalance_residual.weight, c.unbalance_residual.reference, "unbalance residual")
-    variables, costs = [w], [t_w]
+    fixed = fixed or {}
+
+    def box(name: str, lo: float, hi: float) -> tuple[float, float]:
+        if name not in fixed:
+            return lo, hi
+        value = min(max(fixed[name], lo), hi)  # a held value stays within what the lines allow
+        return value, value
+
+    knobs = {"w": _knob(prog, "unbalance_residual", c.unbalance_residual, *box("w", c.unbalance_residual.floor, 1.0))}
     if points.noise_knob:
-        s = prog.NewContinuousVariables(1, "drive_noise_arcsec")[0]
-        t_s = prog.NewContinuousVariables(1, "drive_noise_cost")[0]
         ref = c.inductosyn_drive_noise.reference / A
         hi = max(noise_max_arcsec if noise_max_arcsec is not None else ref, s_lo)
-        prog.AddBoundingBoxConstraint(s_lo, hi, s).evaluator().set_description(
-            "encoder broadband noise: the drive noise between its floor and what the noise line allows"
-        )
-        prog.AddBoundingBoxConstraint(0.0, np.inf, t_s)
-        _cost_cone(prog, t_s, s, c.inductosyn_drive_noise.weight, ref, "drive noise")
-        variables.append(s)
-        costs.append(t_s)
+        knobs["s"] = _knob(prog, "drive_noise", c.inductosyn_drive_noise, *box("s", s_lo, hi), ref)
+    if points.ripple_knob:
+        knobs["r"] = _knob(prog, "ripple_residual", c.ripple_residual, *box("r", r_lo, r_hi))
+    variables = [k[0] for k in knobs.values()]
+    column = {name: i for i, name in enumerate(knobs)}
     for i, name in enumerate(points.names):
-        # [sqrt(goal^2 - gamma), sqrt(alpha) s, sqrt(beta) (1 - mu - w)] in the Lorentz cone.
-        a = np.zeros((3, len(variables)))
-        a[2, 0] = -math.sqrt(points.beta[i])
-        if points.noise_knob:
-            a[1, 1] = math.sqrt(points.alpha[i])
-        b = np.array([math.sqrt(g2 - points.gamma[i]), 0.0, math.sqrt(points.beta[i]) * (1.0 - points.mu[i])])
+        # [sqrt(goal^2 - gamma), sqrt(alpha) s, sqrt(beta) (1 - mu - w), sqrt(rho) r] in the Lorentz cone.
+        a = np.zeros((4, len(variables)))
+        a[2, column["w"]] = -math.sqrt(points.beta[i])
+        if "s" in column:
+            a[1, column["s"]] = math.sqrt(points.alpha[i])
+        if "r" in column:
+            a[3, column["r"]] = math.sqrt(points.rho[i])
+        b = np.array([math.sqrt(g2 - points.gamma[i]), 0.0, math.sqrt(points.beta[i]) * (1.0 - points.mu[i]), 0.0])
         prog.AddLorentzConeConstraint(a, b, variables).evaluator().set_description(
             f"rate stability over 1 deg, all axes: {name}"
         )
+    costs = [k[1] for k in knobs.values()]
     prog.AddLinearCost(np.ones(len(costs)), 0.0, costs)
     result = ClarabelSolver().Solve(prog)
     if not result.is_success():
         return [f"the rate program found no values ({result.get_solution_result()})"]
-    w_star = float(result.GetSolution(w))
-    s_star = float(result.GetSolution(variables[1])) if points.noise_knob else None
-    worst = float(np.sqrt(points.variance(s_star or 0.0, w_star).max()))
-    return RateChoice(s_star, w_star, float(result.get_optimal_cost()), worst)
+    value = {name: float(result.GetSolution(k[0])) for name, k in knobs.items()}
+    worst = float(np.sqrt(points.variance(value.get("s", 0.0), value["w"], value.get("r", 0.0)).max()))
+    return RateChoice(value.get("s"), value["w"], float(result.get_optimal_cost()), worst, value.get("r"))
+
+
+def _knob(prog: MathematicalProgram, name: str, cost, lo: float, hi: float, reference: float | None = None):
+    """A continuous value in [lo, hi] and its tightening cost (variable and cost variable)."""
+    x = prog.NewContinuousVariables(1, name)[0]
+    t = prog.NewContinuousVariables(1, f"{name}_cost")[0]
+    what = name.replace("_", " ")
+    prog.AddBoundingBoxConstraint(lo, hi, x).evaluator().set_description(f"{what} within its floor and its allowed top")
+    prog.AddBoundingBoxConstraint(0.0, np.inf, t)
+    _cost_cone(prog, t, x, cost.weight, cost.reference if reference is None else reference, what)
+    return x, t
 
 
 def _cost_cone(prog: MathematicalProgram, t, x, weight: float, reference: float, what: str) -> None:
@@ -547,18 +592,25 @@ def _chosen(data: dict, choice: RateChoice) -> dict:
     settings = [(UNBALANCE, 1.0 - choice.unbalance_residual)]
     if choice.drive_noise_arcsec is not None:
         settings.append((DRIVE_NOISE, choice.drive_noise_arcsec))
+    if choice.ripple_residual is not None:
+        settings.append((RIPPLE, choice.ripple_residual))
     return _with(data, settings)
 
 
-def _round(design: Design, goal: float, noise_max: float | None) -> tuple[dict, Design, RatePoints] | str:
-    """Tune ``design``'s loops and choose the continuous values for them: the chosen design
-    (file units), the tuned design and its points, or why not."""
+def _round(
+    design: Design, goal: float, noise_max: float | None, ripple_max: float, given: Design
+) -> tuple[dict, Design, RatePoints] | str:
+    """Tune ``design``'s loops and choose the continuous values for them (kept at ``given``'s
+    where that costs nothing more): the chosen design (file units), the tuned design and its
+    points, or why not."""
     try:
         _, tuned = tune(design, kind=design.estimator.kind, goal_ppm=goal)
         points = rate_points(tuned)
     except (TuningError, MarginalModeError) as exc:
         return f"rate stability over 1 deg, all axes: no stable loop ({exc})"
-    choice = rate_program(points, tuned, goal, noise_max)
+    choice = rate_program(points, tuned, goal, noise_max, ripple_max)
+    if not isinstance(choice, list):
+        choice = _settled(choice, points, tuned, goal, (noise_max, ripple_max), given)
     if isinstance(choice, list):
         return (
             "rate stability over 1 deg, all axes: out of reach at "
@@ -566,6 +618,24 @@ def _round(design: Design, goal: float, noise_max: float | None) -> tuple[dict, 
             + (f" and {len(choice) - 4} more points" if len(choice) > 4 else "")
         )
     return _chosen(design_to_dict(tuned), choice), tuned, points
+
+
+def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float, tops, given: Design) -> RateChoice:
+    """``choice`` with each continuous value put back to ``given``'s where that costs nothing
+    more (the program is indifferent over a value's free range, and its optimum can sit a
+    roundoff inside a bound): the rest chosen again around it, so no change is made for
+    nothing."""
+    inputs = {
+        "w": 1.0 - given.servo.unbalance_compensation,
+        "r": given.motor.ripple_compensation_residual,
+        "s": given.sensor.inductosyn.drive_noise / A,
+    }
+    held: dict[str, float] = {}
+    for name, value in inputs.items():
+        trial = rate_program(points, tuned, goal, *tops, fixed={**held, name: value})
+        if isinstance(trial, RateChoice) and trial.cost <= choice.cost + 1e-9:
+            choice, held = trial, {**held, name: value}
+    return choice
 
 
 def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROUNDS) -> CandidateResult:
@@ -577,11 +647,12 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
         raise ValueError("a candidate dropped by the screen has nothing to evaluate")
     goal = _rate_goal(margin)
     noise_max = _get(data, DRIVE_NOISE) if _get(data, SENSOR) == "inductosyn" else None
-    design = _design(data)
+    ripple_max = _get(data, RIPPLE)  # what the ripple line allows (the screen's bisection)
+    design = given = _design(data)
     best: CandidateResult | None = None
     reason = ""
     for _ in range(rounds):
-        outcome = _round(design, goal, noise_max)
+        outcome = _round(design, goal, noise_max, ripple_max, given)
         if isinstance(outcome, str):
             reason = outcome
             break
@@ -601,7 +672,7 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
                 cost,
                 chosen,
                 lines,
-                front=_front(points, tuned, chosen, goal, noise_max, pointing),
+                front=_front(points, tuned, chosen, goal, (noise_max, ripple_max), pointing),
                 tuned=True,
             )
         design = _design(chosen)  # tune again at the chosen values
@@ -610,12 +681,12 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
     return CandidateResult(screened.candidate, screened.lower_bound, False, reason=reason, tuned=True)
 
 
-def _front(points: RatePoints, tuned: Design, chosen: dict, goal: float, noise_max, pointing: float):
+def _front(points: RatePoints, tuned: Design, chosen: dict, goal: float, tops, pointing: float):
     """(cost, worst ppm, pointing) of this candidate's loop for goals around ``goal``: what a
     looser or tighter rate line would cost with the continuous values re-chosen."""
     out = []
     for g in goal * np.geomspace(0.7, 1.5, 9):
-        choice = rate_program(points, tuned, float(g), noise_max)
+        choice = rate_program(points, tuned, float(g), *tops)
         if isinstance(choice, RateChoice):
             out.append((design_cost(_design(_chosen(chosen, choice))), choice.worst_ppm, pointing))
     return out
