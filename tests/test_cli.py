@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from ttdesign.cli import main
+from ttdesign.cli import _rate_span, main
 from ttdesign.design import design_to_dict, load_design
 
 
@@ -95,3 +95,8 @@ def test_unstable_loop_is_one_line_not_a_traceback(capsys):
     code = main(["rate", "--axis", "inner", "--rate", "0.001", "--set", "signal_transmission.type=slip_rings"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 1 and len(err) == 1 and "unstable" in err[0]
+
+
+def test_a_span_of_one_rate_is_one_number():
+    assert _rate_span([120.0, 120.0]) == "120"
+    assert _rate_span([0.001, 3.42, 200.0]) == "0.001-200"

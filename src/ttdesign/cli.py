@@ -472,6 +472,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rate_span(rates_dps) -> str:
+    """``a-b`` for a span of rates (deg/s), one number when they are all the same."""
+    lo, hi = min(rates_dps), max(rates_dps)
+    return f"{lo:.3g}" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g}-{hi:.3g}"
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
 
     design = _design(args)
@@ -526,7 +532,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
                     if v["must_shrink_by"] is not None
                     else f"{item} dominates (shrinking it alone is not enough)"
                 )
-                + f" at {min(v['rates_dps']):.3g}-{max(v['rates_dps']):.3g} deg/s"
+                + f" at {_rate_span(v['rates_dps'])} deg/s"
                 for item, v in d["limiting_items"].items()
             )
             parts.append(
