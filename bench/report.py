@@ -6,12 +6,15 @@
 2. The report as `ttdesign report` runs it: sections on the local process pool (one worker
    per CPU), no cache.
 3. A rerun that changes nothing: every section from the cache (only figures and files).
-Prints the seconds of each and the ratios against the baseline. The issue's target: the
-default report under 2 minutes on a 2-core machine (run 2).
+4. ``ttdesign report --no-cache`` as a whole process (imports and start-up included), cold.
+Prints the CPU count, the seconds of each and the ratios against the baseline. The target: the
+default report cold in at most 40 s on a 2-core machine (run 2).
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,6 +37,10 @@ def main() -> None:
         t0 = time.perf_counter()
         _, summary = write_report(design, root / "cached", cache_dir=root / "cache", progress=False)
         cached = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        command = [sys.executable, "-m", "ttdesign.cli", "report", "--no-cache", "--quiet", "--out", str(root / "cli")]
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+        whole = time.perf_counter() - t0
     print(f"CPUs: {available_cpus()}")
     print(f"report, one process (baseline): {serial:7.1f} s")
     print(f"report, process pool:           {pool:7.1f} s   speed ratio {serial / pool:5.2f}")
@@ -41,7 +48,8 @@ def main() -> None:
         f"report, all from cache:         {cached:7.1f} s   speed ratio {serial / cached:5.2f}"
         f"  ({len(summary['cached'])} sections cached)"
     )
-    print(f"under 2 minutes: {'yes' if pool < 120 else 'NO'}")
+    print(f"ttdesign report, whole process: {whole:7.1f} s   speed ratio {serial / whole:5.2f}")
+    print(f"cold report within 40 s: {'yes' if whole <= 40 else 'NO'}")
 
 
 if __name__ == "__main__":
