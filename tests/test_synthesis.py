@@ -216,6 +216,8 @@ def test_no_chosen_change_can_be_undone(synthesized):
     _, syn, _ = synthesized
     chosen = syn.best.data
     assert syn.changes
+    # No value moved by a roundoff: each change is a real one or a free one (the gains).
+    assert not [c.key for c in syn.changes if 0.0 < abs(c.cost) < 1e-9]
     for change in syn.changes:
         try:
             reverted = design_from_dict(S._with(chosen, [(change.key, change.before)]))

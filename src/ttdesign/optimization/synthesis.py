@@ -523,12 +523,13 @@ def rate_program(
         return hopeless
     prog = MathematicalProgram()
     fixed = fixed or {}
+    exact: dict[str, float] = {}
 
     def box(name: str, lo: float, hi: float) -> tuple[float, float]:
         if name not in fixed:
             return lo, hi
-        value = min(max(fixed[name], lo), hi)  # a held value stays within what the lines allow
-        return value, value
+        exact[name] = min(max(fixed[name], lo), hi)  # a held value stays within what the lines allow
+        return exact[name], exact[name]
 
     knobs = {"w": _knob(prog, "unbalance_residual", c.unbalance_residual, *box("w", c.unbalance_residual.floor, 1.0))}
     if points.noise_knob:
@@ -557,6 +558,7 @@ def rate_program(
     if not result.is_success():
         return [f"the rate program found no values ({result.get_solution_result()})"]
     value = {name: float(result.GetSolution(k[0])) for name, k in knobs.items()}
+    value.update(exact)  # a held value exactly (the solver returns it to roundoff)
     worst = float(np.sqrt(points.variance(value.get("s", 0.0), value["w"], value.get("r", 0.0)).max()))
     return RateChoice(value.get("s"), value["w"], float(result.get_optimal_cost()), worst, value.get("r"))
 
