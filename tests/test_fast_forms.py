@@ -18,7 +18,7 @@ import pytest
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import subsystem_names
-from ttdesign.models.fast_diagram import simulation_table
+from ttdesign.models.fast_diagram import computer_label, simulation_table
 from ttdesign.models.params import (
     air_bearing_params,
     drive_budget_params,
@@ -35,13 +35,11 @@ from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
 from ttdesign.models.systems.fast import (
     FastAirBearing,
-    FastCommand,
     FastDrive,
-    FastEstimator,
     FastMagneticBearing,
     FastNoise,
     FastRings,
-    FastServo,
+    FastServoComputer,
     FastUnbalance,
     fast_sensor,
 )
@@ -187,70 +185,57 @@ def test_sensor(kind):
             assert abs(out[0] / step - round(out[0] / step)) < 1e-6
 
 
+def _step(system, inputs: dict, state=None) -> tuple[dict, list[np.ndarray]]:
+    """A reference Diagram's outputs (by name) and its next state (per group) at ``state``
+    (per group) and fixed ``inputs`` (by name)."""
+    context = system.CreateDefaultContext()
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, [value])
+    for g, values in enumerate(state or []):
+        context.get_mutable_discrete_state(g).SetFromVector(values)
+    outputs = {
+        system.get_output_port(i).get_name(): system.get_output_port(i).Eval(context)[0]
+        for i in range(system.num_output_ports())
+    }
+    update = system.EvalUniquePeriodicDiscreteUpdate(context)
+    return outputs, [update.get_vector(g).CopyToVector() for g in range(update.num_groups())]
+
+
 @pytest.mark.parametrize("kind", ["two_state", "three_state"])
-def test_estimator_and_servo(kind):
+def test_servo_computer(kind):
+    """The servo computer against the reference command generator, estimator and servo (the
+    three Diagrams of the reference form, each stepped at the inputs the others give it)."""
     design = load_design(overrides=[f"estimator.kind={kind}"])
     axis = table_model(design).axes[1]
+    command = rate_command(design, 3.7 * units.DEG, 0.25)
+    generator, estimator, servo = CommandGenerator(command), AxisEstimator(axis.estimator), AxisServo(axis.servo)
+    computer = FastServoComputer(command, axis.estimator, axis.servo, axis.index)
     rng = np.random.default_rng(8)
-    fast_estimator = FastEstimator(axis.estimator)
-    servo, fast_servo = AxisServo(axis.servo), FastServo(axis.servo, axis.index)
-    a, b, c, d = AxisEstimator.coefficients(axis.estimator)
     for _ in range(SAMPLES):
-        y, lagged, comp = rng.normal(), rng.normal(), rng.normal()
-        x = rng.normal(size=axis.estimator.size)
-        ref_next = a @ x + b @ [y, lagged, comp]
-        ref_out = c @ x + d @ [y, lagged, comp]
-        inputs = {"measured_angle": y, "drive": [rng.normal(), lagged], "servo_hold": [rng.normal(), comp]}
-        vector = [y, inputs["drive"][0], lagged, inputs["servo_hold"][0], comp]
-        context = fast_estimator.system.CreateDefaultContext()
-        fast_estimator.system.get_input_port().FixValue(context, vector)
-        context.get_mutable_discrete_state(0).SetFromVector(x)
-        out = np.r_[
-            fast_estimator.system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).CopyToVector(),
-            fast_estimator.system.get_output_port().Eval(context),
-        ]
-        _close(out, np.r_[ref_next, ref_out], f"estimator {kind}")
-        # servo: the loop's integral update, torque and compensation against the reference Diagram
-        s = rng.normal(size=6)
-        ff = rng.normal(size=3)
-        s[5] = ff[axis.index]
-        integral = rng.normal()
-        root = servo.CreateDefaultContext()
-        for i, name in enumerate(AxisServo.INPUTS):
-            servo.GetInputPort(name).FixValue(root, [s[i]])
-        servo.set_integral(root, integral, 0.0)
-        torque = servo.GetOutputPort("torque_command").Eval(root)[0]
-        update = servo.EvalUniquePeriodicDiscreteUpdate(root)
-        groups = [update.get_vector(g).CopyToVector()[0] for g in range(update.num_groups())]
-        loop_context = fast_servo.loop.CreateDefaultContext()
-        fast_servo.loop.get_input_port().FixValue(loop_context, np.r_[s[:5], ff])
-        loop_context.get_mutable_discrete_state(0).SetFromVector([integral])
-        fast_out = fast_servo.loop.get_output_port().Eval(loop_context)
-        fast_next = fast_servo.loop.EvalUniquePeriodicDiscreteUpdate(loop_context).get_vector(0).CopyToVector()[0]
-        assert fast_next == pytest.approx(groups[0], rel=1e-14, abs=1e-14 * abs(integral))
-        assert fast_out[0] == pytest.approx(torque, rel=1e-12, abs=1e-12)
-        assert fast_out[1] == pytest.approx(groups[1], rel=1e-12, abs=1e-12)  # the next compensation
-
-
-def test_command_generator():
-    design = load_design()
-    params = rate_command(design, 3.7 * units.DEG, 0.25)
-    reference, fast = CommandGenerator(params), FastCommand(params)
-    ref_context, fast_context = reference.CreateDefaultContext(), fast.system.CreateDefaultContext()
-    reference.set_ramp(ref_context, 0.25)
-    fast.set_ramp(fast_context, 0.25)
-    rng = np.random.default_rng(9)
-    for _ in range(SAMPLES):
-        noise = rng.normal(0, 1e-7)
-        reference.GetInputPort("command_noise").FixValue(ref_context, [noise])
-        fast.system.get_input_port().FixValue(fast_context, [noise])
-        ref_out = [reference.GetOutputPort(n).Eval(ref_context)[0] for n in ("commanded_angle", "commanded_rate")]
-        assert list(fast.system.get_output_port().Eval(fast_context)) == ref_out
-        ref_next = reference.EvalUniquePeriodicDiscreteUpdate(ref_context).get_vector(0).CopyToVector()
-        fast_next = fast.system.EvalUniquePeriodicDiscreteUpdate(fast_context).get_vector(0).CopyToVector()
-        assert list(fast_next) == list(ref_next)
-        ref_context.get_mutable_discrete_state(0).SetFromVector(ref_next)
-        fast_context.get_mutable_discrete_state(0).SetFromVector(fast_next)
+        ramp, x, integral, held = rng.normal(), rng.normal(size=axis.estimator.size), rng.normal(), rng.normal()
+        y, applied, modelled, noise, ff = (
+            rng.normal(),
+            rng.normal(),
+            rng.normal(),
+            rng.normal(0, 1e-7),
+            rng.normal(size=3),
+        )
+        cmd, cmd_next = _step(generator, {"command_noise": noise}, [[ramp]])
+        est, est_next = _step(
+            estimator, {"measured_angle": y, "applied_torque": modelled, "compensation_torque": held}, [x]
+        )
+        servo_in = {**cmd, **est, "torque_feedforward": ff[axis.index]}
+        out, servo_next = _step(servo, servo_in, [[integral], [held]])
+        expected_next = np.r_[cmd_next[0], est_next[0], servo_next[0], servo_next[1]]
+        expected_out = np.r_[
+            out["torque_command"], [est[n] for n in ("estimated_angle", "estimated_rate", "estimated_disturbance")],
+            cmd["commanded_angle"], cmd["commanded_rate"],
+        ]  # fmt: skip
+        state = np.r_[ramp, x, integral, held]
+        inputs = {"measured_angle": y, "drive": [applied, modelled], "command_noise": noise, "torque_feedforward": ff}
+        fast = _fast(computer, inputs, state)
+        _close(fast[: state.size], expected_next, f"servo computer {kind}: state update")
+        _close(fast[state.size :], expected_out, f"servo computer {kind}: outputs")
 
 
 def test_unbalance_feedforward():
@@ -260,7 +245,8 @@ def test_unbalance_feedforward():
     rng = np.random.default_rng(10)
     for _ in range(SAMPLES):
         angles = rng.uniform(-math.pi, math.pi, 3)
-        estimates = np.ravel([[q, rng.normal(), rng.normal()] for q in angles])
+        # the servo computers' output vectors: [torque, angle, rate, disturbance, commanded (2)]
+        estimates = np.ravel([[rng.normal(), q, *rng.normal(size=4)] for q in angles])
         context = fast.system.CreateDefaultContext()
         fast.system.get_input_port().FixValue(context, estimates)
         _close(fast.system.get_output_port().Eval(context), reference.feedforward(angles), "unbalance")
@@ -311,23 +297,22 @@ def test_computed_torque_runs_on_the_reference_systems():
     assert "computed-torque feedforward" in subsystem_names(table.diagram)
 
 
-def test_fast_diagram_names_every_component(design):
-    table = simulation_table(table_model(design), rate_commands(design, [0.0] * 3))
-    names = subsystem_names(table.diagram)
-    for axis in ("outer", "middle", "inner"):
-        for part in (
-            "Inductosyn",
-            "state estimator (l1, l2)",
-            "servo G_p, G_R",
-            "ac induction motor drive",
-            "magnetic bearing",
-            "roll rings",
-            "command generator",
+def test_fast_diagram_names_every_component():
+    """One named system per physical component; the command generator, estimator and servo
+    are the software of one servo computer per axis, named after what runs on it."""
+    for kind, gains in (("two_state", "l1, l2"), ("three_state", "l1, l2, l3")):
+        model = table_model(load_design(overrides=[f"estimator.kind={kind}"]))
+        table = simulation_table(model, rate_commands(model.design, [0.0] * 3))
+        names = subsystem_names(table.diagram)
+        for axis in model.axes:
+            label = f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R"
+            assert computer_label(axis) == label
+            assert label in names
+            for part in ("Inductosyn", "ac induction motor drive", "magnetic bearing", "roll rings"):
+                assert f"{axis.name} {part}" in names
+        for name in (
+            "noise sources dc, N2, N3 (phi1, phi2, phi3)",
+            "gimbals (MultibodyPlant, SDF)",
+            "unbalance feedforward",
         ):
-            assert f"{axis} {part}" in names
-    for name in (
-        "noise sources dc, N2, N3 (phi1, phi2, phi3)",
-        "gimbals (MultibodyPlant, SDF)",
-        "unbalance feedforward",
-    ):
-        assert name in names
+            assert name in names

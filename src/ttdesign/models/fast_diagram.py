@@ -4,24 +4,37 @@ Same table, same components, same parameters and the same difference equation as
 reference Diagram of :func:`ttdesign.models.diagram.build_table_diagram`, wired flat and from
 Drake's C++ systems only, so that a servo period costs no Python call (the noise window loader
 runs once every :data:`~ttdesign.models.systems.fast.NOISE_WINDOW` periods). Each physical
-component stays one named system: ``<axis> Inductosyn`` (or ``optical encoder``), ``<axis>
-state estimator (l1, l2)``, ``<axis> servo G_p, G_R`` (with its one-period compensation hold),
-``<axis> ac induction motor drive``, ``<axis> magnetic bearing`` (or ``air bearing``),
-``<axis> roll rings`` (or ``slip rings``), ``<axis> command generator``, the gimbals
+component is one named system: ``<axis> Inductosyn`` (or ``optical encoder``), ``<axis> ac
+induction motor drive``, ``<axis> magnetic bearing`` (or ``air bearing``), ``<axis> roll
+rings`` (or ``slip rings``), ``<axis> servo computer: command generator, state estimator (l1,
+l2), servo G_p, G_R`` (``(l1, l2, l3)`` with the three-state estimator), the gimbals
 (``DiscreteTimeApproximation`` of the SDF MultibodyPlant, as in the reference), the noise
 sources and the unbalance feedforward; the rest are multiplexers that gather each component's
 input vector.
 
+The servo computer is one system because it is one physical component: the command
+generator, the state estimator and the servo laws (with the compensation torque held over a
+period) are software on the one computer of each axis servo, linear difference equations at
+the same servo period, so their interconnection is one ``AffineSystem``
+(:class:`~ttdesign.models.systems.fast.FastServoComputer`). The reference Diagram keeps them
+as three systems, each what the design card names, for the SVG and the linearization. Merged,
+the fast Diagram has 12 fewer leaf systems (four per axis: three of the software parts'
+systems, the compensation hold and their multiplexers less one), and Drake's bookkeeping per
+leaf and period is what the simulation's cost scales with (docs/measurements.md).
+
 What differs from the reference Diagram, and why it is the same function:
 
 - no per-axis sub-diagram and no one-wide demultiplexers: a component reads the output vector
-  of its source whole (the estimator reads the drive's ``[axis_torque, modelled_torque]``, the
-  drive the servo's ``[torque_command, compensation]``), with zero weights on what it ignores;
+  of its source whole (the servo computer reads the drive's ``[axis_torque, modelled_torque]``,
+  the drive the servo computer's whole output vector, the unbalance feedforward the three
+  servo computers'), with zero weights on what it ignores;
 - the motor, bearing and ring torques reach the gimbals summed by one ``MatrixGain`` at the
   plant's actuation input (the reference splits them between actuation and applied force,
   which the plant adds);
-- the servo's compensation hold takes ``J w_r w_i I + ff`` from the loop (the reference
-  computes the same sum as ``torque - J w_r e + disturbance``);
+- the servo computer's compensation torque for the next period is ``J w_r w_i I + ff`` (the
+  reference computes the same sum as ``torque - J w_r e + disturbance``), and its matrices
+  are the products of the reference primitives' (sums in another order: the last bits of
+  roundoff differ);
 - one logger of the raw signals; :attr:`TableDiagram.log_matrix` maps them to the layout of
   the reference logger.
 
@@ -46,23 +59,21 @@ from ttdesign.models.diagram import (
     _add_gimbals,
     build_table_diagram,
 )
-from ttdesign.models.params import TableModel
+from ttdesign.models.params import AxisModel, TableModel
 from ttdesign.models.systems.fast import (
     FastAirBearing,
-    FastCommand,
     FastDrive,
-    FastEstimator,
     FastMagneticBearing,
     FastNoise,
     FastRings,
-    FastServo,
+    FastServoComputer,
     FastUnbalance,
     fast_sensor,
 )
 from ttdesign.models.systems.noise import NoiseParams
 from ttdesign.models.systems.servo import CommandParams
 
-__all__ = ["build_fast_table", "simulation_table"]
+__all__ = ["build_fast_table", "computer_label", "simulation_table"]
 
 
 def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> OutputPort:
@@ -87,24 +98,24 @@ def _noise(builder: DiagramBuilder, model: TableModel, seed: int, stream: int) -
     return noise, [split.get_output_port(i) for i in range(len(channels))]
 
 
-def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> tuple[AxisHandles, FastCommand]:
-    """One axis's components (their inputs from the axis's own sources wired later)."""
+def computer_label(axis: AxisModel) -> str:
+    """The display name of ``axis``'s servo computer: what runs on it, named as the
+    reference Diagram names each part."""
+    gains = "l1, l2" if axis.estimator.kind == "two_state" else "l1, l2, l3"
+    return f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R"
+
+
+def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> AxisHandles:
+    """One axis's components (the servo computer's inputs wired later)."""
     n, i = axis.name, axis.index
-    cmd = FastCommand(command)
-    builder.AddNamedSystem(f"{n} command generator", cmd.system)
-    builder.Connect(noise[3 * i], cmd.system.get_input_port())
+    computer = FastServoComputer(command, axis.estimator, axis.servo, i)
+    builder.AddNamedSystem(computer_label(axis), computer.system)
     sensor = fast_sensor(axis.sensor)
     builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor.system)
     builder.Connect(_mux(builder, f"{n} sensor inputs", [angle, noise[3 * i + 2]]), sensor.system.get_input_port())
-    estimator = FastEstimator(axis.estimator)
-    builder.AddNamedSystem(f"{n} state estimator (l1, l2)", estimator.system)
-    servo = FastServo(axis.servo, i)
-    builder.AddNamedSystem(f"{n} servo G_p, G_R", servo.loop)
-    builder.AddNamedSystem(f"{n} servo compensation, last period", servo.hold)
-    builder.Connect(servo.loop.get_output_port(), servo.hold.get_input_port())
     drive = FastDrive(axis.drive)
     builder.AddNamedSystem(f"{n} ac induction motor drive", drive.system)
-    drive_in = [servo.loop.get_output_port(), angle, noise[3 * i + 1]]
+    drive_in = [computer.system.get_output_port(), angle, noise[3 * i + 1]]
     builder.Connect(_mux(builder, f"{n} drive inputs", drive_in), drive.system.get_input_port())
     if axis.bearing_kind == "magnetic":
         bearing = FastMagneticBearing(axis.bearing)
@@ -117,9 +128,7 @@ def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> tupl
     rings = FastRings(axis.rings)
     builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", rings.system)
     builder.Connect(angle, rings.system.get_input_port())
-    estimator_in = [sensor.system.get_output_port(), drive.system.get_output_port(), servo.hold.get_output_port()]
-    builder.Connect(_mux(builder, f"{n} estimator inputs", estimator_in), estimator.system.get_input_port())
-    return AxisHandles(n, i, None, sensor, estimator, servo, drive, bearing, rings), cmd
+    return AxisHandles(n, i, None, sensor, computer, computer, drive, bearing, rings)
 
 
 #: Where each logged signal of an axis comes from in the fast Diagram: (component, output entry).
@@ -127,10 +136,11 @@ _SOURCES = {
     "axis_torque": (("drive", 0),),
     "joint_friction_torque": (("bearing", 0), ("rings", 0)),
     "measured_angle": (("sensor", 0),),
-    "estimated_angle": (("estimator", 0),),
-    "estimated_rate": (("estimator", 1),),
-    "estimated_disturbance": (("estimator", 2),),
+    "estimated_angle": (("servo", 1),),
+    "estimated_rate": (("servo", 2),),
+    "estimated_disturbance": (("servo", 3),),
     "torque_command": (("servo", 0),),
+    "commanded_angle": (("servo", 4),),
     "wobble": (("bearing", 1),),
     # fast form only: the two parts of the joint friction apart
     "bearing_torque": (("bearing", 0),),
@@ -138,7 +148,7 @@ _SOURCES = {
 }
 
 
-def _add_logger(builder, gimbals, axes, commands, period: float, logged: Sequence[str]):
+def _add_logger(builder, gimbals, axes, period: float, logged: Sequence[str]):
     """One logger of the raw output vectors used, and the matrix that maps its samples to the
     reference layout ``[state (6), each logged signal (3), commanded_angle (3)]``."""
     ports: list[OutputPort] = [gimbals.GetOutputPort("state")]
@@ -156,13 +166,9 @@ def _add_logger(builder, gimbals, axes, commands, period: float, logged: Sequenc
     rows: list[list[tuple[int, float]]] = [[(k, 1.0)] for k in range(6)]
     for signal in (*logged, "commanded_angle"):
         for i, handles in enumerate(axes):
-            if signal == "commanded_angle":
-                rows.append([(column(("command", i), commands[i].system.get_output_port()), 1.0)])
-                continue
             row = []
             for part, entry in _SOURCES[signal]:
-                component = getattr(handles, part)
-                port = component.loop.get_output_port() if part == "servo" else component.system.get_output_port()
+                port = getattr(handles, part).system.get_output_port()
                 row.append((column((part, i), port) + entry, 1.0))
             rows.append(row)
     matrix = np.zeros((len(rows), width))
@@ -202,36 +208,37 @@ def build_fast_table(
     arguments as :func:`ttdesign.models.diagram.build_table_diagram`'s."""
     if commands is None or len(commands) != 3:
         raise ValueError("simulate mode needs one command per axis")
-    unknown = [s for s in logged if s not in _SOURCES]
+    loggable = [s for s in _SOURCES if s != "commanded_angle"]  # always logged, last
+    unknown = [s for s in logged if s not in loggable]
     if unknown:
-        raise ValueError(f"cannot log {unknown}; loggable: {', '.join(_SOURCES)}")
+        raise ValueError(f"cannot log {unknown}; loggable: {', '.join(loggable)}")
     builder = DiagramBuilder()
     gimbals, state_split, _, _ = _add_gimbals(builder, model, analysis=False, actuation_only=True)
     noise, channels = _noise(builder, model, seed, stream)
-    axes, generators = [], []
+    axes = []
     for axis, command in zip(model.axes, commands, strict=True):
         angle, rate = state_split.get_output_port(axis.index), state_split.get_output_port(3 + axis.index)
-        handles, cmd = _add_axis(builder, axis, command, angle, rate, channels)
-        axes.append(handles)
-        generators.append(cmd)
+        axes.append(_add_axis(builder, axis, command, angle, rate, channels))
     compensation = FastUnbalance(model.unbalance, model.plant)
     builder.AddNamedSystem("unbalance feedforward", compensation.system)
     builder.AddNamedSystem("unbalance feedforward, held 8 periods", compensation.hold)
-    estimates = [h.estimator.system.get_output_port() for h in axes]
-    builder.Connect(_mux(builder, "estimated angles", estimates), compensation.system.get_input_port())
+    computers = [h.servo.system.get_output_port() for h in axes]
+    builder.Connect(_mux(builder, "servo computer outputs", computers), compensation.system.get_input_port())
     builder.Connect(compensation.system.get_output_port(), compensation.hold.get_input_port())
-    for handles, cmd in zip(axes, generators, strict=True):
-        servo_in = [cmd.system.get_output_port(), handles.estimator.system.get_output_port()]
-        servo_in.append(compensation.hold.get_output_port())
-        builder.Connect(_mux(builder, f"{handles.name} servo inputs", servo_in), handles.servo.loop.get_input_port())
+    for handles in axes:
+        i = handles.index
+        computer_in = [handles.sensor.system.get_output_port(), handles.drive.system.get_output_port(), channels[3 * i]]
+        computer_in.append(compensation.hold.get_output_port())
+        mux = _mux(builder, f"{handles.name} servo computer inputs", computer_in)
+        builder.Connect(mux, handles.servo.system.get_input_port())
     _torques(builder, gimbals, axes)
     period = log_period or model.design.simulation.servo_period
-    logger, layout, matrix = _add_logger(builder, gimbals, axes, generators, period, logged)
+    logger, layout, matrix = _add_logger(builder, gimbals, axes, period, logged)
     diagram = builder.Build()
     diagram.set_name("three-axis test table (fast forms)")
     loggers = {"signals": logger}
     return TableDiagram(
-        diagram, model, gimbals, tuple(axes), tuple(generators), compensation, loggers, "simulate", layout,
+        diagram, model, gimbals, tuple(axes), tuple(h.servo for h in axes), compensation, loggers, "simulate", layout,
         log_matrix=matrix, noise=noise, fast=True,
     )  # fmt: skip
 

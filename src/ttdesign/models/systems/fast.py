@@ -1,12 +1,14 @@
 """Fast forms of the components: the same update as the reference systems, in Drake's C++.
 
-Every component of an axis servo (sensor, estimator, servo, drive, bearing, rings) and the
-table-wide sources (command generators, broadband noise, unbalance feedforward) has a *fast
-form* here: one Drake leaf system (``SymbolicVectorSystem`` for the nonlinear models,
-``LinearSystem`` / ``AffineSystem`` for the linear ones), built from the very parameters of
-the reference system and computing the same function of state and inputs, so simulation runs
-without a Python call per servo period. ``tests/test_fast_forms.py`` checks each fast form
-against its reference form at random states and inputs.
+Every component of an axis servo (sensor, servo computer, drive, bearing, rings) and the
+table-wide sources (broadband noise, unbalance feedforward) has a *fast form* here: one Drake
+leaf system (``SymbolicVectorSystem`` for the nonlinear models, ``AffineSystem`` for the
+linear servo computer: command generator, estimator and servo, software on one computer, as
+one system), built from the very parameters of the reference systems and computing the same
+function of state and inputs, so simulation runs without a Python call per servo period.
+``tests/test_fast_forms.py`` checks each fast form against its reference form (the servo
+computer against the reference command generator, estimator and servo) at random states and
+inputs.
 
 The reference forms (the ``TemplateSystem`` classes beside this module) stay the ones the
 linearization differentiates: a quantizer there has unit slope under AutoDiffXd (the
@@ -32,7 +34,6 @@ from pydrake.symbolic import Expression, Variable
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import (
     AffineSystem,
-    LinearSystem,
     SymbolicVectorSystem,
     TrajectorySource,
     ZeroOrderHold,
@@ -51,15 +52,13 @@ from ttdesign.models.systems.unbalance import UnbalanceParams
 
 __all__ = [
     "FastAirBearing",
-    "FastCommand",
     "FastComponent",
     "FastDrive",
-    "FastEstimator",
     "FastMagneticBearing",
     "FastNoise",
     "FastRings",
     "FastSensor",
-    "FastServo",
+    "FastServoComputer",
     "FastUnbalance",
     "NOISE_WINDOW",
     "fast_sensor",
@@ -154,20 +153,21 @@ def fast_sensor(params: InductosynParams | OpticalEncoderParams) -> FastSensor:
 class FastDrive(FastComponent):
     """The ac induction motor drive of :class:`~ttdesign.models.systems.motor.InductionMotorDrive`.
 
-    Input ``[torque_command, servo_compensation, true_angle, torque_noise]``: the servo's
-    output vector (its torque command and its compensation torque, which the drive ignores),
-    the axis angle (rad) and the broadband torque noise N2 (N m). State ``[lagged, axis]``
+    Input ``[torque_command, (the servo computer's other outputs), true_angle, torque_noise]``:
+    the servo computer's output vector whole (the drive reads its first entry, the torque
+    command), the axis angle (rad) and the broadband torque noise N2 (N m). State ``[lagged, axis]``
     (N m); output ``[axis_torque, modelled_torque]`` from the state. Each tick: the command
     limited at the peak torque, its sign (absolute-value circuit), the square-root linearizer
     and the product of the two phase currents, the electrical lag, then the ripple, cogging
     and noise."""
 
-    inputs = (("torque_command", 1), ("servo_compensation", 1), ("true_angle", 1), ("torque_noise", 1))
+    inputs = (("torque_command", 1), ("servo_computer", 5), ("true_angle", 1), ("torque_noise", 1))
     outputs = (("axis_torque", 1), ("modelled_torque", 1))
 
     def __init__(self, params: MotorDriveParams):
         self.params = p = params
-        command, _unused, theta, noise = _variables("drive", ("command", "compensation", "theta", "noise"))
+        command, theta, noise = _variables("drive", ("command", "theta", "noise"))
+        _unused = _variables("drive", [f"servo_computer_{k}" for k in range(5)])
         lagged, axis = _variables("drive", ("lagged", "axis"))
         magnitude = sym.min(abs(command), p.peak_torque)
         current = sym.sqrt(magnitude / p.peak_torque)
@@ -183,7 +183,7 @@ class FastDrive(FastComponent):
             ripple = ripple + cogging * size * sym.sin(float(p.cogging_cycles) * theta + p.cogging_phase)
         new_axis = new_lagged + ripple + noise
         self.system = _svs(
-            [lagged, axis], [command, _unused, theta, noise], [new_lagged, new_axis], [axis, lagged], p.period
+            [lagged, axis], [command, *_unused, theta, noise], [new_lagged, new_axis], [axis, lagged], p.period
         )
 
     def set_torque(self, context, lagged: float, axis: float) -> None:
@@ -274,105 +274,104 @@ class FastRings(FastComponent):
         context.get_mutable_discrete_state(0).SetFromVector([z, -self._sigma0 * z, angle])
 
 
-# -- estimator, servo and commands ---------------------------------------------------------------
+# -- the servo computer: command generator, estimator and servo -----------------------------------
 
 
-class FastEstimator(FastComponent):
-    """The Kalman filter of :class:`~ttdesign.models.systems.estimator.AxisEstimator` as one
-    ``LinearSystem`` whose input vector is ``[measured_angle, axis_torque, modelled_torque,
-    last_torque_command, compensation_torque]``: the drive's output vector and the servo hold's
-    enter whole, the entries the filter does not use with zero columns. Output
-    ``[estimated_angle, estimated_rate, estimated_disturbance]``."""
+class FastServoComputer(FastComponent):
+    """One axis's servo computer: the command generator of
+    :class:`~ttdesign.models.systems.servo.CommandGenerator`, the Kalman filter of
+    :class:`~ttdesign.models.systems.estimator.AxisEstimator` and the position and rate loops
+    of :class:`~ttdesign.models.systems.servo.AxisServo` (with its one-period compensation
+    hold), interconnected as the reference Diagram wires them, as one ``AffineSystem``.
 
-    inputs = (("measured_angle", 1), ("drive", 2), ("servo_hold", 2))
-    outputs = (("estimated_angle", 1), ("estimated_rate", 1), ("estimated_disturbance", 1))
+    The three are software on the one servo computer of each axis (Fig. 4): linear difference
+    equations at the servo period, so their interconnection is one affine system, and one
+    leaf instead of four (and their multiplexers) is what the simulation's cost per period
+    scales with. State ``[ramp, estimator posterior (2 or 3), rate-error integral,
+    compensation_torque]`` (rad, the posterior's units, rad, N m). Input ``[measured_angle,
+    axis_torque, modelled_torque, command_noise, torque_feedforward (one per axis)]`` (the
+    sensor's and the drive's output vectors whole; the filter ignores ``axis_torque``). Output
+    ``[torque_command, estimated_angle, estimated_rate, estimated_disturbance,
+    commanded_angle, commanded_rate]``.
 
-    def __init__(self, params: EstimatorParams):
-        self.params = params
-        a, b, c, d = AxisEstimator.coefficients(params)
-        self._a = model_matrices(params.period, params.inertia, params.kind)[0]
-        zb, zd = np.zeros(b.shape[0]), np.zeros(d.shape[0])
-        b5 = np.column_stack([b[:, 0], zb, b[:, 1], zb, b[:, 2]])
-        d5 = np.column_stack([d[:, 0], zd, d[:, 1], zd, d[:, 2]])
-        self.system = LinearSystem(a, b5, c, d5, params.period)
+    It plays the parts of the reference estimator, servo and command generator for the
+    operating-point code (``set_estimate``, ``set_integral``, ``set_ramp``).
+    """
+
+    inputs = (("measured_angle", 1), ("drive", 2), ("command_noise", 1), ("torque_feedforward", 3))
+    outputs = (("torque_command", 1), ("estimates", 3), ("command", 2))
+
+    def __init__(self, command: CommandParams, estimator: EstimatorParams, servo: ServoParams, axis: int):
+        self.params = (command, estimator, servo)
+        self._estimator = estimator
+        self._a = model_matrices(estimator.period, estimator.inertia, estimator.kind)[0]
+        ne = estimator.size
+        self._ne = ne
+        a, b, c, d, f0, y0 = self.matrices(command, estimator, servo, axis)
+        self.system = AffineSystem(a, b, f0, c, d, y0, servo.period)
+
+    @staticmethod
+    def matrices(command: CommandParams, estimator: EstimatorParams, servo: ServoParams, axis: int):
+        """``(A, B, C, D, f0, y0)`` of the interconnection (the reference primitives' own
+        coefficients, composed as rows over ``[state, input, 1]``)."""
+        (la, lb, lc, ld), _ = AxisServo.coefficients(servo)
+        ea, eb, ec, ed = AxisEstimator.coefficients(estimator)
+        _, wr, wi, j = servo.gains()
+        ne = ea.shape[0]
+        ns, nw = ne + 3, 7
+        rows = np.eye(ns + nw + 1)  # every signal as a row over z = [state, input, 1]
+        ramp, x_e, integral, held = rows[0:1], rows[1 : 1 + ne], rows[1 + ne : 2 + ne], rows[2 + ne : 3 + ne]
+        y, _axis_torque, modelled, noise = (rows[ns + k : ns + k + 1] for k in range(4))
+        ff = rows[ns + 4 + axis : ns + 5 + axis]
+        one = rows[ns + nw :]
+        commanded = np.vstack([ramp + noise, command.rate * one])
+        estimator_in = np.vstack([y, modelled, held])  # measured angle, applied torque, compensation
+        estimates = ec @ x_e + ed @ estimator_in
+        servo_in = np.vstack([commanded, estimates, ff])
+        torque = lc @ integral + ld @ servo_in
+        gain = j * wr * wi if servo.integral_compensates else 0.0
+        nxt = np.vstack(
+            [
+                ramp + command.period * command.rate * one,
+                ea @ x_e + eb @ estimator_in,
+                la @ integral + lb @ servo_in,
+                gain * integral + ff,  # the compensation of this period, output the next
+            ]
+        )
+        out = np.vstack([torque, estimates, commanded])
+        return (
+            nxt[:, :ns], nxt[:, ns : ns + nw], out[:, :ns], out[:, ns : ns + nw], nxt[:, -1], out[:, -1]
+        )  # fmt: skip
+
+    def _state(self, context):
+        return self.system.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
 
     def set_estimate(self, context, estimate, model_torque: float = 0.0) -> None:
         """As :meth:`AxisEstimator.set_estimate` (``context`` the root context)."""
-        x = np.asarray(estimate, dtype=float)[: self.params.size]
-        _, b, _ = model_matrices(self.params.period, self.params.inertia, self.params.kind)
-        sub = self.system.GetMyMutableContextFromRoot(context)
-        sub.get_mutable_discrete_state(0).SetFromVector(np.linalg.solve(self._a, x - b * model_torque))
+        x = np.asarray(estimate, dtype=float)[: self._ne]
+        _, b, _ = model_matrices(self._estimator.period, self._estimator.inertia, self._estimator.kind)
+        state = self._state(context)
+        for k, value in enumerate(np.linalg.solve(self._a, x - b * model_torque)):
+            state.SetAtIndex(1 + k, value)
 
     def posterior(self, context) -> np.ndarray:
-        """The posterior estimate of the previous tick, held in the root ``context``."""
-        return self.system.GetMyContextFromRoot(context).get_discrete_state(0).CopyToVector()
-
-
-class FastServo(FastComponent):
-    """The position and rate loops of :class:`~ttdesign.models.systems.servo.AxisServo` as two
-    ``LinearSystem`` leaves: ``loop`` (the rate-error integral) and ``hold`` (last period's
-    compensation torque).
-
-    The loop's input vector is ``[commanded_angle, commanded_rate, estimated_angle,
-    estimated_rate, estimated_disturbance, feedforward (one per axis)]`` and its output
-    ``[torque_command, compensation_torque_now]`` with ``compensation_now = J w_r w_i I + ff``
-    (the feedforward alone with a three-state estimator); the hold (a ``ZeroOrderHold``)
-    delays that vector by one period: its second entry is ``compensation_torque``, what the
-    reference servo's hold gives (the first, last period's command, is not used).
-    """
-
-    inputs = (("command", 2), ("estimates", 3), ("torque_feedforward", 3))
-    outputs = (("torque_command", 1), ("compensation_now", 1))
-
-    def __init__(self, params: ServoParams, axis: int):
-        self.params = params
-        (a, b, c, d), _ = AxisServo.coefficients(params)
-        _, wr, wi, j = params.gains()
-        columns = [0, 1, 2, 3, 4, 5 + axis]  # the reference loop's six inputs in this vector
-        b8 = np.zeros((1, 8))
-        d8 = np.zeros((2, 8))
-        b8[0, columns] = b[0]
-        d8[0, columns] = d[0]
-        d8[1, 5 + axis] = 1.0
-        gain = j * wr * wi if params.integral_compensates else 0.0
-        self.system = self.loop = LinearSystem(a, b8, np.array([[c[0, 0]], [gain]]), d8, params.period)
-        self.hold = ZeroOrderHold(params.period, 2)
+        """The estimator's posterior of the previous tick, held in the root ``context``."""
+        state = self.system.GetMyContextFromRoot(context).get_discrete_state(0).CopyToVector()
+        return state[1 : 1 + self._ne]
 
     def set_integral(self, context, value: float, compensation: float) -> None:
         """Set the rate-error integral (rad) and the last period's compensation torque (N m)
         in the root ``context``."""
-        self.loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
-        hold = self.hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
-        hold.SetAtIndex(1, compensation)
+        state = self._state(context)
+        state.SetAtIndex(1 + self._ne, value)
+        state.SetAtIndex(2 + self._ne, compensation)
 
     def integral(self, context) -> float:
-        return float(self.loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))
-
-
-class FastCommand(FastComponent):
-    """The command generator of :class:`~ttdesign.models.systems.servo.CommandGenerator` as one
-    ``AffineSystem``: state the ramp (rad), ``ramp+ = ramp + T rate``; input
-    ``[command_noise]`` (rad); output ``[commanded_angle, commanded_rate] = [ramp + noise, rate]``."""
-
-    inputs = (("command_noise", 1),)
-    outputs = (("commanded_angle", 1), ("commanded_rate", 1))
-
-    def __init__(self, params: CommandParams):
-        self.params = params
-        t, rate = params.period, params.rate
-        self.system = AffineSystem(
-            np.eye(1),
-            np.zeros((1, 1)),
-            np.array([t * rate]),
-            np.array([[1.0], [0.0]]),
-            np.array([[1.0], [0.0]]),
-            np.array([0.0, rate]),
-            t,
-        )
+        return float(self.system.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(1 + self._ne))
 
     def set_ramp(self, context, angle: float) -> None:
-        """Set the ramp's present value (rad) in the root ``context``."""
-        self.system.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([angle])
+        """Set the command ramp's present value (rad) in the root ``context``."""
+        self._state(context).SetAtIndex(0, angle)
 
 
 # -- noise and feedforward -----------------------------------------------------------------------
@@ -439,17 +438,19 @@ class FastUnbalance:
     gravity written symbolically from ``model``, the nominal plant, at the estimated angles)
     sampled and held every ``params.period`` by a ``ZeroOrderHold`` (``hold``).
 
-    Input of ``system``: the three estimators' output vectors ``[angle, rate, disturbance] x 3``
-    (only the angles enter); output of ``hold``: the three feedforward torques (N m)."""
+    Input of ``system``: the three servo computers' output vectors (:class:`FastServoComputer`,
+    ``block`` entries each, the estimated angle at ``angle``; only the angles enter); output of
+    ``hold``: the three feedforward torques (N m)."""
 
-    def __init__(self, params: UnbalanceParams, model: MultibodyPlant):
+    def __init__(self, params: UnbalanceParams, model: MultibodyPlant, block: int = 6, angle: int = 1):
         self.params = params
         self._model = model
         self._model_context = model.CreateDefaultContext()
-        estimates = _variables("unbalance", [f"e{i}" for i in range(9)])
+        estimates = _variables("unbalance", [f"e{i}" for i in range(3 * block)])
         symbolic = model.ToSymbolic()
         context = symbolic.CreateDefaultContext()
-        symbolic.SetPositions(context, np.array([estimates[0], estimates[3], estimates[6]], dtype=object))
+        angles = [estimates[k * block + angle] for k in range(3)]
+        symbolic.SetPositions(context, np.array(angles, dtype=object))
         gravity = symbolic.CalcGravityGeneralizedForces(context)
         self.system = _svs([], estimates, [], [-params.fraction * g for g in gravity], 0.0)
         self.hold = ZeroOrderHold(params.period, 3)
