@@ -116,7 +116,8 @@ def test_drive(view):
         }
         x = [rng.uniform(-1, 1) * peak, rng.uniform(-1, 1) * peak]
         ref = _reference(reference, u, x)  # [lagged+, axis+, axis_out, modelled_out] (outputs from x)
-        _close(_fast(fast, u, x), np.r_[ref[:2], x[1], x[0]], f"drive {view}")
+        out = _fast(fast, u, [x[0], x[1] - x[0]])  # its state: [lagged, the ripple added to it]
+        _close(np.r_[out[0], out[0] + out[1], out[2:]], np.r_[ref[:2], x[1], x[0]], f"drive {view}")
 
 
 def test_magnetic_bearing():
@@ -159,9 +160,13 @@ def test_rings(kind):
     for k in range(SAMPLES):
         previous = rng.uniform(-1e-3, 1e-3)
         angle = previous if k % 5 == 0 else rng.uniform(-1e-3, 1e-3)  # sticking: no displacement
-        x = [rng.normal(0, 2e-5), 0.0, previous]
-        ref = _reference(reference, {"true_angle": angle}, x)[:3]
-        _close(_fast(fast, {"true_angle": angle}, x), np.r_[ref, x[1]], kind)
+        z, previous_z = rng.normal(0, 2e-5), rng.normal(0, 2e-5)
+        held = -params.stiffness * z - params.damping / params.period * (z - previous_z)
+        ref = _reference(reference, {"true_angle": angle}, [z, held, previous])[:3]  # [z+, torque+, angle]
+        out = _fast(fast, {"true_angle": angle}, [z, previous_z, previous])  # [z+, z, angle, held]
+        _close(out, np.r_[ref[0], z, ref[2], held], kind)
+        # the torque of this step, formed from the next state, is the one the reference holds
+        _close(_fast(fast, {"true_angle": angle}, out[:3])[3:], ref[1:2], f"{kind}: next torque")
 
 
 @pytest.mark.parametrize("kind", ["inductosyn", "encoder"])

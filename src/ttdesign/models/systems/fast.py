@@ -155,11 +155,13 @@ class FastDrive(FastComponent):
 
     Input ``[torque_command, (the servo computer's other outputs), true_angle, torque_noise]``:
     the servo computer's output vector whole (the drive reads its first entry, the torque
-    command), the axis angle (rad) and the broadband torque noise N2 (N m). State ``[lagged, axis]``
-    (N m); output ``[axis_torque, modelled_torque]`` from the state. Each tick: the command
-    limited at the peak torque, its sign (absolute-value circuit), the square-root linearizer
-    and the product of the two phase currents, the electrical lag, then the ripple, cogging
-    and noise."""
+    command), the axis angle (rad) and the broadband torque noise N2 (N m). State ``[lagged,
+    ripple]`` (N m: the lagged torque, and the ripple, cogging and noise added to it); output
+    ``[axis_torque, modelled_torque] = [lagged + ripple, lagged]`` from the state. Each tick:
+    the command limited at the peak torque, its sign (absolute-value circuit), the square-root
+    linearizer and the product of the two phase currents, the electrical lag, then the ripple,
+    cogging and noise. (The ripple is held apart so that the lag's expression tree, which a
+    symbolic evaluation does not share, is not evaluated a second time in the sum.)"""
 
     inputs = (("torque_command", 1), ("servo_computer", 5), ("true_angle", 1), ("torque_noise", 1))
     outputs = (("axis_torque", 1), ("modelled_torque", 1))
@@ -168,7 +170,7 @@ class FastDrive(FastComponent):
         self.params = p = params
         command, theta, noise = _variables("drive", ("command", "theta", "noise"))
         _unused = _variables("drive", [f"servo_computer_{k}" for k in range(5)])
-        lagged, axis = _variables("drive", ("lagged", "axis"))
+        lagged, held_ripple = _variables("drive", ("lagged", "ripple"))
         magnitude = sym.min(abs(command), p.peak_torque)
         current = sym.sqrt(magnitude / p.peak_torque)
         phase_a = sym.if_then_else(command < 0.0, -current, current)
@@ -181,14 +183,12 @@ class FastDrive(FastComponent):
         ripple = (peak + fraction * size) * sym.sin(float(p.ripple_cycles) * theta + p.ripple_phase)
         if cogging != 0.0:
             ripple = ripple + cogging * size * sym.sin(float(p.cogging_cycles) * theta + p.cogging_phase)
-        new_axis = new_lagged + ripple + noise
-        self.system = _svs(
-            [lagged, axis], [command, *_unused, theta, noise], [new_lagged, new_axis], [axis, lagged], p.period
-        )
+        state, inputs = [lagged, held_ripple], [command, *_unused, theta, noise]
+        self.system = _svs(state, inputs, [new_lagged, ripple + noise], [lagged + held_ripple, lagged], p.period)
 
     def set_torque(self, context, lagged: float, axis: float) -> None:
         """Set the lagged and applied torques (N m) in the leaf ``context``."""
-        context.get_mutable_discrete_state(0).SetFromVector([lagged, axis])
+        context.get_mutable_discrete_state(0).SetFromVector([lagged, axis - lagged])
 
 
 # -- bearings and rings --------------------------------------------------------------------------
@@ -244,7 +244,9 @@ class FastAirBearing(FastComponent):
 class FastRings(FastComponent):
     """The LuGre ring friction of :class:`~ttdesign.models.systems.transmission.SignalTransmission`,
     integrated exactly over each period's displacement. Input ``[true_angle]`` (rad); state
-    ``[z, friction_torque, previous_angle]``; output ``[friction_torque]`` (N m) from the state."""
+    ``[z, previous_z, previous_angle]`` (rad); output ``[friction_torque]`` (N m) from the state,
+    ``-sigma0 z - (damping / T) (z - previous_z)``: the torque of the last tick's step, formed
+    from the state rather than held in it so that the step's expression is evaluated once."""
 
     inputs = (("true_angle", 1),)
     outputs = (("friction_torque", 1),)
@@ -252,7 +254,7 @@ class FastRings(FastComponent):
     def __init__(self, params: RingFrictionParams):
         self.params = p = params
         (theta,) = _variables("rings", ("theta",))
-        z, torque, previous = _variables("rings", ("z", "torque", "previous"))
+        z, previous_z, previous = _variables("rings", ("z", "previous_z", "previous"))
         sigma0 = p.stiffness
         self._sigma0 = sigma0
         if sigma0 == 0.0:
@@ -266,12 +268,12 @@ class FastRings(FastComponent):
             target = sym.if_then_else(dx > 0.0, zs, -zs)
             sliding = sym.if_then_else(zs <= 0.0, Expression(0.0), target + (z - target) * sym.exp(-abs(dx) / zs))
             new_z = sym.if_then_else(dx == 0.0, z, sliding)
-        new_torque = -sigma0 * new_z - (p.damping / p.period) * (new_z - z)
-        self.system = _svs([z, torque, previous], [theta], [new_z, new_torque, theta], [torque], p.period)
+        torque = -sigma0 * z - (p.damping / p.period) * (z - previous_z)
+        self.system = _svs([z, previous_z, previous], [theta], [new_z, z, theta], [torque], p.period)
 
     def set_deflection(self, context, z: float, angle: float) -> None:
-        """Set the bristle deflection z (rad), the held torque and the last angle (rad)."""
-        context.get_mutable_discrete_state(0).SetFromVector([z, -self._sigma0 * z, angle])
+        """Set the bristle deflection z (rad), steady (torque ``-sigma0 z``), and the last angle (rad)."""
+        context.get_mutable_discrete_state(0).SetFromVector([z, z, angle])
 
 
 # -- the servo computer: command generator, estimator and servo -----------------------------------
