@@ -136,9 +136,13 @@ def test_magnetic_bearing():
             0.0,
         ]
         u = {"true_angle": theta, "true_rate": rng.normal()}
-        ref = _reference(reference, u, x)[:5]
-        expected = np.r_[ref, x[1], 2.0 / params.span * x[2]]
-        _close(_fast(fast, u, x), expected, "magnetic bearing")
+        ref = _reference(reference, u, x)[:5]  # [anchor+, drag+, suspension+]
+        # the fast state holds the last angle, the drag formed from it
+        last = x[0] - x[1] / params.hysteresis_slope
+        out = _fast(fast, u, [x[0], last, *x[2:]])
+        expected = np.r_[ref[0], theta, ref[2:], x[1], 2.0 / params.span * x[2]]
+        _close(out, expected, "magnetic bearing")
+        _close(_fast(fast, u, out[:5])[5:6], ref[1:2], "magnetic bearing: the next drag")
 
 
 def test_air_bearing():

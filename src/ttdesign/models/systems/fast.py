@@ -197,8 +197,11 @@ class FastDrive(FastComponent):
 class FastMagneticBearing(FastComponent):
     """The magnetic bearing of :class:`~ttdesign.models.systems.bearing.MagneticBearing`: the
     play operator (rate-independent hysteresis drag) and the type-3 suspension driven by the
-    ring runout. Input ``[true_angle]`` (rad); state ``[anchor, drag_torque, x, xdot,
-    x_integral]``; output ``[drag_torque, wobble]`` (N m, rad) from the state."""
+    ring runout. Input ``[true_angle]`` (rad); state ``[anchor, last_angle, x, xdot,
+    x_integral]`` (rad, and the suspension's); output ``[drag_torque, wobble]`` (N m, rad) from
+    the state, the drag ``-k_h (last_angle - anchor)`` of the last tick's angle (formed from
+    the state rather than held in it, so that the play operator's expression is evaluated
+    once per tick)."""
 
     inputs = (("true_angle", 1),)
     outputs = (("drag_torque", 1), ("wobble", 1))
@@ -206,11 +209,11 @@ class FastMagneticBearing(FastComponent):
     def __init__(self, params: MagneticBearingParams):
         self.params = p = params
         (theta,) = _variables("bearing", ("theta",))
-        anchor, drag, x, v, q = _variables("bearing", ("anchor", "drag", "x", "v", "q"))
+        anchor, last, x, v, q = _variables("bearing", ("anchor", "last_angle", "x", "v", "q"))
         lin = p.linear_range
         d = theta - anchor
         new_anchor = sym.if_then_else(d > lin, theta - lin, sym.if_then_else(d < -lin, theta + lin, anchor))
-        new_drag = -p.hysteresis_slope * (theta - new_anchor)
+        drag = -p.hysteresis_slope * (last - anchor)
         a, b, _ = suspension_matrices(p)
         ad, bd = _zoh(a, b, p.period)
         runout = p.runout * sym.sin(theta + p.runout_phase)
@@ -218,12 +221,15 @@ class FastMagneticBearing(FastComponent):
         suspension = [sum(float(ad[i, j]) * z[j] for j in range(3)) + float(bd[i]) * runout for i in range(3)]
         self._tilt = 2.0 / p.span
         self.system = _svs(
-            [anchor, drag, x, v, q], [theta], [new_anchor, new_drag, *suspension], [drag, self._tilt * x], p.period
+            [anchor, last, x, v, q], [theta], [new_anchor, theta, *suspension], [drag, self._tilt * x], p.period
         )
 
     def set_state(self, context, state) -> None:
-        """Set ``[anchor, drag_torque, x, xdot, x_integral]`` in the leaf ``context``."""
-        context.get_mutable_discrete_state(0).SetFromVector(state)
+        """Set the reference form's state ``[anchor, drag_torque, x, xdot, x_integral]`` in the
+        leaf ``context`` (the last angle the one that gives that drag)."""
+        anchor, drag = float(state[0]), float(state[1])
+        last = anchor - drag / self.params.hysteresis_slope
+        context.get_mutable_discrete_state(0).SetFromVector(np.r_[anchor, last, state[2:]])
 
 
 class FastAirBearing(FastComponent):
