@@ -25,6 +25,7 @@ Everything is SI. Double only: these forms are for simulation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -132,7 +133,7 @@ class FastSensor(FastComponent):
         error: Expression = Expression(0.0)
         for order, a, b in zip(orders, sin, cos, strict=True):
             if a != 0.0 or b != 0.0:
-                error = error + float(a) * sym.sin(float(order) * theta) + float(b) * sym.cos(float(order) * theta)
+                error = error + math.hypot(a, b) * sym.sin(float(order) * theta + math.atan2(b, a))
         measured = _quantized(theta + error + noise, resolution)
         self.system = _svs([], [theta, noise], [], [measured], 0.0)
 
