@@ -7,9 +7,10 @@ with the loggers ``ttdesign simulate`` uses. Two Diagrams of the same table in o
 the reference (Python component systems, what the linearization differentiates) as the
 baseline, and the fast forms that simulation runs (C++ Drake systems only,
 :mod:`ttdesign.models.fast_diagram`). The repeats alternate between the two and each keeps
-its best (other load on the machine only slows a run down). Prints the CPU count, both wall
-times per simulated second, their ratio and, as the last line, ``N x faster than real time``
-for the fast Diagram.
+its best (other load on the machine only slows a run down). Prints the CPU count and the load
+average, both wall times per simulated second, their ratio, the same in the thread's CPU time
+(what other load on a shared machine changes least: on an idle machine the two agree) and, as
+the last line, ``N x faster than real time`` for the fast Diagram (wall time).
 """
 
 from __future__ import annotations
@@ -36,19 +37,29 @@ def main() -> None:
         simulator.AdvanceTo(0.25)  # warm-up
         runs[name] = (table, simulator)
     best = dict.fromkeys(runs, float("inf"))
+    best_cpu = dict.fromkeys(runs, float("inf"))
     for _ in range(args.repeat):
         for name, (table, simulator) in runs.items():
             context = simulator.get_mutable_context()
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.thread_time()
             simulator.AdvanceTo(context.get_time() + args.seconds)
+            best_cpu[name] = min(best_cpu[name], (time.thread_time() - start_cpu) / args.seconds)
             best[name] = min(best[name], (time.perf_counter() - start) / args.seconds)
             for logger in table.loggers.values():
                 logger.FindMutableLog(context).Clear()
     steps = 1.0 / period
-    print(f"CPUs: {os.cpu_count()}; servo period {period * 1e3:.4f} ms, {steps:.0f} servo steps per simulated second")
+    load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(
+        f"CPUs: {os.cpu_count()}, load average {load}; servo period {period * 1e3:.4f} ms, {steps:.0f} steps per second"
+    )
     for name, wall in best.items():
-        print(f"{name}: wall time per simulated second {wall:.3f} s ({wall / steps * 1e6:.1f} us per servo step)")
-    print(f"fast forms against the reference: {best['reference'] / best['fast']:.2f} x")
+        cpu = best_cpu[name]
+        print(
+            f"{name}: wall time per simulated second {wall:.3f} s ({wall / steps * 1e6:.1f} us per servo step);"
+            f" CPU time {cpu:.3f} s ({cpu / steps * 1e6:.1f} us, {1.0 / cpu:.1f} x real time)"
+        )
+    ratio, ratio_cpu = best["reference"] / best["fast"], best_cpu["reference"] / best_cpu["fast"]
+    print(f"fast forms against the reference: {ratio:.2f} x (CPU time {ratio_cpu:.2f} x)")
     print(f"{1.0 / best['fast']:.1f} x faster than real time")
 
 
