@@ -30,6 +30,7 @@ from ttdesign.models.params import (
     ring_params,
     table_model,
 )
+from ttdesign.models.plant import build_plant, build_simulation_plant
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
@@ -259,6 +260,32 @@ def test_unbalance_feedforward():
         context = fast.system.CreateDefaultContext()
         fast.system.get_input_port().FixValue(context, estimates)
         _close(fast.system.get_output_port().Eval(context), reference.feedforward(angles), "unbalance")
+
+
+def test_simulation_plant_is_the_plant():
+    """The simulation's gimbals (test package merged into the inner gimbal, one rigid body)
+    have the dynamics of the design's plant: Drake's mass matrix, bias and gravity terms of
+    the two agree at random states to roundoff."""
+    design = load_design()
+    full, merged = build_plant(design), build_simulation_plant(design)
+    assert merged.num_bodies() == full.num_bodies() - 1
+    contexts = full.CreateDefaultContext(), merged.CreateDefaultContext()
+    rng = np.random.default_rng(11)
+    for _ in range(SAMPLES):
+        q, v = rng.uniform(-math.pi, math.pi, 3), rng.normal(size=3)
+        terms = []
+        for plant, context in zip((full, merged), contexts, strict=True):
+            plant.SetPositions(context, q)
+            plant.SetVelocities(context, v)
+            terms.append(
+                [
+                    plant.CalcMassMatrix(context),
+                    plant.CalcBiasTerm(context),
+                    plant.CalcGravityGeneralizedForces(context),
+                ]
+            )
+        for name, a, b in zip(("mass matrix", "bias", "gravity"), *terms, strict=True):
+            _close(b, a, name)
 
 
 def test_noise_is_the_reference_samples_one_tick_late():

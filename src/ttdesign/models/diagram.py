@@ -253,17 +253,18 @@ class TableDiagram:
 LOGGED = ("estimated_angle", "estimated_rate", "axis_torque", "joint_friction_torque", "wobble")
 
 
-def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool, actuation_only: bool = False):
+def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool, actuation_only: bool = False, plant=None):
     """The discrete gimbals, the state split and the torque multiplexers; with ``analysis``
     a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does). With
-    ``actuation_only`` no multiplexers (the caller feeds the actuation input itself)."""
+    ``actuation_only`` no multiplexers (the caller feeds the actuation input itself). ``plant``:
+    the continuous plant the gimbals own (default a clone of the design's)."""
     t = model.design.simulation.servo_period
     # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
     # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
     config = SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=t, use_error_control=False)
     # The approximation owns its plant: a clone of the design's one plant.
     gimbals = builder.AddNamedSystem(
-        "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(model.plant.Clone(), t, config)
+        "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(plant or model.plant.Clone(), t, config)
     )
     state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
     builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())

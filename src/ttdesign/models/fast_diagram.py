@@ -8,7 +8,8 @@ component is one named system: ``<axis> Inductosyn`` (or ``optical encoder``), `
 induction motor drive``, ``<axis> magnetic bearing`` (or ``air bearing``), ``<axis> roll
 rings`` (or ``slip rings``), ``<axis> servo computer: command generator, state estimator (l1,
 l2), servo G_p, G_R`` (``(l1, l2, l3)`` with the three-state estimator), the gimbals
-(``DiscreteTimeApproximation`` of the SDF MultibodyPlant, as in the reference), the noise
+(``DiscreteTimeApproximation`` of the SDF MultibodyPlant, as in the reference, the test
+package merged into the inner gimbal), the noise
 sources and the unbalance feedforward; the rest are multiplexers that gather each component's
 input vector.
 
@@ -35,6 +36,9 @@ What differs from the reference Diagram, and why it is the same function:
   reference computes the same sum as ``torque - J w_r e + disturbance``), and its matrices
   are the products of the reference primitives' (sums in another order: the last bits of
   roundoff differ);
+- the gimbals' plant has the test package and the inner gimbal as one body
+  (:func:`ttdesign.models.plant.build_simulation_plant`: they are welded, so the dynamics are
+  the same, with one body fewer in each articulated-body pass);
 - one logger of the raw signals; :attr:`TableDiagram.log_matrix` maps them to the layout of
   the reference logger.
 
@@ -60,6 +64,7 @@ from ttdesign.models.diagram import (
     build_table_diagram,
 )
 from ttdesign.models.params import AxisModel, TableModel
+from ttdesign.models.plant import build_simulation_plant
 from ttdesign.models.systems.fast import (
     FastAirBearing,
     FastDrive,
@@ -213,7 +218,8 @@ def build_fast_table(
     if unknown:
         raise ValueError(f"cannot log {unknown}; loggable: {', '.join(loggable)}")
     builder = DiagramBuilder()
-    gimbals, state_split, _, _ = _add_gimbals(builder, model, analysis=False, actuation_only=True)
+    plant = build_simulation_plant(model.design)
+    gimbals, state_split, _, _ = _add_gimbals(builder, model, analysis=False, actuation_only=True, plant=plant)
     noise, channels = _noise(builder, model, seed, stream)
     axes = []
     for axis, command in zip(model.axes, commands, strict=True):

@@ -32,6 +32,7 @@ __all__ = [
     "JOINT_NAMES",
     "PlantError",
     "build_plant",
+    "build_simulation_plant",
     "load_plant",
     "package_rotation_in_table",
     "sdf_path",
@@ -165,7 +166,10 @@ def load_plant(
     with one line naming the file and the problem when the SDF is broken, instead of the
     parser's traceback.
     """
-    text = sdf_text(design, signed_errors, conv, path)
+    return _parse(plant, sdf_text(design, signed_errors, conv, path), path)
+
+
+def _parse(plant: MultibodyPlant, text: str, path: str | Path | None) -> ModelInstanceIndex:
     try:
         (instance,) = Parser(plant).AddModelsFromString(text, "sdf")
     except RuntimeError as exc:
@@ -188,6 +192,31 @@ def build_plant(
     """A finalized continuous-time plant holding only the table (for kinematics)."""
     plant = MultibodyPlant(time_step=0.0)
     load_plant(plant, design, signed_errors, conv, path)
+    plant.Finalize()
+    return plant
+
+
+def build_simulation_plant(design: Design) -> MultibodyPlant:
+    """The nominal plant of :func:`build_plant` with the test package merged into the inner
+    gimbal: the mount is a weld, so the two are one rigid body (mass, centre of mass and
+    inertia summed, :class:`~ttdesign.models.structure.MassProperties`), the same dynamics
+    with one body fewer for the articulated-body algorithm each simulation step runs. No
+    ``test_package`` body: for the simulation's gimbals, not for kinematics."""
+    root = ET.fromstring(sdf_text(design))
+    model = root.find("model")
+    links = {link.get("name"): link for link in model.findall("link")}
+    pose = links["test_package"].find("pose")
+    numbers = [float(v) for v in (pose.text or "").split()] if pose is not None else [0.0] * 6
+    if pose is None or pose.get("relative_to") != "inner_gimbal" or any(numbers):
+        return build_plant(design)  # mounted elsewhere than at the gimbal's origin: not merged
+    props = mass_properties(design)
+    _write_inertial(links["inner_gimbal"], props["inner_gimbal"] + props["test_package"])
+    model.remove(links["test_package"])
+    for joint in model.findall("joint"):
+        if joint.findtext("child") == "test_package":
+            model.remove(joint)
+    plant = MultibodyPlant(time_step=0.0)
+    _parse(plant, ET.tostring(root, encoding="unicode"), None)
     plant.Finalize()
     return plant
 
