@@ -78,7 +78,11 @@ from ttdesign.models.systems.fast import (
 from ttdesign.models.systems.noise import NoiseParams
 from ttdesign.models.systems.servo import CommandParams
 
-__all__ = ["build_fast_table", "computer_label", "simulation_table"]
+__all__ = ["STATE_LAYOUT", "build_fast_table", "computer_label", "simulation_table"]
+
+#: Names the layout of the fast Diagram's discrete state (what a simulated sweep's checkpoints
+#: hold): a checkpoint is resumed only into a Diagram of the same layout.
+STATE_LAYOUT = "servo computers, drive ripple, bearing last angle, rings previous z"
 
 
 def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> OutputPort:

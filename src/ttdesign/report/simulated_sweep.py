@@ -32,6 +32,7 @@ from matplotlib.figure import Figure
 from ttdesign import __version__
 from ttdesign.analysis.simulated_sweep import Checkpoint, PointResult, SweepSpec, run_sweep
 from ttdesign.design import Design, design_to_dict, units
+from ttdesign.models.fast_diagram import STATE_LAYOUT
 from ttdesign.report.tables import Table
 from ttdesign.report.writer import atomic_write, write_figure, write_table
 
@@ -46,8 +47,9 @@ class SweepFolderError(ValueError):
 
 
 def sweep_key(design: Design, spec: SweepSpec) -> str:
-    """A digest of the design and the options: what a resumed sweep must share."""
-    payload = {"design": design_to_dict(design), "spec": spec.key()}
+    """A digest of the design, the options and the simulation Diagram's state layout (what
+    the checkpoints hold): what a resumed sweep must share."""
+    payload = {"design": design_to_dict(design), "spec": spec.key(), "state": STATE_LAYOUT}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -75,8 +77,8 @@ class SweepFolder:
                 )
             if held.get("key") != key:
                 raise SweepFolderError(
-                    f"--resume: {self.path} holds a sweep of another design or other options ({held.get('options')});"
-                    " rerun with those, or choose a new folder"
+                    f"--resume: {self.path} holds a sweep of another design or other options ({held.get('options')}),"
+                    " or of an older simulation Diagram; rerun with those, or choose a new folder"
                 )
         else:
             self.path.mkdir(parents=True, exist_ok=True)
