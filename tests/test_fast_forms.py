@@ -18,7 +18,7 @@ import pytest
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import subsystem_names
-from ttdesign.models.fast_diagram import simulation_table
+from ttdesign.models.fast_diagram import computer_label, simulation_table
 from ttdesign.models.params import (
     air_bearing_params,
     drive_budget_params,
@@ -30,18 +30,17 @@ from ttdesign.models.params import (
     ring_params,
     table_model,
 )
+from ttdesign.models.plant import build_plant, build_simulation_plant
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
 from ttdesign.models.systems.fast import (
     FastAirBearing,
-    FastCommand,
     FastDrive,
-    FastEstimator,
     FastMagneticBearing,
     FastNoise,
     FastRings,
-    FastServo,
+    FastServoComputer,
     FastUnbalance,
     fast_sensor,
 )
@@ -118,7 +117,8 @@ def test_drive(view):
         }
         x = [rng.uniform(-1, 1) * peak, rng.uniform(-1, 1) * peak]
         ref = _reference(reference, u, x)  # [lagged+, axis+, axis_out, modelled_out] (outputs from x)
-        _close(_fast(fast, u, x), np.r_[ref[:2], x[1], x[0]], f"drive {view}")
+        out = _fast(fast, u, [x[0], x[1] - x[0]])  # its state: [lagged, the ripple added to it]
+        _close(np.r_[out[0], out[0] + out[1], out[2:]], np.r_[ref[:2], x[1], x[0]], f"drive {view}")
 
 
 def test_magnetic_bearing():
@@ -137,9 +137,13 @@ def test_magnetic_bearing():
             0.0,
         ]
         u = {"true_angle": theta, "true_rate": rng.normal()}
-        ref = _reference(reference, u, x)[:5]
-        expected = np.r_[ref, x[1], 2.0 / params.span * x[2]]
-        _close(_fast(fast, u, x), expected, "magnetic bearing")
+        ref = _reference(reference, u, x)[:5]  # [anchor+, drag+, suspension+]
+        # the fast state holds the last angle, the drag formed from it
+        last = x[0] - x[1] / params.hysteresis_slope
+        out = _fast(fast, u, [x[0], last, *x[2:]])
+        expected = np.r_[ref[0], theta, ref[2:], x[1], 2.0 / params.span * x[2]]
+        _close(out, expected, "magnetic bearing")
+        _close(_fast(fast, u, out[:5])[5:6], ref[1:2], "magnetic bearing: the next drag")
 
 
 def test_air_bearing():
@@ -161,9 +165,13 @@ def test_rings(kind):
     for k in range(SAMPLES):
         previous = rng.uniform(-1e-3, 1e-3)
         angle = previous if k % 5 == 0 else rng.uniform(-1e-3, 1e-3)  # sticking: no displacement
-        x = [rng.normal(0, 2e-5), 0.0, previous]
-        ref = _reference(reference, {"true_angle": angle}, x)[:3]
-        _close(_fast(fast, {"true_angle": angle}, x), np.r_[ref, x[1]], kind)
+        z, previous_z = rng.normal(0, 2e-5), rng.normal(0, 2e-5)
+        held = -params.stiffness * z - params.damping / params.period * (z - previous_z)
+        ref = _reference(reference, {"true_angle": angle}, [z, held, previous])[:3]  # [z+, torque+, angle]
+        out = _fast(fast, {"true_angle": angle}, [z, previous_z, previous])  # [z+, z, angle, held]
+        _close(out, np.r_[ref[0], z, ref[2], held], kind)
+        # the torque of this step, formed from the next state, is the one the reference holds
+        _close(_fast(fast, {"true_angle": angle}, out[:3])[3:], ref[1:2], f"{kind}: next torque")
 
 
 @pytest.mark.parametrize("kind", ["inductosyn", "encoder"])
@@ -187,70 +195,57 @@ def test_sensor(kind):
             assert abs(out[0] / step - round(out[0] / step)) < 1e-6
 
 
+def _step(system, inputs: dict, state=None) -> tuple[dict, list[np.ndarray]]:
+    """A reference Diagram's outputs (by name) and its next state (per group) at ``state``
+    (per group) and fixed ``inputs`` (by name)."""
+    context = system.CreateDefaultContext()
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(context, [value])
+    for g, values in enumerate(state or []):
+        context.get_mutable_discrete_state(g).SetFromVector(values)
+    outputs = {
+        system.get_output_port(i).get_name(): system.get_output_port(i).Eval(context)[0]
+        for i in range(system.num_output_ports())
+    }
+    update = system.EvalUniquePeriodicDiscreteUpdate(context)
+    return outputs, [update.get_vector(g).CopyToVector() for g in range(update.num_groups())]
+
+
 @pytest.mark.parametrize("kind", ["two_state", "three_state"])
-def test_estimator_and_servo(kind):
+def test_servo_computer(kind):
+    """The servo computer against the reference command generator, estimator and servo (the
+    three Diagrams of the reference form, each stepped at the inputs the others give it)."""
     design = load_design(overrides=[f"estimator.kind={kind}"])
     axis = table_model(design).axes[1]
+    command = rate_command(design, 3.7 * units.DEG, 0.25)
+    generator, estimator, servo = CommandGenerator(command), AxisEstimator(axis.estimator), AxisServo(axis.servo)
+    computer = FastServoComputer(command, axis.estimator, axis.servo, axis.index)
     rng = np.random.default_rng(8)
-    fast_estimator = FastEstimator(axis.estimator)
-    servo, fast_servo = AxisServo(axis.servo), FastServo(axis.servo, axis.index)
-    a, b, c, d = AxisEstimator.coefficients(axis.estimator)
     for _ in range(SAMPLES):
-        y, lagged, comp = rng.normal(), rng.normal(), rng.normal()
-        x = rng.normal(size=axis.estimator.size)
-        ref_next = a @ x + b @ [y, lagged, comp]
-        ref_out = c @ x + d @ [y, lagged, comp]
-        inputs = {"measured_angle": y, "drive": [rng.normal(), lagged], "servo_hold": [rng.normal(), comp]}
-        vector = [y, inputs["drive"][0], lagged, inputs["servo_hold"][0], comp]
-        context = fast_estimator.system.CreateDefaultContext()
-        fast_estimator.system.get_input_port().FixValue(context, vector)
-        context.get_mutable_discrete_state(0).SetFromVector(x)
-        out = np.r_[
-            fast_estimator.system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).CopyToVector(),
-            fast_estimator.system.get_output_port().Eval(context),
-        ]
-        _close(out, np.r_[ref_next, ref_out], f"estimator {kind}")
-        # servo: the loop's integral update, torque and compensation against the reference Diagram
-        s = rng.normal(size=6)
-        ff = rng.normal(size=3)
-        s[5] = ff[axis.index]
-        integral = rng.normal()
-        root = servo.CreateDefaultContext()
-        for i, name in enumerate(AxisServo.INPUTS):
-            servo.GetInputPort(name).FixValue(root, [s[i]])
-        servo.set_integral(root, integral, 0.0)
-        torque = servo.GetOutputPort("torque_command").Eval(root)[0]
-        update = servo.EvalUniquePeriodicDiscreteUpdate(root)
-        groups = [update.get_vector(g).CopyToVector()[0] for g in range(update.num_groups())]
-        loop_context = fast_servo.loop.CreateDefaultContext()
-        fast_servo.loop.get_input_port().FixValue(loop_context, np.r_[s[:5], ff])
-        loop_context.get_mutable_discrete_state(0).SetFromVector([integral])
-        fast_out = fast_servo.loop.get_output_port().Eval(loop_context)
-        fast_next = fast_servo.loop.EvalUniquePeriodicDiscreteUpdate(loop_context).get_vector(0).CopyToVector()[0]
-        assert fast_next == pytest.approx(groups[0], rel=1e-14, abs=1e-14 * abs(integral))
-        assert fast_out[0] == pytest.approx(torque, rel=1e-12, abs=1e-12)
-        assert fast_out[1] == pytest.approx(groups[1], rel=1e-12, abs=1e-12)  # the next compensation
-
-
-def test_command_generator():
-    design = load_design()
-    params = rate_command(design, 3.7 * units.DEG, 0.25)
-    reference, fast = CommandGenerator(params), FastCommand(params)
-    ref_context, fast_context = reference.CreateDefaultContext(), fast.system.CreateDefaultContext()
-    reference.set_ramp(ref_context, 0.25)
-    fast.set_ramp(fast_context, 0.25)
-    rng = np.random.default_rng(9)
-    for _ in range(SAMPLES):
-        noise = rng.normal(0, 1e-7)
-        reference.GetInputPort("command_noise").FixValue(ref_context, [noise])
-        fast.system.get_input_port().FixValue(fast_context, [noise])
-        ref_out = [reference.GetOutputPort(n).Eval(ref_context)[0] for n in ("commanded_angle", "commanded_rate")]
-        assert list(fast.system.get_output_port().Eval(fast_context)) == ref_out
-        ref_next = reference.EvalUniquePeriodicDiscreteUpdate(ref_context).get_vector(0).CopyToVector()
-        fast_next = fast.system.EvalUniquePeriodicDiscreteUpdate(fast_context).get_vector(0).CopyToVector()
-        assert list(fast_next) == list(ref_next)
-        ref_context.get_mutable_discrete_state(0).SetFromVector(ref_next)
-        fast_context.get_mutable_discrete_state(0).SetFromVector(fast_next)
+        ramp, x, integral, held = rng.normal(), rng.normal(size=axis.estimator.size), rng.normal(), rng.normal()
+        y, applied, modelled, noise, ff = (
+            rng.normal(),
+            rng.normal(),
+            rng.normal(),
+            rng.normal(0, 1e-7),
+            rng.normal(size=3),
+        )
+        cmd, cmd_next = _step(generator, {"command_noise": noise}, [[ramp]])
+        est, est_next = _step(
+            estimator, {"measured_angle": y, "applied_torque": modelled, "compensation_torque": held}, [x]
+        )
+        servo_in = {**cmd, **est, "torque_feedforward": ff[axis.index]}
+        out, servo_next = _step(servo, servo_in, [[integral], [held]])
+        expected_next = np.r_[cmd_next[0], est_next[0], servo_next[0], servo_next[1]]
+        expected_out = np.r_[
+            out["torque_command"], [est[n] for n in ("estimated_angle", "estimated_rate", "estimated_disturbance")],
+            cmd["commanded_angle"], cmd["commanded_rate"],
+        ]  # fmt: skip
+        state = np.r_[ramp, x, integral, held]
+        inputs = {"measured_angle": y, "drive": [applied, modelled], "command_noise": noise, "torque_feedforward": ff}
+        fast = _fast(computer, inputs, state)
+        _close(fast[: state.size], expected_next, f"servo computer {kind}: state update")
+        _close(fast[state.size :], expected_out, f"servo computer {kind}: outputs")
 
 
 def test_unbalance_feedforward():
@@ -260,10 +255,37 @@ def test_unbalance_feedforward():
     rng = np.random.default_rng(10)
     for _ in range(SAMPLES):
         angles = rng.uniform(-math.pi, math.pi, 3)
-        estimates = np.ravel([[q, rng.normal(), rng.normal()] for q in angles])
+        # the servo computers' output vectors: [torque, angle, rate, disturbance, commanded (2)]
+        estimates = np.ravel([[rng.normal(), q, *rng.normal(size=4)] for q in angles])
         context = fast.system.CreateDefaultContext()
         fast.system.get_input_port().FixValue(context, estimates)
         _close(fast.system.get_output_port().Eval(context), reference.feedforward(angles), "unbalance")
+
+
+def test_simulation_plant_is_the_plant():
+    """The simulation's gimbals (test package merged into the inner gimbal, one rigid body)
+    have the dynamics of the design's plant: Drake's mass matrix, bias and gravity terms of
+    the two agree at random states to roundoff."""
+    design = load_design()
+    full, merged = build_plant(design), build_simulation_plant(design)
+    assert merged.num_bodies() == full.num_bodies() - 1
+    contexts = full.CreateDefaultContext(), merged.CreateDefaultContext()
+    rng = np.random.default_rng(11)
+    for _ in range(SAMPLES):
+        q, v = rng.uniform(-math.pi, math.pi, 3), rng.normal(size=3)
+        terms = []
+        for plant, context in zip((full, merged), contexts, strict=True):
+            plant.SetPositions(context, q)
+            plant.SetVelocities(context, v)
+            terms.append(
+                [
+                    plant.CalcMassMatrix(context),
+                    plant.CalcBiasTerm(context),
+                    plant.CalcGravityGeneralizedForces(context),
+                ]
+            )
+        for name, a, b in zip(("mass matrix", "bias", "gravity"), *terms, strict=True):
+            _close(b, a, name)
 
 
 def test_noise_is_the_reference_samples_one_tick_late():
@@ -311,23 +333,22 @@ def test_computed_torque_runs_on_the_reference_systems():
     assert "computed-torque feedforward" in subsystem_names(table.diagram)
 
 
-def test_fast_diagram_names_every_component(design):
-    table = simulation_table(table_model(design), rate_commands(design, [0.0] * 3))
-    names = subsystem_names(table.diagram)
-    for axis in ("outer", "middle", "inner"):
-        for part in (
-            "Inductosyn",
-            "state estimator (l1, l2)",
-            "servo G_p, G_R",
-            "ac induction motor drive",
-            "magnetic bearing",
-            "roll rings",
-            "command generator",
+def test_fast_diagram_names_every_component():
+    """One named system per physical component; the command generator, estimator and servo
+    are the software of one servo computer per axis, named after what runs on it."""
+    for kind, gains in (("two_state", "l1, l2"), ("three_state", "l1, l2, l3")):
+        model = table_model(load_design(overrides=[f"estimator.kind={kind}"]))
+        table = simulation_table(model, rate_commands(model.design, [0.0] * 3))
+        names = subsystem_names(table.diagram)
+        for axis in model.axes:
+            label = f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R"
+            assert computer_label(axis) == label
+            assert label in names
+            for part in ("Inductosyn", "ac induction motor drive", "magnetic bearing", "roll rings"):
+                assert f"{axis.name} {part}" in names
+        for name in (
+            "noise sources dc, N2, N3 (phi1, phi2, phi3)",
+            "gimbals (MultibodyPlant, SDF)",
+            "unbalance feedforward",
         ):
-            assert f"{axis} {part}" in names
-    for name in (
-        "noise sources dc, N2, N3 (phi1, phi2, phi3)",
-        "gimbals (MultibodyPlant, SDF)",
-        "unbalance feedforward",
-    ):
-        assert name in names
+            assert name in names
