@@ -2,8 +2,9 @@
 
     python bench/rate.py [--sim-seconds 32] [--precision 0.05]
 
-1. The closed-form sweep (rate_test.sweep_points rates x 3 axes), timed, including building
-   the analysis Diagram.
+1. The closed-form sweep (rate_test.sweep_points rates x 3 axes): the one build (the analysis
+   Diagram, linearized at each operating point, what the tuner and the synthesis reuse) and
+   then the sweep with every source's share (target: at most 0.2 s), and the totals alone.
 2. One segment of the simulated sweep (inner axis at 10 deg/s, the fast Diagram of
    ``ttdesign sweep --method simulate``: build, checkpoint restore, statistics), timed: servo
    steps per second of computing.
@@ -35,13 +36,25 @@ def main() -> None:
     rates = sweep_rates(design)
     start = time.perf_counter()
     analyzer = RateAnalyzer(design)
+    for axis in range(3):
+        for rate in rates:  # the one build: the Diagram, linearized at each operating point
+            analyzer.open_loop(axis).plant_at(float(rate))
+    build_time = time.perf_counter() - start
+    start = time.perf_counter()
     results = analyzer.sweep(rates)
-    closed_time = time.perf_counter() - start
-    print(f"CPUs: {os.cpu_count()}")
+    sweep_time = time.perf_counter() - start
+    start = time.perf_counter()
+    for axis in range(3):
+        analyzer.interval_ppms(axis, rates)
+    totals_time = time.perf_counter() - start
+    closed_time = build_time + sweep_time
+    print(f"CPUs: {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}")
     print(
-        f"closed form: {len(results)} operating points ({len(rates)} rates x 3 axes) in {closed_time:.2f} s"
-        f" ({closed_time / len(results) * 1e3:.1f} ms per point, Diagram build included)"
+        f"closed form: build and linearize at every point {build_time:.2f} s, then {len(results)} operating points"
+        f" ({len(rates)} rates x 3 axes, every source's share) in {sweep_time:.3f} s"
+        f" ({sweep_time / len(results) * 1e3:.1f} ms per point); the totals alone (the tuner's) in {totals_time:.3f} s"
     )
+    print(f"sweep after the build within 0.2 s: {'yes' if sweep_time <= 0.2 else 'NO'}")
 
     period = design.simulation.servo_period
     ticks = round(args.sim_seconds / period)
