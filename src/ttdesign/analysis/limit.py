@@ -1,0 +1,607 @@
+"""The best any linear time-invariant loop can do: the lowest 1-deg interval rate stability
+(Eq. 6 over theta0, Table 10) that any LTI controller reaches from the sensors it has.
+
+At one axis and rate the plant (:class:`~ttdesign.analysis.closed_loop.OpenLoop`: the axis
+with its controller taken out) is ``x+ = A x + b u + B_w w``, angle error ``e = c_e x``,
+measured angle ``y = c_y x + d_w w``; ``w`` are the broadband noises of Eq. 7-9 that reach
+the plant (sensor noise phi3, torque noise phi2) as unit white inputs scaled by their rms. The
+controller is any causal LTI map from the measured angle to the torque command, with the
+servo's one-period computation delay (``u_k`` from ``y_0 .. y_{k-1}``); the command it knows.
+The statistic over ``N = k0 + f`` servo periods (``theta0 / rate``) is, by the interpolation of
+:mod:`ttdesign.analysis.interval`, ``V = (1 - f) E|e_k - e_{k-k0}|^2 + f E|e_k - e_{k-k0-1}|^2``:
+the variance of ``e`` weighted by ``Phi(w) = 2 - 2 (1 - f) cos(k0 w) - 2 f cos((k0 + 1) w)``.
+
+The infimum over all such controllers (the derivation is in docs/model.md) splits ``e`` into
+what no controller changes and what it sets freely. With the steady Kalman predictor of the
+plant (Drake's ``DiscreteAlgebraicRiccatiEquation``, refined by Hewer's iteration; prior
+covariance ``S``, gain ``L``, innovation variance ``r``, ``F = A - L c_y``), ``u`` first moves
+``e`` ``h`` periods later (``c_e A^(h-1) b != 0``) and the controller may set any predicted
+angle ``E[e_j | y up to j-h-1]``. So ``e_j = sum_i x_i nu_(j-i) + eps_j`` over the innovations
+``nu`` with ``x_i`` free for lags ``i > h`` and fixed for ``i <= h`` (the part of the ``h``-step
+prediction error the innovations explain; a finite head and a geometric tail ``x_(-m) = g
+F'^m c_y' / r``), and ``eps`` the two-sided smoothing error of the angle, orthogonal to every
+innovation (autocovariance ``c_e (I - S Omega) F^k S c_e'``, ``Omega = F' Omega F + c_y' c_y / r``).
+With ``Phi = |W|^2`` and ``W`` its outer factor (a polynomial in ``z^-1``), the free lags cancel
+what ``W`` does to them and::
+
+    V_min = r || [W x]_(lags <= h) ||^2 + sum_k phi_k R_eps(k)
+
+For ``N`` a whole number ``W = 1 - z^-N`` and everything is a matrix power: exact for any ``N``
+(10^6 at 0.001 deg/s). For a fractional ``N`` with ``k0 <= EXACT_STEPS`` the outer factor of
+``Phi`` is found from its roots (``lambda^(k0+1) = t(lambda)``, one per period, by Newton) and
+the infimum is exact too; above, the value is ``(1 - f) V_min(k0) + f V_min(k0 + 1)``, a
+lower bound (the minimum of a sum is at least the sum of the minima), within 1.1 % (ppm) of
+the exact infimum wherever both were computed (docs/measurements.md). The value is the
+infimum, not a minimum: the loops that approach it have closed-loop poles approaching the
+unit circle (a repetitive loop of period ``N``, the plant's sampling zero at -1).
+
+It is exact when the plant's torque-to-angle transfer is minimum phase (zeros on or inside
+the unit circle: the default design's only zero is the sampling zero at -1); otherwise it is
+still a lower bound (:attr:`LimitPoint.exact` says which). The command noise phi1 reaches the
+angle only through the controller, which may filter the command as it likes: its share of the
+limit is zero. The harmonics (Eq. 8-10 and the unbalance) are sinusoids at known frequencies:
+an internal model (a notch for a sensor harmonic, a resonator for a torque harmonic) removes
+each at a cost that tends to zero, so they add nothing to the limit; only a sensor and a
+torque harmonic at one frequency cannot be told apart from the angle alone
+(:func:`harmonic_floor`, reported beside the limit, not in it: the design's feedforward gives
+the controller the unbalance's phase).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.math import DiscreteAlgebraicRiccatiEquation
+from scipy import linalg
+
+from ttdesign.analysis.interval import unbalance_weights
+from ttdesign.analysis.linearize import discrete_lyapunov
+from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
+from ttdesign.models.kinematics import AXIS_NAMES
+
+__all__ = [
+    "EXACT_STEPS",
+    "LimitError",
+    "LimitPlant",
+    "LimitPoint",
+    "Predictor",
+    "axis_limits",
+    "harmonic_floor",
+    "interval_limit",
+    "limit_plant",
+    "minimal_realization",
+    "minimum_phase",
+    "predictor",
+    "weight_roots",
+    "weighted_infimum",
+]
+
+#: Largest whole part k0 of a fractional interval for which the weight is factored exactly
+#: (its roots by a companion matrix of size 2 k0 + 2).
+EXACT_STEPS = 256
+#: Relative tolerance of the rank decisions of the minimal realization.
+RANK_TOLERANCE = 1e-10
+#: Hewer refinement steps after Drake's Riccati solution (each a Lyapunov equation).
+REFINE_STEPS = 6
+#: Largest relative error of the factored weight ``|W|^2`` against ``Phi`` accepted as exact.
+FACTOR_TOLERANCE = 1e-9
+
+
+class LimitError(RuntimeError):
+    """The limit cannot be computed for this plant (a structure the formulas do not cover)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LimitPlant:
+    """One axis's plant for the limit (SI): ``x+ = A x + b u + noise w``, angle ``c_e x``,
+    measured angle ``c_y x + d_w w``, ``w`` unit white (the columns of ``noise`` are scaled by
+    the sources' rms). ``computation_delay``: the controller's torque at tick k uses the
+    measurements up to k-1 (the servo's), else up to k."""
+
+    A: np.ndarray
+    b: np.ndarray
+    noise: np.ndarray
+    c_e: np.ndarray
+    c_y: np.ndarray
+    d_w: np.ndarray
+    period: float
+    noise_names: tuple[str, ...] = ()
+    computation_delay: bool = True
+
+    @property
+    def delay(self) -> int:
+        """Periods from the torque command to its first effect on the angle (the relative degree)."""
+        markov = []
+        v = self.b.copy()
+        for _ in range(self.A.shape[0] + 1):
+            markov.append(float(self.c_e @ v))
+            v = self.A @ v
+        scale = max(abs(m) for m in markov)
+        if scale == 0.0:
+            raise LimitError("the torque command does not reach the angle")
+        return next(k + 1 for k, m in enumerate(markov) if abs(m) > 1e-9 * scale)
+
+    @property
+    def lead(self) -> int:
+        """Periods from the newest measurement the torque may use to the angle it first moves."""
+        return self.delay - (0 if self.computation_delay else 1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Predictor:
+    """The steady one-step Kalman predictor of a :class:`LimitPlant` (SI): prior covariance
+    ``covariance``, gain ``gain`` (``x+ = A x + b u + L (y - c_y x)``), innovation variance,
+    ``closed = A - L c_y``, and the relative residual of the Riccati equation."""
+
+    covariance: np.ndarray
+    gain: np.ndarray
+    innovation_variance: float
+    closed: np.ndarray
+    residual: float
+
+
+@dataclasses.dataclass(frozen=True)
+class LimitPoint:
+    """The limit at one rate (SI inside; ``ppm`` properties): ``variance`` of the change of
+    angle error over theta0 (rad^2), ``exact`` (the infimum itself, else a lower bound),
+    ``method``, ``floor`` the variance the same-frequency harmonics add when the loop has only
+    the angle to tell them apart (:func:`harmonic_floor`; rad^2)."""
+
+    axis: int
+    rate: float
+    steps: float
+    interval: float
+    variance: float
+    exact: bool
+    method: str
+    floor: float = 0.0
+
+    @property
+    def ppm(self) -> float:
+        """The limit's rate stability over theta0 (ppm)."""
+        return math.sqrt(max(self.variance, 0.0)) / self.interval * 1e6
+
+    @property
+    def with_floor_ppm(self) -> float:
+        """The limit with the harmonic floor added (ppm): the best of a loop without a phase reference."""
+        return math.sqrt(max(self.variance + self.floor, 0.0)) / self.interval * 1e6
+
+    @property
+    def axis_name(self) -> str:
+        return AXIS_NAMES[self.axis]
+
+
+# -- the plant ---------------------------------------------------------------------------------
+
+
+def _reachable(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
+    """An orthonormal basis of the reachable subspace of ``(a, b)`` (block Arnoldi, deflated)."""
+    n = a.shape[0]
+    basis = np.zeros((n, 0))
+    block = b.copy()
+    ref = np.linalg.norm(b)
+    while block.size and basis.shape[1] < n:
+        for _ in range(2):  # orthogonalised twice: no loss of orthogonality
+            block = block - basis @ (basis.T @ block)
+        u, s, _ = np.linalg.svd(block, full_matrices=False)
+        keep = s > tol * max(ref, 1e-300)
+        if not keep.any():
+            break
+        basis = np.hstack([basis, u[:, keep]])
+        block = a @ u[:, keep]
+        ref = max(ref, np.linalg.norm(block))
+    return basis
+
+
+def minimal_realization(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float = RANK_TOLERANCE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A minimal realization of ``c (zI - a)^-1 b``: the states reachable from ``b`` and seen
+    by ``c`` (staircase by orthogonal projections, after balancing and with unit input columns
+    and output rows so that the tolerance is relative)."""
+    _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
+    a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
+    cols = np.where(np.linalg.norm(b1, axis=0) > 0, np.linalg.norm(b1, axis=0), 1.0)
+    rows = np.where(np.linalg.norm(c1, axis=1) > 0, np.linalg.norm(c1, axis=1), 1.0)
+    v = _reachable(a1, b1 / cols, tol)
+    a2, b2, c2 = v.T @ a1 @ v, v.T @ b1, c1 @ v
+    w = _reachable(a2.T, (c2 / rows[:, None]).T, tol)
+    return w.T @ a2 @ w, w.T @ b2, c2 @ w
+
+
+def _noise_columns(analyzer: RateAnalyzer, axis: int, rate: float, inputs: Sequence[str]):
+    """The broadband sources that reach the plant, grouped by the plant input they enter at
+    (independent white noises at one input add in variance): names, input columns, rms."""
+    groups: dict[int, list] = {}
+    for s in analyzer.sources(axis, rate):
+        if s.kind != "broadband" or s.rms == 0.0:
+            continue
+        if s.input == f"{AXIS_NAMES[axis]}_commanded_angle":
+            continue  # the controller's own input: the limit's loop filters it out
+        if s.input not in inputs:
+            raise LimitError(f"broadband source {s.name} enters at {s.input}, not an input of the plant")
+        groups.setdefault(inputs.index(s.input), []).append(s)
+    names = tuple("+".join(s.name for s in g) for g in groups.values())
+    rms = np.array([math.sqrt(sum(s.rms**2 for s in g)) for g in groups.values()])
+    return names, list(groups), rms
+
+
+def limit_plant(analyzer: RateAnalyzer, axis: int, rate: float, computation_delay: bool = True) -> LimitPlant:
+    """The plant of ``axis`` at ``rate`` (rad/s) for the limit: the analysis Diagram linearized
+    with the axis's controller taken out, minimal from the torque command and the broadband
+    noises to the angle and the measured angle. Raises :class:`LimitError` when the drive's
+    modelled torque (the controller's second input) carries noise, which the one-measurement
+    formulas leave out."""
+    check_rate(analyzer.design, rate)
+    plant = analyzer.open_loop(axis).plant_at(rate)
+    names = AXIS_NAMES[axis]
+    inputs = plant.input_names
+    y = plant.output_index(f"{names}_measured_angle")
+    e = plant.output_index(f"state[{axis}]")
+    model = plant.output_index(f"{names}_modelled_torque")
+    noise_names, columns, rms = _noise_columns(analyzer, axis, rate, inputs)
+    if not columns:
+        raise LimitError("no broadband noise reaches the plant: the limit is zero")
+    u = plant.input_index(f"{names}_torque_command")
+    noise = plant.B[:, columns] * rms
+    if np.abs(plant.D[e][columns]).max(initial=0.0) > 0.0 or plant.D[y, u] != 0.0:
+        raise LimitError("the angle has a direct feedthrough the limit's plant form does not take")
+    _check_modelled_torque(plant.A, plant.B[:, u], plant.B[:, columns], plant.C[model], plant.D[model][columns])
+    a, bb, cc = minimal_realization(plant.A, np.column_stack([plant.B[:, u], noise]), plant.C[[e, y]])
+    return LimitPlant(
+        a, bb[:, 0], bb[:, 1:], cc[0], cc[1], plant.D[y][columns] * rms, plant.period, noise_names, computation_delay
+    )
+
+
+def _check_modelled_torque(a, b, noise, c, d) -> None:
+    """The modelled torque must be a function of the torque command alone: its Markov
+    parameters from each noise input (per unit of that input) negligible against those from
+    the command (per N m)."""
+    v_u, v_w = b.copy(), noise.copy()
+    from_u, from_w = 0.0, float(np.abs(d).max(initial=0.0))
+    for _ in range(a.shape[0] + 1):
+        from_u = max(from_u, abs(float(c @ v_u)))
+        from_w = max(from_w, float(np.abs(c @ v_w).max(initial=0.0)))
+        v_u, v_w = a @ v_u, a @ v_w
+    if from_w > 1e-9 * from_u:
+        raise LimitError("the drive's modelled torque carries noise: the limit takes the angle as the only measurement")
+
+
+# -- the Kalman predictor -------------------------------------------------------------------------
+
+
+def _gramian_scale(a: np.ndarray, b: np.ndarray, c: np.ndarray, steps: int = 512) -> np.ndarray:
+    """Diagonal state scaling that equalises the finite-horizon reachability (from ``b``) and
+    observability (by ``c``) of each state: the Riccati equation solved in these coordinates
+    has entries of one size (the plant's span twenty orders of magnitude)."""
+    n = a.shape[0]
+    reach, seen = np.zeros(n), np.zeros(n)
+    x, y = b.copy(), c.copy()
+    for _ in range(steps):
+        reach += (x**2).sum(axis=1)
+        seen += (y**2).sum(axis=0)
+        x, y = a @ x, y @ a
+    reach = np.maximum(reach, 1e-30 * reach.max())
+    seen = np.maximum(seen, 1e-30 * seen.max())
+    return (reach / seen) ** 0.25
+
+
+def _riccati(a2: np.ndarray, c: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Drake's DARE for the filter (by duality), its failed preconditions as LimitError."""
+    try:
+        return DiscreteAlgebraicRiccatiEquation(a2.T, c[:, None], q2, np.array([[1.0]]))
+    except (RuntimeError, SystemExit) as exc:  # pydrake reports a failed precondition as SystemExit
+        raise LimitError(f"the Kalman predictor of the limit could not be designed: {exc}") from None
+
+
+def predictor(plant: LimitPlant) -> Predictor:
+    """The steady Kalman predictor of ``plant``: Drake's ``DiscreteAlgebraicRiccatiEquation``
+    (the cross term of the sensor noise taken out, in balanced coordinates), refined by
+    Hewer's iteration (the exact error covariance of the predictor with the last gain, a
+    Lyapunov equation) until it no longer changes."""
+    r = float(plant.d_w @ plant.d_w)
+    if not r > 0.0:
+        raise LimitError("the measurement has no noise: the limit of a perfect sensor is not covered")
+    s = _gramian_scale(plant.A, plant.noise, plant.c_y[None, :])
+    a = plant.A * s[None, :] / s[:, None]
+    bw = plant.noise / s[:, None]
+    c = plant.c_y * s / math.sqrt(r)
+    dw = plant.d_w / math.sqrt(r)
+    cross = bw @ dw
+    perp = bw - np.outer(cross, dw)  # the process noise the measurement noise does not share
+    q2 = perp @ perp.T
+    n = a.shape[0]
+    # A floor far below roundoff of the balanced Q: Drake checks positivity by an LDL^T.
+    sigma = _riccati(a - np.outer(cross, c), c, 0.5 * (q2 + q2.T) + 1e-13 * np.trace(q2) / n * np.eye(n))
+    for _ in range(REFINE_STEPS):
+        gain = (a @ sigma @ c + cross) / float(c @ sigma @ c + 1.0)
+        m = bw - np.outer(gain, dw)
+        new = discrete_lyapunov(a - np.outer(gain, c), m @ m.T)
+        new = 0.5 * (new + new.T)
+        change = np.abs(new - sigma).max() / np.abs(new).max()
+        sigma = new
+        if change < 1e-15:
+            break
+    rn = float(c @ sigma @ c + 1.0)
+    gain = (a @ sigma @ c + cross) / rn
+    residual = a @ sigma @ a.T + bw @ bw.T - rn * np.outer(gain, gain) - sigma
+    cov = sigma * s[:, None] * s[None, :]
+    gain_si = gain * s / math.sqrt(r)
+    return Predictor(
+        cov,
+        gain_si,
+        rn * r,
+        plant.A - np.outer(gain_si, plant.c_y),
+        float(np.abs(residual).max() / np.abs(sigma).max()),
+    )
+
+
+# -- the infimum for a factored weight -------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _Pieces:
+    """What the infimum needs, whatever the weight: the fixed innovation weights of lags
+    ``<= lead`` as ``x_(lead - m) = out M^m start`` (``M`` the head's shift register followed by
+    ``F'``), their Gramian ``Lyap(M, start start')``, the innovation variance and the
+    smoothing error's ``c_e (I - S Omega)`` and ``S c_e'``."""
+
+    out: np.ndarray
+    M: np.ndarray
+    gram: np.ndarray
+    innovation_variance: float
+    smooth_left: np.ndarray
+    smooth_right: np.ndarray
+    closed: np.ndarray
+
+    def smoothing_autocovariance(self, lag: int) -> float:
+        """``R_eps(lag)`` of the two-sided smoothing error of the angle (rad^2)."""
+        return float(self.smooth_left @ np.linalg.matrix_power(self.closed, lag) @ self.smooth_right)
+
+
+def _pieces(plant: LimitPlant, pred: Predictor) -> _Pieces:
+    """The fixed part of the angle error's innovation weights (docs/model.md, the limit)."""
+    a, bw, ce, cy, dw = plant.A, plant.noise, plant.c_e, plant.c_y, plant.d_w
+    h = plant.lead
+    sig, f, rn = pred.covariance, pred.closed, pred.innovation_variance
+    bl = bw - np.outer(pred.gain, dw)
+    ft = f.T
+    ce_a = [ce]  # c_e A^k, k = 0 .. h
+    for _ in range(h):
+        ce_a.append(ce_a[-1] @ a)
+    ft_pow = [np.eye(a.shape[0])]
+    for _ in range(h):
+        ft_pow.append(ft_pow[-1] @ ft)
+    head = []  # x_1 .. x_h: the prediction error's weight on the innovations of lags 1 .. h
+    for i in range(1, h + 1):
+        q = h - i
+        g = ce_a[h] @ sig @ ft_pow[q] @ cy
+        g += sum(ce_a[h - 1 - t] @ bw @ bl.T @ ft_pow[q - 1 - t] @ cy for t in range(q))
+        g += ce_a[h - 1 - q] @ bw @ dw
+        head.append(g / rn)
+    tail = ce_a[h] @ sig @ ft_pow[h] + sum(ce_a[h - 1 - t] @ bw @ bl.T @ ft_pow[h - 1 - t] for t in range(h))
+    n = a.shape[0]
+    big = np.zeros((h + n, h + n))  # shift register of the head, then the geometric tail
+    if h > 1:
+        big[1:h, : h - 1] = np.eye(h - 1)
+    if h:
+        big[h:, h - 1] = cy / rn
+    big[h:, h:] = ft
+    start = np.zeros(h + n)
+    if h:
+        start[0] = 1.0
+    else:
+        start[h:] = cy / rn
+    out = np.concatenate([np.array(head[::-1]), tail])
+    omega = discrete_lyapunov(ft, np.outer(cy, cy) / rn)
+    return _Pieces(
+        out,
+        big,
+        discrete_lyapunov(big, np.outer(start, start)),
+        rn,
+        ce @ (np.eye(n) - sig @ omega),
+        sig @ ce,
+        f,
+    )
+
+
+def weighted_infimum(pieces: _Pieces, factor_at: np.ndarray, weight: dict[int, float]) -> float:
+    """``r || [W x]_(lags <= lead) ||^2 + sum_k phi_k R_eps(k)`` (rad^2) for the weight
+    ``Phi = |W|^2`` given as ``factor_at = W(M)`` (the outer factor evaluated at the pieces'
+    matrix) and its autocorrelation coefficients ``weight = {k: phi_k}`` (k >= 0; phi_-k = phi_k)."""
+    v = pieces.out @ factor_at
+    controlled = pieces.innovation_variance * float(v @ pieces.gram @ v)
+    smoothed = sum((1.0 if k == 0 else 2.0) * p * pieces.smoothing_autocovariance(k) for k, p in weight.items())
+    return controlled + smoothed
+
+
+# -- the interval weight and its outer factor -------------------------------------------------
+
+
+def _weight_value(k0: int, f: float, omega: np.ndarray) -> np.ndarray:
+    """``Phi(w) = 2 - 2 (1 - f) cos(k0 w) - 2 f cos((k0 + 1) w)``."""
+    return 2.0 - 2.0 * (1.0 - f) * np.cos(k0 * omega) - 2.0 * f * np.cos((k0 + 1) * omega)
+
+
+def _newton(lam: np.ndarray, n: int, f: float, steps: int = 8) -> np.ndarray:
+    """Newton steps on ``lam^-2n`` times ``lam^n Phi``: ``alpha - 2 q + beta q^2`` with
+    ``q = lam^-n`` (bounded outside the unit circle, where the roots sought are)."""
+    for _ in range(steps):
+        q = np.exp(-n * np.log(lam))
+        beta = (1.0 - f) * lam + f
+        value = (1.0 - f) / lam + f - 2.0 * q + beta * q * q
+        slope = -(1.0 - f) / lam**2 + 2.0 * n * q / lam + (1.0 - f) * q * q - 2.0 * n * beta * q * q / lam
+        lam = lam - value / slope
+    return lam
+
+
+def _bit_reversed(count: int) -> np.ndarray:
+    """0 .. count-1 in bit-reversed order: every prefix is spread evenly (a product over the
+    roots in this order stays of moderate size)."""
+    bits = max(1, (count - 1).bit_length())
+    keys = np.array([int(f"{i:0{bits}b}"[::-1], 2) for i in range(count)])
+    return np.argsort(keys, kind="stable")
+
+
+def weight_roots(k0: int, f: float) -> tuple[np.ndarray, float, float]:
+    """The outer factor of the fractional interval weight ``Phi`` (0 < f < 1): it is
+    ``W(lam) = w0 (1 - lam) prod_i (1 - lam / rho_i)`` (``lam = z^-1``) over the ``k0`` roots
+    ``rho_i`` of the self-reciprocal polynomial ``lam^(k0+1) Phi`` outside the unit circle (its
+    other roots are their mirrors ``1 / conj(rho)`` and a double root at 1). The roots come from
+    the companion matrix (``numpy.roots``), polished by Newton. Returns the roots (bit-reversed
+    order), ``w0`` and the largest error of ``|W|^2`` against ``Phi`` on a check grid, relative
+    to the largest ``Phi`` (infinite when the roots outside are not ``k0``)."""
+    n = k0 + 1
+    coefficients = np.zeros(2 * n + 1)
+    coefficients[[0, 1, n, 2 * n - 1, 2 * n]] = (-f, -(1.0 - f), 2.0, -(1.0 - f), -f)
+    lam = np.roots(coefficients[::-1]).astype(complex)
+    lam = lam[np.abs(lam) > 1.0 + 1e-6]  # the double root at 1 splits by roundoff: left out
+    lam = _newton(lam, n, f)
+    roots = lam[_bit_reversed(lam.size)]
+    omega = np.linspace(0.0, math.pi, 97)[1:]
+    z = np.exp(-1j * omega)
+    prod = (1.0 - z) * np.prod(1.0 - z[:, None] / roots[None, :], axis=1)
+    phi = _weight_value(k0, f, omega)
+    best = int(np.argmax(phi))
+    w0 = math.sqrt(phi[best] / abs(prod[best]) ** 2)
+    error = float(np.max(np.abs(w0**2 * np.abs(prod) ** 2 - phi)) / phi.max())
+    if roots.size != k0 or np.any(np.abs(roots) <= 1.0):
+        error = math.inf
+    return roots, w0, error
+
+
+def _factor_at(matrix: np.ndarray, roots: np.ndarray, w0: float) -> np.ndarray:
+    """``W(M) = w0 (I - M) prod_i (I - M / rho_i)``, conjugate roots taken in pairs (real
+    quadratic factors ``I - 2 Re(1/rho) M + |1/rho|^2 M^2``)."""
+    n = matrix.shape[0]
+    eye = np.eye(n)
+    square = matrix @ matrix
+    out = w0 * (eye - matrix)
+    flat = np.abs(roots.imag) <= 1e-12 * np.abs(roots)
+    upper = roots[~flat & (roots.imag > 0.0)]
+    real = roots[flat]
+    if 2 * upper.size + real.size != roots.size:
+        raise LimitError("the weight's roots do not come in conjugate pairs")
+    for rho in upper:
+        inv = 1.0 / rho
+        out = out - 2.0 * inv.real * (out @ matrix) + abs(inv) ** 2 * (out @ square)
+    for rho in real:
+        out = out - (out @ matrix) / rho.real
+    return out
+
+
+def _integer_infimum(pieces: _Pieces, steps: int) -> float:
+    """The infimum for a whole number of periods: ``W = 1 - z^-N``."""
+    factor = np.eye(pieces.M.shape[0]) - np.linalg.matrix_power(pieces.M, steps)
+    return weighted_infimum(pieces, factor, {0: 2.0, steps: -1.0})
+
+
+def interval_limit(
+    plant: LimitPlant, steps: float, pred: Predictor | None = None, exact_steps: int = EXACT_STEPS
+) -> tuple[float, bool, str]:
+    """The lowest variance (rad^2) of the change of angle error over ``steps`` servo periods
+    that any LTI controller of ``plant`` reaches: ``(variance, exact, method)``. ``exact``:
+    the infimum itself (a whole ``steps``, or a fractional one with ``k0 <= exact_steps`` whose
+    weight factors to FACTOR_TOLERANCE, on a minimum-phase plant), else a lower bound."""
+    pred = pred or predictor(plant)
+    pieces = _pieces(plant, pred)
+    k0 = math.floor(steps)
+    f = steps - k0
+    if k0 < 1:
+        raise LimitError(f"the interval is {steps:.3g} servo periods: at least one is needed")
+    phase = minimum_phase(plant)
+    tag = "" if phase else "; the plant is not minimum phase: a lower bound"
+    if f == 0.0:
+        return _integer_infimum(pieces, k0), phase, "whole number of periods" + tag
+    if k0 <= exact_steps:
+        roots, w0, error = weight_roots(k0, f)
+        if error <= FACTOR_TOLERANCE:
+            factor = _factor_at(pieces.M, roots, w0)
+            weight = {0: 2.0, k0: -(1.0 - f), k0 + 1: -f}
+            return weighted_infimum(pieces, factor, weight), phase, "fractional, weight factored" + tag
+    bound = (1.0 - f) * _integer_infimum(pieces, k0) + f * _integer_infimum(pieces, k0 + 1)
+    return bound, False, "fractional: (1 - f) V(k0) + f V(k0 + 1), a lower bound"
+
+
+def minimum_phase(plant: LimitPlant, tol: float = 1e-6) -> bool:
+    """Whether the torque-to-angle transfer has no zero outside the unit circle: with
+    ``z^h`` taken off it is biproper, its zeros the eigenvalues of ``A - b c_e A^h / (c_e A^(h-1) b)``
+    (``h`` its delay; the states it does not reach or see give zeros at their own poles, inside)."""
+    d = plant.delay
+    top = plant.c_e @ np.linalg.matrix_power(plant.A, d)
+    first = float(plant.c_e @ np.linalg.matrix_power(plant.A, d - 1) @ plant.b)
+    zeros = np.linalg.eigvals(plant.A - np.outer(plant.b, top) / first)
+    return bool(np.all(np.abs(zeros) <= 1.0 + tol))
+
+
+# -- the harmonics ---------------------------------------------------------------------------------
+
+
+def harmonic_floor(analyzer: RateAnalyzer, axis: int, rate: float) -> float:
+    """What the harmonics add to the limit (rad^2) when the loop has only the measured angle:
+    a sensor harmonic and a torque harmonic (or the unbalance residual) at one sampled
+    frequency cannot be told apart, and the best loop trades them at that frequency:
+    ``min_q sum_i p_i |g_i + q h_i|^2 = sum p |g|^2 - |sum p conj(h) g|^2 / sum p |h|^2`` over
+    the sources of the frequency (``g``, ``h`` their open-loop angle and measured-angle
+    responses, ``p = 1 - cos(order theta0)``, ``q`` the loop's value there). A harmonic alone
+    at its frequency adds nothing (a notch or a resonator of the internal model removes it)."""
+    design = analyzer.design
+    theta0, period = design.rate_test.interval, design.simulation.servo_period
+    plant = analyzer.open_loop(axis).plant_at(rate)
+    names = AXIS_NAMES[axis]
+    inputs = plant.input_names
+    e = plant.output_index(f"state[{axis}]")
+    y = plant.output_index(f"{names}_measured_angle")
+    u = plant.input_index(f"{names}_torque_command")
+    unbalance = analyzer.model.unbalance
+    groups: dict[float, list] = {}
+    for s in analyzer.sources(axis, rate):
+        factor = 1.0 - math.cos(s.order * theta0)
+        if s.kind == "broadband" or factor == 0.0 or s.amplitude == 0.0:
+            continue
+        omega = abs(s.order * rate)
+        if s.kind == "unbalance":
+            gravity = plant.input_index(f"joint_torque[{axis}]")
+            weights = unbalance_weights(omega, period, unbalance.fraction, unbalance.period, gravity, u, len(inputs))
+        else:
+            weights = np.zeros(len(inputs), dtype=complex)
+            weights[inputs.index(s.input)] = 1.0
+        response = plant.frequency_response(omega)[0]
+        g, h = s.phasor * (response[e] @ weights), s.phasor * (response[y] @ weights)
+        theta = math.fmod(omega * period, 2.0 * math.pi)
+        if theta > math.pi:  # the same real sinusoid as at 2 pi - theta, the loop's value conjugate
+            theta, g, h = 2.0 * math.pi - theta, np.conj(g), np.conj(h)
+        control = abs(response[e, u]) > 1e-12 * max(abs(response[e]).max(), 1e-300)
+        groups.setdefault(round(theta, 12), []).append((factor, g, h, control))
+    floor = 0.0
+    for members in groups.values():
+        p = np.array([m[0] for m in members])
+        g = np.array([m[1] for m in members])
+        h = np.array([m[2] for m in members])
+        alone = float(p @ np.abs(g) ** 2)
+        if not all(m[3] for m in members):
+            floor += alone  # no control authority at this frequency: it passes as it is
+        elif len(members) > 1 and float(p @ np.abs(h) ** 2) > 0.0:
+            floor += max(alone - abs(p @ (np.conj(h) * g)) ** 2 / float(p @ np.abs(h) ** 2), 0.0)
+    return floor
+
+
+# -- the sweep ---------------------------------------------------------------------------------------
+
+
+def axis_limits(
+    analyzer: RateAnalyzer, axis: int, rates: Sequence[float], computation_delay: bool = True
+) -> list[LimitPoint]:
+    """The limit of ``axis`` at each of ``rates`` (rad/s), with the harmonic floor."""
+    theta0 = analyzer.design.rate_test.interval
+    out = []
+    for rate in rates:
+        plant = limit_plant(analyzer, axis, float(rate), computation_delay)
+        steps = theta0 / abs(float(rate)) / plant.period
+        variance, exact, method = interval_limit(plant, steps)
+        floor = harmonic_floor(analyzer, axis, float(rate))
+        out.append(LimitPoint(axis, float(rate), steps, theta0, variance, exact, method, floor))
+    return out
