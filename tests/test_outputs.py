@@ -286,7 +286,7 @@ def test_ctrl_c_ends_the_command_fast_with_one_line_and_nothing_written(tmp_path
     code, seconds, err = _interrupt(argv, tmp_path, after=8.0)
     assert code == 130, err
     assert seconds < 3.0
-    assert err.strip().splitlines() == ["ttdesign: interrupted; no output written"]
+    assert err.strip().splitlines() == ["ttdesign: interrupted; nothing half-written"]
     leftovers = [p.name for p in tmp_path.iterdir() if p.name != ".ttdesign-cache"]
     assert leftovers == []
     for entry in (tmp_path / ".ttdesign-cache").glob(".*"):  # whole cache entries only: no temporaries

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import numbers
 import os
 import signal
@@ -24,8 +25,9 @@ from tqdm import tqdm
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import SchedulerError
 from ttdesign.analysis.pointing import design_worst_case
-from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point
+from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point, sweep_rates
 from ttdesign.analysis.simulate import rate_commands, simulate
+from ttdesign.analysis.simulated_sweep import RUNS, SEGMENT_TICKS, SweepSpec, check_scheduler
 from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml, units
 from ttdesign.design.config import SimulationSection, TuningSection
 from ttdesign.design.schema import read_value, spec, spec_of
@@ -33,10 +35,11 @@ from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
 from ttdesign.models.plant import PlantError
 from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+from ttdesign.optimization.compliance import ComplianceLine
+from ttdesign.optimization.synthesis import SynthesisInfeasible, synthesize
 from ttdesign.optimization.tuning import TuningError, tune
 from ttdesign.report import outputs
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.compliance import ComplianceLine
 from ttdesign.report.outputs import (
     OutputError,
     atomic_write,
@@ -46,6 +49,7 @@ from ttdesign.report.outputs import (
     note_interrupt,
 )
 from ttdesign.report.pointing_tables import summary
+from ttdesign.report.simulated_sweep import SweepFolderError, write_simulated_sweep
 from ttdesign.report.writer import (
     DIAGRAM_MARK,
     json_text,
@@ -53,6 +57,7 @@ from ttdesign.report.writer import (
     write_report,
     write_simulation,
     write_sweep,
+    write_synthesis,
 )
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_INTERRUPTED", "build_parser", "main"]
@@ -331,8 +336,18 @@ def cmd_rate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``sweep`` options that only the simulated sweep takes, and their defaults.
+SIMULATE_ONLY = {"axis": None, "rates": None, "precision": None, "seed": None, "workers": None, "scheduler": None,
+                 "resume": False, "runs": None, "segment_s": None}  # fmt: skip
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
 
+    if args.method == "simulate":
+        return _sweep_simulate(args)
+    for name, default in SIMULATE_ONLY.items():
+        if getattr(args, name) != default:
+            raise UsageError(f"--{name.replace('_', '-')}: only with --method simulate")
     design = _design(args)
     out = check_output_folder(args.out, "--out")
     write_sweep(design, out)
@@ -348,6 +363,77 @@ def _goal_arcsec(design: Design, text: str | None) -> float:
     gap = design.pointing.certificate_gap / units.ARCSEC
     note = "at least 10 pointing.certificate_gap_arcsec"
     return _option("--goal", text, spec("quantity", "--goal", "arcsec", 10 * gap, 1e6, note=note))
+
+
+def _sweep_rates(design: Design, text: str | None) -> tuple[float, ...]:
+    """``--rates`` (deg/s, comma-separated) in rad/s, each within the rate range; default the
+    Fig. 6 sweep's rates."""
+
+    t = design.rate_test
+    allowed = f"allowed: numbers whose magnitude is {t.rate_min / units.DEG:g} to {t.rate_max / units.DEG:g} deg/s"
+    if text is None:
+        return tuple(float(r) for r in sweep_rates(design))
+    rates = []
+    for item in text.split(","):
+        try:
+            value = float(item)
+        except ValueError:
+            raise UsageError(f"--rates: got {item.strip()!r}; {allowed}, comma-separated") from None
+        if not (t.rate_min <= abs(value) * units.DEG <= t.rate_max):  # also refuses nan and inf
+            raise UsageError(f"--rates: got {value:g} deg/s; {allowed}")
+        rates.append(value * units.DEG)
+    return tuple(rates)
+
+
+def _sweep_spec(args: argparse.Namespace, design: Design):
+
+    precision = 0.05 if args.precision is None else args.precision
+    if not 0.0 < precision <= 0.5:
+        raise UsageError(f"--precision: got {precision:g}; allowed: > 0 and <= 0.5 (relative standard error)")
+    seed = design.simulation.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise UsageError(f"--seed: got {seed}; allowed: an integer >= 0")
+    runs = RUNS if args.runs is None else args.runs
+    if not 2 <= runs <= 1000:
+        raise UsageError(f"--runs: got {runs}; allowed: 2 to 1000")
+    period = design.simulation.servo_period
+    ticks = SEGMENT_TICKS if args.segment_s is None else round(args.segment_s / period)
+    if not (args.segment_s is None or (args.segment_s > 0 and 1 <= ticks <= 2**24)):
+        raise UsageError(f"--segment-s: got {args.segment_s:g}; allowed: > 0 and <= {2**24 * period:g} s")
+    axes = tuple(AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES))
+    return SweepSpec(axes, _sweep_rates(design, args.rates), precision, seed, runs, ticks)
+
+
+def _sweep_simulate(args: argparse.Namespace) -> int:
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: got {args.workers}; allowed: an integer >= 1")
+    if args.scheduler is not None:  # before any work
+        try:
+            check_scheduler(args.scheduler)
+        except SchedulerError as exc:
+            raise UsageError(f"--scheduler: {exc}") from None
+    design = _design(args)
+    spec = _sweep_spec(args, design)
+    with tqdm(unit="segment", disable=args.quiet, file=sys.stderr) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        try:
+            out, results = write_simulated_sweep(
+                design, spec, args.out, args.resume, args.scheduler, args.workers, progress
+            )
+        except SweepFolderError as exc:
+            raise UsageError(str(exc)) from None
+    disagree = [r for r in results if not r.agrees]
+    print(
+        f"wrote {out}/simulated_sweep.csv, simulated_sweep.png: {len(results)} points,"
+        f" {len(disagree)} outside the 95% interval of the closed form"
+    )
+    return 0
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
@@ -452,16 +538,71 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_synthesize(args: argparse.Namespace) -> int:
+
+    design = _design(args)
+    margin = _option("--margin", args.margin, spec("quantity", "--margin", "1", 0.0, 0.5))
+    max_cost = _option("--max-cost", args.max_cost, spec("quantity", "--max-cost", "1", 1e-9, 1e9))
+    workers = _count("--workers", args.workers, 1, 256)
+    scheduler = _nonempty("--scheduler", args.scheduler)
+    out = check_output_folder(args.out, "--out")
+    with tqdm(total=None, unit="candidate", disable=args.quiet, file=sys.stderr, desc="ttdesign synthesize") as bar:
+
+        def progress(what: str, done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.set_postfix_str(what[:60])
+            bar.refresh()
+
+        try:
+            syn = synthesize(
+                design,
+                margin or 0.0,
+                math.inf if max_cost is None else max_cost,
+                scheduler=scheduler,
+                workers=workers,
+                progress=progress,
+            )
+        except SchedulerError as exc:
+            raise UsageError(f"--scheduler: {exc}") from None
+        except SynthesisInfeasible as exc:
+            bar.close()
+            return _fail(EXIT_GOAL_NOT_MET, str(exc))
+    write_synthesis(syn, out)
+    best = syn.best
+    output = {
+        "written": str(out),
+        "candidate": best.candidate.label,
+        "cost": best.cost,
+        "input_cost": syn.input_cost,
+        "changes": {c.key: {"before": c.before, "after": c.after, "cost": c.cost} for c in syn.changes},
+        "lines_passed": sum(ln.passed for ln in best.lines),
+        "lines": len(best.lines),
+    }
+    if args.json:
+        _print_json(output)
+    else:
+        print(
+            f"{best.candidate.label}: cost {best.cost:.4g} (input {syn.input_cost:.4g}),"
+            f" {output['lines_passed']} of {output['lines']} Table 10 lines pass; {len(syn.changes)} changes;"
+            f" {len(syn.results)} candidates tuned, {syn.screened} of {syn.total} dropped without tuning"
+        )
+        print(f"wrote {out}/design.toml, synthesis.md and the tables")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = _Parser(prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables.")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_analysis_commands(sub, common)
+    _add_design_commands(sub, common)
+    _add_output_commands(sub, common)
+    return parser
 
-    p_design = sub.add_parser("design", help="show the effective design")
-    design_sub = p_design.add_subparsers(dest="design_command", required=True)
-    p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
-    p_show.set_defaults(func=cmd_design_show)
 
+def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
+    """pointing, diagram, simulate, rate, sweep: the models of one design."""
     p_point = sub.add_parser("pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)")
     for flag in ("encoder", "orthogonality", "wobble"):
         p_point.add_argument(
@@ -496,7 +637,31 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_sweep = sub.add_parser("sweep", parents=[common], help="the Fig. 6 sweep over the rate range, all axes")
     p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")
+    p_sweep.add_argument(
+        "--method",
+        choices=("analytic", "simulate"),
+        default="analytic",
+        help="closed form, or simulation (checkpointed)",
+    )
+    p_sweep.add_argument("--axis", nargs="+", choices=AXIS_CHOICES, help="simulate: the axes (default all)")
+    p_sweep.add_argument("--rates", metavar="LIST", help="simulate: rates in deg/s, comma-separated (default Fig. 6's)")
+    p_sweep.add_argument("--precision", type=float, help="simulate: relative standard error per point (default 0.05)")
+    p_sweep.add_argument("--seed", type=int, help="simulate: seed of every noise stream (default simulation.seed)")
+    p_sweep.add_argument("--workers", type=int, help="simulate: local worker processes (default: the CPUs)")
+    p_sweep.add_argument("--scheduler", metavar="ADDRESS", help="simulate: run the segments on this Dask scheduler")
+    p_sweep.add_argument("--resume", action="store_true", help="simulate: continue the sweep in --out")
+    p_sweep.add_argument("--runs", type=int, help="simulate: independent runs per point (default 17)")
+    p_sweep.add_argument("--segment-s", type=float, help="simulate: simulated seconds per segment (default 1024)")
+    p_sweep.add_argument("--quiet", action="store_true", help="simulate: no progress bar")
     p_sweep.set_defaults(func=cmd_sweep)
+
+
+def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
+    """design show, budget, calibrate, tune: what to set a design to."""
+    p_design = sub.add_parser("design", help="show the effective design")
+    design_sub = p_design.add_subparsers(dest="design_command", required=True)
+    p_show = design_sub.add_parser("show", parents=[common], help="print the effective design as TOML")
+    p_show.set_defaults(func=cmd_design_show)
 
     p_budget = sub.add_parser("budget", help="error-budget allocation (MathematicalProgram)")
     budget_sub = p_budget.add_subparsers(dest="budget_kind", required=True)
@@ -527,6 +692,23 @@ def build_parser() -> argparse.ArgumentParser:
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
     p_tune.set_defaults(func=cmd_tune)
 
+
+def _add_output_commands(sub, common: argparse.ArgumentParser) -> None:
+    """synthesize, report: the whole-table jobs that write a folder."""
+    p_syn = sub.add_parser(
+        "synthesize",
+        parents=[common],
+        help="the cheapest table (the [cost] model) that meets every Table 10 line",
+    )
+    p_syn.add_argument("--out", required=True, metavar="DIR", help="output folder (design.toml, tables, front)")
+    p_syn.add_argument("--margin", default=None, metavar="FRACTION", help="margin on the modelled lines (default 0)")
+    p_syn.add_argument("--max-cost", default=None, metavar="C", help="largest total cost to consider (cost units)")
+    p_syn.add_argument("--workers", metavar="N", help="local worker processes (default: the CPUs)")
+    p_syn.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://HOST:PORT) instead")
+    p_syn.add_argument("--json", action="store_true")
+    p_syn.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_syn.set_defaults(func=cmd_synthesize)
+
     p_report = sub.add_parser(
         "report", parents=[common], help="the design report: Table 10 compliance, every table, figure and trade"
     )
@@ -544,7 +726,6 @@ def build_parser() -> argparse.ArgumentParser:
     p_report.add_argument("--seed", default=None, metavar="N", help="Monte Carlo seed (default 0)")
     p_report.add_argument("--quiet", action="store_true", help="no progress bar")
     p_report.set_defaults(func=cmd_report)
-    return parser
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
@@ -619,7 +800,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise KeyboardInterrupt
         return code
     except KeyboardInterrupt:
-        return _fail(EXIT_INTERRUPTED, "interrupted; no output written")
+        return _fail(EXIT_INTERRUPTED, "interrupted; nothing half-written")
     finally:
         outputs.clear_interrupt()  # consumed: the next command in this process starts afresh
         if installed:

@@ -38,6 +38,8 @@ from ttdesign.models.systems.inductosyn import (
     N_LOW,
     N_SPEED,
     InductosynParams,
+    calibration_fit_rms,
+    calibration_point_noise,
     coefficients_from_amplitudes,
     eq9_coefficients,
 )
@@ -53,6 +55,7 @@ __all__ = [
     "air_bearing_params",
     "axis_inertias",
     "bearing_system",
+    "calibration_fit_error",
     "check_ring_rate",
     "drive_budget_params",
     "drive_params",
@@ -69,6 +72,7 @@ __all__ = [
     "servo_params",
     "supported_masses",
     "table_model",
+    "unbalance_phasor",
 ]
 
 #: The four motors and drives of Table 8, as the design file names them.
@@ -86,18 +90,37 @@ def _check_axis(axis: int) -> None:
 def inductosyn_params(design: Design, rng: np.random.Generator) -> InductosynParams:
     """Components view of the Inductosyn (Eq. 10): the raw error with random phases (uniform on
     [0, 2 pi) from ``rng``); if ``sensor.inductosyn.calibrated``, a calibration equal to it up
-    to the coefficients' long-term drift (random, of the stated peak size)."""
+    to the coefficients' long-term drift (random, of the stated peak size) and, with
+    ``calibration_points`` N > 0, the fit's error (:func:`calibration_fit_error`)."""
     s = design.sensor.inductosyn
     phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
     raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
+    noise = math.hypot(s.drive_noise, s.thermal_noise)
     calibration = None
     if s.calibrated:
         drift_phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
         amps = np.where(np.r_[s.low_harmonics, s.speed_harmonics] > 0, s.long_term_stability, 0.0)
         drift = coefficients_from_amplitudes(amps[:N_LOW], amps[N_LOW:], drift_phase)
+        if s.calibration_points:
+            # A generator of its own (spawned: the stream of ``rng`` is left as it was), so the
+            # number of points changes the fit error alone, not the other components' phases.
+            drift = drift + calibration_fit_error(design, noise, rng.spawn(1)[0])
         calibration = tuple(raw - drift)
-    noise = math.hypot(s.drive_noise, s.thermal_noise)
     return InductosynParams(s.speed, tuple(raw), calibration, noise, s.resolution)
+
+
+def calibration_fit_error(design: Design, sensor_noise: float, rng: np.random.Generator) -> np.ndarray:
+    """The Eq. 10 coefficients (rad) of what the divided-circle calibration's fit gets wrong
+    with ``sensor.inductosyn.calibration_points`` N points: every one of the 20 harmonics with
+    the fit's rms amplitude ``2 sigma / sqrt(N)`` (sigma: one point's error, the reference noise
+    and the Inductosyn's ``sensor_noise`` (rad rms) averaged over ``calibration_readings``) and a
+    random phase from ``rng``; their rms over the circle is ``sigma sqrt(40 / N)``."""
+    s = design.sensor.inductosyn
+    sigma = calibration_point_noise(s.calibration_reference_noise, sensor_noise, s.calibration_readings)
+    # 20 harmonics of amplitude a: mean square 20 a^2 / 2 = the fit's sigma^2 40 / N.
+    amplitude = calibration_fit_rms(sigma, s.calibration_points) / math.sqrt((N_LOW + N_SPEED) / 2)
+    phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
+    return coefficients_from_amplitudes(np.full(N_LOW, amplitude), np.full(N_SPEED, amplitude), phase)
 
 
 def inductosyn_budget_params(design: Design, psi2: float, psi3: float) -> InductosynParams:
@@ -133,7 +156,8 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
 def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
     """Components view of the motor drive: Table 8 ripple and cogging of ``motor.type`` as
     fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``), no
-    absolute ripple, the drive electronics' broadband noise ``motor.noise``."""
+    absolute ripple, the drive electronics' broadband noise ``motor.noise``; the compensation
+    table leaves ``motor.ripple_compensation_residual`` of the ripple and cogging."""
     m = design.motor
     kind = getattr(m.types, m.type)
     ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
@@ -150,13 +174,15 @@ def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
         cogging_phase=float(cogging_phase),
         gain_error=m.linearizer_gain_error,
         noise_rms=m.noise,
+        ripple_residual=m.ripple_compensation_residual,
     )
 
 
 def drive_budget_params(design: Design, psi1: float) -> MotorDriveParams:
     """Budget view of the motor drive (Table 4, Eq. 8): ripple ``B sin(m theta + psi1)``
     independent of the command, no Table 8 fractions or cogging, broadband noise phi2. The
-    drive's own transfer (peak torque, lag, linearizer gain error) stays that of ``motor``."""
+    drive's own transfer (peak torque, lag, linearizer gain error) stays that of ``motor``. B is
+    already the residual the budget allows: the compensation table's residual does not apply."""
     m, budget = design.motor, design.rate_budget
     return MotorDriveParams(
         period=design.simulation.servo_period,
@@ -348,7 +374,8 @@ class TableModel:
     """The parameters of the whole table: three axes, the unbalance feedforward, the harmonic
     phases of the budget view, the rate-test attitude, and the gimbal plant (finalized,
     continuous; built once per design and shared by every user of its kinematics and
-    dynamics; the Diagram takes a clone)."""
+    dynamics; the Diagram takes a clone); ``computed_torque``: the servo feeds forward the
+    inverse dynamics of the commanded motion (``servo.computed_torque_feedforward``)."""
 
     design: Design
     axes: tuple[AxisModel, AxisModel, AxisModel]
@@ -356,6 +383,7 @@ class TableModel:
     phases: dict[str, float]
     hold_angles: tuple[float, float, float]
     plant: MultibodyPlant = dataclasses.field(compare=False, repr=False)
+    computed_torque: bool = False
 
 
 def axis_inertias(design: Design, angles: Sequence[float] | None = None, plant: MultibodyPlant | None = None):
@@ -431,18 +459,44 @@ def table_model(design: Design) -> TableModel:
         {"psi1": float(phases[0]), "psi2": float(phases[1]), "psi3": float(phases[2])},
         tuple(design.rate_test.hold_angles),
         plant,
+        design.servo.computed_torque,
     )
 
 
 def retuned_model(model: TableModel, design: Design) -> TableModel:
     """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
-    ``estimator`` sections; every other section must be ``model``'s)."""
+    ``estimator`` sections), and the settings that change only what the disturbances are, not
+    the loop: the unbalance feedforward fraction, the computed-torque switch and the ripple
+    compensation's residual (``servo.unbalance_compensation_fraction``,
+    ``servo.computed_torque_feedforward``, ``motor.ripple_compensation_residual``). Every other
+    section must be ``model``'s."""
+    residual = design.motor.ripple_compensation_residual if design.simulation.disturbances == "components" else 1.0
     axes = tuple(
         dataclasses.replace(
             ax,
             servo=servo_params(design, ax.index, ax.inertia),
             estimator=estimator_params(design, ax.index, ax.inertia),
+            drive=dataclasses.replace(ax.drive, ripple_residual=residual),
         )
         for ax in model.axes
     )
-    return dataclasses.replace(model, design=design, axes=axes)
+    unbalance = dataclasses.replace(model.unbalance, fraction=design.servo.unbalance_compensation)
+    return dataclasses.replace(
+        model, design=design, axes=axes, unbalance=unbalance, computed_torque=design.servo.computed_torque
+    )
+
+
+def unbalance_phasor(model: TableModel, axis: int) -> complex:
+    """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
+    phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at four
+    quadrature angles)."""
+    _check_axis(axis)
+    plant = model.plant
+    context = plant.CreateDefaultContext()
+    q = np.array(model.design.rate_test.hold_angles, dtype=float)
+    values = []
+    for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
+        q[axis] = angle
+        plant.SetPositions(context, q)
+        values.append(plant.CalcGravityGeneralizedForces(context)[axis])
+    return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))
