@@ -58,12 +58,17 @@ from pydrake.math import DiscreteAlgebraicRiccatiEquation
 from scipy import linalg
 
 from ttdesign.analysis.interval import unbalance_weights
-from ttdesign.analysis.linearize import discrete_lyapunov
-from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
+from ttdesign.analysis.linearize import MarginalModeError, discrete_lyapunov
+from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate, sweep_rates
+from ttdesign.design import Design
+from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
 
 __all__ = [
     "EXACT_STEPS",
+    "AxisLimit",
+    "factor_coefficients",
+    "limit_study",
     "LimitError",
     "LimitPlant",
     "LimitPoint",
@@ -438,58 +443,98 @@ def _newton(lam: np.ndarray, n: int, f: float, steps: int = 8) -> np.ndarray:
     return lam
 
 
-def _bit_reversed(count: int) -> np.ndarray:
-    """0 .. count-1 in bit-reversed order: every prefix is spread evenly (a product over the
-    roots in this order stays of moderate size)."""
-    bits = max(1, (count - 1).bit_length())
-    keys = np.array([int(f"{i:0{bits}b}"[::-1], 2) for i in range(count)])
-    return np.argsort(keys, kind="stable")
+def _branch_roots(k0: int, f: float, sweeps: int = 60) -> np.ndarray:
+    """Starting values of the ``k0`` roots outside the unit circle: on the unit circle
+    ``lam^(k0+1) Phi = 0`` reads ``beta q^2 - 2 q + alpha = 0`` with ``q = lam^-(k0+1)``; its
+    root of ``|q| < 1`` is ``(1 - sqrt(1 - alpha beta)) / beta``, and ``lam = q^(-1/(k0+1))``
+    on branch ``k`` of the root (``k = 1 .. k0``; branch 0 is the double root at 1). The fixed
+    point iteration contracts by about ``1 / (k0+1)`` per sweep: O(k0) work, no companion matrix."""
+    n = k0 + 1
+    turn = np.exp(2j * math.pi * np.arange(1, n) / n)
+    lam = turn * (1.0 + 1.0 / n)
+    for _ in range(sweeps):
+        alpha = (1.0 - f) / lam + f
+        beta = (1.0 - f) * lam + f
+        q = (1.0 - np.sqrt(1.0 - alpha * beta + 0j)) / beta
+        q = np.where(np.abs(q) < 1.0, q, (1.0 + np.sqrt(1.0 - alpha * beta + 0j)) / beta)
+        new = turn * np.exp(-np.log(q) / n)
+        if np.max(np.abs(new - lam)) < 1e-15:
+            return new
+        lam = new
+    return lam
+
+
+def _colleague_roots(k0: int, f: float) -> np.ndarray:
+    """The roots of ``lam^(k0+1) Phi`` outside the unit circle from ``Phi`` as a Chebyshev
+    series in ``x = (lam + 1/lam) / 2`` (``2 - 2 (1 - f) T_k0(x) - 2 f T_(k0+1)(x)``: half the
+    degree, and the colleague matrix of ``chebroots`` is well conditioned): its simple root
+    ``x = 1`` (the double root ``lam = 1``) left out, each other ``x`` gives the root
+    ``lam = x + sqrt(x^2 - 1)`` of modulus above 1."""
+    series = np.zeros(k0 + 2)
+    series[0], series[k0], series[k0 + 1] = 2.0, -2.0 * (1.0 - f), -2.0 * f
+    x = np.polynomial.chebyshev.chebroots(series).astype(complex)
+    x = np.delete(x, int(np.argmin(np.abs(x - 1.0))))
+    lam = x + np.sqrt(x * x - 1.0)
+    return np.where(np.abs(lam) >= 1.0, lam, 1.0 / lam)
+
+
+def _factor_error(k0: int, f: float, roots: np.ndarray) -> tuple[float, float]:
+    """``w0`` and the largest error of ``|W|^2`` against ``Phi`` on a check grid, relative to
+    the largest ``Phi`` (infinite unless the roots are ``k0`` distinct ones outside the circle)."""
+    omega = np.linspace(0.0, math.pi, 97)[1:]
+    z = np.exp(-1j * omega)
+    phi = _weight_value(k0, f, omega)
+    log_w = np.log(1.0 - z) + np.sum(np.log(1.0 - z[:, None] / roots[None, :]), axis=1)
+    best = int(np.argmax(phi))
+    w0 = math.sqrt(phi[best]) / math.exp(log_w[best].real)
+    error = float(np.max(np.abs(w0**2 * np.exp(2.0 * log_w.real) - phi)) / phi.max())
+    distinct = np.unique(np.round(roots, 9)).size == roots.size
+    if roots.size != k0 or np.any(np.abs(roots) <= 1.0) or not distinct:
+        error = math.inf
+    return w0, error
 
 
 def weight_roots(k0: int, f: float) -> tuple[np.ndarray, float, float]:
     """The outer factor of the fractional interval weight ``Phi`` (0 < f < 1): it is
     ``W(lam) = w0 (1 - lam) prod_i (1 - lam / rho_i)`` (``lam = z^-1``) over the ``k0`` roots
     ``rho_i`` of the self-reciprocal polynomial ``lam^(k0+1) Phi`` outside the unit circle (its
-    other roots are their mirrors ``1 / conj(rho)`` and a double root at 1). The roots come from
-    the companion matrix (``numpy.roots``), polished by Newton. Returns the roots (bit-reversed
-    order), ``w0`` and the largest error of ``|W|^2`` against ``Phi`` on a check grid, relative
-    to the largest ``Phi`` (infinite when the roots outside are not ``k0``)."""
-    n = k0 + 1
-    coefficients = np.zeros(2 * n + 1)
-    coefficients[[0, 1, n, 2 * n - 1, 2 * n]] = (-f, -(1.0 - f), 2.0, -(1.0 - f), -f)
-    lam = np.roots(coefficients[::-1]).astype(complex)
-    lam = lam[np.abs(lam) > 1.0 + 1e-6]  # the double root at 1 splits by roundoff: left out
-    lam = _newton(lam, n, f)
-    roots = lam[_bit_reversed(lam.size)]
-    omega = np.linspace(0.0, math.pi, 97)[1:]
-    z = np.exp(-1j * omega)
-    prod = (1.0 - z) * np.prod(1.0 - z[:, None] / roots[None, :], axis=1)
-    phi = _weight_value(k0, f, omega)
-    best = int(np.argmax(phi))
-    w0 = math.sqrt(phi[best] / abs(prod[best]) ** 2)
-    error = float(np.max(np.abs(w0**2 * np.abs(prod) ** 2 - phi)) / phi.max())
-    if roots.size != k0 or np.any(np.abs(roots) <= 1.0):
-        error = math.inf
+    other roots are their mirrors ``1 / conj(rho)`` and a double root at 1). The roots come
+    from :func:`_branch_roots` (O(k0)), else :func:`_colleague_roots`, polished by Newton.
+    Returns the roots, ``w0`` and the largest error of ``|W|^2`` against ``Phi`` on a check
+    grid relative to the largest ``Phi`` (infinite when the roots are not ``k0`` distinct
+    ones outside the unit circle)."""
+    roots = _newton(_branch_roots(k0, f), k0 + 1, f)
+    w0, error = _factor_error(k0, f, roots)
+    if error > FACTOR_TOLERANCE:
+        roots = _newton(_colleague_roots(k0, f), k0 + 1, f)
+        w0, error = _factor_error(k0, f, roots)
     return roots, w0, error
 
 
-def _factor_at(matrix: np.ndarray, roots: np.ndarray, w0: float) -> np.ndarray:
-    """``W(M) = w0 (I - M) prod_i (I - M / rho_i)``, conjugate roots taken in pairs (real
-    quadratic factors ``I - 2 Re(1/rho) M + |1/rho|^2 M^2``)."""
-    n = matrix.shape[0]
-    eye = np.eye(n)
-    square = matrix @ matrix
-    out = w0 * (eye - matrix)
-    flat = np.abs(roots.imag) <= 1e-12 * np.abs(roots)
-    upper = roots[~flat & (roots.imag > 0.0)]
-    real = roots[flat]
-    if 2 * upper.size + real.size != roots.size:
-        raise LimitError("the weight's roots do not come in conjugate pairs")
-    for rho in upper:
-        inv = 1.0 / rho
-        out = out - 2.0 * inv.real * (out @ matrix) + abs(inv) ** 2 * (out @ square)
-    for rho in real:
-        out = out - (out @ matrix) / rho.real
+def factor_coefficients(roots: np.ndarray, w0: float) -> np.ndarray:
+    """The coefficients ``w_0 .. w_(k0+1)`` of ``W(lam) = w0 (1 - lam) prod (1 - lam / rho)``:
+    its values on a grid of the unit circle summed in logarithms (the partial products of
+    hundreds of factors would overflow; ``|W| <= 2`` there) and an inverse FFT (exact for a
+    polynomial of degree below the grid's size)."""
+    degree = roots.size + 1
+    size = 1 << (2 * degree + 1).bit_length()
+    z = np.exp(-2j * math.pi * np.arange(size) / size)
+    terms = np.log(1.0 - z[:, None] / roots[None, :])
+    values = np.zeros(size, dtype=complex)
+    nonzero = np.abs(1.0 - z) > 0.0
+    values[nonzero] = w0 * np.exp(np.log(1.0 - z[nonzero]) + terms[nonzero].sum(axis=1))
+    coefficients = np.fft.ifft(values)
+    if np.abs(coefficients.imag).max() > 1e-9 or np.abs(coefficients[degree + 1 :]).max() > 1e-9:
+        raise LimitError("the interval weight's outer factor is not a real polynomial to roundoff")
+    return coefficients.real[: degree + 1]
+
+
+def _factor_at(matrix: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+    """``W(M) = sum_m w_m M^m`` by Horner's rule (``M`` is stable: every partial sum bounded)."""
+    eye = np.eye(matrix.shape[0])
+    out = coefficients[-1] * eye
+    for c in coefficients[-2::-1]:
+        out = out @ matrix + c * eye
     return out
 
 
@@ -516,14 +561,24 @@ def interval_limit(
     tag = "" if phase else "; the plant is not minimum phase: a lower bound"
     if f == 0.0:
         return _integer_infimum(pieces, k0), phase, "whole number of periods" + tag
+    bound = (1.0 - f) * _integer_infimum(pieces, k0) + f * _integer_infimum(pieces, k0 + 1)
     if k0 <= exact_steps:
         roots, w0, error = weight_roots(k0, f)
         if error <= FACTOR_TOLERANCE:
-            factor = _factor_at(pieces.M, roots, w0)
+            factor = _factor_at(pieces.M, factor_coefficients(roots, w0))
             weight = {0: 2.0, k0: -(1.0 - f), k0 + 1: -f}
-            return weighted_infimum(pieces, factor, weight), phase, "fractional, weight factored" + tag
-    bound = (1.0 - f) * _integer_infimum(pieces, k0) + f * _integer_infimum(pieces, k0 + 1)
+            value = weighted_infimum(pieces, factor, weight)
+            if _plausible(pieces, value, bound):
+                return value, phase, "fractional, weight factored" + tag
     return bound, False, "fractional: (1 - f) V(k0) + f V(k0 + 1), a lower bound"
+
+
+def _plausible(pieces: _Pieces, value: float, bound: float) -> bool:
+    """Whether a factored infimum is inside what it must be: at least the interpolated bound,
+    and its controlled part at most ``4 r ||x_fixed||^2`` (``|W| <= 2`` on the unit circle)
+    above the smoothing part (roundoff allowed)."""
+    fixed = pieces.innovation_variance * float(pieces.out @ pieces.gram @ pieces.out)
+    return bound * (1.0 - 1e-9) <= value <= bound + 4.0 * fixed * (1.0 + 1e-9) and math.isfinite(value)
 
 
 def minimum_phase(plant: LimitPlant, tol: float = 1e-6) -> bool:
@@ -576,17 +631,24 @@ def harmonic_floor(analyzer: RateAnalyzer, axis: int, rate: float) -> float:
             theta, g, h = 2.0 * math.pi - theta, np.conj(g), np.conj(h)
         control = abs(response[e, u]) > 1e-12 * max(abs(response[e]).max(), 1e-300)
         groups.setdefault(round(theta, 12), []).append((factor, g, h, control))
-    floor = 0.0
-    for members in groups.values():
-        p = np.array([m[0] for m in members])
-        g = np.array([m[1] for m in members])
-        h = np.array([m[2] for m in members])
-        alone = float(p @ np.abs(g) ** 2)
-        if not all(m[3] for m in members):
-            floor += alone  # no control authority at this frequency: it passes as it is
-        elif len(members) > 1 and float(p @ np.abs(h) ** 2) > 0.0:
-            floor += max(alone - abs(p @ (np.conj(h) * g)) ** 2 / float(p @ np.abs(h) ** 2), 0.0)
-    return floor
+    return sum(_traded(members) for members in groups.values())
+
+
+def _traded(members: list) -> float:
+    """``min_q sum_i p_i |g_i + q h_i|^2`` for the sources of one frequency (rad^2). By
+    Lagrange's identity it is ``sum_(i<j) |a_i b_j - a_j b_i|^2 / sum_i |b_i|^2`` with
+    ``a = sqrt(p) g``, ``b = sqrt(p) h``: no difference of large numbers (at low rates the
+    open-loop response to a torque is 1e14 times the sensor's)."""
+    p = np.array([m[0] for m in members])
+    a = np.sqrt(p) * np.array([m[1] for m in members])
+    b = np.sqrt(p) * np.array([m[2] for m in members])
+    if not all(m[3] for m in members):
+        return float(np.sum(np.abs(a) ** 2))  # no control authority at this frequency: it passes as it is
+    norm = float(np.sum(np.abs(b) ** 2))
+    if len(members) < 2 or norm == 0.0:
+        return 0.0
+    cross = np.outer(a, b) - np.outer(b, a)
+    return float(np.sum(np.abs(np.triu(cross, 1)) ** 2) / norm)
 
 
 # -- the sweep ---------------------------------------------------------------------------------------
@@ -604,4 +666,100 @@ def axis_limits(
         variance, exact, method = interval_limit(plant, steps)
         floor = harmonic_floor(analyzer, axis, float(rate))
         out.append(LimitPoint(axis, float(rate), steps, theta0, variance, exact, method, floor))
+    return out
+
+
+# -- the study: the limit beside the design's loop ------------------------------------------------
+
+#: The verdicts of :attr:`AxisLimit.verdict`.
+VERDICTS = ("meets", "loop problem", "hardware problem")
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisLimit:
+    """One axis over the sweep: the limit of any LTI loop (:class:`LimitPoint` per rate) beside
+    the design's own loop (``tuned_ppm``: the closed form of
+    :meth:`~ttdesign.analysis.rate_stability.RateAnalyzer.interval_ppms` with the design's
+    gains; ``None`` where that loop is unstable) and the requirement ``goal_ppm`` (Table 10)."""
+
+    axis: int
+    points: tuple[LimitPoint, ...]
+    tuned_ppm: tuple[float | None, ...]
+    goal_ppm: float
+
+    @property
+    def axis_name(self) -> str:
+        return AXIS_NAMES[self.axis]
+
+    @property
+    def worst_limit(self) -> LimitPoint:
+        """The sweep point where the limit is highest."""
+        return max(self.points, key=lambda p: p.ppm)
+
+    @property
+    def worst_tuned(self) -> int:
+        """Index of the sweep point where the design's loop is worst (an unstable point first)."""
+        values = [math.inf if t is None else t for t in self.tuned_ppm]
+        return int(np.argmax(values))
+
+    @property
+    def verdict(self) -> str:
+        """``meets`` (the design's loop meets the goal at every rate), ``hardware problem``
+        (the limit itself is above the goal somewhere: no LTI loop meets it with these
+        sensors and disturbances) or ``loop problem`` (the loop fails, a better one need not)."""
+        worst = self.tuned_ppm[self.worst_tuned]
+        if worst is not None and worst <= self.goal_ppm:
+            return "meets"
+        return "hardware problem" if self.worst_limit.ppm > self.goal_ppm else "loop problem"
+
+    def summary(self) -> str:
+        """The verdict in one line, with the numbers it rests on (ppm, deg/s)."""
+        k = self.worst_tuned
+        tuned, at = self.tuned_ppm[k], self.points[k]
+        loop = "unstable" if tuned is None else f"{tuned:.4g} ppm"
+        worst = self.worst_limit
+        return (
+            f"{self.axis_name}: {self.verdict}: the design's loop is worst at {math.degrees(at.rate):.4g} deg/s"
+            f" ({loop}; limit there {at.ppm:.4g} ppm); the limit of any LTI loop is at most"
+            f" {worst.ppm:.4g} ppm (at {math.degrees(worst.rate):.4g} deg/s) against {self.goal_ppm:g} ppm"
+        )
+
+
+def _tuned_ppms(analyzer: RateAnalyzer, axis: int, rates: Sequence[float]) -> tuple[float | None, ...]:
+    """The design's loop at every rate (batched), one rate at a time only when one is unstable."""
+    try:
+        return tuple(float(v) for v in analyzer.interval_ppms(axis, rates))
+    except MarginalModeError:
+        pass
+    out: list[float | None] = []
+    for rate in rates:
+        try:
+            out.append(analyzer.interval_ppm(axis, float(rate)))
+        except MarginalModeError:
+            out.append(None)
+    return tuple(out)
+
+
+def limit_study(
+    design: Design,
+    axes: Sequence[int] = (0, 1, 2),
+    rates: Sequence[float] | None = None,
+    analyzer: RateAnalyzer | None = None,
+    goal_ppm: float | None = None,
+) -> list[AxisLimit]:
+    """The limit of any LTI loop on each of ``axes`` at each of ``rates`` (rad/s; default the
+    Fig. 6 sweep) beside the design's own loop, with a verdict per axis against ``goal_ppm``
+    (default Table 10's 1 ppm). The design's loop gains are used as they are (no tuning); the
+    limit's controller has the same computation delay as the design's (its torque command has
+    no direct term from the measured angle). ``analyzer``: one already built for ``design``."""
+    analyzer = analyzer or RateAnalyzer(design)
+    rates = [float(r) for r in (sweep_rates(design) if rates is None else rates)]
+    for rate in rates:
+        check_rate(design, rate)
+    goal = reference()["table10"]["rate_stability_ppm"] if goal_ppm is None else goal_ppm
+    out = []
+    for axis in axes:
+        delay = bool(analyzer.controller(axis).D[0, 0] == 0.0)
+        points = axis_limits(analyzer, axis, rates, computation_delay=delay)
+        out.append(AxisLimit(axis, tuple(points), _tuned_ppms(analyzer, axis, rates), float(goal)))
     return out
