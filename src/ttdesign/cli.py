@@ -22,6 +22,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import SchedulerError
 from ttdesign.analysis.pointing import design_worst_case
@@ -40,6 +41,7 @@ from ttdesign.optimization.synthesis import SynthesisInfeasible, synthesize
 from ttdesign.optimization.tuning import TuningError, tune
 from ttdesign.report import outputs
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+from ttdesign.report.limit_tables import limit_summary, write_limit
 from ttdesign.report.outputs import (
     OutputError,
     atomic_write,
@@ -355,6 +357,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_limit(args: argparse.Namespace) -> int:
+    """The limit of any LTI loop beside the design's loop: a diagnosis, so exit 0 whatever
+    the verdict (2 for bad input, or a plant the limit does not cover)."""
+
+    design = _design(args)
+    rates = _sweep_rates(design, args.rates)
+    axes = [AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES)]
+    out = check_output_folder(args.out, "--out") if args.out is not None else None
+    try:
+        study = limit_study(design, axes, rates)
+    except LimitError as exc:
+        raise UsageError(f"limit: {exc}") from None
+    if out is not None:
+        write_limit(study, out)
+    if args.json:
+        _print_json(limit_summary(design.name, study))
+        return 0
+    print("1-deg interval rate stability, ppm: the design's loop (tuned_ppm) and the limit of any LTI loop")
+    print(f"{'axis':>6} {'rate_dps':>10} {'tuned_ppm':>10} {'limit_ppm':>10}  limit")
+    for ax in study:
+        for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
+            shown = "unstable" if tuned is None else f"{tuned:10.4g}"
+            kind = "exact" if point.exact else "lower bound"
+            print(f"{ax.axis_name:>6} {point.rate / units.DEG:10.4g} {shown:>10} {point.ppm:10.4g}  {kind}")
+    for ax in study:
+        print(ax.summary())
+    if out is not None:
+        print(f"wrote {args.out}/limit.csv, limit.md, fig6_limit.png, fig6_limit.svg")
+    return 0
+
+
 def _goal_arcsec(design: Design, text: str | None) -> float:
     """The pointing budget's goal (rad): at least ten certificate gaps, at most 1e6 arcsec."""
 
@@ -602,7 +635,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
-    """pointing, diagram, simulate, rate, sweep: the models of one design."""
+    """pointing, diagram, simulate, rate, limit, sweep: the models of one design."""
     p_point = sub.add_parser("pointing", parents=[common], help="certified worst-case pointing error (Eq. 1-4)")
     for flag in ("encoder", "orthogonality", "wobble"):
         p_point.add_argument(
@@ -634,6 +667,15 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     p_rate.add_argument("--seed", default=None, metavar="N", help="noise seed (default: simulation.seed)")
     p_rate.add_argument("--json", action="store_true")
     p_rate.set_defaults(func=cmd_rate)
+
+    p_limit = sub.add_parser(
+        "limit", parents=[common], help="the best any LTI loop can do over 1 deg, beside the design's loop"
+    )
+    p_limit.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis (repeatable; default all)")
+    p_limit.add_argument("--rates", metavar="LIST", help="rates in deg/s, comma-separated (default Fig. 6's)")
+    p_limit.add_argument("--out", metavar="DIR", help="also write the table (CSV, Markdown) and the figure here")
+    p_limit.add_argument("--json", action="store_true")
+    p_limit.set_defaults(func=cmd_limit)
 
     p_sweep = sub.add_parser("sweep", parents=[common], help="the Fig. 6 sweep over the rate range, all axes")
     p_sweep.add_argument("--out", default="out/sweep", metavar="DIR")

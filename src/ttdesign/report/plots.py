@@ -22,6 +22,7 @@ __all__ = [
     "fig3",
     "fig5",
     "fig6",
+    "fig6_limit",
     "montecarlo",
     "simulation",
     "simulation_csv",
@@ -134,6 +135,35 @@ def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
         if j == 0:
             bx.set_ylabel("position jitter, arcsec rms")
     fig.suptitle("Rate and position stability against operating point (closed form, Table 4 budgets)")
+    fig.tight_layout()
+    return fig
+
+
+def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
+    """Fig. 6 with the limit: the design's loop and the limit of any LTI loop (1-deg interval
+    rate stability, ppm) against rate (deg/s), log-log, one panel per axis in the table, and
+    the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there."""
+    rows = table.as_dicts()
+    names = [n for n in ("outer", "middle", "inner") if any(r["axis"] == n for r in rows)]
+    fig, axes = plt.subplots(1, max(len(names), 1), figsize=(4.0 * max(len(names), 1), 3.8), dpi=100, squeeze=False)
+    for j, name in enumerate(names):
+        data = [r for r in rows if r["axis"] == name]
+        rate = np.array([r["rate_dps"] for r in data])
+        exact = np.array([bool(r["exact"]) for r in data])
+        limit = np.array([r["limit_ppm"] for r in data])
+        ax = axes[0, j]
+        ax.loglog(rate, [r["tuned_ppm"] for r in data], "o-", ms=3, label="design's loop")
+        ax.loglog(rate, limit, "-", color="C2", label="limit of any LTI loop")
+        ax.loglog(rate[exact], limit[exact], "s", ms=3, color="C2", label="limit (exact)")
+        ax.loglog(rate[~exact], limit[~exact], "s", ms=3, mfc="none", color="C2", label="limit (lower bound)")
+        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        ax.set_title(f"{name} axis")
+        ax.set_xlabel("rate, deg/s")
+        ax.grid(True, which="both", alpha=0.3)
+        if j == 0:
+            ax.set_ylabel("rate stability over 1 deg, ppm")
+            ax.legend(fontsize=7)
+    fig.suptitle("Fig. 6: the design's loop against the limit of any linear time-invariant loop")
     fig.tight_layout()
     return fig
 

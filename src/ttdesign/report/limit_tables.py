@@ -1,0 +1,99 @@
+"""The limit of any linear time-invariant loop (``ttdesign limit``): its table beside the
+design's loop, the JSON summary, and the study folder with Fig. 6 of the limit."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ttdesign.analysis.limit import AxisLimit
+from ttdesign.design import units
+from ttdesign.report import plots
+from ttdesign.report.outputs import atomic_write, output_folder
+from ttdesign.report.tables import Table
+from ttdesign.report.writer import write_figure, write_table
+
+__all__ = ["limit_summary", "limit_table", "write_limit"]
+
+#: The study's files: the table (CSV and Markdown) and the figure (PNG and SVG).
+TABLE_NAME = "limit"
+FIGURE_NAME = "fig6_limit"
+
+
+def limit_table(study: Sequence[AxisLimit]) -> Table:
+    """Per axis and rate (deg/s): the design's loop and the limit over the 1-deg interval
+    (ppm, Eq. 6 over theta0, Table 10), whether the limit is the exact infimum, the interval in
+    servo periods, and the limit with the same-frequency harmonics of a loop without a phase
+    reference (ppm); one note per axis with its verdict."""
+    rows = []
+    for ax in study:
+        for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
+            rows.append(
+                [
+                    ax.axis_name,
+                    point.rate / units.DEG,
+                    math.nan if tuned is None else tuned,
+                    point.ppm,
+                    point.exact,
+                    point.steps,
+                    point.with_floor_ppm,
+                ]
+            )
+    notes = [ax.summary() for ax in study]
+    notes.append(
+        "limit: the infimum over every causal LTI controller from the measured angle (the servo's one-period"
+        " delay) of the broadband part; exact: the infimum itself, else a lower bound (interpolated between whole"
+        " numbers of periods). The harmonics add nothing to it (an internal model removes each); tuned: the"
+        " design's own loop, harmonics and command noise included (empty: unstable there)."
+    )
+    return Table(
+        TABLE_NAME,
+        "Limit of any LTI loop against the design's loop (1-deg interval)",
+        ["axis", "rate_dps", "tuned_ppm", "limit_ppm", "exact", "interval_periods", "no_phase_reference_ppm"],
+        rows,
+        notes,
+    )
+
+
+def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any]:
+    """JSON-ready: per axis the verdict, its one-line summary, the worst points and every
+    point's ``limit_ppm`` beside ``tuned_ppm`` (``None`` where the design's loop is unstable)."""
+    axes = {}
+    for ax in study:
+        points = [
+            {
+                "rate_dps": p.rate / units.DEG,
+                "tuned_ppm": t,
+                "tuned_stable": t is not None,
+                "limit_ppm": p.ppm,
+                "limit_exact": p.exact,
+                "method": p.method,
+                "interval_periods": p.steps,
+                "no_phase_reference_ppm": p.with_floor_ppm,
+            }
+            for p, t in zip(ax.points, ax.tuned_ppm, strict=True)
+        ]
+        worst = ax.worst_limit
+        axes[ax.axis_name] = {
+            "verdict": ax.verdict,
+            "summary": ax.summary(),
+            "worst_tuned": points[ax.worst_tuned],
+            "worst_limit": points[ax.points.index(worst)],
+            "points": points,
+        }
+    goal = study[0].goal_ppm if study else math.nan
+    return {"design": design_name, "goal_ppm": goal, "axes": axes}
+
+
+def write_limit(study: Sequence[AxisLimit], out: str | Path) -> Path:
+    """The limit table (CSV, Markdown with the verdicts) and Fig. 6 with the limit (PNG, SVG)
+    into folder ``out`` (checked and written atomically, :func:`.outputs.output_folder`)."""
+    table = limit_table(study)
+    goal = study[0].goal_ppm if study else 1.0
+    with output_folder(out) as tmp:
+        write_table(tmp, table)
+        write_figure(tmp, FIGURE_NAME, plots.fig6_limit(table, goal))
+        atomic_write(tmp / "limit_study.md", table.to_markdown() + f"\n![Fig. 6 with the limit]({FIGURE_NAME}.png)\n")
+    return Path(out)
