@@ -28,10 +28,12 @@ what ``W`` does to them and::
 
 For ``N`` a whole number ``W = 1 - z^-N`` and everything is a matrix power: exact for any ``N``
 (10^6 at 0.001 deg/s). For a fractional ``N`` with ``k0 <= EXACT_STEPS`` the outer factor of
-``Phi`` is found from its roots (``lambda^(k0+1) = t(lambda)``, one per period, by Newton) and
-the infimum is exact too; above, the value is ``(1 - f) V_min(k0) + f V_min(k0 + 1)``, a
-lower bound (the minimum of a sum is at least the sum of the minima), within 1.1 % (ppm) of
-the exact infimum wherever both were computed (docs/measurements.md). The value is the
+``Phi`` is found from its roots (one per period: a fixed point per branch of
+``lambda^-(k0+1)``, else the colleague matrix of ``Phi`` as a Chebyshev series; polished by
+Newton), its coefficients by an FFT of its values summed in logarithms, and the infimum is
+exact too; above, the value is ``(1 - f) V_min(k0) + f V_min(k0 + 1)``, a lower bound (the
+minimum of a sum is at least the sum of the minima), 0.02-1.0 % (in ppm) below the exact
+infimum on the default design wherever both were computed (k0 = 5-299; docs/model.md). The value is the
 infimum, not a minimum: the loops that approach it have closed-loop poles approaching the
 unit circle (a repetitive loop of period ``N``, the plant's sampling zero at -1).
 
