@@ -418,7 +418,7 @@ def _pieces(plant: LimitPlant, pred: Predictor) -> _Pieces:
 def weighted_infimum(pieces: _Pieces, factor_at: np.ndarray, weight: dict[int, float]) -> float:
     """``r || [W x]_(lags <= lead) ||^2 + sum_k phi_k R_eps(k)`` (rad^2) for the weight
     ``Phi = |W|^2`` given as ``factor_at = W(M)`` (the outer factor evaluated at the pieces'
-    matrix) and its autocorrelation coefficients ``weight = {k: phi_k}`` (k >= 0; phi_-k = phi_k)."""
+    matrix) and its autocorrelation coefficients ``weight = {k: phi_k}`` (``k >= 0``; ``phi_-k = phi_k``)."""
     v = pieces.out @ factor_at
     controlled = pieces.innovation_variance * float(v @ pieces.gram @ v)
     smoothed = sum((1.0 if k == 0 else 2.0) * p * pieces.smoothing_autocovariance(k) for k, p in weight.items())
