@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from ttdesign.analysis.limit import limit_study
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, units
 from ttdesign.optimization import synthesis as S
@@ -227,3 +228,31 @@ def test_no_chosen_change_can_be_undone(synthesized):
         if saves <= 1e-12:
             continue
         assert any(not ln.passed for ln in compliance(reverted)), change.key
+
+
+def test_a_rate_line_out_of_reach_says_what_the_limit_of_any_loop_is(components):
+    """When the rate line stops every candidate, the evidence is the limit of any LTI loop at
+    the candidate's best values: above a goal of 0.05 ppm (margin 0.95) on some axis, which no
+    loop can then meet (a hardware problem), with the limit's own numbers."""
+    base = design_to_dict(components)
+    paper = next(
+        c
+        for c in S.candidates(components)
+        if {k: v for k, v in c.settings if k in (S.SENSOR, S.CALIBRATED, S.BEARING, S.RINGS, S.ESTIMATOR)}
+        == {S.SENSOR: "inductosyn", S.CALIBRATED: True, S.BEARING: "magnetic", S.RINGS: "roll_rings",
+            S.ESTIMATOR: "two_state"}
+        and dict(c.settings)[S.MOTOR] == "induction_laminated_copper"
+        and dict(c.settings)[S.MATERIAL] == "cfrp"
+    )  # fmt: skip
+    screened = S.screen(base, paper, 0.0)
+    failed = S.CandidateResult(paper, screened.lower_bound, False, reason="rate stability over 1 deg, all axes: x")
+    text = S._limit_evidence([failed], {paper.label: screened}, 0.95)
+    best = design_from_dict(S._with(screened.data, S._best_values(screened.data, components)))
+    verdicts = limit_study(best, goal_ppm=0.05)
+    hardware = [v for v in verdicts if v.verdict == "hardware problem"]
+    assert hardware, [v.summary() for v in verdicts]
+    for v in hardware:
+        assert v.summary() in text
+    # A candidate stopped by another line gives no limit evidence.
+    other = S.CandidateResult(paper, screened.lower_bound, False, reason="verification: gimbal deflection")
+    assert S._limit_evidence([other], {paper.label: screened}, 0.95) == ""

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
+from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
@@ -740,6 +741,25 @@ def _pareto_stats(results: Sequence[CandidateResult], screens: Sequence[_Screen]
     return "; ".join(parts)
 
 
+def _limit_evidence(results: Sequence[CandidateResult], screens: Mapping[str, _Screen], margin: float) -> str:
+    """What the limit of any LTI loop (:func:`ttdesign.analysis.limit.limit_study`) says on
+    the cheapest candidate the rate line stopped, at its best continuous values: a hardware
+    problem (the limit above the goal: no loop meets it) or a loop problem."""
+    stopped = [r for r in results if not r.feasible and r.reason.startswith("rate stability")]
+    if not stopped:
+        return ""
+    first = min(stopped, key=lambda r: r.candidate.cost)
+    data = screens[first.candidate.label].data
+    try:
+        best = _design(_with(data, _best_values(data, _design(data))))
+        verdicts = limit_study(best, goal_ppm=_rate_goal(margin))
+    except (LimitError, MarginalModeError, DesignError) as exc:
+        return f"; the limit of any LTI loop for {first.candidate.label}: not computed ({exc})"
+    return f"; the limit of any LTI loop for {first.candidate.label} at its best values: " + "; ".join(
+        v.summary() for v in verdicts if v.verdict != "meets"
+    )
+
+
 def synthesize(
     design: Design,
     margin: float = 0.0,
@@ -765,6 +785,7 @@ def synthesize(
     results: list[CandidateResult] = []
     dropped: list[_Screen] = []
     best: CandidateResult | None = None
+    tried: dict[str, _Screen] = {}
     i = 0
     while True:
         bound = min(best.cost if best else math.inf, max_cost)
@@ -783,6 +804,7 @@ def synthesize(
             take.append(heapq.heappop(queue)[2])
         if not take:
             break
+        tried.update({s.candidate.label: s for s in take})
         for _, r in iter_tasks(_evaluate_task, [(s, margin, rounds) for s in take], scheduler, workers):
             results.append(r)
             if r.feasible and (best is None or r.cost < best.cost):
@@ -793,6 +815,7 @@ def synthesize(
         raise SynthesisInfeasible(
             f"no candidate within the bounds meets every Table 10 line (margin {margin:g}, max cost {max_cost:g}): "
             + _pareto_stats(results, dropped)
+            + _limit_evidence(results, tried, margin)
         )
     return Synthesis(
         given,
