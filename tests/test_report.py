@@ -1,12 +1,14 @@
-"""The design report end to end (system level): compliance for every Table 10 line, links and
-images that resolve, a render in headless Chromium, the cache, a second design, bad input."""
+"""The design report end to end (system level): compliance for every Table 10 line, the
+summary first, links and images that resolve, the same strings in Markdown and HTML, renders in
+headless Chromium (the whole page, the summary at a laptop's size, the PDF), the cache, a
+second design, bad input."""
 
 from __future__ import annotations
 
 import csv
 import html.parser
-import shutil
-import subprocess
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,12 @@ import pytest
 
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
+from ttdesign.report import browser
+from ttdesign.report.compliance import ComplianceLine
 from ttdesign.report.writer import write_report
+
+CHROMIUM = browser.find_chromium()
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (Debian's chromium; .ci/run installs it)")
 
 ROOT = Path(__file__).resolve().parents[1]
 AIR = builtin_design_path("air_bearing_table")
@@ -58,6 +65,7 @@ def test_compliance_table_has_every_table10_line(built, paper):
         ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning"]
         + [f"tuning_{a}" for a in ("outer", "middle", "inner")]
         + [f"trade_{t}" for t in ("bearings", "transducers", "actuators", "transmission", "structure", "todays_tables")]
+        + ["scene"]
     )
 
 
@@ -68,6 +76,8 @@ def test_every_image_and_link_resolves(built):
     assert len(parser.refs) > 30
     images = [r for r in parser.refs if r.endswith((".png", ".svg"))]
     assert {"fig3.png", "fig6.png", "fig5.png", "montecarlo.png", "trades.png", "diagram.svg"} <= set(images)
+    assert {"summary_pointing.png", "summary_rate_by_axis.png", "summary_fig6.png"} <= set(images)
+    assert "table3d.html" in parser.refs and "report.pdf" not in parser.refs  # no PDF asked for
     for ref in parser.refs:
         if ref.startswith("#"):
             assert ref[1:] in parser.ids, ref
@@ -83,7 +93,7 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     _, again = write_report(
         load_design(), base / "again", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
-    assert again["computed"] == [] and len(again["cached"]) == 17
+    assert again["computed"] == [] and len(again["cached"]) == 18
     changed = load_design(overrides=["pointing.wobble_arcsec=0.01"])
     _, third = write_report(
         changed, base / "third", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
@@ -105,35 +115,19 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     ]
 
 
-@pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+@needs_chromium
 def test_report_renders_in_headless_chromium(built, tmp_path):
     import matplotlib.image
 
     _, out, _ = built
-    shot = tmp_path / "shot.png"
     width, height = 1280, 9000
-    subprocess.run(
-        [
-            "chromium",
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--hide-scrollbars",
-            f"--window-size={width},{height}",
-            f"--screenshot={shot}",
-            (out / "report.html").as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
+    shot = browser.screenshot((out / "report.html").as_uri(), tmp_path / "shot.png", width, height)
     image = matplotlib.image.imread(shot)[..., :3]
     assert image.shape[:2] == (height, width)
     ink = image.mean(axis=2) < 0.9
     assert ink.mean() > 0.03  # not blank
-    # The compliance table renders: its pass (green) and FAIL (red) cells near the top.
-    top = image[:2000]
+    # The compliance table renders after the summary: its pass (green) and FAIL (red) cells.
+    top = image[:2500]
     green = np.all(np.abs(top - np.array([216, 240, 216]) / 255) < 0.02, axis=2)
     red = np.all(np.abs(top - np.array([246, 208, 208]) / 255) < 0.02, axis=2)
     assert green.sum() > 2000 and red.sum() > 500
@@ -165,13 +159,13 @@ def test_malformed_design_gives_one_error_and_no_folder(tmp_path, capsys):
 
 
 def test_failure_while_writing_leaves_no_report(built, tmp_path, monkeypatch):
-    from ttdesign.report import writer
+    from ttdesign.report import render
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
     base, _, _ = built
-    monkeypatch.setattr(writer, "_markdown", broken)
+    monkeypatch.setattr(render, "page_markdown", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         write_report(
             load_design(), tmp_path / "report", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
@@ -193,3 +187,189 @@ def test_fig6_shows_baseline_and_tuned_and_compliance_uses_the_tuned_loop(built)
     assert rate["predicted"] == pytest.approx(tuned, rel=1e-5)
     assert tuned < baseline / 5  # 17.8 ppm before
     assert (out / "tuning_fig6.png").is_file() and (out / "tuning.csv").is_file()
+
+
+class _Tables(html.parser.HTMLParser):
+    """The header and cell texts of every ``<table id=...>`` of a page."""
+
+    def __init__(self):
+        super().__init__()
+        self.tables: dict[str, list[list[str]]] = {}
+        self._current = None
+        self._cell = None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "table" and dict(attrs).get("id"):
+            self._current = self.tables.setdefault(dict(attrs)["id"], [])
+        elif tag == "tr" and self._current is not None:
+            self._current.append([])
+        elif tag in ("td", "th") and self._current is not None:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self._current[-1].append("".join(self._cell))
+            self._cell = None
+        elif tag == "table":
+            self._current = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _markdown_tables(text: str) -> dict[str, list[list[str]]]:
+    """Rows of each Markdown table under its ``### title`` (separator rows dropped)."""
+    out, title = {}, None
+    for line in text.splitlines():
+        if line.startswith("### "):
+            title = line[4:]
+        elif line.startswith("| ") and title is not None:
+            cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip()[1:-1])]
+            out.setdefault(title, []).append(cells)
+    return out
+
+
+def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
+    _, out, summary = built
+    page = (out / "report.html").read_text()
+    failing = [ln for ln in summary["compliance"] if not _passes(ln)]
+    assert summary["verdict"] == f"{20 - len(failing)} of 20 Table 10 lines pass; {len(failing)} fail."
+    # The summary precedes every section; the sections follow in the table of contents' order.
+    assert page.index('id="summary"') < page.index('id="contents"') < page.index('<section id="compliance"')
+    order = re.findall(r'<li><a href="#([a-z_0-9]+)">', page)
+    assert order == re.findall(r'<section id="([a-z_0-9]+)">', page)[1:]
+    assert order[:4] == ["compliance", "pointing", "montecarlo", "rate"] and order[-1] == "diagram"
+    assert [s["line"] for s in summary["shortfalls"]] == [ln["line"] for ln in failing]
+    for short in summary["shortfalls"]:
+        assert short["line"] in page and short["predicted"] in page and short["required"] in page
+    # What binds the rate line: the worst axis of the tuned loop, its rate and dominant source,
+    # as the tuning table has them.
+    with open(out / "tuning.csv", newline="") as handle:
+        worst = max(csv.DictReader(handle), key=lambda r: float(r["worst_ppm_after"]))
+    rate = next(s for s in summary["shortfalls"] if s["line"].startswith("rate stability"))
+    assert rate["binds"].startswith(f"{worst['axis']} axis at {float(worst['worst_rate_dps']):g} deg/s (tuned loop)")
+    assert f"dominant source {worst['dominant_source']}" in rate["binds"] and "tuner binds at" in rate["binds"]
+    deflection = next(s for s in summary["shortfalls"] if s["line"] == "gimbal deflection")
+    assert deflection["binds"].startswith("materials.cfrp.gravity_1inlb_unbalance_arcsec = 0.0013")
+
+
+def _passes(line: dict) -> bool:
+    return ComplianceLine(**line).passed
+
+
+def test_markdown_and_html_show_the_same_strings(built):
+    _, out, _ = built
+    parser = _Tables()
+    parser.feed((out / "report.html").read_text())
+    markdown = (out / "report.md").read_text()
+    md_tables = _markdown_tables(markdown)
+    titles = dict(re.findall(r'<table id="([a-z_0-9]+)">\n<caption>(.*?)</caption>', (out / "report.html").read_text()))
+    assert len(titles) > 15
+    for table_id, title in titles.items():
+        assert parser.tables[table_id] == md_tables[html.unescape(title)], table_id
+    # The per-table Markdown files say the same as the report.
+    assert (out / "compliance.md").read_text().split("\n", 2)[2] in markdown
+
+
+def test_numbers_read_as_an_engineer_writes_them(built):
+    """No machine notation in the page (the CSV keeps full precision): margins rounded at the
+    requirement's precision (the test-package cube's float round-off of 12 in shows as 0)."""
+    _, out, _ = built
+    text = re.sub(r"<[^>]+>", " ", (out / "report.html").read_text().split("</style>")[1])
+    assert not re.findall(r"\d[eE][+-]?\d", text)
+    parser = _Tables()
+    parser.feed((out / "report.html").read_text())
+    rows = {r[0]: r for r in parser.tables["compliance"][1:]}
+    assert rows["test package cube"][4] == "0" and rows["gimbal deflection"][4] == "-0.0003"
+    assert rows["encoder broadband noise"][2] != "0.01"  # a fail never reads as the requirement
+    with open(out / "compliance.csv", newline="") as handle:
+        cube = next(r for r in csv.DictReader(handle) if r["requirement"] == "test package cube")
+    assert float(cube["margin"]) != 0.0 and abs(float(cube["margin"])) < 1e-12  # full precision kept
+
+
+def _boxes_page(out: Path, tmp_path: Path) -> Path:
+    """A copy of report.html that, once loaded, writes the bounding boxes of the summary's parts."""
+    script = """<script>window.addEventListener("load", () => {
+      const box = (id) => { const r = document.getElementById(id).getBoundingClientRect();
+        return {top: r.top, bottom: r.bottom, height: r.height}; };
+      const pre = document.createElement("pre"); pre.id = "boxes";
+      pre.textContent = JSON.stringify({width: innerWidth, height: innerHeight, verdict: box("verdict"),
+        shortfalls: box("shortfalls"), figures: box("key-figures"), contents: box("contents")});
+      document.body.appendChild(pre); });</script>"""
+    page = (out / "report.html").read_text()
+    page = page.replace("<head>", f'<head><base href="{out.as_uri()}/">', 1).replace("</body>", script + "</body>")
+    path = tmp_path / "boxes.html"
+    path.write_text(page)
+    return path
+
+
+@needs_chromium
+def test_summary_and_verdict_fit_a_laptop_screen(built, tmp_path):
+    """At 1366 x 768 the verdict, every failing line and the three key figures are laid out
+    above the fold (bounding boxes from Chromium's layout), and the verdict's banner is in the
+    screenshot of that first screen."""
+    import matplotlib.image
+
+    _, out, _ = built
+    dom = browser.dump_dom(_boxes_page(out, tmp_path).as_uri(), 1366, 768)
+    boxes = json.loads(html.unescape(re.search(r'<pre id="boxes">(.*?)</pre>', dom, re.DOTALL).group(1)))
+    assert (boxes["width"], boxes["height"]) == (1366, 768)
+    for part in ("verdict", "shortfalls", "figures"):
+        assert boxes[part]["height"] > 0 and 0 <= boxes[part]["top"], part
+        assert boxes[part]["bottom"] <= 768, (part, boxes[part])
+    assert boxes["figures"]["height"] > 200  # the figures are drawn, not collapsed
+    shot = browser.screenshot((out / "report.html").as_uri(), tmp_path / "fold.png", 1366, 768)
+    image = matplotlib.image.imread(shot)[..., :3]
+    assert image.shape[:2] == (768, 1366)
+    banner = np.all(np.abs(image - np.array([0xFB, 0xEA, 0xEA]) / 255) < 0.02, axis=2)
+    assert banner.sum() > 20_000  # the verdict's background, a 1250 x 30 px strip
+
+
+@needs_chromium
+def test_pdf_first_page_is_the_summary(built, tmp_path, capsys):
+    from pypdf import PdfReader
+
+    base, _, summary = built
+    out = tmp_path / "pdf"
+    args = ["report", "--pdf", "--out", str(out), "--cache", str(base / "cache"), "--samples", str(SAMPLES)]
+    assert main([*args, "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    reader = PdfReader(out / "report.pdf")
+    first = " ".join(reader.pages[0].extract_text().split())
+    assert summary["verdict"] in first and "failing line" in first
+    assert "1. Table 10 compliance" not in first  # the sections start on later pages
+    assert len(reader.pages) > 10
+    assert [float(v) for v in reader.pages[0].mediabox[2:]] == [612.0, 792.0]  # US Letter
+    assert 'href="report.pdf"' in (out / "report.html").read_text()
+    assert json.loads((out / ".ttdesign-output.json").read_text())["files"].count("report.pdf") == 1
+
+
+def test_pdf_without_chromium_is_one_line_and_the_html_is_written(built, tmp_path, capsys, monkeypatch):
+    base, _, _ = built
+    monkeypatch.setenv("TTDESIGN_CHROMIUM", "no-such-browser-ttdesign")
+    out = tmp_path / "nopdf"
+    args = ["report", "--pdf", "--out", str(out), "--cache", str(base / "cache"), "--samples", str(SAMPLES)]
+    assert main([*args, "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ttdesign: warning: --pdf: no Chromium found")
+    assert (out / "report.html").is_file() and not (out / "report.pdf").exists()
+    assert 'href="report.pdf"' not in (out / "report.html").read_text()
+
+
+@needs_chromium
+def test_3d_page_renders_offline(built, tmp_path):
+    """The report's 3D page loads in Chromium with the network off (every host unresolvable, a
+    refusing proxy) and draws the table: the canvas is not blank, and the outer gimbal's blue
+    and the test package's yellow are on it."""
+    import matplotlib.image
+
+    _, out, _ = built
+    page = (out / "table3d.html").read_text()
+    assert not re.findall(r"<script[^>]+src=", page) and not re.findall(r"<link[^>]+href=", page)
+    shot = browser.screenshot((out / "table3d.html").as_uri(), tmp_path / "scene.png", 900, 700, wait_ms=2000)
+    image = matplotlib.image.imread(shot)[..., :3]
+    assert image.std() > 0.05
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    assert ((b > r + 0.25) & (b > g + 0.15)).sum() > 2000  # the outer gimbal (0.2, 0.4, 0.78), shaded
+    assert ((r > b + 0.4) & (g > b + 0.3)).sum() > 300  # the test package (0.96, 0.78, 0.14)

@@ -220,13 +220,22 @@ def cmd_report(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             montecarlo_samples=samples,
             montecarlo_seed=seed,
+            scene3d=args.scene3d,
+            pdf=args.pdf,
         )
     except SchedulerError as exc:
         raise UsageError(f"--scheduler: {exc}") from None
+    # A PDF or 3D page that could not be made is one line; the report itself is complete, so
+    # the exit status stays the report's (docs/report.md).
+    if summary["pdf_note"]:
+        print(f"ttdesign: warning: --pdf: {summary['pdf_note']}; report.pdf not written", file=sys.stderr)
+    if summary["scene_note"]:
+        print(f"ttdesign: warning: {summary['scene_note']}", file=sys.stderr)
     failed = [ln["line"] for ln in summary["compliance"] if ln["predicted"] is not None and not _passes(ln)]
+    extras = "".join(f", {name}" for name in (summary["files"]["scene"], summary["files"]["pdf"]) if name)
     print(
-        f"wrote {folder}/report.html ({summary['seconds']:.1f} s; computed: {', '.join(summary['computed']) or 'none'};"
-        f" from cache: {', '.join(summary['cached']) or 'none'})"
+        f"wrote {folder}/report.html{extras} ({summary['seconds']:.1f} s;"
+        f" computed: {', '.join(summary['computed']) or 'none'}; from cache: {', '.join(summary['cached']) or 'none'})"
     )
     print(
         f"Table 10: {len(summary['compliance']) - len(failed)} of {len(summary['compliance'])} lines pass"
@@ -543,6 +552,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_report.add_argument("--samples", metavar="N", help="Monte Carlo pointing samples (default 200000)")
     p_report.add_argument("--seed", default=None, metavar="N", help="Monte Carlo seed (default 0)")
     p_report.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_report.add_argument(
+        "--pdf", action="store_true", help="also report.pdf, printed by headless Chromium (skipped, one line, without)"
+    )
+    p_report.add_argument(
+        "--no-3d", dest="scene3d", action="store_false", help="skip the 3D page (Meshcat) and its simulated rate run"
+    )
     p_report.set_defaults(func=cmd_report)
     return parser
 

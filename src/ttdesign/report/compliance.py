@@ -14,7 +14,7 @@ import math
 
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error
-from ttdesign.analysis.pointing import worst_case_with
+from ttdesign.analysis.pointing import WorstCase, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
@@ -24,7 +24,7 @@ from ttdesign.models.params import rate_command_lsb
 from ttdesign.optimization.tuning import peak_torque
 from ttdesign.report.tables import Table
 
-__all__ = ["ComplianceLine", "compliance", "compliance_table"]
+__all__ = ["ComplianceLine", "component_errors", "compliance", "compliance_table", "pointing_worst_case"]
 
 A = units.ARCSEC
 
@@ -51,16 +51,36 @@ class ComplianceLine:
         return bool(self.margin >= -1e-12 * max(abs(self.required), 1e-300))
 
 
-def compliance(design: Design, rate_design: Design | None = None) -> list[ComplianceLine]:
+def component_errors(design: Design, sensor_peak: float | None = None) -> ErrorSet:
+    """The peak pointing errors (rad) the components give: the calibrated sensor's residual as
+    the encoder error, the bearing's wobble and orthogonality."""
+    bearing = getattr(design.bearing, design.bearing.type)
+    peak = sensor_peak_error(design) if sensor_peak is None else sensor_peak
+    return ErrorSet((peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
+
+
+def pointing_worst_case(design: Design, sensor_peak: float | None = None) -> tuple[WorstCase, ErrorSet]:
+    """The certified worst case (Eq. 1-4) of the component errors, and those errors: the
+    compliance's pointing line, its worst-case gimbal angles and each error's share."""
+    errors = component_errors(design, sensor_peak)
+    return worst_case_with(design, errors), errors
+
+
+def compliance(
+    design: Design, rate_design: Design | None = None, pointing: WorstCase | None = None
+) -> list[ComplianceLine]:
     """Every Table 10 line for ``design``. ``rate_design`` (default ``design``): the design whose
-    servo and estimator the rate-stability line uses (the report passes the tuned one)."""
+    servo and estimator the rate-stability line uses (the report passes the tuned one).
+    ``pointing``: the :func:`pointing_worst_case` of ``design``, when already computed."""
     ref = reference()["table10"]
     rate_design = design if rate_design is None else rate_design
     analyzer = RateAnalyzer(rate_design)
     own = analyzer if rate_design is design else RateAnalyzer(design)
     sensor_peak = sensor_peak_error(design)
+    if pointing is None:
+        pointing = pointing_worst_case(design, sensor_peak)[0]
     return [
-        *_overall_lines(design, rate_design, analyzer, sensor_peak, ref),
+        *_overall_lines(design, rate_design, analyzer, pointing.value, ref),
         *_gimbal_lines(design, ref),
         *_encoder_lines(design, sensor_peak, ref),
         *_actuator_lines(design, own, analyzer, ref),
@@ -79,13 +99,11 @@ def _lines(ref: dict, rows) -> list[ComplianceLine]:
     return out
 
 
-def _overall_lines(design: Design, rate_design: Design, analyzer: RateAnalyzer, sensor_peak: float, ref: dict):
-    """Overall performance: pointing (Eq. 1-4 of the component values), rate stability over
-    1 deg (closed form, every sweep rate and axis) and the two ends of the rate range."""
-    bearing = getattr(design.bearing, design.bearing.type)
+def _overall_lines(design: Design, rate_design: Design, analyzer: RateAnalyzer, pointing: float, ref: dict):
+    """Overall performance: pointing (Eq. 1-4 of the component values, ``pointing`` rad),
+    rate stability over 1 deg (closed form, every sweep rate and axis) and the two ends of the
+    rate range."""
     ring = getattr(design.signal_transmission, design.signal_transmission.type)
-    errors = ErrorSet((sensor_peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
-    pointing = worst_case_with(design, errors).value
     rates = sweep_rates(rate_design)
     summary = rate_summary(rate_design, rates, analyzer)
     # An unstable point has no steady rate (stick-slip): unbounded in the linear model.
@@ -342,4 +360,5 @@ def compliance_table(lines: list[ComplianceLine], design: Design) -> Table:
         ["requirement", "required", "predicted", "unit", "margin", "verdict", "model"],
         rows,
         notes,
+        formats={"required": "requirement", "predicted": "against:required", "margin": "margin:required"},
     )

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib
 
@@ -14,6 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from ttdesign.report.summary import RateCurve
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -25,9 +28,16 @@ __all__ = [
     "montecarlo",
     "simulation",
     "simulation_csv",
+    "summary_fig6",
+    "summary_pointing",
+    "summary_rate_by_axis",
     "trades",
     "tuning_fig6",
 ]
+
+#: Size of the summary's three key figures (inches at 100 dpi: 440 x 300 px, three to a row).
+KEY_FIGURE_SIZE = (4.4, 3.0)
+_AXIS_COLORS = {"outer": "C0", "middle": "C1", "inner": "C2"}
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
@@ -268,5 +278,88 @@ def trades(tables: list[Table]) -> Figure:
     bx.set_xlabel("worst 1-deg rate stability over 0.001-200 deg/s, ppm")
     bx.legend(fontsize=7)
     fig.suptitle("Trade studies through the pointing and rate models")
+    fig.tight_layout()
+    return fig
+
+
+def summary_pointing(pointing: Mapping[str, Any]) -> Figure:
+    """Key figure: the certified pointing worst case of the component errors (Eq. 1-4) as one
+    bar split into each error's share, against the goal (arcsec)."""
+    total = pointing["max_average_pointing_error_arcsec"]
+    goal = pointing["goal_arcsec"]
+    fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
+    left = 0.0
+    colors = {"encoder": "C0", "orthogonality": "C3", "wobble": "C4"}
+    for kind, shares in pointing["contribution_fraction"].items():
+        for axis, share, alpha in zip(("outer", "middle", "inner"), shares, (1.0, 0.7, 0.45), strict=True):
+            width = total * share
+            ax.barh(0, width, left=left, height=0.6, color=colors.get(kind, "0.5"), alpha=alpha, edgecolor="white")
+            if width > 0.06 * max(total, goal):
+                ax.text(left + width / 2, 0, axis[0], ha="center", va="center", fontsize=7, color="white")
+            left += width
+        ax.barh(0, 0, color=colors.get(kind, "0.5"), label=kind)
+    ax.axvline(goal, color="r", lw=1.5, label=f"goal {goal:g}")
+    ax.set_xlim(0, 1.15 * max(total, goal))
+    ax.set_ylim(-0.45, 1.2)
+    ax.set_yticks([])
+    ax.set_xlabel("worst pointing error, arcsec")
+    angles = ", ".join(f"{a[0]} {v:.1f}°" for a, v in pointing["worst_case_angles_deg"].items())
+    ax.set_title(f"Pointing: worst case {total:.3g} arcsec\nat {angles}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", ncol=4, handlelength=1.2, columnspacing=0.8)
+    fig.tight_layout()
+    return fig
+
+
+def summary_rate_by_axis(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
+    """Key figure: the worst 1-deg rate stability of each axis, per loop (the design's, the
+    tuned), with the rate and dominant source of the worst point."""
+    labels = list(dict.fromkeys(c.label for c in curves))
+    axes = list(dict.fromkeys(c.axis for c in curves))
+    fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
+    width = 0.8 / max(len(labels), 1)
+    for k, label in enumerate(labels):
+        for j, axis in enumerate(axes):
+            curve = next(c for c in curves if c.label == label and c.axis == axis)
+            ppm, rate, dominant = curve.worst
+            x = j + (k - (len(labels) - 1) / 2) * width
+            last = k == len(labels) - 1
+            ax.bar(x, ppm, width=width * 0.9, color=_AXIS_COLORS.get(axis, "0.5"), alpha=1.0 if last else 0.35)
+            if last:
+                ax.text(x, ppm * 1.08, f"{rate:.3g} deg/s\n{dominant}", ha="center", va="bottom", fontsize=7)
+    ax.axhline(goal_ppm, color="r", lw=1.5, label=f"{goal_ppm:g} ppm goal")
+    ax.set_yscale("log")
+    ax.set_ylim(top=ax.get_ylim()[1] * 3)
+    ax.set_xticks(range(len(axes)), [f"{a} axis" for a in axes])
+    ax.set_ylabel("worst 1-deg rate stability, ppm")
+    shown = " (pale), ".join(labels) if len(labels) > 1 else labels[0]
+    ax.set_title(f"Worst rate stability by axis\n{shown}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def summary_fig6(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
+    """Key figure: Fig. 6 in one panel, the 1-deg rate stability against rate for each axis
+    (the last loop solid, an earlier one dashed)."""
+    labels = list(dict.fromkeys(c.label for c in curves))
+    fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
+    for c in curves:
+        last = c.label == labels[-1]
+        ax.loglog(
+            c.rates_dps,
+            c.ppm,
+            "-" if last else "--",
+            color=_AXIS_COLORS.get(c.axis, "0.5"),
+            lw=1.6 if last else 0.8,
+            alpha=1.0 if last else 0.5,
+            label=c.axis if last else None,
+        )
+    ax.axhline(goal_ppm, color="r", lw=1.5, label=f"{goal_ppm:g} ppm")
+    ax.set_xlabel("rate, deg/s")
+    ax.set_ylabel("rate stability over 1 deg, ppm")
+    dashed = f"; {labels[0]} dashed" if len(labels) > 1 else ""
+    ax.set_title(f"Fig. 6: {labels[-1]}{dashed}", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return fig

@@ -18,9 +18,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
 from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.analysis.simulate import simulate
 from ttdesign.design import (
     Design,
     EstimatorSection,
@@ -28,14 +31,17 @@ from ttdesign.design import (
     builtin_design_path,
     design_from_dict,
     load_design,
+    units,
 )
 from ttdesign.design.schema import section_from_dict
+from ttdesign.models.kinematics import from_section
 from ttdesign.optimization.tuning import TuningError, tune_axis, with_gains
 from ttdesign.report import trades
 from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.compliance import compliance, compliance_table
+from ttdesign.report.compliance import compliance, compliance_table, pointing_worst_case
 from ttdesign.report.pointing_tables import montecarlo_table, pointing_tables
+from ttdesign.report.pointing_tables import summary as pointing_summary
 from ttdesign.report.rate_tables import (
     aliasing_table,
     allan_table,
@@ -53,6 +59,9 @@ from ttdesign.report.tuning_tables import comparison_table, verdict
 __all__ = [
     "MONTE_CARLO_SAMPLES",
     "MONTE_CARLO_SEED",
+    "SCENE_FPS",
+    "SCENE_RATES_DPS",
+    "SCENE_SECONDS",
     "SECTIONS",
     "TRADE_SECTIONS",
     "TUNING_SECTIONS",
@@ -74,6 +83,11 @@ MONTE_CARLO_SAMPLES = 200_000
 MONTE_CARLO_SEED = 0
 #: Simulated seconds behind the report's Fig. 5.
 FIG5_SECONDS = 10.0
+#: The 3D page's rate run (``scene``): rates (deg/s; outer, middle, inner, at most the sweep's
+#: upper end), simulated seconds, and frames per second of the animation.
+SCENE_RATES_DPS = (15.0, 30.0, 60.0)
+SCENE_SECONDS = 12.0
+SCENE_FPS = 32.0
 #: The present-day tables of Table 1 shipped as design files (package data).
 TODAYS_TABLES = (
     ("air-bearing table", "air_bearing_table"),
@@ -230,10 +244,43 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
 
 
 def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
-
+    """Table 10; besides the lines, the pointing line's worst case (angles, shares) for the
+    summary and the 3D view."""
     rate_design = design_from_dict(tuned_design) if tuned_design is not None else None
-    lines = compliance(design, rate_design)
-    return SectionResult([compliance_table(lines, design)], {"lines": [dataclasses.asdict(ln) for ln in lines]})
+    worst, errors = pointing_worst_case(design)
+    lines = compliance(design, rate_design, worst)
+    conv = from_section(design.pointing)[1]
+    pointing = pointing_summary(worst, errors, conv, design.pointing.goal, design.pointing.certificate_gap)
+    extra = {"lines": [dataclasses.asdict(ln) for ln in lines], "pointing": pointing}
+    return SectionResult([compliance_table(lines, design)], extra)
+
+
+def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionResult:
+    """The joint angles of the 3D page: the compliance's worst-case pointing attitude, and a
+    simulated rate run of all three axes from that attitude (the Diagram of ``ttdesign
+    simulate``), sampled at :data:`SCENE_FPS`. Where the design's loop cannot run (a
+    marginal mode), the commanded angles stand in, and the page says so."""
+    worst, _ = pointing_worst_case(design)
+    rate_max = design.rate_test.rate_max / units.DEG
+    rates = tuple(min(r, rate_max) for r in SCENE_RATES_DPS)
+    frames = np.arange(0.0, seconds, 1.0 / SCENE_FPS)
+    try:
+        run = simulate(design, [r * units.DEG for r in rates], seconds, start=worst.angles)
+        index = np.minimum(np.searchsorted(run.time, frames), run.time.size - 1)
+        time, angles, how = run.time[index] - run.time[0], run.angle[index], "simulated"
+    except MarginalModeError:
+        time = frames
+        angles = np.asarray(worst.angles) + np.outer(frames, np.asarray(rates) * units.DEG)
+        how = "commanded (the design's loop has a marginal mode: no simulation)"
+    extra = {
+        "worst_angles": tuple(float(a) for a in worst.angles),
+        "worst_arcsec": worst.value / units.ARCSEC,
+        "rates_dps": rates,
+        "time": tuple(float(t) for t in time),
+        "angles": tuple(tuple(float(a) for a in q) for q in angles),
+        "how": how,
+    }
+    return SectionResult([], extra)
 
 
 #: The per-axis tuning sections.
@@ -261,6 +308,7 @@ SECTIONS: dict[str, Section] = {
         Section(
             "trade_todays_tables", "Trade: today's tables against the recommended (Tables 1-2)", _trade("todays_tables")
         ),
+        Section("scene", "The table in 3D (Drake's Meshcat)", _scene),
     )
 }
 #: The trade sections, in report order.

@@ -8,7 +8,7 @@ file or report behind, and no command replaces a folder or file that ttdesign di
 
 from __future__ import annotations
 
-import html as _h
+import dataclasses
 import io
 import json
 import math
@@ -34,9 +34,10 @@ from ttdesign.design import Design, design_to_dict, to_toml, units
 from ttdesign.design.paper import reference
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
-from ttdesign.report import plots, sections
+from ttdesign.report import browser, plots, render, scene, sections
 from ttdesign.report.budget_tables import budget_tables
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+from ttdesign.report.document import build_page, scene_words
 from ttdesign.report.graphviz import diagram_svg
 from ttdesign.report.outputs import (
     atomic_write,
@@ -56,6 +57,7 @@ from ttdesign.report.rate_tables import (
     table2_check,
 )
 from ttdesign.report.sections import SECTIONS, todays_tables
+from ttdesign.report.summary import build_summary, rate_curves
 from ttdesign.report.tables import Table
 from ttdesign.report.trades import trade_tables
 from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
@@ -268,7 +270,8 @@ def write_tuning(design: Design, out: str | Path, max_iterations: int | None = N
 
 # -- the design report (ttdesign report) -----------------------------------------------------
 
-#: Section order in the report.
+#: The sections a report computes (:data:`ttdesign.report.document.PAGE_ORDER` is the order
+#: they are read in).
 REPORT_ORDER = (
     "compliance",
     "pointing",
@@ -284,6 +287,7 @@ REPORT_ORDER = (
     "trade_transmission",
     "trade_structure",
     "trade_todays_tables",
+    "scene",
 )
 #: Longest sections first, so the pool is not left waiting on one at the end.
 _SUBMIT_FIRST = (
@@ -293,21 +297,10 @@ _SUBMIT_FIRST = (
     "trade_transmission",
     "trade_transducers",
     "budget",
+    "scene",
     "fig5",
     "trade_actuators",
 )
-
-_CSS = """
-body { font-family: sans-serif; margin: 2em auto; max-width: 1250px; color: #222; }
-table { border-collapse: collapse; margin: 1em 0; font-size: 0.85em; }
-caption { font-weight: bold; text-align: left; padding: 0.3em 0; }
-th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: left; }
-th { background: #eee; }
-td.pass { background: #d8f0d8; } td.fail { background: #f6d0d0; font-weight: bold; }
-img { max-width: 100%; border: 1px solid #ddd; margin: 0.5em 0; }
-ul.notes { font-size: 0.85em; color: #444; } p.csv { font-size: 0.8em; }
-nav { line-height: 1.8; } nav a { margin-right: 1em; display: inline-block; white-space: nowrap; }
-"""
 
 
 def _figures(name: str, result, design: Design) -> dict[str, Figure]:
@@ -334,56 +327,14 @@ def _figures(name: str, result, design: Design) -> dict[str, Figure]:
     return {}
 
 
-def _data_only(table: Table) -> bool:
-    """Tables behind a figure: linked as CSV, not printed in the report."""
-    return table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation")
-
-
-def _html(design: Design, results: dict, figures: dict[str, list[str]], diagram: str, meta: dict) -> str:
-
-    parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>ttdesign report: {_h.escape(design.name)}</title>",
-        f"<style>{_CSS}</style></head><body>",
-        f"<h1>Design report: {_h.escape(design.name)}</h1>",
-        f"<p>ttdesign {meta['version']}; sections computed {meta['computed']}, from cache {meta['cached']};"
-        f" Monte Carlo seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples.</p>",
-        '<nav><a href="report.md">Markdown</a><a href="design.toml">design.toml</a>'
-        + "".join(f'<a href="#{n}">{_h.escape(n)}</a>' for n in results)
-        + '<a href="#diagram">diagram</a></nav>',
-    ]
-    for name, result in results.items():
-        parts.append(f'<section id="{name}"><h2>{_h.escape(SECTIONS[name].title)}</h2>')
-        for table in result.tables:
-            if _data_only(table):
-                parts.append(f'<p class="csv">data: <a href="{table.name}.csv">{table.name}.csv</a></p>')
-                continue
-            # compliance: enough digits that a near miss does not print as the requirement itself
-            digits = 6 if table.name == "compliance" else 4
-            parts.append(table.to_html(digits=digits, csv_href=f"{table.name}.csv"))
-        for fig in figures.get(name, []):
-            parts.append(f'<figure><img src="{fig}.png" alt="{fig}"><figcaption>{fig}</figcaption></figure>')
-        parts.append("</section>")
-    parts.append('<section id="diagram"><h2>The Drake Diagram (Fig. 4)</h2>')
-    parts.append(f'<img src="{diagram}" alt="Diagram of the three-axis table">')
-    parts.append("</section></body></html>")
-    return "\n".join(parts) + "\n"
-
-
-def _markdown(design: Design, results: dict, figures: dict[str, list[str]], diagram: str) -> str:
-
-    out = [f"# Design report: {design.name}", ""]
-    for name, result in results.items():
-        out.append(f"## {SECTIONS[name].title}\n")
-        for table in result.tables:
-            if _data_only(table):
-                out.append(f"Data: [{table.name}.csv]({table.name}.csv)\n")
-                continue
-            out.append(table.to_markdown(digits=6 if table.name == "compliance" else 4))
-        out.extend(f"![{fig}]({fig}.png)\n" for fig in figures.get(name, []))
-    out.append(f"## The Drake Diagram (Fig. 4)\n\n[{diagram}]({diagram})\n")
-    return "\n".join(out)
+def _key_figures(results: dict) -> dict[str, Figure]:
+    """The summary's three figures: pointing worst case, worst rate stability by axis, Fig. 6."""
+    curves = rate_curves(results)
+    return {
+        "summary_pointing": plots.summary_pointing(results["compliance"].extra["pointing"]),
+        "summary_rate_by_axis": plots.summary_rate_by_axis(curves),
+        "summary_fig6": plots.summary_fig6(curves),
+    }
 
 
 class _Cache:
@@ -508,8 +459,45 @@ def _tuning_result(results: dict):
     return sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
 
 
-def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict) -> None:
-    """The report's files into ``tmp``: tables, figures, the Diagram, HTML, Markdown, design."""
+#: The 3D page of the report.
+SCENE_FILE = "table3d.html"
+
+
+def _write_scene(tmp: Path, design: Design, results: dict) -> tuple[str | None, str | None]:
+    """The 3D page (Meshcat) into ``tmp``: its file name, or None and why not."""
+    if "scene" not in results:
+        return None, None
+    extra = results["scene"].extra
+    animation = scene.report_animation(extra["worst_angles"], extra["time"], extra["angles"], scene_words(extra))
+    try:
+        html = scene.animation_html(design, animation, f"{design.name}: the table in 3D")
+    except RuntimeError as exc:  # Meshcat could not open its local port, or the SDF would not load
+        return None, f"3D page not written ({' '.join(str(exc).split())[:200]})"
+    atomic_write(tmp / SCENE_FILE, html)
+    return SCENE_FILE, None
+
+
+def _write_pdf(tmp: Path) -> str | None:
+    """``report.pdf`` printed from ``tmp/report.html`` by headless Chromium; None, or why not."""
+    if browser.find_chromium() is None:
+        return "no Chromium found (install Debian's chromium or set TTDESIGN_CHROMIUM)"
+    try:
+        atomic_write(tmp / "report.pdf", browser.print_to_pdf(tmp / "report.html"))
+    except browser.BrowserError as exc:
+        return str(exc)
+    return None
+
+
+def _links(scene_file: str | None, pdf: bool) -> list[tuple[str, str]]:
+    links = [("3D view", scene_file)] if scene_file else []
+    links += [("PDF", "report.pdf")] if pdf else []
+    return [*links, ("Markdown", "report.md"), ("design.toml", "design.toml"), ("summary.json", "summary.json")]
+
+
+def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict, pdf: bool, fixes) -> dict:
+    """The report's files into ``tmp``: tables, figures, the Diagram, the 3D page, HTML,
+    Markdown, design, and the PDF when asked; returns notes for the summary (what was not
+    written and why)."""
 
     figures: dict[str, list[str]] = {}
     for name, result in results.items():
@@ -522,11 +510,36 @@ def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict) ->
     if trade_names:  # one overview of every trade, after the last trade section
         write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
         figures.setdefault(trade_names[-1], []).append("trades")
+    for fig_name, fig in _key_figures(results).items():
+        write_figure(tmp, fig_name, fig)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
     diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
-    atomic_write(tmp / "report.html", _html(design, results, figures, diagram_name, meta))
-    atomic_write(tmp / "report.md", _markdown(design, results, figures, diagram_name))
+    scene_file, scene_note = _write_scene(tmp, design, results)
+    summary = build_summary(design, results, fixes)
+    line = (
+        f"ttdesign {meta['version']} · {len(meta['computed'])} sections computed, {len(meta['cached'])} from the"
+        f" cache · Monte Carlo: seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples"
+    )
+
+    def pages(with_pdf: bool) -> None:
+        links = _links(scene_file, with_pdf)
+        page = build_page(design.name, line, summary, results, figures, links, diagram_name, scene_file)
+        atomic_write(tmp / "report.html", render.page_html(page))
+        atomic_write(tmp / "report.md", render.page_markdown(page))
+
+    pages(pdf)
+    pdf_note = _write_pdf(tmp) if pdf else None
+    if pdf_note is not None:  # no dangling link to a PDF that is not there
+        pages(False)
     atomic_write(tmp / "design.toml", to_toml(design_to_dict(design)))
+    shortfalls = [dataclasses.asdict(x) for x in summary.shortfalls]
+    return {
+        "verdict": summary.verdict,
+        "shortfalls": shortfalls,
+        "scene": scene_file,
+        "scene_note": scene_note,
+        "pdf_note": pdf_note,
+    }
 
 
 def write_report(
@@ -539,17 +552,24 @@ def write_report(
     progress: bool = True,
     montecarlo_samples: int | None = None,
     montecarlo_seed: int | None = None,
+    scene3d: bool = True,
+    pdf: bool = False,
+    fixes: Mapping[str, str] | None = None,
 ) -> tuple[Path, dict]:
-    """The design report into folder ``out``: ``report.html`` and ``report.md``, the CSV and
-    Markdown of every table, the figures (PNG, SVG), the Diagram SVG and the design.
+    """The design report into folder ``out``: ``report.html`` and ``report.md`` (the summary
+    first), the CSV and Markdown of every table, the figures (PNG, SVG), the Diagram SVG, the
+    3D page ``table3d.html`` (``scene3d``), ``report.pdf`` (``pdf``, through headless
+    Chromium) and the design.
 
     Sections run on a local process pool (``workers``, default the CPUs) or on the Dask
     scheduler at ``scheduler``; each result is cached in ``cache_dir`` under a key of the
     values of the design keys it read (recorded while it ran), its options and the code, and
     reused when they are unchanged (``cache_dir=None``: no cache). ``out`` and ``cache_dir``
     are checked before any work (:mod:`ttdesign.report.outputs`); the folder is assembled in a
-    temporary folder and committed by renames. Returns the folder and a summary (sections
-    computed and cached, seconds).
+    temporary folder and committed by renames. ``fixes``: Table 10 line -> the cheapest change
+    that fixes it (a synthesis step's answer), shown in the summary instead of the binding
+    limit. Returns the folder and a summary (sections computed and cached, seconds, the
+    verdict, and ``pdf_note`` / ``scene_note``: why a PDF or 3D page asked for was not written).
     """
 
     start = time.perf_counter()
@@ -559,28 +579,27 @@ def write_report(
     seed = sections.MONTE_CARLO_SEED if montecarlo_seed is None else montecarlo_seed
     options: dict[str, dict] = {name: {} for name in (*REPORT_ORDER, *sections.TUNING_SECTIONS)}
     options["montecarlo"] = {"samples": samples, "seed": seed}
-    names = [n for n in REPORT_ORDER if n != "tuning" or tune]
+    names = [n for n in REPORT_ORDER if (n != "tuning" or tune) and (n != "scene" or scene3d)]
     total = len(names) + (len(sections.TUNING_SECTIONS) if tune else 0) + 1
     bar = tqdm(total=total, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress)
     try:
         cache = _Cache(cache_folder, design_to_dict(design), sections.code_fingerprint()) if cache_folder else None
         results, done = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
-        meta = {
-            "version": __version__,
-            "computed": ", ".join(done["computed"]) or "none",
-            "cached": ", ".join(done["cached"]) or "none",
-            "montecarlo_seed": seed,
-            "montecarlo_samples": samples,
-        }
+        meta = {"version": __version__, "montecarlo_seed": seed, "montecarlo_samples": samples, **done}
         with output_folder(out) as tmp:
-            _write_report_files(tmp, design, results, meta)
+            notes = _write_report_files(tmp, design, results, meta, pdf, fixes)
             summary = {
                 "design": design.name,
+                "verdict": notes["verdict"],
+                "shortfalls": notes["shortfalls"],
                 "computed": done["computed"],
                 "cached": done["cached"],
                 "seconds": round(time.perf_counter() - start, 2),
                 "montecarlo": {"seed": seed, "samples": samples},
                 "compliance": results["compliance"].extra["lines"],
+                "files": {"scene": notes["scene"], "pdf": "report.pdf" if pdf and notes["pdf_note"] is None else None},
+                "pdf_note": notes["pdf_note"],
+                "scene_note": notes["scene_note"],
             }
             write_json(tmp / "summary.json", summary)
             bar.update(1)

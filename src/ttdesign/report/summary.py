@@ -1,0 +1,261 @@
+"""The report's first page: the verdict against Table 10, and for each failing line how far it
+misses and what binds it.
+
+:func:`build_summary` reads the computed sections (the compliance lines, the pointing worst
+case, the tuned loops or the design's sweep) and says, per failing line, the predicted and
+required values, the shortfall, and what sets the value: for the rate stability the axis, rate
+and dominant source with the tuner's binding constraint and the Table 4 items that limit it;
+for the pointing the worst-case attitude and the dominant error; for a component line the
+design key and value that set it. A later synthesis step (the cheapest change that fixes each
+line) passes its answers as ``fixes`` (line -> text); where it gives none, the binding limit
+stands. Every number is written by :mod:`ttdesign.report.formatting`. Nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from ttdesign.design import Design, design_to_dict
+from ttdesign.models.kinematics import AXIS_NAMES
+from ttdesign.report.compliance import ComplianceLine
+from ttdesign.report.formatting import against, margin, number, requirement
+
+__all__ = ["RateCurve", "Shortfall", "Summary", "binding_keys", "build_summary", "rate_curves"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Shortfall:
+    """One failing Table 10 line as the summary shows it (strings, units included)."""
+
+    line: str
+    predicted: str  #: e.g. ``1.288 ppm``
+    required: str  #: e.g. ``≤ 1 ppm``
+    short_by: str  #: e.g. ``0.29 ppm (29%)``
+    binds: str  #: what sets the predicted value
+    fix: str | None = None  #: the cheapest change that fixes it (synthesis), when known
+
+
+@dataclasses.dataclass(frozen=True)
+class Summary:
+    """The verdict (``passed`` of ``total`` Table 10 lines) and the failing lines."""
+
+    design: str
+    passed: int
+    total: int
+    shortfalls: tuple[Shortfall, ...]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def all_pass(self) -> bool:
+        return self.passed == self.total
+
+    @property
+    def verdict(self) -> str:
+        """One sentence: ``17 of 20 Table 10 lines pass; 3 fail.``"""
+        failed = self.total - self.passed
+        return f"{self.passed} of {self.total} Table 10 lines pass" + (
+            f"; {failed} fail." if failed else ": the design meets Table 10."
+        )
+
+    @property
+    def has_fixes(self) -> bool:
+        return any(s.fix for s in self.shortfalls)
+
+
+@dataclasses.dataclass(frozen=True)
+class RateCurve:
+    """1-deg rate stability of one loop on one axis over the sweep (deg/s, ppm)."""
+
+    label: str
+    axis: str
+    rates_dps: tuple[float, ...]
+    ppm: tuple[float, ...]
+    dominant: tuple[str, ...]
+
+    @property
+    def worst(self) -> tuple[float, float, str]:
+        """The worst ppm, the rate where it is (deg/s) and the dominant source there."""
+        i = max(range(len(self.ppm)), key=lambda k: self.ppm[k])
+        return self.ppm[i], self.rates_dps[i], self.dominant[i]
+
+
+def rate_curves(results: Mapping[str, Any]) -> list[RateCurve]:
+    """The loops behind the rate-stability line: the design's loop and, when the report tuned
+    it, the tuned loop (from the tuned Fig. 6); else the design's sweep (Fig. 6)."""
+    if "tuning" in results:
+        table = results["tuning"].table("tuning_fig6")
+        labels = {"baseline": "design's loop", "tuned_two_state": "tuned loop"}
+        pairs = [(key, f"{key}_interval_ppm", f"{key}_dominant") for key in labels]
+    else:
+        table = results["rate"].table("fig6_sweep")
+        labels = {"design": "design's loop"}
+        pairs = [("design", "interval_1deg_ppm", "dominant_source")]
+    rows = table.as_dicts()
+    out = []
+    for key, ppm, dominant in pairs:
+        for axis in AXIS_NAMES:
+            data = [r for r in rows if r["axis"] == axis]
+            if data:
+                out.append(
+                    RateCurve(
+                        labels[key],
+                        axis,
+                        tuple(float(r["rate_dps"]) for r in data),
+                        tuple(float(r[ppm]) for r in data),
+                        tuple(str(r[dominant]) for r in data),
+                    )
+                )
+    return out
+
+
+def binding_keys(design: Design) -> dict[str, list[str]]:
+    """Per Table 10 line, the design keys whose values set the prediction (file units)."""
+    sensor, bearing = design.sensor.type, design.bearing.type
+    motor, material = design.motor.type, design.structure.gimbal_material
+    ring = design.signal_transmission.type
+    inductosyn = sensor == "inductosyn"
+    s = f"sensor.{sensor}"
+    return {
+        "rate range (upper end)": ["rate_test.rate_max_dps", f"signal_transmission.{ring}.max_rpm"],
+        "rate range (lower end)": ["rate_test.rate_min_dps"],
+        "gimbal deflection": [f"materials.{material}.gravity_1inlb_unbalance_arcsec"],
+        "axis wobble": [f"bearing.{bearing}.wobble_arcsec"],
+        "axes orthogonality": [f"bearing.{bearing}.orthogonality_arcsec"],
+        "encoder position accuracy": (
+            [f"{s}.calibrated", f"{s}.long_term_stability_arcsec"]
+            if inductosyn
+            else [f"{s}.systematic_error_arcsec_peak", f"{s}.heads"]
+        ),
+        "encoder broadband noise": (
+            [f"{s}.drive_noise_arcsec_rms", f"{s}.thermal_noise_arcsec_rms"]
+            if inductosyn
+            else [f"{s}.head_noise_arcsec_rms", f"{s}.heads"]
+        ),
+        "encoder resolution": [f"{s}.resolution_arcsec"] if inductosyn else [f"{s}.bits"],
+        "actuator peak torque": ["tuning.max_acceleration_dps2"],
+        "actuator torque ripple": [f"motor.types.{motor}.ripple_percent", f"motor.types.{motor}.cogging_percent"],
+        "actuator broadband noise": ["motor.noise_ftlb_rms"],
+        "position mode resolution": ["servo.position_resolution_deg"],
+        "position mode command noise": ["rate_budget.phi1"],
+        "rate mode resolution": ["servo.rate_resolution_dps"],
+        "rate mode command noise": ["servo.rate_command_word_bits"],
+        "test package mass": ["structure.test_package_mass_lb"],
+        "test package cube": ["structure.test_package_cube_in", "structure.inner_square_hole_in"],
+        "electrical lines": ["signal_transmission.lines"],
+    }
+
+
+def _value_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return number(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_value_text(v) for v in value) + "]"
+    return str(value)
+
+
+def _lookup(data: Mapping[str, Any], dotted: str) -> Any:
+    """The value of a dotted key in a design table, or None (no key of a design is None)."""
+    value: Any = data
+    for part in dotted.split("."):
+        if not isinstance(value, Mapping) or part not in value:
+            return None
+        value = value[part]
+    return value
+
+
+def _keys_text(design: Design, line: ComplianceLine) -> str:
+    """``key = value`` of the keys that set ``line``, then the model in words."""
+    data = design_to_dict(design)
+    found = []
+    for key in binding_keys(design).get(line.line, []):
+        value = _lookup(data, key)
+        if value is not None:
+            found.append(f"{key} = {_value_text(value)}")
+    return "; ".join(found) + f" — {line.model}" if found else line.model
+
+
+def _short_binding(text: str) -> str:
+    """A binding constraint without its derivation: the part before a colon in parentheses."""
+    head, sep, rest = text.partition(" (")
+    return f"{head} ({rest.split(':')[0].rstrip(')')})" if sep else text
+
+
+def _rate_binds(results: Mapping[str, Any]) -> str:
+    """Where the worst rate stability is and what limits it there."""
+    label = "tuned loop" if "tuning" in results else "design's loop"
+    worst = max((c for c in rate_curves(results) if c.label == label), key=lambda c: c.worst[0])
+    _, rate, dominant = worst.worst
+    text = f"{worst.axis} axis at {number(rate)} deg/s ({worst.label}), dominant source {dominant}"
+    tuned = results.get(f"tuning_{worst.axis}")
+    result = tuned.extra.get("tuning") if tuned is not None else None
+    if result is None:
+        return text + ("; the loop was not tuned (run without --no-tune)" if "tuning" not in results else "")
+    if result.binding:
+        text += "; the tuner binds at " + "; ".join(_short_binding(b) for b in result.binding)
+    limits = [
+        f"{item} ×{number(v['must_shrink_by'], 3)}"
+        if math.isfinite(v["must_shrink_by"])
+        else f"{item} (alone not enough)"
+        for item, v in result.limiting.items()
+    ]
+    if limits:
+        text += "; to meet the goal alone, shrink " + ", or ".join(limits)
+    return text
+
+
+def _pointing_binds(results: Mapping[str, Any]) -> str:
+    pointing = results["compliance"].extra.get("pointing")
+    if not pointing:
+        return "Eq. 1-4 certified worst case of the component errors"
+    angles = ", ".join(f"{axis} {number(a, 4)}°" for axis, a in pointing["worst_case_angles_deg"].items())
+    shares = ", ".join(f"{k} {v:.0%}" for k, v in pointing["contribution_fraction_by_kind"].items())
+    return f"worst at {angles}; dominant error {pointing['dominant_error']}; shares {shares}"
+
+
+def _shortfall(line: ComplianceLine, design: Design, results: Mapping[str, Any], fix: str | None) -> Shortfall:
+    required_cell = f"{line.sense} {line.required:g}"
+    unit = f" {line.unit}"
+    if math.isfinite(line.predicted):
+        away = abs(line.margin)
+        ratio = line.predicted / line.required if line.required else math.inf
+        if line.sense == "<=" and ratio >= 2:
+            relative = f" ({number(ratio, 3)}× the limit)"
+        else:
+            relative = f" ({number(100 * away / abs(line.required), 2)}%)" if line.required else ""
+        short_by = f"{margin(away, required_cell)}{unit}{relative}"
+    else:
+        short_by = "unbounded (the linear loop is unstable)"
+    if line.line.startswith("rate stability"):
+        binds = _rate_binds(results)
+    elif line.line == "pointing accuracy":
+        binds = _pointing_binds(results)
+    else:
+        binds = _keys_text(design, line)
+    return Shortfall(
+        line.line,
+        against(line.predicted, required_cell) + unit,
+        requirement(required_cell) + unit,
+        short_by,
+        binds,
+        fix,
+    )
+
+
+def build_summary(design: Design, results: Mapping[str, Any], fixes: Mapping[str, str] | None = None) -> Summary:
+    """The summary of a computed report: ``results`` maps section names to their
+    :class:`~ttdesign.report.sections.SectionResult` (``compliance`` required). ``fixes``:
+    line -> the cheapest change that fixes it (from a synthesis step), shown where given."""
+    lines: Sequence[ComplianceLine] = [ComplianceLine(**d) for d in results["compliance"].extra["lines"]]
+    failing = [ln for ln in lines if not ln.passed]
+    fixes = fixes or {}
+    shortfalls = tuple(_shortfall(ln, design, results, fixes.get(ln.line)) for ln in failing)
+    rate = next((ln for ln in lines if ln.line.startswith("rate stability")), None)
+    notes = []
+    if rate is not None:
+        notes.append(f"Rate stability: {rate.model}.")
+    return Summary(design.name, len(lines) - len(failing), len(lines), shortfalls, tuple(notes))
