@@ -15,9 +15,11 @@ from ttdesign.analysis.rate_stability import (
     eq6_average_ppm,
     simulate_point,
 )
+from ttdesign.analysis.simulate import simulate
 from ttdesign.cli import main
-from ttdesign.design import load_design, units
+from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.params import table_model
+from ttdesign.models.plant import build_plant
 
 DEG = units.DEG
 
@@ -229,3 +231,115 @@ def test_every_item_zero_but_one_is_that_source_alone(design, full_run):
         alone = analyzer.interval_ppm(2, rate)
         by = full.ppm_by_source("interval")
         assert alone == pytest.approx(math.hypot(by["phi3"], by["unbalance"]), rel=1e-9)
+
+
+# -- the design options: what the closed form sees ------------------------------------------------
+
+COMPONENTS = ["simulation.disturbances=components"]
+
+
+@pytest.mark.parametrize("kind", ["two_state", "three_state"])
+def test_ripple_compensation_scales_the_ripple_contributions_by_the_residual_squared(kind):
+    """Components view (Table 8 ripple and cogging of the drive): residual r leaves r times
+    each ripple phasor, so its contributions are r^2 times the uncompensated ones (every metric)
+    and the other sources' are unchanged; r = 0 removes them; the analyzer's retune (no new
+    linearization) gives the same as a new analyzer."""
+    base = load_design(overrides=[*COMPONENTS, f"estimator.kind={kind}"])
+    analyzer = RateAnalyzer(base)
+    rate = 10 * DEG
+    full = {c.source.name: c for c in analyzer.analyze(2, rate).contributions}
+    assert {"B", "cogging"} <= set(full)
+    for residual in (0.0, 0.4):
+        variant = with_overrides(base, [f"motor.ripple_compensation_residual={residual}"])
+        analyzer.retune(variant)
+        for result in (analyzer.analyze(2, rate), RateAnalyzer(variant).analyze(2, rate)):
+            left = {c.source.name: c for c in result.contributions}
+            for name, c in full.items():
+                if name in ("B", "cogging"):
+                    if residual == 0.0:
+                        assert name not in left
+                        continue
+                    scale = residual**2
+                else:
+                    scale = 1.0
+                for metric in ("position_variance", "rate_variance", "interval_variance"):
+                    assert getattr(left[name], metric) == pytest.approx(scale * getattr(c, metric), rel=1e-9)
+
+
+def test_ripple_compensation_in_the_simulated_diagram():
+    """The Diagram at 10 deg/s on the inner axis, components view, every other source at 64
+    cycles/rev silenced (noises, unbalance, sensor drift): the angle error's 64 cycles/rev
+    component is the closed form's ripple response without compensation, and gone (below 2 % of
+    it: what the startup and the 128-cycle cogging leak into the fit) with residual 0."""
+    quiet = [
+        *COMPONENTS,
+        "rate_budget.phi1=0",
+        "motor.noise_ftlb_rms=0",
+        "sensor.inductosyn.drive_noise_arcsec_rms=0",
+        "sensor.inductosyn.thermal_noise_arcsec_rms=0",
+        "sensor.inductosyn.long_term_stability_arcsec=0",
+        "structure.test_package_unbalance_inlb=0",
+    ]
+    rate = 10 * DEG
+    amplitude = {}
+    for residual in (1.0, 0.0):
+        design = load_design(overrides=[*quiet, f"motor.ripple_compensation_residual={residual}"])
+        result = simulate(design, [0.0, 0.0, rate], 3.0)
+        keep = result.time >= 0.5
+        theta = result.angle[keep, 2]
+        error = theta - result.signals["commanded_angle"][keep, 2]
+        whole = (theta - theta[0]) < math.floor((theta[-1] - theta[0]) * 64 / (2 * math.pi)) * 2 * math.pi / 64
+        theta, error = theta[whole], error[whole]
+        basis = np.column_stack([np.ones_like(theta), theta - theta[0], np.sin(64 * theta), np.cos(64 * theta)])
+        coef, *_ = np.linalg.lstsq(basis, error, rcond=None)
+        amplitude[residual] = math.hypot(coef[2], coef[3])
+        if residual == 1.0:
+            closed = RateAnalyzer(design).analyze(2, rate)
+            ripple = next(c for c in closed.contributions if c.source.name == "B")
+            assert amplitude[1.0] == pytest.approx(abs(ripple.response[0]), rel=0.05)
+    assert amplitude[0.0] < 0.02 * amplitude[1.0]
+
+
+def test_the_closed_form_operating_points_carry_no_coupling_torque(design):
+    """The closed form turns one axis at a time: each gimbal turns about a principal axis of
+    everything it carries, so Drake's bias term (Coriolis, centrifugal, gyroscopic) is zero to
+    roundoff there, even at 200 deg/s, and the computed-torque feedforward (the three-axis
+    motion's remedy) has nothing to cancel: the closed form is the same with it."""
+    plant = build_plant(design)
+    context = plant.CreateDefaultContext()
+    hold = np.array(design.rate_test.hold_angles)
+    for axis in range(3):
+        for angle in np.linspace(0.0, 2 * math.pi, 13):
+            q, v = hold.copy(), np.zeros(3)
+            q[axis], v[axis] = angle, 200 * DEG
+            plant.SetPositions(context, q)
+            plant.SetVelocities(context, v)
+            assert np.abs(plant.CalcBiasTerm(context)).max() < 1e-12 * design.rate_budget.phi2
+    on = RateAnalyzer(with_overrides(design, ["servo.computed_torque_feedforward=true"]))
+    assert on.interval_ppm(2, 10 * DEG) == RateAnalyzer(design).interval_ppm(2, 10 * DEG)
+
+
+def test_the_unbalance_fraction_is_a_variable_of_the_closed_form(design):
+    """``servo.unbalance_compensation_fraction`` changes a source, not the loop: the retuned
+    analyzer (no new linearization) gives what a new one does, and the unbalance contribution
+    is quadratic in the fraction (gravity less f times the sampled feedforward), so three
+    fractions give it at any fourth."""
+    analyzer = RateAnalyzer(design)
+    rate = 20 * DEG
+
+    def unbalance(f):
+        variant = with_overrides(design, [f"servo.unbalance_compensation_fraction={f}"])
+        analyzer.retune(variant)
+        got = next(c for c in analyzer.analyze(2, rate).contributions if c.source.name == "unbalance")
+        return got.interval_variance, variant
+
+    values = {}
+    for f in (0.0, 0.5, 1.0, 0.8):
+        values[f], variant = unbalance(f)
+    fresh = RateAnalyzer(variant).analyze(2, rate)
+    assert values[0.8] == pytest.approx(
+        next(c for c in fresh.contributions if c.source.name == "unbalance").interval_variance, rel=1e-12
+    )
+    quadratic = np.polyfit([0.0, 0.5, 1.0], [values[0.0], values[0.5], values[1.0]], 2)
+    assert np.polyval(quadratic, 0.8) == pytest.approx(values[0.8], rel=1e-9)
+    assert values[0.0] > values[0.5] > values[1.0] > 0.0

@@ -16,8 +16,8 @@ import pytest
 
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
+from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.report import browser
-from ttdesign.report.compliance import ComplianceLine
 from ttdesign.report.writer import write_report
 
 CHROMIUM = browser.find_chromium()

@@ -54,9 +54,10 @@ from ttdesign.analysis.interval import (
 from ttdesign.analysis.linearize import LinearModel, MarginalModeError, discrete_lyapunov
 from ttdesign.analysis.simulate import rate_commands, run_chunks
 from ttdesign.design import Design, units
-from ttdesign.models.diagram import analysis_input, build_table_diagram, set_operating_point, steady_joint_friction
+from ttdesign.models.diagram import analysis_input, set_operating_point, steady_joint_friction
+from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.params import TableModel, retuned_model, table_model
+from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
 from ttdesign.models.systems.inductosyn import InductosynParams
 from ttdesign.models.systems.servo import command_disturbances
@@ -390,7 +391,7 @@ def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     beyond the correlation time, where A^k has decayed)."""
     k0 = math.floor(steps)
     frac = steps - k0
-    radius = float(np.abs(np.linalg.eigvals(model.A)).max()) if model.A.size else 0.0
+    radius = model.spectral_radius()
     if radius ** max(k0, 1) < 1e-18:
         return 0.0
     r0 = _autocovariance(model, p, b, d, k0)
@@ -419,8 +420,7 @@ class RateAnalyzer:
         self.design = design
         self.model = model or table_model(design)
         self._open: dict[int, OpenLoop] = {}
-        self._plant = self.model.plant
-        self._plant_context = self._plant.CreateDefaultContext()
+        self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
         """The plant of ``axis`` (built and linearized on first use)."""
@@ -434,9 +434,12 @@ class RateAnalyzer:
         return controller_matrices(ax.servo, ax.estimator)
 
     def retune(self, design: Design) -> None:
-        """Analyse ``design``'s servo and estimator from now on (the design's other sections
-        must be this analyzer's): the closed loops are reassembled; a plant whose other axes'
-        loops changed is retuned and linearized again."""
+        """Analyse ``design``'s servo and estimator from now on, and its unbalance feedforward
+        fraction, computed-torque switch and ripple residual (:func:`.params.retuned_model`;
+        the design's other sections must be this analyzer's): the closed loops are reassembled;
+        a plant whose other axes' loops changed is retuned and linearized again. The fraction
+        and the residual change sources only, no plant: the unbalance term's variance is
+        quadratic in the fraction, the ripple's is the residual squared times its own."""
         new = retuned_model(self.model, design)
         changed = {
             ax.index
@@ -451,23 +454,25 @@ class RateAnalyzer:
     # -- the sources --------------------------------------------------------------------------
 
     def unbalance_phasor(self, axis: int) -> complex:
-        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
-        phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at
-        four quadrature angles)."""
-        q = np.array(self.design.rate_test.hold_angles, dtype=float)
-        values = []
-        for angle in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2):
-            q[axis] = angle
-            self._plant.SetPositions(self._plant_context, q)
-            values.append(self._plant.CalcGravityGeneralizedForces(self._plant_context)[axis])
-        return complex(0.5 * (values[0] - values[2]), -0.5 * (values[1] - values[3]))
+        """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude
+        (:func:`ttdesign.models.params.unbalance_phasor`)."""
+        if axis not in self._gravity:
+            self._gravity[axis] = unbalance_phasor(self.model, axis)
+        return self._gravity[axis]
 
     def unbalance_amplitude(self, axis: int) -> float:
         """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude."""
         return abs(self.unbalance_phasor(axis))
 
     def unbalance_response(self, model: LinearModel, axis: int, rate: float) -> np.ndarray:
-        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward.
+        """Angle and rate response (per N m of unbalance) to gravity minus its feedforward,
+        ``gravity - f * feedforward`` of :meth:`unbalance_paths` for the design's fraction."""
+        gravity, feedforward = self.unbalance_paths(model, axis, rate)
+        return gravity - self.model.unbalance.fraction * feedforward
+
+    def unbalance_paths(self, model: LinearModel, axis: int, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """The two paths of the unbalance to the angle and rate (per N m), apart: gravity, and a
+        feedforward of all of it (the response is ``gravity - f * feedforward`` for a fraction f).
 
         Gravity acts on the gimbals continuously (in the plant's midpoint step: the
         ``joint_torque`` input half a period early); the feedforward enters the servo as
@@ -477,7 +482,7 @@ class RateAnalyzer:
         """
         omega = abs(rate)
         period = model.period
-        f, hold = self.model.unbalance.fraction, self.model.unbalance.period
+        hold = self.model.unbalance.period
         h = model.frequency_response(omega)[0]
         gravity = h[:, model.input_index(f"joint_torque[{axis}]")]
         ff = h[:, model.input_index(f"{AXIS_NAMES[axis]}_torque_feedforward")]
@@ -485,7 +490,8 @@ class RateAnalyzer:
         sinc = math.sin(x) / x if x > 0 else 1.0
         steps = hold / period
         return (
-            gravity * np.exp(1j * omega * period / 2) - f * sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff
+            gravity * np.exp(1j * omega * period / 2),
+            sinc * np.exp(-1j * omega * (steps + 1) / 2 * period) * ff,
         )
 
     def sources(self, axis: int, rate: float) -> list[Source]:
@@ -581,7 +587,12 @@ class RateAnalyzer:
         lag = interval / abs(rate)
         contributions = []
         lyapunov: dict[str, np.ndarray] = {}
-        for source in self.sources(axis, rate):
+        sources = self.sources(axis, rate)
+        harmonic = [s for s in sources if s.kind == "harmonic"]
+        # One batched solve for every harmonic's frequency (each is solved on its own as before).
+        h_all = model.frequency_response([abs(s.order * rate) for s in harmonic])
+        responses = dict(zip(map(id, harmonic), h_all, strict=True))
+        for source in sources:
             j = model.input_index(source.input)
             b, d = model.B[:, [j]], model.D[:, [j]]
             if source.kind == "broadband":
@@ -597,7 +608,7 @@ class RateAnalyzer:
                 if source.kind == "unbalance":
                     h = self.unbalance_response(model, axis, rate)
                 else:
-                    h = model.frequency_response(omega)[0][:, j]
+                    h = responses[id(source)][:, j]
                 response = (source.phasor * h[0], source.phasor * h[1])
                 var_pos = 0.5 * abs(response[0]) ** 2
                 var_rate = 0.5 * abs(response[1]) ** 2
@@ -749,7 +760,7 @@ def simulate_point(
     rates = [0.0, 0.0, 0.0]
     rates[axis] = rate
     commands = rate_commands(design, rates)
-    table = build_table_diagram(model or table_model(design), commands, "simulate", seed=seed, logged=())
+    table = simulation_table(model or table_model(design), commands, seed=seed, logged=())
     simulator = Simulator(table.diagram)
     set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
     simulator.Initialize()
@@ -814,7 +825,9 @@ def broadband_only(model: TableModel) -> TableModel:
                 sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
                 cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
             )
-        drive = dataclasses.replace(ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0)
+        drive = dataclasses.replace(
+            ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0, ripple_residual=1.0
+        )
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
     return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
 

@@ -42,6 +42,7 @@ __all__ = [
     "AirBearingSection",
     "BearingSection",
     "BudgetSection",
+    "CostSection",
     "Design",
     "DesignError",
     "EstimatorSection",
@@ -63,6 +64,9 @@ __all__ = [
     "SignalTransmissionSection",
     "SimulationSection",
     "StructureSection",
+    "FractionTightening",
+    "NoiseTightening",
+    "ThicknessCost",
     "TuningSection",
     "default_design_text",
     "builtin_design_path",
@@ -195,6 +199,14 @@ class StructureSection:
         1000.0,
         doc="Residual unbalance of the test package after counterbalancing, in-lb (1 lb at 1 in).",
     )
+    deflection_reference_thickness: float = quantity(
+        "deflection_reference_thickness_in",
+        "in",
+        0.01,
+        6.0,
+        doc="Skin thickness at which Table 5's finite-element rotations hold, in; other thicknesses scale"
+        " them by the shells' bending section (the paper gives no thickness: ttdesign's default skin).",
+    )
 
     # Each rule keeps every shell a solid of positive mass, inside the one around it.
     __rules__: ClassVar[tuple[Rule, ...]] = (
@@ -236,8 +248,10 @@ class StructureSection:
 class Material:
     """A gimbal material: density and the FEM test-package rotations of Table 5 (rad).
 
-    The Table 5 rotations came from the paper's finite-element model; ttdesign carries them as
-    budget inputs, it does not compute them.
+    The Table 5 rotations came from the paper's finite-element model; ttdesign takes them as
+    holding at ``structure.deflection_reference_thickness_in`` and scales the gravity ones to
+    another skin by the shells' bending compliance
+    (:func:`ttdesign.models.structure.gimbal_deflection`).
     """
 
     density: float = quantity(
@@ -392,6 +406,11 @@ class ServoSection:
         1.0,
         doc="Share of the modelled gravity-unbalance torque the feedforward cancels, 0 (none) to 1.",
     )
+    computed_torque: bool = flag(
+        "computed_torque_feedforward",
+        doc="If true the servo also feeds forward the torque of the commanded motion from Drake's inverse"
+        " dynamics of the plant (M qdd + Coriolis, gyroscopic, centrifugal); gravity stays with the fraction above.",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -522,6 +541,34 @@ class InductosynSection:
         100.0,
         doc="Long-term stability of the calibrated coefficients, arcsec.",
     )
+    calibration_points: int = integer(
+        "calibration_points",
+        0,
+        10**8,
+        doc="Calibrated only: divided-circle points the Eq. 10 fit used; its error (rms sigma sqrt(40/N)) adds"
+        " to the drift. 0: an exact fit (drift alone); else more than 8 speed (the 4n harmonic).",
+    )
+    calibration_reference_noise: float = quantity(
+        "calibration_reference_noise_arcsec_rms",
+        "arcsec",
+        0.0,
+        100.0,
+        doc="Noise of one divided-circle reference point, arcsec rms (paper: about 0.008).",
+    )
+    calibration_readings: int = integer(
+        "calibration_readings",
+        1,
+        10**6,
+        doc="Inductosyn readings averaged at each calibration point (their noise falls as 1 / sqrt(readings)).",
+    )
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "calibration_points speed",
+            lambda n, speed: n == 0 or n > 8 * speed,
+            "calibration_points = 0 or calibration_points > 8 speed (the 4n-cycle harmonic of Eq. 10 resolved)",
+        ),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -616,6 +663,14 @@ class MotorSection:
         0.0,
         10.0,
         doc="Broadband torque noise of the drive electronics, ft-lb rms (Table 10: below 5e-5).",
+    )
+    ripple_compensation_residual: float = quantity(
+        "ripple_compensation_residual",
+        "1",
+        0.0,
+        1.0,
+        doc="Fraction of the Table 8 ripple and cogging an angle-indexed compensation table leaves, 1 (none)"
+        " to 0 (exact); components view (the budget view's B is already a residual).",
     )
     types: MotorTypes = dataclasses.field(metadata={})
 
@@ -779,6 +834,84 @@ class BudgetSection:
     )
 
 
+def _cost(key: str, doc: str) -> Any:
+    """A relative cost (cost units) of one discrete choice of the synthesis."""
+    return quantity(key, "1", 0.0, 1e6, doc=doc)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseTightening:
+    """Cost of lowering a noise below its reference: ``weight * (reference / value - 1)``
+    (nothing at the reference; each halving adds the weight times the previous ratio), never
+    below ``floor``, which the technology cannot pass (rad rms)."""
+
+    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost at half the reference (cost units).")
+    reference: float = quantity(
+        "reference_arcsec_rms", "arcsec", 1e-9, 3600.0, doc="Noise that costs nothing, arcsec rms."
+    )
+    floor: float = quantity("floor_arcsec_rms", "arcsec", 1e-9, 3600.0, doc="Lowest noise reachable, arcsec rms.")
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule("floor_arcsec_rms reference_arcsec_rms", lambda f, r: f <= r, "floor_arcsec_rms <= reference_arcsec_rms"),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class FractionTightening:
+    """Cost of a residual fraction below its reference, ``weight * (reference / value - 1)``,
+    never below ``floor`` (both fractions, 0 to 1)."""
+
+    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost at half the reference (cost units).")
+    reference: float = quantity("reference", "1", 1e-9, 1.0, doc="Residual that costs nothing.")
+    floor: float = quantity("floor", "1", 1e-9, 1.0, doc="Smallest residual reachable.")
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (rule("floor reference", lambda f, r: f <= r, "floor <= reference"),)
+
+
+@dataclasses.dataclass(frozen=True)
+class ThicknessCost:
+    """Cost of a thicker gimbal skin: ``weight * (thickness / reference - 1)`` above the
+    reference (material and mass; doubling the skin costs the weight), at most ``max``."""
+
+    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost of doubling the skin (cost units).")
+    reference: float = quantity("reference_in", "in", 1e-3, 100.0, doc="Skin that costs nothing, in.")
+    max: float = quantity("max_in", "in", 1e-3, 100.0, doc="Thickest skin the shells can take, in.")
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule("reference_in max_in", lambda r, m: r <= m, "reference_in <= max_in"),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class CostSection:
+    """The synthesis's cost model (``ttdesign synthesize``): relative costs, in cost units, of
+    each discrete choice and of tightening each continuous value. Every default is an
+    assumption, anchored where the paper ranks the options (Table 6, Table 7's "Low" and
+    "High", the text on calibration effort); change them to your own quotes."""
+
+    inductosyn: float = _cost("inductosyn", "Inductosyn transducers of the three axes (Table 7: cost Low).")
+    inductosyn_calibration: float = _cost(
+        "inductosyn_calibration", "A divided-circle calibration of the three Inductosyns (Eq. 10 coefficients)."
+    )
+    optical_encoder: float = _cost("optical_encoder", "25-bit optical encoders, one head (Table 7: cost High).")
+    encoder_head: float = _cost("encoder_head", "Each optical-encoder readhead beyond the first, three axes.")
+    encoder_bit: float = _cost("encoder_bit", "Each output bit beyond the 25 of the paper's encoder (interpolation).")
+    magnetic_bearing: float = _cost("magnetic_bearing", "Active magnetic bearings (Table 6: complex support).")
+    air_bearing: float = _cost("air_bearing", "Air bearings (Table 6: simple support).")
+    synchronous_surface_wound: float = _cost("synchronous_surface_wound", "Table 8 motor and drive, three axes.")
+    synchronous_ironless: float = _cost("synchronous_ironless", "Table 8 motor and drive, three axes.")
+    induction_laminated_copper: float = _cost("induction_laminated_copper", "Table 8 motor and drive, three axes.")
+    induction_ironless_drag_cup: float = _cost("induction_ironless_drag_cup", "Table 8 motor and drive, three axes.")
+    roll_rings: float = _cost("roll_rings", "Roll rings, three axes.")
+    slip_rings: float = _cost("slip_rings", "Slip rings, three axes.")
+    cfrp: float = _cost("cfrp", "CFRP gimbal shells (Table 5).")
+    aluminum: float = _cost("aluminum", "Aluminum gimbal shells (Table 5).")
+    three_state_estimator: float = _cost("three_state_estimator", "The three-state estimator (software).")
+    inductosyn_drive_noise: NoiseTightening = dataclasses.field(metadata={})
+    unbalance_residual: FractionTightening = dataclasses.field(metadata={})
+    skin_thickness: ThicknessCost = dataclasses.field(metadata={})
+
+
 @dataclasses.dataclass(frozen=True)
 class Design:
     """A whole test-table design; each field is one top-level table of the design file."""
@@ -798,6 +931,7 @@ class Design:
     signal_transmission: SignalTransmissionSection = dataclasses.field(metadata={})
     budget: BudgetSection = dataclasses.field(metadata={})
     tuning: TuningSection = dataclasses.field(metadata={})
+    cost: CostSection = dataclasses.field(metadata={})
 
     @property
     def material(self) -> Material:

@@ -29,6 +29,7 @@ from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import (
     Adder,
+    ConstantVectorSource,
     Demultiplexer,
     LogVectorOutput,
     Multiplexer,
@@ -40,6 +41,7 @@ from ttdesign.models.params import AxisModel, TableModel
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
+from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
 from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
@@ -123,8 +125,8 @@ class AxisHandles:
 
     name: str
     index: int
-    diagram: Diagram  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS``
-    sensor: System
+    diagram: Diagram | None  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS`` (None: fast)
+    sensor: System  #: each a reference system, or its fast form (:mod:`ttdesign.models.systems.fast`)
     estimator: AxisEstimator | None  #: None on the open-loop axis
     servo: AxisServo | None  #: None on the open-loop axis
     drive: System
@@ -240,6 +242,10 @@ class TableDiagram:
     mode: str
     log_layout: tuple = ()  #: (signal, width) blocks of the one logger's vector, in order
     open_axis: int | None = None  #: the axis built without its controller (analysis only)
+    #: Fast form: maps a raw logged sample to the ``log_layout`` vector (None: logged as laid out).
+    log_matrix: np.ndarray | None = None
+    noise: object = None  #: fast form: its :class:`~ttdesign.models.systems.fast.FastNoise`
+    fast: bool = False  #: built from the fast forms (:mod:`ttdesign.models.fast_diagram`)
 
 
 #: Axis signals logged by default: all held in state (no Python call to log them). The
@@ -247,9 +253,10 @@ class TableDiagram:
 LOGGED = ("estimated_angle", "estimated_rate", "axis_torque", "joint_friction_torque", "wobble")
 
 
-def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
+def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool, actuation_only: bool = False):
     """The discrete gimbals, the state split and the torque multiplexers; with ``analysis``
-    a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does)."""
+    a ``joint_torque`` input adds a torque at the gimbals themselves (what gravity does). With
+    ``actuation_only`` no multiplexers (the caller feeds the actuation input itself)."""
     t = model.design.simulation.servo_period
     # Midpoint (RK2) per servo period: exact for the held torques' constant acceleration; the
     # slowly varying Coriolis and gravity terms leave errors of order (rate * T)^3.
@@ -259,9 +266,11 @@ def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
         "gimbals (MultibodyPlant, SDF)", DiscreteTimeApproximation(model.plant.Clone(), t, config)
     )
     state_split = builder.AddNamedSystem("gimbal angles and rates", Demultiplexer(6, 1))
+    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
+    if actuation_only:
+        return gimbals, state_split, None, None
     torque_mux = builder.AddNamedSystem("motor torques", Multiplexer(3))
     friction_mux = builder.AddNamedSystem("bearing and ring torques", Multiplexer(3))
-    builder.Connect(gimbals.GetOutputPort("state"), state_split.get_input_port())
     builder.Connect(torque_mux.get_output_port(), gimbals.GetInputPort("actuation"))
     if analysis:
         joint_torques = builder.AddNamedSystem("joint torques", Adder(2, 3))
@@ -273,14 +282,16 @@ def _add_gimbals(builder: DiagramBuilder, model: TableModel, analysis: bool):
     return gimbals, state_split, torque_mux, friction_mux
 
 
-def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, seed: int):
+def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, seed: int, stream: int = 0):
     """Simulate mode: command generators, one seeded noise source for the broadband terms of
     Eq. 7-9 of every axis, and the gravity-unbalance feedforward."""
     if commands is None or len(commands) != 3:
         raise ValueError("simulate mode needs one command per axis")
     generators = []
     for axis, handles, command in zip(model.axes, axes, commands, strict=True):
-        generator = builder.AddNamedSystem(f"{axis.name} command generator", CommandGenerator(command))
+        generator = builder.AddNamedSystem(
+            f"{axis.name} command generator", CommandGenerator(command, reference=model.computed_torque)
+        )
         generators.append(generator)
         builder.Connect(generator.GetOutputPort("commanded_angle"), handles.diagram.GetInputPort("commanded_angle"))
         builder.Connect(generator.GetOutputPort("commanded_rate"), handles.diagram.GetInputPort("commanded_rate"))
@@ -290,9 +301,8 @@ def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, see
         channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
         rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
     t = model.design.simulation.servo_period
-    noise = builder.AddNamedSystem(
-        "noise sources dc, N2, N3 (phi1, phi2, phi3)", BroadbandNoise(NoiseParams(t, seed, tuple(channels), tuple(rms)))
-    )
+    params = NoiseParams(t, seed, tuple(channels), tuple(rms), stream)
+    noise = builder.AddNamedSystem("noise sources dc, N2, N3 (phi1, phi2, phi3)", BroadbandNoise(params))
     for axis, handles, generator in zip(model.axes, axes, generators, strict=True):
         n, servo = axis.name, handles.diagram
         builder.Connect(noise.GetOutputPort(f"{n}_command_noise"), generator.GetInputPort("command_noise"))
@@ -305,8 +315,32 @@ def _add_sources(builder: DiagramBuilder, model: TableModel, axes, commands, see
         builder.Connect(handles.diagram.GetOutputPort("estimated_angle"), estimates.get_input_port(i))
         builder.Connect(feedforward.get_output_port(i), handles.diagram.GetInputPort("torque_feedforward"))
     builder.Connect(estimates.get_output_port(), compensation.GetInputPort("estimated_angles"))
-    builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
+    if model.computed_torque:
+        total = builder.AddNamedSystem("unbalance and computed torque", Adder(2, 3))
+        builder.Connect(compensation.GetOutputPort("torque_feedforward"), total.get_input_port(0))
+        builder.Connect(_add_computed_torque(builder, model, generators), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), feedforward.get_input_port())
+    else:
+        builder.Connect(compensation.GetOutputPort("torque_feedforward"), feedforward.get_input_port())
     return tuple(generators), compensation
+
+
+def _add_computed_torque(builder: DiagramBuilder, model: TableModel, generators):
+    """The computed-torque feedforward of the commanded motion (the generators' noise-free
+    ramps and rates; their accelerations are zero), on the controller's model of the plant.
+    Returns its output port (3 torques, N m)."""
+    system = builder.AddNamedSystem("computed-torque feedforward", ComputedTorqueFeedforward(model.plant))
+    angles = builder.AddNamedSystem("reference angles", Multiplexer(3))
+    rates = builder.AddNamedSystem("commanded rates", Multiplexer(3))
+    for i, generator in enumerate(generators):
+        builder.Connect(generator.GetOutputPort("reference_angle"), angles.get_input_port(i))
+        builder.Connect(generator.GetOutputPort("commanded_rate"), rates.get_input_port(i))
+    # Rate and position commands are steps of the rate: between them the acceleration is zero.
+    still = builder.AddNamedSystem("commanded accelerations", ConstantVectorSource(np.zeros(3)))
+    builder.Connect(angles.get_output_port(), system.GetInputPort("commanded_angles"))
+    builder.Connect(rates.get_output_port(), system.GetInputPort("commanded_rates"))
+    builder.Connect(still.get_output_port(), system.GetInputPort("commanded_accelerations"))
+    return system.GetOutputPort("torque_feedforward")
 
 
 def _add_logger(builder: DiagramBuilder, gimbals, axes, generators, period: float, logged: Sequence[str]):
@@ -350,6 +384,7 @@ def build_table_diagram(
     seed: int | None = None,
     logged: Sequence[str] = LOGGED,
     open_axis: int | None = None,
+    stream: int = 0,
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
@@ -361,6 +396,10 @@ def build_table_diagram(
     feedforward, and the loop-break injection at the drive's torque command) are exported;
     ``open_axis`` (analysis only): that axis without its controller, its drive's
     ``torque_command`` an input and ``measured_angle``, ``modelled_torque`` outputs.
+
+    The same table from the components' fast forms (no Python call per servo period) is
+    :func:`ttdesign.models.fast_diagram.build_fast_table`. ``stream`` tells apart noise sources
+    that share a seed (independent runs of one study).
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
@@ -381,7 +420,7 @@ def build_table_diagram(
         builder.Connect(servo.GetOutputPort("joint_friction_torque"), friction_mux.get_input_port(i))
     generators, compensation, loggers, layout = None, None, {}, ()
     if mode == "simulate":
-        generators, compensation = _add_sources(builder, model, axes, commands, seed)
+        generators, compensation = _add_sources(builder, model, axes, commands, seed, stream)
         period = log_period or design.simulation.servo_period
         loggers["signals"], layout = _add_logger(builder, gimbals, axes, generators, period, logged)
     else:
@@ -424,6 +463,8 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
     systems are not freed by pydrake, so rebuilding per candidate would leak).
 
     The estimator kinds (state sizes) must not change."""
+    if table.fast:
+        raise ValueError("retune a reference Diagram (the fast forms are built per simulation)")
     for axis, old, handles in zip(model.axes, table.model.axes, table.axes, strict=True):
         if axis.estimator.kind != old.estimator.kind:
             raise ValueError("retune cannot change the estimator kind; build a new Diagram")

@@ -20,7 +20,7 @@ from typing import Any
 
 from ttdesign.design import Design, design_to_dict
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.report.compliance import ComplianceLine
+from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.report.formatting import against, margin, number, requirement
 
 __all__ = ["RateCurve", "Shortfall", "Summary", "binding_keys", "build_summary", "rate_curves"]
