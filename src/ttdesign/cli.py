@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import numbers
 import os
 import signal
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -208,6 +210,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     samples = _count("--samples", args.samples, 1, 10_000_000)
     seed = _seed(args.seed)
     scheduler = _nonempty("--scheduler", args.scheduler)
+    synthesis = _synthesis(args.synthesis, design)
     out = check_output_folder(args.out, "--out")
     cache = None
     if not args.no_cache:
@@ -227,6 +230,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             montecarlo_seed=seed,
             scene3d=args.scene3d,
             pdf=args.pdf,
+            synthesis=synthesis,
         )
     except SchedulerError as exc:
         raise UsageError(f"--scheduler: {exc}") from None
@@ -247,6 +251,34 @@ def cmd_report(args: argparse.Namespace) -> int:
         + (f"; fails: {', '.join(failed)}" if failed else "")
     )
     return 0
+
+
+#: What ``--synthesis`` accepts, for its error line.
+_SYNTHESIS_ALLOWED = "the summary.json that ttdesign synthesize wrote for this design, or its folder"
+
+
+def _synthesis(text: str | None, design: Design) -> dict | None:
+    """The parsed ``summary.json`` of ``ttdesign synthesize`` named by ``--synthesis`` (a file
+    or the synthesis folder), checked to be a synthesis of ``design``; a UsageError if not."""
+    if text is None:
+        return None
+    path = Path(text)
+    if path.is_dir():
+        path = path / "summary.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--synthesis: got {text} ({exc.strerror or exc}); allowed: {_SYNTHESIS_ALLOWED}") from None
+    except json.JSONDecodeError:
+        raise UsageError(f"--synthesis: got {text} (not JSON); allowed: {_SYNTHESIS_ALLOWED}") from None
+    needed = ("design", "candidate", "cost", "input_cost", "changes", "lines")
+    if not isinstance(data, dict) or any(k not in data for k in needed):
+        raise UsageError(f"--synthesis: got {text} (not a synthesis summary); allowed: {_SYNTHESIS_ALLOWED}")
+    if data["design"] != design.name:
+        raise UsageError(
+            f"--synthesis: got a synthesis of {data['design']!r}; allowed: one of this design, {design.name!r}"
+        )
+    return data
 
 
 def _passes(line: dict) -> bool:
@@ -739,6 +771,11 @@ def _add_output_commands(sub, common: argparse.ArgumentParser) -> None:
     )
     p_report.add_argument(
         "--no-3d", dest="scene3d", action="store_false", help="skip the 3D page (Meshcat) and its simulated rate run"
+    )
+    p_report.add_argument(
+        "--synthesis",
+        metavar="PATH",
+        help="summary.json (or folder) of ttdesign synthesize: the summary shows each failing line's cheapest fix",
     )
     p_report.set_defaults(func=cmd_report)
 

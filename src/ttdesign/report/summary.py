@@ -6,9 +6,10 @@ case, the tuned loops or the design's sweep) and says, per failing line, the pre
 required values, the shortfall, and what sets the value: for the rate stability the axis, rate
 and dominant source with the tuner's binding constraint and the Table 4 items that limit it;
 for the pointing the worst-case attitude and the dominant error; for a component line the
-design key and value that set it. A later synthesis step (the cheapest change that fixes each
-line) passes its answers as ``fixes`` (line -> text); where it gives none, the binding limit
-stands. Every number is written by :mod:`ttdesign.report.formatting`. Nothing here writes files.
+design key and value that set it. Given a synthesis of the design (``ttdesign synthesize``'s
+``summary.json``), each failing line shows instead the cheapest change that fixes it
+(:func:`synthesis_fixes`): the synthesis's changes that move the line, their cost and the
+value reached. Every number is written by :mod:`ttdesign.report.formatting`. Nothing here writes files.
 """
 
 from __future__ import annotations
@@ -21,9 +22,18 @@ from typing import Any
 from ttdesign.design import Design, design_to_dict
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.optimization.compliance import ComplianceLine
-from ttdesign.report.formatting import against, margin, number, requirement
+from ttdesign.report.formatting import against, margin, number, prose, requirement
 
-__all__ = ["RateCurve", "Shortfall", "Summary", "binding_keys", "build_summary", "rate_curves"]
+__all__ = [
+    "LOOP_WIDE_LINES",
+    "RateCurve",
+    "Shortfall",
+    "Summary",
+    "binding_keys",
+    "build_summary",
+    "rate_curves",
+    "synthesis_fixes",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,11 +131,15 @@ def binding_keys(design: Design) -> dict[str, list[str]]:
     return {
         "rate range (upper end)": ["rate_test.rate_max_dps", f"signal_transmission.{ring}.max_rpm"],
         "rate range (lower end)": ["rate_test.rate_min_dps"],
-        "gimbal deflection": [f"materials.{material}.gravity_1inlb_unbalance_arcsec"],
+        "gimbal deflection": [
+            f"materials.{material}.gravity_1inlb_unbalance_arcsec",
+            "structure.skin_thickness_in",
+            "structure.test_package_unbalance_inlb",
+        ],
         "axis wobble": [f"bearing.{bearing}.wobble_arcsec"],
         "axes orthogonality": [f"bearing.{bearing}.orthogonality_arcsec"],
         "encoder position accuracy": (
-            [f"{s}.calibrated", f"{s}.long_term_stability_arcsec"]
+            [f"{s}.calibrated", f"{s}.long_term_stability_arcsec", f"{s}.calibration_points"]
             if inductosyn
             else [f"{s}.systematic_error_arcsec_peak", f"{s}.heads"]
         ),
@@ -136,7 +150,11 @@ def binding_keys(design: Design) -> dict[str, list[str]]:
         ),
         "encoder resolution": [f"{s}.resolution_arcsec"] if inductosyn else [f"{s}.bits"],
         "actuator peak torque": ["tuning.max_acceleration_dps2"],
-        "actuator torque ripple": [f"motor.types.{motor}.ripple_percent", f"motor.types.{motor}.cogging_percent"],
+        "actuator torque ripple": [
+            f"motor.types.{motor}.ripple_percent",
+            f"motor.types.{motor}.cogging_percent",
+            "motor.ripple_compensation_residual",
+        ],
         "actuator broadband noise": ["motor.noise_ftlb_rms"],
         "position mode resolution": ["servo.position_resolution_deg"],
         "position mode command noise": ["rate_budget.phi1"],
@@ -186,22 +204,24 @@ def _short_binding(text: str) -> str:
 
 
 def _rate_binds(results: Mapping[str, Any]) -> str:
-    """Where the worst rate stability is and what limits it there."""
+    """Where the worst rate stability is and what limits it there: the tuner's binding
+    constraints and the Table 4 items that alone would have to shrink (the tuning table)."""
     label = "tuned loop" if "tuning" in results else "design's loop"
     worst = max((c for c in rate_curves(results) if c.label == label), key=lambda c: c.worst[0])
     _, rate, dominant = worst.worst
     text = f"{worst.axis} axis at {number(rate)} deg/s ({worst.label}), dominant source {dominant}"
-    tuned = results.get(f"tuning_{worst.axis}")
-    result = tuned.extra.get("tuning") if tuned is not None else None
-    if result is None:
-        return text + ("; the loop was not tuned (run without --no-tune)" if "tuning" not in results else "")
-    if result.binding:
-        text += "; the tuner binds at " + "; ".join(_short_binding(b) for b in result.binding)
+    if "tuning" not in results:
+        return text + "; the loop was not tuned (run without --no-tune)"
+    row = next((r for r in results["tuning"].table("tuning").as_dicts() if r["axis"] == worst.axis), None)
+    if row is None:
+        return text + "; this axis was not tuned (see the tuning section)"
+    binding = [b for b in str(row["binding_constraints"]).split("; ") if b and b != "none"]
+    if binding:
+        text += "; the tuner binds at " + "; ".join(_short_binding(b) for b in binding)
     limits = [
-        f"{item} ×{number(v['must_shrink_by'], 3)}"
-        if math.isfinite(v["must_shrink_by"])
-        else f"{item} (alone not enough)"
-        for item, v in result.limiting.items()
+        item.replace(": x", " ×").replace(": alone not enough", " (alone not enough)")
+        for item in str(row["limiting_items_must_shrink_by"]).split("; ")
+        if not item.startswith("none")
     ]
     if limits:
         text += "; to meet the goal alone, shrink " + ", or ".join(limits)
@@ -241,21 +261,86 @@ def _shortfall(line: ComplianceLine, design: Design, results: Mapping[str, Any],
         against(line.predicted, required_cell) + unit,
         requirement(required_cell) + unit,
         short_by,
-        binds,
-        fix,
+        prose(binds),
+        prose(fix) if fix is not None else None,
     )
 
 
-def build_summary(design: Design, results: Mapping[str, Any], fixes: Mapping[str, str] | None = None) -> Summary:
+#: Lines set by the whole loop (sensor noise, feedforward, gains, estimator): every change of a
+#: synthesis may move them.
+LOOP_WIDE_LINES = ("rate stability over 1 deg, all axes", "actuator peak torque")
+#: Per component line, the design sections whose keys (a choice of type included) set it.
+_LINE_SECTIONS = {
+    "rate range (upper end)": ("signal_transmission.", "rate_test.rate_max"),
+    "gimbal deflection": ("structure.", "materials."),
+    "axis wobble": ("bearing.",),
+    "axes orthogonality": ("bearing.",),
+    "encoder position accuracy": ("sensor.",),
+    "encoder broadband noise": ("sensor.",),
+    "encoder resolution": ("sensor.",),
+    "actuator torque ripple": ("motor.",),
+}
+
+
+def _change_text(change: Mapping[str, Any]) -> str:
+    cost = float(change["cost"]) if change.get("cost") is not None else math.nan
+    priced = f" (cost {number(cost, 3)})" if math.isfinite(cost) and cost != 0 else ""
+    return f"{change['key']} {_value_text(change['before'])} → {_value_text(change['after'])}{priced}"
+
+
+def _fix_text(line: ComplianceLine, design: Design, synthesis: Mapping[str, Any]) -> str:
+    """The changes of ``synthesis`` that move ``line`` and the value they give."""
+    changes = list(synthesis.get("changes", []))
+    if line.line in LOOP_WIDE_LINES:
+        mine = changes
+    else:
+        keys = set(binding_keys(design).get(line.line, []))
+        sections = _LINE_SECTIONS.get(line.line, ())
+        mine = [c for c in changes if c["key"] in keys or str(c["key"]).startswith(sections)]
+    priced = [c for c in mine if c.get("cost") not in (0, 0.0)]
+    free = [c for c in mine if c.get("cost") in (0, 0.0)]
+    parts = [_change_text(c) for c in priced]
+    if free:
+        parts.append("at no cost: " + ", ".join(str(c["key"]) for c in free))
+    text = "; ".join(parts) if parts else "no key of this line changes: the synthesized design as a whole"
+    after = next((d for d in synthesis.get("lines", []) if d.get("line") == line.line), None)
+    if after is not None:
+        fixed = ComplianceLine(**{k: after[k] for k in ("line", "required", "predicted", "unit", "sense", "model")})
+        value = against(fixed.predicted, f"{fixed.sense} {fixed.required:g}")
+        text += f"; reaches {value} {fixed.unit}" + ("" if fixed.passed else " (still fails)")
+    return text
+
+
+def synthesis_fixes(
+    design: Design, lines: Sequence[ComplianceLine], synthesis: Mapping[str, Any] | None
+) -> dict[str, str]:
+    """Per failing line of ``lines``, the cheapest change that fixes it: the changes of a
+    synthesis (``ttdesign synthesize``'s ``summary.json``, parsed) that move the line, with
+    their cost ([cost] section) and the value the synthesized design reaches. The rate line and
+    the peak torque depend on the whole loop, so they list every change."""
+    if not synthesis:
+        return {}
+    return {ln.line: _fix_text(ln, design, synthesis) for ln in lines if not ln.passed}
+
+
+def build_summary(design: Design, results: Mapping[str, Any], synthesis: Mapping[str, Any] | None = None) -> Summary:
     """The summary of a computed report: ``results`` maps section names to their
-    :class:`~ttdesign.report.sections.SectionResult` (``compliance`` required). ``fixes``:
-    line -> the cheapest change that fixes it (from a synthesis step), shown where given."""
+    :class:`~ttdesign.report.sections.SectionResult` (``compliance`` required). ``synthesis``:
+    a synthesis of this design (``ttdesign synthesize``'s ``summary.json``); its cheapest
+    changes are shown for each failing line instead of what binds it."""
     lines: Sequence[ComplianceLine] = [ComplianceLine(**d) for d in results["compliance"].extra["lines"]]
     failing = [ln for ln in lines if not ln.passed]
-    fixes = fixes or {}
+    fixes = synthesis_fixes(design, lines, synthesis)
     shortfalls = tuple(_shortfall(ln, design, results, fixes.get(ln.line)) for ln in failing)
     rate = next((ln for ln in lines if ln.line.startswith("rate stability")), None)
     notes = []
+    if synthesis:
+        cost, base = float(synthesis["cost"]), float(synthesis["input_cost"])
+        notes.append(
+            f"Cheapest fix: ttdesign synthesize chose {synthesis.get('candidate', 'a candidate')}, cost"
+            f" {number(cost)} against {number(base)} for this design ({number(cost - base, 3)} more;"
+            " every cost is the [cost] section's assumption)."
+        )
     if rate is not None:
-        notes.append(f"Rate stability: {rate.model}.")
+        notes.append(prose(f"Rate stability: {rate.model}."))
     return Summary(design.name, len(lines) - len(failing), len(lines), shortfalls, tuple(notes))

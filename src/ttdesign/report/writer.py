@@ -497,7 +497,9 @@ def _links(scene_file: str | None, pdf: bool) -> list[tuple[str, str]]:
     return [*links, ("Markdown", "report.md"), ("design.toml", "design.toml"), ("summary.json", "summary.json")]
 
 
-def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict, pdf: bool, fixes) -> dict:
+def _write_report_files(
+    tmp: Path, design: Design, results: dict, meta: dict, pdf: bool, synthesis: Mapping[str, Any] | None
+) -> dict:
     """The report's files into ``tmp``: tables, figures, the Diagram, the 3D page, HTML,
     Markdown, design, and the PDF when asked; returns notes for the summary (what was not
     written and why)."""
@@ -518,7 +520,7 @@ def _write_report_files(tmp: Path, design: Design, results: dict, meta: dict, pd
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
     diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
     scene_file, scene_note = _write_scene(tmp, design, results)
-    summary = build_summary(design, results, fixes)
+    summary = build_summary(design, results, synthesis)
     line = (
         f"ttdesign {meta['version']} · {len(meta['computed'])} sections computed, {len(meta['cached'])} from the"
         f" cache · Monte Carlo: seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples"
@@ -557,7 +559,7 @@ def write_report(
     montecarlo_seed: int | None = None,
     scene3d: bool = True,
     pdf: bool = False,
-    fixes: Mapping[str, str] | None = None,
+    synthesis: Mapping[str, Any] | None = None,
 ) -> tuple[Path, dict]:
     """The design report into folder ``out``: ``report.html`` and ``report.md`` (the summary
     first), the CSV and Markdown of every table, the figures (PNG, SVG), the Diagram SVG, the
@@ -569,10 +571,11 @@ def write_report(
     values of the design keys it read (recorded while it ran), its options and the code, and
     reused when they are unchanged (``cache_dir=None``: no cache). ``out`` and ``cache_dir``
     are checked before any work (:mod:`ttdesign.report.outputs`); the folder is assembled in a
-    temporary folder and committed by renames. ``fixes``: Table 10 line -> the cheapest change
-    that fixes it (a synthesis step's answer), shown in the summary instead of the binding
-    limit. Returns the folder and a summary (sections computed and cached, seconds, the
-    verdict, and ``pdf_note`` / ``scene_note``: why a PDF or 3D page asked for was not written).
+    temporary folder and committed by renames. ``synthesis``: ``ttdesign synthesize``'s
+    ``summary.json`` for this design (parsed); the summary then shows, per failing line, the
+    cheapest change that fixes it instead of what binds it. Returns the folder and a summary
+    (sections computed and cached, seconds, the verdict, and ``pdf_note`` / ``scene_note``:
+    why a PDF or 3D page asked for was not written).
     """
 
     start = time.perf_counter()
@@ -590,7 +593,7 @@ def write_report(
         results, done = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
         meta = {"version": __version__, "montecarlo_seed": seed, "montecarlo_samples": samples, **done}
         with output_folder(out) as tmp:
-            notes = _write_report_files(tmp, design, results, meta, pdf, fixes)
+            notes = _write_report_files(tmp, design, results, meta, pdf, synthesis)
             summary = {
                 "design": design.name,
                 "verdict": notes["verdict"],
