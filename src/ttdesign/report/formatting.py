@@ -1,10 +1,10 @@
 """The one number formatter of the report: every table cell and every number of the summary,
 in Markdown and HTML alike (both render the strings made here).
 
-Rules (docs/conventions.md, "Numbers in the report"):
+Rules (docs/report.md, "Numbers"):
 
-- Numbers to 4 significant digits (trailing zeros dropped); fixed notation from 0.001 up to a
-  million, otherwise ``6.02×10⁻⁴``. A column in an SI unit (s, Hz, m, N m, W) whose values are
+- Numbers to 4 significant digits (trailing zeros dropped); fixed notation from 0.0001 up to a
+  million, otherwise ``6.02×10⁻⁵``. A column in an SI unit (s, Hz, m, N m, W) whose values are
   all below 1 or all 1000 and above takes one SI prefix for the whole column (``ms``, ``kHz``).
 - A value below 1e-12 of its column's largest magnitude is the round-off of a zero: ``0``.
 - A compliance margin is rounded at the requirement's precision (the decimals it is written
@@ -37,13 +37,14 @@ __all__ = [
     "margin",
     "number",
     "precision",
+    "prose",
     "requirement",
 ]
 
 #: Significant digits of a number in the report.
 SIGNIFICANT = 4
 #: Fixed notation for magnitudes in [FIXED_LOW, FIXED_HIGH).
-FIXED_LOW, FIXED_HIGH = 1e-3, 1e6
+FIXED_LOW, FIXED_HIGH = 1e-4, 1e6
 #: Below this fraction of its column's largest magnitude a value is the round-off of a zero.
 ZERO_FRACTION = 1e-12
 #: A margin within this fraction of the requirement is round-off.
@@ -89,7 +90,7 @@ def _exponent(x: float) -> int:
 
 def number(value: float, digits: int = SIGNIFICANT) -> str:
     """``value`` to ``digits`` significant digits, as an engineer writes it: ``0.0174``,
-    ``6060``, ``6.02×10⁻⁴``; ``∞`` for infinity, an empty cell for NaN (no estimate)."""
+    ``6060``, ``6.02×10⁻⁵``; ``∞`` for infinity, an empty cell for NaN (no estimate)."""
     x = float(value)
     if math.isnan(x):
         return ""
@@ -173,6 +174,16 @@ def against(value: float, reference: float | str, digits: int = SIGNIFICANT) -> 
 
 
 _FROM_SUPERSCRIPT = str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")
+#: A number in machine notation inside words (``7.24e-08``, ``1e+14``, ``10e6``).
+_MACHINE = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)[eE]([+-]?\d+)(?![\w.])")
+
+
+def prose(text: str) -> str:
+    """``text`` (a note, a model's description) with every number in machine notation written
+    as the report writes it: ``7.24e-08 arcsec`` -> ``7.24×10⁻⁸ arcsec``; the digits given
+    are kept (the text's author chose them)."""
+    return _MACHINE.sub(lambda m: f"{m.group(1)}×10{str(int(m.group(2))).translate(_SUPERSCRIPT)}", text)
+
 
 # -- headers ------------------------------------------------------------------------------------
 
@@ -288,7 +299,7 @@ def _cell(value: Any, spec: str | None, row: Mapping[str, Any], floor: float, sc
     if isinstance(value, str):
         if value in ("pass", "FAIL"):
             return Cell(value, "pass" if value == "pass" else "fail")
-        return Cell(requirement(value) if spec == "requirement" else value)
+        return Cell(requirement(value) if spec == "requirement" else prose(value))
     if isinstance(value, int):
         return Cell(str(value), "num")
     if not _is_number(value):
@@ -330,4 +341,5 @@ def format_table(table: Any) -> FormattedTable:
                 for j, (c, v) in enumerate(zip(columns, row, strict=True))
             )
         )
-    return FormattedTable(table.name, table.title, tuple(headers), tuple(rows), tuple(table.notes))
+    notes = tuple(prose(note) for note in table.notes)
+    return FormattedTable(table.name, prose(table.title), tuple(headers), tuple(rows), notes)
