@@ -103,7 +103,7 @@ class LinearModel:
         return d + (residues[None, :] / (z[:, None] - poles[None, :])).sum(axis=1)
 
     def spectral_radius(self) -> float:
-        """Largest |eigenvalue| of A (computed once per model: its matrices are not changed)."""
+        """Largest eigenvalue magnitude of A (computed once per model: its matrices are not changed)."""
         if self.__dict__.get("_radius") is None:
             self._radius = float(np.abs(np.linalg.eigvals(self.A)).max()) if self.A.size else 0.0
         return self._radius
