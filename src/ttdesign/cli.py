@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import numbers
 import os
 import signal
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -210,6 +212,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     samples = _count("--samples", args.samples, 1, 10_000_000)
     seed = _seed(args.seed)
     scheduler = _nonempty("--scheduler", args.scheduler)
+    synthesis = _synthesis(args.synthesis, design)
     out = check_output_folder(args.out, "--out")
     cache = None
     if not args.no_cache:
@@ -227,19 +230,57 @@ def cmd_report(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             montecarlo_samples=samples,
             montecarlo_seed=seed,
+            scene3d=args.scene3d,
+            pdf=args.pdf,
+            synthesis=synthesis,
         )
     except SchedulerError as exc:
         raise UsageError(f"--scheduler: {exc}") from None
+    # A PDF or 3D page that could not be made is one line; the report itself is complete, so
+    # the exit status stays the report's (docs/report.md).
+    if summary["pdf_note"]:
+        print(f"ttdesign: warning: --pdf: {summary['pdf_note']}; report.pdf not written", file=sys.stderr)
+    if summary["scene_note"]:
+        print(f"ttdesign: warning: {summary['scene_note']}", file=sys.stderr)
     failed = [ln["line"] for ln in summary["compliance"] if ln["predicted"] is not None and not _passes(ln)]
+    extras = "".join(f", {name}" for name in (summary["files"]["scene"], summary["files"]["pdf"]) if name)
     print(
-        f"wrote {folder}/report.html ({summary['seconds']:.1f} s; computed: {', '.join(summary['computed']) or 'none'};"
-        f" from cache: {', '.join(summary['cached']) or 'none'})"
+        f"wrote {folder}/report.html{extras} ({summary['seconds']:.1f} s;"
+        f" computed: {', '.join(summary['computed']) or 'none'}; from cache: {', '.join(summary['cached']) or 'none'})"
     )
     print(
         f"Table 10: {len(summary['compliance']) - len(failed)} of {len(summary['compliance'])} lines pass"
         + (f"; fails: {', '.join(failed)}" if failed else "")
     )
     return 0
+
+
+#: What ``--synthesis`` accepts, for its error line.
+_SYNTHESIS_ALLOWED = "the summary.json that ttdesign synthesize wrote for this design, or its folder"
+
+
+def _synthesis(text: str | None, design: Design) -> dict | None:
+    """The parsed ``summary.json`` of ``ttdesign synthesize`` named by ``--synthesis`` (a file
+    or the synthesis folder), checked to be a synthesis of ``design``; a UsageError if not."""
+    if text is None:
+        return None
+    path = Path(text)
+    if path.is_dir():
+        path = path / "summary.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--synthesis: got {text} ({exc.strerror or exc}); allowed: {_SYNTHESIS_ALLOWED}") from None
+    except json.JSONDecodeError:
+        raise UsageError(f"--synthesis: got {text} (not JSON); allowed: {_SYNTHESIS_ALLOWED}") from None
+    needed = ("design", "candidate", "cost", "input_cost", "changes", "lines")
+    if not isinstance(data, dict) or any(k not in data for k in needed):
+        raise UsageError(f"--synthesis: got {text} (not a synthesis summary); allowed: {_SYNTHESIS_ALLOWED}")
+    if data["design"] != design.name:
+        raise UsageError(
+            f"--synthesis: got a synthesis of {data['design']!r}; allowed: one of this design, {design.name!r}"
+        )
+    return data
 
 
 def _passes(line: dict) -> bool:
@@ -773,6 +814,17 @@ def _add_output_commands(sub, common: argparse.ArgumentParser) -> None:
     p_report.add_argument("--samples", metavar="N", help="Monte Carlo pointing samples (default 200000)")
     p_report.add_argument("--seed", default=None, metavar="N", help="Monte Carlo seed (default 0)")
     p_report.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_report.add_argument(
+        "--pdf", action="store_true", help="also report.pdf, printed by headless Chromium (skipped, one line, without)"
+    )
+    p_report.add_argument(
+        "--no-3d", dest="scene3d", action="store_false", help="skip the 3D page (Meshcat) and its simulated rate run"
+    )
+    p_report.add_argument(
+        "--synthesis",
+        metavar="PATH",
+        help="summary.json (or folder) of ttdesign synthesize: the summary shows each failing line's cheapest fix",
+    )
     p_report.set_defaults(func=cmd_report)
 
 

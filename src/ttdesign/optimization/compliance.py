@@ -19,7 +19,7 @@ from collections.abc import Iterable
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution
 from ttdesign.analysis.performance import sensor_peak_error as sensor_error
-from ttdesign.analysis.pointing import worst_case_with
+from ttdesign.analysis.pointing import WorstCase, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
@@ -29,7 +29,7 @@ from ttdesign.models.params import rate_command_lsb, table_model, unbalance_phas
 from ttdesign.models.structure import gimbal_deflection
 from ttdesign.optimization.tuning import peak_torque
 
-__all__ = ["ComplianceLine", "compliance", "loop_lines", "static_lines"]
+__all__ = ["ComplianceLine", "component_errors", "compliance", "loop_lines", "pointing_worst_case", "static_lines"]
 
 A = units.ARCSEC
 
@@ -121,6 +121,21 @@ def loop_lines(design: Design, rate_design: Design | None = None) -> list[Compli
     return [_rate_line(design, rate_design, analyzer, ref), _peak_torque_line(design, own, ref)]
 
 
+def component_errors(design: Design, sensor_peak: float | None = None) -> ErrorSet:
+    """The peak pointing errors (rad) the components give: the calibrated sensor's residual as
+    the encoder error, the bearing's wobble and orthogonality."""
+    bearing = getattr(design.bearing, design.bearing.type)
+    peak = sensor_error(design) if sensor_peak is None else sensor_peak
+    return ErrorSet((peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
+
+
+def pointing_worst_case(design: Design, sensor_peak: float | None = None) -> tuple[WorstCase, ErrorSet]:
+    """The certified worst case (Eq. 1-4) of the component errors, and those errors: the
+    pointing line, its worst-case gimbal angles and each error's share (rad)."""
+    errors = component_errors(design, sensor_peak)
+    return worst_case_with(design, errors), errors
+
+
 def _lines(ref: dict, rows) -> list[ComplianceLine]:
     """ComplianceLines from ``(line, Table 10 key or (key, index), predicted, unit, sense,
     model)`` rows; the required value is read from the paper's Table 10."""
@@ -134,10 +149,8 @@ def _lines(ref: dict, rows) -> list[ComplianceLine]:
 def _overall_lines(design: Design, sensor_peak: float, ref: dict) -> list[ComplianceLine]:
     """Overall performance without the loop: pointing (Eq. 1-4 of the component values) and
     the two ends of the rate range."""
-    bearing = getattr(design.bearing, design.bearing.type)
     ring = getattr(design.signal_transmission, design.signal_transmission.type)
-    errors = ErrorSet((sensor_peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
-    pointing = worst_case_with(design, errors).value
+    pointing = pointing_worst_case(design, sensor_peak)[0].value
     rings = design.signal_transmission.type.replace("_", " ")
     bearing_name = f"{design.bearing.type} bearing"
     return _lines(

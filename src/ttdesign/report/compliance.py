@@ -36,4 +36,5 @@ def compliance_table(lines: list[ComplianceLine], design: Design) -> Table:
         ["requirement", "required", "predicted", "unit", "margin", "verdict", "model"],
         rows,
         notes,
+        formats={"required": "requirement", "predicted": "against:required", "margin": "margin:required"},
     )
