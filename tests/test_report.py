@@ -63,7 +63,7 @@ def test_compliance_table_has_every_table10_line(built, paper):
         assert row["verdict"] in ("pass", "FAIL")
     assert summary["computed"] and not summary["cached"]
     assert sorted(summary["computed"]) == sorted(
-        ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning"]
+        ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning", "limit"]
         + [f"tuning_{a}" for a in ("outer", "middle", "inner")]
         + [f"trade_{t}" for t in ("bearings", "transducers", "actuators", "transmission", "structure", "todays_tables")]
         + ["scene"]
@@ -94,7 +94,7 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     _, again = write_report(
         load_design(), base / "again", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
-    assert again["computed"] == [] and len(again["cached"]) == 18
+    assert again["computed"] == [] and len(again["cached"]) == 19
     changed = load_design(overrides=["pointing.wobble_arcsec=0.01"])
     _, third = write_report(
         changed, base / "third", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
@@ -251,6 +251,12 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
     rate = next(s for s in summary["shortfalls"] if s["line"].startswith("rate stability"))
     assert rate["binds"].startswith(f"{worst['axis']} axis at {float(worst['worst_rate_dps']):g} deg/s (tuned loop)")
     assert f"dominant source {worst['dominant_source']}" in rate["binds"] and "tuner binds at" in rate["binds"]
+    # ... and what the limit of any LTI loop says on that axis, as the limit table has it.
+    with open(out / "limit.csv", newline="") as handle:
+        limits = [float(r["limit_ppm"]) for r in csv.DictReader(handle) if r["axis"] == worst["axis"]]
+    verdict = "hardware problem" if max(limits) > 1.0 else "loop problem"
+    assert f"a {verdict} (the limit of any LTI loop" in rate["binds"]
+    assert "fig6_limit.png" in page
     deflection = next(s for s in summary["shortfalls"] if s["line"] == "gimbal deflection")
     assert deflection["binds"].startswith("materials.cfrp.gravity_1inlb_unbalance_arcsec = 0.0013")
 

@@ -43,7 +43,7 @@ from ttdesign.optimization.synthesis import SynthesisInfeasible, synthesize
 from ttdesign.optimization.tuning import TuningError, tune
 from ttdesign.report import outputs
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.limit_tables import limit_summary, write_limit
+from ttdesign.report.limit_tables import limit_summary
 from ttdesign.report.outputs import (
     OutputError,
     atomic_write,
@@ -58,6 +58,7 @@ from ttdesign.report.writer import (
     DIAGRAM_MARK,
     json_text,
     write_diagram_svg,
+    write_limit,
     write_report,
     write_simulation,
     write_sweep,

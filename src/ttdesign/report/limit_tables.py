@@ -1,21 +1,18 @@
 """The limit of any linear time-invariant loop (``ttdesign limit``): its table beside the
-design's loop, the JSON summary, and the study folder with Fig. 6 of the limit."""
+design's loop and the JSON summary (the study folder is written by
+:func:`ttdesign.report.writer.write_limit`)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 from ttdesign.analysis.limit import AxisLimit
 from ttdesign.design import units
-from ttdesign.report import plots
-from ttdesign.report.outputs import atomic_write, output_folder
 from ttdesign.report.tables import Table
-from ttdesign.report.writer import write_figure, write_table
 
-__all__ = ["limit_summary", "limit_table", "write_limit"]
+__all__ = ["FIGURE_NAME", "limit_summary", "limit_table"]
 
 #: The study's files: the table (CSV and Markdown) and the figure (PNG and SVG).
 TABLE_NAME = "limit"
@@ -85,15 +82,3 @@ def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any
         }
     goal = study[0].goal_ppm if study else math.nan
     return {"design": design_name, "goal_ppm": goal, "axes": axes}
-
-
-def write_limit(study: Sequence[AxisLimit], out: str | Path) -> Path:
-    """The limit table (CSV, Markdown with the verdicts) and Fig. 6 with the limit (PNG, SVG)
-    into folder ``out`` (checked and written atomically, :func:`.outputs.output_folder`)."""
-    table = limit_table(study)
-    goal = study[0].goal_ppm if study else 1.0
-    with output_folder(out) as tmp:
-        write_table(tmp, table)
-        write_figure(tmp, FIGURE_NAME, plots.fig6_limit(table, goal))
-        atomic_write(tmp / "limit_study.md", table.to_markdown() + f"\n![Fig. 6 with the limit]({FIGURE_NAME}.png)\n")
-    return Path(out)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
 from ttdesign.analysis.rate_stability import RateAnalyzer
@@ -41,6 +42,7 @@ from ttdesign.report import trades
 from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 from ttdesign.report.compliance import compliance_table
+from ttdesign.report.limit_tables import limit_table
 from ttdesign.report.pointing_tables import montecarlo_table, pointing_tables
 from ttdesign.report.pointing_tables import summary as pointing_summary
 from ttdesign.report.rate_tables import (
@@ -254,6 +256,18 @@ def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, *
     return SectionResult([compliance_table(lines, design)], extra)
 
 
+def _limit(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
+    """The limit of any LTI loop at every sweep point beside the loop the compliance judges
+    (the tuned one when the report tunes), with a verdict per axis: a loop or a hardware
+    problem (:func:`ttdesign.analysis.limit.limit_study`)."""
+    rate_design = design_from_dict(tuned_design) if tuned_design is not None else design
+    try:
+        study = limit_study(rate_design)
+    except (LimitError, MarginalModeError) as exc:
+        return SectionResult([], {"reason": str(exc)})
+    return SectionResult([limit_table(study)])
+
+
 def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionResult:
     """The joint angles of the 3D page: the compliance's worst-case pointing attitude, and a
     simulated rate run of all three axes from that attitude (the Diagram of ``ttdesign
@@ -297,6 +311,7 @@ SECTIONS: dict[str, Section] = {
             Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i))
             for i, name in enumerate(("outer", "middle", "inner"))
         ),
+        Section("limit", "The limit of any LTI loop (Fig. 6 with the limit)", _limit),
         Section("budget", "Error budgets (MathematicalProgram)", _budget),
         Section("calibration", "Sensor calibration (Eq. 10, multi-head encoder)", _calibration),
         Section("trade_bearings", "Trade: air against magnetic bearings (Table 6)", _trade("bearing")),

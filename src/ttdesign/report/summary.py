@@ -225,7 +225,21 @@ def _rate_binds(results: Mapping[str, Any]) -> str:
     ]
     if limits:
         text += "; to meet the goal alone, shrink " + ", or ".join(limits)
-    return text
+    return text + _limit_verdict(results, worst.axis)
+
+
+def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:
+    """What the limit of any LTI loop (the ``limit`` section) says on ``axis``: its verdict
+    and the limit's worst value, or nothing when the report has no limit."""
+    limit = results.get("limit")
+    if limit is None or not limit.tables:
+        return ""
+    line = next((n for n in limit.tables[0].notes if n.startswith(f"{axis}: ")), None)
+    if line is None:
+        return ""
+    verdict = line.split(": ")[1]
+    peak = max(r["limit_ppm"] for r in limit.tables[0].as_dicts() if r["axis"] == axis)
+    return f"; a {verdict} (the limit of any LTI loop: at most {number(peak)} ppm on this axis)"
 
 
 def _pointing_binds(results: Mapping[str, Any]) -> str:

@@ -16,7 +16,7 @@ import pickle
 import sys
 import time
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from ttdesign import __version__
+from ttdesign.analysis.limit import AxisLimit
 from ttdesign.analysis.parallel import iter_tasks
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.analysis.simulate import rate_commands
@@ -40,6 +41,8 @@ from ttdesign.report.budget_tables import budget_tables
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 from ttdesign.report.document import build_page, scene_words
 from ttdesign.report.graphviz import diagram_svg
+from ttdesign.report.limit_tables import FIGURE_NAME as LIMIT_FIGURE
+from ttdesign.report.limit_tables import limit_table
 from ttdesign.report.outputs import (
     atomic_write,
     check_cache_folder,
@@ -65,6 +68,7 @@ from ttdesign.report.trades import trade_tables
 from ttdesign.report.tuning_tables import comparison_table, tune_both_estimators, tuning_table, verdict
 
 __all__ = [
+    "write_limit",
     "DIAGRAM_MARK",
     "atomic_write",
     "json_text",
@@ -281,6 +285,7 @@ REPORT_ORDER = (
     "rate",
     "fig5",
     "tuning",
+    "limit",
     "budget",
     "calibration",
     "trade_bearings",
@@ -324,6 +329,8 @@ def _figures(name: str, result, design: Design) -> dict[str, Figure]:
         return {"fig5": plots.fig5(t[0]), "allan": plots.allan(t[2])}
     if name == "tuning":
         return {"tuning_fig6": plots.tuning_fig6(t[-1])}
+    if name == "limit" and t:
+        return {"fig6_limit": plots.fig6_limit(t[0])}
     if name == "calibration":
         return {"calibration": plots.calibration(t[0], t[1])}
     return {}
@@ -433,7 +440,7 @@ def _compute_sections(design, names, tune, options, cache, scheduler, workers, b
     data = design_to_dict(design)
     results: dict[str, Any] = {}
     done: dict[str, list[str]] = {"computed": [], "cached": []}
-    late = ["tuning", "compliance"] if tune else []
+    late = ["tuning", "compliance", "limit"] if tune else []
     first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
     _run_phase(first, data, options, cache, results, done, scheduler, workers, bar)
     if tune:
@@ -441,6 +448,7 @@ def _compute_sections(design, names, tune, options, cache, scheduler, workers, b
         tuned = design_to_dict(sections.tuned_design(design, axis_results))
         options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
         options["compliance"] = {"tuned_design": tuned}
+        options["limit"] = {"tuned_design": tuned}
     _run_phase(late, data, options, cache, results, done, scheduler, workers, bar)
     if tune:
         results["tuning"] = _tuning_result(results)
@@ -665,3 +673,15 @@ def write_synthesis(syn: Synthesis, out: str | Path) -> Path:
     }
     front = plots.synthesis_front(tables[-1], best.cost, best.lines[1].required)
     return _write_study(out, tables, {"synthesis_front": front}, texts)
+
+
+def write_limit(study: Sequence[AxisLimit], out: str | Path) -> Path:
+    """The limit table (CSV, Markdown with the verdicts) and Fig. 6 with the limit (PNG, SVG)
+    into folder ``out`` (checked and written atomically, :func:`.outputs.output_folder`)."""
+    table = limit_table(study)
+    goal = study[0].goal_ppm if study else 1.0
+    with output_folder(out) as tmp:
+        write_table(tmp, table)
+        write_figure(tmp, LIMIT_FIGURE, plots.fig6_limit(table, goal))
+        atomic_write(tmp / "limit_study.md", table.to_markdown() + f"\n![Fig. 6 with the limit]({LIMIT_FIGURE}.png)\n")
+    return Path(out)
