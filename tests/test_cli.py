@@ -100,3 +100,18 @@ def test_unstable_loop_is_one_line_not_a_traceback(capsys):
 def test_a_span_of_one_rate_is_one_number():
     assert _rate_span([120.0, 120.0]) == "120"
     assert _rate_span([0.001, 3.42, 200.0]) == "0.001-200"
+
+
+def test_synthesize_refuses_a_margin_out_of_range_before_any_work(capsys, tmp_path):
+    code, _, err = run(capsys, "synthesize", "--margin", "0.9", "--out", str(tmp_path / "s"), "--quiet")
+    assert code == 2 and err.count("\n") == 1 and "--margin" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_synthesize_with_nothing_within_the_cost_bound_is_exit_1_naming_why(capsys, tmp_path):
+    """No combination costs less than 1 unit (the cheapest choices add up to more), so nothing
+    is screened: exit 1, one line, no folder."""
+    code, _, err = run(capsys, "synthesize", "--max-cost", "1", "--out", str(tmp_path / "s"), "--quiet")
+    assert code == 1 and err.count("\n") == 1
+    assert "no candidate within the bounds meets every Table 10 line" in err and "max cost 1" in err
+    assert not (tmp_path / "s").exists()
