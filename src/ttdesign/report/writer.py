@@ -39,7 +39,7 @@ from ttdesign.optimization.synthesis import Synthesis
 from ttdesign.report import browser, plots, render, scene, sections
 from ttdesign.report.budget_tables import budget_tables
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
-from ttdesign.report.document import build_page, scene_words
+from ttdesign.report.document import PAGE_ORDER, build_page, scene_words
 from ttdesign.report.graphviz import diagram_svg
 from ttdesign.report.limit_tables import FIGURE_NAME as LIMIT_FIGURE
 from ttdesign.report.limit_tables import limit_table
@@ -276,26 +276,8 @@ def write_tuning(design: Design, out: str | Path, max_iterations: int | None = N
 
 # -- the design report (ttdesign report) -----------------------------------------------------
 
-#: The sections a report computes (:data:`ttdesign.report.document.PAGE_ORDER` is the order
-#: they are read in).
-REPORT_ORDER = (
-    "compliance",
-    "pointing",
-    "montecarlo",
-    "rate",
-    "fig5",
-    "tuning",
-    "limit",
-    "budget",
-    "calibration",
-    "trade_bearings",
-    "trade_transducers",
-    "trade_actuators",
-    "trade_transmission",
-    "trade_structure",
-    "trade_todays_tables",
-    "scene",
-)
+#: The sections a report computes: those the page shows, in its reading order.
+REPORT_ORDER = PAGE_ORDER
 #: Longest sections first, so the pool is not left waiting on one at the end.
 _SUBMIT_FIRST = (
     "tuning_outer",
