@@ -265,7 +265,9 @@ def _limit(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: A
         study = limit_study(rate_design)
     except (LimitError, MarginalModeError) as exc:
         return SectionResult([], {"reason": str(exc)})
-    return SectionResult([limit_table(study)])
+    # The summary reads each axis's verdict and worst limit (ppm) from here, not from the notes.
+    verdicts = {v.axis_name: (v.verdict, v.worst_limit.ppm) for v in study}
+    return SectionResult([limit_table(study)], {"verdicts": verdicts})
 
 
 def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionResult:
@@ -354,12 +356,13 @@ def cache_base(name: str, options: Mapping[str, Any], fingerprint: str) -> str:
 _MISSING = "<no such key>"
 
 
-def design_value(data: Mapping[str, Any], dotted: str) -> Any:
-    """The value of dotted key ``dotted`` in the design table ``data`` (file units)."""
+def design_value(data: Mapping[str, Any], dotted: str, missing: Any = _MISSING) -> Any:
+    """The value of dotted key ``dotted`` in the design table ``data`` (file units), or
+    ``missing`` when there is no such key."""
     value: Any = data
     for part in dotted.split("."):
         if not isinstance(value, Mapping) or part not in value:
-            return _MISSING
+            return missing
         value = value[part]
     return value
 

@@ -23,6 +23,7 @@ from ttdesign.design import Design, design_to_dict
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.report.formatting import against, margin, number, prose, requirement
+from ttdesign.report.sections import design_value
 
 __all__ = [
     "LOOP_WIDE_LINES",
@@ -176,22 +177,12 @@ def _value_text(value: Any) -> str:
     return str(value)
 
 
-def _lookup(data: Mapping[str, Any], dotted: str) -> Any:
-    """The value of a dotted key in a design table, or None (no key of a design is None)."""
-    value: Any = data
-    for part in dotted.split("."):
-        if not isinstance(value, Mapping) or part not in value:
-            return None
-        value = value[part]
-    return value
-
-
 def _keys_text(design: Design, line: ComplianceLine) -> str:
     """``key = value`` of the keys that set ``line``, then the model in words."""
     data = design_to_dict(design)
     found = []
     for key in binding_keys(design).get(line.line, []):
-        value = _lookup(data, key)
+        value = design_value(data, key, missing=None)  # no key of a design is None
         if value is not None:
             found.append(f"{key} = {_value_text(value)}")
     return "; ".join(found) + f" — {line.model}" if found else line.model
@@ -232,13 +223,10 @@ def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:
     """What the limit of any LTI loop (the ``limit`` section) says on ``axis``: its verdict
     and the limit's worst value, or nothing when the report has no limit."""
     limit = results.get("limit")
-    if limit is None or not limit.tables:
+    verdicts = limit.extra.get("verdicts", {}) if limit is not None else {}
+    if axis not in verdicts:
         return ""
-    line = next((n for n in limit.tables[0].notes if n.startswith(f"{axis}: ")), None)
-    if line is None:
-        return ""
-    verdict = line.split(": ")[1]
-    peak = max(r["limit_ppm"] for r in limit.tables[0].as_dicts() if r["axis"] == axis)
+    verdict, peak = verdicts[axis]
     return f"; a {verdict} (the limit of any LTI loop: at most {number(peak)} ppm on this axis)"
 
 
