@@ -149,6 +149,18 @@ def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
     return fig
 
 
+def _rate_panel(ax, name: str, goal_ppm: float, first: bool) -> None:
+    """One axis's panel of a Fig. 6 against rate: the goal line, title, grid, and on the first
+    panel the y label and the legend."""
+    ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+    ax.set_title(f"{name} axis")
+    ax.set_xlabel("rate, deg/s")
+    ax.grid(True, which="both", alpha=0.3)
+    if first:
+        ax.set_ylabel("rate stability over 1 deg, ppm")
+        ax.legend(fontsize=7)
+
+
 def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
     """Fig. 6 with the limit: the design's loop and the limit of any LTI loop (1-deg interval
     rate stability, ppm) against rate (deg/s), log-log, one panel per axis in the table, and
@@ -166,13 +178,7 @@ def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
         ax.loglog(rate, limit, "-", color="C2", label="limit of any LTI loop")
         ax.loglog(rate[exact], limit[exact], "s", ms=3, color="C2", label="limit (exact)")
         ax.loglog(rate[~exact], limit[~exact], "s", ms=3, mfc="none", color="C2", label="limit (lower bound)")
-        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
-        ax.set_title(f"{name} axis")
-        ax.set_xlabel("rate, deg/s")
-        ax.grid(True, which="both", alpha=0.3)
-        if j == 0:
-            ax.set_ylabel("rate stability over 1 deg, ppm")
-            ax.legend(fontsize=7)
+        _rate_panel(ax, name, goal_ppm, first=j == 0)
     fig.suptitle("Fig. 6: the design's loop against the limit of any linear time-invariant loop")
     fig.tight_layout()
     return fig
@@ -249,13 +255,7 @@ def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
         ax = axes[j]
         for k, label in enumerate(labels):
             ax.loglog(rate, [r[f"{label}_interval_ppm"] for r in data], styles[k % 4], ms=3, label=label)
-        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
-        ax.set_title(f"{name} axis")
-        ax.set_xlabel("rate, deg/s")
-        ax.grid(True, which="both", alpha=0.3)
-        if j == 0:
-            ax.set_ylabel("rate stability over 1 deg, ppm")
-            ax.legend(fontsize=7)
+        _rate_panel(ax, name, goal_ppm, first=j == 0)
     fig.suptitle("Baseline and tuned loops (closed form)")
     fig.tight_layout()
     return fig
