@@ -54,6 +54,7 @@ from ttdesign.design import Design, DesignError, design_from_dict, design_to_dic
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import MOTOR_TYPE_NAMES
+from ttdesign.models.systems.motor import COMPENSATED
 from ttdesign.optimization.compliance import ComplianceLine, compliance, static_lines
 from ttdesign.optimization.tuning import TuningError, tune
 
@@ -477,7 +478,7 @@ def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoi
             noise = parts.get("phi3", 0.0) if knob else 0.0
             alpha = noise / (s0**2 + thermal**2) if knob else 0.0
             mu = b / c if c > 0 else 0.0
-            ripple = parts.get("B", 0.0) + parts.get("cogging", 0.0) if r0 > 0 else 0.0
+            ripple = sum(parts.get(name, 0.0) for name in COMPENSATED) if r0 > 0 else 0.0
             fixed = total - unbalance - noise - ripple + alpha * thermal**2 + k * (a - (b * b / c if c > 0 else 0.0))
             rows.append((alpha, k * c, mu, fixed, ripple / r0**2 if r0 > 0 else 0.0))
             names.append(f"{AXIS_NAMES[axis]} at {math.degrees(rate):.4g} deg/s")

@@ -34,6 +34,7 @@ from ttdesign.models.systems._scalar import SCALARS, is_autodiff, value_of
 from ttdesign.models.systems.disturbance import Disturbance, sine_phasor
 
 __all__ = [
+    "COMPENSATED",
     "MotorDriveParams",
     "absolute_value_circuit",
     "square_root_linearizer",
@@ -44,6 +45,11 @@ __all__ = [
     "InductionMotorDrive",
     "InductionMotorDrive_",
 ]
+
+#: The drive's disturbances the ripple-compensation table scales by its residual (their names
+#: in :meth:`MotorDriveParams.disturbances`): the ripple B and the cogging.
+RIPPLE, COGGING = "B", "cogging"
+COMPENSATED = (RIPPLE, COGGING)
 
 
 def absolute_value_circuit(u: Any) -> tuple[Any, float]:
@@ -185,7 +191,9 @@ class MotorDriveParams:
             text = f"torque ripple, {self.ripple_cycles} cycles/rev (Eq. 8)"
             phasor = sine_phasor(ripple, self.ripple_phase)
             out.append(
-                Disturbance("B", "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text)
+                Disturbance(
+                    RIPPLE, "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text
+                )
             )
         cogging = self.residual_cogging_fraction * magnitude
         if cogging > 0:
@@ -193,7 +201,7 @@ class MotorDriveParams:
             phasor = sine_phasor(cogging, self.cogging_phase)
             out.append(
                 Disturbance(
-                    "cogging", "harmonic", "torque_noise", order=self.cogging_cycles, phasor=phasor, description=text
+                    COGGING, "harmonic", "torque_noise", order=self.cogging_cycles, phasor=phasor, description=text
                 )
             )
         return out
