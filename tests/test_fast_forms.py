@@ -249,17 +249,25 @@ def test_servo_computer(kind):
 
 
 def test_unbalance_feedforward():
+    """At phase 0 the held torques become the reference's feedforward at the input angles;
+    at any other phase they stay; the phase counts the servo periods of the hold around; the
+    output is what is held."""
     model = table_model(load_design())
     reference = UnbalanceCompensation(model.unbalance, model.plant)
-    fast = FastUnbalance(model.unbalance, model.plant)
+    period = model.design.simulation.servo_period
+    fast = FastUnbalance(model.unbalance, model.plant, period)
+    assert fast.periods * period == model.unbalance.period
     rng = np.random.default_rng(10)
+    context = fast.system.CreateDefaultContext()
     for _ in range(SAMPLES):
-        angles = rng.uniform(-math.pi, math.pi, 3)
-        # the servo computers' output vectors: [torque, angle, rate, disturbance, commanded (2)]
-        estimates = np.ravel([[rng.normal(), q, *rng.normal(size=4)] for q in angles])
-        context = fast.system.CreateDefaultContext()
-        fast.system.get_input_port().FixValue(context, estimates)
-        _close(fast.system.get_output_port().Eval(context), reference.feedforward(angles), "unbalance")
+        angles, held = rng.uniform(-math.pi, math.pi, 3), rng.normal(size=3)
+        fast.system.get_input_port().FixValue(context, angles)
+        for phase in range(fast.periods):
+            context.SetDiscreteState(np.r_[held, phase])
+            update = fast.system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).CopyToVector()
+            _close(update[:3], reference.feedforward(angles) if phase == 0 else held, f"unbalance at phase {phase}")
+            assert update[3] == (phase + 1) % fast.periods
+            assert list(fast.system.get_output_port().Eval(context)) == list(held)
 
 
 def test_simulation_plant_is_the_plant():

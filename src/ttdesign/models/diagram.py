@@ -246,6 +246,9 @@ class TableDiagram:
     log_matrix: np.ndarray | None = None
     noise: object = None  #: fast form: its :class:`~ttdesign.models.systems.fast.FastNoise`
     fast: bool = False  #: built from the fast forms (:mod:`ttdesign.models.fast_diagram`)
+    #: Fast form: ``(system, period in s)`` of every periodic publisher, in the Diagram's order
+    #: (what :class:`~ttdesign.analysis.stepping.TickSimulator` runs).
+    publishers: tuple = ()
 
 
 #: Axis signals logged by default: all held in state (no Python call to log them). The
@@ -553,8 +556,7 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
         for i, generator in enumerate(table.commands):
             generator.set_ramp(context, float(angles[i]))
     if table.compensation is not None:
-        c = table.compensation.GetMyMutableContextFromRoot(context)
-        c.get_mutable_discrete_state(0).SetFromVector(table.compensation.feedforward(gimbal_angles))
+        table.compensation.set_feedforward(context, table.compensation.feedforward(gimbal_angles))
     if table.mode == "analysis":  # the exported inputs sit at their operating values
         diagram = table.diagram
         diagram.GetInputPort("joint_torque").FixValue(context, np.zeros(3))

@@ -82,7 +82,7 @@ __all__ = ["STATE_LAYOUT", "build_fast_table", "computer_label", "simulation_tab
 
 #: Names the layout of the fast Diagram's discrete state (what a simulated sweep's checkpoints
 #: hold): a checkpoint is resumed only into a Diagram of the same layout.
-STATE_LAYOUT = "servo computers, drive ripple, bearing last angle, rings previous z"
+STATE_LAYOUT = "servo computers, drive ripple, bearing last angle, rings previous z, unbalance hold phase"
 
 
 def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> OutputPort:
@@ -157,28 +157,33 @@ _SOURCES = {
 }
 
 
-def _add_logger(builder, gimbals, axes, period: float, logged: Sequence[str]):
+def _add_logger(builder, gimbals, axes, period: float, logged: Sequence[str], bundles: dict):
     """One logger of the raw output vectors used, and the matrix that maps its samples to the
-    reference layout ``[state (6), each logged signal (3), commanded_angle (3)]``."""
+    reference layout ``[state (6), each logged signal (3), commanded_angle (3)]``.
+
+    ``bundles`` maps ``(part, axis index)`` to ``(port, offset)``: a multiplexer's output that
+    already carries that component's output vector at ``offset``, which the logger reads in
+    its place (fewer input ports to evaluate each tick); other parts are read at their own
+    output port."""
     ports: list[OutputPort] = [gimbals.GetOutputPort("state")]
-    offsets: dict[tuple, int] = {("state",): 0}
+    columns: dict[int, int] = {id(ports[0]): 0}
     width = 6
 
-    def column(key, port) -> int:
+    def column(port) -> int:
         nonlocal width
-        if key not in offsets:
-            offsets[key] = width
+        if id(port) not in columns:
+            columns[id(port)] = width
             ports.append(port)
             width += port.size()
-        return offsets[key]
+        return columns[id(port)]
 
     rows: list[list[tuple[int, float]]] = [[(k, 1.0)] for k in range(6)]
     for signal in (*logged, "commanded_angle"):
         for i, handles in enumerate(axes):
             row = []
             for part, entry in _SOURCES[signal]:
-                port = getattr(handles, part).system.get_output_port()
-                row.append((column((part, i), port) + entry, 1.0))
+                port, offset = bundles.get((part, i), (getattr(handles, part).system.get_output_port(), 0))
+                row.append((column(port) + offset + entry, 1.0))
             rows.append(row)
     matrix = np.zeros((len(rows), width))
     for r, row in enumerate(rows):
@@ -190,19 +195,24 @@ def _add_logger(builder, gimbals, axes, period: float, logged: Sequence[str]):
     return logger, layout, matrix
 
 
-def _torques(builder, gimbals, axes) -> None:
-    """Motor, bearing and ring torques of every axis, summed per axis at the plant's actuation."""
-    sources, gains = [], []
+def _torques(builder, gimbals, axes) -> dict:
+    """Motor, bearing and ring torques of every axis, summed per axis at the plant's actuation.
+    Returns where the multiplexer of their output vectors holds each (``_add_logger``'s bundles)."""
+    sources, gains, bundles, offset = [], [], {}, 0
     for i, handles in enumerate(axes):
         for part in ("drive", "bearing", "rings"):
             port = getattr(handles, part).system.get_output_port()
             sources.append(port)
+            bundles[(part, i)] = offset
+            offset += port.size()
             row = np.zeros((3, port.size()))
             row[i, 0] = 1.0  # the first entry of each: axis torque, drag torque, ring friction
             gains.append(row)
     summed = builder.AddNamedSystem("joint torques (motor + bearing + rings)", MatrixGain(np.hstack(gains)))
-    builder.Connect(_mux(builder, "motor, bearing and ring torques", sources), summed.get_input_port())
+    mux = _mux(builder, "motor, bearing and ring torques", sources)
+    builder.Connect(mux, summed.get_input_port())
     builder.Connect(summed.get_output_port(), gimbals.GetInputPort("actuation"))
+    return {key: (mux, at) for key, at in bundles.items()}
 
 
 def build_fast_table(
@@ -229,27 +239,36 @@ def build_fast_table(
     for axis, command in zip(model.axes, commands, strict=True):
         angle, rate = state_split.get_output_port(axis.index), state_split.get_output_port(3 + axis.index)
         axes.append(_add_axis(builder, axis, command, angle, rate, channels))
-    compensation = FastUnbalance(model.unbalance, model.plant)
+    compensation = FastUnbalance(model.unbalance, model.plant, model.design.simulation.servo_period)
     builder.AddNamedSystem("unbalance feedforward", compensation.system)
-    builder.AddNamedSystem("unbalance feedforward, held 8 periods", compensation.hold)
     computers = [h.servo.system.get_output_port() for h in axes]
-    builder.Connect(_mux(builder, "servo computer outputs", computers), compensation.system.get_input_port())
-    builder.Connect(compensation.system.get_output_port(), compensation.hold.get_input_port())
+    computer_outputs = _mux(builder, "servo computer outputs", computers)
+    # The feedforward reads the three estimated angles alone: a symbolic system copies every
+    # input variable at each evaluation, and a selection costs less than 15 more variables.
+    estimated = np.zeros((3, computer_outputs.size()))
+    for i, (port, handles) in enumerate(zip(computers, axes, strict=True)):
+        estimated[i, i * port.size() + handles.servo.output_index("estimates")] = 1.0  # the angle first
+    selection = builder.AddNamedSystem("estimated angles", MatrixGain(estimated))
+    builder.Connect(computer_outputs, selection.get_input_port())
+    builder.Connect(selection.get_output_port(), compensation.system.get_input_port())
+    offsets = np.cumsum([0] + [port.size() for port in computers])
+    bundles = {("servo", i): (computer_outputs, int(offsets[i])) for i in range(3)}
     for handles in axes:
         i = handles.index
         computer_in = [handles.sensor.system.get_output_port(), handles.drive.system.get_output_port(), channels[3 * i]]
-        computer_in.append(compensation.hold.get_output_port())
+        computer_in.append(compensation.system.get_output_port())
         mux = _mux(builder, f"{handles.name} servo computer inputs", computer_in)
         builder.Connect(mux, handles.servo.system.get_input_port())
-    _torques(builder, gimbals, axes)
+    bundles.update(_torques(builder, gimbals, axes))
     period = log_period or model.design.simulation.servo_period
-    logger, layout, matrix = _add_logger(builder, gimbals, axes, period, logged)
+    logger, layout, matrix = _add_logger(builder, gimbals, axes, period, logged, bundles)
     diagram = builder.Build()
     diagram.set_name("three-axis test table (fast forms)")
     loggers = {"signals": logger}
+    publishers = ((noise.loader, noise.window * noise.params.period), (logger, period))
     return TableDiagram(
         diagram, model, gimbals, tuple(axes), tuple(h.servo for h in axes), compensation, loggers, "simulate", layout,
-        log_matrix=matrix, noise=noise, fast=True,
+        log_matrix=matrix, noise=noise, fast=True, publishers=publishers,
     )  # fmt: skip
 
 

@@ -37,7 +37,6 @@ from pydrake.systems.primitives import (
     AffineSystem,
     SymbolicVectorSystem,
     TrajectorySource,
-    ZeroOrderHold,
 )
 from pydrake.trajectories import DiscreteTimeTrajectory
 
@@ -388,13 +387,15 @@ class FastServoComputer(FastComponent):
 
 class _NoiseLoader(LeafSystem):
     """Loads the noise source's window of samples every ``window`` periods (and at
-    initialization): one Python call per window, none per period."""
+    initialization; forced, the window of the context's tick): one Python call per window,
+    none per period."""
 
     def __init__(self, noise: FastNoise, window: int):
         super().__init__()
         self._noise = noise
         self.DeclareInitializationPublishEvent(self._load)
         self.DeclarePeriodicPublishEvent(window * noise.params.period, 0.0, self._load)
+        self.DeclareForcedPublishEvent(self._load)  # what a tick simulator runs in its place
 
     def _load(self, context):
         self._noise.load(round(context.get_time() / self._noise.params.period))
@@ -443,32 +444,48 @@ class FastNoise:
 
 class FastUnbalance:
     """The gravity-unbalance feedforward of :class:`~ttdesign.models.systems.unbalance.UnbalanceCompensation`:
-    ``-fraction * tau_gravity(angles)`` as a stateless ``SymbolicVectorSystem`` (``system``:
-    gravity written symbolically from ``model``, the nominal plant, at the estimated angles)
-    sampled and held every ``params.period`` by a ``ZeroOrderHold`` (``hold``).
+    ``-fraction * tau_gravity(angles)`` (gravity written symbolically from ``model``, the
+    nominal plant, at the estimated angles), resampled every ``params.period`` and held in
+    between, as one discrete ``SymbolicVectorSystem`` ticking at ``servo_period``.
 
-    Input of ``system``: the three servo computers' output vectors (:class:`FastServoComputer`,
-    ``block`` entries each, the estimated angle at ``angle``; only the angles enter); output of
-    ``hold``: the three feedforward torques (N m)."""
+    Input: the three estimated angles (rad: outer, middle, inner). State
+    ``[feedforward (3), phase]``: the held torques (N m) and the tick's place in the hold
+    (0 .. periods - 1); at phase 0 the torques are resampled from the input, as the
+    reference's update every ``params.period`` does at the ticks that are multiples of it.
+    Output: the held torques (N m). The hold lives in the state rather than in an update
+    event of the longer period so that every discrete update of the fast Diagram shares the
+    servo period (what :class:`~ttdesign.analysis.stepping.TickSimulator` steps)."""
 
-    def __init__(self, params: UnbalanceParams, model: MultibodyPlant, block: int = 6, angle: int = 1):
+    def __init__(self, params: UnbalanceParams, model: MultibodyPlant, servo_period: float):
         self.params = params
         self._model = model
         self._model_context = model.CreateDefaultContext()
-        estimates = _variables("unbalance", [f"e{i}" for i in range(3 * block)])
+        periods = params.period / servo_period
+        if periods < 1.0 or abs(periods - round(periods)) > 1e-9 * periods:
+            raise ValueError(
+                f"the unbalance feedforward's period {params.period} s is not a whole number of servo periods"
+            )
+        self.periods = round(periods)
+        self.servo_period = servo_period
+        angles = _variables("unbalance", ("outer", "middle", "inner"))
+        held = _variables("unbalance", ("torque_0", "torque_1", "torque_2"))
+        (phase,) = _variables("unbalance", ("phase",))
         symbolic = model.ToSymbolic()
         context = symbolic.CreateDefaultContext()
-        angles = [estimates[k * block + angle] for k in range(3)]
         symbolic.SetPositions(context, np.array(angles, dtype=object))
         gravity = symbolic.CalcGravityGeneralizedForces(context)
-        self.system = _svs([], estimates, [], [-params.fraction * g for g in gravity], 0.0)
-        self.hold = ZeroOrderHold(params.period, 3)
+        sample = phase == 0.0
+        update = [sym.if_then_else(sample, -params.fraction * g, h) for g, h in zip(gravity, held, strict=True)]
+        update.append(sym.if_then_else(phase < self.periods - 1, phase + 1.0, Expression(0.0)))
+        self.system = _svs([*held, phase], angles, update, list(held), servo_period)
 
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
         """The feedforward torque (N m) at gimbal angles (rad), from the numeric plant."""
         self._model.SetPositions(self._model_context, angles)
         return -self.params.fraction * self._model.CalcGravityGeneralizedForces(self._model_context)
 
-    def GetMyMutableContextFromRoot(self, root_context):
-        """The hold's context: its discrete state is the held feedforward."""
-        return self.hold.GetMyMutableContextFromRoot(root_context)
+    def set_feedforward(self, root_context, torque: np.ndarray) -> None:
+        """Hold ``torque`` (N m) in the root ``context``, at the phase of its time."""
+        tick = round(root_context.get_time() / self.servo_period)
+        state = self.system.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0)
+        state.SetFromVector(np.r_[torque, tick % self.periods])

@@ -48,6 +48,10 @@ class UnbalanceCompensation(LeafSystem):
         self._model.SetPositions(self._model_context, angles)
         return -self.params.fraction * self._model.CalcGravityGeneralizedForces(self._model_context)
 
+    def set_feedforward(self, root_context, torque: np.ndarray) -> None:
+        """Hold ``torque`` (N m) in the root ``context``."""
+        self.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).SetFromVector(torque)
+
     def _update(self, context, discrete_state):
         if self.params.fraction == 0.0:
             return
