@@ -3,14 +3,18 @@
     python bench/diagram.py [--seconds 2] [--repeat 5]
 
 All three axes in rate mode at 10 deg/s, the default design, at the servo period (1/1024 s),
-with the loggers ``ttdesign simulate`` uses. Two Diagrams of the same table in one process:
-the reference (Python component systems, what the linearization differentiates) as the
-baseline, and the fast forms that simulation runs (C++ Drake systems only,
-:mod:`ttdesign.models.fast_diagram`). The repeats alternate between the two and each keeps
-its best (other load on the machine only slows a run down). Prints the CPU count and the load
-average, both wall times per simulated second, their ratio, the same in the thread's CPU time
-(what other load on a shared machine changes least: on an idle machine the two agree) and, as
-the last line, ``N x faster than real time`` for the fast Diagram (wall time).
+with the loggers ``ttdesign simulate`` uses. Three runs of the same table in one process: the
+reference Diagram (Python component systems, what the linearization differentiates) under
+Drake's ``Simulator`` as the baseline; the fast forms that simulation runs
+(:mod:`ttdesign.models.fast_diagram`, C++ Drake systems only) under Drake's ``Simulator``; and
+the fast forms as simulation runs them, under the
+:class:`~ttdesign.analysis.stepping.TickSimulator` (the same states and logs, one change of
+state per tick instead of one per leaf). The repeats alternate between the runs and each
+keeps its best (other load on the machine only slows a run down). Prints the CPU count and
+the load average, the wall time per simulated second of each, their ratios, the same in the
+thread's CPU time (what other load on a shared machine changes least: on an idle machine the
+two agree) and, as the last line, ``N x faster than real time`` for the fast Diagram as
+simulation runs it (wall time).
 """
 
 from __future__ import annotations
@@ -19,8 +23,11 @@ import argparse
 import os
 import time
 
+from pydrake.systems.analysis import Simulator
+
 from ttdesign.analysis.simulate import prepare, rate_commands
 from ttdesign.design import load_design, units
+from ttdesign.models.diagram import set_operating_point
 
 
 def main() -> None:
@@ -32,8 +39,13 @@ def main() -> None:
     period = design.simulation.servo_period
     commands = rate_commands(design, [10 * units.DEG] * 3)
     runs = {}
-    for name, fast in (("reference", False), ("fast", True)):
+    for name, fast in (("reference", False), ("fast, Drake's Simulator", True), ("fast", True)):
         table, simulator = prepare(design, commands, fast=fast)
+        if name.startswith("fast,"):  # the same Diagram under Drake's own simulator
+            simulator = Simulator(table.diagram)
+            context = simulator.get_mutable_context()
+            set_operating_point(table, context, [c.start for c in commands], [c.rate for c in commands])
+            simulator.Initialize()
         simulator.AdvanceTo(0.25)  # warm-up
         runs[name] = (table, simulator)
     best = dict.fromkeys(runs, float("inf"))
@@ -58,8 +70,12 @@ def main() -> None:
             f"{name}: wall time per simulated second {wall:.3f} s ({wall / steps * 1e6:.1f} us per servo step);"
             f" CPU time {cpu:.3f} s ({cpu / steps * 1e6:.1f} us, {1.0 / cpu:.1f} x real time)"
         )
-    ratio, ratio_cpu = best["reference"] / best["fast"], best_cpu["reference"] / best_cpu["fast"]
-    print(f"fast forms against the reference: {ratio:.2f} x (CPU time {ratio_cpu:.2f} x)")
+    for name in ("fast, Drake's Simulator", "fast"):
+        ratio, ratio_cpu = best["reference"] / best[name], best_cpu["reference"] / best_cpu[name]
+        print(f"{name} against the reference: {ratio:.2f} x (CPU time {ratio_cpu:.2f} x)")
+    drake = "fast, Drake's Simulator"
+    ratio, ratio_cpu = best[drake] / best["fast"], best_cpu[drake] / best_cpu["fast"]
+    print(f"tick simulator against Drake's Simulator (fast forms): {ratio:.2f} x (CPU time {ratio_cpu:.2f} x)")
     print(f"{1.0 / best['fast']:.1f} x faster than real time")
 
 

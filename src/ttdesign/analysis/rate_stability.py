@@ -32,7 +32,6 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from scipy import stats
 
 from ttdesign.analysis.closed_loop import (
@@ -52,7 +51,7 @@ from ttdesign.analysis.interval import (
     unbalance_weights,
 )
 from ttdesign.analysis.linearize import LinearModel, MarginalModeError, discrete_lyapunov
-from ttdesign.analysis.simulate import rate_commands, run_chunks
+from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import analysis_input, set_operating_point, steady_joint_friction
 from ttdesign.models.fast_diagram import simulation_table
@@ -761,7 +760,7 @@ def simulate_point(
     rates[axis] = rate
     commands = rate_commands(design, rates)
     table = simulation_table(model or table_model(design), commands, seed=seed, logged=())
-    simulator = Simulator(table.diagram)
+    simulator = make_simulator(table)
     set_operating_point(table, simulator.get_mutable_context(), [c.start for c in commands], [c.rate for c in commands])
     simulator.Initialize()
     period = design.simulation.servo_period

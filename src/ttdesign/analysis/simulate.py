@@ -14,13 +14,14 @@ from collections.abc import Callable, Iterator, Sequence
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from ttdesign.analysis.stepping import TickSimulator
 from ttdesign.design import Design
 from ttdesign.models.diagram import TableDiagram, set_operating_point
 from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.params import position_command, rate_command, table_model
 from ttdesign.models.systems.servo import CommandParams
 
-__all__ = ["SimulationResult", "prepare", "run_chunks", "simulate", "rate_commands"]
+__all__ = ["SimulationResult", "make_simulator", "prepare", "run_chunks", "simulate", "rate_commands"]
 
 
 @dataclasses.dataclass
@@ -54,19 +55,32 @@ def rate_commands(design: Design, rates: Sequence[float], start: Sequence[float]
     return out
 
 
+def make_simulator(table: TableDiagram) -> Simulator | TickSimulator:
+    """The simulator of ``table``: for the fast forms (every discrete update at the servo
+    period, no continuous state) a :class:`~ttdesign.analysis.stepping.TickSimulator`, the
+    same states and logs as Drake's ``Simulator`` at a fraction of its bookkeeping; else
+    Drake's ``Simulator``."""
+    if table.fast:
+        try:
+            return TickSimulator(table.diagram, table.publishers, handlers=(table.gimbals,))
+        except ValueError:
+            pass  # a log period that is not a power-of-two multiple of the servo period
+    return Simulator(table.diagram)
+
+
 def prepare(
     design: Design,
     commands: Sequence[CommandParams],
     seed: int | None = None,
     log_period: float | None = None,
     fast: bool = True,
-) -> tuple[TableDiagram, Simulator]:
+) -> tuple[TableDiagram, Simulator | TickSimulator]:
     """Build the Diagram for ``commands``, put it on their steady operating point, seed the
     noise sources (``seed``, default ``simulation.seed``) and return it with its Simulator.
     ``fast``: the components' fast forms (:mod:`ttdesign.models.fast_diagram`), the same
     difference equation without a Python call per servo period; else the reference Diagram."""
     table = simulation_table(table_model(design), commands, log_period, seed, fast=fast)
-    simulator = Simulator(table.diagram)
+    simulator = make_simulator(table)
     context = simulator.get_mutable_context()
     angles = [c.start for c in commands]
     rates = [c.rate for c in commands]
@@ -91,7 +105,7 @@ def _drain(table: TableDiagram, context) -> tuple[np.ndarray, dict[str, np.ndarr
 
 def run_chunks(
     table: TableDiagram,
-    simulator: Simulator,
+    simulator: Simulator | TickSimulator,
     duration: float,
     chunk: float = 1.0,
     progress: Callable[[float], None] | None = None,

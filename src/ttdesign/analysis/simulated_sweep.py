@@ -51,13 +51,12 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from scipy import stats
 
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, SchedulerError, available_cpus
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
-from ttdesign.analysis.simulate import rate_commands, run_chunks
+from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
 from ttdesign.design import Design
 from ttdesign.models.diagram import set_operating_point
 from ttdesign.models.fast_diagram import simulation_table
@@ -319,7 +318,7 @@ def _run_setup(task: SegmentTask):
     rates[plan.axis] = plan.rate
     commands = rate_commands(design, rates, start)
     table = simulation_table(table_model(design), commands, seed=task.seed, logged=LOGGED, stream=plan.stream(task.run))
-    simulator = Simulator(table.diagram)
+    simulator = make_simulator(table)
     context = simulator.get_mutable_context()
     if task.checkpoint is None:
         set_operating_point(table, context, [c.start for c in commands], [c.rate for c in commands])
