@@ -102,6 +102,7 @@ class TickSimulator:
             (system.ForcedPublish, every, system.GetMyContextFromRoot(self._context))
             for system, every in self._publishers
         ]
+        self._bound = None  # see _copies
         self._next = 0  # index of the next tick, the time of the next events
         self._pending = False  # the discrete updates of the present tick are still to be done
 
@@ -116,14 +117,25 @@ class TickSimulator:
             if tick % every == 0:
                 publish(context)
 
+    def _copies(self) -> list:
+        """``(evaluate, leaf context, [(buffer group, update group)])`` of each handled leaf.
+        Its update is a cache entry of the context, evaluated in place, so the references to
+        its groups, taken once here, serve every tick (a reference costs a Python object)."""
+        if self._bound is None:
+            self._bound = []
+            for evaluate, leaf_context, targets in self._handled:
+                values = evaluate(leaf_context)
+                self._bound.append((evaluate, leaf_context, [(t, values.get_vector(k)) for k, t in targets]))
+        return self._bound
+
     def _update(self) -> None:
         """Every leaf's update from the present state into the buffer, then into the state."""
         context, buffer = self._context, self._buffer
         self._diagram.CalcForcedDiscreteVariableUpdate(context, buffer)
-        for evaluate, leaf_context, targets in self._handled:
-            values = evaluate(leaf_context)
-            for k, target in targets:
-                target.SetFrom(values.get_vector(k))
+        for evaluate, leaf_context, pairs in self._copies():
+            evaluate(leaf_context)
+            for target, source in pairs:
+                target.SetFrom(source)
         context.SetDiscreteState(buffer)
 
     def Initialize(self) -> None:
@@ -154,7 +166,8 @@ class TickSimulator:
         # The loop of _publish and _update written out: a tick costs tens of microseconds, and
         # Python's calls and lookups would be a tenth of it.
         set_time, set_state, buffer = context.SetTime, context.SetDiscreteState, self._buffer
-        forced, handled, publishers = self._diagram.CalcForcedDiscreteVariableUpdate, self._handled, self._publish_calls
+        forced, handled = self._diagram.CalcForcedDiscreteVariableUpdate, self._copies()
+        publishers = self._publish_calls
         every_tick = [(publish, publish_context) for publish, every, publish_context in publishers if every == 1]
         # The first tick at which a publisher of a longer period is due again (ticks between
         # need no test); publishers of one period keep the Diagram's order among themselves.
@@ -178,9 +191,9 @@ class TickSimulator:
                 self._next, self._pending = tick, True
                 return
             forced(context, buffer)
-            for evaluate, leaf_context, targets in handled:
-                values = evaluate(leaf_context)
-                for k, target in targets:
-                    target.SetFrom(values.get_vector(k))
+            for evaluate, leaf_context, pairs in handled:
+                evaluate(leaf_context)
+                for target, source in pairs:
+                    target.SetFrom(source)
             set_state(buffer)
             tick += 1
