@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ttdesign.design import design_to_dict, load_design, with_overrides
+from ttdesign.design.schema import leaf_specs
 from ttdesign.report import sections
 from ttdesign.report.recording import Reads, leaf_keys, recording, unwrap
 from ttdesign.report.writer import _Cache
@@ -48,18 +49,7 @@ def test_replace_and_overrides_keep_recording(design):
     assert "bearing.air.stiffness_lb_per_in" in reads and "pointing.wobble_arcsec" not in reads
 
 
-def _leaves(obj, prefix=""):
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        spec = f.metadata.get("spec")
-        key = spec.key if spec else f.name
-        if dataclasses.is_dataclass(value):
-            yield from _leaves(value, f"{prefix}{key}.")
-        else:
-            yield f"{prefix}{key}", spec
-
-
-LEAVES = dict(_leaves(load_design()))
+LEAVES = leaf_specs(load_design())
 KEYS = sorted(LEAVES)
 
 

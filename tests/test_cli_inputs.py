@@ -5,7 +5,6 @@ key, never a traceback (property-based, hypothesis)."""
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 import tomllib
 from importlib.resources import files
@@ -17,22 +16,9 @@ from hypothesis import strategies as st
 
 from ttdesign.cli import main
 from ttdesign.design import load_design
-from ttdesign.design.schema import AXES
+from ttdesign.design.schema import AXES, leaf_specs
 
-
-def _leaves(obj, prefix=""):
-    """(dotted key, spec) of every value of the design."""
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        spec = f.metadata.get("spec")
-        key = spec.key if spec else f.name
-        if dataclasses.is_dataclass(value):
-            yield from _leaves(value, f"{prefix}{key}.")
-        else:
-            yield f"{prefix}{key}", spec
-
-
-LEAVES = dict(_leaves(load_design()))
+LEAVES = leaf_specs(load_design())
 KEYS = sorted(LEAVES)
 
 

@@ -14,6 +14,7 @@ from ttdesign.design import (
     to_toml,
     units,
 )
+from ttdesign.design.schema import leaf_specs
 
 
 def test_default_is_the_table10_design(design, paper):
@@ -101,3 +102,17 @@ def test_toml_writer_keeps_floats_exact():
     d = load_design(overrides=["pointing.wobble_arcsec=0.1234567890123"])
     again = design_from_dict(tomllib.loads(to_toml(design_to_dict(d))))
     assert math.isclose(again.pointing.wobble[0], d.pointing.wobble[0], rel_tol=1e-14)
+
+
+def test_leaf_specs_are_the_design_file_keys():
+    """Every leaf of a design with its spec: the keys of the design as written to a file,
+    each spec named as the last part of its dotted key."""
+
+    def flat(table: dict, prefix: str = ""):
+        for k, v in table.items():
+            yield from flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+
+    design = load_design()
+    specs = leaf_specs(design)
+    assert sorted(specs) == sorted(flat(design_to_dict(design)))
+    assert all(spec is None or key.rsplit(".", 1)[-1] == spec.key for key, spec in specs.items())

@@ -29,6 +29,7 @@ __all__ = [
     "file_key",
     "flag",
     "integer",
+    "leaf_specs",
     "quantity",
     "read_value",
     "reference_rows",
@@ -141,6 +142,21 @@ def file_key(cls: type, name: str) -> str:
             spec = f.metadata.get("spec")
             return spec.key if spec else f.name
     raise KeyError(name)
+
+
+def leaf_specs(obj: Any, prefix: str = "") -> dict[str, _Spec | None]:
+    """Every dotted design-file key below the dataclass ``obj`` (a design or a section) with
+    its field spec (None for a field that has none)."""
+    out: dict[str, _Spec | None] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        spec = f.metadata.get("spec")
+        key = f"{prefix}{spec.key if spec else f.name}"
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            out.update(leaf_specs(value, key + "."))
+        else:
+            out[key] = spec
+    return out
 
 
 def spec_of(cls: type, key: str) -> _Spec:
