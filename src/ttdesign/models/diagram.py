@@ -148,21 +148,10 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
         return _build_open_axis(axis)
     builder = DiagramBuilder()
     n = axis.name
-    sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
-    sensor = builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+    sensor = _add_sensor(builder, axis)
     estimator = builder.AddNamedSystem(f"{n} state estimator (l1, l2)", AxisEstimator(axis.estimator))
     servo = builder.AddNamedSystem(f"{n} servo G_p, G_R", AxisServo(axis.servo))
-    drive = builder.AddNamedSystem(f"{n} ac induction motor drive", InductionMotorDrive(axis.drive))
-    bearing_cls = MagneticBearing if axis.bearing_kind == "magnetic" else AirBearing
-    bearing = builder.AddNamedSystem(f"{n} {BEARING_LABEL[axis.bearing_kind]}", bearing_cls(axis.bearing))
-    rings = builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", SignalTransmission(axis.rings))
-    friction = builder.AddNamedSystem(f"{n} joint friction sum", Adder(2, 1))
-
-    builder.ExportInput(sensor.GetInputPort("true_angle"), "true_angle")
-    builder.ConnectInput("true_angle", drive.GetInputPort("true_angle"))
-    builder.ConnectInput("true_angle", bearing.GetInputPort("true_angle"))
-    builder.ConnectInput("true_angle", rings.GetInputPort("true_angle"))
-    builder.ExportInput(bearing.GetInputPort("true_rate"), "true_rate")
+    drive, bearing, rings, friction = _add_plant_side(builder, axis, sensor)
     builder.ExportInput(servo.GetInputPort("commanded_angle"), "commanded_angle")
     builder.ExportInput(servo.GetInputPort("commanded_rate"), "commanded_rate")
     builder.ExportInput(sensor.GetInputPort("sensor_noise"), "sensor_noise")
@@ -183,12 +172,8 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
         builder.Connect(injection.get_output_port(), drive.GetInputPort("torque_command"))
     else:
         builder.Connect(servo.GetOutputPort("torque_command"), drive.GetInputPort("torque_command"))
-    builder.Connect(bearing.GetOutputPort("drag_torque"), friction.get_input_port(0))
-    builder.Connect(rings.GetOutputPort("friction_torque"), friction.get_input_port(1))
 
-    builder.ExportOutput(drive.GetOutputPort("axis_torque"), "axis_torque")
-    builder.ExportOutput(friction.get_output_port(), "joint_friction_torque")
-    builder.ExportOutput(sensor.GetOutputPort("measured_angle"), "measured_angle")
+    _export_plant_side_outputs(builder, sensor, drive, friction)
     for signal in ("estimated_angle", "estimated_rate", "estimated_disturbance"):
         builder.ExportOutput(estimator.GetOutputPort(signal), signal)
     builder.ExportOutput(servo.GetOutputPort("torque_command"), "torque_command")
@@ -198,12 +183,18 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
     return AxisHandles(n, axis.index, diagram, sensor, estimator, servo, drive, bearing, rings)
 
 
-def _build_open_axis(axis: AxisModel) -> AxisHandles:
-    """The axis servo of :func:`build_axis_servo` without estimator and servo (open loop)."""
-    builder = DiagramBuilder()
-    n = axis.name
+def _add_sensor(builder: DiagramBuilder, axis: AxisModel):
+    """The axis's Inductosyn or optical encoder, named."""
     sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
-    sensor = builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+    return builder.AddNamedSystem(f"{axis.name} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+
+
+def _add_plant_side(builder: DiagramBuilder, axis: AxisModel, sensor):
+    """The drive, bearing, rings and their friction sum of an axis servo (added in that order,
+    after the sensor and any controller, so the systems' and the ports' order is the axis
+    servo's): the inputs ``true_angle`` (sensor, drive, bearing, rings) and ``true_rate``
+    exported, the friction summed. Returns ``(drive, bearing, rings, friction)``."""
+    n = axis.name
     drive = builder.AddNamedSystem(f"{n} ac induction motor drive", InductionMotorDrive(axis.drive))
     bearing_cls = MagneticBearing if axis.bearing_kind == "magnetic" else AirBearing
     bearing = builder.AddNamedSystem(f"{n} {BEARING_LABEL[axis.bearing_kind]}", bearing_cls(axis.bearing))
@@ -213,14 +204,29 @@ def _build_open_axis(axis: AxisModel) -> AxisHandles:
     for system in (drive, bearing, rings):
         builder.ConnectInput("true_angle", system.GetInputPort("true_angle"))
     builder.ExportInput(bearing.GetInputPort("true_rate"), "true_rate")
-    builder.ExportInput(sensor.GetInputPort("sensor_noise"), "sensor_noise")
-    builder.ExportInput(drive.GetInputPort("torque_noise"), "torque_noise")
-    builder.ExportInput(drive.GetInputPort("torque_command"), "torque_command")
     builder.Connect(bearing.GetOutputPort("drag_torque"), friction.get_input_port(0))
     builder.Connect(rings.GetOutputPort("friction_torque"), friction.get_input_port(1))
+    return drive, bearing, rings, friction
+
+
+def _export_plant_side_outputs(builder: DiagramBuilder, sensor, drive, friction) -> None:
+    """The first outputs of an axis servo: ``axis_torque``, ``joint_friction_torque``,
+    ``measured_angle``."""
     builder.ExportOutput(drive.GetOutputPort("axis_torque"), "axis_torque")
     builder.ExportOutput(friction.get_output_port(), "joint_friction_torque")
     builder.ExportOutput(sensor.GetOutputPort("measured_angle"), "measured_angle")
+
+
+def _build_open_axis(axis: AxisModel) -> AxisHandles:
+    """The axis servo of :func:`build_axis_servo` without estimator and servo (open loop)."""
+    builder = DiagramBuilder()
+    n = axis.name
+    sensor = _add_sensor(builder, axis)
+    drive, bearing, rings, friction = _add_plant_side(builder, axis, sensor)
+    builder.ExportInput(sensor.GetInputPort("sensor_noise"), "sensor_noise")
+    builder.ExportInput(drive.GetInputPort("torque_noise"), "torque_noise")
+    builder.ExportInput(drive.GetInputPort("torque_command"), "torque_command")
+    _export_plant_side_outputs(builder, sensor, drive, friction)
     builder.ExportOutput(drive.GetOutputPort("modelled_torque"), "modelled_torque")
     builder.ExportOutput(bearing.GetOutputPort("wobble"), "wobble")
     diagram = builder.Build()
