@@ -195,24 +195,29 @@ def _add_logger(builder, gimbals, axes, period: float, logged: Sequence[str], bu
     return logger, layout, matrix
 
 
+def _bundle(builder: DiagramBuilder, name: str, sources: dict) -> tuple[OutputPort, dict]:
+    """A named multiplexer of the ports ``sources`` (keyed, in order) and where it holds each:
+    ``{key: (its output, offset)}`` (``_add_logger``'s bundles)."""
+    port = _mux(builder, name, list(sources.values()))
+    offsets = np.cumsum([0] + [source.size() for source in sources.values()])
+    return port, {key: (port, int(at)) for key, at in zip(sources, offsets, strict=False)}
+
+
 def _torques(builder, gimbals, axes) -> dict:
     """Motor, bearing and ring torques of every axis, summed per axis at the plant's actuation.
-    Returns where the multiplexer of their output vectors holds each (``_add_logger``'s bundles)."""
-    sources, gains, bundles, offset = [], [], {}, 0
+    Returns where the multiplexer of their output vectors holds each (``_bundle``)."""
+    sources, gains = {}, []
     for i, handles in enumerate(axes):
         for part in ("drive", "bearing", "rings"):
-            port = getattr(handles, part).system.get_output_port()
-            sources.append(port)
-            bundles[(part, i)] = offset
-            offset += port.size()
+            port = sources[(part, i)] = getattr(handles, part).system.get_output_port()
             row = np.zeros((3, port.size()))
             row[i, 0] = 1.0  # the first entry of each: axis torque, drag torque, ring friction
             gains.append(row)
     summed = builder.AddNamedSystem("joint torques (motor + bearing + rings)", MatrixGain(np.hstack(gains)))
-    mux = _mux(builder, "motor, bearing and ring torques", sources)
+    mux, bundles = _bundle(builder, "motor, bearing and ring torques", sources)
     builder.Connect(mux, summed.get_input_port())
     builder.Connect(summed.get_output_port(), gimbals.GetInputPort("actuation"))
-    return {key: (mux, at) for key, at in bundles.items()}
+    return bundles
 
 
 def build_fast_table(
@@ -241,18 +246,17 @@ def build_fast_table(
         axes.append(_add_axis(builder, axis, command, angle, rate, channels))
     compensation = FastUnbalance(model.unbalance, model.plant, model.design.simulation.servo_period)
     builder.AddNamedSystem("unbalance feedforward", compensation.system)
-    computers = [h.servo.system.get_output_port() for h in axes]
-    computer_outputs = _mux(builder, "servo computer outputs", computers)
+    computers = {("servo", h.index): h.servo.system.get_output_port() for h in axes}
+    computer_outputs, bundles = _bundle(builder, "servo computer outputs", computers)
     # The feedforward reads the three estimated angles alone: a symbolic system copies every
     # input variable at each evaluation, and a selection costs less than 15 more variables.
     estimated = np.zeros((3, computer_outputs.size()))
-    for i, (port, handles) in enumerate(zip(computers, axes, strict=True)):
-        estimated[i, i * port.size() + handles.servo.output_index("estimates")] = 1.0  # the angle first
+    for handles in axes:
+        at = bundles[("servo", handles.index)][1] + handles.servo.output_index("estimates")  # the angle first
+        estimated[handles.index, at] = 1.0
     selection = builder.AddNamedSystem("estimated angles", MatrixGain(estimated))
     builder.Connect(computer_outputs, selection.get_input_port())
     builder.Connect(selection.get_output_port(), compensation.system.get_input_port())
-    offsets = np.cumsum([0] + [port.size() for port in computers])
-    bundles = {("servo", i): (computer_outputs, int(offsets[i])) for i in range(3)}
     for handles in axes:
         i = handles.index
         computer_in = [handles.sensor.system.get_output_port(), handles.drive.system.get_output_port(), channels[3 * i]]
