@@ -23,11 +23,8 @@ import argparse
 import os
 import time
 
-from pydrake.systems.analysis import Simulator
-
 from ttdesign.analysis.simulate import prepare, rate_commands
 from ttdesign.design import load_design, units
-from ttdesign.models.diagram import set_operating_point
 
 
 def main() -> None:
@@ -39,13 +36,13 @@ def main() -> None:
     period = design.simulation.servo_period
     commands = rate_commands(design, [10 * units.DEG] * 3)
     runs = {}
-    for name, fast in (("reference", False), ("fast, Drake's Simulator", True), ("fast", True)):
-        table, simulator = prepare(design, commands, fast=fast)
-        if name.startswith("fast,"):  # the same Diagram under Drake's own simulator
-            simulator = Simulator(table.diagram)
-            context = simulator.get_mutable_context()
-            set_operating_point(table, context, [c.start for c in commands], [c.rate for c in commands])
-            simulator.Initialize()
+    # (name, fast forms, tick simulator): the reference always runs on Drake's Simulator.
+    for name, fast, tick in (
+        ("reference", False, False),
+        ("fast, Drake's Simulator", True, False),
+        ("fast", True, True),
+    ):
+        table, simulator = prepare(design, commands, fast=fast, tick=tick)
         simulator.AdvanceTo(0.25)  # warm-up
         runs[name] = (table, simulator)
     best = dict.fromkeys(runs, float("inf"))

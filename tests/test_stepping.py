@@ -78,6 +78,7 @@ def test_simulation_runs_the_fast_forms_on_the_tick_simulator():
     commands = rate_commands(design, [0.0] * 3)
     assert isinstance(prepare(design, commands)[1], TickSimulator)
     assert isinstance(prepare(design, commands, fast=False)[1], Simulator)
+    assert isinstance(prepare(design, commands, tick=False)[1], Simulator)  # the fast forms on Drake's
     # a log period that is not a power-of-two multiple of the servo period: Drake's Simulator
     table = simulation_table(table_model(design), commands, log_period=3 * design.simulation.servo_period)
     assert isinstance(make_simulator(table), Simulator)

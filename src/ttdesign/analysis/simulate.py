@@ -55,12 +55,12 @@ def rate_commands(design: Design, rates: Sequence[float], start: Sequence[float]
     return out
 
 
-def make_simulator(table: TableDiagram) -> Simulator | TickSimulator:
+def make_simulator(table: TableDiagram, tick: bool = True) -> Simulator | TickSimulator:
     """The simulator of ``table``: for the fast forms (every discrete update at the servo
     period, no continuous state) a :class:`~ttdesign.analysis.stepping.TickSimulator`, the
-    same states and logs as Drake's ``Simulator`` at a fraction of its bookkeeping; else
-    Drake's ``Simulator``."""
-    if table.fast:
+    same states and logs as Drake's ``Simulator`` at a fraction of its bookkeeping; else, or
+    with ``tick=False``, Drake's ``Simulator``."""
+    if table.fast and tick:
         try:
             return TickSimulator(table.diagram, table.publishers, handlers=(table.gimbals,))
         except ValueError:
@@ -74,13 +74,15 @@ def prepare(
     seed: int | None = None,
     log_period: float | None = None,
     fast: bool = True,
+    tick: bool = True,
 ) -> tuple[TableDiagram, Simulator | TickSimulator]:
     """Build the Diagram for ``commands``, put it on their steady operating point, seed the
     noise sources (``seed``, default ``simulation.seed``) and return it with its Simulator.
     ``fast``: the components' fast forms (:mod:`ttdesign.models.fast_diagram`), the same
-    difference equation without a Python call per servo period; else the reference Diagram."""
+    difference equation without a Python call per servo period; else the reference Diagram.
+    ``tick``: as :func:`make_simulator`'s."""
     table = simulation_table(table_model(design), commands, log_period, seed, fast=fast)
-    simulator = make_simulator(table)
+    simulator = make_simulator(table, tick)
     context = simulator.get_mutable_context()
     angles = [c.start for c in commands]
     rates = [c.rate for c in commands]

@@ -76,7 +76,7 @@ class TickSimulator:
         self.period = period
         self._diagram = diagram
         self._context = diagram.CreateDefaultContext()
-        self._publishers = []
+        self._publish_calls = []  # (forced publish, period in ticks, the system's context)
         for system, publish_period in publishers:
             every = round(publish_period / period)
             if not _is_power_of_two(every) or every * period != publish_period:
@@ -84,7 +84,7 @@ class TickSimulator:
                     f"{system.get_name()}: publish period {publish_period} s is not a power-of-two multiple "
                     f"of the tick {period} s"
                 )
-            self._publishers.append((system, every))
+            self._publish_calls.append((system.ForcedPublish, every, system.GetMyContextFromRoot(self._context)))
         self._buffer = diagram.AllocateDiscreteVariables()
         self._handled = []
         group = 0
@@ -98,10 +98,6 @@ class TickSimulator:
             elif groups and not isinstance(leaf, (SymbolicVectorSystem, AffineSystem)):
                 raise ValueError(f"{leaf.get_name()}: its periodic update may not be its forced one; name it a handler")
             group += groups
-        self._publish_calls = [
-            (system.ForcedPublish, every, system.GetMyContextFromRoot(self._context))
-            for system, every in self._publishers
-        ]
         self._bound = None  # see _copies
         self._next = 0  # index of the next tick, the time of the next events
         self._pending = False  # the discrete updates of the present tick are still to be done
