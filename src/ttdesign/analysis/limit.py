@@ -236,6 +236,16 @@ def _noise_columns(analyzer: RateAnalyzer, axis: int, rate: float, inputs: Seque
     return names, list(groups), rms
 
 
+def _open_plant(analyzer: RateAnalyzer, axis: int, rate: float):
+    """The linearized plant of ``axis`` at ``rate`` with its controller taken out, and the
+    indices of the axis's angle (output), measured angle (output) and torque command (input)."""
+    plant = analyzer.open_loop(axis).plant_at(rate)
+    name = AXIS_NAMES[axis]
+    e = plant.output_index(f"state[{axis}]")
+    y = plant.output_index(f"{name}_measured_angle")
+    return plant, e, y, plant.input_index(f"{name}_torque_command")
+
+
 def limit_plant(analyzer: RateAnalyzer, axis: int, rate: float, computation_delay: bool = True) -> LimitPlant:
     """The plant of ``axis`` at ``rate`` (rad/s) for the limit: the analysis Diagram linearized
     with the axis's controller taken out, minimal from the torque command and the broadband
@@ -243,16 +253,11 @@ def limit_plant(analyzer: RateAnalyzer, axis: int, rate: float, computation_dela
     modelled torque (the controller's second input) carries noise, which the one-measurement
     formulas leave out."""
     check_rate(analyzer.design, rate)
-    plant = analyzer.open_loop(axis).plant_at(rate)
-    names = AXIS_NAMES[axis]
-    inputs = plant.input_names
-    y = plant.output_index(f"{names}_measured_angle")
-    e = plant.output_index(f"state[{axis}]")
-    model = plant.output_index(f"{names}_modelled_torque")
-    noise_names, columns, rms = _noise_columns(analyzer, axis, rate, inputs)
+    plant, e, y, u = _open_plant(analyzer, axis, rate)
+    model = plant.output_index(f"{AXIS_NAMES[axis]}_modelled_torque")
+    noise_names, columns, rms = _noise_columns(analyzer, axis, rate, plant.input_names)
     if not columns:
         raise LimitError("no broadband noise reaches the plant: the limit is zero")
-    u = plant.input_index(f"{names}_torque_command")
     noise = plant.B[:, columns] * rms
     if np.abs(plant.D[e][columns]).max(initial=0.0) > 0.0 or plant.D[y, u] != 0.0:
         raise LimitError("the angle has a direct feedthrough the limit's plant form does not take")
@@ -607,12 +612,8 @@ def harmonic_floor(analyzer: RateAnalyzer, axis: int, rate: float) -> float:
     at its frequency adds nothing (a notch or a resonator of the internal model removes it)."""
     design = analyzer.design
     theta0, period = design.rate_test.interval, design.simulation.servo_period
-    plant = analyzer.open_loop(axis).plant_at(rate)
-    names = AXIS_NAMES[axis]
+    plant, e, y, u = _open_plant(analyzer, axis, rate)
     inputs = plant.input_names
-    e = plant.output_index(f"state[{axis}]")
-    y = plant.output_index(f"{names}_measured_angle")
-    u = plant.input_index(f"{names}_torque_command")
     unbalance = analyzer.model.unbalance
     groups: dict[float, list] = {}
     for s in analyzer.sources(axis, rate):
