@@ -15,6 +15,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from ttdesign.design.schema import leaf_specs
+
 __all__ = ["Reads", "leaf_keys", "recording", "unwrap"]
 
 _CLASSES: dict[type, type] = {}
@@ -33,17 +35,9 @@ def _key(field: dataclasses.Field) -> str:
 
 
 def leaf_keys(obj: Any, prefix: str = "") -> list[str]:
-    """Every dotted design-file key below dataclass ``obj`` (its leaves)."""
-    obj = unwrap(obj)
-    keys = []
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        dotted = f"{prefix}{_key(f)}"
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            keys.extend(leaf_keys(value, dotted + "."))
-        else:
-            keys.append(dotted)
-    return keys
+    """Every dotted design-file key below dataclass ``obj`` (its leaves; ``obj`` may be a
+    recording view, read without recording)."""
+    return list(leaf_specs(unwrap(obj), prefix))
 
 
 def unwrap(obj: Any) -> Any:
