@@ -14,6 +14,15 @@ from ttdesign.optimization.loop_evaluation import AxisEvaluator, controller_at
 from ttdesign.optimization.tuning import LoopGains, _constraint_limits, gains_of, loop_slacks, with_gains
 
 H = 1e-5  # central-difference step in log knobs: truncation ~H^2, roundoff ~1e-16 / H
+#: Relative roundoff of a function value: the resolvent solves near the unit circle and the
+#: Lyapunov solution carry about a thousand ulps (two BLAS kernels give values 2e-14 apart).
+VALUE_ROUNDOFF = 1e3 * np.finfo(float).eps
+
+
+def _fd_tolerance(up: float, down: float) -> float:
+    """The central difference's own error from roundoff, ``VALUE_ROUNDOFF |f| / H`` (its
+    truncation, ``H^2 |f'''| / 6``, is within the relative 1e-6)."""
+    return VALUE_ROUNDOFF * max(abs(up), abs(down)) / H
 
 
 def _evaluator(design, axis: int, kind: str) -> AxisEvaluator:
@@ -70,4 +79,5 @@ def test_exact_gradient_equals_central_differences(kind, knob):
         ("peak_torque", values.torque_grad),
     ):
         fd = (getattr(up, name) - getattr(down, name)) / (2 * H)
-        assert grad[knob] == pytest.approx(fd, rel=1e-6, abs=1e-9), name
+        tolerance = _fd_tolerance(getattr(up, name), getattr(down, name))
+        assert grad[knob] == pytest.approx(fd, rel=1e-6, abs=tolerance), name

@@ -244,13 +244,16 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
     assert [s["line"] for s in summary["shortfalls"]] == [ln["line"] for ln in failing]
     for short in summary["shortfalls"]:
         assert short["line"] in page and short["predicted"] in page and short["required"] in page
-    # What binds the rate line: the worst axis of the tuned loop, its rate and dominant source,
-    # as the tuning table has them.
+    # What binds the rate line: the worst axis of the tuned loop, every rate tied at its worst
+    # and the dominant source at each, as the tuning table has them (both written by the
+    # report's formatter, so compared as text).
     with open(out / "tuning.csv", newline="") as handle:
         worst = max(csv.DictReader(handle), key=lambda r: float(r["worst_ppm_after"]))
+    rates, sources = worst["worst_rates_dps"].split("; "), worst["dominant_sources"].split("; ")
     rate = next(s for s in summary["shortfalls"] if s["line"].startswith("rate stability"))
-    assert rate["binds"].startswith(f"{worst['axis']} axis at {float(worst['worst_rate_dps']):g} deg/s (tuned loop)")
-    assert f"dominant source {worst['dominant_source']}" in rate["binds"] and "tuner binds at" in rate["binds"]
+    assert rate["binds"].startswith(f"{worst['axis']} axis at {' and '.join(rates)} deg/s (tuned loop")
+    assert f"dominant source{'s' if len(rates) > 1 else ''} {' and '.join(sources)}" in rate["binds"]
+    assert "tuner binds at" in rate["binds"]
     # ... and what the limit of any LTI loop says on that axis, as the limit table has it.
     with open(out / "limit.csv", newline="") as handle:
         limits = [float(r["limit_ppm"]) for r in csv.DictReader(handle) if r["axis"] == worst["axis"]]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ttdesign.analysis.linearize import Linearizer, LinearModel, reduced
+from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, simulate_point
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
@@ -23,6 +24,7 @@ from ttdesign.optimization.tuning import (
     tune_axis,
     with_gains,
 )
+from ttdesign.report.summary import RateCurve
 
 DEG = units.DEG
 INNER = 2
@@ -102,8 +104,24 @@ def test_tuned_loop_beats_the_baseline(tuned):
     analyzer = RateAnalyzer(tuned.design)
     from ttdesign.analysis.rate_stability import sweep_rates
 
-    worst = max(analyzer.analyze(INNER, r).interval_ppm for r in sweep_rates(tuned.design))
-    assert worst == pytest.approx(tuned.after.worst_ppm, rel=1e-6)
+    rates = sweep_rates(tuned.design)
+    values = [analyzer.analyze(INNER, r).interval_ppm for r in rates]
+    assert max(values) == pytest.approx(tuned.after.worst_ppm, rel=1e-6)
+    # The worst points named are the active points of the fresh evaluation, all of them.
+    assert tuned.worst_rates_after == pytest.approx([rates[i] for i in active_points(values)], rel=1e-12)
+    assert len(tuned.dominant_after) == len(tuned.worst_rates_after)
+
+
+@pytest.mark.parametrize("order", [1, -1])
+def test_tied_worst_points_are_all_named_whatever_rounding_picks(order):
+    """Two points equal to 12 digits (the tuned inner loop's 15.727 and 200 deg/s under two
+    BLAS kernels): both are the worst, in rate order, whichever rounding makes larger; a point
+    further than ACTIVE_RTOL below is not."""
+    ppm = [1.2877810830557, 1.0, 1.2877810830553][::order]
+    assert active_points(ppm) == [0, 2]
+    assert active_points([1.0, 1.0 - 2 * ACTIVE_RTOL]) == [0]
+    curve = RateCurve("tuned loop", "inner", (15.727, 60.0, 200.0), tuple(ppm), ("phi3", "B", "unbalance"))
+    assert curve.worst == (max(ppm), ((15.727, "phi3"), (200.0, "unbalance")))
 
 
 def test_tuned_margins_hold_when_recomputed_from_the_diagram(tuned):

@@ -54,6 +54,7 @@ from ttdesign.report.outputs import (
 )
 from ttdesign.report.pointing_tables import summary
 from ttdesign.report.simulated_sweep import SweepFolderError, write_simulated_sweep
+from ttdesign.report.tuning_tables import worst_points
 from ttdesign.report.writer import (
     DIAGRAM_MARK,
     json_text,
@@ -589,7 +590,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             d = r.as_dict()
             print(
                 f"{d['axis']}: worst {d['worst_interval_ppm_before']:.4g} -> {d['worst_interval_ppm_after']:.4g} ppm"
-                f" ({d['dominant_source_after']} at {d['worst_rate_dps_after']:.4g} deg/s);"
+                f" ({worst_points(d)});"
                 f" GM {d['gain_margin_db']:.3g} dB, PM {d['phase_margin_deg']:.3g} deg,"
                 f" crossover {d['crossover_hz']:.3g} Hz ({d['solver']})"
             )
@@ -611,8 +612,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 for item, v in d["limiting_items"].items()
             )
             parts.append(
-                f"{d['axis']} axis best {d['worst_interval_ppm_after']:.4g} ppm at {d['worst_rate_dps_after']:.4g}"
-                f" deg/s (dominant {d['dominant_source_after']}); binding: {binding}; {shrink}"
+                f"{d['axis']} axis best {d['worst_interval_ppm_after']:.4g} ppm (dominant {worst_points(d)});"
+                f" binding: {binding}; {shrink}"
             )
         print(f"ttdesign: goal {goal:g} ppm not reached: " + " | ".join(parts), file=sys.stderr)
         return 1

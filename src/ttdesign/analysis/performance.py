@@ -19,24 +19,55 @@ from ttdesign.models.params import encoder_params, inductosyn_params
 from ttdesign.models.systems.encoder import peak_error_bound
 from ttdesign.models.systems.inductosyn import eq10_error
 
-__all__ = ["AxisRate", "RateSummary", "rate_summary", "sensor_noise_and_resolution", "sensor_peak_error", "stick_slip"]
+__all__ = [
+    "ACTIVE_RTOL",
+    "AxisRate",
+    "RateSummary",
+    "active_points",
+    "rate_summary",
+    "sensor_noise_and_resolution",
+    "sensor_peak_error",
+    "stick_slip",
+]
+
+#: Points within this fraction of the worst are all "the worst" (the active points of a minimax
+#: optimum): a hundred times the tuner's feasibility tolerance (1e-7), so that which of two tied
+#: points a maximum picks never depends on rounding (the BLAS kernel decides ties at 1e-13).
+ACTIVE_RTOL = 1e-5
+
+
+def active_points(values: Sequence[float], rtol: float = ACTIVE_RTOL) -> list[int]:
+    """Indices, in order, of the ``values`` within ``rtol`` (relative) of their largest."""
+    top = max(values)
+    floor = top - rtol * abs(top) if math.isfinite(top) else top
+    return [i for i, v in enumerate(values) if v >= floor]
 
 
 @dataclasses.dataclass(frozen=True)
 class AxisRate:
-    """One axis over the sweep: worst 1-deg rate stability (ppm), where, and its dominant source;
+    """One axis over the sweep: worst 1-deg rate stability (ppm), the rates (rad/s) where it is
+    (every point within :data:`ACTIVE_RTOL` of it) and the dominant source at each;
     ``unstable``: the sweep rates (rad/s) at which the linearized loop is unstable."""
 
     axis: str
     worst_ppm: float
-    worst_rate: float
-    dominant: str
+    worst_rates: tuple[float, ...]
+    dominants: tuple[str, ...]
     unstable: tuple[float, ...] = ()
 
     @property
     def unstable_below(self) -> float | None:
         """The highest unstable sweep rate (rad/s), if any."""
         return max(self.unstable) if self.unstable else None
+
+    @property
+    def where(self) -> str:
+        """The dominant source at each worst point, e.g. ``phi3 (inner, 15.7 deg/s); unbalance
+        (inner, 200 deg/s)``."""
+        return "; ".join(
+            f"{d} ({self.axis}, {r / units.DEG:.3g} deg/s)"
+            for d, r in zip(self.dominants, self.worst_rates, strict=True)
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,8 +84,8 @@ class RateSummary:
 
     @property
     def dominant(self) -> str:
-        worst = max(self.axes, key=lambda a: a.worst_ppm)
-        return f"{worst.dominant} ({worst.axis}, {worst.worst_rate / units.DEG:.3g} deg/s)"
+        """What dominates at the worst points of the worst axis (of every axis tied with it)."""
+        return "; ".join(self.axes[i].where for i in active_points([a.worst_ppm for a in self.axes]))
 
 
 def rate_summary(
@@ -70,11 +101,11 @@ def rate_summary(
     for axis, name in enumerate(AXIS_NAMES):
         values, unstable = _axis_ppms(analyzer, axis, rates)
         if not values:
-            out.append(AxisRate(name, math.inf, float(rates[0]), "unstable", tuple(unstable)))
+            out.append(AxisRate(name, math.inf, (float(rates[0]),), ("unstable",), tuple(unstable)))
             continue
-        ppm, rate = max(values)
-        dominant = analyzer.analyze(axis, rate).dominant()
-        out.append(AxisRate(name, ppm, rate, dominant, tuple(unstable)))
+        worst = [values[i][1] for i in active_points([ppm for ppm, _ in values])]
+        dominants = tuple(analyzer.analyze(axis, rate).dominant() for rate in worst)
+        out.append(AxisRate(name, max(ppm for ppm, _ in values), tuple(worst), dominants, tuple(unstable)))
     return RateSummary(tuple(out))
 
 

@@ -42,6 +42,7 @@ from scipy import optimize
 
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
+from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
@@ -820,8 +821,8 @@ def _tuning_result(candidates, base, tuned, axis, kind, goal, evaluations, run, 
     names = after.gains.names()
     lo = np.log([SEARCH_BOX[k][0] for k in names])
     hi = np.log([SEARCH_BOX[k][1] for k in names])
-    worst_before = max(before_results, key=lambda r: r.interval_ppm)
-    worst_after = max(after_results, key=lambda r: r.interval_ppm)
+    worst_before = [before_results[i] for i in active_points([r.interval_ppm for r in before_results])]
+    worst_after = [after_results[i] for i in active_points([r.interval_ppm for r in after_results])]
     return AxisTuning(
         axis,
         kind,
@@ -830,10 +831,10 @@ def _tuning_result(candidates, base, tuned, axis, kind, goal, evaluations, run, 
         goal,
         before,
         after,
-        worst_before.rate,
-        worst_after.rate,
-        worst_before.dominant(),
-        worst_after.dominant(),
+        tuple(r.rate for r in worst_before),
+        tuple(r.rate for r in worst_after),
+        tuple(r.dominant() for r in worst_before),
+        tuple(r.dominant() for r in worst_after),
         _binding(after, limits, x_best, lo, hi, names, analyzer.model.axes[axis].estimator),
         limiting_items(after_results, goal),
         candidates.evaluations,
@@ -855,10 +856,13 @@ class AxisTuning:
     goal_ppm: float
     before: Evaluation
     after: Evaluation
-    worst_rate_before: float
-    worst_rate_after: float
-    dominant_before: str
-    dominant_after: str
+    #: The rates (rad/s) of the worst points: every sweep rate within
+    #: :data:`~ttdesign.analysis.performance.ACTIVE_RTOL` of the
+    #: worst (a minimax optimum has several active points; naming one would be rounding's pick).
+    worst_rates_before: tuple[float, ...]
+    worst_rates_after: tuple[float, ...]
+    dominant_before: tuple[str, ...]  #: the dominant source at each of ``worst_rates_before``
+    dominant_after: tuple[str, ...]
     binding: list[str]
     limiting: dict[str, dict]  #: :func:`limiting_items` of the tuned loop
     evaluations: int  #: candidates evaluated (finite differences included)
@@ -883,10 +887,10 @@ class AxisTuning:
             "gains": self.after.gains.as_dict(),
             "worst_interval_ppm_before": self.before.worst_ppm,
             "worst_interval_ppm_after": self.after.worst_ppm,
-            "worst_rate_dps_before": math.degrees(self.worst_rate_before),
-            "worst_rate_dps_after": math.degrees(self.worst_rate_after),
-            "dominant_source_before": self.dominant_before,
-            "dominant_source_after": self.dominant_after,
+            "worst_rates_dps_before": [math.degrees(r) for r in self.worst_rates_before],
+            "worst_rates_dps_after": [math.degrees(r) for r in self.worst_rates_after],
+            "dominant_sources_before": list(self.dominant_before),
+            "dominant_sources_after": list(self.dominant_after),
             "gain_margin_db_before": self.before.gain_margin_db,
             "phase_margin_deg_before": self.before.phase_margin_deg,
             "gain_margin_db": self.after.gain_margin_db,

@@ -351,12 +351,13 @@ def summary_rate_by_axis(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> 
     for k, label in enumerate(labels):
         for j, axis in enumerate(axes):
             curve = next(c for c in curves if c.label == label and c.axis == axis)
-            ppm, rate, dominant = curve.worst
+            ppm, points = curve.worst
             x = j + (k - (len(labels) - 1) / 2) * width
             last = k == len(labels) - 1
             ax.bar(x, ppm, width=width * 0.9, color=_AXIS_COLORS.get(axis, "0.5"), alpha=1.0 if last else 0.35)
             if last:
-                ax.text(x, ppm * 1.08, f"{rate:.3g} deg/s\n{dominant}", ha="center", va="bottom", fontsize=7)
+                where = "\n".join(f"{rate:.3g} deg/s\n{dominant}" for rate, dominant in points)
+                ax.text(x, ppm * 1.08, where, ha="center", va="bottom", fontsize=7)
     ax.axhline(goal_ppm, color="r", lw=1.5, label=f"{goal_ppm:g} ppm goal")
     ax.set_yscale("log")
     ax.set_ylim(top=ax.get_ylim()[1] * 3)

@@ -19,6 +19,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
 from ttdesign.design import Design, design_to_dict
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.optimization.compliance import ComplianceLine
@@ -87,10 +88,11 @@ class RateCurve:
     dominant: tuple[str, ...]
 
     @property
-    def worst(self) -> tuple[float, float, str]:
-        """The worst ppm, the rate where it is (deg/s) and the dominant source there."""
-        i = max(range(len(self.ppm)), key=lambda k: self.ppm[k])
-        return self.ppm[i], self.rates_dps[i], self.dominant[i]
+    def worst(self) -> tuple[float, tuple[tuple[float, str], ...]]:
+        """The worst ppm and every point at it (within :data:`~ttdesign.analysis.performance.ACTIVE_RTOL`):
+        the rate (deg/s) and the dominant source there, in rate order."""
+        points = tuple((self.rates_dps[i], self.dominant[i]) for i in active_points(self.ppm))
+        return max(self.ppm), points
 
 
 def rate_curves(results: Mapping[str, Any]) -> list[RateCurve]:
@@ -198,9 +200,9 @@ def _rate_binds(results: Mapping[str, Any]) -> str:
     """Where the worst rate stability is and what limits it there: the tuner's binding
     constraints and the Table 4 items that alone would have to shrink (the tuning table)."""
     label = "tuned loop" if "tuning" in results else "design's loop"
-    worst = max((c for c in rate_curves(results) if c.label == label), key=lambda c: c.worst[0])
-    _, rate, dominant = worst.worst
-    text = f"{worst.axis} axis at {number(rate)} deg/s ({worst.label}), dominant source {dominant}"
+    curves = [c for c in rate_curves(results) if c.label == label]
+    worst = curves[active_points([c.worst[0] for c in curves])[0]]
+    text = _worst_text(worst)
     if "tuning" not in results:
         return text + "; the loop was not tuned (run without --no-tune)"
     row = next((r for r in results["tuning"].table("tuning").as_dicts() if r["axis"] == worst.axis), None)
@@ -217,6 +219,18 @@ def _rate_binds(results: Mapping[str, Any]) -> str:
     if limits:
         text += "; to meet the goal alone, shrink " + ", or ".join(limits)
     return text + _limit_verdict(results, worst.axis)
+
+
+def _worst_text(curve: RateCurve) -> str:
+    """``inner axis at 200 deg/s (tuned loop), dominant source unbalance``; every tied point
+    named where the optimum has several (``at 15.73 and 200 deg/s ..., dominant sources phi3 and
+    unbalance``)."""
+    points = curve.worst[1]
+    rates = " and ".join(number(r) for r, _ in points)
+    sources = " and ".join(d for _, d in points)
+    tied = f"; {len(points)} points tied within {number(100 * ACTIVE_RTOL)}%" if len(points) > 1 else ""
+    plural = "s" if len(points) > 1 else ""
+    return f"{curve.axis} axis at {rates} deg/s ({curve.label}{tied}), dominant source{plural} {sources}"
 
 
 def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:

@@ -14,9 +14,17 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.optimization.tuning import AxisTuning, tune
+from ttdesign.report.formatting import number
 from ttdesign.report.tables import Table
 
-__all__ = ["comparison_table", "tune_both_estimators", "tuning_table", "verdict"]
+__all__ = ["comparison_table", "tune_both_estimators", "tuning_table", "verdict", "worst_points"]
+
+
+def worst_points(tuning: Mapping, when: str = "after") -> str:
+    """The worst points of a tuned axis (its ``as_dict``) in words, every one that is tied:
+    ``phi3 at 15.73 deg/s, unbalance at 200 deg/s``; ``when``: ``before`` or ``after``."""
+    rates, sources = tuning[f"worst_rates_dps_{when}"], tuning[f"dominant_sources_{when}"]
+    return ", ".join(f"{s} at {number(r)} deg/s" for r, s in zip(rates, sources, strict=True))
 
 
 def tune_both_estimators(
@@ -40,8 +48,8 @@ def tuning_table(results: Sequence[AxisTuning]) -> Table:
                 d["estimator"],
                 d["worst_interval_ppm_before"],
                 d["worst_interval_ppm_after"],
-                d["worst_rate_dps_after"],
-                d["dominant_source_after"],
+                "; ".join(number(r) for r in d["worst_rates_dps_after"]),
+                "; ".join(d["dominant_sources_after"]),
                 f"{g0['position_bandwidth_hz']:.3g}/{g0['rate_bandwidth_hz']:.3g}/{g0['integral_hz']:.3g}",
                 f"{g['position_bandwidth_hz']:.3g}/{g['rate_bandwidth_hz']:.3g}/{g['integral_hz']:.3g}",
                 g["process_noise_scale"],
@@ -68,8 +76,8 @@ def tuning_table(results: Sequence[AxisTuning]) -> Table:
             "estimator",
             "worst_ppm_before",
             "worst_ppm_after",
-            "worst_rate_dps",
-            "dominant_source",
+            "worst_rates_dps",
+            "dominant_sources",
             "fp/fr/fi_hz_before",
             "fp/fr/fi_hz_after",
             "process_noise_scale",
