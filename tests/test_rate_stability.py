@@ -7,14 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from ttdesign.analysis.rate_stability import (
-    IntervalAccumulator,
-    RateAnalyzer,
-    StreamingAutocorrelator,
-    broadband_only,
-    eq6_average_ppm,
-    simulate_point,
-)
+from ttdesign.analysis.rate_simulation import IntervalAccumulator, StreamingAutocorrelator, simulate_point
+from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, eq6_average_ppm
 from ttdesign.analysis.simulate import simulate
 from ttdesign.cli import main
 from ttdesign.design import load_design, units, with_overrides

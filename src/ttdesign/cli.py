@@ -28,7 +28,8 @@ from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import SchedulerError
 from ttdesign.analysis.pointing import design_worst_case
-from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, simulate_point, sweep_rates
+from ttdesign.analysis.rate_simulation import simulate_point
+from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, sweep_rates
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.analysis.simulated_sweep import RUNS, SEGMENT_TICKS, SweepSpec, check_scheduler
 from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml, units

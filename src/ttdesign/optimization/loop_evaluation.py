@@ -294,7 +294,7 @@ def _torque_model(loop: LinearModel) -> LinearModel:
 
 def _slack_derivative(loop: LinearModel, d_loop: LinearModel, info) -> float:
     """d(slack) for a derivative loop ``d_loop``, from the slack's sensitivity at its frequency
-    ``w`` (:func:`ttdesign.optimization.tuning.loop_slacks`): ``d piece = Re(kappa dL / L)``,
+    ``w`` (:func:`ttdesign.analysis.margins.loop_slacks`): ``d piece = Re(kappa dL / L)``,
     ``L = -T / (1 + T)`` the loop gain of the closed loop ``T`` from the injection to the
     torque command, so ``dL / L = dT / (T (1 + T))`` with ``dT = xi dA y + dc y + xi db + dd``
     (``y = (zI - A)^-1 b``, ``xi = c (zI - A)^-1``)."""

@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, simulate_point, sweep_rates
+from ttdesign.analysis.rate_simulation import simulate_point
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
