@@ -43,9 +43,13 @@ def _module_name(path: Path) -> str:
     return ".".join(("ttdesign", *path.relative_to(ROOT).with_suffix("").parts)).removesuffix(".__init__")
 
 
+def _cli(module: str) -> bool:
+    return module == "ttdesign.cli" or module.startswith("ttdesign.cli.")
+
+
 def test_every_module_is_in_a_layer_or_the_cli():
-    loose = [_module_name(p) for p in _modules() if _layer(_module_name(p)) is None]
-    assert sorted(loose) == ["ttdesign", "ttdesign.cli"]
+    loose = [m for m in map(_module_name, _modules()) if _layer(m) is None and not _cli(m)]
+    assert loose == ["ttdesign"]
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))

@@ -7,8 +7,9 @@ import tomllib
 
 import pytest
 
-from ttdesign.cli import _rate_span, main
+from ttdesign.cli import main
 from ttdesign.design import design_to_dict, load_design
+from ttdesign.report.console import _rate_span
 
 
 def run(capsys, *argv):
@@ -88,6 +89,34 @@ def test_console_script_runs():
         check=True,
     )
     assert json.loads(result.stdout)["meets_goal"] is False
+
+
+#: What a command's start-up must not pay for when it does not use it.
+HEAVY = ("pydrake", "scipy", "matplotlib", "distributed", "numpy")
+
+
+def _loaded_after(argv: list[str]) -> set[str]:
+    """The heavy packages a fresh interpreter has imported after ``ttdesign argv``."""
+    code = (
+        "import sys, contextlib, io\n"
+        "from ttdesign.cli import main\n"
+        f"with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()): main({argv!r})\n"
+        f"print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r}))))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return set(result.stdout.split())
+
+
+def test_help_and_argument_errors_import_no_model():
+    """``--help``, a subcommand's help and an argument error need no model (issue: start-up)."""
+    assert _loaded_after(["--help"]) == set()
+    assert _loaded_after(["tune", "--help"]) == set()
+    assert _loaded_after(["nosuch"]) == set()
+    assert _loaded_after(["design", "show"]) == set()
+
+
+def test_pointing_imports_neither_the_diagram_nor_the_plots():
+    assert "matplotlib" not in _loaded_after(["pointing"]) and "scipy" not in _loaded_after(["pointing"])
 
 
 def test_unstable_loop_is_one_line_not_a_traceback(capsys):

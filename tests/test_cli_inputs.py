@@ -238,34 +238,34 @@ OPTIONS = [
     (
         ["simulate", "--rate", "{}", "--duration", "1", "--out", "o", "--quiet"],
         "--rate",
-        "ttdesign.cli.simulate",
+        "ttdesign.cli.simulate.simulate",
     ),
     (
         ["simulate", "--rate", "1", "--duration", "{}", "--out", "o", "--quiet"],
         "--duration",
-        "ttdesign.cli.simulate",
+        "ttdesign.cli.simulate.simulate",
     ),
     (
         ["simulate", "--rate", "1", "--duration", "1", "--seed", "{}", "--out", "o", "--quiet"],
         "--seed",
-        "ttdesign.cli.simulate",
+        "ttdesign.cli.simulate.simulate",
     ),
-    (["rate", "--rate", "{}"], "--rate", "ttdesign.cli.RateAnalyzer"),
+    (["rate", "--rate", "{}"], "--rate", "ttdesign.cli.rate.RateAnalyzer"),
     (
         ["rate", "--rate", "1", "--method", "simulate", "--duration", "{}"],
         "--duration",
-        "ttdesign.cli.RateAnalyzer",
+        "ttdesign.cli.rate.RateAnalyzer",
     ),
-    (["rate", "--rate", "1", "--seed", "{}"], "--seed", "ttdesign.cli.RateAnalyzer"),
-    (["diagram", "--svg", "d.svg", "--depth", "{}"], "--depth", "ttdesign.cli.build_table_diagram"),
-    (["report", "--workers", "{}", "--quiet"], "--workers", "ttdesign.cli.write_report"),
-    (["report", "--samples", "{}", "--quiet"], "--samples", "ttdesign.cli.write_report"),
-    (["report", "--seed", "{}", "--quiet"], "--seed", "ttdesign.cli.write_report"),
-    (["budget", "pointing", "--goal", "{}"], "--goal", "ttdesign.cli.allocate_pointing"),
-    (["budget", "rate", "--goal", "{}"], "--goal", "ttdesign.cli.allocate_rate"),
-    (["calibrate", "inductosyn", "--seed", "{}"], "--seed", "ttdesign.cli.inductosyn_table"),
-    (["tune", "--goal", "{}", "--quiet"], "--goal", "ttdesign.cli.tune"),
-    (["tune", "--max-iterations", "{}", "--quiet"], "--max-iterations", "ttdesign.cli.tune"),
+    (["rate", "--rate", "1", "--seed", "{}"], "--seed", "ttdesign.cli.rate.RateAnalyzer"),
+    (["diagram", "--svg", "d.svg", "--depth", "{}"], "--depth", "ttdesign.cli.diagram.build_table_diagram"),
+    (["report", "--workers", "{}", "--quiet"], "--workers", "ttdesign.cli.report.write_report"),
+    (["report", "--samples", "{}", "--quiet"], "--samples", "ttdesign.cli.report.write_report"),
+    (["report", "--seed", "{}", "--quiet"], "--seed", "ttdesign.cli.report.write_report"),
+    (["budget", "pointing", "--goal", "{}"], "--goal", "ttdesign.cli.budget.allocate_pointing"),
+    (["budget", "rate", "--goal", "{}"], "--goal", "ttdesign.cli.budget.allocate_rate"),
+    (["calibrate", "inductosyn", "--seed", "{}"], "--seed", "ttdesign.cli.calibrate.inductosyn_table"),
+    (["tune", "--goal", "{}", "--quiet"], "--goal", "ttdesign.cli.tune.tune"),
+    (["tune", "--max-iterations", "{}", "--quiet"], "--max-iterations", "ttdesign.cli.tune.tune"),
 ]
 TEXTS = st.one_of(
     st.integers(-(10**12), 10**12).map(str),
@@ -373,7 +373,7 @@ def test_design_show_reads_back_any_name(capsys, tmp_path):
 def test_json_is_strict_and_plain(capsys):
     import json
 
-    from ttdesign.report.writer import json_text
+    from ttdesign.report.strict_json import json_text
 
     text = json_text({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -math.inf}})
     data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))

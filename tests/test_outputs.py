@@ -41,7 +41,7 @@ def one_line(err: str) -> str:
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Fail the test if the simulation starts (the checks must come first)."""
-    import ttdesign.cli as sim  # the name the command calls
+    import ttdesign.cli.simulate as sim  # the name the command calls
 
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation started before the output path was checked")
@@ -234,7 +234,7 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
 def test_swallowed_interrupt_still_stops_the_command(capsys, tmp_path, monkeypatch):
     """A library that catches the KeyboardInterrupt does not make the command finish: the
     interrupt was noted, the folder is not committed, the status is 130."""
-    import ttdesign.cli as sim  # the name the command calls
+    import ttdesign.cli.simulate as sim  # the name the command calls
 
     real = sim.simulate
 

@@ -20,21 +20,36 @@ that stops iterating, ends the pool the same way. On Dask the pending tasks are 
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures
 import contextlib
 import multiprocessing
 import os
 import signal
+import socket
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_TIMEOUT", "SchedulerError", "available_cpus", "iter_tasks", "map_tasks", "task_seeds"]
+__all__ = [
+    "CHECK_TIMEOUT",
+    "DEFAULT_TIMEOUT",
+    "SchedulerError",
+    "available_cpus",
+    "check_scheduler",
+    "iter_tasks",
+    "map_tasks",
+    "scheduler_lost",
+    "task_seeds",
+]
 
 #: Seconds to wait for a Dask scheduler to answer before giving up.
 DEFAULT_TIMEOUT = 10.0
+#: Seconds each step of :func:`check_scheduler` may take (connect, then the scheduler's reply):
+#: an unreachable address is refused within twice this.
+CHECK_TIMEOUT = 8.0
 
 # Worker processes are started with "spawn": a fresh interpreter that imports only what the
 # task needs. "fork" copies the parent as it is, including pydrake's and OpenBLAS's thread
@@ -114,6 +129,54 @@ def _check_dask(scheduler: str, timeout: float) -> None:
         raise SchedulerError(f"scheduler {scheduler!r} is not a valid Dask address: {exc}") from None
 
 
+async def _identity(address: str, timeout: float) -> Any:
+    """The reply of the process at ``address`` to Dask's ``identity`` message."""
+    from distributed.comm import connect
+
+    comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+    try:
+        await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+        return await asyncio.wait_for(comm.read(), timeout)
+    finally:
+        comm.abort()
+
+
+def check_scheduler(address: str, timeout: float = CHECK_TIMEOUT) -> None:
+    """Raise :class:`SchedulerError` unless a Dask scheduler answers at ``address``: Dask is
+    installed, the address is well formed, something listens there (a closed TCP port is
+    refused at once) and it replies to Dask's ``identity`` message as a scheduler, each step
+    within ``timeout`` s. No client is made, so nothing is left to close or to time out later;
+    whatever a peer that is not Dask sends back is refused, never raised."""
+    _check_dask(address, timeout)
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(address)
+    try:
+        if scheme == "tcp":
+            socket.create_connection(parse_host_port(location), timeout=timeout).close()
+        reply = asyncio.run(_identity(address, timeout))
+    except (OSError, TimeoutError) as exc:
+        detail = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise SchedulerError(f"Dask scheduler {address} did not answer within {timeout:g} s ({detail})") from None
+    except Exception:  # whatever the peer sent (a garbage length prefix is a MemoryError)
+        reply = None
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise SchedulerError(f"{address} answered, but not as a Dask scheduler")
+
+
+def scheduler_lost(exc: BaseException, address: str) -> SchedulerError | None:
+    """After ``exc`` from a task's future on the scheduler at ``address``: a
+    :class:`SchedulerError` to raise instead when the scheduler is gone (it no longer answers),
+    or None when it still does (the task itself failed: ``exc`` is the error)."""
+    if not isinstance(exc, Exception) or isinstance(exc, SchedulerError):
+        return None
+    try:
+        check_scheduler(address, timeout=2.0)
+    except SchedulerError:
+        return SchedulerError(f"Dask scheduler {address} was lost mid-run ({type(exc).__name__}: {exc})")
+    return None
+
+
 def _client(scheduler: str, timeout: float):
     """A Dask client on ``scheduler`` (checked by :func:`_check_dask`), or a clear error."""
     import distributed
@@ -148,9 +211,12 @@ def iter_tasks(
             # module never installs): the tasks still run concurrently on the cluster.
             for i, future in enumerate(futures):
                 yield i, future.result()
-        except BaseException:
+        except BaseException as exc:
             with contextlib.suppress(Exception):
                 client.cancel(futures)
+            lost = scheduler_lost(exc, scheduler)
+            if lost is not None:
+                raise lost from None
             raise
         finally:
             client.close()

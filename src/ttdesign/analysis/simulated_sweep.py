@@ -46,7 +46,6 @@ import hashlib
 import math
 import multiprocessing
 import queue
-import socket
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -54,7 +53,7 @@ import numpy as np
 from scipy import stats
 
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, SchedulerError, available_cpus
+from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, available_cpus, scheduler_lost
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
 from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
 from ttdesign.design import Design
@@ -75,7 +74,6 @@ __all__ = [
     "SegmentTask",
     "SweepSpec",
     "Store",
-    "check_scheduler",
     "interval_sums",
     "plan_sweep",
     "point_result",
@@ -452,31 +450,12 @@ def point_result(plan: PointPlan, finals: Sequence[Checkpoint]) -> PointResult:
 # -- scheduling ----------------------------------------------------------------------------------
 
 
-def check_scheduler(address: str, timeout: float = DEFAULT_TIMEOUT) -> None:
-    """Raise :class:`SchedulerError` unless a Dask scheduler answers at ``address``."""
-    try:
-        import distributed
-    except ImportError:
-        raise SchedulerError(
-            f"scheduler {address!r} needs Dask distributed, which is not installed: pip install ttdesign[dask]"
-        ) from None
-    from distributed.comm.addressing import parse_address, parse_host_port
-
-    try:
-        scheme, location = parse_address(address)
-        if scheme == "tcp":  # a closed port is refused at once, without the client's retries
-            socket.create_connection(parse_host_port(location), timeout=timeout).close()
-        client = distributed.Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise SchedulerError(f"Dask scheduler {address} did not answer within {timeout:g} s ({exc})") from None
-    client.close()
-
-
 class _Executor:
     """Submit tasks and collect each result as it finishes: in this process, on a local
     ``spawn`` pool or on a Dask cluster (which re-runs a task whose worker died)."""
 
     def __init__(self, scheduler: str | None, workers: int | None):
+        self._scheduler = scheduler
         self._done: queue.Queue = queue.Queue()
         self._client = self._pool = None
         if scheduler is not None:
@@ -506,7 +485,13 @@ class _Executor:
             key, func, arg = self._inline.pop(0)
             return key, func(arg)
         key, future = self._done.get()
-        return key, future.result()
+        try:
+            return key, future.result()
+        except Exception as exc:
+            lost = scheduler_lost(exc, self._scheduler) if self._client is not None else None
+            if lost is not None:
+                raise lost from None
+            raise
 
     def close(self) -> None:
         if self._pool is not None:

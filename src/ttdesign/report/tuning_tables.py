@@ -17,14 +17,7 @@ from ttdesign.optimization.tuning import AxisTuning, tune
 from ttdesign.report.formatting import number
 from ttdesign.report.tables import Table
 
-__all__ = ["comparison_table", "tune_both_estimators", "tuning_table", "verdict", "worst_points"]
-
-
-def worst_points(tuning: Mapping, when: str = "after") -> str:
-    """The worst points of a tuned axis (its ``as_dict``) in words, every one that is tied:
-    ``phi3 at 15.73 deg/s, unbalance at 200 deg/s``; ``when``: ``before`` or ``after``."""
-    rates, sources = tuning[f"worst_rates_dps_{when}"], tuning[f"dominant_sources_{when}"]
-    return ", ".join(f"{s} at {number(r)} deg/s" for r, s in zip(rates, sources, strict=True))
+__all__ = ["comparison_table", "tune_both_estimators", "tuning_table", "verdict"]
 
 
 def tune_both_estimators(

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import math
 import pickle
 import sys
 import time
@@ -61,6 +60,7 @@ from ttdesign.report.rate_tables import (
     table2_check,
 )
 from ttdesign.report.sections import SECTIONS, todays_tables
+from ttdesign.report.strict_json import json_text
 from ttdesign.report.summary import build_summary, rate_curves
 from ttdesign.report.synthesis_tables import synthesis_tables
 from ttdesign.report.tables import Table
@@ -71,7 +71,6 @@ __all__ = [
     "write_limit",
     "DIAGRAM_MARK",
     "atomic_write",
-    "json_text",
     "npz_bytes",
     "output_folder",
     "write_diagram_svg",
@@ -109,38 +108,6 @@ def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] 
     finally:
         plt.close(fig)
     return paths
-
-
-def _plain(value: Any, where: str, reasons: dict[str, str]) -> Any:
-    """``value`` as plain JSON types; a NaN or infinity becomes None, its reason noted."""
-
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        if math.isfinite(x):
-            return x
-        reasons[where or "value"] = "not a number (no estimate)" if x != x else f"{'+' if x > 0 else '-'}infinite"
-        return None
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v, f"{where}.{k}" if where else str(k), reasons) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_plain(v, f"{where}[{i}]", reasons) for i, v in enumerate(value)]
-    if value is None or isinstance(value, str):
-        return value
-    return str(value)
-
-
-def json_text(data: Any) -> str:
-    """Strict JSON of ``data`` (plain floats, no NaN or infinity): each non-finite number is
-    ``null``, and ``null_reasons`` (for a table) maps its place to why."""
-    reasons: dict[str, str] = {}
-    plain = _plain(data, "", reasons)
-    if reasons and isinstance(plain, dict):
-        plain["null_reasons"] = reasons
-    return json.dumps(plain, indent=2, allow_nan=False) + "\n"
 
 
 def write_json(path: Path, data: Any) -> Path:

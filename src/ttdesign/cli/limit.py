@@ -1,0 +1,38 @@
+"""``ttdesign limit``: the best any LTI loop can do over 1 deg, beside the design's loop."""
+
+from __future__ import annotations
+
+import argparse
+
+from ttdesign.analysis.limit import LimitError, limit_study
+from ttdesign.analysis.rate_stability import sweep_rates
+from ttdesign.cli.common import AXIS_CHOICES, UsageError, design_of, print_json, print_lines, sweep_rates_arg
+from ttdesign.report.console import limit_lines
+from ttdesign.report.limit_tables import limit_summary
+from ttdesign.report.outputs import check_output_folder
+from ttdesign.report.writer import write_limit
+
+__all__ = ["cmd_limit"]
+
+
+def cmd_limit(args: argparse.Namespace) -> int:
+    """The limit of any LTI loop beside the design's loop: a diagnosis, so exit 0 whatever
+    the verdict (2 for bad input, or a plant the limit does not cover)."""
+
+    design = design_of(args)
+    rates = sweep_rates_arg(design, args.rates) or tuple(float(r) for r in sweep_rates(design))
+    axes = [AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES)]
+    out = check_output_folder(args.out, "--out") if args.out is not None else None
+    try:
+        study = limit_study(design, axes, rates)
+    except LimitError as exc:
+        raise UsageError(f"limit: {exc}") from None
+    if out is not None:
+        write_limit(study, out)
+    if args.json:
+        print_json(limit_summary(design.name, study))
+        return 0
+    print_lines(limit_lines(study))
+    if out is not None:
+        print(f"wrote {args.out}/limit.csv, limit.md, fig6_limit.png, fig6_limit.svg")
+    return 0
