@@ -387,3 +387,26 @@ def test_json_is_strict_and_plain(capsys):
 def test_axes_per_axis_error_names_the_axis(capsys):
     assert main(["design", "show", "--set", "pointing.wobble_arcsec=0.1,-1,0.1"]) == 2
     assert f"pointing.wobble_arcsec[{AXES[1]}]" in capsys.readouterr().err
+
+
+def test_deep_nesting_and_long_texts_are_refused_at_parse_time(capsys, tmp_path):
+    """A --set value nested 3000 deep, a design file of 5000 nested arrays, a value nested
+    past MAX_NESTING, a 2 MB text: one line each naming where, never a RecursionError, and the
+    line does not echo the value whole."""
+    from ttdesign.design.config import MAX_NESTING, MAX_TEXT
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("name = " + "[" * 5000 + "]" * 5000 + "\n")
+    cases = [
+        (["design", "show", "--set", "name=" + "[" * 3000 + "]" * 3000], "name"),
+        (["design", "show", "--design", str(deep)], str(deep)),
+        (["design", "show", "--set", "name=" + "[" * (MAX_NESTING + 2) + "1" + "]" * (MAX_NESTING + 2)], "name"),
+        (["design", "show", "--set", "name=" + "a" * 2_000_000], "--set"),
+        (["design", "show", "--set", "pointing.wobble_arcsec=" + "x" * (MAX_TEXT - 30)], "pointing.wobble_arcsec"),
+    ]
+    for argv, where in cases:
+        assert main(argv) == 2, argv[-1][:40]
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err
+        line = err.strip()
+        assert line.startswith("ttdesign: error: ") and where in line and len(line) < 600, line[:200]

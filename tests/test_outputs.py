@@ -3,6 +3,7 @@ output path is checked before the work; no temporary survives a failure or an in
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -111,18 +112,37 @@ def test_cache_inside_the_report_folder_is_refused(capsys, tmp_path):
 
 def test_folder_ttdesign_wrote_is_replaced_and_its_old_files_only_are_removed(capsys, tmp_path):
     out = tmp_path / "sim"
+    assert run(capsys, "sweep", "--out", str(out))[0] == 0  # an earlier job's files
+    earlier = snapshot(out)
     assert run(capsys, *SIM, "--out", str(out))[0] == 0
     first = snapshot(out)
-    assert MARKER in first and "signals.csv" in first
-    # A file of an earlier run that this run does not write is removed; nothing else is.
-    (out / "old_plot.png").write_bytes(b"png")
-    marker = (out / MARKER).read_text().replace('"run.json"', '"old_plot.png",\n  "run.json"')
-    (out / MARKER).write_text(marker)
+    assert MARKER in first and "signals.csv" in first and not set(earlier) - {MARKER} & set(first)
     assert run(capsys, *SIM, "--out", str(out), "--seed", "7")[0] == 0
     second = snapshot(out)
     assert set(second) == set(first)
     assert second["signals.csv"][0] != first["signals.csv"][0]  # another seed, other signals
     assert [p.name for p in tmp_path.iterdir()] == ["sim"]  # no temporary left beside it
+
+
+def test_a_copied_marker_does_not_make_the_users_files_ours(capsys, tmp_path, no_simulation):
+    """A marker copied from a folder ttdesign wrote, edited to list the user's files, or one
+    whose file changed since: those files are the user's, refused and never deleted."""
+    made = tmp_path / "made"
+    assert run(capsys, "sweep", "--out", str(made))[0] == 0
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("my notes")
+    (user / "data.csv").write_text("1,2\n")
+    marker = (made / MARKER).read_text()
+    listed = next(iter(json.loads(marker)["files"]))
+    (user / MARKER).write_text(marker.replace(listed, "notes.txt"))
+    before = snapshot(user)
+    code, _, err = run(capsys, *SIM, "--out", str(user))
+    assert code == 2 and "notes.txt" in one_line(err) and snapshot(user) == before
+    # A file ttdesign wrote, then changed by the user, is the user's now.
+    (made / listed).write_bytes(b"edited by hand")
+    code, _, err = run(capsys, *SIM, "--out", str(made))
+    assert code == 2 and listed in one_line(err) and (made / listed).read_bytes() == b"edited by hand"
 
 
 def test_user_file_added_to_a_marked_folder_is_kept(capsys, tmp_path):

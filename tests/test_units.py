@@ -51,3 +51,21 @@ def test_parse_quantity_rejects(value, match):
 def test_round_trip():
     for unit in ("arcsec", "deg/s", "ft-lb", "in-oz", "lb/in", "lb"):
         assert units.from_si(units.to_si(0.37, unit), unit) == pytest.approx(0.37, rel=1e-15)
+
+
+def test_a_long_unit_string_is_read_in_linear_time():
+    """The quantity reader matches the number once and strips the rest: 100 000 spaces before
+    an unknown unit are refused at once (the earlier pattern backtracked: 1000 spaces took 5 s).
+    Timed against reading the same text without the spaces, in the same process: a regular
+    expression that backtracks is thousands of times slower, a linear one a few times."""
+    import time
+
+    def seconds(text: str) -> float:
+        start = time.perf_counter()
+        with pytest.raises(units.UnitError, match="unknown unit"):
+            units.parse_quantity(text, "arcsec")
+        return time.perf_counter() - start
+
+    short = min(seconds("1 a") for _ in range(20))
+    long = min(seconds("1" + " " * 100_000 + "a") for _ in range(3))
+    assert long < max(2000 * short, 0.05)

@@ -34,6 +34,7 @@ from ttdesign.design.schema import (
     rule,
     section_from_dict,
     section_to_dict,
+    shown,
     text,
     values,
 )
@@ -945,7 +946,7 @@ def builtin_design_path(name: str) -> Path:
     package (``ttdesign/data/designs/<name>.toml``)."""
     path = Path(str(importlib.resources.files("ttdesign") / "data" / "designs" / f"{name}.toml"))
     if not path.is_file():
-        raise DesignError(f"no built-in design {name!r}")
+        raise DesignError(f"no built-in design {shown(name)}")
     return path
 
 
@@ -963,34 +964,80 @@ def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str = "") -> di
             raise DesignError(f"unknown key {dotted}; allowed keys here: {allowed}")
         if isinstance(out[key], dict):
             if not isinstance(value, Mapping):
-                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(out[key]))}), got {value!r}")
+                raise DesignError(
+                    f"{dotted}: expected a table of keys ({', '.join(sorted(out[key]))}), got {shown(value)}"
+                )
             out[key] = _merge(out[key], value, dotted)
         else:
             out[key] = value
     return out
 
 
+#: Deepest nesting of lists and tables a design value may have (a per-axis list is 1 deep).
+MAX_NESTING = 8
+#: Longest text a design value (or a ``--set`` item) may be, in characters.
+MAX_TEXT = 10_000
+
+
+def _check_shape(value: Any, where: str) -> None:
+    """Refuse a value nested deeper than :data:`MAX_NESTING` or holding a text longer than
+    :data:`MAX_TEXT` (walked without recursion, so any depth is safe to check)."""
+    stack = [(value, where, 0)]
+    while stack:
+        item, at, depth = stack.pop()
+        if isinstance(item, str) and len(item) > MAX_TEXT:
+            raise DesignError(f"{at}: got a text of {len(item)} characters; allowed: at most {MAX_TEXT}")
+        if isinstance(item, Mapping):
+            children = [(f"{at}.{k}" if at else str(k), v) for k, v in item.items()]
+        elif isinstance(item, list):
+            children = [(f"{at}[{i}]", v) for i, v in enumerate(item)]
+        else:
+            continue
+        if depth >= MAX_NESTING and any(isinstance(v, (Mapping, list)) for _, v in children):
+            raise DesignError(
+                f"{at}: got lists or tables nested deeper than {MAX_NESTING}; allowed: at most {MAX_NESTING}"
+            )
+        stack += [(v, name, depth + 1) for name, v in children]
+
+
+def _toml(text: str, what: str) -> dict[str, Any]:
+    """``text`` parsed as TOML (``what`` names it in errors); a nesting too deep for the
+    parser is refused like one too deep for a design."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise DesignError(
+            f"{what}: lists or tables nested deeper than the TOML reader goes; allowed: at most {MAX_NESTING}"
+        ) from None
+
+
 def parse_override(item: str) -> tuple[list[str], Any]:
     """Split ``KEY=VALUE`` (dotted key) and read VALUE as TOML, a comma list, or a string."""
+    if len(item) > MAX_TEXT:
+        raise DesignError(f"--set: got an item of {len(item)} characters; allowed: at most {MAX_TEXT}")
     if "=" not in item:
-        raise DesignError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY, e.g. pointing.wobble_arcsec=0.02")
+        raise DesignError(
+            f"--set {shown(item)}: expected KEY=VALUE with a dotted KEY, e.g. pointing.wobble_arcsec=0.02"
+        )
     key, raw = item.split("=", 1)
     key = key.strip()
     raw = raw.strip()
     if not key or any(not part for part in key.split(".")):
-        raise DesignError(f"--set {item!r}: empty key")
-    return key.split("."), _read_value(raw)
+        raise DesignError(f"--set {shown(item)}: empty key")
+    value = _read_value(raw, key)
+    _check_shape(value, key)
+    return key.split("."), value
 
 
-def _read_value(raw: str) -> Any:
+def _read_value(raw: str, key: str) -> Any:
     try:
-        return tomllib.loads(f"v = {raw}")["v"]
+        return _toml(f"v = {raw}", key)["v"]
     except tomllib.TOMLDecodeError:
         pass
     if raw.lower() in ("nan", "+nan", "-nan"):
         return math.nan
     if "," in raw:
-        return [_read_value(part.strip()) for part in raw.split(",")]
+        return [_read_value(part.strip(), key) for part in raw.split(",")]
     return raw
 
 
@@ -1021,13 +1068,14 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -
     if path is not None:
         path = Path(path)
         try:
-            user = tomllib.loads(path.read_text())
+            user = _toml(path.read_text(), f"design file {path}")
         except FileNotFoundError:
             raise DesignError(f"design file {path} does not exist") from None
         except tomllib.TOMLDecodeError as exc:
             raise DesignError(f"design file {path} is not valid TOML: {exc}") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise DesignError(f"design file {path} cannot be read: {exc}") from None
+        _check_shape(user, "")
         data = _merge(data, user)
     for item in overrides:
         keys, value = parse_override(item)
@@ -1059,7 +1107,7 @@ def _replace_key(obj: Any, keys: list[str], raw: Any, where: str) -> Any:
         if len(keys) == 1:  # a whole table: laid over the section's, then read as a file's
             if not isinstance(raw, Mapping):
                 table = section_to_dict(current)
-                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {raw!r}")
+                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {shown(raw)}")
             value = section_from_dict(type(current), _merge(section_to_dict(current), raw, dotted), dotted)
         else:
             value = _replace_key(current, keys[1:], raw, dotted)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import reprlib
 import typing
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -184,6 +185,18 @@ def spec(
     return _Spec(key, kind, unit if kind == "quantity" else "count", lo, hi, note=note)
 
 
+#: How an echoed value is shown in an error line: as ``repr`` up to these sizes, then cut with
+#: ``...`` (a 2 MB string or a list nested 3000 deep is not echoed whole, nor recursed into).
+_ECHO = reprlib.Repr()  # Python 3.11's takes no keyword arguments
+_ECHO.maxlevel, _ECHO.maxlist, _ECHO.maxtuple, _ECHO.maxdict = 4, 12, 12, 12
+_ECHO.maxstring, _ECHO.maxother, _ECHO.maxlong = 120, 120, 60
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` for an error line, cut where it would be long or deep."""
+    return _ECHO.repr(value)
+
+
 def read_value(raw: object, where: str, field_spec: _Spec) -> Any:
     """Check ``raw`` (file units, or a string with its own unit) against ``field_spec``; the
     value in SI, or :class:`DesignError` naming ``where`` and the allowed range."""
@@ -192,13 +205,13 @@ def read_value(raw: object, where: str, field_spec: _Spec) -> Any:
 
 def _finite(value: float, where: str, spec: _Spec) -> float:
     if not math.isfinite(value):
-        raise DesignError(f"{where}: got {value!r}; allowed: {spec.range_text()}")
+        raise DesignError(f"{where}: got {shown(value)}; allowed: {spec.range_text()}")
     return value
 
 
-def _check_range(value_in_unit: float, where: str, spec: _Spec, shown: object) -> None:
+def _check_range(value_in_unit: float, where: str, spec: _Spec, given: object) -> None:
     if (spec.lo is not None and value_in_unit < spec.lo) or (spec.hi is not None and value_in_unit > spec.hi):
-        raise DesignError(f"{where}: got {shown!r}; allowed: {spec.range_text()}")
+        raise DesignError(f"{where}: got {shown(given)}; allowed: {spec.range_text()}")
 
 
 def _read_quantity(raw: object, where: str, spec: _Spec) -> float:
@@ -226,7 +239,7 @@ def _read(raw: object, where: str, spec: _Spec) -> Any:
         return tuple(_read_quantity(v, f"{where}[{AXES[i]}]", spec) for i, v in enumerate(raw))
     if spec.kind == "list":
         if not isinstance(raw, list):
-            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+            raise DesignError(f"{where}: got {shown(raw)}; allowed: {spec.range_text()}")
         if spec.length is not None and len(raw) != spec.length:
             raise DesignError(f"{where}: got {len(raw)} values; allowed: {spec.range_text()}")
         return tuple(_read_quantity(v, f"{where}[{i}]", spec) for i, v in enumerate(raw))
@@ -235,20 +248,20 @@ def _read(raw: object, where: str, spec: _Spec) -> Any:
             if isinstance(raw, float) and raw.is_integer():
                 raw = int(raw)
             else:
-                raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+                raise DesignError(f"{where}: got {shown(raw)}; allowed: {spec.range_text()}")
         _check_range(raw, where, spec, raw)
         return int(raw)
     if spec.kind == "choice":
         if raw not in spec.choices:
-            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+            raise DesignError(f"{where}: got {shown(raw)}; allowed: {spec.range_text()}")
         return raw
     if spec.kind == "flag":
         if not isinstance(raw, bool):
-            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+            raise DesignError(f"{where}: got {shown(raw)}; allowed: {spec.range_text()}")
         return raw
     if spec.kind == "text":
         if not isinstance(raw, str):
-            raise DesignError(f"{where}: got {raw!r}; allowed: {spec.range_text()}")
+            raise DesignError(f"{where}: got {shown(raw)}; allowed: {spec.range_text()}")
         return raw
     raise AssertionError(spec.kind)
 
@@ -292,8 +305,8 @@ def check_rules(cls: type, obj: Any, where: str) -> None:
         if not r.test(*values):
             keys = [f"{where}.{k}" if where else k for k in r.keys]
             others = zip(keys[1:], values[1:], strict=True)
-            shown = f"got {values[0]!r} with " + ", ".join(f"{k} = {v!r}" for k, v in others)
-            raise DesignError(f"{keys[0]}: {shown}; allowed: {r.text}")
+            got = f"got {shown(values[0])} with " + ", ".join(f"{k} = {shown(v)}" for k, v in others)
+            raise DesignError(f"{keys[0]}: {got}; allowed: {r.text}")
 
 
 def _is_section(tp: object) -> bool:
@@ -303,7 +316,7 @@ def _is_section(tp: object) -> bool:
 def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
     """Build section ``cls`` from its design-file table ``data`` (file units) at ``where``."""
     if not isinstance(data, Mapping):
-        raise DesignError(f"{where}: expected a table, got {data!r}")
+        raise DesignError(f"{where}: expected a table, got {shown(data)}")
     hints = typing.get_type_hints(cls)
     by_key: dict[str, dataclasses.Field] = {}
     for f in dataclasses.fields(cls):

@@ -140,7 +140,15 @@ def from_si(value: float, unit: str) -> float:
     return float(value) / UNITS[unit][1]
 
 
-_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?nan|[-+]?inf)\s*(.*?)\s*$")
+#: The number at the start of a quantity string (matched at one place: linear in the text, no
+#: backtracking over what follows; the rest, stripped, is the unit).
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?nan|[-+]?inf")
+
+
+def _shown(value: object, limit: int = 120) -> str:
+    """``repr(value)``, cut to ``limit`` characters for an error line."""
+    text = repr(value) if not isinstance(value, str) or len(value) <= limit else repr(value[:limit]) + "..."
+    return text if len(text) <= limit + 5 else text[:limit] + "..."
 
 
 def parse_quantity(value: object, unit: str) -> float:
@@ -150,21 +158,22 @@ def parse_quantity(value: object, unit: str) -> float:
     the same dimension as ``unit``. Raises :class:`UnitError` otherwise.
     """
     if isinstance(value, bool):
-        raise UnitError(f"expected a number in {unit}, got {value!r}")
+        raise UnitError(f"expected a number in {unit}, got {_shown(value)}")
     if isinstance(value, (int, float)):
         return to_si(value, unit)
     if isinstance(value, str):
-        match = _QUANTITY.match(value)
+        text = value.strip()
+        match = _NUMBER.match(text)
         if not match:
-            raise UnitError(f"expected a number in {unit} or '<number> <unit>', got {value!r}")
-        number = float(match.group(1))
-        given = match.group(2) or unit
+            raise UnitError(f"expected a number in {unit} or '<number> <unit>', got {_shown(value)}")
+        number = float(match.group(0))
+        given = text[match.end() :].strip() or unit
         if given not in UNITS:
             known = ", ".join(u for u, (d, _) in UNITS.items() if d == UNITS[unit][0])
-            raise UnitError(f"unknown unit {given!r} (use one of: {known})")
+            raise UnitError(f"unknown unit {_shown(given)} (use one of: {known})")
         if UNITS[given][0] != UNITS[unit][0]:
             raise UnitError(
                 f"wrong unit {given!r} (a {UNITS[given][0]}); this value is a {UNITS[unit][0]} quantity such as {unit}"
             )
         return to_si(number, given)
-    raise UnitError(f"expected a number in {unit}, got {value!r}")
+    raise UnitError(f"expected a number in {unit}, got {_shown(value)}")

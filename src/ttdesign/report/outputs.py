@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -27,6 +28,7 @@ import tempfile
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "CACHE_MARKER",
@@ -149,26 +151,67 @@ def _resolved(path: str | Path, flag: str) -> Path:
     return Path(os.path.abspath(os.path.expanduser(str(path))))
 
 
-def _manifest(folder: Path) -> list[str] | None:
-    """The files listed by ``folder``'s marker, or None if it has no readable marker."""
+def _digest(path: Path) -> dict[str, Any]:
+    """What the marker records of a file ttdesign wrote: its size and SHA-256."""
+    h = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            h.update(block)
+    return {"size": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def _listed(folder: Path) -> dict[str, dict[str, Any]] | None:
+    """The files ``folder``'s marker lists, with their recorded size and hash; None if it has
+    no readable marker of this form (a marker of an older ttdesign lists names only: it proves
+    nothing, so none of its files counts as ours)."""
     try:
         data = json.loads((folder / MARKER).read_text())
     except (OSError, ValueError):
         return None
     files = data.get("files") if isinstance(data, dict) else None
-    if data.get("written_by") != "ttdesign" or not isinstance(files, list):
+    if data.get("written_by") != "ttdesign" or not isinstance(files, dict):
         return None
-    return [f for f in files if isinstance(f, str) and f and "/" not in f and f not in (".", "..")]
+    return {
+        name: entry
+        for name, entry in files.items()
+        if name and "/" not in name and name not in (".", "..") and isinstance(entry, dict)
+    }
+
+
+def _ours(folder: Path, name: str, entry: dict[str, Any]) -> bool:
+    """Whether ``folder/name`` is still the file ttdesign wrote there: a regular file of the
+    recorded size and hash (a copied marker, or a file changed since, does not pass)."""
+    path = folder / name
+    records = entry.get("either", [entry])  # during a commit in place: the old or the new file
+    try:
+        if path.is_symlink() or not path.is_file():
+            return False
+        size = path.stat().st_size
+        if not any(isinstance(r, dict) and r.get("size") == size for r in records):
+            return False
+        digest = _digest(path)
+        return any(isinstance(r, dict) and r.get("sha256") == digest["sha256"] for r in records)
+    except OSError:
+        return False
+
+
+def _manifest(folder: Path) -> dict[str, dict[str, Any]] | None:
+    """The files of ``folder`` that ttdesign wrote and that are unchanged since (name ->
+    size and hash), or None if it has no readable marker."""
+    listed = _listed(folder)
+    if listed is None:
+        return None
+    return {name: entry for name, entry in listed.items() if _ours(folder, name, entry)}
 
 
 def _foreign_entries(folder: Path) -> list[str]:
-    """Entries of ``folder`` that ttdesign did not write (everything, if it is not marked)."""
-    listed = _manifest(folder)
+    """Entries of ``folder`` that ttdesign did not write, or that changed since it did
+    (everything, if it is not marked)."""
+    ours = _manifest(folder)
     entries = sorted(os.listdir(folder))
-    if listed is None:
+    if ours is None:
         return entries
-    ours = set(listed) | {MARKER}
-    return [e for e in entries if e not in ours or (e != MARKER and not (folder / e).is_file())]
+    return [e for e in entries if e != MARKER and e not in ours]
 
 
 def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
@@ -299,8 +342,9 @@ def atomic_write(path: str | Path, data: str | bytes) -> Path:
     return path
 
 
-def _write_marker(folder: Path, files: list[str]) -> None:
-    data = {"written_by": "ttdesign", "kind": "output", "files": sorted(set(files))}
+def _write_marker(folder: Path, files: dict[str, dict[str, Any]]) -> None:
+    """The marker of ``folder``: the files ttdesign wrote there, each with its size and hash."""
+    data = {"written_by": "ttdesign", "kind": "output", "files": dict(sorted(files.items()))}
     atomic_write(folder / MARKER, json.dumps(data, indent=1) + "\n")
 
 
@@ -337,7 +381,7 @@ def output_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
             if existing:
                 _commit_in_place(target, tmp, names, flag)
             else:
-                _write_marker(tmp, names)
+                _write_marker(tmp, {name: _digest(tmp / name) for name in names})
                 try:
                     os.rename(tmp, target)
                 except OSError as exc:
@@ -350,16 +394,21 @@ def output_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
 
 
 def _commit_in_place(target: Path, tmp: Path, names: list[str], flag: str) -> None:
-    old = _manifest(target) or []
+    old = _manifest(target) or {}
     foreign = [e for e in _foreign_entries(target) if e != tmp.name]
     if foreign:
         raise OutputError(f"{flag} {target}: {foreign[0]} appeared while ttdesign was writing; nothing replaced")
-    # The marker covers every file of ours in the folder at each step: the old and the new.
-    _write_marker(target, old + names)
+    new = {name: _digest(tmp / name) for name in names}
+    # The marker covers every file of ours in the folder at each step, the old and the new; a
+    # name in both holds either content until its rename.
+    during = {**old, **new}
+    for name in set(old) & set(new):
+        during[name] = {"either": [old[name], new[name]]}
+    _write_marker(target, during)
     for name in names:
         os.replace(tmp / name, target / name)
     for name in sorted(set(old) - set(names)):
         with contextlib.suppress(FileNotFoundError):
             (target / name).unlink()
-    _write_marker(target, names)
+    _write_marker(target, new)
     tmp.rmdir()
