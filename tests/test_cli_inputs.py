@@ -5,7 +5,9 @@ key, never a traceback (property-based, hypothesis)."""
 from __future__ import annotations
 
 import contextlib
+import json
 import math
+import re
 import tomllib
 from importlib.resources import files
 from unittest import mock
@@ -266,11 +268,31 @@ OPTIONS = [
     (["calibrate", "inductosyn", "--seed", "{}"], "--seed", "ttdesign.cli.calibrate.inductosyn_table"),
     (["tune", "--goal", "{}", "--quiet"], "--goal", "ttdesign.cli.tune.tune"),
     (["tune", "--max-iterations", "{}", "--quiet"], "--max-iterations", "ttdesign.cli.tune.tune"),
+    *(
+        (
+            ["sweep", "--method", "simulate", "--axis", "inner", "--rates", "50", flag, "{}", "--out", "o", "--quiet"],
+            flag,
+            "ttdesign.cli.sweep.check_servo_stable",
+        )
+        for flag in ("--precision", "--seed", "--workers", "--runs", "--segment-s", "--rates")
+    ),
+    *(
+        (["synthesize", flag, "{}", "--out", "o", "--quiet"], flag, "ttdesign.cli.synthesize.synthesize")
+        for flag in ("--margin", "--max-cost", "--workers")
+    ),
+    (["limit", "--axis", "inner", "--rates", "{}"], "--rates", "ttdesign.cli.limit.limit_study"),
+    (["pointing", "--wobble", "{}"], "pointing.wobble_arcsec", "ttdesign.cli.pointing.design_worst_case"),
+]
+#: Texts that once gave a traceback, hung, or gave a message without the range (issue: hostile inputs).
+HOSTILE = [
+    *("", " ", "nan", "inf", "1e3", "0x10", "1 s", "20 ms", "1 furlong", "abc", "-0", "1_000"),
+    *("-inf", "-nan", "-1e3", "1e308", "9" * 40, "[[[[[[[[[[1]]]]]]]]]]"),
+    *("[" * 3000 + "]" * 3000, "1" + " " * 3000 + "a", "x" * 20_000),
 ]
 TEXTS = st.one_of(
     st.integers(-(10**12), 10**12).map(str),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
-    st.sampled_from(["", " ", "nan", "inf", "1e3", "0x10", "1 s", "20 ms", "1 furlong", "abc", "-0", "1_000"]),
+    st.sampled_from(HOSTILE),
     st.text(max_size=12),
 )
 
@@ -371,7 +393,6 @@ def test_design_show_reads_back_any_name(capsys, tmp_path):
 
 
 def test_json_is_strict_and_plain(capsys):
-    import json
 
     from ttdesign.report.strict_json import json_text
 
@@ -410,3 +431,164 @@ def test_deep_nesting_and_long_texts_are_refused_at_parse_time(capsys, tmp_path)
         assert err.count("\n") == 1 and "Traceback" not in err
         line = err.strip()
         assert line.startswith("ttdesign: error: ") and where in line and len(line) < 600, line[:200]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "first", "second"),
+    [
+        (["rate_test.rate_max_dps=1000"], "rate_test.rate_max_dps", "signal_transmission.roll_rings.max_rpm"),
+        (
+            ["signal_transmission.roll_rings.max_rpm=0"],
+            "rate_test.rate_max_dps",
+            "signal_transmission.roll_rings.max_rpm",
+        ),
+        (["servo.rate_command_word_bits=8"], "servo.rate_command_word_bits", "rate_test.rate_max_dps"),
+        # 2 x 200 / 2^18 = 0.0015 deg/s: one count is coarser than the 0.001 deg/s resolution.
+        (["servo.rate_command_word_bits=18"], "servo.rate_command_word_bits", "servo.rate_resolution_dps"),
+    ],
+)
+def test_physically_inconsistent_settings_are_refused_naming_both_keys(capsys, overrides, first, second):
+    """A rate range the rings cannot turn at (200 deg/s is 33.3 rpm; 1000 deg/s is 167), rings
+    that cannot turn, a rate register too short to resolve the rate commands."""
+    assert main(["design", "show", *(a for o in overrides for a in ("--set", o))]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(f"ttdesign: error: {first}: got") and second in line, line
+
+
+def test_consistent_neighbours_of_those_settings_pass(capsys):
+    """19 bits resolve 0.001 deg/s at 200 deg/s (2 x 200 / 2^19 = 0.00076); slip rings turn at 1000 deg/s."""
+    assert main(["design", "show", "--set", "servo.rate_command_word_bits=19"]) == 0
+    over = ["--set", "rate_test.rate_max_dps=1000", "--set", "signal_transmission.type=slip_rings"]
+    assert main(["design", "show", *over]) == 0
+    capsys.readouterr()
+
+
+def test_negative_numbers_are_values_whose_range_is_given(capsys):
+    """``-inf``, ``-1e3`` and a per-axis list starting with a minus reach the value's check."""
+    for argv, flag in (
+        (["rate", "--rate", "-inf"], "--rate"),
+        (["rate", "--rate", "-1e3"], "--rate"),
+        (["pointing", "--wobble", "-0.1,0.1,0.1"], "pointing.wobble_arcsec"),
+        (["simulate", "--rate", "1", "--duration", "-nan", "--out", "o"], "--duration"),
+    ):
+        assert main(argv) == 2
+        line = capsys.readouterr().err.strip()
+        assert line.startswith(f"ttdesign: error: {flag}") and "allowed:" in line, line
+
+
+def test_a_simulated_rate_too_short_for_one_interval_says_so(capsys):
+    """At 0.01 deg/s one degree takes 100 s: a 0.1 s record has no interval estimate, which the
+    text says in words and the JSON as null with its reason."""
+    argv = ["rate", "--axis", "inner", "--rate", "0.01", "--method", "simulate", "--duration", "0.1"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert not re.search(r"\bnan\b", out) and "no estimate (the record is shorter than one interval)" in out
+    assert main([*argv, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["interval_rate_stability_ppm"] is None and "interval_rate_stability_ppm" in data["null_reasons"]
+
+
+def test_the_limit_of_a_table_without_broadband_noise_is_zero(capsys):
+    """Every Table 4 item at zero: no broadband noise reaches the plant, so any stabilizing loop
+    reaches the limit's broadband part, 0 ppm (an answer, not a refusal)."""
+    items = ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
+    zero = [a for k in items for a in ("--set", f"rate_budget.{k}=0")]
+    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", *zero]) == 0
+    point = json.loads(capsys.readouterr().out)["axes"]["inner"]["points"][0]
+    assert point["limit_ppm"] == 0.0
+
+
+def test_a_loop_that_diverges_is_refused_before_the_sweep_folder(capsys, tmp_path):
+    """Rate and position bandwidths of 400 and 200 Hz at a 1024 Hz servo: in range, but the
+    discrete loop itself is unstable (|lambda| = 1.13 without any friction), so a simulation
+    would diverge: exit 1 in one line, and no folder."""
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--method", "simulate", "--axis", "inner", "--rates", "50", "--out", str(out), "--quiet"]
+    over = ["--set", "servo.rate_bandwidth_hz=400", "--set", "servo.position_bandwidth_hz=200"]
+    assert main([*argv, *over]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the servo loop itself" in err and "unstable" in err
+    assert not out.exists()
+
+
+@pytest.fixture
+def garbage_peer():
+    """A TCP server on loopback that answers any connection with bytes that are not Dask's (a
+    length prefix of exabytes): the address of something that listens but is no scheduler."""
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    stop = threading.Event()
+
+    def serve():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.sendall(b"\xff" * 64)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    stop.set()
+    thread.join()
+    server.close()
+
+
+@pytest.mark.parametrize("command", ["report", "synthesize", "sweep"])
+def test_every_scheduler_is_checked_before_any_work_or_folder(capsys, tmp_path, garbage_peer, command):
+    """A closed port, a malformed address and a peer that is not Dask: each refused in one line
+    naming --scheduler, in seconds (the checks are bounded), with nothing made (not even the
+    report's cache folder)."""
+    import socket
+    import time
+
+    pytest.importorskip("distributed")
+    with socket.create_server(("127.0.0.1", 0)) as probe:
+        closed = f"tcp://127.0.0.1:{probe.getsockname()[1]}"  # free again once closed
+    argv = {
+        "report": ["report", "--quiet", "--out", str(tmp_path / "r")],
+        "synthesize": ["synthesize", "--quiet", "--out", str(tmp_path / "s")],
+        "sweep": [
+            "sweep",
+            "--method",
+            "simulate",
+            "--axis",
+            "inner",
+            "--rates",
+            "50",
+            "--quiet",
+            "--out",
+            str(tmp_path / "w"),
+        ],
+    }[command]
+    for address in (closed, "::::", garbage_peer):
+        start = time.monotonic()
+        assert main([*argv, "--scheduler", address]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("ttdesign: error: --scheduler:"), err
+        assert time.monotonic() - start < 20.0
+        assert list(tmp_path.iterdir()) == []
+
+
+def test_a_scheduler_that_stops_answering_is_lost_not_a_task_error():
+    """While a scheduler runs, a task's own failure stays the task's; once it is gone, the
+    failure is reported as the scheduler lost mid-run."""
+    distributed = pytest.importorskip("distributed")
+    from ttdesign.analysis.parallel import SchedulerError, check_scheduler, scheduler_lost
+
+    cluster = distributed.LocalCluster(
+        n_workers=1, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None
+    )
+    address = cluster.scheduler_address
+    try:
+        check_scheduler(address)
+        assert scheduler_lost(ValueError("the task's own"), address) is None
+    finally:
+        cluster.close()
+    lost = scheduler_lost(OSError("connection closed"), address)
+    assert isinstance(lost, SchedulerError) and "lost mid-run" in str(lost)

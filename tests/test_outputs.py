@@ -277,10 +277,14 @@ def test_check_output_folder_messages():
         check_output_folder("  ")
 
 
+#: ``ttdesign`` as its console script runs it (not ``python -m``: see ``ttdesign/cli/__main__.py``).
+TTDESIGN = [sys.executable, "-c", "import sys; from ttdesign.cli import main; sys.exit(main(sys.argv[1:]))"]
+
+
 def _interrupt(argv: list[str], cwd: Path, after: float) -> tuple[int, float, str]:
     """Run ``ttdesign argv`` in its own session, Ctrl-C its process group after ``after`` s."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ttdesign.cli", *argv],
+        [*TTDESIGN, *argv],
         cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -311,3 +315,26 @@ def test_ctrl_c_ends_the_command_fast_with_one_line_and_nothing_written(tmp_path
     assert leftovers == []
     for entry in (tmp_path / ".ttdesign-cache").glob(".*"):  # whole cache entries only: no temporaries
         assert entry.name == outputs.CACHE_MARKER
+
+
+#: Commands that write, interrupted while they may still be importing (issue: an early Ctrl-C).
+EARLY = {
+    "simulate": ["simulate", "--rate", "10", "--duration", "300", "--quiet", "--out", "out"],
+    "tune-write": ["tune", "--axis", "inner", "--quiet", "--write", "tuned.toml"],
+    "sweep-simulate": [
+        "sweep", "--method", "simulate", "--axis", "inner", "--rates", "0.01,50", "--workers", "2", "--quiet",
+        "--out", "out",
+    ],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("after", [0.5, 1.0, 2.0, 3.0])
+@pytest.mark.parametrize("name", sorted(EARLY))
+def test_ctrl_c_in_the_first_seconds_is_130_and_nothing_written(tmp_path, name, after):
+    """The Ctrl-C handler is in place before the command's modules are imported (its imports
+    take seconds): an interrupt at any moment stops it, exit 130, one line, no file."""
+    code, seconds, err = _interrupt(EARLY[name], tmp_path, after=after)
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == "ttdesign: interrupted; nothing half-written"
+    assert seconds < 10.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

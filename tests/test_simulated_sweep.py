@@ -167,9 +167,15 @@ def test_folder_refusals(tmp_path, capsys):
     [
         (["--rates", "0.0001"], "--rates: got 0.0001 deg/s; allowed:"),
         (["--rates", "1,x"], "--rates: got 'x'"),
-        (["--precision", "0"], "--precision: got 0; allowed: > 0 and <= 0.5"),
+        (["--precision", "0"], "--precision: got 0; allowed: a finite number >= 0.001 and <= 0.5"),
+        (["--segment-s", "nan"], "--segment-s: got nan; allowed: a finite number >= 0.000976562 s"),
+        (["--segment-s", "1e308"], "--segment-s: got 1e+308; allowed:"),
+        (["--seed", "1.5"], "--seed: got 1.5; allowed: an integer >= 0 and <= 2147483647"),
+        (["--seed", "2147483648"], "--seed: got 2147483648; allowed:"),
+        (["--workers", "100000"], "--workers: got 100000; allowed: an integer >= 1 and <= 256"),
+        (["--runs", "abc"], "--runs: got 'abc'; allowed: an integer >= 2 and <= 1000"),
         (["--workers", "0"], "--workers: got 0; allowed: an integer >= 1"),
-        (["--runs", "1"], "--runs: got 1; allowed: 2 to 1000"),
+        (["--runs", "1"], "--runs: got 1; allowed: an integer >= 2 and <= 1000"),
     ],
 )
 def test_bad_options_are_one_line(tmp_path, capsys, args, message):

@@ -97,6 +97,11 @@ REFINE_STEPS = 6
 FACTOR_TOLERANCE = 1e-9
 
 
+class NoBroadbandNoise(Exception):
+    """No broadband noise reaches the plant: the limit's broadband part is zero, exactly (any
+    stabilizing loop reaches it), an answer rather than an error."""
+
+
 class LimitError(RuntimeError):
     """The limit cannot be computed for this plant (a structure the formulas do not cover)."""
 
@@ -251,13 +256,13 @@ def limit_plant(analyzer: RateAnalyzer, axis: int, rate: float, computation_dela
     with the axis's controller taken out, minimal from the torque command and the broadband
     noises to the angle and the measured angle. Raises :class:`LimitError` when the drive's
     modelled torque (the controller's second input) carries noise, which the one-measurement
-    formulas leave out."""
+    formulas leave out; :class:`NoBroadbandNoise` when no broadband noise reaches it."""
     check_rate(analyzer.design, rate)
     plant, e, y, u = _open_plant(analyzer, axis, rate)
     model = plant.output_index(f"{AXIS_NAMES[axis]}_modelled_torque")
     noise_names, columns, rms = _noise_columns(analyzer, axis, rate, plant.input_names)
     if not columns:
-        raise LimitError("no broadband noise reaches the plant: the limit is zero")
+        raise NoBroadbandNoise(f"{AXIS_NAMES[axis]} axis")
     noise = plant.B[:, columns] * rms
     if np.abs(plant.D[e][columns]).max(initial=0.0) > 0.0 or plant.D[y, u] != 0.0:
         raise LimitError("the angle has a direct feedthrough the limit's plant form does not take")
@@ -664,9 +669,14 @@ def axis_limits(
     theta0 = analyzer.design.rate_test.interval
     out = []
     for rate in rates:
-        plant = limit_plant(analyzer, axis, float(rate), computation_delay)
-        steps = theta0 / abs(float(rate)) / plant.period
-        variance, exact, method = interval_limit(plant, steps)
+        try:
+            plant = limit_plant(analyzer, axis, float(rate), computation_delay)
+        except NoBroadbandNoise:
+            steps = theta0 / abs(float(rate)) / analyzer.design.simulation.servo_period
+            variance, exact, method = 0.0, True, "no broadband noise"
+        else:
+            steps = theta0 / abs(float(rate)) / plant.period
+            variance, exact, method = interval_limit(plant, steps)
         floor = harmonic_floor(analyzer, axis, float(rate))
         out.append(LimitPoint(axis, float(rate), steps, theta0, variance, exact, method, floor))
     return out

@@ -64,6 +64,8 @@ __all__ = [
     "eq6_average_ppm",
     "check_rate",
     "broadband_only",
+    "check_servo_stable",
+    "without_ring_friction",
     "sweep_rates",
     "result_summary",
 ]
@@ -633,6 +635,37 @@ def broadband_only(model: TableModel) -> TableModel:
         )
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
     return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
+
+
+def without_ring_friction(model: TableModel) -> TableModel:
+    """The same table with the rings' friction removed: the servo loop by itself, which must be
+    stable whatever the friction does (the rings' falling friction at low rates may make the
+    linearized loop unstable and the nonlinear one stick and slip; a loop unstable without it
+    diverges)."""
+    axes = [
+        dataclasses.replace(
+            ax, rings=dataclasses.replace(ax.rings, starting_torque=0.0, running_torque=0.0, stiffness=0.0, damping=0.0)
+        )
+        for ax in model.axes
+    ]
+    return dataclasses.replace(model, axes=tuple(axes))
+
+
+def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[float]) -> None:
+    """Raise :class:`MarginalModeError` naming the first axis and rate (rad/s) at which the
+    servo loop without the rings' friction (:func:`without_ring_friction`) is unstable: a
+    simulation there would diverge (before any is started)."""
+    analyzer = RateAnalyzer(design, model=without_ring_friction(table_model(design)))
+    for axis in dict.fromkeys(axes):
+        for rate in rates:
+            try:
+                analyzer.interval_ppm(axis, float(rate))
+            except MarginalModeError as exc:
+                raise MarginalModeError(
+                    f"{AXIS_NAMES[axis]} axis at {rate / units.DEG:g} deg/s: the servo loop itself (without the rings'"
+                    f" friction) is unstable, so a simulation would diverge ({exc}); change the servo's bandwidths"
+                    " (servo.*) or simulation.servo_period_s"
+                ) from None
 
 
 def sweep_rates(design: Design) -> np.ndarray:

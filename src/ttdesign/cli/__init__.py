@@ -52,17 +52,30 @@ def _run(argv: Sequence[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(_command(args)(args))
-    except (DesignError, UsageError, OutputError) as exc:
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        # A Ctrl-C that a library turned into another error (pybind11 reports a module whose
+        # initialisation was interrupted as "ImportError: initialization failed") is the Ctrl-C.
+        if outputs.interrupt_requested():
+            raise KeyboardInterrupt from None
+        return _failure(exc)
+
+
+def _failure(exc: BaseException) -> int:
+    """The one line and exit status of a command that failed with ``exc``."""
+    if isinstance(exc, (DesignError, UsageError, OutputError)):
         return fail(EXIT_BAD_INPUT, f"error: {exc}")
-    except SystemExit as exc:  # --help (0), or a library that exits: never a bare exit
+    if isinstance(exc, SystemExit):  # --help (0), or a library that exits: never a bare exit
         if exc.code in (0, None):
             return 0
         return fail(EXIT_BAD_INPUT, f"error: {exc.code}" if isinstance(exc.code, str) else "error: stopped")
-    except OSError as exc:  # a write the checks could not foresee (disk full, a file removed)
+    if isinstance(exc, OSError):  # a write the checks could not foresee (disk full, a file removed)
         where = f" {exc.filename}" if exc.filename else ""
         return fail(EXIT_BAD_INPUT, f"error: cannot write{where}: {exc.strerror or exc}")
-    except Exception as exc:
+    if isinstance(exc, Exception):
         return _unexpected(exc)
+    raise exc
 
 
 def _is(exc: Exception, module: str, name: str) -> bool:

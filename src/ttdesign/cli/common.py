@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ttdesign.design import Design, DesignError, load_design, parse_override, units
-from ttdesign.design.config import SimulationSection
+from ttdesign.design.config import MAX_TEXT, SimulationSection
 from ttdesign.design.schema import read_value, spec, spec_of
 from ttdesign.report.strict_json import json_text
 
@@ -20,6 +20,7 @@ __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_GOAL_NOT_MET",
     "EXIT_INTERRUPTED",
+    "MAX_WORKERS",
     "MIN_SERVO_PERIODS",
     "UsageError",
     "count",
@@ -41,6 +42,8 @@ EXIT_INTERRUPTED = 130
 #: Shortest simulated time, in servo periods (simulation.servo_period_s).
 MIN_SERVO_PERIODS = 10
 AXIS_CHOICES = ("outer", "middle", "inner")
+#: The most worker processes any command starts (``--workers``).
+MAX_WORKERS = 256
 
 
 class UsageError(ValueError):
@@ -69,7 +72,9 @@ def option(flag: str, text: str | None, field_spec) -> Any:
     unit) and checked against ``field_spec``: SI value, or a DesignError naming ``flag``."""
     if text is None:
         return None
-    _, raw = parse_override(f"value={text}")
+    if len(text) > MAX_TEXT:
+        raise UsageError(f"{flag}: got a text of {len(text)} characters; allowed: {field_spec.range_text()}")
+    _, raw = parse_override(f"{flag}={text}")  # errors of the text's shape name the flag too
     return read_value(raw, flag, field_spec)
 
 

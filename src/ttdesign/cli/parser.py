@@ -8,14 +8,26 @@ it as ``"<module>:<function>"`` of :mod:`ttdesign.cli`, imported only when it is
 from __future__ import annotations
 
 import argparse
+import re
 
 from ttdesign.cli.common import AXIS_CHOICES, UsageError
 
 __all__ = ["build_parser"]
 
 
+#: A command-line value that starts with a minus but is a number, not an option: ``-1``,
+#: ``-0.5``, ``-1e3``, ``-inf``, ``-nan``, ``-0.1,0.2`` (argparse's own pattern knows only the
+#: first two, and reads the others as an unknown option instead of giving the value's range).
+_NEGATIVE_VALUE = re.compile(r"^-(?:\d|\.\d|(?:inf|infinity|nan)(?:$|[,\s]))", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors as one line (raised, so that :func:`main` prints them)."""
+    """argparse with its errors as one line (raised, so that :func:`main` prints them), and
+    every negative number read as a value (checked, with its range, by the option's reader)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUE
 
     def error(self, message: str):  # type: ignore[override]
         raise UsageError(f"{message} (see: {self.prog} --help)")
@@ -98,13 +110,13 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     )
     p_sweep.add_argument("--axis", nargs="+", choices=AXIS_CHOICES, help="simulate: the axes (default all)")
     p_sweep.add_argument("--rates", metavar="LIST", help="simulate: rates in deg/s, comma-separated (default Fig. 6's)")
-    p_sweep.add_argument("--precision", type=float, help="simulate: relative standard error per point (default 0.05)")
-    p_sweep.add_argument("--seed", type=int, help="simulate: seed of every noise stream (default simulation.seed)")
-    p_sweep.add_argument("--workers", type=int, help="simulate: local worker processes (default: the CPUs)")
+    p_sweep.add_argument("--precision", metavar="P", help="simulate: relative standard error per point (default 0.05)")
+    p_sweep.add_argument("--seed", metavar="N", help="simulate: seed of every noise stream (default simulation.seed)")
+    p_sweep.add_argument("--workers", metavar="N", help="simulate: local worker processes (default: the CPUs)")
     p_sweep.add_argument("--scheduler", metavar="ADDRESS", help="simulate: run the segments on this Dask scheduler")
     p_sweep.add_argument("--resume", action="store_true", help="simulate: continue the sweep in --out")
-    p_sweep.add_argument("--runs", type=int, help="simulate: independent runs per point (default 17)")
-    p_sweep.add_argument("--segment-s", type=float, help="simulate: simulated seconds per segment (default 1024)")
+    p_sweep.add_argument("--runs", metavar="N", help="simulate: independent runs per point (default 17)")
+    p_sweep.add_argument("--segment-s", metavar="S", help="simulate: simulated seconds per segment (default 1024)")
     p_sweep.add_argument("--quiet", action="store_true", help="simulate: no progress bar")
     p_sweep.set_defaults(func="sweep:cmd_sweep")
 

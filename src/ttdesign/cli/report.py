@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ttdesign.cli.common import UsageError, count, design_of, seed
+from ttdesign.cli.common import MAX_WORKERS, UsageError, count, design_of, seed
 from ttdesign.cli.scheduler import scheduler_arg
 from ttdesign.design import Design
 from ttdesign.optimization.compliance import ComplianceLine
@@ -19,7 +19,7 @@ __all__ = ["cmd_report"]
 
 def cmd_report(args: argparse.Namespace) -> int:
     design = design_of(args)
-    workers = count("--workers", args.workers, 1, 256)
+    workers = count("--workers", args.workers, 1, MAX_WORKERS)
     samples = count("--samples", args.samples, 1, 10_000_000)
     montecarlo_seed = seed(args.seed)
     synthesis = _synthesis(args.synthesis, design)

@@ -7,12 +7,13 @@ import sys
 
 from tqdm import tqdm
 
-from ttdesign.analysis.rate_stability import sweep_rates
+from ttdesign.analysis.rate_stability import check_servo_stable, sweep_rates
 from ttdesign.analysis.simulated_sweep import RUNS, SEGMENT_TICKS, SweepSpec
-from ttdesign.cli.common import AXIS_CHOICES, UsageError, design_of, sweep_rates_arg
+from ttdesign.cli.common import AXIS_CHOICES, MAX_WORKERS, UsageError, count, design_of, option, seed, sweep_rates_arg
 from ttdesign.cli.scheduler import scheduler_arg
 from ttdesign.design import Design
-from ttdesign.report.outputs import check_output_folder
+from ttdesign.design.schema import spec
+from ttdesign.report.outputs import check_output_folder, check_writable
 from ttdesign.report.simulated_sweep import SweepFolderError, write_simulated_sweep
 from ttdesign.report.writer import write_sweep
 
@@ -36,31 +37,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The finest relative precision a point may be asked for (it needs 1 / (2 P^2) samples).
+FINEST_PRECISION = 1e-3
+
+
 def _sweep_spec(args: argparse.Namespace, design: Design) -> SweepSpec:
-    precision = 0.05 if args.precision is None else args.precision
-    if not 0.0 < precision <= 0.5:
-        raise UsageError(f"--precision: got {precision:g}; allowed: > 0 and <= 0.5 (relative standard error)")
-    seed = design.simulation.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise UsageError(f"--seed: got {seed}; allowed: an integer >= 0")
-    runs = RUNS if args.runs is None else args.runs
-    if not 2 <= runs <= 1000:
-        raise UsageError(f"--runs: got {runs}; allowed: 2 to 1000")
+    precision_spec = spec("quantity", "--precision", "1", FINEST_PRECISION, 0.5, note="relative standard error")
+    precision = option("--precision", args.precision, precision_spec)
+    noise_seed = seed(args.seed)
+    runs = count("--runs", args.runs, 2, 1000)
     period = design.simulation.servo_period
-    ticks = SEGMENT_TICKS if args.segment_s is None else round(args.segment_s / period)
-    if not (args.segment_s is None or (args.segment_s > 0 and 1 <= ticks <= 2**24)):
-        raise UsageError(f"--segment-s: got {args.segment_s:g}; allowed: > 0 and <= {2**24 * period:g} s")
+    segment_spec = spec("quantity", "--segment-s", "s", period, 2**24 * period, note="whole servo periods")
+    segment = option("--segment-s", args.segment_s, segment_spec)
     axes = tuple(AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES))
     rates = sweep_rates_arg(design, args.rates) or tuple(float(r) for r in sweep_rates(design))
-    return SweepSpec(axes, rates, precision, seed, runs, ticks)
+    return SweepSpec(
+        axes,
+        rates,
+        0.05 if precision is None else precision,
+        design.simulation.seed if noise_seed is None else noise_seed,
+        RUNS if runs is None else runs,
+        SEGMENT_TICKS if segment is None else round(segment / period),
+    )
 
 
 def _sweep_simulate(args: argparse.Namespace) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers: got {args.workers}; allowed: an integer >= 1")
     design = design_of(args)
+    workers = count("--workers", args.workers, 1, MAX_WORKERS)
     spec = _sweep_spec(args, design)
     scheduler = scheduler_arg(args.scheduler)
+    check_writable(args.out, "--out")
+    check_servo_stable(design, spec.axes, spec.rates)  # before the folder: a diverging loop has no statistic
     with tqdm(unit="segment", disable=args.quiet, file=sys.stderr) as bar:
 
         def progress(done: int, total: int) -> None:
@@ -69,7 +76,7 @@ def _sweep_simulate(args: argparse.Namespace) -> int:
             bar.refresh()
 
         try:
-            out, results = write_simulated_sweep(design, spec, args.out, args.resume, scheduler, args.workers, progress)
+            out, results = write_simulated_sweep(design, spec, args.out, args.resume, scheduler, workers, progress)
         except SweepFolderError as exc:
             raise UsageError(str(exc)) from None
     disagree = [r for r in results if not r.agrees]

@@ -10,6 +10,7 @@ from tqdm import tqdm
 
 from ttdesign.cli.common import (
     EXIT_GOAL_NOT_MET,
+    MAX_WORKERS,
     count,
     design_of,
     fail,
@@ -31,7 +32,7 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     design = design_of(args)
     margin = option("--margin", args.margin, spec("quantity", "--margin", "1", 0.0, 0.5))
     max_cost = option("--max-cost", args.max_cost, spec("quantity", "--max-cost", "1", 1e-9, 1e9))
-    workers = count("--workers", args.workers, 1, 256)
+    workers = count("--workers", args.workers, 1, MAX_WORKERS)
     out = check_output_folder(args.out, "--out")
     scheduler = scheduler_arg(args.scheduler)
     with tqdm(total=None, unit="candidate", disable=args.quiet, file=sys.stderr, desc="ttdesign synthesize") as bar:

@@ -935,6 +935,23 @@ class Design:
     tuning: TuningSection = dataclasses.field(metadata={})
     cost: CostSection = dataclasses.field(metadata={})
 
+    #: Rules between sections (file keys, file units: rpm is 6 deg/s).
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "rate_test.rate_max_dps signal_transmission.type signal_transmission.roll_rings.max_rpm"
+            " signal_transmission.slip_rings.max_rpm",
+            lambda top, kind, roll, slip: top <= 6.0 * {"roll_rings": roll, "slip_rings": slip}[kind],
+            "rate_max_dps <= 6 x the chosen rings' max_rpm (deg/s): the rings turn with the axis at the top test"
+            " rate; lower the rate or choose rings rated for it",
+        ),
+        rule(
+            "servo.rate_command_word_bits rate_test.rate_max_dps servo.rate_resolution_dps rate_test.rate_min_dps",
+            lambda bits, top, resolution, low: 2.0 * top / 2.0**bits <= (resolution if resolution > 0 else low),
+            "2 rate_max_dps / 2^rate_command_word_bits (one count of the rate register) <= rate_resolution_dps"
+            " (<= rate_min_dps where the resolution is 0): the register must resolve the rate commands",
+        ),
+    )
+
     @property
     def material(self) -> Material:
         """The material the structure section selects."""

@@ -38,6 +38,7 @@ __all__ = [
     "check_cache_folder",
     "check_output_file",
     "check_output_folder",
+    "check_writable",
     "clear_interrupt",
     "deferred_interrupts",
     "interrupt_requested",
@@ -236,6 +237,18 @@ def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
                 f"{flag} {path}: folder holds files ttdesign did not write ({shown}); give a new or empty folder"
                 " (ttdesign never deletes them)"
             )
+        _check_writable_folder(target, flag, target)
+    else:
+        _check_parent(target, flag)
+    return target
+
+
+def check_writable(path: str | Path, flag: str) -> Path:
+    """Check, before any work, that ttdesign can write at ``path`` (an existing folder, or a
+    new path in a writable folder), whatever else decides whether it may; return it absolute.
+    A place that cannot be written is one :class:`OutputError` naming ``flag``."""
+    target = _resolved(path, flag)
+    if target.is_dir():
         _check_writable_folder(target, flag, target)
     else:
         _check_parent(target, flag)

@@ -2,8 +2,9 @@
 
 ``ttdesign sweep --method simulate --out DIR`` keeps everything in ``DIR``:
 
-- ``.ttdesign-sweep``: the marker, written first, naming the design and options the sweep was
-  started with (a JSON object). Only a folder holding it is reused, and only by ``--resume``
+- ``.ttdesign-sweep``: the marker, written with the first checkpoint (a sweep interrupted
+  before any has written nothing), naming the design and options the sweep was started with
+  (a JSON object). Only a folder holding it is reused, and only by ``--resume``
   with the same design and options; a non-empty folder without it is refused.
 - ``checkpoints/p<point>-r<run>-s<segment>.npz``: the last completed segment of each run (the
   older checkpoint of the run, which this command wrote, is removed once the newer is in place).
@@ -80,11 +81,12 @@ class SweepFolder:
                     f"--resume: {self.path} holds a sweep of another design or other options ({held.get('options')}),"
                     " or of an older simulation Diagram; rerun with those, or choose a new folder"
                 )
-        else:
-            self.path.mkdir(parents=True, exist_ok=True)
+        self._marker: dict | None = None
+        if not (self.path.exists() and any(self.path.iterdir())):
+            # Written with the first checkpoint: a sweep stopped before it has written nothing.
             record = {"command": "ttdesign sweep --method simulate", "version": __version__, "key": key}
             record["options"] = spec.key()
-            atomic_write(marker, json.dumps(record, indent=2) + "\n")
+            self._marker = record
         self.checkpoints = self.path / "checkpoints"
         self._latest = self._scan()
 
@@ -109,6 +111,10 @@ class SweepFolder:
             return segment, Checkpoint.from_arrays(data)
 
     def save(self, point: int, run: int, segment: int, checkpoint: Checkpoint) -> None:
+        if self._marker is not None:  # the first checkpoint: the folder and its marker first
+            self.path.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.path / MARKER, json.dumps(self._marker, indent=2) + "\n")
+            self._marker = None
         buffer = io.BytesIO()
         np.savez(buffer, **checkpoint.to_arrays())
         atomic_write(self._file(point, run, segment), buffer.getvalue())
