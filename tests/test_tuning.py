@@ -13,6 +13,7 @@ from ttdesign.analysis.margins import loop_margins, loop_model
 from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
+from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
@@ -20,7 +21,6 @@ from ttdesign.models.params import axis_inertias, table_model
 from ttdesign.optimization.tuning import (
     LoopGains,
     gains_of,
-    peak_torque,
     tune_axis,
     with_gains,
 )

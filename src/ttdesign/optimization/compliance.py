@@ -21,13 +21,13 @@ from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolut
 from ttdesign.analysis.performance import sensor_peak_error as sensor_error
 from ttdesign.analysis.pointing import WorstCase, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
 from ttdesign.models.diagram import steady_joint_friction
 from ttdesign.models.kinematics import ErrorSet
 from ttdesign.models.params import rate_command_lsb, table_model, unbalance_phasor
 from ttdesign.models.structure import gimbal_deflection
-from ttdesign.optimization.tuning import peak_torque
 
 __all__ = ["ComplianceLine", "component_errors", "compliance", "loop_lines", "pointing_worst_case", "static_lines"]
 

@@ -43,13 +43,14 @@ from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
 from ttdesign.analysis.margins import Margins, loop_margins, loop_slacks
 from ttdesign.analysis.performance import active_points
-from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
+from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
+from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model, supported_masses
 from ttdesign.models.systems.estimator import EstimatorDesignError
 from ttdesign.optimization.budget import RATE_ITEMS
-from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues, holding_torque, peak_torque_of
+from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues
 
 __all__ = [
     "AxisTuning",
@@ -172,16 +173,6 @@ def bearing_frequency(design: Design, axis: int) -> float:
         return design.bearing.magnetic.natural_frequency
     mass = supported_masses(design)[axis]
     return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
-
-
-def peak_torque(analyzer: RateAnalyzer, axis: int, acceleration: float) -> float:
-    """Peak motor torque (N m) to follow a command accelerating at ``acceleration`` (rad/s^2):
-    the drive's response to the parabolic command (``commanded_rate = a t``, ``commanded_angle
-    = a t^2 / 2``) on the closed loop at the lowest sweep rate, at its largest over the
-    transient, plus what holds the axis at the top rate (bearing drag, ring friction, the whole
-    gravity unbalance)."""
-    loop = analyzer.linear_model(axis, analyzer.design.rate_test.rate_min)
-    return peak_torque_of(loop, acceleration, holding_torque(analyzer, axis))
 
 
 # -- one axis ----------------------------------------------------------------------------------
