@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ttdesign.analysis.table10 import ComplianceLine, static_lines
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
-from ttdesign.optimization.compliance import ComplianceLine, static_lines
 from ttdesign.report import browser
 from ttdesign.report.writer import write_report
 
@@ -60,7 +60,7 @@ def test_compliance_table_has_every_table10_line(built, paper):
     assert len(rows) == len(paper["table10"]) + 1  # the rate range has two ends
     for row in rows:
         assert np.isfinite(float(row["predicted"])), row
-        assert row["verdict"] in ("pass", "FAIL")
+        assert row["verdict"] in ("pass", "pass (at limit)", "FAIL")
     assert summary["computed"] and not summary["cached"]
     assert sorted(summary["computed"]) == sorted(
         ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning", "limit"]

@@ -11,9 +11,9 @@ import pytest
 
 from ttdesign.analysis.limit import limit_study
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.table10 import compliance
 from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, units
 from ttdesign.optimization import synthesis as S
-from ttdesign.optimization.compliance import compliance
 from ttdesign.report.writer import write_synthesis
 
 A = units.ARCSEC

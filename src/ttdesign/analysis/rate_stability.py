@@ -65,6 +65,8 @@ __all__ = [
     "check_rate",
     "broadband_only",
     "check_servo_stable",
+    "SOURCE_KEYS",
+    "sources_only",
     "without_ring_friction",
     "sweep_rates",
     "result_summary",
@@ -408,10 +410,14 @@ class RateAnalyzer:
     otherwise enter A at the particular angle of the operating point); they are put back as
     inputs at their frequencies."""
 
-    def __init__(self, design: Design, model: TableModel | None = None):
+    def __init__(self, design: Design, model: TableModel | None = None, plants_of: RateAnalyzer | None = None):
+        """``plants_of``: an analyzer of a design that differs from ``design`` only in what the
+        disturbances are (:func:`sources_only`): its linearized plants are shared, not built
+        again (the plant is linearized with the harmonics out, and the noises enter at unit
+        inputs, so the two are the same to the bit)."""
         self.design = design
         self.model = model or table_model(design)
-        self._open: dict[int, OpenLoop] = {}
+        self._open: dict[int, OpenLoop] = {} if plants_of is None else plants_of._open
         self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
@@ -666,6 +672,33 @@ def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[floa
                     f" friction) is unstable, so a simulation would diverge ({exc}); change the servo's bandwidths"
                     " (servo.*) or simulation.servo_period_s"
                 ) from None
+
+
+#: Design keys (dotted prefixes) that change only what the disturbances are, never the plant
+#: the loop closes around: the view, the Table 4 budgets, the sensor's harmonics and noises,
+#: the drive's ripple, cogging and noise, the unbalance feedforward's fraction (the plant is
+#: linearized with every harmonic out and the feedforward whole: :func:`broadband_only`).
+SOURCE_KEYS = (
+    "simulation.disturbances",
+    "rate_budget.",
+    "sensor.inductosyn.drive_noise_arcsec_rms",
+    "sensor.inductosyn.thermal_noise_arcsec_rms",
+    "sensor.inductosyn.low_harmonic_amplitudes_arcsec",
+    "sensor.inductosyn.speed_harmonic_amplitudes_arcsec",
+    "sensor.inductosyn.long_term_stability_arcsec",
+    "sensor.optical_encoder.head_noise_arcsec_rms",
+    "sensor.optical_encoder.systematic_error_arcsec_peak",
+    "motor.noise_ftlb_rms",
+    "motor.ripple_compensation_residual",
+    "motor.types.",
+    "servo.unbalance_compensation_fraction",
+)
+
+
+def sources_only(key: str) -> bool:
+    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`):
+    a design that differs from another only in such keys has the same linearized plants."""
+    return any(key == p or (p.endswith(".") and key.startswith(p)) for p in SOURCE_KEYS)
 
 
 def sweep_rates(design: Design) -> np.ndarray:

@@ -7,10 +7,10 @@ import json
 import sys
 from pathlib import Path
 
+from ttdesign.analysis.table10 import ComplianceLine
 from ttdesign.cli.common import MAX_WORKERS, UsageError, count, design_of, seed
 from ttdesign.cli.scheduler import scheduler_arg
 from ttdesign.design import Design
-from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.report.outputs import check_cache_folder, check_output_folder
 from ttdesign.report.writer import write_report
 

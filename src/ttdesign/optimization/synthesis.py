@@ -11,7 +11,7 @@ its ``[cost]`` entries. Candidates are taken in order of a lower bound on their 
 **Continuous values** per candidate, the loop gains among them: the Inductosyn's drive noise,
 the share of the gravity unbalance the feedforward leaves, the share of the drive's ripple
 and cogging the compensation table leaves, the gimbal skin. Lines that need no loop
-(:func:`ttdesign.optimization.compliance.static_lines`) are monotone in them: each is met at
+(:func:`ttdesign.analysis.table10.static_lines`) are monotone in them: each is met at
 the least costly value by bisection (the skin for the deflection, the drive noise for the
 noise line, the ripple residual for the ripple line), or the candidate is dropped without
 tuning when a line fails even at the best values (a certified prune: no loop changes those
@@ -50,12 +50,12 @@ from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.table10 import REQUIREMENTS, ComplianceLine, compliance, static_lines
 from ttdesign.design import Design, DesignError, design_from_dict, design_to_dict, units
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import MOTOR_TYPE_NAMES
 from ttdesign.models.systems.motor import COMPENSATED
-from ttdesign.optimization.compliance import ComplianceLine, compliance, static_lines
 from ttdesign.optimization.tuning import TuningError, tune
 
 __all__ = [
@@ -278,20 +278,10 @@ def _copy(data: Any) -> Any:
 
 # -- the lines and their margin --------------------------------------------------------------------
 
-#: The lines a model of the hardware predicts; ``--margin`` applies to these. The others
-#: (resolutions, command noises, rate range, test package, lines) restate the specification.
-MARGIN_LINES = (
-    "pointing accuracy",
-    "rate stability over 1 deg, all axes",
-    "gimbal deflection",
-    "axis wobble",
-    "axes orthogonality",
-    "encoder position accuracy",
-    "encoder broadband noise",
-    "actuator peak torque",
-    "actuator torque ripple",
-    "actuator broadband noise",
-)
+#: The lines a model of the hardware predicts (the records' ``modelled``); ``--margin``
+#: applies to these. The others (resolutions, command noises, rate range, test package, lines)
+#: restate the specification.
+MARGIN_LINES = tuple(r.name for r in REQUIREMENTS if r.modelled)
 
 
 def meets(line: ComplianceLine, margin: float) -> bool:

@@ -297,8 +297,8 @@ def _cell(value: Any, spec: str | None, row: Mapping[str, Any], floor: float, sc
     if isinstance(value, bool):
         return Cell("yes" if value else "no")
     if isinstance(value, str):
-        if value in ("pass", "FAIL"):
-            return Cell(value, "pass" if value == "pass" else "fail")
+        if value in ("pass", "pass (at limit)", "FAIL"):  # a verdict (ttdesign.analysis.table10)
+            return Cell(value, {"pass": "pass", "FAIL": "fail"}.get(value, "limit"))
         return Cell(requirement(value) if spec == "requirement" else prose(value))
     if isinstance(value, int):
         return Cell(str(value), "num")

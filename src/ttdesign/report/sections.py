@@ -25,6 +25,7 @@ from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.analysis.simulate import simulate
+from ttdesign.analysis.table10 import compliance, pointing_worst_case
 from ttdesign.design import (
     Design,
     EstimatorSection,
@@ -36,7 +37,6 @@ from ttdesign.design import (
 )
 from ttdesign.design.schema import section_from_dict
 from ttdesign.models.kinematics import from_section
-from ttdesign.optimization.compliance import compliance, pointing_worst_case
 from ttdesign.optimization.tuning import TuningError, tune_axis, with_gains
 from ttdesign.report import trades
 from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
@@ -247,9 +247,9 @@ def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: A
 def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
     """Table 10; besides the lines, the pointing line's worst case (angles, shares) for the
     summary and the 3D view."""
-    rate_design = design_from_dict(tuned_design) if tuned_design is not None else None
+    state = design_from_dict(tuned_design) if tuned_design is not None else design
     worst, errors = pointing_worst_case(design)
-    lines = compliance(design, rate_design)
+    lines = compliance(state)
     conv = from_section(design.pointing)[1]
     pointing = pointing_summary(worst, errors, conv, design.pointing.goal, design.pointing.certificate_gap)
     extra = {"lines": [dataclasses.asdict(ln) for ln in lines], "pointing": pointing}

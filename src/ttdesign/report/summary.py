@@ -20,9 +20,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
+from ttdesign.analysis.table10 import REQUIREMENTS, ComplianceLine
 from ttdesign.design import Design, design_to_dict
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.optimization.compliance import ComplianceLine
 from ttdesign.report.formatting import against, margin, number, prose, requirement
 from ttdesign.report.sections import design_value
 
@@ -125,48 +125,9 @@ def rate_curves(results: Mapping[str, Any]) -> list[RateCurve]:
 
 
 def binding_keys(design: Design) -> dict[str, list[str]]:
-    """Per Table 10 line, the design keys whose values set the prediction (file units)."""
-    sensor, bearing = design.sensor.type, design.bearing.type
-    motor, material = design.motor.type, design.structure.gimbal_material
-    ring = design.signal_transmission.type
-    inductosyn = sensor == "inductosyn"
-    s = f"sensor.{sensor}"
-    return {
-        "rate range (upper end)": ["rate_test.rate_max_dps", f"signal_transmission.{ring}.max_rpm"],
-        "rate range (lower end)": ["rate_test.rate_min_dps"],
-        "gimbal deflection": [
-            f"materials.{material}.gravity_1inlb_unbalance_arcsec",
-            "structure.skin_thickness_in",
-            "structure.test_package_unbalance_inlb",
-        ],
-        "axis wobble": [f"bearing.{bearing}.wobble_arcsec"],
-        "axes orthogonality": [f"bearing.{bearing}.orthogonality_arcsec"],
-        "encoder position accuracy": (
-            [f"{s}.calibrated", f"{s}.long_term_stability_arcsec", f"{s}.calibration_points"]
-            if inductosyn
-            else [f"{s}.systematic_error_arcsec_peak", f"{s}.heads"]
-        ),
-        "encoder broadband noise": (
-            [f"{s}.drive_noise_arcsec_rms", f"{s}.thermal_noise_arcsec_rms"]
-            if inductosyn
-            else [f"{s}.head_noise_arcsec_rms", f"{s}.heads"]
-        ),
-        "encoder resolution": [f"{s}.resolution_arcsec"] if inductosyn else [f"{s}.bits"],
-        "actuator peak torque": ["tuning.max_acceleration_dps2"],
-        "actuator torque ripple": [
-            f"motor.types.{motor}.ripple_percent",
-            f"motor.types.{motor}.cogging_percent",
-            "motor.ripple_compensation_residual",
-        ],
-        "actuator broadband noise": ["motor.noise_ftlb_rms"],
-        "position mode resolution": ["servo.position_resolution_deg"],
-        "position mode command noise": ["rate_budget.phi1"],
-        "rate mode resolution": ["servo.rate_resolution_dps"],
-        "rate mode command noise": ["servo.rate_command_word_bits"],
-        "test package mass": ["structure.test_package_mass_lb"],
-        "test package cube": ["structure.test_package_cube_in", "structure.inner_square_hole_in"],
-        "electrical lines": ["signal_transmission.lines"],
-    }
+    """Per Table 10 line, the design keys whose values set the prediction (file units): the
+    records' own (:data:`ttdesign.analysis.table10.REQUIREMENTS`)."""
+    return {r.name: list(r.keys(design)) for r in REQUIREMENTS}
 
 
 def _value_text(value: Any) -> str:

@@ -7,9 +7,9 @@ import math
 import pytest
 
 from ttdesign.analysis.pointing import closed_form_encoders_only, closed_form_wobble_only, worst_case
+from ttdesign.analysis.table10 import compliance
 from ttdesign.design import units
 from ttdesign.models.kinematics import ErrorSet, from_section
-from ttdesign.optimization.compliance import compliance
 from ttdesign.report.compliance import compliance_table
 
 A = units.ARCSEC
@@ -52,12 +52,48 @@ def test_closed_form_lines(design, lines):
     assert lines["axis wobble"].passed and lines["axes orthogonality"].predicted == pytest.approx(0.01)
 
 
-def test_rate_line_is_the_sweep_worst(design, lines):
+def test_rate_line_predicts_with_the_components_and_budgets_with_table_4(design, lines):
+    """The prediction is the closed form with the component models' disturbances, the budget
+    the same loop under Table 4's (each the worst over the sweep, checked at its three top
+    rates, where the unbalance makes the design's untuned loop worst)."""
     from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+    from ttdesign.design import with_overrides
 
-    analyzer = RateAnalyzer(design)
-    worst = max(analyzer.analyze(axis, float(r)).interval_ppm for axis in range(3) for r in sweep_rates(design)[-3:])
-    assert lines["rate stability over 1 deg, all axes"].predicted == pytest.approx(worst, rel=1e-6)
+    line = lines["rate stability over 1 deg, all axes"]
+    for view, value in (("components", line.predicted), ("budget", line.budget)):
+        analyzer = RateAnalyzer(with_overrides(design, [f"simulation.disturbances={view}"]))
+        worst = max(analyzer.analyze(a, float(r)).interval_ppm for a in range(3) for r in sweep_rates(design)[-3:])
+        assert value == pytest.approx(worst, rel=1e-6), view
+    assert "component models' disturbances" in line.model and "Table 4 budgets" in line.budget_model
+
+
+def test_pointing_budget_is_table_10s_tolerances_through_eq_4(lines):
+    """Wobble, orthogonality and encoder accuracy of 0.02 arcsec on every axis (Table 10) give
+    6.444 x 0.02 = 0.1289 arcsec through Eq. 4 (the worst case scales with the errors, Table 3's
+    fourth row): the paper's own allocations exceed its 0.1 arcsec goal, while the component
+    models' prediction meets it."""
+    line = lines["pointing accuracy"]
+    assert line.budget == pytest.approx(6.444060 * 0.02, rel=1e-5)
+    assert line.budget > line.required > line.predicted and line.passed
+
+
+def test_a_line_at_its_limit_is_marked(lines):
+    """Wobble 0.02 of 0.02 and the resolution 0.04 of 0.04 pass with nothing to spare; the
+    orthogonality (0.01 of 0.02) passes with half left."""
+    assert lines["axis wobble"].verdict == "pass (at limit)" and lines["encoder resolution"].at_limit
+    assert lines["axes orthogonality"].verdict == "pass" and not lines["axes orthogonality"].at_limit
+
+
+def test_each_line_names_its_inputs_and_their_origin(design, lines):
+    """The default's values carry their origin (paper or assumption); a value the design file
+    changed says so."""
+    from ttdesign.design import with_overrides
+
+    assert any("(paper, Table 6" in s for s in lines["axis wobble"].sources)
+    assert any("skin_thickness_in = 0.5 (assumption" in s for s in lines["gimbal deflection"].sources)
+    changed = compliance(with_overrides(design, ["structure.skin_thickness_in=0.6"]))
+    deflection = next(ln for ln in changed if ln.line == "gimbal deflection")
+    assert "structure.skin_thickness_in = 0.6 (design file)" in deflection.sources
 
 
 def test_table_verdicts(design, lines):
