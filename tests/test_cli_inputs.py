@@ -493,7 +493,7 @@ def test_the_limit_of_a_table_without_broadband_noise_is_zero(capsys):
     reaches the limit's broadband part, 0 ppm (an answer, not a refusal)."""
     items = ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
     zero = [a for k in items for a in ("--set", f"rate_budget.{k}=0")]
-    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", *zero]) == 0
+    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", *zero]) == 0
     point = json.loads(capsys.readouterr().out)["axes"]["inner"]["points"][0]
     assert point["limit_ppm"] == 0.0
 

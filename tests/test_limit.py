@@ -221,6 +221,7 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     assert [p["rate_dps"] for p in inner["points"]] == [1.0, 15.73]
     for p in inner["points"]:
         assert 0.0 < p["limit_ppm"] <= p["tuned_ppm"]
+    assert data["loop"] == "the tuned loop"  # the design state's, as the report's limit section
     names = {p.name for p in (tmp_path / "o").iterdir()}
     assert {"limit.csv", "limit.md", "fig6_limit.png", "fig6_limit.svg"} <= names
 

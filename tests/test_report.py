@@ -15,10 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.table10 import ComplianceLine, static_lines
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
 from ttdesign.report import browser
+from ttdesign.report.formatting import number
 from ttdesign.report.writer import write_report
 
 CHROMIUM = browser.find_chromium()
@@ -76,7 +78,8 @@ def test_every_image_and_link_resolves(built):
     parser.feed((out / "report.html").read_text())
     assert len(parser.refs) > 30
     images = [r for r in parser.refs if r.endswith((".png", ".svg"))]
-    assert {"fig3.png", "fig6.png", "fig5.png", "montecarlo.png", "trades.png", "diagram.svg"} <= set(images)
+    assert {"fig3.png", "fig6.png", "fig5.png", "montecarlo.png", "trades.png", "diagram_axis.svg"} <= set(images)
+    assert "diagram.svg" in parser.refs  # the whole Diagram, linked
     assert {"summary_pointing.png", "summary_rate_by_axis.png", "summary_fig6.png"} <= set(images)
     assert "table3d.html" in parser.refs and "report.pdf" not in parser.refs  # no PDF asked for
     for ref in parser.refs:
@@ -174,20 +177,27 @@ def test_failure_while_writing_leaves_no_report(built, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_fig6_shows_baseline_and_tuned_and_compliance_uses_the_tuned_loop(built):
-    """The report tunes each axis (tuning itself is tested in test_tuning): the tuned Fig. 6 is
-    drawn, and the compliance's rate line, by the fast closed form, equals the worst of the
-    tuned Fig. 6 table, computed by the full analysis."""
+def test_every_section_evaluates_the_tuned_design_state(built):
+    """One design state: the compliance's rate line is the worst of the limit section's loop
+    column (the tuned loop with the component models' disturbances, by the batched closed form)
+    and its budget the worst of Fig. 6 (the same loop under Table 4's budgets, by the full
+    analysis); the tuning section compares the design file's loop with it; design.toml is the
+    state (its tuned gains)."""
     _, out, summary = built
+    rate = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
+    with open(out / "limit.csv", newline="") as handle:
+        predicted = max(float(r["tuned_ppm"]) for r in csv.DictReader(handle))
+    with open(out / "fig6_sweep.csv", newline="") as handle:
+        budgeted = max(float(r["interval_1deg_ppm"]) for r in csv.DictReader(handle))
     with open(out / "tuning_fig6.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    baseline = max(float(r["baseline_interval_ppm"]) for r in rows)
-    tuned = max(float(r["tuned_two_state_interval_ppm"]) for r in rows)
-    rate = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
-    assert "tuned loop" in rate["model"]
-    assert rate["predicted"] == pytest.approx(tuned, rel=1e-5)
-    assert tuned < baseline / 5  # 17.8 ppm before
-    assert (out / "tuning_fig6.png").is_file() and (out / "tuning.csv").is_file()
+    assert rate["predicted"] == pytest.approx(predicted, rel=1e-9)
+    assert rate["budget"] == pytest.approx(budgeted, rel=1e-9)
+    assert max(float(r["tuned_two_state_interval_ppm"]) for r in rows) == pytest.approx(budgeted, rel=1e-9)
+    assert budgeted < max(float(r["baseline_interval_ppm"]) for r in rows) / 5  # 17.8 ppm before tuning
+    assert summary["loop"] == "the tuned loop"
+    state = load_design(out / "design.toml")
+    assert state.servo.rate_bandwidth != load_design().servo.rate_bandwidth
 
 
 class _Tables(html.parser.HTMLParser):
@@ -244,19 +254,19 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
     assert [s["line"] for s in summary["shortfalls"]] == [ln["line"] for ln in failing]
     for short in summary["shortfalls"]:
         assert short["line"] in page and short["predicted"] in page and short["required"] in page
-    # What binds the rate line: the worst axis of the tuned loop, every rate tied at its worst
-    # and the dominant source at each, as the tuning table has them (both written by the
-    # report's formatter, so compared as text).
-    with open(out / "tuning.csv", newline="") as handle:
-        worst = max(csv.DictReader(handle), key=lambda r: float(r["worst_ppm_after"]))
-    rates, sources = worst["worst_rates_dps"].split("; "), worst["dominant_sources"].split("; ")
+    # What binds the rate line: the predicted worst axis, every rate tied at its worst, as the
+    # limit table's loop column has them (both through the report's formatter, so as text).
+    with open(out / "limit.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    worst_axis = max(rows, key=lambda r: float(r["tuned_ppm"]))["axis"]
+    mine = [r for r in rows if r["axis"] == worst_axis]
+    tied = [mine[i] for i in active_points([float(r["tuned_ppm"]) for r in mine])]
+    rates = " and ".join(number(float(r["rate_dps"])) for r in tied)
     rate = next(s for s in summary["shortfalls"] if s["line"].startswith("rate stability"))
-    assert rate["binds"].startswith(f"{worst['axis']} axis at {' and '.join(rates)} deg/s (tuned loop")
-    assert f"dominant source{'s' if len(rates) > 1 else ''} {' and '.join(sources)}" in rate["binds"]
+    assert rate["binds"].startswith(f"{worst_axis} axis at {rates} deg/s (the tuned loop"), rate["binds"]
     assert "tuner binds at" in rate["binds"]
     # ... and what the limit of any LTI loop says on that axis, as the limit table has it.
-    with open(out / "limit.csv", newline="") as handle:
-        limits = [float(r["limit_ppm"]) for r in csv.DictReader(handle) if r["axis"] == worst["axis"]]
+    limits = [float(r["limit_ppm"]) for r in mine]
     verdict = "hardware problem" if max(limits) > 1.0 else "loop problem"
     assert f"a {verdict} (the limit of any LTI loop" in rate["binds"]
     assert "fig6_limit.png" in page
@@ -274,10 +284,12 @@ def test_markdown_and_html_show_the_same_strings(built):
     parser.feed((out / "report.html").read_text())
     markdown = (out / "report.md").read_text()
     md_tables = _markdown_tables(markdown)
-    titles = dict(re.findall(r'<table id="([a-z_0-9]+)">\n<caption>(.*?)</caption>', (out / "report.html").read_text()))
+    titles = dict(
+        re.findall(r'<table id="table-([a-z_0-9]+)">\n<caption>(.*?)</caption>', (out / "report.html").read_text())
+    )
     assert len(titles) > 15
     for table_id, title in titles.items():
-        assert parser.tables[table_id] == md_tables[html.unescape(title)], table_id
+        assert parser.tables[f"table-{table_id}"] == md_tables[html.unescape(title)], table_id
     # The per-table Markdown files say the same as the report.
     assert (out / "compliance.md").read_text().split("\n", 2)[2] in markdown
 
@@ -290,9 +302,13 @@ def test_numbers_read_as_an_engineer_writes_them(built):
     assert not re.findall(r"\d[eE][+-]?\d", text)
     parser = _Tables()
     parser.feed((out / "report.html").read_text())
-    rows = {r[0]: r for r in parser.tables["compliance"][1:]}
-    assert rows["test package cube"][4] == "0" and rows["gimbal deflection"][4] == "-0.0003"
-    assert rows["encoder broadband noise"][2] != "0.01"  # a fail never reads as the requirement
+    rows = {r[0]: r for r in parser.tables["table-compliance"][1:]}
+    header = parser.tables["table-compliance"][0]
+    at = {name: header.index(name) for name in ("margin", "predicted")}
+    assert rows["test package cube"][at["margin"]] == "0" and rows["gimbal deflection"][at["margin"]] == "-0.0003"
+    assert rows["encoder broadband noise"][at["predicted"]] != "0.01"  # a fail never reads as the requirement
+    # One notation per column: a margin below 0.0001 in the same ×10ⁿ form as a prediction.
+    assert rows["encoder broadband noise"][at["margin"]] == "-4.5×10⁻⁶"
     with open(out / "compliance.csv", newline="") as handle:
         cube = next(r for r in csv.DictReader(handle) if r["requirement"] == "test package cube")
     assert float(cube["margin"]) != 0.0 and abs(float(cube["margin"])) < 1e-12  # full precision kept
@@ -349,8 +365,11 @@ def test_pdf_first_page_is_the_summary(built, tmp_path, capsys):
     assert "warning" not in capsys.readouterr().err
     reader = PdfReader(out / "report.pdf")
     first = " ".join(reader.pages[0].extract_text().split())
-    assert summary["verdict"] in first and "failing line" in first
-    assert "1. Table 10 compliance" not in first  # the sections start on later pages
+    assert summary["verdict"] in first and "Table 9" in first and "Table 10 for this design" in first
+    assert "electrical lines" in first  # the whole of Table 10 on the datasheet page
+    second = " ".join(reader.pages[1].extract_text().split())
+    assert "failing line" in second and "failing line" not in first
+    assert "1. Table 10 compliance" not in first + second  # the sections start on later pages
     assert len(reader.pages) > 10
     assert [float(v) for v in reader.pages[0].mediabox[2:]] == [612.0, 792.0]  # US Letter
     assert 'href="report.pdf"' in (out / "report.html").read_text()
@@ -424,7 +443,7 @@ def test_summary_gives_the_synthesis_fix_of_each_failing_line(built, tmp_path, c
     assert fixes["gimbal deflection"].startswith("no key of this line changes")
     assert fixes["gimbal deflection"].endswith("(still fails)") != deflection.passed
     page = (out / "report.html").read_text()
-    assert "cheapest fix" in page and "drive noise lowered" in page
+    assert "fix (the rest held)" in page and "drive noise lowered" in page
     # A synthesis of another design is refused before any work, in one line.
     other = json.loads((folder / "summary.json").read_text()) | {"design": "another table"}
     (folder / "summary.json").write_text(json.dumps(other))

@@ -54,6 +54,7 @@ class AxisRate:
     worst_rates: tuple[float, ...]
     dominants: tuple[str, ...]
     unstable: tuple[float, ...] = ()
+    curve: tuple[tuple[float, float], ...] = ()  #: (rate rad/s, ppm) at every stable sweep rate
 
     @property
     def unstable_below(self) -> float | None:
@@ -105,7 +106,8 @@ def rate_summary(
             continue
         worst = [values[i][1] for i in active_points([ppm for ppm, _ in values])]
         dominants = tuple(analyzer.analyze(axis, rate).dominant() for rate in worst)
-        out.append(AxisRate(name, max(ppm for ppm, _ in values), tuple(worst), dominants, tuple(unstable)))
+        curve = tuple((rate, ppm) for ppm, rate in values)
+        out.append(AxisRate(name, max(ppm for ppm, _ in values), tuple(worst), dominants, tuple(unstable), curve))
     return RateSummary(tuple(out))
 
 

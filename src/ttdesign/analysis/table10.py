@@ -50,6 +50,7 @@ __all__ = [
     "Knob",
     "Requirement",
     "component_errors",
+    "in_view",
     "compliance",
     "loop_lines",
     "pointing_worst_case",

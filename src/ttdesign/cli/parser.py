@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import re
 
+from ttdesign import __version__
 from ttdesign.cli.common import AXIS_CHOICES, UsageError
 
 __all__ = ["build_parser"]
@@ -50,6 +51,7 @@ def _common() -> argparse.ArgumentParser:
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = _Parser(prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables.")
+    parser.add_argument("--version", action="version", version=f"ttdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_analysis_commands(sub, common)
     _add_design_commands(sub, common)
@@ -97,6 +99,9 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     p_limit.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis (repeatable; default all)")
     p_limit.add_argument("--rates", metavar="LIST", help="rates in deg/s, comma-separated (default Fig. 6's)")
     p_limit.add_argument("--out", metavar="DIR", help="also write the table (CSV, Markdown) and the figure here")
+    p_limit.add_argument(
+        "--no-tune", dest="tune", action="store_false", help="beside the design file's loop as it is (no tuning)"
+    )
     p_limit.add_argument("--json", action="store_true")
     p_limit.set_defaults(func="limit:cmd_limit")
 
@@ -144,6 +149,15 @@ def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
     p_cal.add_argument("sensor", choices=("inductosyn", "encoder"))
     p_cal.add_argument("--seed", default="0", metavar="N")
     p_cal.set_defaults(func="calibrate:cmd_calibrate")
+
+    p_check = sub.add_parser(
+        "check", parents=[common], help="Table 10 for the design (its loop tuned), by how much, and the fixes"
+    )
+    p_check.add_argument(
+        "--no-tune", dest="tune", action="store_false", help="judge the design file's loop as it is (no tuning)"
+    )
+    p_check.add_argument("--json", action="store_true")
+    p_check.set_defaults(func="check:cmd_check")
 
     p_tune = sub.add_parser(
         "tune", parents=[common], help="tune the servo and estimator for the worst 1-deg rate stability"

@@ -76,6 +76,7 @@ __all__ = [
     "load_design",
     "parse_override",
     "to_toml",
+    "value_at",
     "with_overrides",
 ]
 
@@ -1063,6 +1064,20 @@ def _nest(path: list[str], value: Any) -> dict[str, Any]:
     for part in reversed(path[:-1]):
         out = {part: out}
     return out
+
+
+_MISSING = "<no such key>"
+
+
+def value_at(data: Mapping[str, Any], dotted: str, missing: Any = _MISSING) -> Any:
+    """The value of dotted key ``dotted`` in the design table ``data`` (file units), or
+    ``missing`` when there is no such key."""
+    value: Any = data
+    for part in dotted.split("."):
+        if not isinstance(value, Mapping) or part not in value:
+            return missing
+        value = value[part]
+    return value
 
 
 def design_from_dict(data: Mapping[str, Any]) -> Design:

@@ -42,6 +42,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
 from ttdesign.analysis.margins import Margins, loop_margins, loop_slacks
+from ttdesign.analysis.parallel import iter_tasks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
 from ttdesign.analysis.torque_demand import peak_torque
@@ -60,8 +61,11 @@ __all__ = [
     "gains_of",
     "limiting_items",
     "peak_torque",
+    "design_state",
     "tune",
+    "tune_axes",
     "tune_axis",
+    "tuned_design",
     "with_gains",
 ]
 
@@ -738,6 +742,63 @@ def _binding(ev: Evaluation, limits: dict[str, float], x, lo, hi, names, estimat
     return out
 
 
+def _tune_task(task: tuple) -> tuple[AxisTuning | None, str]:
+    """One axis's tuning (a worker's task): the result without its design (the parent puts the
+    tuned loops together), or None and why no loop met the margins."""
+    design, axis, kind, goal, iterations, hints, gradient = task
+    try:
+        result = tune_axis(design, axis, kind, goal, iterations, None, hints, gradient)
+    except (TuningError, MarginalModeError) as exc:
+        return None, str(exc)
+    return dataclasses.replace(result, design=None), ""
+
+
+def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design:
+    """``design`` with every tuned axis's loop (an axis without a result keeps the design's)."""
+    tuned = design
+    for r in results:
+        if r is not None:
+            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
+    return tuned
+
+
+def tune_axes(
+    design: Design,
+    axes: Sequence[int] = (0, 1, 2),
+    kind: str | None = None,
+    goal_ppm: float | None = None,
+    max_iterations: int | None = None,
+    hints: Sequence[LoopGains] | None = None,
+    gradient: str = "exact",
+    workers: int | None = None,
+) -> list[tuple[AxisTuning | None, str]]:
+    """Tune each of ``axes`` with the other axes at the design's loops (the axes are tuned
+    apart, so side by side on ``workers`` processes, default the CPUs): per axis the result
+    (its ``design`` None: :func:`tuned_design` puts them together) or None and why."""
+    tasks = [
+        (design, axis, kind, goal_ppm, max_iterations, [hints[i]] if hints else [], gradient)
+        for i, axis in enumerate(axes)
+    ]
+    out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
+    for i, result in iter_tasks(_tune_task, tasks, workers=workers):
+        out[i] = result
+    return out
+
+
+def design_state(design: Design, tune: bool = True, workers: int | None = None) -> tuple[Design, str]:
+    """The design state every judging command evaluates: the design with each axis's loop
+    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's), or with ``tune=False``
+    the design file's loop; and which loop that is, in words (the outputs say it)."""
+    if not tune:
+        return design, "the design file's loop (not tuned: --no-tune)"
+    found = tune_axes(design, kind=design.estimator.kind, workers=workers)
+    kept = [AXIS_NAMES[i] for i, (r, _) in enumerate(found) if r is None]
+    words = "the tuned loop"
+    if kept:
+        words += f", the {' and '.join(kept)} axis as in the design file (no loop met the margins)"
+    return tuned_design(design, [r for r, _ in found]), words
+
+
 def tune(
     design: Design,
     axes: Sequence[int] = (0, 1, 2),
@@ -747,17 +808,22 @@ def tune(
     progress: Callable[[str], None] | None = None,
     hints: Sequence[LoopGains] | None = None,
     gradient: str = "exact",
+    workers: int | None = None,
 ) -> tuple[list[AxisTuning], Design]:
-    """Tune each of ``axes`` in turn (each with the others' loops as already tuned); returns the
-    per-axis results and the design with every tuned loop. ``hints``: one extra starting loop
-    per entry of ``axes``."""
-    results = []
-    current = design
+    """Tune each of ``axes``, each with the other axes at the design's loops (the loop the
+    report's design state has, :func:`tune_axes`); returns the per-axis results and the design
+    with every tuned loop (each result's ``design``). ``hints``: one extra starting loop per
+    entry of ``axes``. Raises :class:`TuningError` naming the first axis no loop tunes."""
+    base = design
     if kind:
-        current = dataclasses.replace(current, estimator=dataclasses.replace(current.estimator, kind=kind))
-    for i, axis in enumerate(axes):
-        extra = [hints[i]] if hints else []
-        result = tune_axis(current, axis, kind, goal_ppm, max_iterations, progress, extra, gradient)
-        results.append(result)
-        current = result.design
-    return results, current
+        base = dataclasses.replace(base, estimator=dataclasses.replace(base.estimator, kind=kind))
+    found = tune_axes(base, axes, kind, goal_ppm, max_iterations, hints, gradient, workers)
+    for result, reason in found:
+        if result is None:
+            raise TuningError(reason)
+    results = [r for r, _ in found if r is not None]
+    tuned = tuned_design(base, results)
+    if progress:
+        for r in results:
+            progress(f"{AXIS_NAMES[r.axis]} axis tuned: {r.after.worst_ppm:.4g} ppm ({r.status})")
+    return [dataclasses.replace(r, design=tuned) for r in results], tuned

@@ -8,7 +8,8 @@ Rules (docs/report.md, "Numbers"):
   all below 1 or all 1000 and above takes one SI prefix for the whole column (``ms``, ``kHz``).
 - A value below 1e-12 of its column's largest magnitude is the round-off of a zero: ``0``.
 - A compliance margin is rounded at the requirement's precision (the decimals it is written
-  with), to two significant digits where that is finer; a margin within 1e-9 of the
+  with), to two significant digits where that is finer, in :func:`number`'s notation (one rule
+  for the whole column); a margin within 1e-9 of the
   requirement is round-off and shows as ``0`` (no ``-1.8e-15``). A prediction that fails its
   requirement never shows as the requirement itself: it gets the digits that tell them apart.
 - Headers name the quantity in words and its unit in parentheses, from the machine column
@@ -151,9 +152,9 @@ def margin(value: float, reference: float | str) -> str:
     if abs(x) <= MARGIN_NOISE * max(abs(required), 10.0**-decimals):
         return "0"
     decimals = max(decimals, 1 - _exponent(x))
-    # Written like the requirement: fixed where it is (0.00015 -> 0.000088), else 8.8×10⁻⁵.
-    fixed = not (isinstance(reference, str) and "e" in reference) and decimals <= 8
-    return _strip(f"{x:.{decimals}f}") if fixed else _fixed(x, decimals)
+    # One notation for the whole column, :func:`number`'s: fixed from 0.0001 up (0.015, -0.0003),
+    # else 8.8×10⁻⁵; not the requirement's own, which would mix 0.0000045 with 2×10⁻⁵.
+    return _fixed(x, decimals)
 
 
 def against(value: float, reference: float | str, digits: int = SIGNIFICANT) -> str:

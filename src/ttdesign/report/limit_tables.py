@@ -43,7 +43,8 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
         "limit: the infimum over every causal LTI controller from the measured angle (the servo's one-period"
         " delay) of the broadband part; exact: the infimum itself, else a lower bound (interpolated between whole"
         " numbers of periods). The harmonics add nothing to it (an internal model removes each); tuned: the"
-        " design's own loop, harmonics and command noise included (empty: unstable there)."
+        " loop of the design state, harmonics and command noise included (empty: unstable there); both with the"
+        " component models' disturbances."
     )
     return Table(
         TABLE_NAME,
@@ -54,9 +55,10 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
     )
 
 
-def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any]:
-    """JSON-ready: per axis the verdict, its one-line summary, the worst points and every
-    point's ``limit_ppm`` beside ``tuned_ppm`` (``None`` where the design's loop is unstable)."""
+def limit_summary(design_name: str, study: Sequence[AxisLimit], loop: str) -> dict[str, Any]:
+    """JSON-ready: which loop the study judges (``loop``: the tuned one unless ``--no-tune``), per
+    axis the verdict, its one-line summary, the worst points and every point's ``limit_ppm``
+    beside that loop's ``tuned_ppm`` (``None`` where it is unstable)."""
     axes = {}
     for ax in study:
         points = [
@@ -81,4 +83,4 @@ def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any
             "points": points,
         }
     goal = study[0].goal_ppm if study else math.nan
-    return {"design": design_name, "goal_ppm": goal, "axes": axes}
+    return {"design": design_name, "loop": loop, "goal_ppm": goal, "axes": axes}

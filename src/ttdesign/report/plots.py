@@ -16,8 +16,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from ttdesign.report.summary import RateCurve
+from ttdesign.report.results import RateCurve
 from ttdesign.report.tables import Table
+from ttdesign.report.tuning_tables import label_words
 
 __all__ = [
     "allan",
@@ -47,17 +48,21 @@ def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
     data = np.array([[float(v) for v in row] for row in series.rows])
     fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=110)
     styles = {0.01: "-", 0.02: "--"}
+    # Curves that coincide (an encoder and a wobble error enter the worst case alike, so encoder
+    # 0.01 with wobble 0.02 is encoder 0.02 with wobble 0.01) are drawn once, with both labels:
+    # drawn twice, one hides under the other.
+    drawn: list[tuple[np.ndarray, list[str], str]] = []
     for enc in sorted(set(data[:, 0])):
         for wob in sorted(set(data[:, 1])):
             sel = (data[:, 0] == enc) & (data[:, 1] == wob)
-            ax.plot(
-                data[sel, 2],
-                data[sel, 3],
-                styles.get(enc, "-"),
-                marker="o",
-                ms=3,
-                label=f"encoder {enc:g}, wobble {wob:g}",
-            )
+            label = f"encoder {enc:g}, wobble {wob:g}"
+            same = next((d for d in drawn if np.allclose(d[0], data[sel][:, 2:4], rtol=1e-9)), None)
+            if same is not None:
+                same[1].append(label)
+            else:
+                drawn.append((data[sel][:, 2:4], [label], styles.get(enc, "-")))
+    for curve, labels, style in drawn:
+        ax.plot(curve[:, 0], curve[:, 1], style, marker="o", ms=3, label=" = ".join(labels))
     x0 = float(data[:, 2].min())
     y0 = float(data[data[:, 2] == x0, 3].min())
     xs = np.array([x0, float(data[:, 2].max())])
@@ -132,7 +137,7 @@ def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
         ax.loglog(rate, [r["interval_1deg_ppm"] for r in data], "o-", ms=3, label="over 1 deg (exact)")
         ax.loglog(rate, [r["eq6_average_ppm"] for r in data], "s--", ms=3, label="Eq. 6 (jitter / 1 deg)")
         ax.loglog(rate, [r["instantaneous_ppm"] for r in data], "^:", ms=3, label="instantaneous (Eq. 5)")
-        ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+        _goal_line(ax, goal_ppm, f"{goal_ppm:g} ppm goal")
         ax.set_title(f"{name} axis")
         ax.grid(True, which="both", alpha=0.3)
         if j == 0:
@@ -149,10 +154,18 @@ def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
     return fig
 
 
+def _goal_line(ax, goal: float, label: str) -> None:
+    """The goal as a red line, inside the axes' range (a log axis that starts above it would
+    hide it)."""
+    ax.axhline(goal, color="r", lw=1, label=label)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, goal / 1.5), max(hi, goal * 1.5))
+
+
 def _rate_panel(ax, name: str, goal_ppm: float, first: bool) -> None:
     """One axis's panel of a Fig. 6 against rate: the goal line, title, grid, and on the first
     panel the y label and the legend."""
-    ax.axhline(goal_ppm, color="r", lw=1, label=f"{goal_ppm:g} ppm goal")
+    _goal_line(ax, goal_ppm, f"{goal_ppm:g} ppm goal")
     ax.set_title(f"{name} axis")
     ax.set_xlabel("rate, deg/s")
     ax.grid(True, which="both", alpha=0.3)
@@ -254,9 +267,10 @@ def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
         rate = np.array([r["rate_dps"] for r in data])
         ax = axes[j]
         for k, label in enumerate(labels):
-            ax.loglog(rate, [r[f"{label}_interval_ppm"] for r in data], styles[k % 4], ms=3, label=label)
+            words = label_words(label)
+            ax.loglog(rate, [r[f"{label}_interval_ppm"] for r in data], styles[k % 4], ms=3, label=words)
         _rate_panel(ax, name, goal_ppm, first=j == 0)
-    fig.suptitle("Baseline and tuned loops (closed form)")
+    fig.suptitle("The design file's loop and the tuned loop (closed form)")
     fig.tight_layout()
     return fig
 
@@ -299,16 +313,17 @@ def trades(tables: list[Table]) -> Figure:
     ax.set_xscale("log")
     ax.axvline(0.1, color="r", lw=1, label="0.1 arcsec goal")
     ax.set_xlabel("certified worst-case pointing error, arcsec")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=1, frameon=False)
     y = np.arange(len(rate))
     for j, (name, color) in enumerate((("outer", "C0"), ("middle", "C1"), ("inner", "C2"))):
         bx.barh(y + (j - 1) * 0.27, [v[j] for _, v in rate], height=0.27, color=color, label=name)
     bx.set_yticks(y, [n for n, _ in rate], fontsize=7)
     bx.set_xscale("log")
     bx.axvline(1.0, color="r", lw=1, label="1 ppm goal")
-    bx.set_xlabel("worst 1-deg rate stability over 0.001-200 deg/s, ppm")
-    bx.legend(fontsize=7)
-    fig.suptitle("Trade studies through the pointing and rate models")
+    bx.set_xlabel("predicted worst 1-deg rate stability over the sweep, ppm")
+    # Below the axes: inside, the legend covers the bars.
+    bx.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=4, frameon=False)
+    fig.suptitle("Trade studies through the pointing and rate models (predictions)")
     fig.tight_layout()
     return fig
 
@@ -358,8 +373,8 @@ def summary_rate_by_axis(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> 
             if last:
                 where = "\n".join(f"{rate:.3g} deg/s\n{dominant}" for rate, dominant in points)
                 ax.text(x, ppm * 1.08, where, ha="center", va="bottom", fontsize=7)
-    ax.axhline(goal_ppm, color="r", lw=1.5, label=f"{goal_ppm:g} ppm goal")
     ax.set_yscale("log")
+    _goal_line(ax, goal_ppm, f"{goal_ppm:g} ppm goal")
     ax.set_ylim(top=ax.get_ylim()[1] * 3)
     ax.set_xticks(range(len(axes)), [f"{a} axis" for a in axes])
     ax.set_ylabel("worst 1-deg rate stability, ppm")
@@ -386,7 +401,7 @@ def summary_fig6(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
             alpha=1.0 if last else 0.5,
             label=c.axis if last else None,
         )
-    ax.axhline(goal_ppm, color="r", lw=1.5, label=f"{goal_ppm:g} ppm")
+    _goal_line(ax, goal_ppm, f"{goal_ppm:g} ppm")
     ax.set_xlabel("rate, deg/s")
     ax.set_ylabel("rate stability over 1 deg, ppm")
     dashed = f"; {labels[0]} dashed" if len(labels) > 1 else ""

@@ -130,7 +130,9 @@ def sweep_verdict(results: list[RateResult], goal_ppm: float = 1.0) -> list[str]
         causes = {}
         for r in bad:
             causes[r.dominant()] = causes.get(r.dominant(), 0) + 1
-        cause = ", ".join(f"{k} ({v} rates)" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))
+        cause = ", ".join(
+            f"{k} ({v} rate{'s' if v != 1 else ''})" for k, v in sorted(causes.items(), key=lambda kv: -kv[1])
+        )
         out.append(
             f"{name} axis: misses {goal_ppm:g} ppm at {len(bad)} of {len(rows)} rates, between {lo:.3g} and"
             f" {hi:.3g} deg/s; worst {worst.interval_ppm:.3g} ppm at {worst.rate / units.DEG:.3g} deg/s"
@@ -274,14 +276,19 @@ def fig5_table(
         "Fig. 5 operating point: simulated against closed form",
         ["quantity", "simulated", "ci95", "closed_form"],
         [
-            ["instantaneous_ppm", sim.instantaneous_ppm, sim.instantaneous_ppm_ci, result.instantaneous_ppm],
             [
-                "position_jitter_arcsec",
+                "instantaneous rate stability (Eq. 5), ppm",
+                sim.instantaneous_ppm,
+                sim.instantaneous_ppm_ci,
+                result.instantaneous_ppm,
+            ],
+            [
+                "position jitter, arcsec",
                 sim.position_jitter / units.ARCSEC,
                 sim.position_jitter_ci / units.ARCSEC,
                 result.position_jitter / units.ARCSEC,
             ],
-            ["interval_1deg_ppm", sim.interval_ppm, sim.interval_ppm_ci, result.interval_ppm],
+            ["rate stability over 1 deg, ppm", sim.interval_ppm, sim.interval_ppm_ci, result.interval_ppm],
         ],
         [
             f"Simulated {duration:g} s after a 2 s warm-up, seed {sim.seed}, {sim.steps} servo steps; the"
@@ -289,6 +296,14 @@ def fig5_table(
         ],
     )
     return table, summary
+
+
+def _rate_words(rate: float) -> str:
+    """A rate (rad/s) as the paper writes it: ``1 rad/s (57.3 deg/s)`` where it is a whole
+    number of rad/s, else in deg/s."""
+    if float(rate).is_integer():
+        return f"{rate:g} rad/s ({rate / units.DEG:.3g} deg/s)"
+    return f"{rate / units.DEG:.4g} deg/s"
 
 
 def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
@@ -303,7 +318,7 @@ def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
     rows = [[float(t), float(a)] for t, a in zip(taus, adev, strict=True)]
     return Table(
         "allan",
-        f"Allan deviation of the rate, {result.axis_name} axis at {result.rate / units.DEG:g} deg/s",
+        f"Allan deviation of the rate, {result.axis_name} axis at {_rate_words(result.rate)} (closed form)",
         ["tau_s", "allan_deviation_ppm"],
         rows,
     )

@@ -45,6 +45,7 @@ class FigureRef:
     file: str
     caption: str
     link: str | None = None
+    natural: bool = False  #: shown at its natural size in a scrolling box (a Diagram), not fitted
     kind: ClassVar[str] = "figure"
 
 
@@ -94,6 +95,8 @@ class Page:
     key_figures: tuple[FigureRef, ...]
     links: tuple[tuple[str, str], ...]  #: (label, href)
     sections: tuple[SectionView, ...]
+    state: str = ""  #: what every number is of: the design state, requirement, budget, prediction
+    datasheet: tuple[TableItem, ...] = ()  #: the first page's tables (Table 9, Table 10)
 
 
 _ENV = jinja2.Environment(
@@ -144,17 +147,25 @@ def table_markdown(table: FormattedTable) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _summary_markdown(summary: Summary) -> list[str]:
+def _summary_markdown(page: Page) -> list[str]:
+    summary = page.summary
     out = ["## Summary", "", f"**{summary.verdict}**", ""]
     if summary.shortfalls:
-        last = "cheapest fix" if summary.has_fixes else "what binds"
-        out += [f"| failing line | predicted | required | short by | {last} |", "|---|---:|---:|---:|---|"]
+        out += [
+            "| failing line | predicted | required | short by | what binds | fix (the rest held) |",
+            "|---|---:|---:|---:|---|---|",
+        ]
         for s in summary.shortfalls:
-            cells = [s.line, s.predicted, s.required, s.short_by, (s.fix or s.binds)]
+            cells = [s.line, s.predicted, s.required, s.short_by, s.binds, s.fix or "none computed"]
             out.append("| " + " | ".join(_md_cell(c) for c in cells) + " |")
         out.append("")
     out += [f"- {note}" for note in summary.notes]
     return out
+
+
+def _datasheet_markdown(page: Page) -> list[str]:
+    out = [page.state, ""] if page.state else []
+    return out + [table_markdown(item.table) for item in page.datasheet]
 
 
 def _items_markdown(items: Sequence) -> list[str]:
@@ -175,9 +186,10 @@ def _items_markdown(items: Sequence) -> list[str]:
 def page_markdown(page: Page) -> str:
     """The report as Markdown, with the same sections, tables and strings as the HTML."""
     out = [f"# Design report: {page.design}", "", page.meta, ""]
-    out += _summary_markdown(page.summary)
+    out += _summary_markdown(page)
     out += [""] + [f"![{f.caption}]({f.file})" for f in page.key_figures] + [""]
     out.append(" · ".join(f"[{label}]({href})" for label, href in page.links) + "\n")
+    out += _datasheet_markdown(page)
     out += ["## Contents", ""] + [f"{i}. [{s.title}](#{s.id})" for i, s in enumerate(page.sections, 1)] + [""]
     for i, section in enumerate(page.sections, 1):
         out += [f'<a id="{section.id}"></a>', "", f"## {i}. {section.title}", ""]

@@ -1,10 +1,16 @@
-"""The design report's sections: what each computes, from which parts of the design.
+"""The design report's sections: what each computes, from which design state, and the figures
+it draws; the registry's order is the page's.
 
-A section is a pure function of the design (and a few stated options) returning tables; the
-report (:mod:`ttdesign.report.writer`) runs the sections on a process pool or a Dask cluster, caches
-their results keyed by the values of exactly the design keys they read (recorded while they
-run, :mod:`ttdesign.report.recording`), draws the figures and writes the files. Nothing here
-writes files or draws.
+A section is a pure function of the design (and a few stated options) returning tables and a
+typed result (:mod:`ttdesign.report.results`). Each declares its **stage**: ``loop`` (the
+tuning of one axis, from the design file), ``design`` (what needs no loop: pointing, Monte
+Carlo, calibration) or ``state`` (everything else, computed on the design state: the design
+with the loop the report tuned, or the file's with ``--no-tune``; a trade varies one choice of
+that state and keeps the rest). The report (:mod:`ttdesign.report.writer`) runs the sections on
+a process pool or a Dask cluster, the ``loop`` and ``design`` stages side by side and the
+``state`` stage once the loop is tuned, caches their results keyed by the values of exactly the
+design keys they read (recorded while they run, :mod:`ttdesign.report.recording`), draws each
+section's figures (:attr:`Section.figures`) and writes the files. Nothing here writes files.
 """
 
 from __future__ import annotations
@@ -19,13 +25,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.montecarlo import histogram, pointing_monte_carlo
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.analysis.simulate import simulate
-from ttdesign.analysis.table10 import compliance, pointing_worst_case
+from ttdesign.analysis.table10 import BUDGET_VIEW, PREDICTION_VIEW, Evaluator, compliance, pointing_worst_case
 from ttdesign.design import (
     Design,
     EstimatorSection,
@@ -35,10 +42,13 @@ from ttdesign.design import (
     load_design,
     units,
 )
+from ttdesign.design.config import value_at
+from ttdesign.design.paper import reference
 from ttdesign.design.schema import section_from_dict
 from ttdesign.models.kinematics import from_section
-from ttdesign.optimization.tuning import TuningError, tune_axis, with_gains
-from ttdesign.report import trades
+from ttdesign.optimization.fixes import fixes
+from ttdesign.optimization.tuning import TuningError, tune_axis
+from ttdesign.report import plots, trades
 from ttdesign.report.budget_tables import pointing_budget_table, rate_budget_table
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 from ttdesign.report.compliance import compliance_table
@@ -56,6 +66,14 @@ from ttdesign.report.rate_tables import (
     unstable_note,
 )
 from ttdesign.report.recording import Reads, recording
+from ttdesign.report.results import (
+    ComplianceData,
+    LimitData,
+    MonteCarloData,
+    SceneData,
+    SectionResult,
+    TuningData,
+)
 from ttdesign.report.tables import Table
 from ttdesign.report.tuning_tables import comparison_table, verdict
 
@@ -66,19 +84,17 @@ __all__ = [
     "SCENE_RATES_DPS",
     "SCENE_SECONDS",
     "SECTIONS",
+    "STAGES",
     "TRADE_SECTIONS",
     "TUNING_SECTIONS",
     "Section",
-    "SectionResult",
     "cache_base",
     "code_fingerprint",
-    "design_value",
     "histogram_table",
     "reads_digest",
     "run_section",
     "run_task",
     "todays_tables",
-    "tuned_design",
 ]
 
 #: Monte Carlo pointing study of the report: sample count and seed.
@@ -96,27 +112,27 @@ TODAYS_TABLES = (
     ("air-bearing table", "air_bearing_table"),
     ("mechanical-bearing table", "mechanical_bearing_table"),
 )
+#: The stages, in the order the report runs them (see the module docstring).
+STAGES = ("loop", "design", "state")
+
+#: A section's figures: file stem -> (figure, caption), drawn from its result and the design.
+Figures = Callable[[SectionResult, Design], dict[str, tuple[Figure, str]]]
 
 
-@dataclasses.dataclass
-class SectionResult:
-    """Tables of one section, and data the report needs besides (e.g. a tuned design)."""
-
-    tables: list[Table]
-    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
-
-    def table(self, name: str) -> Table:
-        return next(t for t in self.tables if t.name == name)
+def _no_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    return {}
 
 
 @dataclasses.dataclass(frozen=True)
 class Section:
-    """A report section: its title and its computation (design, options -> SectionResult).
-    Which design keys it reads is recorded while it runs, not declared."""
+    """A report section: its title, its computation (design, options -> SectionResult), its
+    stage and its figures. Which design keys it reads is recorded while it runs, not declared."""
 
     name: str
     title: str
     compute: Callable[..., SectionResult]
+    stage: str = "state"
+    figures: Figures = _no_figures
 
 
 def todays_tables() -> list[tuple[str, Design]]:
@@ -128,8 +144,13 @@ def todays_tables() -> list[tuple[str, Design]]:
 
 
 def _pointing(design: Design, **_: Any) -> SectionResult:
-
     return SectionResult(list(pointing_tables(design).values()))
+
+
+def _pointing_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    slope = reference()["fig3"]["slope_arcsec_per_arcsec"]
+    figure = plots.fig3(result.table("fig3_series"), result.table("fig3_slopes"), slope)
+    return {"fig3": (figure, "Fig. 3: worst pointing error against the orthogonality error")}
 
 
 def _montecarlo(
@@ -144,7 +165,12 @@ def _montecarlo(
 
     result = pointing_monte_carlo(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
     hist = histogram_table(*histogram(result))
-    return SectionResult([montecarlo_table(result), hist], {"worst_case_arcsec": result.worst_case_arcsec})
+    return SectionResult([montecarlo_table(result), hist], MonteCarloData(result.worst_case_arcsec))
+
+
+def _montecarlo_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    figure = plots.montecarlo(result.tables[1], result.data.worst_case_arcsec, design.pointing.goal / units.ARCSEC)
+    return {"montecarlo": (figure, "Pointing error with random errors and angles, against the certified worst case")}
 
 
 def histogram_table(counts, edges) -> Table:
@@ -158,42 +184,71 @@ def histogram_table(counts, edges) -> Table:
 
 
 def _rate(design: Design, **_: Any) -> SectionResult:
-
-    results, unstable = stable_sweep(design, RateAnalyzer(design))
+    """Fig. 6 as the paper draws it: the Table 4 budgets through the state's loop."""
+    budget = _in_view(design, BUDGET_VIEW)
+    results, unstable = stable_sweep(budget, RateAnalyzer(budget))
     table = sweep_table(results)
     table.notes = sweep_verdict(results) + ([unstable_note(unstable)] if unstable else [])
-    return SectionResult([table, aliasing_table(design), table2_check(results, design)])
+    return SectionResult([table, aliasing_table(budget), table2_check(results, budget)])
+
+
+def _rate_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    if not result.tables[0].rows:
+        return {}
+    caption = "Fig. 6: rate stability and position jitter against rate (this design's loop, Table 4 budgets)"
+    return {"fig6": (plots.fig6(result.tables[0]), caption)}
+
+
+def _in_view(design: Design, view: str) -> Design:
+    if design.simulation.disturbances == view:
+        return design
+    return dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, disturbances=view))
 
 
 def _fig5(design: Design, duration: float = FIG5_SECONDS, **_: Any) -> SectionResult:
-
-    analyzer = RateAnalyzer(design)
+    """Fig. 5 as the paper draws it (Table 4 budgets), with the state's loop."""
+    budget = _in_view(design, BUDGET_VIEW)
+    analyzer = RateAnalyzer(budget)
     try:
-        table, summary = fig5_table(design, duration=duration, analyzer=analyzer)
+        table, summary = fig5_table(budget, duration=duration, analyzer=analyzer)
         adev = allan_table(analyzer.analyze(2, 1.0))
     except MarginalModeError as exc:
         return SectionResult([Table("fig5_summary", "Fig. 5: not computed", ["reason"], [[str(exc)]])])
     return SectionResult([table, summary, adev])
 
 
-def _budget(design: Design, **_: Any) -> SectionResult:
+def _fig5_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    if len(result.tables) != 3:
+        return {}
+    return {
+        "fig5": (
+            plots.fig5(result.tables[0]),
+            "Fig. 5: autocorrelation of the rate process at 1 rad/s, simulated and closed form",
+        ),
+        "allan": (plots.allan(result.tables[2]), "Allan deviation of the rate at 1 rad/s (closed form)"),
+    }
 
+
+def _budget(design: Design, **_: Any) -> SectionResult:
     tables = [pointing_budget_table(design)]
     try:
-        tables.append(rate_budget_table(design))
+        tables.append(rate_budget_table(_in_view(design, BUDGET_VIEW)))
     except MarginalModeError as exc:
         tables.append(Table("rate_budget", "Rate budget: no allocation", ["reason"], [[str(exc)]]))
     return SectionResult(tables)
 
 
 def _calibration(design: Design, **_: Any) -> SectionResult:
-
     return SectionResult([inductosyn_table(design, seed=0), encoder_table(design)])
+
+
+def _calibration_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    figure = plots.calibration(result.tables[0], result.tables[1])
+    return {"calibration": (figure, "Inductosyn calibration against a divided circle; optical encoder heads")}
 
 
 def _trade(which: str) -> Callable[..., SectionResult]:
     def compute(design: Design, **_: Any) -> SectionResult:
-
         if which == "todays_tables":
             return SectionResult([trades.todays_tables_trade(design, todays_tables())])
         return SectionResult([getattr(trades, f"{which}_trade")(design)])
@@ -209,65 +264,68 @@ def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
             result = tune_axis(design, axis, kind)
             # The report takes the tuned gains, not the tuned design the result carries: kept,
             # it would key this section's cache by every value of the design.
-            return SectionResult([], {"tuning": dataclasses.replace(result, design=None)})
+            return SectionResult([], TuningData(dataclasses.replace(result, design=None)))
         except (TuningError, MarginalModeError) as exc:
-            return SectionResult([], {"tuning": None, "reason": str(exc)})
+            return SectionResult([], TuningData(None, str(exc)))
 
     compute.__name__ = compute.__qualname__ = f"_tuning_{axis}"
     return compute
 
 
-def tuned_design(design: Design, axis_results: Sequence[Any]) -> Design:
-    """``design`` with every axis's tuned loop (the design's estimator; axes not tuned keep the
-    design's loop)."""
-    tuned = design
-    for r in axis_results:
-        if r is not None:
-            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
-    return tuned
+def _tuning(design: Design, file_loops: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
+    """Fig. 6 of the design file's loop and the tuned loop (the state), both with the disturbances
+    the loop was tuned against. ``file_loops``: the design file's ``servo`` and ``estimator``
+    sections (file units)."""
 
-
-def _tuning(design: Design, tuned_loops: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
-    """Fig. 6 of the baseline and the tuned loops (the axes are tuned by the ``tuning_<axis>``
-    sections, each with the other axes at the design's loops). ``tuned_loops``: the tuned
-    design's ``servo`` and ``estimator`` sections (file units)."""
-
-    tuned = design
-    if tuned_loops:  # section by section, so that only what the comparison reads is read
-        tuned = dataclasses.replace(
+    baseline = design
+    if file_loops:  # section by section, so that only what the comparison reads is read
+        baseline = dataclasses.replace(
             design,
-            servo=section_from_dict(ServoSection, tuned_loops["servo"], "servo"),
-            estimator=section_from_dict(EstimatorSection, tuned_loops["estimator"], "estimator"),
+            servo=section_from_dict(ServoSection, file_loops["servo"], "servo"),
+            estimator=section_from_dict(EstimatorSection, file_loops["estimator"], "estimator"),
         )
-    comparison = comparison_table({"baseline": design, f"tuned_{design.estimator.kind}": tuned})
+    comparison = comparison_table({"baseline": baseline, f"tuned_{design.estimator.kind}": design})
     comparison.notes = verdict(comparison)
     return SectionResult([comparison])
 
 
-def _compliance(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
-    """Table 10; besides the lines, the pointing line's worst case (angles, shares) for the
-    summary and the 3D view."""
-    state = design_from_dict(tuned_design) if tuned_design is not None else design
-    worst, errors = pointing_worst_case(design)
-    lines = compliance(state)
+def _tuning_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    return {
+        "tuning_fig6": (plots.tuning_fig6(result.tables[-1]), "Fig. 6 of the design file's loop and the tuned loop")
+    }
+
+
+def _compliance(design: Design, loop: str = "the design file's loop", **_: Any) -> SectionResult:
+    """Table 10 of the design state, with the fixes of its failing lines; besides, the pointing
+    worst case (angles, shares) and the rate stability over the sweep, predicted and budgeted."""
+    ev = Evaluator(design)
+    worst, errors = ev.pointing
+    lines = compliance(design, ev)
     conv = from_section(design.pointing)[1]
     pointing = pointing_summary(worst, errors, conv, design.pointing.goal, design.pointing.certificate_gap)
-    extra = {"lines": [dataclasses.asdict(ln) for ln in lines], "pointing": pointing}
-    return SectionResult([compliance_table(lines, design)], extra)
+    data = ComplianceData(
+        tuple(lines), fixes(design, lines, ev), pointing, ev.rates(PREDICTION_VIEW), ev.rates(BUDGET_VIEW), loop
+    )
+    return SectionResult([compliance_table(lines, design)], data)
 
 
-def _limit(design: Design, tuned_design: Mapping[str, Any] | None = None, **_: Any) -> SectionResult:
-    """The limit of any LTI loop at every sweep point beside the loop the compliance judges
-    (the tuned one when the report tunes), with a verdict per axis: a loop or a hardware
-    problem (:func:`ttdesign.analysis.limit.limit_study`)."""
-    rate_design = design_from_dict(tuned_design) if tuned_design is not None else design
+def _limit(design: Design, **_: Any) -> SectionResult:
+    """The limit of any LTI loop at every sweep point beside the state's loop (both with the
+    component models' disturbances, as the rate line's prediction), with a verdict per axis: a
+    loop or a hardware problem (:func:`ttdesign.analysis.limit.limit_study`)."""
     try:
-        study = limit_study(rate_design)
+        study = limit_study(_in_view(design, PREDICTION_VIEW))  # beside the prediction the verdict judges
     except (LimitError, MarginalModeError) as exc:
-        return SectionResult([], {"reason": str(exc)})
-    # The summary reads each axis's verdict and worst limit (ppm) from here, not from the notes.
+        return SectionResult([], LimitData({}, str(exc)))
     verdicts = {v.axis_name: (v.verdict, v.worst_limit.ppm) for v in study}
-    return SectionResult([limit_table(study)], {"verdicts": verdicts})
+    return SectionResult([limit_table(study)], LimitData(verdicts))
+
+
+def _limit_figures(result: SectionResult, design: Design) -> dict[str, tuple[Figure, str]]:
+    if not result.tables:
+        return {}
+    caption = "Fig. 6 with the limit of any LTI loop beside this design's loop, and the 1 ppm line"
+    return {"fig6_limit": (plots.fig6_limit(result.tables[0]), caption)}
 
 
 def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionResult:
@@ -287,35 +345,53 @@ def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionR
         time = frames
         angles = np.asarray(worst.angles) + np.outer(frames, np.asarray(rates) * units.DEG)
         how = "commanded (the design's loop has a marginal mode: no simulation)"
-    extra = {
-        "worst_angles": tuple(float(a) for a in worst.angles),
-        "worst_arcsec": worst.value / units.ARCSEC,
-        "rates_dps": rates,
-        "time": tuple(float(t) for t in time),
-        "angles": tuple(tuple(float(a) for a in q) for q in angles),
-        "how": how,
-    }
-    return SectionResult([], extra)
+    return SectionResult(
+        [],
+        SceneData(
+            tuple(float(a) for a in worst.angles),
+            worst.value / units.ARCSEC,
+            rates,
+            tuple(float(t) for t in time),
+            tuple(tuple(float(a) for a in q) for q in angles),
+            how,
+        ),
+    )
 
 
 #: The per-axis tuning sections.
 TUNING_SECTIONS = ("tuning_outer", "tuning_middle", "tuning_inner")
+#: Every section, in the page's reading order (the Diagram closes the page); the tuning of
+#: each axis has no page of its own (the ``tuning`` section shows them).
 SECTIONS: dict[str, Section] = {
     s.name: s
     for s in (
         Section("compliance", "Table 10 compliance", _compliance),
-        Section("pointing", "Static pointing error (Eq. 1-4, Table 3, Fig. 3, Table 1)", _pointing),
-        Section("montecarlo", "Pointing error with random errors (Monte Carlo)", _montecarlo),
-        Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate),
-        Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5),
-        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning),
-        *(
-            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i))
-            for i, name in enumerate(("outer", "middle", "inner"))
+        Section(
+            "pointing",
+            "Static pointing error (Eq. 1-4, Table 3, Fig. 3, Table 1)",
+            _pointing,
+            "design",
+            _pointing_figures,
         ),
-        Section("limit", "The limit of any LTI loop (Fig. 6 with the limit)", _limit),
+        Section(
+            "montecarlo",
+            "Pointing error with random errors (Monte Carlo)",
+            _montecarlo,
+            "design",
+            _montecarlo_figures,
+        ),
+        Section("rate", "Rate stability (Eq. 5-9, Fig. 6, Table 2)", _rate, figures=_rate_figures),
+        Section("tuning", "Servo and estimator tuning (Fig. 6, tuned)", _tuning, figures=_tuning_figures),
+        Section("limit", "The limit of any LTI loop (Fig. 6 with the limit)", _limit, figures=_limit_figures),
+        Section("fig5", "Rate autocorrelation at 1 rad/s (Fig. 5)", _fig5, figures=_fig5_figures),
         Section("budget", "Error budgets (MathematicalProgram)", _budget),
-        Section("calibration", "Sensor calibration (Eq. 10, multi-head encoder)", _calibration),
+        Section(
+            "calibration",
+            "Sensor calibration (Eq. 10, multi-head encoder)",
+            _calibration,
+            "design",
+            _calibration_figures,
+        ),
         Section("trade_bearings", "Trade: air against magnetic bearings (Table 6)", _trade("bearing")),
         Section("trade_transducers", "Trade: Inductosyn against optical encoder (Table 7)", _trade("transducer")),
         Section("trade_actuators", "Trade: the ac motors (Table 8)", _trade("actuator")),
@@ -325,6 +401,10 @@ SECTIONS: dict[str, Section] = {
             "trade_todays_tables", "Trade: today's tables against the recommended (Tables 1-2)", _trade("todays_tables")
         ),
         Section("scene", "The table in 3D (Drake's Meshcat)", _scene),
+        *(
+            Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i), "loop")
+            for i, name in enumerate(("outer", "middle", "inner"))
+        ),
     )
 }
 #: The trade sections, in report order.
@@ -353,23 +433,9 @@ def cache_base(name: str, options: Mapping[str, Any], fingerprint: str) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
 
-_MISSING = "<no such key>"
-
-
-def design_value(data: Mapping[str, Any], dotted: str, missing: Any = _MISSING) -> Any:
-    """The value of dotted key ``dotted`` in the design table ``data`` (file units), or
-    ``missing`` when there is no such key."""
-    value: Any = data
-    for part in dotted.split("."):
-        if not isinstance(value, Mapping) or part not in value:
-            return missing
-        value = value[part]
-    return value
-
-
 def reads_digest(reads: Sequence[str], data: Mapping[str, Any]) -> str:
     """The design part of a cache key: the keys a section read and their values in ``data``."""
-    payload = {key: design_value(data, key) for key in sorted(reads)}
+    payload = {key: value_at(data, key) for key in sorted(reads)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
 

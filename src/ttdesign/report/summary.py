@@ -1,15 +1,16 @@
 """The report's first page: the verdict against Table 10, and for each failing line how far it
-misses and what binds it.
+misses, what binds it and the fix.
 
-:func:`build_summary` reads the computed sections (the compliance lines, the pointing worst
-case, the tuned loops or the design's sweep) and says, per failing line, the predicted and
-required values, the shortfall, and what sets the value: for the rate stability the axis, rate
-and dominant source with the tuner's binding constraint and the Table 4 items that limit it;
-for the pointing the worst-case attitude and the dominant error; for a component line the
-design key and value that set it. Given a synthesis of the design (``ttdesign synthesize``'s
-``summary.json``), each failing line shows instead the cheapest change that fixes it
-(:func:`synthesis_fixes`): the synthesis's changes that move the line, their cost and the
-value reached. Every number is written by :mod:`ttdesign.report.formatting`. Nothing here writes files.
+:func:`build_summary` reads the computed sections (:mod:`ttdesign.report.results`: the
+compliance of the design state with its fixes, the tuning, the limit) and says, per failing
+line, the predicted and required values, the shortfall, what sets the value (for the rate
+stability the axis, rates and dominant sources of the prediction with the tuner's binding
+constraint and the limit's verdict; for the pointing the worst-case attitude and the dominant
+error; for a component line the design keys and values that set it) and the fix: the value of
+the cheapest key that makes the line pass with the rest held
+(:mod:`ttdesign.optimization.fixes`), or, given a synthesis of the design (``ttdesign
+synthesize``'s ``summary.json``), the synthesis's cheapest change (:func:`synthesis_fixes`).
+Every number is written by :mod:`ttdesign.report.formatting`. Nothing here writes files.
 """
 
 from __future__ import annotations
@@ -19,21 +20,20 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
-from ttdesign.analysis.table10 import REQUIREMENTS, ComplianceLine
-from ttdesign.design import Design, design_to_dict
-from ttdesign.models.kinematics import AXIS_NAMES
+from ttdesign.analysis.performance import ACTIVE_RTOL, AxisRate, active_points
+from ttdesign.analysis.table10 import AT_LIMIT, REQUIREMENTS, ComplianceLine
+from ttdesign.design import Design, design_to_dict, units
+from ttdesign.design.config import value_at
 from ttdesign.report.formatting import against, margin, number, prose, requirement
-from ttdesign.report.sections import design_value
 
 __all__ = [
     "LOOP_WIDE_LINES",
-    "RateCurve",
     "Shortfall",
     "Summary",
     "binding_keys",
     "build_summary",
-    "rate_curves",
+    "fix_text",
+    "fixes_record",
     "synthesis_fixes",
 ]
 
@@ -43,22 +43,25 @@ class Shortfall:
     """One failing Table 10 line as the summary shows it (strings, units included)."""
 
     line: str
-    predicted: str  #: e.g. ``1.288 ppm``
+    predicted: str  #: e.g. ``1.078 ppm``
     required: str  #: e.g. ``≤ 1 ppm``
-    short_by: str  #: e.g. ``0.29 ppm (29%)``
+    short_by: str  #: e.g. ``0.078 ppm (7.8%)``
     binds: str  #: what sets the predicted value
-    fix: str | None = None  #: the cheapest change that fixes it (synthesis), when known
+    fix: str | None = None  #: the cheapest change that fixes it
 
 
 @dataclasses.dataclass(frozen=True)
 class Summary:
-    """The verdict (``passed`` of ``total`` Table 10 lines) and the failing lines."""
+    """The verdict (``passed`` of ``total`` Table 10 lines), the failing lines, the lines that
+    pass at their limit, and which loop the design state has."""
 
     design: str
     passed: int
     total: int
     shortfalls: tuple[Shortfall, ...]
     notes: tuple[str, ...] = ()
+    at_limit: tuple[str, ...] = ()
+    loop: str = ""
 
     @property
     def all_pass(self) -> bool:
@@ -75,53 +78,6 @@ class Summary:
     @property
     def has_fixes(self) -> bool:
         return any(s.fix for s in self.shortfalls)
-
-
-@dataclasses.dataclass(frozen=True)
-class RateCurve:
-    """1-deg rate stability of one loop on one axis over the sweep (deg/s, ppm)."""
-
-    label: str
-    axis: str
-    rates_dps: tuple[float, ...]
-    ppm: tuple[float, ...]
-    dominant: tuple[str, ...]
-
-    @property
-    def worst(self) -> tuple[float, tuple[tuple[float, str], ...]]:
-        """The worst ppm and every point at it (within :data:`~ttdesign.analysis.performance.ACTIVE_RTOL`):
-        the rate (deg/s) and the dominant source there, in rate order."""
-        points = tuple((self.rates_dps[i], self.dominant[i]) for i in active_points(self.ppm))
-        return max(self.ppm), points
-
-
-def rate_curves(results: Mapping[str, Any]) -> list[RateCurve]:
-    """The loops behind the rate-stability line: the design's loop and, when the report tuned
-    it, the tuned loop (from the tuned Fig. 6); else the design's sweep (Fig. 6)."""
-    if "tuning" in results:
-        table = results["tuning"].table("tuning_fig6")
-        labels = {"baseline": "design's loop", "tuned_two_state": "tuned loop"}
-        pairs = [(key, f"{key}_interval_ppm", f"{key}_dominant") for key in labels]
-    else:
-        table = results["rate"].table("fig6_sweep")
-        labels = {"design": "design's loop"}
-        pairs = [("design", "interval_1deg_ppm", "dominant_source")]
-    rows = table.as_dicts()
-    out = []
-    for key, ppm, dominant in pairs:
-        for axis in AXIS_NAMES:
-            data = [r for r in rows if r["axis"] == axis]
-            if data:
-                out.append(
-                    RateCurve(
-                        labels[key],
-                        axis,
-                        tuple(float(r["rate_dps"]) for r in data),
-                        tuple(float(r[ppm]) for r in data),
-                        tuple(str(r[dominant]) for r in data),
-                    )
-                )
-    return out
 
 
 def binding_keys(design: Design) -> dict[str, list[str]]:
@@ -145,7 +101,7 @@ def _keys_text(design: Design, line: ComplianceLine) -> str:
     data = design_to_dict(design)
     found = []
     for key in binding_keys(design).get(line.line, []):
-        value = design_value(data, key, missing=None)  # no key of a design is None
+        value = value_at(data, key, missing=None)  # no key of a design is None
         if value is not None:
             found.append(f"{key} = {_value_text(value)}")
     return "; ".join(found) + f" — {line.model}" if found else line.model
@@ -158,47 +114,52 @@ def _short_binding(text: str) -> str:
 
 
 def _rate_binds(results: Mapping[str, Any]) -> str:
-    """Where the worst rate stability is and what limits it there: the tuner's binding
-    constraints and the Table 4 items that alone would have to shrink (the tuning table)."""
-    label = "tuned loop" if "tuning" in results else "design's loop"
-    curves = [c for c in rate_curves(results) if c.label == label]
-    worst = curves[active_points([c.worst[0] for c in curves])[0]]
-    text = _worst_text(worst)
-    if "tuning" not in results:
-        return text + "; the loop was not tuned (run without --no-tune)"
-    row = next((r for r in results["tuning"].table("tuning").as_dicts() if r["axis"] == worst.axis), None)
+    """Where the predicted worst rate stability is and what limits it there: every tied worst
+    point of the worst axis with its dominant source, the tuner's binding constraints, and what
+    the limit of any LTI loop says."""
+    axes = results["compliance"].data.predicted_rates.axes
+    worst = axes[active_points([a.worst_ppm for a in axes])[0]]
+    text = _worst_text(worst, results["compliance"].data.loop)
+    tuning = results.get("tuning")
+    if tuning is None:
+        return text + _limit_verdict(results, worst.axis)
+    row = next((r for r in tuning.table("tuning").as_dicts() if r["axis"] == worst.axis), None)
     if row is None:
-        return text + "; this axis was not tuned (see the tuning section)"
+        return text + "; this axis was not tuned (see the tuning section)" + _limit_verdict(results, worst.axis)
     binding = [b for b in str(row["binding_constraints"]).split("; ") if b and b != "none"]
     if binding:
         text += "; the tuner binds at " + "; ".join(_short_binding(b) for b in binding)
-    limits = [
-        item.replace(": x", " ×").replace(": alone not enough", " (alone not enough)")
-        for item in str(row["limiting_items_must_shrink_by"]).split("; ")
-        if not item.startswith("none")
-    ]
-    if limits:
-        text += "; to meet the goal alone, shrink " + ", or ".join(limits)
     return text + _limit_verdict(results, worst.axis)
 
 
-def _worst_text(curve: RateCurve) -> str:
-    """``inner axis at 200 deg/s (tuned loop), dominant source unbalance``; every tied point
-    named where the optimum has several (``at 15.73 and 200 deg/s ..., dominant sources phi3 and
-    unbalance``)."""
-    points = curve.worst[1]
-    rates = " and ".join(number(r) for r, _ in points)
-    sources = " and ".join(d for _, d in points)
-    tied = f"; {len(points)} points tied within {number(100 * ACTIVE_RTOL)}%" if len(points) > 1 else ""
-    plural = "s" if len(points) > 1 else ""
-    return f"{curve.axis} axis at {rates} deg/s ({curve.label}{tied}), dominant source{plural} {sources}"
+def _worst_text(axis: AxisRate, loop: str) -> str:
+    """``inner axis at 200 deg/s (the loop this report tuned), dominant source unbalance``;
+    every tied point named where the optimum has several (``at 15.73 and 200 deg/s ...,
+    dominant sources phi3 and unbalance``)."""
+    rates = " and ".join(number(r / units.DEG) for r in axis.worst_rates)
+    sources = " and ".join(axis.dominants)
+    tied = (
+        f"; {len(axis.worst_rates)} points tied within {number(100 * ACTIVE_RTOL)}%"
+        if len(axis.worst_rates) > 1
+        else ""
+    )
+    plural = "s" if len(axis.dominants) > 1 else ""
+    return f"{axis.axis} axis at {rates} deg/s ({loop}{tied}), dominant source{plural} {sources}"
+
+
+def _axis_words(axis: AxisRate) -> str:
+    """``inner 1.078 ppm at 15.73 deg/s (phi3)``: an axis's worst and where it is."""
+    where = " and ".join(
+        f"{number(r / units.DEG)} deg/s ({d})" for r, d in zip(axis.worst_rates, axis.dominants, strict=True)
+    )
+    return f"{axis.axis} {number(axis.worst_ppm)} ppm at {where}"
 
 
 def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:
     """What the limit of any LTI loop (the ``limit`` section) says on ``axis``: its verdict
     and the limit's worst value, or nothing when the report has no limit."""
     limit = results.get("limit")
-    verdicts = limit.extra.get("verdicts", {}) if limit is not None else {}
+    verdicts = limit.data.verdicts if limit is not None and limit.data is not None else {}
     if axis not in verdicts:
         return ""
     verdict, peak = verdicts[axis]
@@ -206,7 +167,7 @@ def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:
 
 
 def _pointing_binds(results: Mapping[str, Any]) -> str:
-    pointing = results["compliance"].extra.get("pointing")
+    pointing = results["compliance"].data.pointing
     if not pointing:
         return "Eq. 1-4 certified worst case of the component errors"
     angles = ", ".join(f"{axis} {number(a, 4)}°" for axis, a in pointing["worst_case_angles_deg"].items())
@@ -300,14 +261,64 @@ def synthesis_fixes(
     return {ln.line: _fix_text(ln, design, synthesis) for ln in lines if not ln.passed}
 
 
+def _one_fix(fix: Any, unit: str) -> str:
+    sense = "≤" if fix.sense == "<=" else "≥"
+    cost = f"cost {number(fix.cost, 3)}" if fix.cost is not None else "no [cost] entry"
+    return f"{fix.key} {sense} {number(fix.value)} ({cost}; reaches {number(fix.reaches)} {unit})"
+
+
+def fix_text(fixes: Any, unit: str) -> str:
+    """A line's fixes (:class:`~ttdesign.optimization.fixes.LineFixes`) in words: the best, the
+    lines it would make fail, the alternatives, or why no single key fixes it."""
+    if fixes.best is None:
+        return "no single key fixes it with the rest held: " + "; ".join(fixes.out_of_reach)
+    text = _one_fix(fixes.best, unit)
+    if fixes.best.breaks:
+        text += "; but it makes fail: " + ", ".join(fixes.best.breaks)
+    if len(fixes.options) > 1:
+        text += "; or " + "; or ".join(_one_fix(f, unit) for f in fixes.options[1:])
+    return text
+
+
+def _fix_record(fix: Any) -> dict[str, Any]:
+    return {
+        "key": fix.key,
+        "sense": fix.sense,
+        "value": fix.value,
+        "current": fix.current,
+        "set": fix.setting,
+        "cost": fix.cost,
+        "reaches": fix.reaches,
+        "breaks": list(fix.breaks),
+    }
+
+
+def fixes_record(fixes: Mapping[str, Any]) -> dict[str, Any]:
+    """The fixes of every failing line as plain data (``summary.json``, ``check --json``): the
+    best fix (None when no single key fixes the line), the alternatives and what cannot."""
+    return {
+        line: {
+            "fix": _fix_record(f.best) if f.best is not None else None,
+            "alternatives": [_fix_record(o) for o in f.options[1:]],
+            "out_of_reach": list(f.out_of_reach),
+        }
+        for line, f in fixes.items()
+    }
+
+
 def build_summary(design: Design, results: Mapping[str, Any], synthesis: Mapping[str, Any] | None = None) -> Summary:
     """The summary of a computed report: ``results`` maps section names to their
-    :class:`~ttdesign.report.sections.SectionResult` (``compliance`` required). ``synthesis``:
-    a synthesis of this design (``ttdesign synthesize``'s ``summary.json``); its cheapest
-    changes are shown for each failing line instead of what binds it."""
-    lines: Sequence[ComplianceLine] = [ComplianceLine(**d) for d in results["compliance"].extra["lines"]]
+    :class:`~ttdesign.report.results.SectionResult` (``compliance`` required); ``design`` is the
+    design state. Each failing line's fix is the compliance's (:mod:`ttdesign.optimization.fixes`),
+    or, with ``synthesis`` (``ttdesign synthesize``'s ``summary.json`` of this design), the
+    synthesis's cheapest change."""
+    data = results["compliance"].data
+    lines: Sequence[ComplianceLine] = data.lines
     failing = [ln for ln in lines if not ln.passed]
-    fixes = synthesis_fixes(design, lines, synthesis)
+    if synthesis:
+        fixes = synthesis_fixes(design, lines, synthesis)
+    else:
+        fixes = {ln.line: fix_text(data.fixes[ln.line], ln.unit) for ln in failing if ln.line in data.fixes}
     shortfalls = tuple(_shortfall(ln, design, results, fixes.get(ln.line)) for ln in failing)
     rate = next((ln for ln in lines if ln.line.startswith("rate stability")), None)
     notes = []
@@ -320,4 +331,14 @@ def build_summary(design: Design, results: Mapping[str, Any], synthesis: Mapping
         )
     if rate is not None:
         notes.append(prose(f"Rate stability: {rate.model}."))
-    return Summary(design.name, len(lines) - len(failing), len(lines), shortfalls, tuple(notes))
+        notes.append(
+            "Predicted worst 1-deg rate stability by axis: "
+            + "; ".join(map(_axis_words, data.predicted_rates.axes))
+            + "."
+        )
+    at_limit = tuple(ln.line for ln in lines if ln.at_limit)
+    if at_limit:
+        notes.append(
+            f"Passing at the limit (a margin under {AT_LIMIT:.0%} of the requirement): " + ", ".join(at_limit) + "."
+        )
+    return Summary(design.name, len(lines) - len(failing), len(lines), shortfalls, tuple(notes), at_limit, data.loop)

@@ -1,11 +1,13 @@
 """Trade studies (Tables 1, 2, 5-8): each candidate through the same pointing (Eq. 1-4) and
 rate-stability (Eq. 5-9) models, next to the paper's qualitative verdict.
 
-Every trade starts from a base design and changes only the section it is about
-(:func:`ttdesign.design.with_overrides`). The rate trades run the Diagram in ``components``
-mode, where the disturbances come from the candidate's own component model (sensor error and
-noise, motor ripple and cogging, bearing drag), with the base design's servo and estimator.
-Units: SI inside; the tables' columns carry their units in their names.
+Every trade starts from the design state (the design with its loop as the report tuned it)
+and changes only the choice it is about (:func:`ttdesign.design.with_overrides`), keeping the
+rest, the loop included. Every figure is a prediction, as the compliance's: the pointing is the
+certified worst case of the candidate's component errors (its sensor's residual, its bearing's
+wobble and orthogonality), the rate stability the closed form with the candidate's own
+component models' disturbances (sensor error and noise, motor ripple and cogging, bearing
+drag). Units: SI inside; the tables' columns carry their units in their names.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error, stick_slip
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, eq6_average_ppm
+from ttdesign.analysis.table10 import PREDICTION_VIEW, component_errors, in_view, pointing_worst_case
 from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
@@ -39,7 +42,11 @@ __all__ = [
 ]
 
 A = units.ARCSEC
-COMPONENTS = "simulation.disturbances=components"
+
+
+def _predicted(design: Design) -> Design:
+    """``design`` with the component models' disturbances (a trade's figures are predictions)."""
+    return in_view(design, PREDICTION_VIEW)
 
 
 def _pointing(design: Design, encoder, orthogonality, wobble) -> float:
@@ -66,8 +73,8 @@ def bearing_trade(design: Design) -> Table:
     masses = supported_masses(design)
     for kind in ("air", "magnetic"):
         section = getattr(design.bearing, kind)
-        variant = with_overrides(design, [f"bearing.type={kind}", COMPONENTS])
-        pointing = _pointing(design, design.pointing.encoder, section.orthogonality, section.wobble)
+        variant = _predicted(with_overrides(design, [f"bearing.type={kind}"]))
+        pointing = pointing_worst_case(variant)[0].value
         rate = rate_summary(variant)
         if kind == "air":
             stiffness = section.stiffness
@@ -92,9 +99,10 @@ def bearing_trade(design: Design) -> Table:
             ]
         )
     notes = [
-        "Pointing: the certified worst case (Eq. 4) with the design's encoder errors and the bearing's wobble and"
-        " orthogonality. Rate: worst 1-deg rate stability over the sweep, outer / middle / inner, with the"
-        " components' own disturbances (calibrated sensor, the motor type's ripple, the bearing's drag).",
+        "Pointing: the certified worst case (Eq. 4) of the component errors (the design's sensor residual, the"
+        " bearing's wobble and orthogonality), as the compliance's. Rate: worst 1-deg rate stability over the"
+        " sweep, outer / middle / inner, with the components' own disturbances (calibrated sensor, the motor"
+        " type's ripple, the bearing's drag) and the design's loop.",
         "Magnetic stiffness is the suspension's dynamic stiffness at 10 Hz on the inner axis; sag is the inner"
         " axis's supported weight over that stiffness.",
         "The paper chooses magnetic bearings for pointing: the air bearing's wobble and orthogonality alone break"
@@ -160,11 +168,11 @@ def transducer_trade(design: Design) -> Table:
     rows = []
     theta0 = design.rate_test.interval
     for name, overrides, verdict in candidates:
-        variant = with_overrides(design, overrides)
+        variant = _predicted(with_overrides(design, overrides))
         peak = sensor_peak_error(variant)
         noise, _ = sensor_noise_and_resolution(variant)
-        pointing = _pointing(design, (peak,) * 3, design.pointing.orthogonality, design.pointing.wobble)
-        rate = rate_summary(with_overrides(variant, [COMPONENTS]))
+        pointing = pointing_worst_case(variant, peak)[0].value
+        rate = rate_summary(variant)
         rows.append(
             [
                 name,
@@ -181,8 +189,8 @@ def transducer_trade(design: Design) -> Table:
         "Peak error: the Inductosyn's Eq. 10 error (raw) or what the coefficients' long-term drift leaves after"
         f" calibration, the largest over 2^18 angles of one draw of the phases (seed {design.simulation.seed});"
         " the optical encoder's harmonic bound after averaging over the heads.",
-        "Pointing: the certified worst case with that peak error on every axis and the design's orthogonality and"
-        " wobble. Jitter: the broadband noise; Eq. 6 turns it into ppm over 1 deg.",
+        "Pointing: the certified worst case with that peak error on every axis and the bearing's orthogonality and"
+        " wobble, as the compliance's. Jitter: the broadband noise; Eq. 6 turns it into ppm over 1 deg.",
     ]
     return Table(
         "trade_transducers",
@@ -220,7 +228,7 @@ def actuator_trade(design: Design) -> Table:
     rows = []
     for kind, verdict in MOTOR_VERDICTS.items():
         t = getattr(design.motor.types, kind)
-        rate = rate_summary(with_overrides(design, [f"motor.type={kind}", COMPONENTS]))
+        rate = rate_summary(_predicted(with_overrides(design, [f"motor.type={kind}"])))
         rows.append([kind, t.cogging * 100, t.ripple * 100, rate.text(), rate.dominant, verdict])
     return Table(
         "trade_actuators",
@@ -255,7 +263,7 @@ def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
         ("roll_rings", "below 1 in-oz per 100 lines, no breakaway; limited to 100 rpm (chosen, Table 9)"),
     ):
         ring = getattr(design.signal_transmission, kind)
-        variant = with_overrides(design, [f"signal_transmission.type={kind}"])
+        variant = _predicted(with_overrides(design, [f"signal_transmission.type={kind}"]))
         rate = rate_summary(variant)
         unstable = [a.unstable_below for a in rate.axes if a.unstable_below is not None]
         stuck, overshoot = stick_slip(variant, low, simulate_seconds)
@@ -309,7 +317,7 @@ def structure_trade(design: Design) -> Table:
     rows = []
     factor = 1.0
     for material in ("aluminum", "cfrp"):
-        variant = with_overrides(design, [f"structure.gimbal_material={material}"])
+        variant = _predicted(with_overrides(design, [f"structure.gimbal_material={material}"]))
         m = gimbal_deflection(variant)
         factor = m.thickness_factor
         props = mass_properties(variant)
@@ -342,11 +350,12 @@ def structure_trade(design: Design) -> Table:
         rows,
         [
             "The three rotations are the paper's finite-element results (upper bounds), carried as budget inputs"
-            " against Table 10's gimbal deflection below 0.001 arcsec: under the 1 in-lb unbalance "
+            " against Table 10's gimbal deflection below 0.001 arcsec: under the design's"
+            f" {design.structure.test_package_unbalance / units.IN_LB:g} in-lb unbalance "
             + ", ".join(f"{r[0]} {'meets' if r[3] <= 0.001 else 'does not meet'} it ({r[3]:.2g} arcsec)" for r in rows)
             + ".",
-            "Rate: the Table 4 budgets with each material's inertias (heavier gimbals are pushed less by the same"
-            " torque noise).",
+            "Rate: the component models' disturbances with each material's inertias (heavier gimbals are pushed"
+            " less by the same torque noise) and the design's loop.",
         ]
         + (
             [
@@ -372,10 +381,12 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
     rows = []
     low = design.rate_test.rate_min
     for i, (label, d) in enumerate([*today, ("recommended (this design)", design)]):
-        p = d.pointing
+        # Today's tables by their Table 1 errors (their design files' pointing section); this design
+        # by its components' (the compliance's prediction).
+        p = d.pointing if i < len(today) else component_errors(d)
         rss = rss_figure_of_merit([*p.wobble, p.orthogonality[2], p.orthogonality[1], *p.encoder]) / A
         pointing = _pointing(d, p.encoder, p.orthogonality, p.wobble) / A
-        analyzer = RateAnalyzer(d)
+        analyzer = RateAnalyzer(_predicted(d))
         results = []
         for axis in range(3):
             try:
@@ -406,7 +417,8 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
         rows,
         [
             "Today's tables are design files (Table 1 values as peak errors, air or mechanical bearings, raw sensor,"
-            " slip rings); the recommended table is this design. Certified worst-case pointing of today's tables is "
+            " slip rings); the recommended table is this design, by its component errors (the compliance's"
+            " prediction). Certified worst-case pointing of today's tables is "
             + ", ".join(f"{x:.0f}x" for x in ratios)
             + " the recommended one's: the order of magnitude the paper claims.",
         ],

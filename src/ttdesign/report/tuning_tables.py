@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
+from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.models.kinematics import AXIS_NAMES
@@ -17,7 +18,7 @@ from ttdesign.optimization.tuning import AxisTuning, tune
 from ttdesign.report.formatting import number
 from ttdesign.report.tables import Table
 
-__all__ = ["comparison_table", "tune_both_estimators", "tuning_table", "verdict"]
+__all__ = ["comparison_table", "label_words", "tune_both_estimators", "tuning_table", "verdict"]
 
 
 def tune_both_estimators(
@@ -113,8 +114,16 @@ def comparison_table(designs: Mapping[str, Design], goal_ppm: float = 1.0) -> Ta
     )
 
 
+def label_words(label: str) -> str:
+    """A loop's column label in words: ``baseline`` the design file's loop, ``tuned_<kind>``."""
+    if label == "baseline":
+        return "the design file's loop"
+    return f"the tuned loop ({label.removeprefix('tuned_').replace('_', '-')} estimator)"
+
+
 def verdict(table: Table, goal_ppm: float = 1.0) -> list[str]:
-    """Per design label and axis: met everywhere, or the worst rate and what dominates there."""
+    """Per design label and axis: met everywhere, or the worst rates (every one tied with the
+    worst) and what dominates there."""
     labels = [c[: -len("_interval_ppm")] for c in table.columns if c.endswith("_interval_ppm")]
     rows = table.as_dicts()
     out = []
@@ -122,13 +131,13 @@ def verdict(table: Table, goal_ppm: float = 1.0) -> list[str]:
         parts = []
         for axis in AXIS_NAMES:
             data = [r for r in rows if r["axis"] == axis]
-            worst = max(data, key=lambda r: r[f"{label}_interval_ppm"])
-            value = worst[f"{label}_interval_ppm"]
+            values = [r[f"{label}_interval_ppm"] for r in data]
+            worst = [data[i] for i in active_points(values)]
+            value = max(values)
             if value <= goal_ppm:
                 parts.append(f"{axis} meets {goal_ppm:g} ppm everywhere (worst {value:.3g})")
             else:
-                parts.append(
-                    f"{axis} worst {value:.3g} ppm at {worst['rate_dps']:.3g} deg/s ({worst[f'{label}_dominant']})"
-                )
-        out.append(f"{label}: " + "; ".join(parts))
+                where = ", ".join(f"{r['rate_dps']:.3g} deg/s ({r[f'{label}_dominant']})" for r in worst)
+                parts.append(f"{axis} worst {value:.3g} ppm at {where}")
+        out.append(f"{label_words(label)}: " + "; ".join(parts))
     return out

@@ -8,6 +8,7 @@ file or report behind, and no command replaces a folder or file that ttdesign di
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import io
 import json
@@ -30,14 +31,16 @@ from ttdesign.analysis.limit import AxisLimit
 from ttdesign.analysis.parallel import iter_tasks
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.analysis.simulate import rate_commands
-from ttdesign.design import Design, design_to_dict, to_toml, units
+from ttdesign.design import Design, design_to_dict, to_toml
 from ttdesign.design.paper import reference
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
 from ttdesign.optimization.synthesis import Synthesis
+from ttdesign.optimization.tuning import tuned_design
 from ttdesign.report import browser, plots, render, scene, sections
 from ttdesign.report.budget_tables import budget_tables
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
+from ttdesign.report.datasheet import configuration_table, datasheet_table10
 from ttdesign.report.document import PAGE_ORDER, build_page, scene_words
 from ttdesign.report.graphviz import diagram_svg
 from ttdesign.report.limit_tables import FIGURE_NAME as LIMIT_FIGURE
@@ -59,9 +62,10 @@ from ttdesign.report.rate_tables import (
     sweep_verdict,
     table2_check,
 )
+from ttdesign.report.results import SectionResult, curves
 from ttdesign.report.sections import SECTIONS, todays_tables
 from ttdesign.report.strict_json import json_text
-from ttdesign.report.summary import build_summary, rate_curves
+from ttdesign.report.summary import build_summary, fixes_record
 from ttdesign.report.synthesis_tables import synthesis_tables
 from ttdesign.report.tables import Table
 from ttdesign.report.trades import trade_tables
@@ -245,6 +249,8 @@ def write_tuning(design: Design, out: str | Path, max_iterations: int | None = N
 
 #: The sections a report computes: those the page shows, in its reading order.
 REPORT_ORDER = PAGE_ORDER
+#: The caption of the trades' overview figure (drawn from every trade's table).
+TRADES_CAPTION = "The trades through the pointing and rate models"
 #: Longest sections first, so the pool is not left waiting on one at the end.
 _SUBMIT_FIRST = (
     "tuning_outer",
@@ -259,39 +265,16 @@ _SUBMIT_FIRST = (
 )
 
 
-def _figures(name: str, result, design: Design) -> dict[str, Figure]:
-    """The figures of one section, drawn from its tables."""
-
-    t = result.tables
-    if name == "pointing":
-        by = {x.name: x for x in t}
-        return {
-            "fig3": plots.fig3(by["fig3_series"], by["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
-        }
-    if name == "montecarlo":
-        return {
-            "montecarlo": plots.montecarlo(t[1], result.extra["worst_case_arcsec"], design.pointing.goal / units.ARCSEC)
-        }
-    if name == "rate" and t[0].rows:
-        return {"fig6": plots.fig6(t[0])}
-    if name == "fig5" and len(t) == 3:
-        return {"fig5": plots.fig5(t[0]), "allan": plots.allan(t[2])}
-    if name == "tuning":
-        return {"tuning_fig6": plots.tuning_fig6(t[-1])}
-    if name == "limit" and t:
-        return {"fig6_limit": plots.fig6_limit(t[0])}
-    if name == "calibration":
-        return {"calibration": plots.calibration(t[0], t[1])}
-    return {}
-
-
 def _key_figures(results: dict) -> dict[str, Figure]:
-    """The summary's three figures: pointing worst case, worst rate stability by axis, Fig. 6."""
-    curves = rate_curves(results)
+    """The summary's three figures, of the verdict's numbers: the pointing worst case, the worst
+    predicted 1-deg rate stability by axis, and the predicted Fig. 6 (the state's loop, the
+    component models' disturbances)."""
+    data = results["compliance"].data
+    predicted = curves(data.predicted_rates, "predicted")
     return {
-        "summary_pointing": plots.summary_pointing(results["compliance"].extra["pointing"]),
-        "summary_rate_by_axis": plots.summary_rate_by_axis(curves),
-        "summary_fig6": plots.summary_fig6(curves),
+        "summary_pointing": plots.summary_pointing(data.pointing),
+        "summary_rate_by_axis": plots.summary_rate_by_axis(predicted),
+        "summary_fig6": plots.summary_fig6(predicted),
     }
 
 
@@ -337,6 +320,12 @@ class _Cache:
                 continue
         return None
 
+    def for_design(self, data: dict) -> _Cache:
+        """The same cache, keyed by the values of another design table (the design state)."""
+        other = copy.copy(self)
+        other.data = data
+        return other
+
     def store(self, name: str, options: dict, reads: tuple[str, ...], payload: bytes) -> None:
         """Keep a result (``payload``, pickled) under the values of the keys it read."""
 
@@ -380,43 +369,56 @@ def _run_phase(phase, data, options, cache, results, done, scheduler, workers, b
         bar.update(1)
 
 
-def _compute_sections(design, names, tune, options, cache, scheduler, workers, bar) -> tuple[dict, dict]:
-    """Every section's result, and which were computed and which came from the cache.
+def _compute_sections(design, names, tune, options, cache, scheduler, workers, bar) -> tuple[dict, dict, Design]:
+    """Every section's result, which were computed and which came from the cache, and the
+    design state the report judges.
 
-    The three axes are tuned side by side with the other sections; Fig. 6 of the tuned loop
-    and the compliance (whose rate line uses the tuned loop) follow once all three are done."""
+    The three axes are tuned side by side with the sections that need no loop (stage
+    ``design``); the design state is then the design with the tuned loops (the file's with
+    ``tune=False``), and every other section (stage ``state``) is computed on it."""
 
     data = design_to_dict(design)
     results: dict[str, Any] = {}
     done: dict[str, list[str]] = {"computed": [], "cached": []}
-    late = ["tuning", "compliance", "limit"] if tune else []
-    first = [n for n in names if n not in late] + (list(sections.TUNING_SECTIONS) if tune else [])
+    first = [n for n in names if sections.SECTIONS[n].stage == "design"]
+    first += list(sections.TUNING_SECTIONS) if tune else []
     _run_phase(first, data, options, cache, results, done, scheduler, workers, bar)
+    state = design
     if tune:
-        axis_results = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
-        tuned = design_to_dict(sections.tuned_design(design, axis_results))
-        options["tuning"] = {"tuned_loops": {k: tuned[k] for k in ("servo", "estimator")}}
-        options["compliance"] = {"tuned_design": tuned}
-        options["limit"] = {"tuned_design": tuned}
-    _run_phase(late, data, options, cache, results, done, scheduler, workers, bar)
+        axis_results = [results[n].data.tuning for n in sections.TUNING_SECTIONS]
+        state = tuned_design(design, axis_results)
+        options["tuning"] = {"file_loops": {k: data[k] for k in ("servo", "estimator")}}
+    options["compliance"] = {"loop": _loop_words(results, tune)}
+    late = [n for n in names if sections.SECTIONS[n].stage == "state"]
+    state_cache = cache.for_design(design_to_dict(state)) if cache is not None else None
+    _run_phase(late, design_to_dict(state), options, state_cache, results, done, scheduler, workers, bar)
     if tune:
         results["tuning"] = _tuning_result(results)
-    return {n: results[n] for n in names}, done
+    return {n: results[n] for n in names}, done, state
+
+
+def _loop_words(results: dict, tune: bool) -> str:
+    """Which loop the design state has, in words (the page says it once, at the top)."""
+    if not tune:
+        return "the design file's loop (not tuned: --no-tune)"
+    failed = [n.removeprefix("tuning_") for n in sections.TUNING_SECTIONS if results[n].data.tuning is None]
+    kept = f", the {' and '.join(failed)} axis as in the design file (no loop met the margins)" if failed else ""
+    return "the tuned loop" + kept
 
 
 def _tuning_result(results: dict):
     """The tuning section: the table of the three tuned axes before the tuned Fig. 6."""
 
-    tuned_axes = [results[n].extra["tuning"] for n in sections.TUNING_SECTIONS]
+    tuned_axes = [results[n].data.tuning for n in sections.TUNING_SECTIONS]
     table = tuning_table([r for r in tuned_axes if r is not None])
     table.notes += [
-        f"{n.removeprefix('tuning_')} axis not tuned: {results[n].extra['reason']}"
+        f"{n.removeprefix('tuning_')} axis not tuned: {results[n].data.reason}"
         for n in sections.TUNING_SECTIONS
-        if results[n].extra["tuning"] is None
+        if results[n].data.tuning is None
     ]
     kinds = ", ".join(sorted({r.kind.replace("_", "-") for r in tuned_axes if r is not None})) or "no"
     table.notes.append(f"Each axis tuned with the other axes at the design's loops ({kinds} estimator).")
-    return sections.SectionResult([table, *results["tuning"].tables], results["tuning"].extra)
+    return SectionResult([table, *results["tuning"].tables], results["tuning"].data)
 
 
 #: The 3D page of the report.
@@ -427,8 +429,8 @@ def _write_scene(tmp: Path, design: Design, results: dict) -> tuple[str | None, 
     """The 3D page (Meshcat) into ``tmp``: its file name, or None and why not."""
     if "scene" not in results:
         return None, None
-    extra = results["scene"].extra
-    animation = scene.report_animation(extra["worst_angles"], extra["time"], extra["angles"], scene_words(extra))
+    data = results["scene"].data
+    animation = scene.report_animation(data.worst_angles, data.time, data.angles, scene_words(data))
     try:
         html = scene.animation_html(design, animation, f"{design.name}: the table in 3D")
     except RuntimeError as exc:  # Meshcat could not open its local port, or the SDF would not load
@@ -461,21 +463,24 @@ def _write_report_files(
     Markdown, design, and the PDF when asked; returns notes for the summary (what was not
     written and why)."""
 
-    figures: dict[str, list[str]] = {}
+    figures: dict[str, list[tuple[str, str]]] = {}
     for name, result in results.items():
         for table in result.tables:
             write_table(tmp, table)
-        for fig_name, fig in _figures(name, result, design).items():
+        for fig_name, (fig, caption) in sections.SECTIONS[name].figures(result, design).items():
             write_figure(tmp, fig_name, fig)
-            figures.setdefault(name, []).append(fig_name)
+            figures.setdefault(name, []).append((fig_name, caption))
     trade_names = [n for n in results if n.startswith("trade_")]
     if trade_names:  # one overview of every trade, after the last trade section
         write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
-        figures.setdefault(trade_names[-1], []).append("trades")
+        figures.setdefault(trade_names[-1], []).append(("trades", TRADES_CAPTION))
     for fig_name, fig in _key_figures(results).items():
         write_figure(tmp, fig_name, fig)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
     diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
+    # The page shows one axis servo (Fig. 4) at its natural size, readable; the whole table's
+    # Diagram is linked.
+    axis_name = write_diagram_svg(table.axes[2].diagram, tmp / "diagram_axis.svg", max_depth=1).name
     scene_file, scene_note = _write_scene(tmp, design, results)
     summary = build_summary(design, results, synthesis)
     line = (
@@ -483,9 +488,14 @@ def _write_report_files(
         f" cache · Monte Carlo: seed {meta['montecarlo_seed']}, {meta['montecarlo_samples']} samples"
     )
 
+    sheet = [configuration_table(design), datasheet_table10(results["compliance"].data.lines)]
+    for table in sheet:
+        write_table(tmp, table)
+
     def pages(with_pdf: bool) -> None:
         links = _links(scene_file, with_pdf)
-        page = build_page(design.name, line, summary, results, figures, links, diagram_name, scene_file)
+        diagrams = (axis_name, diagram_name)
+        page = build_page(design.name, line, summary, results, figures, links, diagrams, scene_file, sheet)
         atomic_write(tmp / "report.html", render.page_html(page))
         atomic_write(tmp / "report.md", render.page_markdown(page))
 
@@ -497,6 +507,7 @@ def _write_report_files(
     shortfalls = [dataclasses.asdict(x) for x in summary.shortfalls]
     return {
         "verdict": summary.verdict,
+        "loop": summary.loop,
         "shortfalls": shortfalls,
         "scene": scene_file,
         "scene_note": scene_note,
@@ -544,22 +555,25 @@ def write_report(
     options["montecarlo"] = {"samples": samples, "seed": seed}
     names = [n for n in REPORT_ORDER if (n != "tuning" or tune) and (n != "scene" or scene3d)]
     total = len(names) + (len(sections.TUNING_SECTIONS) if tune else 0) + 1
-    bar = tqdm(total=total, desc="ttdesign report", unit="section", file=sys.stderr, disable=not progress)
+    # Tasks, not page sections: each axis's tuning is one, and so is the writing of the files.
+    bar = tqdm(total=total, desc="ttdesign report", unit="task", file=sys.stderr, disable=not progress)
     try:
         cache = _Cache(cache_folder, design_to_dict(design), sections.code_fingerprint()) if cache_folder else None
-        results, done = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
+        results, done, state = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
         meta = {"version": __version__, "montecarlo_seed": seed, "montecarlo_samples": samples, **done}
         with output_folder(out) as tmp:
-            notes = _write_report_files(tmp, design, results, meta, pdf, synthesis)
+            notes = _write_report_files(tmp, state, results, meta, pdf, synthesis)
             summary = {
                 "design": design.name,
                 "verdict": notes["verdict"],
+                "loop": notes["loop"],
                 "shortfalls": notes["shortfalls"],
                 "computed": done["computed"],
                 "cached": done["cached"],
                 "seconds": round(time.perf_counter() - start, 2),
                 "montecarlo": {"seed": seed, "samples": samples},
-                "compliance": results["compliance"].extra["lines"],
+                "compliance": [dataclasses.asdict(ln) for ln in results["compliance"].data.lines],
+                "fixes": fixes_record(results["compliance"].data.fixes),
                 "files": {"scene": notes["scene"], "pdf": "report.pdf" if pdf and notes["pdf_note"] is None else None},
                 "pdf_note": notes["pdf_note"],
                 "scene_note": notes["scene_note"],
@@ -586,7 +600,8 @@ def write_montecarlo(
     the report's section, on the local pool (``workers``) or the Dask ``scheduler``."""
 
     result = SECTIONS["montecarlo"].compute(design, samples=samples, seed=seed, scheduler=scheduler, workers=workers)
-    return _write_study(out, result.tables, _figures("montecarlo", result, design), {})
+    figures = {stem: fig for stem, (fig, _) in SECTIONS["montecarlo"].figures(result, design).items()}
+    return _write_study(out, result.tables, figures, {})
 
 
 #: The first line of a design file the synthesis writes.

@@ -1,0 +1,101 @@
+"""The report's first page, the datasheet: the configuration of this design beside the paper's
+Table 9, then Table 10 with its requirement, budget, prediction, margin and verdict (the two
+headline goals first, as Table 10 lists them). The same strings as the compliance section:
+both tables go through :mod:`ttdesign.report.formatting`."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from ttdesign.analysis.table10 import ComplianceLine
+from ttdesign.design import Design
+from ttdesign.design.paper import reference
+from ttdesign.report.tables import Table
+
+__all__ = ["configuration_table", "datasheet_table10", "state_sentence"]
+
+#: How a design names its choices, in words (the design file's values are keys).
+_WORDS = {
+    "cfrp": "CFRP",
+    "aluminum": "Aluminum",
+    "magnetic": "Active magnetic",
+    "air": "Air (aerostatic)",
+    "inductosyn": "Inductosyn",
+    "optical_encoder": "Absolute optical encoder",
+    "roll_rings": "Roll rings",
+    "slip_rings": "Slip rings",
+    "induction_laminated_copper": "ac induction motor, laminated iron rotor with a copper conducting sheet",
+    "induction_ironless_drag_cup": "ac induction motor, ironless drag cup",
+    "synchronous_surface_wound": "ac synchronous motor, surface wound",
+    "synchronous_ironless": "ac synchronous motor, ironless",
+}
+
+
+def _sensor(design: Design) -> str:
+    s = design.sensor
+    if s.type == "inductosyn":
+        state = "calibrated (Eq. 10)" if s.inductosyn.calibrated else "raw"
+        return f"Inductosyn, {s.inductosyn.speed}-speed, {state}"
+    return f"Absolute optical encoder, {s.optical_encoder.bits} bits, {s.optical_encoder.heads} heads averaged"
+
+
+def configuration_table(design: Design) -> Table:
+    """Table 9 of this design: each component's choice beside the paper's recommendation."""
+    paper = reference()["table9"]
+    rings = f"{_WORDS[design.signal_transmission.type]}, {design.signal_transmission.lines} lines"
+    estimator = design.estimator.kind.replace("_", "-") + " Kalman filter"
+    bearings = "Two radial and two thrust bearings per axis"
+    rows = [
+        ["Structure", "base material", "Granite (the SDF's base)", paper["base_material"]],
+        ["Structure", "gimbal material", _WORDS[design.structure.gimbal_material], paper["gimbal_material"]],
+        ["Structure", "configuration", "Spherical shell, double walled (the SDF)", paper["gimbal_configuration"]],
+        ["Support bearing", "type", _WORDS[design.bearing.type], paper["bearing_type"]],
+        ["Support bearing", "configuration", bearings, paper["bearing_configuration"]],
+        ["Position encoding", "angle transducer", _sensor(design), paper["angle_transducer"]],
+        ["Actuator", "motor", _WORDS[design.motor.type], paper["actuator"]],
+        ["Signal transmission", "rings", rings, paper["signal_transmission"]],
+        ["Control", "estimator", estimator, "two-stage estimator (Fig. 4)"],
+    ]
+    return Table(
+        "configuration",
+        "Configuration of this design against the paper's recommendation (Table 9)",
+        ["component", "item", "this_design", "paper_table9"],
+        rows,
+    )
+
+
+def datasheet_table10(lines: Sequence[ComplianceLine]) -> Table:
+    """Table 10 on the first page: requirement, budget, prediction, margin, verdict."""
+    rows = [
+        [ln.line, f"{ln.sense} {ln.required:g}", _budget(ln), ln.predicted, ln.unit, ln.margin, ln.verdict]
+        for ln in lines
+    ]
+    return Table(
+        "datasheet",
+        "Table 10 for this design: requirement, budget, prediction, margin",
+        ["requirement", "required", "budget", "predicted", "unit", "margin", "verdict"],
+        rows,
+        formats={"required": "requirement", "predicted": "against:required", "margin": "margin:required"},
+    )
+
+
+def _budget(line: ComplianceLine) -> float:
+    """The budget cell: NaN (an empty cell) where the line's own tolerance is its allocation."""
+    return float("nan") if line.budget is None else line.budget
+
+
+def state_sentence(loop: str) -> str:
+    """What every number of the report is of, in one paragraph."""
+    how = (
+        " (each axis tuned by this report against the disturbances the design file names, within the margins of"
+        " its [tuning] section)"
+        if loop.startswith("the tuned loop")
+        else ""
+    )
+    return (
+        f"Every section evaluates one design state: this design with {loop}{how}. A requirement is Table 10's; a"
+        " budget is what the error budget allocates (Table 4's items, Table 10's subsystem tolerances); a"
+        " prediction is what the component models give for this design, and the margin and verdict judge it."
+        " Table 10's rate line is the rate stability over a 1-deg interval (the error of the mean rate over"
+        " 1 deg), not Eq. 6's average (the position jitter over 1 deg), which the rate section shows beside it."
+    )
