@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ttdesign.design import design_to_dict, load_design, with_overrides
+from ttdesign.design.config import value_at
 from ttdesign.design.schema import leaf_specs
 from ttdesign.report import sections
 from ttdesign.report.recording import Reads, leaf_keys, recording, unwrap
@@ -57,7 +58,7 @@ def _perturbed(key: str, data: dict, pick) -> dict | None:
     """``data`` with ``key`` set to another valid value (None if the key's range has none);
     ``pick`` chooses one of a list of candidates."""
     spec = LEAVES[key]
-    value = sections.design_value(data, key)
+    value = value_at(data, key)
     if spec.kind == "choice":
         others = [c for c in spec.choices if c != value]
         new = pick(others) if others else None

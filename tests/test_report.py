@@ -20,7 +20,7 @@ from ttdesign.analysis.table10 import ComplianceLine, static_lines
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
 from ttdesign.report import browser
-from ttdesign.report.formatting import number
+from ttdesign.report.formatting import against, number
 from ttdesign.report.writer import write_report
 
 CHROMIUM = browser.find_chromium()
@@ -102,21 +102,10 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     _, third = write_report(
         changed, base / "third", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
-    # The pointing tolerances feed pointing, Monte Carlo, budget, compliance and the trades that
-    # compute pointing errors; the rate sweep, Fig. 5, calibration, tuning and the other trades
-    # do not.
-    assert sorted(third["cached"]) == [
-        "calibration",
-        "fig5",
-        "rate",
-        "trade_actuators",
-        "trade_structure",
-        "trade_transmission",
-        "tuning",
-        "tuning_inner",
-        "tuning_middle",
-        "tuning_outer",
-    ]
+    # The pointing tolerances (Table 10's budgets, the pointing section's inputs) feed the
+    # pointing section, Monte Carlo and the budget; every prediction reads the components' own
+    # errors, so nothing else is computed again.
+    assert sorted(third["computed"]) == ["budget", "montecarlo", "pointing"]
 
 
 @needs_chromium
@@ -275,7 +264,8 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
 
 
 def _passes(line: dict) -> bool:
-    return ComplianceLine(**line).passed
+    fields = {f.name for f in dataclasses.fields(ComplianceLine)}
+    return ComplianceLine(**{k: v for k, v in line.items() if k in fields}).passed
 
 
 def test_markdown_and_html_show_the_same_strings(built):
@@ -452,3 +442,110 @@ def test_summary_gives_the_synthesis_fix_of_each_failing_line(built, tmp_path, c
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ttdesign: error: --synthesis: got a synthesis of 'another table'")
     assert not (tmp_path / "refused").exists()
+
+
+def _cells(out: Path) -> dict[str, list[list[str]]]:
+    parser = _Tables()
+    parser.feed((out / "report.html").read_text())
+    return parser.tables
+
+
+def _one_answer(out: Path, summary: dict) -> None:
+    """Every quantity the report states in more than one place says the same in each: each
+    Table 10 line's prediction (the compliance section, the datasheet, the Markdown, summary.json),
+    the pointing worst case (the compliance and the trades' rows of this design), the
+    Inductosyn's peak (the encoder line and the transducer trade), each axis's predicted worst
+    1-deg figure and its rates (the summary's note, the limit table's loop column)."""
+    tables = _cells(out)
+    markdown = _markdown_tables((out / "report.md").read_text())
+    json_lines = {ln["line"]: ln for ln in summary["compliance"]}
+    for name in ("table-compliance", "table-datasheet"):
+        header, *rows = tables[name]
+        at = header.index("predicted")
+        for row in rows:
+            line = json_lines[row[0]]
+            assert row[at] == against(line["predicted"], f"{line['sense']} {line['required']:g}"), (name, row[0])
+    md = {r[0]: r for r in markdown["Table 10 for this design: requirement, budget, prediction, margin"][1:]}
+    html_sheet = {r[0]: r for r in tables["table-datasheet"][1:]}
+    assert md == html_sheet
+    pointing = against(json_lines["pointing accuracy"]["predicted"], "<= 0.1")
+    rows = {
+        f"{name}:{r[0]}": r
+        for name in ("table-trade_bearings", "table-trade_transducers", "table-trade_todays_tables")
+        for r in tables[name][1:]
+    }
+    at = tables["table-trade_bearings"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_bearings:magnetic"][at] == pointing
+    at = tables["table-trade_transducers"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_transducers:Inductosyn, calibrated (Eq. 10 fit)"][at] == pointing
+    peak_at = tables["table-trade_transducers"][0].index("peak error (arcsec)")
+    peak = against(json_lines["encoder position accuracy"]["predicted"], "<= 0.02")
+    assert rows["table-trade_transducers:Inductosyn, calibrated (Eq. 10 fit)"][peak_at] == peak
+    at = tables["table-trade_todays_tables"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_todays_tables:recommended (this design)"][at] == pointing
+    # Each axis's worst predicted figure: the summary's note against the limit table's loop column.
+    with open(out / "limit.csv", newline="") as handle:
+        limit = list(csv.DictReader(handle))
+    page = (out / "report.html").read_text()
+    for axis in ("outer", "middle", "inner"):
+        mine = [r for r in limit if r["axis"] == axis]
+        values = [float(r["tuned_ppm"]) for r in mine]
+        where = " and ".join(f"{number(float(mine[i]['rate_dps']))} deg/s" for i in active_points(values))
+        stated = f"{axis} {number(max(values))} ppm at {where.split(' and ')[0]}"
+        assert stated in page and stated in (out / "report.md").read_text(), stated
+    rate = json_lines["rate stability over 1 deg, all axes"]
+    assert number(rate["predicted"]) == number(max(float(r["tuned_ppm"]) for r in limit))
+
+
+def test_one_answer_everywhere(built):
+    _, out, summary = built
+    _one_answer(out, summary)
+
+
+@pytest.fixture(scope="module")
+def what_if(built):
+    """The same report after a what-if: the package counterbalanced to 0.7 in-lb."""
+    base, _, _ = built
+    changed = load_design(overrides=["structure.test_package_unbalance_inlb=0.7"])
+    out, summary = write_report(
+        changed, base / "what_if", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES, scene3d=False
+    )
+    return out, summary
+
+
+def test_a_what_if_changes_every_statement_of_what_it_changed(built, what_if):
+    """Every quantity agrees with itself after the change, and each sentence that states the
+    changed value states the new one (the structure trade's unbalance, the deflection's inputs)."""
+    before = built[2]
+    out, summary = what_if
+    _one_answer(out, summary)
+    page = html.unescape((out / "report.html").read_text())
+    assert "under the design's 0.7 in-lb unbalance" in page and "1 in-lb unbalance aluminum" not in page
+    lines = {ln["line"]: ln for ln in summary["compliance"]}
+    old = {ln["line"]: ln for ln in before["compliance"]}
+    assert lines["gimbal deflection"]["predicted"] == pytest.approx(0.7 * old["gimbal deflection"]["predicted"])
+    assert "structure.test_package_unbalance_inlb = 0.7 (design file)" in lines["gimbal deflection"]["sources"]
+
+
+def test_every_failing_line_has_a_fix_that_makes_it_pass(built, capsys):
+    """summary.json: a fix with a target value for each failing line; each, applied with --set
+    to the report's design state (design.toml, the tuned loop held: --no-tune), makes its line
+    pass (``ttdesign check``)."""
+    _, out, summary = built
+    failing = [ln["line"] for ln in summary["compliance"] if not _passes(ln)]
+    assert failing and sorted(summary["fixes"]) == sorted(failing)
+    for line in failing:
+        fix = summary["fixes"][line]["fix"]
+        assert fix is not None and isinstance(fix["value"], float) and fix["set"].startswith(fix["key"] + "=")
+        code = main(["check", "--design", str(out / "design.toml"), "--no-tune", "--json", "--set", fix["set"]])
+        after = {ln["line"]: ln for ln in json.loads(capsys.readouterr().out)["compliance"]}
+        assert _passes(after[line]), (line, fix["set"], after[line]["predicted"])
+        assert code in (0, 1)
+        for other in fix["breaks"]:
+            assert not _passes(after[other])
+
+
+def test_the_page_has_unique_ids(built):
+    _, out, _ = built
+    ids = re.findall(r'\bid="([^"]+)"', (out / "report.html").read_text())
+    assert len(ids) == len(set(ids)), sorted({i for i in ids if ids.count(i) > 1})

@@ -123,11 +123,11 @@ def test_rate_run_turns_every_axis_at_its_command(design):
     """The scene's run starts at the compliance's worst-case pointing attitude and, after the
     loop settles, each joint turns at its commanded rate (the rate loop tracks its command)."""
     result = sections.SECTIONS["scene"].compute(design, seconds=3.0)
-    extra = result.extra
-    assert extra["how"] == "simulated" and len(extra["time"]) == len(extra["angles"])
-    time, angles = np.array(extra["time"]), np.array(extra["angles"])
-    assert np.allclose(angles[0], extra["worst_angles"], atol=1e-3)
+    data = result.data
+    assert data.how == "simulated" and len(data.time) == len(data.angles)
+    time, angles = np.array(data.time), np.array(data.angles)
+    assert np.allclose(angles[0], data.worst_angles, atol=1e-3)
     late = time > 1.5
     for k, name in enumerate(JOINT_NAMES):
         slope = np.polyfit(time[late], angles[late, k], 1)[0]
-        assert slope == pytest.approx(extra["rates_dps"][k] * units.DEG, rel=2e-3), name
+        assert slope == pytest.approx(data.rates_dps[k] * units.DEG, rel=2e-3), name

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from ttdesign.analysis.pointing import closed_form_encoders_only, closed_form_wobble_only, worst_case
+from ttdesign.analysis.table10 import pointing_worst_case
 from ttdesign.design import units
 from ttdesign.models.kinematics import ErrorSet, from_section
 from ttdesign.models.structure import mass_properties
@@ -119,6 +120,5 @@ def test_todays_tables_reproduce_table1_and_the_order_of_magnitude(design, paper
         assert abs(row["rss_arcsec"] - printed) <= 0.005  # printed to two decimals
         # the paper's claim: the recommended table is an order of magnitude better
         assert row["pointing_worst_arcsec"] > 10 * rows[2]["pointing_worst_arcsec"]
-    assert rows[2]["pointing_worst_arcsec"] == pytest.approx(
-        worst_case(*from_section(design.pointing)).value / A, rel=1e-9
-    )
+    # This design's row is its components' prediction, as the compliance's pointing line.
+    assert rows[2]["pointing_worst_arcsec"] == pytest.approx(pointing_worst_case(design)[0].value / A, rel=1e-9)

@@ -24,7 +24,7 @@ from ttdesign.optimization.tuning import (
     tune_axis,
     with_gains,
 )
-from ttdesign.report.summary import RateCurve
+from ttdesign.report.results import RateCurve
 
 DEG = units.DEG
 INNER = 2

@@ -352,5 +352,5 @@ def design_worst_case(design: Design) -> tuple[WorstCase, ErrorSet, Convention]:
 def worst_case_with(design: Design, errors: ErrorSet) -> WorstCase:
     """The certified worst case of other peak ``errors`` (rad) under the design's conventions
     and certificate gap (the trades' candidates, the compliance's component values)."""
-    _, conv = from_section(design.pointing)
-    return worst_case(errors, conv, gap=design.pointing.certificate_gap)
+    p = design.pointing  # its conventions and gap only: the errors are the caller's
+    return worst_case(errors, convention(p.orthogonality_convention, p.wobble_convention), gap=p.certificate_gap)

@@ -32,10 +32,10 @@ from ttdesign.analysis.pointing import WorstCase, worst_case, worst_case_with
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.design import Design, design_to_dict, load_design, units
-from ttdesign.design.config import PointingSection
 from ttdesign.design.paper import reference
+from ttdesign.design.schema import file_value
 from ttdesign.models.diagram import steady_joint_friction
-from ttdesign.models.kinematics import ErrorSet, from_section
+from ttdesign.models.kinematics import ErrorSet, convention
 from ttdesign.models.params import rate_command_lsb, table_model, unbalance_phasor
 from ttdesign.models.structure import gimbal_deflection
 
@@ -275,12 +275,15 @@ def _shown(value: Any) -> str:
 def sources(design: Design, keys: Iterable[str]) -> tuple[str, ...]:
     """``key = value (origin)`` for each of ``keys``: ``design file`` where the design changed
     the built-in default's value, else the default's origin (:data:`PROVENANCE`)."""
-    data, default = design_to_dict(design), _default_data()
+    default = _default_data()
     out = []
     for key in keys:
-        value = _value(data, key)
-        if value is None:
+        try:
+            value = file_value(design, key)  # this key alone (a report section's reads stay exact)
+        except StopIteration:  # no such key in this design (another sensor's, say)
             continue
+        if isinstance(value, tuple):
+            value = list(value)
         if value != _value(default, key):
             origin = "design file"
         else:
@@ -309,16 +312,16 @@ def pointing_worst_case(design: Design, sensor_peak: float | None = None) -> tup
 
 
 @functools.cache
-def _budget_pointing(pointing: PointingSection) -> float:
+def _budget_pointing(orthogonality: str, wobble: str, gap: float) -> float:
     """Eq. 4's worst case of Table 10's own subsystem tolerances (wobble, orthogonality and
-    encoder accuracy on every axis) under ``pointing``'s conventions, arcsec: what the paper's
-    allocations add up to."""
+    encoder accuracy on every axis) under the design's conventions and certificate gap, arcsec:
+    what the paper's allocations add up to."""
     t = reference()["table10"]
-    encoder, orthogonality, wobble = (
+    encoder, orthogonality_errors, wobble_errors = (
         (t[key] * A,) * 3 for key in ("encoder_accuracy_arcsec", "axes_orthogonality_arcsec", "axis_wobble_arcsec")
     )
-    _, conv = from_section(pointing)
-    return worst_case(ErrorSet(encoder, orthogonality, wobble), conv, gap=pointing.certificate_gap).value / A
+    conv = convention(orthogonality, wobble)
+    return worst_case(ErrorSet(encoder, orthogonality_errors, wobble_errors), conv, gap=gap).value / A
 
 
 def _pointing(ev: Evaluator) -> Assessment:
@@ -327,7 +330,9 @@ def _pointing(ev: Evaluator) -> Assessment:
     return Assessment(
         ev.pointing[0].value / A,
         f"Eq. 1-4 certified worst case: {design.sensor.type} residual, {bearing} wobble and orthogonality",
-        _budget_pointing(design.pointing),
+        _budget_pointing(
+            design.pointing.orthogonality_convention, design.pointing.wobble_convention, design.pointing.certificate_gap
+        ),
         "Table 10's wobble, orthogonality and encoder accuracy (0.02 arcsec each, every axis) through Eq. 4",
     )
 

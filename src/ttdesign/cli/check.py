@@ -11,7 +11,7 @@ from ttdesign.analysis.table10 import Evaluator, compliance
 from ttdesign.cli.common import EXIT_GOAL_NOT_MET, design_of, print_json, print_lines
 from ttdesign.optimization.fixes import fixes
 from ttdesign.optimization.tuning import design_state
-from ttdesign.report.console import check_lines
+from ttdesign.report.datasheet import check_lines
 from ttdesign.report.summary import fixes_record
 
 __all__ = ["cmd_check"]

@@ -26,6 +26,7 @@ __all__ = [
     "Rule",
     "axes",
     "check_rules",
+    "file_value",
     "choice",
     "file_key",
     "flag",
@@ -282,7 +283,9 @@ def rule(keys: str, test: Callable[..., bool], text: str) -> Rule:
     return Rule(tuple(keys.split()), test, text)
 
 
-def _file_value(obj: Any, dotted: str) -> Any:
+def file_value(obj: Any, dotted: str) -> Any:
+    """The value of the dotted design-file key ``dotted`` of section ``obj``, in file units
+    (reads that one value, and the sections along its path)."""
     value = obj
     for part in dotted.split("."):
         field = next(f for f in dataclasses.fields(value) if (f.metadata.get("spec") or _NoSpec(f.name)).key == part)
@@ -301,7 +304,7 @@ class _NoSpec:
 def check_rules(cls: type, obj: Any, where: str) -> None:
     """Raise :class:`DesignError` naming the keys if section ``obj`` breaks a rule of ``cls``."""
     for r in getattr(cls, "__rules__", ()):
-        values = [_file_value(obj, k) for k in r.keys]
+        values = [file_value(obj, k) for k in r.keys]
         if not r.test(*values):
             keys = [f"{where}.{k}" if where else k for k in r.keys]
             others = zip(keys[1:], values[1:], strict=True)

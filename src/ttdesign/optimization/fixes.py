@@ -36,7 +36,8 @@ from ttdesign.analysis.table10 import (
     in_view,
     requirement,
 )
-from ttdesign.design import Design, DesignError, design_to_dict, units, with_overrides
+from ttdesign.design import Design, DesignError, units, with_overrides
+from ttdesign.design.schema import file_value
 from ttdesign.models.systems.motor import COMPENSATED
 from ttdesign.optimization.synthesis import design_cost
 
@@ -85,10 +86,9 @@ class LineFixes:
 
 
 def _current(design: Design, key: str) -> Any:
-    value: Any = design_to_dict(design)
-    for part in key.split("."):
-        value = value[part]
-    return value
+    """The design's value of ``key`` (file units; a per-axis value as a list), read alone."""
+    value = file_value(design, key)
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _setting(current: Any, knob: Knob, value: float) -> str:

@@ -11,13 +11,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ttdesign.design import units
-from ttdesign.report.datasheet import datasheet_table10
 from ttdesign.report.formatting import number
-from ttdesign.report.summary import fix_text
 
 __all__ = [
     "budget_lines",
-    "check_lines",
     "limit_lines",
     "plain",
     "pointing_lines",
@@ -194,24 +191,3 @@ def synthesis_lines(output: Mapping[str, Any], syn: Any) -> list[str]:
         f" {len(syn.results)} candidates tuned, {syn.screened} of {syn.total} dropped without tuning",
         f"wrote {output['written']}/design.toml, synthesis.md and the tables",
     ]
-
-
-def check_lines(design_name: str, loop: str, lines: Sequence[Any], fixes: Mapping[str, Any]) -> list[str]:
-    """``ttdesign check``: the verdict, Table 10 (requirement, budget, prediction, margin, verdict)
-    as the report's first page writes it, and each failing line's fix."""
-    from_table = datasheet_table10(lines).to_markdown().splitlines()
-    failed = [ln for ln in lines if not ln.passed]
-    out = [
-        f"{design_name}: {len(lines) - len(failed)} of {len(lines)} Table 10 lines pass"
-        + (f"; {len(failed)} fail" if failed else ": the design meets Table 10"),
-        f"loop: {loop}; predictions from the component models, budgets from Table 4 and Table 10",
-        "",
-        *from_table[2:],
-    ]
-    for ln in failed:
-        found = fixes.get(ln.line)
-        if found is not None:
-            out.append(f"fix {ln.line}: {fix_text(found, ln.unit)}")
-        else:
-            out.append(f"fix {ln.line}: none (the linear loop is unstable)")
-    return out

@@ -5,14 +5,16 @@ both tables go through :mod:`ttdesign.report.formatting`."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from ttdesign.analysis.table10 import ComplianceLine
 from ttdesign.design import Design
 from ttdesign.design.paper import reference
+from ttdesign.report.summary import fix_text
 from ttdesign.report.tables import Table
 
-__all__ = ["configuration_table", "datasheet_table10", "state_sentence"]
+__all__ = ["check_lines", "configuration_table", "datasheet_table10", "state_sentence"]
 
 #: How a design names its choices, in words (the design file's values are keys).
 _WORDS = {
@@ -99,3 +101,24 @@ def state_sentence(loop: str) -> str:
         " Table 10's rate line is the rate stability over a 1-deg interval (the error of the mean rate over"
         " 1 deg), not Eq. 6's average (the position jitter over 1 deg), which the rate section shows beside it."
     )
+
+
+def check_lines(design_name: str, loop: str, lines: Sequence[ComplianceLine], fixes: Mapping[str, Any]) -> list[str]:
+    """``ttdesign check``: the verdict, Table 10 (requirement, budget, prediction, margin, verdict)
+    as the report's first page writes it, and each failing line's fix."""
+    from_table = datasheet_table10(lines).to_markdown().splitlines()
+    failed = [ln for ln in lines if not ln.passed]
+    out = [
+        f"{design_name}: {len(lines) - len(failed)} of {len(lines)} Table 10 lines pass"
+        + (f"; {len(failed)} fail" if failed else ": the design meets Table 10"),
+        f"loop: {loop}; predictions from the component models, budgets from Table 4 and Table 10",
+        "",
+        *from_table[2:],
+    ]
+    for ln in failed:
+        found = fixes.get(ln.line)
+        if found is not None:
+            out.append(f"fix {ln.line}: {fix_text(found, ln.unit)}")
+        else:
+            out.append(f"fix {ln.line}: none (the linear loop is unstable)")
+    return out

@@ -1,0 +1,76 @@
+"""Benchmark: whole ``ttdesign`` processes on the default design, each against a baseline run
+in the same script (the interpreter alone, and the import of every module the former eager
+command line loaded), so that a slow minute of the machine shows in both.
+
+    python bench/commands.py [--skip-slow]
+
+Rows: ``--help``, ``pointing``, ``check --no-tune`` (the compliance with its fixes on the
+file's loop), ``check`` (the what-if: tuning included), ``tune --json`` (three axes),
+``sweep`` (closed form, 75 points), ``report --no-cache`` and ``synthesize`` (``--skip-slow``
+leaves these two out). Each is timed as a whole process (start-up, imports, work, exit), the
+best of ``ROUNDS`` runs for the quick ones, one run for the long ones; the last column is the
+time over the baseline's. Prints the CPU count and the load average at the start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ttdesign.analysis.parallel import available_cpus
+
+#: Runs of each quick command (the best is kept: the machine's noise only adds).
+ROUNDS = 3
+#: Every module the command line imported before its commands were split (the old start-up).
+EAGER = "import ttdesign.report.writer, ttdesign.optimization.synthesis, ttdesign.analysis.limit, scipy.stats"
+
+
+def _seconds(argv: list[str], rounds: int, cwd: Path) -> float:
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.perf_counter()
+        done = subprocess.run(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+        best = min(best, time.perf_counter() - start)
+        if done.returncode not in (0, 1):
+            raise SystemExit(f"{argv}: exit {done.returncode}")
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--skip-slow", action="store_true", help="leave out the report and the synthesis")
+    args = parser.parse_args()
+    python = [sys.executable]
+    tt = [sys.executable, "-c", "import sys; from ttdesign.cli import main; sys.exit(main(sys.argv[1:]))"]
+    print(f"CPUs: {available_cpus()}; load average {os.getloadavg()[0]:.2f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        interpreter = _seconds([*python, "-c", "pass"], ROUNDS, root)
+        eager = _seconds([*python, "-c", EAGER], ROUNDS, root)
+        print(f"{'baseline: the interpreter':44s} {interpreter:7.2f} s")
+        print(f"{'baseline: the former eager imports':44s} {eager:7.2f} s")
+        rows = [
+            ("ttdesign --help", ["--help"], ROUNDS),
+            ("ttdesign pointing", ["pointing"], ROUNDS),
+            ("ttdesign check --no-tune", ["check", "--no-tune"], 1),
+            ("ttdesign check (tuning included)", ["check"], 1),
+            ("ttdesign tune --json (three axes)", ["tune", "--json", "--quiet"], 1),
+            ("ttdesign sweep (closed form, 75 points)", ["sweep", "--out", "sweep"], 1),
+        ]
+        if not args.skip_slow:
+            rows += [
+                ("ttdesign report --no-cache", ["report", "--no-cache", "--quiet", "--out", "report"], 1),
+                ("ttdesign synthesize", ["synthesize", "--quiet", "--out", "synthesis"], 1),
+            ]
+        for label, argv, rounds in rows:
+            seconds = _seconds([*tt, *argv], rounds, root)
+            print(f"{label:44s} {seconds:7.2f} s   {seconds / eager:6.2f} x the eager imports")
+
+
+if __name__ == "__main__":
+    main()
