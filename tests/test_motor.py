@@ -91,8 +91,8 @@ def test_linearizer_makes_torque_proportional_to_command(design):
     rng = np.random.default_rng(0)
     commands = np.r_[np.linspace(-4.999, 4.999, 101), rng.uniform(-5, 5, 200), 1e-9, -1e-9] * FT_LB
     for u in commands:
-        magnitude, sign = absolute_value_circuit(u)
-        assert magnitude == abs(u) and sign == math.copysign(1.0, u)
+        magnitude, negative = absolute_value_circuit(u)
+        assert magnitude == abs(u) and negative == (u < 0.0)
         i_a, i_b = phase_currents(u, PEAK)
         assert i_b >= 0.0 and abs(i_a) == i_b
         assert math.copysign(1.0, i_a) == math.copysign(1.0, u)

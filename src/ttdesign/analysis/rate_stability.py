@@ -89,23 +89,18 @@ def eq6_average_ppm(jitter: float, interval: float) -> float:
 
 
 @dataclasses.dataclass(frozen=True)
-class Source:
-    """One disturbance: broadband (``rms``) or a harmonic (``amplitude`` at ``order`` cycles
-    per revolution of the axis) entering at exported input ``input`` (SI)."""
+class Source(Disturbance):
+    """A component's disturbance (:class:`~ttdesign.models.systems.disturbance.Disturbance`)
+    at the exported input ``input`` of the analysis Diagram where it enters (e.g.
+    ``"inner_sensor_noise"``); ``kind`` ``"unbalance"`` for the gravity torque the feedforward
+    leaves (SI)."""
 
-    name: str
-    kind: str  # "broadband" | "harmonic" | "unbalance" (gravity less its feedforward)
-    input: str  # exported input name, e.g. "inner_sensor_noise"
-    rms: float = 0.0
-    amplitude: float = 0.0
-    order: float = 0.0
-    description: str = ""
-    phasor: complex = 0j  #: harmonic as ``Re(phasor exp(j order angle))``, ``|phasor|`` = amplitude
+    input: str = ""
 
 
 def _source(d: Disturbance, input_name: str) -> Source:
     """A component's disturbance record at the analysis input ``input_name`` where it enters."""
-    return Source(d.name, d.kind, input_name, d.rms, d.amplitude, d.order, d.description, d.phasor)
+    return Source(d.name, d.kind, d.port, d.rms, d.order, d.phasor, d.description, input_name)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -497,11 +492,11 @@ class RateAnalyzer:
                 Source(
                     "unbalance",
                     "unbalance",
-                    f"joint_torque[{axis}]",
-                    amplitude=abs(unbalance),
+                    "joint_torque",
                     order=1.0,
-                    description="gravity unbalance left by the feedforward, 1 cycle/rev",
                     phasor=unbalance,
+                    description="gravity unbalance left by the feedforward, 1 cycle/rev",
+                    input=f"joint_torque[{axis}]",
                 )
             )
         return out

@@ -21,7 +21,6 @@ outer, middle, inner.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -496,47 +495,20 @@ def steady_joint_friction(axis: AxisModel, rate: float) -> float:
     zero at rest (the static friction is anywhere within the breakaway torque)."""
     if rate == 0.0:
         return 0.0
-    rings = float(steady_friction(rate, axis.rings))
-    if axis.bearing_kind == "magnetic":
-        bearing = -math.copysign(axis.bearing.running_torque, rate)
-    else:
-        bearing = -axis.bearing.viscous * rate
-    return bearing + rings
+    return axis.bearing.steady_drag(rate) + float(steady_friction(rate, axis.rings))
 
 
 def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, f: float):
-    """One axis on its steady operating point (see :func:`set_operating_point`)."""
-    # The integral holds what the feedforward leaves: friction and the unbalance residual.
-    torque = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity
-    p = axis.servo
-    if handles.servo is None:
-        pass  # open loop: the command is an input (set with the others)
-    elif p.integral_compensates:
-        handles.estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
-        integral = torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300))
-        handles.servo.set_integral(context, integral, torque - f * gravity)
-    else:
-        # Three-state: the disturbance estimate carries the load, the integral rests at 0;
-        # the model torque (applied less the feedforward) is ``torque``, balanced by it.
-        handles.estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
-        handles.servo.set_integral(context, 0.0, -f * gravity)
-    applied = torque - f * gravity
-    handles.drive.set_torque(handles.drive.GetMyMutableContextFromRoot(context), applied, applied)
-    c = handles.bearing.GetMyMutableContextFromRoot(context)
-    if axis.bearing_kind == "magnetic":
-        sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
-        x = c.get_discrete_state(0).CopyToVector()
-        # Sliding: the last tick moved the anchor to one linear range behind that tick's angle.
-        x[0] = angle - rate * axis.bearing.period - sign * axis.bearing.linear_range
-        x[1] = -sign * axis.bearing.running_torque
-        handles.bearing.set_state(c, x)
-    else:
-        c.get_mutable_discrete_state(0).SetFromVector([-axis.bearing.viscous * rate])
-    friction = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
-    # The last tick's angle, one period of steady motion back.
-    previous = angle - rate * axis.rings.period
-    deflection = -friction / axis.rings.stiffness if axis.rings.stiffness > 0 else 0.0
-    handles.rings.set_deflection(handles.rings.GetMyMutableContextFromRoot(context), deflection, previous)
+    """One axis on its steady operating point (see :func:`set_operating_point`): each
+    component sets its own steady state."""
+    # The loop holds what the feedforward leaves: friction and the unbalance residual.
+    load, feedforward = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity, -f * gravity
+    if handles.servo is not None:  # open loop: the command is an input (set with the others)
+        model_torque = handles.servo.set_steady_integral(context, load, feedforward)
+        handles.estimator.set_steady_estimate(context, angle, rate, model_torque)
+    steady = ((handles.drive, (load + feedforward,)), (handles.bearing, (angle, rate)), (handles.rings, (angle, rate)))
+    for system, values in steady:
+        system.set_steady_state(system.GetMyMutableContextFromRoot(context), *values)
 
 
 def set_operating_point(table: TableDiagram, context, angles: Sequence[float], rates: Sequence[float]) -> None:

@@ -153,14 +153,16 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
 # -- drive ---------------------------------------------------------------------------------------
 
 
-def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
+def drive_params(design: Design, rng: np.random.Generator | None = None) -> MotorDriveParams:
     """Components view of the motor drive: Table 8 ripple and cogging of ``motor.type`` as
-    fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``), no
-    absolute ripple, the drive electronics' broadband noise ``motor.noise``; the compensation
-    table leaves ``motor.ripple_compensation_residual`` of the ripple and cogging."""
+    fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``; zero
+    without one), no absolute ripple, the drive electronics' broadband noise ``motor.noise``;
+    the compensation table leaves ``motor.ripple_compensation_residual`` of the ripple and
+    cogging. (What the drive's peak ripple is at a torque:
+    :meth:`~ttdesign.models.systems.motor.MotorDriveParams.peak_ripple`.)"""
     m = design.motor
     kind = getattr(m.types, m.type)
-    ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+    ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2) if rng is not None else (0.0, 0.0)
     return MotorDriveParams(
         period=design.simulation.servo_period,
         peak_torque=m.peak_torque,

@@ -30,7 +30,13 @@ from ttdesign.analysis.linearize import LinearModel, simulate_linear
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
-from ttdesign.models.systems.estimator import EstimatorParams, kalman_gains, model_matrices
+from ttdesign.models.systems.estimator import (
+    EstimatorParams,
+    alpha_beta_gains,
+    kalman_gains,
+    model_matrices,
+    tracking_index,
+)
 from ttdesign.models.systems.servo import ServoParams
 
 __all__ = [
@@ -81,20 +87,11 @@ def _variances(design: Design, axis: int, kind: str, x):
     return q, r, qd
 
 
-def _alpha_beta(period: float, lam):
-    """:func:`ttdesign.models.systems.estimator._alpha_beta` for complex tracking indices."""
-    s = np.sqrt(lam * lam + 8.0 * lam)
-    one_minus_r = (lam + s) / (4.0 + lam + s)
-    r = 1.0 - one_minus_r
-    return np.array([one_minus_r * (1.0 + r), 2.0 * one_minus_r**2 / period])
-
-
 def _estimator(design: Design, axis: int, inertia: float, kind: str, x) -> EstimatorParams:
     t = design.simulation.servo_period
     q, r, qd = _variances(design, axis, kind, x)
     if kind == "two_state":
-        lam = np.sqrt(q) / inertia * t**2 / math.sqrt(r)
-        gains = _alpha_beta(t, lam)
+        gains = alpha_beta_gains(t, tracking_index(t, inertia, q, r))
     else:
         gains, _ = kalman_gains(t, inertia, float(np.real(q)), r, kind, float(np.real(qd)))
     return EstimatorParams(t, inertia, kind, tuple(gains), q, r, qd)

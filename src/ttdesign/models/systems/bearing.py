@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, value_of
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, math_for
 
 __all__ = [
     "MagneticBearingParams",
@@ -35,6 +37,13 @@ __all__ = [
     "dynamic_stiffness",
     "transmissibility",
     "hysteresis_step",
+    "play_anchor",
+    "hysteresis_drag",
+    "steady_hysteresis",
+    "suspension_step",
+    "suspension_discretization",
+    "bearing_wobble",
+    "viscous_drag",
     "wobble_amplitude",
     "suspension_matrices",
     "MagneticBearing",
@@ -88,6 +97,11 @@ class MagneticBearingParams:
         """k_i = k w_i (N/(m s))."""
         return self.stiffness * self.integral_corner
 
+    def steady_drag(self, rate: float) -> float:
+        """The drag torque (N m) in steady sliding at ``rate`` (rad/s): the hysteresis loss
+        ``-sign(rate) T_run``, whatever the rate (:func:`steady_hysteresis`)."""
+        return steady_hysteresis(0.0, rate, self)[1]
+
 
 def _s(frequency_hz) -> np.ndarray:
     return 2j * math.pi * np.asarray(frequency_hz, dtype=float)
@@ -124,18 +138,57 @@ def wobble_amplitude(rate, params: MagneticBearingParams):
     return 2.0 * params.runout * np.abs(transmissibility(f, params)) / params.span
 
 
-def hysteresis_step(anchor, theta, params: MagneticBearingParams):
+def play_anchor(anchor: Any, theta: Any, params: MagneticBearingParams, m: ScalarMath | None = None) -> Any:
+    """The play element's anchor (rad) after a tick at axis angle ``theta`` (rad): it follows
+    ``theta`` at distance theta_lin only while the element is saturated. Any scalar (``m``:
+    its operations)."""
+    m = m or math_for(theta)
+    lin = params.linear_range
+    d = theta - anchor
+    return m.where(d > lin, lambda: theta - lin, lambda: m.where(d < -lin, lambda: theta + lin, anchor))
+
+
+def hysteresis_drag(anchor: Any, theta: Any, params: MagneticBearingParams) -> Any:
+    """The hysteresis drag torque (N m) at axis angle ``theta`` (rad) about the play anchor
+    ``anchor`` (rad): ``-k_h (theta - anchor)``, within ``+-T_run`` for an anchor of
+    :func:`play_anchor`."""
+    return -params.hysteresis_slope * (theta - anchor)
+
+
+def hysteresis_step(anchor: Any, theta: Any, params: MagneticBearingParams) -> tuple[Any, Any]:
     """One play-operator step at axis angle ``theta`` (rad): ``(new_anchor, torque)``, torque in
     N m. The anchor (rad) follows ``theta`` at distance theta_lin only while the element is
     saturated, so the torque is ``-T_run`` (or ``+T_run``) beyond the linear range and
     ``-k_h (theta - anchor)`` inside it, whatever the rate. Works with AutoDiffXd."""
-    lin = params.linear_range
-    d = value_of(theta) - value_of(anchor)
-    if d > lin:
-        anchor = theta - lin
-    elif d < -lin:
-        anchor = theta + lin
-    return anchor, -params.hysteresis_slope * (theta - anchor)
+    anchor = play_anchor(anchor, theta, params)
+    return anchor, hysteresis_drag(anchor, theta, params)
+
+
+def steady_hysteresis(angle: float, rate: float, params: MagneticBearingParams) -> tuple[float, float]:
+    """The play element in steady sliding at ``rate`` (rad/s), the axis at ``angle`` (rad) now:
+    ``(anchor, drag)``, the last tick (one period back) having moved the anchor to one linear
+    range behind its angle, and the drag ``-sign(rate) T_run`` (N m; 0 at rest)."""
+    sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
+    anchor = angle - rate * params.period - sign * params.linear_range
+    return anchor, -sign * params.running_torque
+
+
+def suspension_step(suspension: Sequence[Any], theta: Any, params: MagneticBearingParams, discrete, m=None) -> list:
+    """The suspension state ``[x, v, q]`` (of :func:`suspension_matrices`) one period on, the
+    runout ``r0 sin(theta + phase)`` (m) sampled at axis angle ``theta`` (rad) and held:
+    ``z+ = Ad z + Bd r`` with ``discrete = (Ad, Bd)`` the exact zero-order-hold
+    discretisation (rows of floats). Any scalar (``m``: its operations)."""
+    m = m or math_for(theta)
+    ad, bd = discrete
+    x, v, q = suspension
+    r = params.runout * m.sin(theta + params.runout_phase)
+    return [ad[i][0] * x + ad[i][1] * v + ad[i][2] * q + bd[i] * r for i in range(3)]
+
+
+def bearing_wobble(x: Any, params: MagneticBearingParams) -> Any:
+    """The axis tilt (rad) of a rotor displacement ``x`` (m) of opposite phase at the two
+    bearing ends: ``2 x / span``."""
+    return (2.0 / params.span) * x
 
 
 def suspension_matrices(params: MagneticBearingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,6 +214,14 @@ def _zoh(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.nd
     return e[:n, :n], e[:n, n]
 
 
+def suspension_discretization(params: MagneticBearingParams) -> tuple[tuple, tuple]:
+    """``(Ad, Bd)`` of the suspension at ``params.period``, the exact zero-order hold of
+    :func:`suspension_matrices`, as tuples of Python floats (rows of Ad; Bd)."""
+    a, b, _ = suspension_matrices(params)
+    ad, bd = _zoh(a, b, params.period)
+    return tuple(tuple(float(v) for v in row) for row in ad), tuple(float(v) for v in bd)
+
+
 @TemplateSystem.define("MagneticBearing_", T_list=SCALARS)
 def MagneticBearing_(T):
     class Impl(LeafSystem_[T]):
@@ -180,13 +241,8 @@ def MagneticBearing_(T):
             self._angle = self.DeclareVectorInputPort("true_angle", 1)
             self._rate = self.DeclareVectorInputPort("true_rate", 1)
             self._xd = self.DeclareDiscreteState(BasicVector_[T](np.zeros(5)))
-            a, b, _ = suspension_matrices(params)
-            self._ad, self._bd = _zoh(a, b, params.period)
-            self._ad_rows = tuple(tuple(float(v) for v in row) for row in self._ad)
-            self._bd_list = tuple(float(v) for v in self._bd)
-            self._lin = params.linear_range
-            self._slope = params.hysteresis_slope
-            self._tilt = 2.0 / params.span
+            self._discrete = suspension_discretization(params)
+            self._math = FLOAT if T is float else AUTODIFF
             self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._update)
             # The outputs mirror the state in groups of their own: state output ports need
             # no Python call when the plant reads them.
@@ -200,47 +256,37 @@ def MagneticBearing_(T):
 
         def _update(self, context, discrete_state):
             theta = self._angle.Eval(context)[0]
-            p = self.params
-            if T is not float:
-                z = context.get_discrete_state(self._xd).CopyToVector()
-                anchor, torque = hysteresis_step(z[ANCHOR], theta, p)
-                r = p.runout * np.sin(theta + p.runout_phase)
-                s = self._ad @ z[X:] + self._bd * r
-                new = np.array([anchor, torque, s[0], s[1], s[2]], dtype=object)
-            else:  # the hot path: plain Python floats (numpy scalars are several times slower)
-                theta = float(theta)
-                z = context.get_discrete_state(self._xd).get_value().tolist()
-                anchor = z[ANCHOR]
-                lin = self._lin
-                d = theta - anchor
-                if d > lin:
-                    anchor = theta - lin
-                elif d < -lin:
-                    anchor = theta + lin
-                r = p.runout * math.sin(theta + p.runout_phase)
-                x, v, q = z[X], z[XDOT], z[X_INTEGRAL]
-                (a0, a1, a2), (b0, b1, b2) = self._ad_rows, self._bd_list
-                new = (
-                    anchor,
-                    -self._slope * (theta - anchor),
-                    a0[0] * x + a0[1] * v + a0[2] * q + b0 * r,
-                    a1[0] * x + a1[1] * v + a1[2] * q + b1 * r,
-                    a2[0] * x + a2[1] * v + a2[2] * q + b2 * r,
-                )
+            p, m = self.params, self._math
+            state = context.get_discrete_state(self._xd)
+            if T is float:  # plain Python floats (numpy scalars are several times slower)
+                theta, z = float(theta), state.get_value().tolist()
+            else:
+                z = state.CopyToVector()
+            anchor = play_anchor(z[ANCHOR], theta, p, m)
+            suspension = suspension_step(z[X:], theta, p, self._discrete, m)
+            new = (anchor, hysteresis_drag(anchor, theta, p), *suspension)
+            wobble = bearing_wobble(suspension[0], p)
             if T is float:
                 discrete_state.get_mutable_value(self._xd)[:] = new
                 discrete_state.get_mutable_value(self._drag_out)[0] = new[DRAG]
-                discrete_state.get_mutable_value(self._wobble_out)[0] = self._tilt * new[X]
+                discrete_state.get_mutable_value(self._wobble_out)[0] = wobble
             else:
-                discrete_state.get_mutable_vector(self._xd).set_value(new)
+                discrete_state.get_mutable_vector(self._xd).set_value(np.array(new, dtype=object))
                 discrete_state.get_mutable_vector(self._drag_out).SetAtIndex(0, new[DRAG])
-                discrete_state.get_mutable_vector(self._wobble_out).SetAtIndex(0, self._tilt * new[X])
+                discrete_state.get_mutable_vector(self._wobble_out).SetAtIndex(0, wobble)
 
         def set_state(self, context, state) -> None:
             """Set ``[anchor, drag_torque, x, xdot, x_integral]`` (and the held outputs)."""
             context.get_mutable_discrete_state(self._xd).SetFromVector(state)
             context.get_mutable_discrete_state(self._drag_out).SetAtIndex(0, state[DRAG])
-            context.get_mutable_discrete_state(self._wobble_out).SetAtIndex(0, self._tilt * state[X])
+            context.get_mutable_discrete_state(self._wobble_out).SetAtIndex(0, bearing_wobble(state[X], self.params))
+
+        def set_steady_state(self, context, angle: float, rate: float) -> None:
+            """Steady sliding at ``rate`` (rad/s), the axis at ``angle`` (rad) now
+            (:func:`steady_hysteresis`); the suspension keeps its state."""
+            x = context.get_discrete_state(self._xd).CopyToVector()
+            x[ANCHOR], x[DRAG] = steady_hysteresis(angle, rate, self.params)
+            self.set_state(context, x)
 
     return Impl
 
@@ -257,6 +303,16 @@ class AirBearingParams:
     viscous: float
     wobble: float
     stiffness: float
+
+    def steady_drag(self, rate: float) -> float:
+        """The drag torque (N m) at a steady ``rate`` (rad/s): :func:`viscous_drag`."""
+        return viscous_drag(rate, self)
+
+
+def viscous_drag(rate: Any, params: AirBearingParams) -> Any:
+    """The air bearing's drag torque (N m) at ``rate`` (rad/s): ``-b rate`` (no Coulomb
+    friction); any scalar."""
+    return -params.viscous * rate
 
 
 @TemplateSystem.define("AirBearing_", T_list=SCALARS)
@@ -283,7 +339,11 @@ def AirBearing_(T):
 
         def _update(self, context, discrete_state):
             rate = self._rate.Eval(context)[0]
-            discrete_state.get_mutable_vector(self._xd).SetAtIndex(0, -self.params.viscous * rate)
+            discrete_state.get_mutable_vector(self._xd).SetAtIndex(0, viscous_drag(rate, self.params))
+
+        def set_steady_state(self, context, angle: float, rate: float) -> None:
+            """The drag of a steady ``rate`` (rad/s) held in ``context`` (``angle``, rad, unused)."""
+            context.get_mutable_discrete_state(self._xd).SetFromVector([viscous_drag(rate, self.params)])
 
         def _calc_wobble(self, context, output):
             output.SetAtIndex(0, self.params.wobble)

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable, Sequence
+from typing import Any
 
-__all__ = ["Disturbance", "sine_phasor"]
+from ttdesign.models.systems._scalar import ScalarMath, math_for, value_of
+
+__all__ = ["Disturbance", "harmonic_reading", "harmonic_sum", "measured_angle", "sine_phasor"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,3 +46,41 @@ class Disturbance:
 def sine_phasor(amplitude: float, phase: float) -> complex:
     """The phasor of ``amplitude sin(order angle + phase)``: ``Re(P exp(j order angle))``."""
     return complex(amplitude * math.sin(phase), -amplitude * math.cos(phase))
+
+
+def harmonic_sum(
+    theta: Any, orders: Iterable[float], sin: Iterable[float], cos: Iterable[float], m: ScalarMath | None = None
+) -> Any:
+    """``sum_k a_k sin(k theta) + b_k cos(k theta)`` at angle ``theta`` (rad; any scalar, ``m``
+    its operations) for the ``orders`` k with coefficients ``sin`` a_k and ``cos`` b_k (SI),
+    evaluated as ``sum hypot(a_k, b_k) sin(k theta + atan2(b_k, a_k))``: one sine per order
+    present (an order whose two coefficients are zero costs nothing)."""
+    m = m or math_for(theta)
+    total: Any = 0.0
+    for order, a, b in zip(orders, sin, cos, strict=True):
+        if a != 0.0 or b != 0.0:
+            total = total + math.hypot(a, b) * m.sin(float(order) * theta + math.atan2(b, a))
+    return total
+
+
+def measured_angle(theta: Any, error: Any, noise: Any, resolution: float, m: ScalarMath | None = None) -> Any:
+    """An angle transducer's reading (rad): ``Q(theta + error + noise)``, the true angle plus its
+    systematic error and broadband noise (rad), rounded to the ``resolution`` (rad; none for
+    ``resolution <= 0``) by ``m``'s quantizer (unit slope under AutoDiffXd)."""
+    m = m or math_for(theta)
+    return m.quantize(theta + error + noise, resolution)
+
+
+def harmonic_reading(
+    theta: Any, noise: Any, coefficients, orders: Sequence[float], resolution: float, m: ScalarMath
+) -> Any:
+    """The reading (rad) of a sensor whose error is harmonic: :func:`measured_angle` of the
+    :func:`harmonic_sum` of ``orders`` with ``coefficients`` ``[sin..., cos...]`` (rad; a
+    system's numeric parameter, whose derivatives are not taken), at the true angle ``theta``
+    and noise ``noise`` (rad; float or AutoDiffXd, ``m`` their operations)."""
+    n = len(orders)
+    if m.differentiates:
+        c = [value_of(v) for v in coefficients.CopyToVector()]
+    else:  # plain Python floats (numpy scalars are several times slower)
+        theta, noise, c = float(theta), float(noise), coefficients.get_value().tolist()
+    return measured_angle(theta, harmonic_sum(theta, orders, c[:n], c[n:], m), noise, resolution, m)

@@ -26,8 +26,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
-from ttdesign.models.systems.disturbance import Disturbance
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS
+from ttdesign.models.systems.disturbance import Disturbance, harmonic_reading
 
 __all__ = [
     "OpticalEncoderParams",
@@ -173,7 +173,9 @@ def point_by_point_memory_words(resolution_rad: float) -> int:
 def OpticalEncoder_(T):
     class Impl(LeafSystem_[T]):
         """Optical encoder: ``measured_angle = Q(theta + e_avg(theta) + noise)``, Q rounding to
-        the ``2 pi / 2**bits`` count (rad), e_avg the head-averaged track error.
+        the ``2 pi / 2**bits`` count (rad), e_avg the head-averaged track error
+        (:func:`~ttdesign.models.systems.disturbance.measured_angle` of the
+        :func:`~ttdesign.models.systems.disturbance.harmonic_sum` of the orders that survive).
 
         Ports: ``true_angle`` (1, rad) and ``sensor_noise`` (1, rad, the averaged-head broadband
         noise, fed by a noise source scaled by ``params.noise_rms``) in; ``measured_angle``
@@ -187,10 +189,9 @@ def OpticalEncoder_(T):
             LeafSystem_[T].__init__(self, converter)
             self.params = params
             orders, a, b = residual_coefficients(params)
-            self._orders = orders.astype(float)
-            self._m = orders.size
+            self._orders = orders.astype(float).tolist()
             self._resolution = params.resolution
-            self._autodiff = T is AutoDiffXd
+            self._math = AUTODIFF if T is AutoDiffXd else FLOAT
             self._angle = self.DeclareVectorInputPort("true_angle", 1)
             self._noise = self.DeclareVectorInputPort("sensor_noise", 1)
             self._coeffs = self.DeclareNumericParameter(BasicVector_[T](np.r_[a, b]))
@@ -200,18 +201,9 @@ def OpticalEncoder_(T):
             Impl._construct(self, other.params, converter=converter)
 
         def _calc(self, context, output):
-            theta = self._angle.Eval(context)[0]
-            measured = theta + self._noise.Eval(context)[0]
-            if self._m:
-                params = context.get_numeric_parameter(self._coeffs)
-                if self._autodiff:  # coefficients are not differentiated
-                    c = np.array([value_of(v) for v in params.CopyToVector()])
-                else:
-                    c = params.get_value()
-                arg = self._orders * theta
-                m = self._m
-                measured = measured + np.dot(np.sin(arg), c[:m]) + np.dot(np.cos(arg), c[m:])
-            output.SetAtIndex(0, quantize(measured, self._resolution))
+            theta, noise = self._angle.Eval(context)[0], self._noise.Eval(context)[0]
+            parameter = context.get_numeric_parameter(self._coeffs)
+            output.SetAtIndex(0, harmonic_reading(theta, noise, parameter, self._orders, self._resolution, self._math))
 
     return Impl
 

@@ -23,6 +23,7 @@ from pydrake.systems.primitives import Demultiplexer, LinearSystem, Multiplexer
 __all__ = [
     "MIN_TRACKING_INDEX",
     "AxisEstimator",
+    "alpha_beta_gains",
     "EstimatorDesignError",
     "EstimatorParams",
     "kalman_gains",
@@ -57,19 +58,50 @@ class EstimatorDesignError(ValueError):
     """The Kalman gains cannot be designed for these noise levels and period."""
 
 
-def tracking_index(period: float, inertia: float, torque_variance: float, sensor_variance: float) -> float:
+def tracking_index(period: float, inertia: float, torque_variance, sensor_variance: float):
     """Kalata's tracking index ``lambda = sigma_a T^2 / sigma_v`` of the axis model: the
     acceleration noise ``sigma_a = sqrt(torque_variance) / J`` (rad/s^2) against the sensor
-    noise ``sigma_v`` (rad); the steady-state gains depend on nothing else."""
-    return math.sqrt(torque_variance) / inertia * period**2 / math.sqrt(sensor_variance)
+    noise ``sigma_v`` (rad); the steady-state gains depend on nothing else.
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    torque_variance : float or complex
+        Per-sample variance of the torque noise (N^2 m^2); complex for a complex-step
+        derivative.
+    sensor_variance : float
+        Variance of the sensor noise (rad^2).
+
+    Returns
+    -------
+    float or complex
+        The tracking index (dimensionless).
+    """
+    return np.sqrt(torque_variance) / inertia * period**2 / math.sqrt(sensor_variance)
 
 
-def _alpha_beta(period: float, lam: float) -> np.ndarray:
+def alpha_beta_gains(period: float, lam) -> np.ndarray:
     """Steady-state gains ``[alpha, beta / T]`` of the two-state filter (the discrete white
     noise acceleration model) from the tracking index: with ``s = sqrt(lam^2 + 8 lam)`` and
     ``r = 4 / (4 + lam + s)``, ``alpha = 1 - r^2`` and ``beta = 2 (1 - r)^2`` (Kalata's
-    solution of the Riccati equation, written without cancellation for any ``lam > 0``)."""
-    s = math.sqrt(lam * lam + 8.0 * lam)
+    solution of the Riccati equation, written without cancellation for any ``lam > 0``).
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    lam : float or complex
+        Tracking index (:func:`tracking_index`); complex for a complex-step derivative.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[alpha, beta / T]`` (dimensionless, 1/s).
+    """
+    s = np.sqrt(lam * lam + 8.0 * lam)
     one_minus_r = (lam + s) / (4.0 + lam + s)
     r = 1.0 - one_minus_r
     return np.array([one_minus_r * (1.0 + r), 2.0 * one_minus_r**2 / period])
@@ -111,7 +143,7 @@ def kalman_gains(
     q = torque_variance * np.outer(b, b)
     lam = tracking_index(period, inertia, torque_variance, sensor_variance)
     if kind == "two_state":
-        gain = _alpha_beta(period, lam)
+        gain = alpha_beta_gains(period, lam)
         return gain, _prior_covariance(a, c, q, sensor_variance, gain)
     q[2, 2] += disturbance_variance
     if lam < MIN_TRACKING_INDEX:
@@ -174,7 +206,15 @@ class EstimatorParams:
 
     @property
     def size(self) -> int:
+        """The number of states: 2 (two_state) or 3 (three_state)."""
         return 2 if self.kind == "two_state" else 3
+
+    def steady_estimate(self, angle: float, rate: float, model_torque: float) -> np.ndarray:
+        """The exact estimate on a steady operating point at ``angle`` (rad) and ``rate``
+        (rad/s) while the model torque ``model_torque`` (N m, applied less compensation)
+        acts: the angle, the rate and (three-state) the disturbance ``-model_torque`` that
+        balances it."""
+        return np.array([angle, rate, -model_torque][: self.size])
 
 
 class AxisEstimator(Diagram):
@@ -242,6 +282,11 @@ class AxisEstimator(Diagram):
         _, b, _ = model_matrices(self.params.period, self.params.inertia, self.params.kind)
         sub = self._filter.GetMyMutableContextFromRoot(context)
         sub.get_mutable_discrete_state(0).SetFromVector(np.linalg.solve(self._a, x - b * model_torque))
+
+    def set_steady_estimate(self, context, angle: float, rate: float, model_torque: float) -> None:
+        """Put the filter in the root ``context`` on the steady estimate of
+        :meth:`EstimatorParams.steady_estimate`."""
+        self.set_estimate(context, self.params.steady_estimate(angle, rate, model_torque), model_torque)
 
     def posterior(self, context) -> np.ndarray:
         """The posterior estimate of the previous tick, held in the root ``context``."""

@@ -1,11 +1,16 @@
-"""Fast forms of the components: the same update as the reference systems, in Drake's C++.
+"""Fast forms of the components: the same equations as the reference systems, in Drake's C++.
 
 Every component of an axis servo (sensor, servo computer, drive, bearing, rings) and the
 table-wide sources (broadband noise, unbalance feedforward) has a *fast form* here: one Drake
 leaf system (``SymbolicVectorSystem`` for the nonlinear models, ``AffineSystem`` for the
 linear servo computer: command generator, estimator and servo, software on one computer, as
-one system), built from the very parameters of the reference systems and computing the same
-function of state and inputs, so simulation runs without a Python call per servo period.
+one system), so simulation runs without a Python call per servo period. Nothing here writes
+an equation: each component's module describes its update and output once, as functions of
+the scalar type (:mod:`ttdesign.models.systems._scalar`), and the fast form evaluates them on
+symbolic variables (:data:`~ttdesign.models.systems._scalar.SYMBOLIC`) where the reference
+system evaluates them on floats and AutoDiffXd; the servo computer composes the coefficient
+matrices of the reference primitives. What a fast form adds is its state layout (a held
+value formed from the state instead, where that evaluates an expression once per tick).
 ``tests/test_fast_forms.py`` checks each fast form against its reference form (the servo
 computer against the reference command generator, estimator and servo) at random states and
 inputs.
@@ -18,14 +23,14 @@ the same function of state and inputs (up to the last bit of roundoff: the order
 
 A fast form exposes its Drake leaf as ``system`` and the layout of its one input and one
 output vector (``inputs``, ``outputs``: ``(name, size)`` blocks, in order), and the methods the
-operating-point code calls on the reference form (``set_torque``, ``set_state``,
-``set_deflection``, ``set_estimate``, ``set_integral``, ``set_ramp``) with the same meaning.
-Everything is SI. Double only: these forms are for simulation.
+operating-point code calls on the reference form (``set_steady_state``, ``set_steady_estimate``,
+``set_steady_integral``, ``set_torque``, ``set_state``, ``set_deflection``, ``set_estimate``,
+``set_integral``, ``set_ramp``) with the same meaning. Everything is SI. Double only: these
+forms are for simulation.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -40,15 +45,27 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import DiscreteTimeTrajectory
 
-from ttdesign.models.systems.bearing import AirBearingParams, MagneticBearingParams, _zoh, suspension_matrices
+from ttdesign.models.systems._scalar import SYMBOLIC
+from ttdesign.models.systems.bearing import (
+    AirBearingParams,
+    MagneticBearingParams,
+    bearing_wobble,
+    hysteresis_drag,
+    play_anchor,
+    steady_hysteresis,
+    suspension_discretization,
+    suspension_step,
+    viscous_drag,
+)
+from ttdesign.models.systems.disturbance import harmonic_sum, measured_angle
 from ttdesign.models.systems.encoder import OpticalEncoderParams, residual_coefficients
 from ttdesign.models.systems.estimator import AxisEstimator, EstimatorParams, model_matrices
 from ttdesign.models.systems.inductosyn import _COS, _SIN, InductosynParams, _orders
-from ttdesign.models.systems.motor import MotorDriveParams
+from ttdesign.models.systems.motor import MotorDriveParams, lagged_torque, ripple_torque, static_torque
 from ttdesign.models.systems.noise import NoiseParams, noise_samples
 from ttdesign.models.systems.servo import AxisServo, CommandParams, ServoParams
-from ttdesign.models.systems.transmission import RingFrictionParams
-from ttdesign.models.systems.unbalance import UnbalanceParams
+from ttdesign.models.systems.transmission import RingFrictionParams, bristle_step, friction_torque, steady_deflection
+from ttdesign.models.systems.unbalance import UnbalanceParams, feedforward_torque
 
 __all__ = [
     "FastAirBearing",
@@ -70,14 +87,6 @@ NOISE_WINDOW = 1024
 
 def _variables(prefix: str, names: Sequence[str]) -> list[Variable]:
     return [Variable(f"{prefix}.{n}") for n in names]
-
-
-def _quantized(x: Expression, step: float) -> Expression:
-    """``step * floor(x / step + 0.5)``: the reference ``quantize`` in value (no rounding for
-    ``step <= 0``)."""
-    if step <= 0.0:
-        return x
-    return step * sym.floor(x / step + 0.5)
 
 
 class FastComponent:
@@ -129,11 +138,8 @@ class FastSensor(FastComponent):
 
     def __init__(self, orders: Sequence[float], sin: Sequence[float], cos: Sequence[float], resolution: float):
         theta, noise = _variables("sensor", ("theta", "noise"))
-        error: Expression = Expression(0.0)
-        for order, a, b in zip(orders, sin, cos, strict=True):
-            if a != 0.0 or b != 0.0:
-                error = error + math.hypot(a, b) * sym.sin(float(order) * theta + math.atan2(b, a))
-        measured = _quantized(theta + error + noise, resolution)
+        error = harmonic_sum(theta, orders, sin, cos, SYMBOLIC)
+        measured = measured_angle(theta, error, noise, resolution, SYMBOLIC)
         self.system = _svs([], [theta, noise], [], [measured], 0.0)
 
 
@@ -171,24 +177,18 @@ class FastDrive(FastComponent):
         command, theta, noise = _variables("drive", ("command", "theta", "noise"))
         _unused = _variables("drive", [f"servo_computer_{k}" for k in range(5)])
         lagged, held_ripple = _variables("drive", ("lagged", "ripple"))
-        magnitude = sym.min(abs(command), p.peak_torque)
-        current = sym.sqrt(magnitude / p.peak_torque)
-        phase_a = sym.if_then_else(command < 0.0, -current, current)
-        target = (1.0 + p.gain_error) * p.peak_torque * phase_a * current
-        a = p.lag_factor
-        new_lagged = a * lagged + (1.0 - a) * target
-        size = abs(new_lagged)
-        # What the compensation table leaves (``ripple_residual`` of each harmonic), as the reference.
-        peak, fraction, cogging = p.residual_ripple_peak, p.residual_ripple_fraction, p.residual_cogging_fraction
-        ripple = (peak + fraction * size) * sym.sin(float(p.ripple_cycles) * theta + p.ripple_phase)
-        if cogging != 0.0:
-            ripple = ripple + cogging * size * sym.sin(float(p.cogging_cycles) * theta + p.cogging_phase)
+        new_lagged = lagged_torque(lagged, static_torque(command, p, SYMBOLIC), p)
+        ripple = ripple_torque(new_lagged, theta, p, SYMBOLIC)
         state, inputs = [lagged, held_ripple], [command, *_unused, theta, noise]
         self.system = _svs(state, inputs, [new_lagged, ripple + noise], [lagged + held_ripple, lagged], p.period)
 
     def set_torque(self, context, lagged: float, axis: float) -> None:
         """Set the lagged and applied torques (N m) in the leaf ``context``."""
         context.get_mutable_discrete_state(0).SetFromVector([lagged, axis - lagged])
+
+    def set_steady_state(self, context, torque: float) -> None:
+        """As :meth:`InductionMotorDrive.set_steady_state` (``context`` the leaf's)."""
+        self.set_torque(context, torque, torque)
 
 
 # -- bearings and rings --------------------------------------------------------------------------
@@ -210,18 +210,11 @@ class FastMagneticBearing(FastComponent):
         self.params = p = params
         (theta,) = _variables("bearing", ("theta",))
         anchor, last, x, v, q = _variables("bearing", ("anchor", "last_angle", "x", "v", "q"))
-        lin = p.linear_range
-        d = theta - anchor
-        new_anchor = sym.if_then_else(d > lin, theta - lin, sym.if_then_else(d < -lin, theta + lin, anchor))
-        drag = -p.hysteresis_slope * (last - anchor)
-        a, b, _ = suspension_matrices(p)
-        ad, bd = _zoh(a, b, p.period)
-        runout = p.runout * sym.sin(theta + p.runout_phase)
-        z = (x, v, q)
-        suspension = [sum(float(ad[i, j]) * z[j] for j in range(3)) + float(bd[i]) * runout for i in range(3)]
-        self._tilt = 2.0 / p.span
+        new_anchor = play_anchor(anchor, theta, p, SYMBOLIC)
+        drag = hysteresis_drag(anchor, last, p)
+        suspension = suspension_step((x, v, q), theta, p, suspension_discretization(p), SYMBOLIC)
         self.system = _svs(
-            [anchor, last, x, v, q], [theta], [new_anchor, theta, *suspension], [drag, self._tilt * x], p.period
+            [anchor, last, x, v, q], [theta], [new_anchor, theta, *suspension], [drag, bearing_wobble(x, p)], p.period
         )
 
     def set_state(self, context, state) -> None:
@@ -230,6 +223,12 @@ class FastMagneticBearing(FastComponent):
         anchor, drag = float(state[0]), float(state[1])
         last = anchor - drag / self.params.hysteresis_slope
         context.get_mutable_discrete_state(0).SetFromVector(np.r_[anchor, last, state[2:]])
+
+    def set_steady_state(self, context, angle: float, rate: float) -> None:
+        """As :meth:`MagneticBearing.set_steady_state` (``context`` the leaf's)."""
+        x = context.get_discrete_state(0).CopyToVector()
+        x[0], x[1] = steady_hysteresis(angle, rate, self.params)
+        self.set_state(context, x)
 
 
 class FastAirBearing(FastComponent):
@@ -244,7 +243,11 @@ class FastAirBearing(FastComponent):
         self.params = p = params
         (rate,) = _variables("bearing", ("rate",))
         (drag,) = _variables("bearing", ("drag",))
-        self.system = _svs([drag], [rate], [-p.viscous * rate], [drag, Expression(p.wobble) + 0.0 * drag], p.period)
+        self.system = _svs([drag], [rate], [viscous_drag(rate, p)], [drag, Expression(p.wobble) + 0.0 * drag], p.period)
+
+    def set_steady_state(self, context, angle: float, rate: float) -> None:
+        """As :meth:`AirBearing.set_steady_state` (``context`` the leaf's)."""
+        context.get_mutable_discrete_state(0).SetFromVector([viscous_drag(rate, self.params)])
 
 
 class FastRings(FastComponent):
@@ -261,25 +264,17 @@ class FastRings(FastComponent):
         self.params = p = params
         (theta,) = _variables("rings", ("theta",))
         z, previous_z, previous = _variables("rings", ("z", "previous_z", "previous"))
-        sigma0 = p.stiffness
-        self._sigma0 = sigma0
-        if sigma0 == 0.0:
-            new_z = z
-        else:
-            dx = theta - previous
-            a = p.running_torque / sigma0
-            b = (p.starting_torque - p.running_torque) / sigma0
-            w = dx / p.period * (1.0 / p.stribeck_velocity)
-            zs = a + b * sym.exp(-(w * w))
-            target = sym.if_then_else(dx > 0.0, zs, -zs)
-            sliding = sym.if_then_else(zs <= 0.0, Expression(0.0), target + (z - target) * sym.exp(-abs(dx) / zs))
-            new_z = sym.if_then_else(dx == 0.0, z, sliding)
-        torque = -sigma0 * z - (p.damping / p.period) * (z - previous_z)
+        new_z = bristle_step(z, theta - previous, p, SYMBOLIC)
+        torque = friction_torque(z, previous_z, p)
         self.system = _svs([z, previous_z, previous], [theta], [new_z, z, theta], [torque], p.period)
 
     def set_deflection(self, context, z: float, angle: float) -> None:
         """Set the bristle deflection z (rad), steady (torque ``-sigma0 z``), and the last angle (rad)."""
         context.get_mutable_discrete_state(0).SetFromVector([z, z, angle])
+
+    def set_steady_state(self, context, angle: float, rate: float) -> None:
+        """As :meth:`SignalTransmission.set_steady_state` (``context`` the leaf's)."""
+        self.set_deflection(context, steady_deflection(rate, self.params), angle - rate * self.params.period)
 
 
 # -- the servo computer: command generator, estimator and servo -----------------------------------
@@ -361,6 +356,16 @@ class FastServoComputer(FastComponent):
         state = self._state(context)
         for k, value in enumerate(np.linalg.solve(self._a, x - b * model_torque)):
             state.SetAtIndex(1 + k, value)
+
+    def set_steady_estimate(self, context, angle: float, rate: float, model_torque: float) -> None:
+        """As :meth:`AxisEstimator.set_steady_estimate` (``context`` the root context)."""
+        self.set_estimate(context, self._estimator.steady_estimate(angle, rate, model_torque), model_torque)
+
+    def set_steady_integral(self, context, load: float, feedforward: float) -> float:
+        """As :meth:`AxisServo.set_steady_integral` (``context`` the root context)."""
+        integral, compensation, model_torque = self.params[2].steady_state(load, feedforward)
+        self.set_integral(context, integral, compensation)
+        return model_torque
 
     def posterior(self, context) -> np.ndarray:
         """The estimator's posterior of the previous tick, held in the root ``context``."""
@@ -475,14 +480,15 @@ class FastUnbalance:
         symbolic.SetPositions(context, np.array(angles, dtype=object))
         gravity = symbolic.CalcGravityGeneralizedForces(context)
         sample = phase == 0.0
-        update = [sym.if_then_else(sample, -params.fraction * g, h) for g, h in zip(gravity, held, strict=True)]
+        torque = [feedforward_torque(g, params) for g in gravity]
+        update = [sym.if_then_else(sample, t, h) for t, h in zip(torque, held, strict=True)]
         update.append(sym.if_then_else(phase < self.periods - 1, phase + 1.0, Expression(0.0)))
         self.system = _svs([*held, phase], angles, update, list(held), servo_period)
 
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
         """The feedforward torque (N m) at gimbal angles (rad), from the numeric plant."""
         self._model.SetPositions(self._model_context, angles)
-        return -self.params.fraction * self._model.CalcGravityGeneralizedForces(self._model_context)
+        return feedforward_torque(self._model.CalcGravityGeneralizedForces(self._model_context), self.params)
 
     def set_feedforward(self, root_context, torque: np.ndarray) -> None:
         """Hold ``torque`` (N m) in the root ``context``, at the phase of its time."""

@@ -19,8 +19,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
-from ttdesign.models.systems.disturbance import Disturbance
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS
+from ttdesign.models.systems.disturbance import Disturbance, harmonic_reading
 
 __all__ = [
     "N_COEFFICIENTS",
@@ -162,7 +162,9 @@ class InductosynParams:
 @TemplateSystem.define("Inductosyn_", T_list=SCALARS)
 def Inductosyn_(T):
     class Impl(LeafSystem_[T]):
-        """Inductosyn: ``measured_angle = Q(theta + error(theta) - calibration(theta) + noise)``.
+        """Inductosyn: ``measured_angle = Q(theta + error(theta) - calibration(theta) + noise)``
+        (:func:`~ttdesign.models.systems.disturbance.measured_angle` of the residual's
+        :func:`~ttdesign.models.systems.disturbance.harmonic_sum`).
 
         Ports: ``true_angle`` (rad) and ``sensor_noise`` (rad, broadband drive and thermal noise,
         fed by a noise source) in; ``measured_angle`` (rad) out, direct feedthrough. The
@@ -181,31 +183,17 @@ def Inductosyn_(T):
             active = np.flatnonzero((c[_SIN] != 0.0) | (c[_COS] != 0.0))
             self._active_orders = tuple(float(orders[i]) for i in active)
             self._coeffs = self.DeclareNumericParameter(BasicVector_[T](np.r_[c[_SIN][active], c[_COS][active]]))
-            self._n = len(active)
-            self._fast = T is float
+            self._math = FLOAT if T is float else AUTODIFF
             self.DeclareVectorOutputPort("measured_angle", 1, self._calc)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
 
         def _calc(self, context, output):
-            theta = self._angle.Eval(context)[0]
-            n = self._n
-            if self._fast:  # the hot path: plain floats over the orders present
-                theta = float(theta)
-                c = context.get_numeric_parameter(self._coeffs).value().tolist()
-                error = 0.0
-                for i, order in enumerate(self._active_orders):
-                    arg = order * theta
-                    error += c[i] * math.sin(arg) + c[n + i] * math.cos(arg)
-            else:  # AutoDiffXd: the coefficients are not differentiated
-                c = [value_of(v) for v in context.get_numeric_parameter(self._coeffs).CopyToVector()]
-                error = 0.0
-                for i, order in enumerate(self._active_orders):
-                    error = error + c[i] * np.sin(order * theta) + c[n + i] * np.cos(order * theta)
-            noise = self._noise.Eval(context)[0]
-            measured = theta + error + (float(noise) if self._fast else noise)
-            output.SetAtIndex(0, quantize(measured, self.params.resolution))
+            theta, noise = self._angle.Eval(context)[0], self._noise.Eval(context)[0]
+            parameter = context.get_numeric_parameter(self._coeffs)
+            reading = harmonic_reading(theta, noise, parameter, self._active_orders, self.params.resolution, self._math)
+            output.SetAtIndex(0, reading)
 
     return Impl
 

@@ -26,11 +26,10 @@ import dataclasses
 import math
 from typing import Any
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, is_autodiff, value_of
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, is_autodiff, math_for, value_of
 from ttdesign.models.systems.disturbance import Disturbance, sine_phasor
 
 __all__ = [
@@ -42,6 +41,8 @@ __all__ = [
     "torque_from_currents",
     "saturate",
     "static_torque",
+    "lagged_torque",
+    "ripple_torque",
     "InductionMotorDrive",
     "InductionMotorDrive_",
 ]
@@ -52,36 +53,39 @@ RIPPLE, COGGING = "B", "cogging"
 COMPENSATED = (RIPPLE, COGGING)
 
 
-def absolute_value_circuit(u: Any) -> tuple[Any, float]:
-    """Magnitude (N m) and sign (+1 or -1; +1 at zero) of a torque command ``u`` (N m).
+def absolute_value_circuit(u: Any, m: ScalarMath | None = None) -> tuple[Any, Any]:
+    """Magnitude (N m) of a torque command ``u`` (N m) and whether it is negative.
 
-    The sign selects the polarity of the one phase that reverses; works for double and AutoDiffXd.
+    The sign selects the polarity of the one phase that reverses. ``m``: the scalar's
+    operations (default :func:`~ttdesign.models.systems._scalar.math_for` of ``u``); the
+    condition is a bool for numbers and a ``Formula`` for an expression.
     """
-    if value_of(u) < 0.0:
-        return -u, -1.0
-    return u, 1.0
+    return abs(u), u < 0.0
 
 
-def square_root_linearizer(magnitude: Any, peak_torque: float) -> Any:
+def square_root_linearizer(magnitude: Any, peak_torque: float, m: ScalarMath | None = None) -> Any:
     """Normalised phase current ``sqrt(magnitude / peak_torque)`` (1 at peak torque).
 
     ``magnitude`` (N m) is non-negative (the absolute-value circuit's output); the product of two
     such currents is then proportional to the commanded magnitude.
     """
+    m = m or math_for(magnitude)
     x = magnitude / peak_torque
-    if value_of(x) < 0.0:
+    if not m.symbolic and value_of(x) < 0.0:
         raise ValueError(f"the linearizer takes a magnitude >= 0, got {value_of(magnitude)!r} N m")
-    return np.sqrt(x) if is_autodiff(x) else math.sqrt(x)
+    return m.sqrt(x)
 
 
-def phase_currents(u: Any, peak_torque: float) -> tuple[Any, Any]:
+def phase_currents(u: Any, peak_torque: float, m: ScalarMath | None = None) -> tuple[Any, Any]:
     """Normalised currents ``(i_a, i_b)`` of the two phases for a command ``u`` (N m).
 
-    Both have magnitude ``sqrt(|u| / peak_torque)``; phase a carries the sign of ``u``.
+    The input amplifier limits the command at ``peak_torque`` (N m), so both have magnitude
+    ``sqrt(min(|u|, peak_torque) / peak_torque)``; phase a carries the sign of ``u``.
     """
-    magnitude, sign = absolute_value_circuit(u)
-    current = square_root_linearizer(magnitude, peak_torque)
-    return sign * current, current
+    m = m or math_for(u)
+    magnitude, negative = absolute_value_circuit(u, m)
+    current = square_root_linearizer(m.minimum(magnitude, peak_torque), peak_torque, m)
+    return m.where(negative, -current, current), current
 
 
 def torque_from_currents(i_a: Any, i_b: Any, peak_torque: float, gain_error: float = 0.0) -> Any:
@@ -103,7 +107,7 @@ def saturate(u: Any, limit: float) -> Any:
     return u
 
 
-def static_torque(u: Any, params: MotorDriveParams) -> Any:
+def static_torque(u: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
     """Steady-state torque (N m) of the drive chain for a command ``u`` (N m), no lag or ripple.
 
     Unit-gain input amplifier, command limited at the peak torque, absolute value, square-root
@@ -111,14 +115,33 @@ def static_torque(u: Any, params: MotorDriveParams) -> Any:
     For AutoDiffXd the value comes from the chain and the derivative from the chain's identity
     ``i_a i_b = u / peak`` (the square root alone has an infinite slope at zero command).
     """
+    m = m or math_for(u)
     peak, gain = params.peak_torque, params.gain_error
-    command = saturate(u, peak)
-    if is_autodiff(command):
-        v = command.value()
-        i_a, i_b = phase_currents(v, peak)
-        return torque_from_currents(i_a, i_b, peak, gain) + (1.0 + gain) * (command - v)
-    i_a, i_b = phase_currents(command, peak)
-    return torque_from_currents(i_a, i_b, peak, gain)
+    if m.differentiates:
+        command = saturate(u, peak)
+        v = value_of(command)
+        return torque_from_currents(*phase_currents(v, peak, FLOAT), peak, gain) + (1.0 + gain) * (command - v)
+    return torque_from_currents(*phase_currents(u, peak, m), peak, gain)
+
+
+def lagged_torque(lagged: Any, target: Any, params: MotorDriveParams) -> Any:
+    """One period of the electrical lag: ``a lagged + (1 - a) target`` (N m), ``a`` the
+    discrete pole :attr:`MotorDriveParams.lag_factor`."""
+    a = params.lag_factor
+    return a * lagged + (1.0 - a) * target
+
+
+def ripple_torque(torque: Any, theta: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
+    """The ripple and cogging (N m) the compensation table leaves at axis angle ``theta`` (rad)
+    while the drive holds ``torque`` (N m): Eq. 8's ``B sin(m theta + psi1)`` with ``B`` the
+    amplitude :meth:`MotorDriveParams.ripple_amplitudes` gives, plus the cogging at its
+    cycles per revolution."""
+    m = m or math_for(theta)
+    ripple, cogging = params.ripple_amplitudes(abs(torque))
+    out = ripple * m.sin(float(params.ripple_cycles) * theta + params.ripple_phase)
+    if params.residual_cogging_fraction != 0.0:
+        out = out + cogging * m.sin(float(params.cogging_cycles) * theta + params.cogging_phase)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,19 +197,31 @@ class MotorDriveParams:
         """Table 8 cogging fraction of the command left by the compensation table."""
         return self.ripple_residual * self.cogging_fraction
 
+    def ripple_amplitudes(self, magnitude: Any) -> tuple[Any, Any]:
+        """Peak amplitudes (N m) of the ripple B (Eq. 8: the absolute B plus the Table 8
+        fraction of the command) and of the cogging (a fraction of the command) that the
+        compensation table leaves, while the drive holds a torque of ``magnitude`` (N m, >= 0;
+        any scalar)."""
+        ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
+        return ripple, self.residual_cogging_fraction * magnitude
+
+    def peak_ripple(self, torque: float) -> float:
+        """Peak of the ripple and cogging together (N m, the sum of their amplitudes) that the
+        compensation table leaves while the drive holds a steady ``torque`` (N m)."""
+        ripple, cogging = self.ripple_amplitudes(abs(torque))
+        return ripple + cogging
+
     def disturbances(self, torque: float) -> list[Disturbance]:
         """What the drive adds to the axis torque (``torque_noise``) while it holds a steady
         ``torque`` (N m): the broadband noise N2 (``phi2``, Eq. 8), the ripple ``B`` at
-        ``ripple_cycles`` (the absolute B plus the Table 8 fraction of the command) and the
-        cogging at ``cogging_cycles`` (a fraction of the command), both what the compensation
-        table leaves (``ripple_residual`` of them; none at 0)."""
+        ``ripple_cycles`` and the cogging at ``cogging_cycles``, of the amplitudes
+        :meth:`ripple_amplitudes` gives (none at 0)."""
         out = [
             Disturbance(
                 "phi2", "broadband", "torque_noise", rms=self.noise_rms, description="broadband torque noise N2 (Eq. 8)"
             )
         ]
-        magnitude = abs(torque)
-        ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
+        ripple, cogging = self.ripple_amplitudes(abs(torque))
         if ripple > 0:
             text = f"torque ripple, {self.ripple_cycles} cycles/rev (Eq. 8)"
             phasor = sine_phasor(ripple, self.ripple_phase)
@@ -195,7 +230,6 @@ class MotorDriveParams:
                     RIPPLE, "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text
                 )
             )
-        cogging = self.residual_cogging_fraction * magnitude
         if cogging > 0:
             text = f"cogging, {self.cogging_cycles} cycles/rev"
             phasor = sine_phasor(cogging, self.cogging_phase)
@@ -247,46 +281,20 @@ def InductionMotorDrive_(T):
             self._modelled_out = self.DeclareDiscreteState(1)
             self.DeclareStateOutputPort("axis_torque", self._axis_out)
             self.DeclareStateOutputPort("modelled_torque", self._modelled_out)
-            self._a = params.lag_factor
-            self._b = 1.0 - self._a
             self._fast = T is float
-            self._sin = math.sin if T is float else np.sin
-            self._m = float(params.ripple_cycles)
-            self._mc = float(params.cogging_cycles)
-            # What the compensation table leaves (1 x each when there is none: the same floats).
-            self._ripple_peak = params.residual_ripple_peak
-            self._ripple_fraction = params.residual_ripple_fraction
-            self._cogging_fraction = params.residual_cogging_fraction
+            self._math = FLOAT if T is float else AUTODIFF
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
 
         def _update(self, context, discrete_state):
-            p = self.params
+            p, m = self.params, self._math
             x = context.get_discrete_state(self._state)
-            command = self._command.Eval(context)[0]
+            command, theta, noise = (port.Eval(context)[0] for port in (self._command, self._angle, self._noise))
             if self._fast:
-                command = float(command)
-                # The chain of static_torque in plain floats: limit, absolute value (sign),
-                # square-root linearizer, product of the two phase currents.
-                magnitude = min(abs(command), p.peak_torque)
-                current = math.sqrt(magnitude / p.peak_torque)
-                phase_a = -current if command < 0.0 else current
-                target = (1.0 + p.gain_error) * p.peak_torque * phase_a * current
-            else:
-                target = static_torque(command, p)
-            lagged = self._a * x.GetAtIndex(0) + self._b * target
-            theta = self._angle.Eval(context)[0]
-            if self._fast:
-                theta = float(theta)
-            magnitude = absolute_value_circuit(lagged)[0]
-            ripple = (self._ripple_peak + self._ripple_fraction * magnitude) * self._sin(
-                self._m * theta + p.ripple_phase
-            )
-            if self._cogging_fraction != 0.0:
-                ripple = ripple + self._cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
-            noise = self._noise.Eval(context)[0]
-            axis = lagged + ripple + (float(noise) if self._fast else noise)
+                command, theta, noise = float(command), float(theta), float(noise)
+            lagged = lagged_torque(x.GetAtIndex(0), static_torque(command, p, m), p)
+            axis = lagged + ripple_torque(lagged, theta, p, m) + noise
             if self._fast:
                 state = discrete_state.get_mutable_value(self._state)
                 state[0], state[1] = lagged, axis
@@ -304,6 +312,11 @@ def InductionMotorDrive_(T):
             context.get_mutable_discrete_state(self._state).SetFromVector([lagged, axis])
             context.get_mutable_discrete_state(self._axis_out).SetAtIndex(0, axis)
             context.get_mutable_discrete_state(self._modelled_out).SetAtIndex(0, lagged)
+
+        def set_steady_state(self, context, torque) -> None:
+            """Hold a steady ``torque`` (N m), lagged and applied, in ``context`` (the ripple
+            and noise left out: the operating point's)."""
+            self.set_torque(context, torque, torque)
 
     return Impl
 

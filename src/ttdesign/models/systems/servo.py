@@ -57,6 +57,20 @@ class ServoParams:
         """``[w_p, w_r, w_i, J]``, the servo's numeric parameter."""
         return np.array([self.position_gain, self.rate_gain, self.integral_gain, self.inertia])
 
+    def steady_state(self, load: float, feedforward: float) -> tuple[float, float, float]:
+        """The servo at rest on a steady operating point, holding ``load`` (N m: the torque the
+        feedforward ``feedforward`` (N m) leaves to the loop): ``(integral, compensation,
+        model_torque)``, the rate-error integral (rad) whose term ``J w_r w_i I`` carries the
+        load, the last period's compensation torque (N m) and the model torque the estimator
+        sees (applied less compensation, N m). With ``integral_compensates`` the integral
+        carries the load and the estimator sees none of it; otherwise the integral rests at 0,
+        the compensation is the feedforward alone and the estimator's disturbance state takes
+        the load."""
+        if self.integral_compensates:
+            integral = load / (self.inertia * self.rate_gain * max(self.integral_gain, 1e-300))
+            return integral, load + feedforward, 0.0
+        return 0.0, feedforward, load
+
 
 def closed_loop_polynomial(params: ServoParams) -> np.ndarray:
     """Continuous-time closed-loop characteristic polynomial (exact estimator), highest power first."""
@@ -142,7 +156,15 @@ class AxisServo(Diagram):
         self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
         self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
 
+    def set_steady_integral(self, context, load: float, feedforward: float) -> float:
+        """Put the servo in the root ``context`` on the steady state of
+        :meth:`ServoParams.steady_state`; returns the model torque the estimator sees (N m)."""
+        integral, compensation, model_torque = self.params.steady_state(load, feedforward)
+        self.set_integral(context, integral, compensation)
+        return model_torque
+
     def integral(self, context) -> float:
+        """The rate-error integral (rad) held in the root ``context``."""
         return float(self._loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))
 
 

@@ -21,19 +21,21 @@ modelled: the torque is the bristle spring alone. Torques are in N m, rates in r
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, value_of
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, math_for, value_of
 
 __all__ = [
     "RING_KINDS",
     "RingFrictionParams",
     "steady_friction",
+    "steady_deflection",
+    "bristle_step",
+    "friction_torque",
     "SignalTransmission",
     "SignalTransmission_",
 ]
@@ -103,6 +105,46 @@ def steady_friction(rate: Any, params: RingFrictionParams) -> Any:
     return _magnitude(rate, params) * (-1.0 if v > 0.0 else 1.0)
 
 
+def bristle_step(z: Any, dx: Any, params: RingFrictionParams, m: ScalarMath | None = None) -> Any:
+    """The bristle deflection z (rad) after a period in which the axis moved by ``dx`` (rad):
+    the LuGre equation ``dz/dt = v - sigma0 |v| z / g(v)`` integrated exactly with the rate
+    ``v = dx / T`` constant over the period, ``z+ = z_ss + (z - z_ss) exp(-|dx| / z_ss)``,
+    ``z_ss = sign(dx) g(v) / sigma0``; ``z+ = z`` without displacement (``angle - z`` stays
+    constant while the bristles stick: a spring to a fixed point, no creep). Any scalar
+    (``m``: its operations); under AutoDiffXd the slope at ``dx = 0`` is 1, the mean of the
+    two one-sided slopes ``1 -/+ z / z_ss``: the presliding spring linearization sees."""
+    m = m or math_for(dx)
+    sigma0 = params.stiffness
+    if sigma0 == 0.0:
+        return z
+    # g(v) / sigma0 = a + b exp(-(v / v_s)^2): the bristle deflection in steady sliding (rad).
+    a = params.running_torque / sigma0
+    b = (params.starting_torque - params.running_torque) / sigma0
+    w = dx / params.period * (1.0 / params.stribeck_velocity)
+    zs = a + b * m.exp(-(w * w))
+
+    def sliding():
+        target = m.where(dx > 0.0, zs, -zs)
+        # No running friction and far above v_s: the bristles carry nothing.
+        return m.where(zs <= 0.0, lambda: 0.0 * z, lambda: target + (z - target) * m.exp(-abs(dx) / zs))
+
+    return m.where(dx == 0.0, z + dx if m.differentiates else z, sliding)
+
+
+def friction_torque(z: Any, previous_z: Any, params: RingFrictionParams) -> Any:
+    """The rings' torque (N m) at bristle deflection ``z`` (rad) reached from ``previous_z``
+    over the last period: ``-sigma0 z - (sigma1 / T) (z - previous_z)``, the bristle spring
+    and its micro-damping on the bristle rate of the period (no viscous term)."""
+    return -params.stiffness * z - (params.damping / params.period) * (z - previous_z)
+
+
+def steady_deflection(rate: float, params: RingFrictionParams) -> float:
+    """The bristle deflection (rad) in steady sliding at ``rate`` (rad/s), the one whose torque
+    is :func:`steady_friction`; 0 at rest and without stiffness."""
+    friction = float(steady_friction(rate, params)) if rate != 0.0 else 0.0
+    return -friction / params.stiffness if params.stiffness > 0 else 0.0
+
+
 @TemplateSystem.define("SignalTransmission_", T_list=SCALARS)
 def SignalTransmission_(T):
     class Impl(LeafSystem_[T]):
@@ -131,49 +173,21 @@ def SignalTransmission_(T):
             # The held torque mirrored in a group of its own: a state output port, no Python call.
             self._torque_out = self.DeclareDiscreteState(1)
             self.DeclareStateOutputPort("friction_torque", self._torque_out)
-            sigma0 = params.stiffness
-            self._sigma0 = sigma0
-            self._sigma1_over_t = params.damping / params.period
-            self._period = params.period
-            self._inv_vs = 1.0 / params.stribeck_velocity
-            # g(v) / sigma0 = a + b exp(-(v / v_s)^2): the bristle deflection in steady sliding (rad).
-            self._a = params.running_torque / sigma0 if sigma0 > 0.0 else 0.0
-            self._b = (params.starting_torque - params.running_torque) / sigma0 if sigma0 > 0.0 else 0.0
-            self._step = self._step_double if T is float else self._step_scalar
+            self._math = FLOAT if T is float else AUTODIFF
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
 
-        def _step_double(self, z, dx):
-            if dx == 0.0 or self._sigma0 == 0.0:
-                return z
-            w = dx / self._period * self._inv_vs
-            zs = self._a + self._b * math.exp(-w * w)
-            if zs <= 0.0:  # no running friction and far above v_s: the bristles carry nothing
-                return 0.0
-            target = zs if dx > 0.0 else -zs
-            return target + (z - target) * math.exp(-abs(dx) / zs)
-
-        def _step_scalar(self, z, dx):
-            sx = value_of(dx)
-            if self._sigma0 == 0.0:
-                return z
-            if sx == 0.0:
-                # z+ = z in value; the derivative in dx is 1, the mean of the two one-sided
-                # derivatives 1 -/+ z / z_ss: the presliding spring seen by linearization.
-                return z + dx
-            w = dx * (self._inv_vs / self._period)
-            zs = self._a + self._b * np.exp(-(w * w))
-            if value_of(zs) <= 0.0:
-                return 0.0 * z
-            s = 1.0 if sx > 0.0 else -1.0
-            target = s * zs
-            return target + (z - target) * np.exp(-s * dx / zs)
-
         def set_deflection(self, context, z, angle) -> None:
             """Set the bristle deflection z (rad), the held torque and the last angle (rad)."""
-            context.get_mutable_discrete_state(self._state).SetFromVector([z, -self._sigma0 * z, angle])
-            context.get_mutable_discrete_state(self._torque_out).SetAtIndex(0, -self._sigma0 * z)
+            torque = friction_torque(z, z, self.params)  # at rest: the bristle spring alone
+            context.get_mutable_discrete_state(self._state).SetFromVector([z, torque, angle])
+            context.get_mutable_discrete_state(self._torque_out).SetAtIndex(0, torque)
+
+        def set_steady_state(self, context, angle: float, rate: float) -> None:
+            """Steady sliding at ``rate`` (rad/s) with the axis at ``angle`` (rad) now: the
+            deflection of :func:`steady_deflection`, the last tick's angle one period back."""
+            self.set_deflection(context, steady_deflection(rate, self.params), angle - rate * self.params.period)
 
         def _update(self, context, discrete_state):
             angle = self._angle.Eval(context)[0]
@@ -181,8 +195,8 @@ def SignalTransmission_(T):
             z, previous = state.GetAtIndex(0), state.GetAtIndex(2)
             if T is float:
                 angle = float(angle)
-            z_next = self._step(z, angle - previous)
-            torque = -self._sigma0 * z_next - self._sigma1_over_t * (z_next - z)
+            z_next = bristle_step(z, angle - previous, self.params, self._math)
+            torque = friction_torque(z_next, z, self.params)
             if T is float:
                 out = discrete_state.get_mutable_value(self._state)
                 out[0], out[1], out[2] = z_next, torque, angle

@@ -10,12 +10,13 @@ linearized loop, and the closed form treats its residual as a once-per-revolutio
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["UnbalanceParams", "UnbalanceCompensation"]
+__all__ = ["UnbalanceParams", "UnbalanceCompensation", "feedforward_torque"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +28,12 @@ class UnbalanceParams:
 
     period: float
     fraction: float
+
+
+def feedforward_torque(gravity: Any, params: UnbalanceParams) -> Any:
+    """The feedforward torque (N m) for a modelled gravity torque ``gravity`` (N m; a float, an
+    array of floats or one expression): ``-fraction * gravity``, the share the servo cancels."""
+    return -params.fraction * gravity
 
 
 class UnbalanceCompensation(LeafSystem):
@@ -46,7 +53,7 @@ class UnbalanceCompensation(LeafSystem):
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
         """The feedforward torque (N m) at gimbal angles (rad)."""
         self._model.SetPositions(self._model_context, angles)
-        return -self.params.fraction * self._model.CalcGravityGeneralizedForces(self._model_context)
+        return feedforward_torque(self._model.CalcGravityGeneralizedForces(self._model_context), self.params)
 
     def set_feedforward(self, root_context, torque: np.ndarray) -> None:
         """Hold ``torque`` (N m) in the root ``context``."""
