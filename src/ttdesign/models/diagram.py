@@ -46,7 +46,7 @@ from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams
 from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
-from ttdesign.models.systems.unbalance import UnbalanceCompensation
+from ttdesign.models.systems.unbalance import UnbalanceCompensation, feedforward_torque
 
 __all__ = [
     "ANALYSIS_INPUTS",
@@ -498,11 +498,12 @@ def steady_joint_friction(axis: AxisModel, rate: float) -> float:
     return axis.bearing.steady_drag(rate) + float(steady_friction(rate, axis.rings))
 
 
-def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, f: float):
+def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, unbalance):
     """One axis on its steady operating point (see :func:`set_operating_point`): each
     component sets its own steady state."""
     # The loop holds what the feedforward leaves: friction and the unbalance residual.
-    load, feedforward = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity, -f * gravity
+    residual = (1.0 - unbalance.fraction) * gravity
+    load, feedforward = -steady_joint_friction(axis, rate) - residual, feedforward_torque(gravity, unbalance)
     if handles.servo is not None:  # open loop: the command is an input (set with the others)
         model_torque = handles.servo.set_steady_integral(context, load, feedforward)
         handles.estimator.set_steady_estimate(context, angle, rate, model_torque)
@@ -524,10 +525,10 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, gimbal_angles)
     gravity = plant.CalcGravityGeneralizedForces(plant_context)
-    fraction = table.model.unbalance.fraction
+    unbalance = table.model.unbalance
     for axis, handles in zip(table.model.axes, table.axes, strict=True):
         i = axis.index
-        _set_axis(handles, axis, context, float(angles[i]), float(rates[i]), float(gravity[i]), fraction)
+        _set_axis(handles, axis, context, float(angles[i]), float(rates[i]), float(gravity[i]), unbalance)
     gimbal_context = table.gimbals.GetMyMutableContextFromRoot(context)
     gimbal_context.get_mutable_discrete_state(0).SetFromVector(np.r_[gimbal_angles, rates])
     if table.commands is not None:
@@ -547,7 +548,7 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
                 "commanded_rate": float(rates[i]),
                 "sensor_noise": 0.0,
                 "torque_noise": 0.0,
-                "torque_feedforward": -fraction * float(gravity[i]),
+                "torque_feedforward": feedforward_torque(float(gravity[i]), unbalance),
                 "torque_injection": 0.0,
                 "torque_command": command,
             }
