@@ -11,7 +11,14 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
 from ttdesign.models.kinematics import ErrorSet, from_section
-from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate, rate_design
+from ttdesign.optimization.budget import (
+    BudgetInfeasible,
+    allocate_pointing,
+    allocate_rate,
+    pointing_cost,
+    rate_design,
+)
+from ttdesign.report.budget_tables import pointing_budget_table
 
 A = units.ARCSEC
 
@@ -61,6 +68,23 @@ def test_cost_optimal_is_cheapest_at_the_goal(design):
     # feasible scaled copy of the floors.
     assert cost.worst.upper_bound <= design.pointing.goal
     assert cost.cost < equal.cost
+
+
+def test_one_pointing_cost_model_for_the_allocation_and_the_report(design):
+    """The cost of nine tolerances is ``sum weight * reference / tolerance`` (each kind's
+    weight and reference from the design's budget section, summed here by hand); the
+    allocation's cost and the report's cost row are that function's."""
+    x = np.array([0.005, 0.006, 0.007, 0.01, 0.011, 0.012, 0.02, 0.03, 0.04])
+    kinds = (design.budget.encoder, design.budget.orthogonality, design.budget.wobble)
+    by_hand = sum(k.weight * k.reference / A / v for j, k in enumerate(kinds) for v in x[3 * j : 3 * j + 3])
+    assert pointing_cost(design, x) == pytest.approx(by_hand, rel=1e-14)
+    assert pointing_cost(design, x / 2) == pytest.approx(2 * by_hand, rel=1e-14)  # halving doubles
+    cost = allocate_pointing(design, objective="cost")
+    assert cost.cost == pointing_cost(design, cost.tolerances.vector() / A)
+    table = pointing_budget_table(design)
+    row = next(r for r in table.rows if r[0] == "cost (model)")
+    assert row[table.columns.index("table10")] == pointing_cost(design, np.full(9, 0.02))
+    assert row[table.columns.index("cost_optimal")] == cost.cost
 
 
 def test_impossible_pointing_goal_names_the_floors(capsys):

@@ -44,6 +44,8 @@ __all__ = [
     "RATE_ITEMS",
     "allocate_pointing",
     "allocate_rate",
+    "pointing_cost",
+    "pointing_cost_weights",
     "rate_design",
     "SOLVER_NAME",
 ]
@@ -126,12 +128,49 @@ class PointingAllocation:
         }
 
 
-def _cost(design: Design, x_arcsec: np.ndarray) -> float:
-    total = 0.0
-    for k, kind in enumerate(ERROR_KINDS):
-        c = getattr(design.budget, kind)
-        total += sum(c.weight * (c.reference / A) / v for v in x_arcsec[3 * k : 3 * k + 3])
-    return float(total)
+def pointing_cost_weights(design: Design) -> np.ndarray:
+    """The cost model's coefficient of each of the nine pointing tolerances (ordered as
+    :meth:`~ttdesign.models.kinematics.ErrorSet.vector`): ``weight * reference`` of its kind
+    (``budget.<kind>``, in cost units times arcsec), so that a tolerance of ``x`` arcsec costs
+    the coefficient over ``x``.
+
+    Parameters
+    ----------
+    design : Design
+        The design whose ``budget`` section holds the cost model.
+
+    Returns
+    -------
+    numpy.ndarray
+        Nine coefficients (cost units x arcsec).
+    """
+    return np.repeat(
+        [getattr(design.budget, kind).weight * (getattr(design.budget, kind).reference / A) for kind in ERROR_KINDS], 3
+    )
+
+
+def pointing_cost(design: Design, x_arcsec) -> float:
+    """The cost of nine pointing tolerances under the design's cost model: ``sum weight *
+    reference / tolerance`` (:func:`pointing_cost_weights`; halving a tolerance doubles its
+    cost).
+
+    Parameters
+    ----------
+    design : Design
+        The design whose ``budget`` section holds the cost model.
+    x_arcsec : array_like
+        The nine tolerances (arcsec), ordered as :meth:`~ttdesign.models.kinematics.ErrorSet.vector`.
+
+    Returns
+    -------
+    numpy.float64
+        The cost (cost units).
+    """
+    weights, x = pointing_cost_weights(design), np.asarray(x_arcsec, dtype=float)
+    total = np.float64(0.0)
+    for k in range(len(ERROR_KINDS)):  # a subtotal per kind of error
+        total += sum(weights[j] / x[j] for j in range(3 * k, 3 * k + 3))
+    return total
 
 
 def _floor_message(design: Design, conv, goal: float) -> str:
@@ -204,7 +243,15 @@ def allocate_pointing(
                     " (the largest pointing.*_arcsec allows)"
                 )
             return PointingAllocation(
-                objective, tolerances, wc, goal, _cost(design, xs), iteration, SOLVER_NAME, equal_split, notes
+                objective,
+                tolerances,
+                wc,
+                goal,
+                float(pointing_cost(design, xs)),
+                iteration,
+                SOLVER_NAME,
+                equal_split,
+                notes,
             )
         if wc.upper_bound_linear <= g * (1 + 1e-9):
             # The cuts hold the small-angle worst case; what is left over the goal is the
@@ -240,9 +287,9 @@ def _pointing_program(design: Design, objective: str, floors, cap: float, level:
         prog.AddLinearCost(-np.ones(9), t)
     else:
         s = prog.NewContinuousVariables(9, "cost")
+        weights = pointing_cost_weights(design)
         for j in range(9):
-            cost = getattr(design.budget, ERROR_KINDS[j // 3])
-            k = math.sqrt(max(cost.weight * cost.reference / A / unit, 0.0))
+            k = math.sqrt(max(weights[j] / unit, 0.0))
             c = prog.AddRotatedLorentzConeConstraint(
                 np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 0.0, k]), [s[j], x[j]]
             )

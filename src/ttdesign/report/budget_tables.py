@@ -9,7 +9,7 @@ import numpy as np
 from ttdesign.analysis.pointing import worst_case
 from ttdesign.design import Design, units
 from ttdesign.models.kinematics import AXIS_NAMES, ERROR_KINDS, ErrorSet, from_section
-from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate
+from ttdesign.optimization.budget import BudgetInfeasible, allocate_pointing, allocate_rate, pointing_cost
 from ttdesign.report.tables import Table
 
 __all__ = ["pointing_budget_table", "rate_budget_table", "budget_tables"]
@@ -53,13 +53,7 @@ def pointing_budget_table(design: Design) -> Table:
     floors = np.repeat([getattr(design.budget, k).floor / A for k in ERROR_KINDS], 3)
 
     def cost_of(x):
-        return sum(
-            getattr(design.budget, ERROR_KINDS[j // 3]).weight
-            * getattr(design.budget, ERROR_KINDS[j // 3]).reference
-            / A
-            / x[j]
-            for j in range(9)
-        )
+        return pointing_cost(design, x)
 
     rows.append(
         [
