@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 
@@ -271,7 +272,7 @@ def interval_variance(
     out = IntervalResult(v_bb + v_h, radius)
     if gradient:
         parts = [g for g in (g_bb, g_h) if g is not None]
-        out.grad_a, out.grad_b, out.grad_c, out.grad_d = (sum(g[i] for g in parts) for i in range(4))
+        out.grad_a, out.grad_b, out.grad_c, out.grad_d = (cast(np.ndarray, sum(g[i] for g in parts)) for i in range(4))
     return out
 
 

@@ -75,7 +75,7 @@ class LinearModel:
             list(outputs),
         )
 
-    def frequency_response(self, omega: float | np.ndarray) -> np.ndarray:
+    def frequency_response(self, omega: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """``H(e^{j w T}) = C (zI - A)^-1 B + D`` for angular frequencies ``omega`` (rad/s);
         shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))

@@ -148,9 +148,10 @@ def _check_int(name: str, value: object, low: int, high: int | None) -> int:
     allowed = f"an integer in {low}..{high}" if high is not None else f"an integer >= {low}"
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
-    if value < low or (high is not None and value > high):
+    number = int(value)
+    if number < low or (high is not None and number > high):
         raise ValueError(f"{name} must be {allowed}, got {value!r}")
-    return int(value)
+    return number
 
 
 def _chunk_sizes(samples: int) -> list[int]:

@@ -290,7 +290,7 @@ def worst_case(
         upper_bound=upper_lin + lin_bound,
         upper_bound_linear=upper_lin,
         linearization_bound=lin_bound,
-        angles=tuple(float(a) for a in point),
+        angles=(float(point[0]), float(point[1]), float(point[2])),
         signs=tuple(int(v) for v in s_full),
         sensitivity=tuple(float(v) for v in sens),
         contributions=tuple(float(v) for v in shares),

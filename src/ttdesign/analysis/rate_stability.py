@@ -241,6 +241,15 @@ def _autocovariance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     return series[steps]
 
 
+_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _stack(models: Sequence[LinearModel]) -> _Matrices:
+    """The ``(A, B, C, D)`` of linear models of one size, stacked along a first axis."""
+    a, b, c, d = (np.stack([getattr(model, m) for model in models]) for m in "ABCD")
+    return a, b, c, d
+
+
 class LoopSweep:
     """The interval statistic of one axis at many rates for any controller (and, with its
     derivatives, the gradient): the plants linearized once, the closed loops assembled and
@@ -258,11 +267,11 @@ class LoopSweep:
         for i, plant in enumerate(plants):
             groups.setdefault(plant.A.shape[0], []).append(i)
         self.groups = [np.array(g) for g in groups.values()]
-        self.stacks = [tuple(np.stack([getattr(plants[i], m) for i in g]) for m in "ABCD") for g in self.groups]
+        self.stacks = [_stack([plants[i] for i in g]) for g in self.groups]
         self.problems = [interval_problem(analyzer, axis, self.rates[g], inputs) for g in self.groups]
 
     @staticmethod
-    def _angle(a, b, c, d):
+    def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> _Matrices:
         return a, b, c[:, 0], d[:, 0]
 
     def _check(self, result: IntervalResult, group: np.ndarray) -> None:
@@ -302,16 +311,18 @@ class LoopSweep:
         for g, stack, problem in zip(self.groups, self.stacks, self.problems, strict=True):
             result = interval_variance(*self._angle(*close_loops(*stack, controller)), problem, gradient=True)
             self._check(result, g)
+            ga, gb, gc, gd = result.grad_a, result.grad_b, result.grad_c, result.grad_d
+            assert ga is not None and gb is not None and gc is not None and gd is not None, "asked with the gradient"
             value = np.sqrt(np.maximum(result.variance, 0.0))
             ppm[g] = value / self.interval * 1e6
             scale = 0.5 / np.maximum(value, 1e-300) / self.interval * 1e6  # d sqrt(V) = dV / 2 sqrt(V)
             for j, dk in enumerate(derivatives):
                 da, db, dc, dd = self._angle(*close_loops(*stack, dk, derivative=True))
                 dv = (
-                    np.einsum("rij,rij->r", result.grad_a, da)
-                    + np.einsum("rij,rij->r", result.grad_b, db)
-                    + np.einsum("ri,ri->r", result.grad_c, dc)
-                    + np.einsum("ri,ri->r", result.grad_d, dd)
+                    np.einsum("rij,rij->r", ga, da)
+                    + np.einsum("rij,rij->r", gb, db)
+                    + np.einsum("ri,ri->r", gc, dc)
+                    + np.einsum("ri,ri->r", gd, dd)
                 )
                 jac[g, j] = scale * dv
         return ppm, jac
@@ -327,7 +338,7 @@ class LoopSweep:
                 sizes.setdefault(m.A.shape[0], []).append(k)
             for members in sizes.values():
                 sub = dataclasses.replace(problem, **{f: getattr(problem, f)[members] for f in _PER_RATE})
-                stacked = tuple(np.stack([getattr(models[k], m) for k in members]) for m in "ABCD")
+                stacked = _stack([models[k] for k in members])
                 result = interval_variance(*self._angle(*stacked), sub)
                 self._check(result, g[members])
                 out[g[members]] = result.variance
@@ -607,7 +618,8 @@ class RateAnalyzer:
                 )
         return RateResult(axis, rate, interval, contributions, model, period)
 
-    def sweep(self, rates: Sequence[float], axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
+    def sweep(self, rates: Sequence[float] | np.ndarray, axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
+        """The closed-form result of each axis in ``axes`` at each of ``rates`` (rad/s), axis by axis."""
         return [self.analyze(axis, rate) for axis in axes for rate in rates]
 
 

@@ -32,7 +32,7 @@ class SimulationResult:
     time: np.ndarray
     signals: dict[str, np.ndarray]
     seed: int
-    rates: tuple[float, float, float]
+    rates: tuple[float, ...]  #: commanded rates (rad/s): outer, middle, inner
 
     @property
     def angle(self) -> np.ndarray:

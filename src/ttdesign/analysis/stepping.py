@@ -98,7 +98,7 @@ class TickSimulator:
             elif groups and not isinstance(leaf, (SymbolicVectorSystem, AffineSystem)):
                 raise ValueError(f"{leaf.get_name()}: its periodic update may not be its forced one; name it a handler")
             group += groups
-        self._bound = None  # see _copies
+        self._bound: list | None = None  # see _copies
         self._next = 0  # index of the next tick, the time of the next events
         self._pending = False  # the discrete updates of the present tick are still to be done
 
@@ -118,10 +118,11 @@ class TickSimulator:
         Its update is a cache entry of the context, evaluated in place, so the references to
         its groups, taken once here, serve every tick (a reference costs a Python object)."""
         if self._bound is None:
-            self._bound = []
+            bound = []
             for evaluate, leaf_context, targets in self._handled:
                 values = evaluate(leaf_context)
-                self._bound.append((evaluate, leaf_context, [(t, values.get_vector(k)) for k, t in targets]))
+                bound.append((evaluate, leaf_context, [(t, values.get_vector(k)) for k, t in targets]))
+            self._bound = bound
         return self._bound
 
     def _update(self) -> None:

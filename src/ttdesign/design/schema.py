@@ -223,8 +223,11 @@ def _read_quantity(raw: object, where: str, spec: _Spec) -> float:
     _finite(si, where, spec)
     # A plain number is in the key's unit: check it as given (the round trip through SI may
     # move a range's end by an ulp); a value with its own unit, converted to the key's unit.
-    plain = isinstance(raw, (int, float)) and not isinstance(raw, bool)
-    _check_range(float(raw) if plain else units.from_si(si, spec.unit), where, spec, raw)
+    if isinstance(raw, (int, float)) and not isinstance(raw, bool):
+        given = float(raw)
+    else:
+        given = units.from_si(si, spec.unit)
+    _check_range(given, where, spec, raw)
     return si
 
 
@@ -342,10 +345,11 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
 
 
 def _write(value: Any, spec: _Spec) -> Any:
+    unit = typing.cast(str, spec.unit)  # numbers (quantity, axes, list) always have one
     if spec.kind == "quantity":
-        return _tidy(units.from_si(value, spec.unit))
+        return _tidy(units.from_si(value, unit))
     if spec.kind in ("axes", "list"):
-        return [_tidy(units.from_si(v, spec.unit)) for v in value]
+        return [_tidy(units.from_si(v, unit)) for v in value]
     return value
 
 
@@ -363,6 +367,7 @@ def section_to_dict(obj: Any) -> dict[str, Any]:
         if dataclasses.is_dataclass(value):
             out[f.name if spec is None else spec.key] = section_to_dict(value)
         else:
+            assert spec is not None, f"{f.name}: a value field carries its spec"
             out[spec.key] = _write(value, spec)
     return out
 
@@ -412,6 +417,7 @@ def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: 
         if _is_section(hints[f.name]):
             subsections.append((key, hints[f.name]))
             continue
+        assert spec is not None, f"{f.name}: a value field carries its spec"
         rows.append(
             ReferenceRow(
                 section=where,

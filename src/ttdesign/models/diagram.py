@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
@@ -40,6 +41,7 @@ from ttdesign.models.params import AxisModel, TableModel
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
+from ttdesign.models.systems.fast import FastServoComputer, FastUnbalance
 from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
 from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
@@ -125,12 +127,14 @@ class AxisHandles:
     name: str
     index: int
     diagram: Diagram | None  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS`` (None: fast)
-    sensor: System  #: each a reference system, or its fast form (:mod:`ttdesign.models.systems.fast`)
-    estimator: AxisEstimator | None  #: None on the open-loop axis
-    servo: AxisServo | None  #: None on the open-loop axis
-    drive: System
-    bearing: System
-    rings: System
+    # Each a reference system or its fast form (:mod:`ttdesign.models.systems.fast`), with the
+    # same operating-point methods (``set_steady_state``, ...).
+    sensor: Any
+    estimator: Any  #: AxisEstimator, the fast form's FastServoComputer, or None on the open-loop axis
+    servo: Any  #: AxisServo, the fast form's FastServoComputer, or None on the open-loop axis
+    drive: Any
+    bearing: Any
+    rings: Any
 
 
 def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool = False) -> AxisHandles:
@@ -240,9 +244,9 @@ class TableDiagram:
     diagram: Diagram
     model: TableModel
     gimbals: System  #: the DiscreteTimeApproximation of the plant
-    axes: tuple[AxisHandles, AxisHandles, AxisHandles]
-    commands: tuple[CommandGenerator, ...] | None
-    compensation: UnbalanceCompensation | None
+    axes: tuple[AxisHandles, ...]  #: outer, middle, inner
+    commands: tuple[CommandGenerator | FastServoComputer, ...] | None  #: what holds each axis's ramp
+    compensation: UnbalanceCompensation | FastUnbalance | None
     loggers: dict[str, VectorLogSink]
     mode: str
     log_layout: tuple = ()  #: (signal, width) blocks of the one logger's vector, in order
@@ -482,6 +486,7 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
         targets = handles.servo.coefficient_targets(axis.servo) + handles.estimator.coefficient_targets(axis.estimator)
         for system, (a, b, c, d) in targets:
             path = _path(table.diagram, system)
+            assert path is not None, "a retuned system is in the Diagram"
             for root in (table.diagram, *converted):
                 _at(root, path).UpdateCoefficients(A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0]))
     table.model = model

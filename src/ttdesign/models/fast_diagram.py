@@ -125,6 +125,7 @@ def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> Axis
     drive = FastDrive(axis.drive)
     builder.AddNamedSystem(f"{n} ac induction motor drive", drive.system)
     drive_in = [computer.system.get_output_port(), angle, noise[3 * i + 1]]
+    bearing: FastMagneticBearing | FastAirBearing
     builder.Connect(_mux(builder, f"{n} drive inputs", drive_in), drive.system.get_input_port())
     if axis.bearing_kind == "magnetic":
         bearing = FastMagneticBearing(axis.bearing)

@@ -146,9 +146,10 @@ class ErrorSet:
         return v
 
     @classmethod
-    def from_vector(cls, v: Sequence[float]) -> ErrorSet:
-        v = [float(x) for x in v]
-        return cls(tuple(v[0:3]), tuple(v[3:6]), tuple(v[6:9]))
+    def from_vector(cls, v: Sequence[float] | np.ndarray) -> ErrorSet:
+        """The errors of a 9-vector in :attr:`Factor.index` order (rad)."""
+        x = [float(value) for value in v]
+        return cls((x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8]))
 
     @classmethod
     def uniform(cls, encoder: float = 0.0, orthogonality: float = 0.0, wobble: float = 0.0) -> ErrorSet:
@@ -217,7 +218,7 @@ def _after_transposes(angles: np.ndarray, derivative: int | None = None) -> list
     inverse = [rotation(JOINT_AXES[k], -angles[:, k]) for k in range(3)]
     # M_p^T = R_2(-g) R_1(-b) R_0(-a) truncated to k >= p; d/dtheta R(-theta) = -R(-theta) [e]x.
     for p in (2, 1, 0):
-        value = None
+        value: np.ndarray | None = None
         for k in range(2, p - 1, -1):
             factor = inverse[k]
             if derivative == k:
@@ -225,6 +226,7 @@ def _after_transposes(angles: np.ndarray, derivative: int | None = None) -> list
             value = factor if value is None else value @ factor
         if derivative is not None and derivative < p:
             value = np.zeros((n, 3, 3))
+        assert value is not None  # p <= 2: at least one factor
         out[p] = value
     return out
 

@@ -380,7 +380,7 @@ class TableModel:
     inverse dynamics of the commanded motion (``servo.computed_torque_feedforward``)."""
 
     design: Design
-    axes: tuple[AxisModel, AxisModel, AxisModel]
+    axes: tuple[AxisModel, ...]  #: outer, middle, inner
     unbalance: UnbalanceParams
     phases: dict[str, float]
     hold_angles: tuple[float, float, float]
@@ -408,6 +408,8 @@ def supported_masses(design: Design) -> list[float]:
 def _axis(design: Design, i: int, inertia: float, mass: float, phases, rng: np.random.Generator) -> AxisModel:
     psi1, psi2, psi3 = phases
     kind = design.sensor.type
+    sensor: InductosynParams | OpticalEncoderParams
+    bearing: MagneticBearingParams | AirBearingParams
     if design.simulation.disturbances == "budget":
         if kind == "inductosyn":
             sensor = inductosyn_budget_params(design, psi2, psi3)
@@ -459,7 +461,7 @@ def table_model(design: Design) -> TableModel:
         axes,
         UnbalanceParams(8 * t, design.servo.unbalance_compensation),
         {"psi1": float(phases[0]), "psi2": float(phases[1]), "psi3": float(phases[2])},
-        tuple(design.rate_test.hold_angles),
+        design.rate_test.hold_angles,
         plant,
         design.servo.computed_torque,
     )

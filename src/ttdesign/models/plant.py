@@ -204,6 +204,8 @@ def build_simulation_plant(design: Design) -> MultibodyPlant:
     ``test_package`` body: for the simulation's gimbals, not for kinematics."""
     root = ET.fromstring(sdf_text(design))
     model = root.find("model")
+    if model is None:
+        raise PlantError("the SDF has no <model>")
     links = {link.get("name"): link for link in model.findall("link")}
     pose = links["test_package"].find("pose")
     numbers = [float(v) for v in (pose.text or "").split()] if pose is not None else [0.0] * 6

@@ -137,7 +137,8 @@ def mass_properties(design: Design) -> dict[str, MassProperties]:
     inner = spherical_skin(r, t, rho, opening_area=2 * (a + 2 * t) ** 2) + square_tube(a, t, tube_length, rho)
     offset = s.test_package_unbalance / (s.test_package_mass * G0) if s.test_package_mass > 0 else 0.0
     package = solid_box((s.test_package_cube,) * 3, mass=max(s.test_package_mass, 1e-9), com=(0.0, 0.0, offset))
-    base = solid_box(tuple(s.base_block), s.base_density)
+    x, y, z = s.base_block
+    base = solid_box((x, y, z), s.base_density)
     return {
         "base": base,
         "outer_gimbal": outer,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
@@ -82,7 +83,7 @@ def _status(result) -> str:
 
 #: The largest tolerance an allocation gives (arcsec): what pointing.*_arcsec allows, so that
 #: an allocation can always be put back into a design.
-TOLERANCE_CAP_ARCSEC = float(spec_of(PointingSection, "wobble_arcsec").hi)
+TOLERANCE_CAP_ARCSEC = float(spec_of(PointingSection, "wobble_arcsec").hi or math.inf)
 
 
 def _tolerance_unit(goal_arcsec: float) -> float:
@@ -349,7 +350,7 @@ def _items(budget: RateBudget) -> dict[str, float]:
 def rate_design(design: Design, items: dict[str, float]) -> Design:
     """``design`` with the Table 4 items replaced (file units); the loop, its Kalman gains
     included, stays as designed (the estimator has noise settings of its own)."""
-    new = {k: items[k] * RATE_ITEMS[k][0] for k in items}
+    new: dict[str, Any] = {k: items[k] * RATE_ITEMS[k][0] for k in items}
     return dataclasses.replace(design, rate_budget=dataclasses.replace(design.rate_budget, **new))
 
 
@@ -444,10 +445,10 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
             np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), np.array([0.0, 1.0, 0.0]), [y[i], t[i]]
         )
         c.evaluator().set_description(f"log of {name}")
-    for ax, r, unit, fixed in points:
+    for ax, r, response, fixed in points:
         # sum_i (y_i table4_i)^2 unit_i + fixed <= goal^2: a cone in y, divided by the goal so
         # that the solver sees numbers near 1 for any goal.
-        weights = np.sqrt(unit) * np.array([table4[k] for k in names]) / goal_ppm
+        weights = np.sqrt(response) * np.array([table4[k] for k in names]) / goal_ppm
         a = np.vstack([np.zeros((1, len(names))), np.diag(weights)])
         b = np.r_[math.sqrt(goal2 - fixed) / goal_ppm, np.zeros(len(names))]
         c = prog.AddLorentzConeConstraint(a, b, y)
@@ -459,14 +460,14 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
     ys = result.GetSolution(y)
     items = {k: float(ys[i] * table4[k]) for i, k in enumerate(names)}
     totals = [math.sqrt(float(u @ np.array([items[k] for k in names]) ** 2) + f) for _, _, u, f in points]
-    worst = int(np.argmax(totals))
+    at = int(np.argmax(totals))
     return RateAllocation(
         objective,
         items,
         table4,
         goal_ppm,
-        totals[worst],
-        (points[worst][0], points[worst][1] / units.DEG),
+        totals[at],
+        (points[at][0], points[at][1] / units.DEG),
         SOLVER_NAME,
         len(points),
     )

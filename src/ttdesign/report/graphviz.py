@@ -66,7 +66,10 @@ def _field(text: str, port: str | None = None) -> str:
 
 
 def _record(node: str, table: str) -> str:
-    header, inputs, outputs, ports = [], [], [], []
+    header: list[str] = []
+    inputs: list[str] = []
+    outputs: list[str] = []
+    ports: list[str] = []
     for attributes, content in _CELL.findall(table):
         port = _PORT.search(attributes)
         text = _text(content)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ def sweep_table(results: list[RateResult], goal_ppm: float = 1.0) -> Table:
     names = [n for n in SOURCE_ORDER if any(c.source.name == n for r in results for c in r.contributions)]
     extra = sorted({c.source.name for r in results for c in r.contributions} - set(names))
     names += extra
-    rows = []
+    rows: list[list[Any]] = []
     for r in results:
         by = r.ppm_by_source("interval")
         rows.append(
@@ -127,7 +128,7 @@ def sweep_verdict(results: list[RateResult], goal_ppm: float = 1.0) -> list[str]
             )
             continue
         lo, hi = min(r.rate for r in bad) / units.DEG, max(r.rate for r in bad) / units.DEG
-        causes = {}
+        causes: dict[str, int] = {}
         for r in bad:
             causes[r.dominant()] = causes.get(r.dominant(), 0) + 1
         cause = ", ".join(f"{k} ({v} rates)" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))
@@ -150,7 +151,7 @@ def aliasing_table(
         design, simulation=dataclasses.replace(design.simulation, servo_period=fast_period)
     )
     fast = RateAnalyzer(fast_design)
-    rows = []
+    rows: list[list[Any]] = []
     for rate_dps in rates_dps:
         rate = rate_dps * units.DEG
         a = {c.source.name: c for c in base.analyze(axis, rate).contributions}
@@ -217,7 +218,7 @@ def table2_check(results: list[RateResult], design: Design) -> Table:
     """Table 2's jitter -> average rate stability relation, and the tool's own rows."""
     ref = reference()["table2"]
     theta0 = design.rate_test.interval
-    rows = []
+    rows: list[list[Any]] = []
     for system, jitter_deg, paper_ppm in zip(
         ("air bearing", "mechanical bearing"),
         ref["position_jitter_0_001dps_deg"],
@@ -258,6 +259,7 @@ def fig5_table(
         design, axis, rate, duration, seed=seed, batches=4, correlation_window=1.0, model=analyzer.model
     )
     lags = sim.autocorrelation_lags
+    assert lags is not None and sim.rate_autocorrelation is not None, "asked with a correlation window"
     analytic = result.autocorrelation(lags, "rate")
     rows = [
         [float(t), float(s / rate**2 * 1e12), float(a / rate**2 * 1e12)]

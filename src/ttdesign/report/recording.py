@@ -130,7 +130,7 @@ def recording(obj: Any, reads: Reads, prefix: str = "") -> Any:
     """A view of dataclass ``obj`` that adds to ``reads`` the dotted key (after ``prefix``) of
     each value read through it."""
     obj = unwrap(obj)
-    view = object.__new__(_recording_class(type(obj)))
+    view: Any = object.__new__(_recording_class(type(obj)))
     for f in dataclasses.fields(obj):
         object.__setattr__(view, f.name, object.__getattribute__(obj, f.name))
     object.__getattribute__(view, "__dict__")[_STATE] = (reads, prefix, {})

@@ -128,8 +128,8 @@ def band_mesh(outer_radius: float, inner_radius: float, half_width: float, axis:
         normals = zip(sign * us / radius, sign * rho / radius, strict=True)
         surfaces.append(_surface(list(zip(us, rho, strict=True)), list(normals), axis))
     for u in (-w, w):  # the flat faces, from the inner to the outer surface
-        rho = (math.sqrt(inner_radius**2 - u * u), math.sqrt(outer_radius**2 - u * u))
-        surfaces.append(_surface([(u, rho[0]), (u, rho[1])], [(math.copysign(1.0, u), 0.0)] * 2, axis))
+        inner, outer = math.sqrt(inner_radius**2 - u * u), math.sqrt(outer_radius**2 - u * u)
+        surfaces.append(_surface([(u, inner), (u, outer)], [(math.copysign(1.0, u), 0.0)] * 2, axis))
     lines = [f"# band of a spherical shell: radii {inner_radius:.4f}-{outer_radius:.4f} m, half-width {w:.4f} m"]
     faces, offset = [], 0
     for verts, norms in surfaces:
@@ -311,7 +311,7 @@ class Animation:
     of each phase (start time s -> text)."""
 
     time: tuple[float, ...]
-    angles: tuple[tuple[float, float, float], ...]
+    angles: tuple[tuple[float, ...], ...]  #: (outer, middle, inner) per frame, rad
     phases: tuple[tuple[float, str], ...] = ()
 
 
@@ -378,7 +378,7 @@ def _record(diagram, plant, visualizer, meshcat: Meshcat, design: Design, animat
     return meshcat.StaticHtml()
 
 
-def _ease(start: Sequence[float], end: Sequence[float], steps: int) -> list[tuple[float, float, float]]:
+def _ease(start: Sequence[float], end: Sequence[float], steps: int) -> list[tuple[float, ...]]:
     """Joint angles easing from ``start`` to ``end`` (rad) in ``steps`` steps (cosine)."""
     out = []
     for k in range(steps + 1):

@@ -24,6 +24,7 @@ import json
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -81,10 +82,10 @@ class SweepFolder:
                     f"--resume: {self.path} holds a sweep of another design or other options ({held.get('options')}),"
                     " or of an older simulation Diagram; rerun with those, or choose a new folder"
                 )
-        self._marker: dict | None = None
+        self._marker: dict[str, Any] | None = None
         if not (self.path.exists() and any(self.path.iterdir())):
             # Written with the first checkpoint: a sweep stopped before it has written nothing.
-            record = {"command": "ttdesign sweep --method simulate", "version": __version__, "key": key}
+            record: dict[str, Any] = {"command": "ttdesign sweep --method simulate", "version": __version__, "key": key}
             record["options"] = spec.key()
             self._marker = record
         self.checkpoints = self.path / "checkpoints"
@@ -116,7 +117,7 @@ class SweepFolder:
             atomic_write(self.path / MARKER, json.dumps(self._marker, indent=2) + "\n")
             self._marker = None
         buffer = io.BytesIO()
-        np.savez(buffer, **checkpoint.to_arrays())
+        np.savez(buffer, **checkpoint.to_arrays())  # type: ignore[arg-type]  # numpy's stub: keywords typed as allow_pickle
         atomic_write(self._file(point, run, segment), buffer.getvalue())
         previous = self._latest.get((point, run))
         self._latest[point, run] = segment

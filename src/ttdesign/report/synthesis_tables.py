@@ -17,6 +17,7 @@ def changes_table(syn: Synthesis) -> Table:
     """Every key the synthesized design changes, its value before and after, and the cost of
     that change alone (cost units; the loop gains and the disturbance view cost nothing)."""
     best = syn.best
+    assert best is not None, "a synthesis with a result"
     rows = [[c.key, _shown(c.before), _shown(c.after), c.cost] for c in syn.changes]
     notes = [
         f"Chosen: {best.candidate.label}; total cost {best.cost:.4g} against {syn.input_cost:.4g} for the input design"
@@ -80,7 +81,9 @@ def front_table(syn: Synthesis) -> Table:
 
 def synthesis_tables(syn: Synthesis) -> list[Table]:
     """The changes, the synthesized design's Table 10 compliance, the candidates, the front."""
-    compliance = compliance_table(syn.best.lines, design_from_dict(syn.best.data))
+    best = syn.best
+    assert best is not None and best.data is not None, "a synthesis with a result"
+    compliance = compliance_table(best.lines, design_from_dict(best.data))
     compliance.name = "synthesis_compliance"
     return [changes_table(syn), compliance, candidates_table(syn), front_table(syn)]
 

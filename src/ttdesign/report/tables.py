@@ -29,7 +29,7 @@ class Table:
     name: str
     title: str
     columns: Sequence[str]
-    rows: list[Sequence[Any]]
+    rows: Sequence[Sequence[Any]]
     notes: list[str] = dataclasses.field(default_factory=list)
     formats: dict[str, str] = dataclasses.field(default_factory=dict)
 

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error, stick_slip
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
-from ttdesign.analysis.rate_stability import RateAnalyzer, eq6_average_ppm
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm
 from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
@@ -56,7 +57,7 @@ def _arcsec3(values) -> str:
 
 def bearing_trade(design: Design) -> Table:
     """Table 6: air against magnetic bearings through the pointing and rate models."""
-    rows = []
+    rows: list[list[Any]] = []
     verdicts = {
         "air": "wobble about 0.5 arcsec, orthogonality about 1 arcsec and not adjustable; viscous drag;"
         " stiff (10e6 lb/in); reliable and simple",
@@ -157,7 +158,7 @@ def transducer_trade(design: Design) -> Table:
             for heads in (1, enc.heads)
         ),
     ]
-    rows = []
+    rows: list[list[Any]] = []
     theta0 = design.rate_test.interval
     for name, overrides, verdict in candidates:
         variant = with_overrides(design, overrides)
@@ -217,7 +218,7 @@ MOTOR_VERDICTS = {
 def actuator_trade(design: Design) -> Table:
     """Table 8: the four ac motors, their cogging and ripple (as a fraction of the command) and
     the rate stability across the range with each (components mode)."""
-    rows = []
+    rows: list[list[Any]] = []
     for kind, verdict in MOTOR_VERDICTS.items():
         t = getattr(design.motor.types, kind)
         rate = rate_summary(with_overrides(design, [f"motor.type={kind}", COMPONENTS]))
@@ -248,7 +249,7 @@ def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
     """Slip rings against roll rings at low rates: friction per the design's lines, the speed
     limit against Table 10's 200 deg/s, the linearized loop's stability and a simulation of the
     inner axis at the lowest rate (stick-slip)."""
-    rows = []
+    rows: list[list[Any]] = []
     low = design.rate_test.rate_min
     for kind, verdict in (
         ("slip_rings", "30-50 in-oz starting, 15-25 running per 100 lines: stick-slip at low rates"),
@@ -306,7 +307,7 @@ def structure_trade(design: Design) -> Table:
     the finite-element test-package rotations of Table 5 (budget inputs, scaled to the design's
     skin by :func:`~ttdesign.models.structure.gimbal_deflection`) against Table 10's 0.001 arcsec
     gimbal deflection, and the rate stability with each."""
-    rows = []
+    rows: list[list[Any]] = []
     factor = 1.0
     for material in ("aluminum", "cfrp"):
         variant = with_overrides(design, [f"structure.gimbal_material={material}"])
@@ -369,14 +370,14 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
     and rate (jitter and 1-deg rate stability at the lowest rate)."""
 
     ref = reference()
-    rows = []
+    rows: list[list[Any]] = []
     low = design.rate_test.rate_min
     for i, (label, d) in enumerate([*today, ("recommended (this design)", design)]):
         p = d.pointing
         rss = rss_figure_of_merit([*p.wobble, p.orthogonality[2], p.orthogonality[1], *p.encoder]) / A
         pointing = _pointing(d, p.encoder, p.orthogonality, p.wobble) / A
         analyzer = RateAnalyzer(d)
-        results = []
+        results: list[RateResult | None] = []
         for axis in range(3):
             try:
                 results.append(analyzer.analyze(axis, low))

@@ -136,7 +136,13 @@ class FastSensor(FastComponent):
     inputs = (("true_angle", 1), ("sensor_noise", 1))
     outputs = (("measured_angle", 1),)
 
-    def __init__(self, orders: Sequence[float], sin: Sequence[float], cos: Sequence[float], resolution: float):
+    def __init__(
+        self,
+        orders: Sequence[float] | np.ndarray,
+        sin: Sequence[float] | np.ndarray,
+        cos: Sequence[float] | np.ndarray,
+        resolution: float,
+    ):
         theta, noise = _variables("sensor", ("theta", "noise"))
         error = harmonic_sum(theta, orders, sin, cos, SYMBOLIC)
         measured = measured_angle(theta, error, noise, resolution, SYMBOLIC)
