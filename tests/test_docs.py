@@ -2,8 +2,10 @@
 schema with its unit, allowed range and default."""
 
 import dataclasses
+import importlib
 import importlib.resources
 import importlib.util
+import inspect
 import re
 import typing
 from pathlib import Path
@@ -101,3 +103,73 @@ def test_every_public_module_is_in_the_api_reference():
         if "__pycache__" not in p.parts and not p.name.startswith("_")
     }
     assert sorted(modules - listed) == []
+
+
+#: The modules whose public functions carry numpydoc ``Parameters`` / ``Returns`` sections.
+NUMPYDOC_MODULES = (
+    "ttdesign.models.systems._scalar",
+    "ttdesign.models.systems.bearing",
+    "ttdesign.models.systems.disturbance",
+    "ttdesign.models.systems.encoder",
+    "ttdesign.models.systems.estimator",
+    "ttdesign.models.systems.fast",
+    "ttdesign.models.systems.feedforward",
+    "ttdesign.models.systems.inductosyn",
+    "ttdesign.models.systems.motor",
+    "ttdesign.models.systems.noise",
+    "ttdesign.models.systems.servo",
+    "ttdesign.models.systems.transmission",
+    "ttdesign.models.systems.unbalance",
+    "ttdesign.analysis.linearize",
+    "ttdesign.analysis.interval",
+    "ttdesign.analysis.pointing",
+)
+
+
+def _section(doc: str, title: str) -> list[str] | None:
+    """The lines of numpydoc section ``title`` of ``doc`` (None if it has none)."""
+    lines = inspect.cleandoc(doc).splitlines()
+    for i in range(len(lines) - 1):
+        if lines[i].strip() == title and set(lines[i + 1].strip()) == {"-"}:
+            out = []
+            for j in range(i + 2, len(lines)):
+                if j + 1 < len(lines) and lines[j + 1].strip() and set(lines[j + 1].strip()) == {"-"}:
+                    break  # the next section's title
+                out.append(lines[j])
+            return out
+    return None
+
+
+def _documented_parameters(doc: str) -> list[str] | None:
+    """The names of a numpydoc ``Parameters`` section: its unindented entries (``a, b : float``)."""
+    section = _section(doc, "Parameters")
+    if section is None:
+        return None
+    names = []
+    for line in section:
+        if line.strip() and not line.startswith(" "):
+            names += [n.strip().lstrip("*") for n in line.split(" : ")[0].split(",")]
+    return names
+
+
+def _public_functions():
+    for name in NUMPYDOC_MODULES:
+        module = importlib.import_module(name)
+        for attr in getattr(module, "__all__", ()):
+            value = getattr(module, attr)
+            if inspect.isfunction(value) and value.__module__ == name:
+                yield pytest.param(value, id=f"{name}.{attr}")
+
+
+@pytest.mark.parametrize("function", list(_public_functions()))
+def test_public_functions_document_every_parameter_and_the_return(function):
+    """Python-control's docstrings test: the names of the docstring's Parameters section are the
+    signature's, in order, and a function that returns something has a Returns section."""
+    doc = inspect.getdoc(function) or ""
+    parameters = [p for p in inspect.signature(function).parameters if p not in ("self", "cls")]
+    documented = _documented_parameters(doc)
+    if parameters:
+        assert documented == parameters, f"Parameters section {documented} against the signature {parameters}"
+    returns = inspect.signature(function).return_annotation
+    if returns not in ("None", None):
+        assert _section(doc, "Returns") is not None or _section(doc, "Yields") is not None, "no Returns section"

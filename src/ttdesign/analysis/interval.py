@@ -84,9 +84,25 @@ class IntervalResult:
 def lyapunov_stack(a: np.ndarray, q: np.ndarray, max_doublings: int = 64, strict: bool = True) -> np.ndarray:
     """``P = sum_k A^k Q A^k'`` for a stack of stable ``A`` (Smith doubling, as
     :func:`ttdesign.analysis.linearize.discrete_lyapunov`, every matrix of the stack at once;
-    ``Q`` need not be symmetric: with ``A'`` it solves the adjoint equation). A member whose sum
-    does not converge (a mode on the unit circle, or a transient growth past the range of a
-    float) raises, or with ``strict=False`` comes back as NaN."""
+    ``Q`` need not be symmetric: with ``A'`` it solves the adjoint equation).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The stack of state matrices (R, n, n).
+    q : numpy.ndarray
+        The stack of input terms (R, n, n).
+    max_doublings : int, optional
+        At most this many doublings.
+    strict : bool, optional
+        Raise for a member whose sum does not converge (a mode on the unit circle, or a
+        transient growth past the range of a float); with ``False`` it comes back as NaN.
+
+    Returns
+    -------
+    numpy.ndarray
+        P (R, n, n).
+    """
     p = np.array(q, dtype=float)
     power = np.array(a, dtype=float)
     scale = np.maximum(np.abs(p).max(axis=(1, 2)), 1e-300)
@@ -110,9 +126,26 @@ def lyapunov_stack(a: np.ndarray, q: np.ndarray, max_doublings: int = 64, strict
 
 
 def power_rows(c: np.ndarray, a: np.ndarray, exponents: np.ndarray) -> tuple[np.ndarray, list]:
-    """``u = c A^m`` per member of the stack ``a`` for exponents ``m`` (binary exponentiation:
-    at level j the square ``A^(2^j)`` of only the members whose exponent still has bits,
-    multiplied in where bit j is set); returns u and the levels for :func:`power_rows_reverse`."""
+    """``u = c A^m`` per member of the stack ``a`` for exponents ``m`` (binary exponentiation: at
+    level j the square ``A^(2^j)`` of only the members whose exponent still has bits, multiplied
+    in where bit j is set).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        The rows (R, n).
+    a : numpy.ndarray
+        The stack (R, n, n).
+    exponents : numpy.ndarray
+        The exponent of each member (R,), integers >= 0.
+
+    Returns
+    -------
+    u : numpy.ndarray
+        ``c A^m`` (R, n).
+    levels : list
+        What :func:`power_rows_reverse` needs.
+    """
     u = np.array(c, dtype=float)
     levels = []
     idx = np.flatnonzero(exponents > 0)
@@ -133,8 +166,24 @@ def power_rows(c: np.ndarray, a: np.ndarray, exponents: np.ndarray) -> tuple[np.
 
 
 def power_rows_reverse(u_bar: np.ndarray, levels: list, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """The reverse of :func:`power_rows`: the gradients with respect to ``c`` and to the stack
-    ``a`` (of ``shape``)."""
+    """The reverse of :func:`power_rows`: the gradients with respect to ``c`` and to the stack ``a``.
+
+    Parameters
+    ----------
+    u_bar : numpy.ndarray
+        The gradient with respect to the result u (R, n).
+    levels : list
+        :func:`power_rows`'s levels.
+    shape : tuple
+        The shape of the stack ``a``.
+
+    Returns
+    -------
+    c_bar : numpy.ndarray
+        The gradient with respect to ``c`` (R, n).
+    a_bar : numpy.ndarray
+        The gradient with respect to ``a`` (``shape``).
+    """
     u_bar = np.array(u_bar, dtype=float)
     a_bar = np.zeros(shape)
     later = None  # the gradient of the next level's squares, sq[keep] @ sq[keep]
@@ -261,10 +310,32 @@ def _harmonics(a, b, c, d, problem: IntervalProblem, gradient: bool):
 def interval_variance(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, problem: IntervalProblem, gradient: bool = False
 ) -> IntervalResult:
-    """The interval statistic's variance at every rate for the stacked loops ``a`` (R, n, n),
-    ``b`` (R, n, inputs), the angle rows ``c`` (R, n) and ``d`` (R, inputs), with the gradient
-    when ``gradient``. If any loop is unstable (a mode within ``UNSTABLE_MARGIN`` of the unit
-    circle) the variances are NaN and ``radius`` says which."""
+    """The interval statistic's variance at every rate for stacked closed loops: the variance of
+    ``e(t + T) - e(t)``, ``T = theta0 / rate``, of the angle error (rate stability over an
+    interval: ``sqrt(2 (R(0) - R(T))) / theta0``, Eq. 5-9's sources), with its gradient.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The loops' state matrices (R, n, n).
+    b : numpy.ndarray
+        Their input matrices (R, n, inputs).
+    c : numpy.ndarray
+        Their angle rows (R, n).
+    d : numpy.ndarray
+        Their angle feedthrough (R, inputs).
+    problem : IntervalProblem
+        The sources and intervals per rate.
+    gradient : bool, optional
+        Also the gradient with respect to ``a``, ``b``, ``c`` and ``d``.
+
+    Returns
+    -------
+    IntervalResult
+        The variances (rad^2) per rate, each loop's spectral radius and, with ``gradient``, the
+        gradients. If any loop is unstable (a mode within ``UNSTABLE_MARGIN`` of the unit circle)
+        the variances are NaN and ``radius`` says which.
+    """
     v_bb, radius, g_bb = _broadband(a, b, c, d, problem, gradient)
     if not np.isfinite(v_bb).all():
         return IntervalResult(v_bb, radius)

@@ -221,7 +221,21 @@ class Linearizer:
 
 
 def jacobians(table: TableDiagram, context) -> LinearModel:
-    """A, B, C, D of ``table``'s Diagram at ``context`` (analysis mode: every input exported)."""
+    """``A, B, C, D`` of ``table``'s Diagram at ``context`` (analysis mode: every input exported),
+    by Drake's AutoDiffXd.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        An analysis-mode table (:func:`~ttdesign.models.diagram.build_table_diagram`).
+    context : Context
+        Its root context, on the operating point.
+
+    Returns
+    -------
+    LinearModel
+        The discrete linear model at the servo period, inputs and outputs by their exported names.
+    """
     return Linearizer(table).of_context(context)
 
 
@@ -235,8 +249,25 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
     A held axis's bearing anchor and bristle anchor are exact unit eigenvalues that no input
     reaches (``Q_u^T B = 0`` for the Schur vectors of those modes), so the state never leaves
     the stable invariant subspace; restricting to it makes the Lyapunov equation and
-    ``(zI - A)^-1`` well posed. A reachable mode with ``|lambda| >= 1 - margin`` means the
-    loop is unstable (or marginal) and raises :class:`MarginalModeError` naming the input.
+    ``(zI - A)^-1`` well posed.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    margin : float, optional
+        A mode with ``|lambda| >= 1 - margin`` counts as on the unit circle.
+
+    Returns
+    -------
+    LinearModel
+        The model on the stable subspace (same inputs and outputs).
+
+    Raises
+    ------
+    MarginalModeError
+        When a reachable mode is on or outside the unit circle (the loop unstable or marginal),
+        naming the input that reaches it.
     """
     a, b = model.A, model.B
     n = a.shape[0]
@@ -294,6 +325,16 @@ def reduced(model: LinearModel) -> LinearModel:
        subspace ``W' x = 0`` is invariant: the model is restricted to it (an orthonormal
        basis V, ``V' A V``). Closing any loop around the model keeps them unreachable, so this
        is done once, not per loop.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+
+    Returns
+    -------
+    LinearModel
+        The reduced model (same inputs and outputs).
     """
     a, b, c = model.A, model.B, model.C
     keep = _closure(a != 0.0, np.abs(b).max(axis=1, initial=0.0) > 0.0)
@@ -315,8 +356,23 @@ def reduced(model: LinearModel) -> LinearModel:
 
 
 def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
-    """The linear model of the whole table at the steady operating point (``angles`` rad,
-    ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
+    """The linear model of the whole table at a steady operating point, inputs the exported
+    per-axis commands, noises and feedforwards (the Diagram of Fig. 4 per axis, linearized).
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's components.
+    angles : sequence of float
+        Gimbal angles (rad): outer, middle, inner.
+    rates : sequence of float
+        Gimbal rates (rad/s).
+
+    Returns
+    -------
+    LinearModel
+        The discrete linear model at the servo period.
+    """
     return Linearizer(build_table_diagram(model, mode="analysis")).at(angles, rates)
 
 
@@ -327,8 +383,26 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> 
     Every step adds a positive semidefinite term, so the small angle block of a state that
     mixes N m and rad keeps its accuracy: here it agrees with the summed squared impulse
     response to 1e-12, where a Bartels-Stewart solve (Drake's RealDiscreteLyapunovEquation)
-    was off by up to 7e-4. Raises ``ValueError`` when ``A`` is too close to the unit circle
-    for ``max_doublings`` (2^64 steps) to converge.
+    was off by up to 7e-4.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The stable state matrix A (n, n).
+    q : numpy.ndarray
+        The input covariance Q (n, n), positive semidefinite.
+    max_doublings : int, optional
+        At most this many doublings (2^64 steps).
+
+    Returns
+    -------
+    numpy.ndarray
+        P (n, n), in the units of Q.
+
+    Raises
+    ------
+    ValueError
+        When ``A`` is too close to the unit circle for ``max_doublings`` to converge.
     """
     p = np.array(q, dtype=float)
     power = np.array(a, dtype=float)
@@ -344,10 +418,23 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> 
 
 
 def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
-    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs).
+    """Outputs of ``model`` from rest for an input sequence, lifted by blocks of ``block`` steps
+    (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few hundred matrix products instead of
+    one Python step per sample.
 
-    Lifted by blocks of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few
-    hundred matrix products instead of one Python step per sample.
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    inputs : numpy.ndarray
+        The inputs per servo period (steps, inputs), SI.
+    block : int, optional
+        Steps per block.
+
+    Returns
+    -------
+    numpy.ndarray
+        The outputs (steps, outputs), SI.
     """
     a, b, c, d = model.A, model.B, model.C, model.D
     n, m = a.shape[0], b.shape[1]
@@ -386,7 +473,20 @@ def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> 
 
 
 def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
-    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``: shape (steps, outputs, inputs)."""
+    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    steps : int
+        Number of parameters.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (steps, outputs, inputs).
+    """
     out = np.empty((steps, model.C.shape[0], model.B.shape[1]))
     out[0] = model.D
     x = model.B.copy()
@@ -398,7 +498,18 @@ def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
 
 def l1_gain(model: LinearModel, steps: int) -> np.ndarray:
     """``sum_k |h[k]|`` per output and input: the peak output per unit peak input (any signal).
-
     ``steps`` must cover the impulse response's decay; the caller checks the tail is small.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    steps : int
+        Terms of the impulse response summed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (outputs, inputs): output unit per input unit.
     """
     return np.abs(impulse_response(model, steps)).sum(axis=0)

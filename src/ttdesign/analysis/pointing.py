@@ -243,7 +243,8 @@ def worst_case(
     initial_cells: int = 48,
     max_cells: int = 200_000,
 ) -> WorstCase:
-    """Certified worst case of the pointing error over all gimbal angles and error signs.
+    """Certified worst case of the pointing error (Table 3's 0.1 arcsec goal) over all gimbal angles
+    and error signs.
 
     In the inner-gimbal frame rotated by the inner angle, the small-angle error vector is
     ``b(alpha, beta) + Rx(gamma) c3`` with ``c3`` the errors after the inner joint, so the
@@ -252,8 +253,25 @@ def worst_case(
     branch and bound: on a cell of half-width h the bound is the largest value of the
     linearised ``b`` at the cell's corners (the analytic maximum is convex in ``b``) plus the
     Taylor remainder ``0.5 (|c0| (h_a + h_b)^2 + |c1| h_b^2)``. Cells whose bound is within
-    ``gap`` (rad) of the best value are discarded; the certified bound is the largest bound
-    among them.
+    ``gap`` of the best value are discarded; the certified bound is the largest bound among them.
+
+    Parameters
+    ----------
+    errors : ErrorSet
+        Peak encoder, orthogonality and wobble errors per axis (rad).
+    conv : Convention, optional
+        Where each error acts (default the ``table3`` convention).
+    gap : float, optional
+        Certificate gap (rad; default 1e-5 arcsec).
+    initial_cells : int, optional
+        Cells of the first grid.
+    max_cells : int, optional
+        At most this many cells.
+
+    Returns
+    -------
+    WorstCase
+        The worst value found, its angles and signs, and the certified upper bound (rad).
     """
     t0 = time.perf_counter()
     conv = conv or convention()
@@ -303,8 +321,27 @@ def worst_case(
 def brute_force_worst_case(
     errors: ErrorSet, conv: Convention | None = None, step: float = math.radians(2.0), chunk: int = 4096
 ) -> tuple[float, np.ndarray]:
-    """Reference search: a full grid of ``step`` over the angles the errors depend on, every
-    sign pattern, small-angle model; returns (max, angles)."""
+    """Reference search: a full grid of ``step`` over the angles the errors depend on, every sign
+    pattern, small-angle model.
+
+    Parameters
+    ----------
+    errors : ErrorSet
+        Peak errors (rad).
+    conv : Convention, optional
+        Where each error acts.
+    step : float, optional
+        Grid step (rad).
+    chunk : int, optional
+        Grid points per vectorised batch.
+
+    Returns
+    -------
+    value : float
+        The largest error on the grid (rad).
+    angles : numpy.ndarray
+        Its gimbal angles (rad).
+    """
     conv = conv or convention()
     m = errors.vector()
     mask = m > 0
@@ -326,31 +363,92 @@ def brute_force_worst_case(
 
 
 def closed_form_encoders_only(encoder: Sequence[float]) -> float:
-    """Worst case with encoder errors alone (any convention): ``sqrt((e1 + e3)^2 + e2^2)``,
-    reached at middle angle +-90 deg where the outer and inner axes line up."""
+    """Worst case with encoder errors alone (any convention): ``sqrt((e1 + e3)^2 + e2^2)``, reached
+    at middle angle +-90 deg where the outer and inner axes line up.
+
+    Parameters
+    ----------
+    encoder : sequence of float
+        The three encoder errors (rad).
+
+    Returns
+    -------
+    float
+        The worst case (rad).
+    """
     e1, e2, e3 = (abs(float(v)) for v in encoder)
     return math.hypot(e1 + e3, e2)
 
 
 def closed_form_wobble_only(wobble: Sequence[float]) -> float:
-    """Worst case with wobble alone (``table3`` wobble convention): ``sqrt((w1 + w3)^2 + w2^2)``."""
+    """Worst case with wobble alone (``table3`` wobble convention): ``sqrt((w1 + w3)^2 + w2^2)``.
+
+    Parameters
+    ----------
+    wobble : sequence of float
+        The three wobbles (rad).
+
+    Returns
+    -------
+    float
+        The worst case (rad).
+    """
     w1, w2, w3 = (abs(float(v)) for v in wobble)
     return math.hypot(w1 + w3, w2)
 
 
 def rss_figure_of_merit(values: Sequence[float]) -> float:
-    """Table 1's pointing-error figure of merit: the plain root sum square of the listed errors."""
+    """Table 1's pointing-error figure of merit: the plain root sum square of the listed errors.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The errors (any one unit).
+
+    Returns
+    -------
+    float
+        Their root sum square (that unit).
+    """
     return math.sqrt(sum(float(v) ** 2 for v in values))
 
 
 def design_worst_case(design: Design) -> tuple[WorstCase, ErrorSet, Convention]:
-    """The certified worst case of a design's ``[pointing]`` errors."""
+    """The certified worst case of a design's ``[pointing]`` errors.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    worst : WorstCase
+        The certified worst case (rad).
+    errors : ErrorSet
+        The design's errors (rad).
+    conv : Convention
+        Its conventions.
+    """
     errors, conv = from_section(design.pointing)
     return worst_case(errors, conv, gap=design.pointing.certificate_gap), errors, conv
 
 
 def worst_case_with(design: Design, errors: ErrorSet) -> WorstCase:
-    """The certified worst case of other peak ``errors`` (rad) under the design's conventions
-    and certificate gap (the trades' candidates, the compliance's component values)."""
+    """The certified worst case of other peak errors under the design's conventions and
+    certificate gap (the trades' candidates, the compliance's component values).
+
+    Parameters
+    ----------
+    design : Design
+        The design (conventions, gap).
+    errors : ErrorSet
+        Peak errors (rad).
+
+    Returns
+    -------
+    WorstCase
+        The certified worst case (rad).
+    """
     _, conv = from_section(design.pointing)
     return worst_case(errors, conv, gap=design.pointing.certificate_gap)

@@ -23,12 +23,34 @@ __all__ = ["AUTODIFF", "FLOAT", "SCALARS", "SYMBOLIC", "ScalarMath", "is_autodif
 
 
 def is_autodiff(x: Any) -> bool:
-    """Whether ``x`` is an AutoDiffXd scalar."""
+    """Whether ``x`` is an AutoDiffXd scalar.
+
+    Parameters
+    ----------
+    x : Any
+        A scalar.
+
+    Returns
+    -------
+    bool
+        True for an AutoDiffXd.
+    """
     return isinstance(x, AutoDiffXd)
 
 
 def value_of(x: Any) -> float:
-    """The float value of a double or AutoDiffXd scalar."""
+    """The float value of a double or AutoDiffXd scalar.
+
+    Parameters
+    ----------
+    x : float or AutoDiffXd
+        A scalar (a numpy scalar or int too).
+
+    Returns
+    -------
+    float
+        Its value (the derivatives dropped).
+    """
     return x.value() if isinstance(x, AutoDiffXd) else float(x)
 
 
@@ -37,6 +59,18 @@ def quantize(x: Any, step: float) -> Any:
 
     For AutoDiffXd the rounding error is added as a constant, so the derivative is one: the
     small-signal model of a quantizer is a unit gain plus quantization noise.
+
+    Parameters
+    ----------
+    x : float or AutoDiffXd
+        The value, in the unit of ``step``.
+    step : float
+        The quantum (the same unit); no rounding for ``step <= 0``.
+
+    Returns
+    -------
+    float or AutoDiffXd
+        ``x + (step floor(x / step + 0.5) - x)``, ``x``'s type.
     """
     if step <= 0.0:
         return x
@@ -128,7 +162,18 @@ SYMBOLIC = ScalarMath(
 
 def math_for(x: Any) -> ScalarMath:
     """The operations for scalars like ``x``: :data:`SYMBOLIC` for a Drake ``Expression`` or
-    ``Variable``, :data:`AUTODIFF` for an AutoDiffXd, :data:`FLOAT` otherwise."""
+    ``Variable``, :data:`AUTODIFF` for an AutoDiffXd, :data:`FLOAT` otherwise.
+
+    Parameters
+    ----------
+    x : Any
+        A scalar of the equations (float, AutoDiffXd, Expression or Variable).
+
+    Returns
+    -------
+    ScalarMath
+        The operations of its kind.
+    """
     if isinstance(x, (sym.Expression, sym.Variable)):
         return SYMBOLIC
     if isinstance(x, AutoDiffXd):

@@ -108,8 +108,21 @@ def _s(frequency_hz) -> np.ndarray:
 
 
 def dynamic_stiffness(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
-    """Fig. 14: ``K(j w) = -m w^2 + j c w + k + k_i / (j w)`` (N/m, complex), vectorised over
-    ``frequency_hz`` (Hz); infinite at 0 Hz when the servo has integral action."""
+    """Fig. 14: the radial suspension's dynamic stiffness ``K(j w) = -m w^2 + j c w + k + k_i / (j w)``;
+    infinite at 0 Hz when the servo has integral action.
+
+    Parameters
+    ----------
+    frequency_hz : float or array_like
+        Frequency (Hz).
+    params : MagneticBearingParams
+        The bearing (rotor mass, natural frequency, damping, integral corner).
+
+    Returns
+    -------
+    complex or numpy.ndarray
+        K (N/m, complex), as ``frequency_hz``.
+    """
     s = _s(frequency_hz)
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     safe = np.where(s == 0, 1.0, s)
@@ -120,8 +133,21 @@ def dynamic_stiffness(frequency_hz, params: MagneticBearingParams) -> np.ndarray
 
 
 def transmissibility(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
-    """Runout to rotor displacement, ``T(j w) = (c s + k + k_i / s) / K(s)`` (complex, 1 at 0 Hz),
-    vectorised over ``frequency_hz`` (Hz)."""
+    """Runout to rotor displacement, ``T(j w) = (c s + k + k_i / s) / K(s)`` (1 at 0 Hz): how much of
+    the reference ring's runout the rotor follows.
+
+    Parameters
+    ----------
+    frequency_hz : float or array_like
+        Frequency (Hz).
+    params : MagneticBearingParams
+        The bearing.
+
+    Returns
+    -------
+    complex or numpy.ndarray
+        T (dimensionless, complex), as ``frequency_hz``.
+    """
     s = _s(frequency_hz)
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     if ki > 0.0:
@@ -132,16 +158,45 @@ def transmissibility(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
 
 
 def wobble_amplitude(rate, params: MagneticBearingParams):
-    """Steady-state peak wobble (rad) at a constant axis ``rate`` (rad/s): the once-per-rev
-    runout r0 at frequency rate / (2 pi), opposite at the two ends, ``2 r0 |T| / span``."""
+    """Steady-state peak wobble at a constant axis rate: the once-per-revolution runout r0 at
+    frequency rate / (2 pi), opposite at the two ends, ``2 r0 |T| / span``.
+
+    Parameters
+    ----------
+    rate : float or array_like
+        Axis rate (rad/s).
+    params : MagneticBearingParams
+        The bearing (runout, span).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The wobble (rad peak), as ``rate``.
+    """
     f = np.abs(np.asarray(rate, dtype=float)) / (2.0 * math.pi)
     return 2.0 * params.runout * np.abs(transmissibility(f, params)) / params.span
 
 
 def play_anchor(anchor: Any, theta: Any, params: MagneticBearingParams, m: ScalarMath | None = None) -> Any:
-    """The play element's anchor (rad) after a tick at axis angle ``theta`` (rad): it follows
-    ``theta`` at distance theta_lin only while the element is saturated. Any scalar (``m``:
-    its operations)."""
+    """The play element's anchor after a tick: it follows the axis angle at distance theta_lin only
+    while the element is saturated (the hysteresis loss, rate independent).
+
+    Parameters
+    ----------
+    anchor : float, AutoDiffXd or Expression
+        The anchor of the last tick (rad).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (linear range theta_lin).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The new anchor (rad).
+    """
     m = m or math_for(theta)
     lin = params.linear_range
     d = theta - anchor
@@ -149,35 +204,99 @@ def play_anchor(anchor: Any, theta: Any, params: MagneticBearingParams, m: Scala
 
 
 def hysteresis_drag(anchor: Any, theta: Any, params: MagneticBearingParams) -> Any:
-    """The hysteresis drag torque (N m) at axis angle ``theta`` (rad) about the play anchor
-    ``anchor`` (rad): ``-k_h (theta - anchor)``, within ``+-T_run`` for an anchor of
-    :func:`play_anchor`."""
+    """The hysteresis drag torque about the play anchor: ``-k_h (theta - anchor)``, within ``+-T_run``
+    for an anchor of :func:`play_anchor`.
+
+    Parameters
+    ----------
+    anchor : float, AutoDiffXd or Expression
+        Play anchor (rad).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (slope k_h = T_run / theta_lin).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The drag torque (N m).
+    """
     return -params.hysteresis_slope * (theta - anchor)
 
 
 def hysteresis_step(anchor: Any, theta: Any, params: MagneticBearingParams) -> tuple[Any, Any]:
-    """One play-operator step at axis angle ``theta`` (rad): ``(new_anchor, torque)``, torque in
-    N m. The anchor (rad) follows ``theta`` at distance theta_lin only while the element is
-    saturated, so the torque is ``-T_run`` (or ``+T_run``) beyond the linear range and
-    ``-k_h (theta - anchor)`` inside it, whatever the rate. Works with AutoDiffXd."""
+    """One play-operator step: the anchor follows ``theta`` at distance theta_lin only while the
+    element is saturated, so the torque is ``-T_run`` (or ``+T_run``) beyond the linear range and
+    ``-k_h (theta - anchor)`` inside it, whatever the rate. Works with AutoDiffXd.
+
+    Parameters
+    ----------
+    anchor : float or AutoDiffXd
+        The anchor of the last tick (rad).
+    theta : float or AutoDiffXd
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing.
+
+    Returns
+    -------
+    anchor : float or AutoDiffXd
+        The new anchor (rad).
+    torque : float or AutoDiffXd
+        The drag torque (N m).
+    """
     anchor = play_anchor(anchor, theta, params)
     return anchor, hysteresis_drag(anchor, theta, params)
 
 
 def steady_hysteresis(angle: float, rate: float, params: MagneticBearingParams) -> tuple[float, float]:
-    """The play element in steady sliding at ``rate`` (rad/s), the axis at ``angle`` (rad) now:
-    ``(anchor, drag)``, the last tick (one period back) having moved the anchor to one linear
-    range behind its angle, and the drag ``-sign(rate) T_run`` (N m; 0 at rest)."""
+    """The play element in steady sliding: the last tick (one period back) moved the anchor to one
+    linear range behind its angle, and the drag is ``-sign(rate) T_run`` (0 at rest).
+
+    Parameters
+    ----------
+    angle : float
+        Axis angle now (rad).
+    rate : float
+        Axis rate (rad/s).
+    params : MagneticBearingParams
+        The bearing (period, linear range, running torque).
+
+    Returns
+    -------
+    anchor : float
+        The anchor (rad).
+    drag : float
+        The drag torque (N m).
+    """
     sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
     anchor = angle - rate * params.period - sign * params.linear_range
     return anchor, -sign * params.running_torque
 
 
 def suspension_step(suspension: Sequence[Any], theta: Any, params: MagneticBearingParams, discrete, m=None) -> list:
-    """The suspension state ``[x, v, q]`` (of :func:`suspension_matrices`) one period on, the
-    runout ``r0 sin(theta + phase)`` (m) sampled at axis angle ``theta`` (rad) and held:
-    ``z+ = Ad z + Bd r`` with ``discrete = (Ad, Bd)`` the exact zero-order-hold
-    discretisation (rows of floats). Any scalar (``m``: its operations)."""
+    """The radial suspension one period on, the runout ``r0 sin(theta + phase)`` sampled at the
+    axis angle and held: ``z+ = Ad z + Bd r``, the exact zero-order hold of
+    :func:`suspension_matrices`.
+
+    Parameters
+    ----------
+    suspension : sequence of float, AutoDiffXd or Expression
+        The state ``[x, v, q]`` (m, m/s, m s).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (runout amplitude and phase).
+    discrete : tuple
+        ``(Ad, Bd)`` of :func:`suspension_discretization`.
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    list
+        The next ``[x, v, q]``.
+    """
     m = m or math_for(theta)
     ad, bd = discrete
     x, v, q = suspension
@@ -186,18 +305,43 @@ def suspension_step(suspension: Sequence[Any], theta: Any, params: MagneticBeari
 
 
 def bearing_wobble(x: Any, params: MagneticBearingParams) -> Any:
-    """The axis tilt (rad) of a rotor displacement ``x`` (m) of opposite phase at the two
-    bearing ends: ``2 x / span``."""
+    """The axis tilt of a rotor displacement of opposite phase at the two bearing ends: ``2 x / span``.
+
+    Parameters
+    ----------
+    x : float, AutoDiffXd or Expression
+        Rotor displacement (m).
+    params : MagneticBearingParams
+        The bearing (span).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The wobble (rad).
+    """
     return (2.0 / params.span) * x
 
 
 def suspension_matrices(params: MagneticBearingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous suspension ``z' = A z + B r``, ``x = C z`` with ``z = [x, v, q]`` (SI).
+    """The continuous suspension ``z' = A z + B r``, ``x = C z`` with ``z = [x, v, q]``. The gap
+    sensor reads ``e = x - r``; the servo force is ``-(k e + c e' + k_i q)``, ``q`` the integral
+    of e (m s). To keep the runout's derivative out of the input, the velocity state is ``v = x' -
+    (c/m) r`` (m/s), so that ``C (sI - A)^-1 B = T(s)`` and a held runout sample discretises
+    exactly.
 
-    The gap sensor reads ``e = x - r``; the servo force is ``-(k e + c e' + k_i q)``, ``q`` the
-    integral of e (m s). To keep the runout's derivative out of the input, the velocity state is
-    ``v = x' - (c/m) r`` (m/s), so that ``C (sI - A)^-1 B = T(s)`` and a held runout sample
-    discretises exactly.
+    Parameters
+    ----------
+    params : MagneticBearingParams
+        The bearing (rotor mass, natural frequency, damping, integral corner).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (3, 3), SI.
+    B : numpy.ndarray
+        (3,), SI.
+    C : numpy.ndarray
+        (3,): the displacement x.
     """
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     a = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, -ki / m], [1.0, 0.0, 0.0]])
@@ -215,8 +359,18 @@ def _zoh(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.nd
 
 
 def suspension_discretization(params: MagneticBearingParams) -> tuple[tuple, tuple]:
-    """``(Ad, Bd)`` of the suspension at ``params.period``, the exact zero-order hold of
-    :func:`suspension_matrices`, as tuples of Python floats (rows of Ad; Bd)."""
+    """The suspension's exact zero-order hold at the bearing's period.
+
+    Parameters
+    ----------
+    params : MagneticBearingParams
+        The bearing (period and suspension).
+
+    Returns
+    -------
+    tuple
+        ``(Ad, Bd)``: the rows of Ad and Bd, as Python floats.
+    """
     a, b, _ = suspension_matrices(params)
     ad, bd = _zoh(a, b, params.period)
     return tuple(tuple(float(v) for v in row) for row in ad), tuple(float(v) for v in bd)
@@ -310,8 +464,20 @@ class AirBearingParams:
 
 
 def viscous_drag(rate: Any, params: AirBearingParams) -> Any:
-    """The air bearing's drag torque (N m) at ``rate`` (rad/s): ``-b rate`` (no Coulomb
-    friction); any scalar."""
+    """The air bearing's drag torque: ``-b rate`` (no Coulomb friction).
+
+    Parameters
+    ----------
+    rate : float, AutoDiffXd or Expression
+        Axis rate (rad/s).
+    params : AirBearingParams
+        The bearing (viscous drag b).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The drag torque (N m).
+    """
     return -params.viscous * rate
 
 

@@ -44,17 +44,49 @@ class Disturbance:
 
 
 def sine_phasor(amplitude: float, phase: float) -> complex:
-    """The phasor of ``amplitude sin(order angle + phase)``: ``Re(P exp(j order angle))``."""
+    """The phasor of ``amplitude sin(order angle + phase)``: ``Re(P exp(j order angle))``.
+
+    Parameters
+    ----------
+    amplitude : float
+        Peak amplitude (SI unit of the signal).
+    phase : float
+        Phase of the sine (rad).
+
+    Returns
+    -------
+    complex
+        ``P = amplitude (sin(phase) - j cos(phase))``.
+    """
     return complex(amplitude * math.sin(phase), -amplitude * math.cos(phase))
 
 
 def harmonic_sum(
     theta: Any, orders: Iterable[float], sin: Iterable[float], cos: Iterable[float], m: ScalarMath | None = None
 ) -> Any:
-    """``sum_k a_k sin(k theta) + b_k cos(k theta)`` at angle ``theta`` (rad; any scalar, ``m``
-    its operations) for the ``orders`` k with coefficients ``sin`` a_k and ``cos`` b_k (SI),
-    evaluated as ``sum hypot(a_k, b_k) sin(k theta + atan2(b_k, a_k))``: one sine per order
-    present (an order whose two coefficients are zero costs nothing)."""
+    """The harmonic error ``sum_k a_k sin(k theta) + b_k cos(k theta)`` (Eq. 9, Eq. 10) at angle
+    ``theta``, evaluated as ``sum hypot(a_k, b_k) sin(k theta + atan2(b_k, a_k))``: one sine per
+    order present (an order whose two coefficients are zero costs nothing).
+
+    Parameters
+    ----------
+    theta : float, AutoDiffXd or Expression
+        Angle (rad).
+    orders : iterable of float
+        The harmonic orders k (cycles per revolution).
+    sin : iterable of float
+        The sine coefficients a_k (SI, e.g. rad).
+    cos : iterable of float
+        The cosine coefficients b_k (same unit).
+    m : ScalarMath, optional
+        The scalar's operations (default :func:`~ttdesign.models.systems._scalar.math_for` of
+        ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The error (the coefficients' unit); 0.0 with no order present.
+    """
     m = m or math_for(theta)
     total: Any = 0.0
     for order, a, b in zip(orders, sin, cos, strict=True):
@@ -64,9 +96,28 @@ def harmonic_sum(
 
 
 def measured_angle(theta: Any, error: Any, noise: Any, resolution: float, m: ScalarMath | None = None) -> Any:
-    """An angle transducer's reading (rad): ``Q(theta + error + noise)``, the true angle plus its
-    systematic error and broadband noise (rad), rounded to the ``resolution`` (rad; none for
-    ``resolution <= 0``) by ``m``'s quantizer (unit slope under AutoDiffXd)."""
+    """An angle transducer's reading: ``Q(theta + error + noise)``, the true angle plus its
+    systematic error and broadband noise, rounded to the resolution by ``m``'s quantizer (unit
+    slope under AutoDiffXd).
+
+    Parameters
+    ----------
+    theta : float, AutoDiffXd or Expression
+        True angle (rad).
+    error : float, AutoDiffXd or Expression
+        Systematic error at ``theta`` (rad).
+    noise : float, AutoDiffXd or Expression
+        Broadband noise sample (rad).
+    resolution : float
+        One count (rad); no rounding for ``resolution <= 0``.
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The measured angle (rad).
+    """
     m = m or math_for(theta)
     return m.quantize(theta + error + noise, resolution)
 
@@ -74,10 +125,30 @@ def measured_angle(theta: Any, error: Any, noise: Any, resolution: float, m: Sca
 def harmonic_reading(
     theta: Any, noise: Any, coefficients, orders: Sequence[float], resolution: float, m: ScalarMath
 ) -> Any:
-    """The reading (rad) of a sensor whose error is harmonic: :func:`measured_angle` of the
-    :func:`harmonic_sum` of ``orders`` with ``coefficients`` ``[sin..., cos...]`` (rad; a
-    system's numeric parameter, whose derivatives are not taken), at the true angle ``theta``
-    and noise ``noise`` (rad; float or AutoDiffXd, ``m`` their operations)."""
+    """The reading of a sensor whose error is harmonic: :func:`measured_angle` of the
+    :func:`harmonic_sum` of its orders, with the coefficients read from a system's numeric
+    parameter (their derivatives are not taken).
+
+    Parameters
+    ----------
+    theta : float or AutoDiffXd
+        True angle (rad).
+    noise : float or AutoDiffXd
+        Broadband noise sample (rad).
+    coefficients : BasicVector
+        The numeric parameter ``[sin..., cos...]`` (rad), one pair per order.
+    orders : sequence of float
+        The orders (cycles per revolution) of the coefficients.
+    resolution : float
+        One count (rad).
+    m : ScalarMath
+        The operations of ``theta``'s scalar.
+
+    Returns
+    -------
+    float or AutoDiffXd
+        The measured angle (rad).
+    """
     n = len(orders)
     if m.differentiates:
         c = [value_of(v) for v in coefficients.CopyToVector()]

@@ -119,14 +119,40 @@ def _arrays(params: OpticalEncoderParams) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def track_error(theta, params: OpticalEncoderParams):
-    """Systematic error (rad) of one head reading the track at disk angle ``theta`` (rad; float,
-    array or AutoDiffXd): ``sum a_k sin(k theta) + b_k cos(k theta)``."""
+    """Systematic error of one head reading the reference track (Table 7): ``sum a_k sin(k theta) +
+    b_k cos(k theta)``.
+
+    Parameters
+    ----------
+    theta : float, array_like or AutoDiffXd
+        Disk angle (rad).
+    params : OpticalEncoderParams
+        The encoder (track harmonics).
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The error (rad), as ``theta``.
+    """
     return _harmonic_sum(theta, *_arrays(params))
 
 
 def averaged_error(theta, params: OpticalEncoderParams):
-    """Error (rad) of the mean of the ``heads`` readings at ``theta + 2 pi j / heads``, j = 0..N-1,
-    with the known head offsets removed; evaluated head by head (not from the closed form)."""
+    """Error of the mean of the heads' readings at ``theta + 2 pi j / heads``, j = 0..N-1, with the
+    known head offsets removed; evaluated head by head (not from the closed form).
+
+    Parameters
+    ----------
+    theta : float, array_like or AutoDiffXd
+        Disk angle (rad).
+    params : OpticalEncoderParams
+        The encoder (heads, track harmonics).
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The error (rad), as ``theta``.
+    """
     n = params.heads
     total = track_error(theta, params)
     for j in range(1, n):
@@ -135,23 +161,60 @@ def averaged_error(theta, params: OpticalEncoderParams):
 
 
 def residual_orders(params: OpticalEncoderParams) -> np.ndarray:
-    """Harmonic orders that survive averaging over the heads: the multiples of ``heads``."""
+    """The harmonic orders that survive averaging over the heads: the multiples of ``heads``.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+
+    Returns
+    -------
+    numpy.ndarray
+        The orders (int).
+    """
     orders = np.asarray(params.orders, dtype=int)
     return orders[orders % params.heads == 0]
 
 
 def residual_coefficients(params: OpticalEncoderParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The orders left after averaging (multiples of ``heads``) and their sine and cosine
-    coefficients (rad), unchanged by the averaging: ``(orders, a, b)``."""
+    """The orders left after averaging (multiples of ``heads``) and their coefficients, unchanged by
+    the averaging.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+
+    Returns
+    -------
+    orders : numpy.ndarray
+        The orders (int).
+    a : numpy.ndarray
+        Their sine coefficients (rad).
+    b : numpy.ndarray
+        Their cosine coefficients (rad).
+    """
     orders, a, b = _arrays(params)
     keep = np.asarray(params.orders, dtype=int) % params.heads == 0
     return orders[keep].astype(int), a[keep], b[keep]
 
 
 def peak_error_bound(params: OpticalEncoderParams, averaged: bool = True) -> float:
-    """Peak bound of the systematic error (rad): the sum of the harmonic amplitudes
-    ``hypot(a_k, b_k)``, over the orders left by averaging (``averaged``) or over all orders
-    (one head)."""
+    """Peak bound of the systematic error: the sum of the harmonic amplitudes ``hypot(a_k, b_k)``.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+    averaged : bool, optional
+        Over the orders left by averaging (True) or over all orders (one head).
+
+    Returns
+    -------
+    float
+        The bound (rad).
+    """
     if averaged:
         _, a, b = residual_coefficients(params)
     else:
@@ -160,8 +223,19 @@ def peak_error_bound(params: OpticalEncoderParams, averaged: bool = True) -> flo
 
 
 def point_by_point_memory_words(resolution_rad: float) -> int:
-    """Words of a point-by-point correction table for one revolution at ``resolution_rad`` (rad):
-    ``2 pi / resolution``, rounded up to a whole word (36 million at 1e-5 deg)."""
+    """Words of a point-by-point correction table for one revolution: ``2 pi / resolution``,
+    rounded up to a whole word (36 million at 1e-5 deg).
+
+    Parameters
+    ----------
+    resolution_rad : float
+        The table's resolution (rad, > 0).
+
+    Returns
+    -------
+    int
+        The words.
+    """
     if resolution_rad <= 0.0:
         raise ValueError(f"resolution must be positive, got {resolution_rad}")
     words = 2.0 * math.pi / resolution_rad

@@ -33,7 +33,33 @@ __all__ = [
 
 
 def model_matrices(period: float, inertia: float, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Discrete axis model ``(A, B, C)`` for ``kind`` two_state or three_state (SI)."""
+    """The discrete axis model of the estimator (Fig. 4): a rigid inertia with the torque held over
+    the period, ``x+ = A x + B u``, ``y = C x``; two-state ``x = [angle, rate]``, three-state with
+    the disturbance torque a random walk.
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    kind : str
+        ``"two_state"`` or ``"three_state"``.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (n, n).
+    B : numpy.ndarray
+        (n,): per N m of torque.
+    C : numpy.ndarray
+        (n,): the angle.
+
+    Raises
+    ------
+    ValueError
+        For another kind.
+    """
     t, j = period, inertia
     if kind == "two_state":
         a = np.array([[1.0, t], [0.0, 1.0]])
@@ -125,14 +151,38 @@ def kalman_gains(
     kind: str = "two_state",
     disturbance_variance: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Steady-state Kalman gain L and a-priori covariance P.
+    """Steady-state Kalman gain L and a-priori covariance P of the axis model (the update is
+    ``x = x- + L (y - C x-)``). Two-state: the exact closed form of the tracking index
+    (:func:`tracking_index`, :func:`alpha_beta_gains`), valid for any positive variances.
+    Three-state: Drake's DARE (by duality), for tracking indices of at least
+    :data:`MIN_TRACKING_INDEX`.
 
-    ``torque_variance`` (N^2 m^2) is the per-sample variance of torque noise held over the
-    period; ``disturbance_variance`` (N^2 m^2) the per-sample increment of the random-walk
-    disturbance (three_state only). The update is ``x = x- + L (y - C x-)``. Two-state: the
-    exact closed form of the tracking index (:func:`tracking_index`), valid for any positive
-    variances. Three-state: Drake's DARE (by duality), for tracking indices of at least
-    :data:`MIN_TRACKING_INDEX`; below, :class:`EstimatorDesignError`.
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    torque_variance : float
+        Per-sample variance of the torque noise held over the period (N^2 m^2).
+    sensor_variance : float
+        Variance of the sensor noise (rad^2).
+    kind : str, optional
+        ``"two_state"`` or ``"three_state"``.
+    disturbance_variance : float, optional
+        Per-sample increment of the random-walk disturbance (N^2 m^2; three-state only).
+
+    Returns
+    -------
+    gain : numpy.ndarray
+        L (n,): per rad of innovation.
+    covariance : numpy.ndarray
+        P (n, n), the a-priori covariance (SI).
+
+    Raises
+    ------
+    EstimatorDesignError
+        For a non-positive variance, period or inertia, or a degenerate three-state design.
     """
     if not (torque_variance > 0.0 and sensor_variance > 0.0 and period > 0.0 and inertia > 0.0):
         raise EstimatorDesignError(

@@ -150,7 +150,19 @@ class FastSensor(FastComponent):
 
 
 def fast_sensor(params: InductosynParams | OpticalEncoderParams) -> FastSensor:
-    """The fast form of the reference sensor with ``params``."""
+    """The fast form of the reference sensor (Inductosyn or optical encoder) with ``params``.
+
+    Parameters
+    ----------
+    params : InductosynParams or OpticalEncoderParams
+        The sensor's parameters (the reference system's).
+
+    Returns
+    -------
+    FastSensor
+        Its fast form: the residual harmonics (Eq. 10, or the orders the heads leave) and the
+        quantizer as one ``SymbolicVectorSystem``.
+    """
     if isinstance(params, InductosynParams):
         c = params.residual()
         orders = _orders(params.speed)

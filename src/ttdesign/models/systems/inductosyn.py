@@ -40,7 +40,20 @@ N_COEFFICIENTS = 2 * (N_LOW + N_SPEED)
 
 
 def eq10_basis(theta: np.ndarray, speed: int) -> np.ndarray:
-    """The 40 Eq. 10 basis functions at angles ``theta`` (rad), shape (len(theta), 40)."""
+    """The 40 Eq. 10 basis functions ``[sin k theta, cos k theta, sin n m theta, cos n m theta]``.
+
+    Parameters
+    ----------
+    theta : array_like
+        Angles (rad).
+    speed : int
+        The Inductosyn's speed n (360).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(theta), 40), in the coefficients' order.
+    """
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     k = np.arange(1, N_LOW + 1)
     m = speed * np.arange(1, N_SPEED + 1)
@@ -59,7 +72,23 @@ _COS = np.r_[N_LOW + np.arange(N_LOW), 2 * N_LOW + N_SPEED + np.arange(N_SPEED)]
 
 
 def eq10_error(theta, coefficients: np.ndarray, speed: int):
-    """Eq. 10 error at ``theta`` (rad; float, array or AutoDiffXd) for 40 coefficients (rad)."""
+    """Eq. 10 error at an angle: ``sum_k (A_k sin k theta + B_k cos k theta) + sum_m (C_m sin n m
+    theta + D_m cos n m theta)``.
+
+    Parameters
+    ----------
+    theta : float, array_like or AutoDiffXd
+        Angle (rad).
+    coefficients : array_like
+        The 40 coefficients ``[A_1..A_16, B_1..B_16, C_1..C_4, D_1..D_4]`` (rad).
+    speed : int
+        The speed n.
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The error (rad), as ``theta``.
+    """
     c = np.asarray(coefficients, dtype=float)
     orders = _orders(speed)
     if isinstance(theta, (float, int, np.floating)) or (isinstance(theta, np.ndarray) and theta.dtype != object):
@@ -73,9 +102,21 @@ def eq10_error(theta, coefficients: np.ndarray, speed: int):
 
 
 def coefficients_from_amplitudes(low: np.ndarray, speed: np.ndarray, phases: np.ndarray) -> np.ndarray:
-    """Eq. 10 coefficients for peak amplitudes and phases: ``a sin(k theta + psi)``.
+    """Eq. 10 coefficients of harmonics given by peak amplitude and phase, ``a sin(k theta + psi)``.
 
-    ``low`` (16) and ``speed`` (4) amplitudes in rad; ``phases`` (20) in rad.
+    Parameters
+    ----------
+    low : array_like
+        The 16 low-order amplitudes (rad).
+    speed : array_like
+        The 4 speed-harmonic amplitudes (rad).
+    phases : array_like
+        The 20 phases psi (rad), low orders first.
+
+    Returns
+    -------
+    numpy.ndarray
+        The 40 coefficients (rad).
     """
     low, speed, phases = (np.asarray(v, dtype=float) for v in (low, speed, phases))
     c = np.zeros(N_COEFFICIENTS)
@@ -87,9 +128,23 @@ def coefficients_from_amplitudes(low: np.ndarray, speed: np.ndarray, phases: np.
 
 
 def eq9_coefficients(amplitudes: Mapping[str, float], psi2: float, psi3: float) -> np.ndarray:
-    """Eq. 9's sensor harmonics as Eq. 10 coefficients (n = 360): ``amplitudes`` (rad peak) by
-    the paper's names, A0 at 2, A1 at 1 and A2 at 16 cycles/rev, C1, C2, C3 at n, 2n and 4n;
-    A0 and the C's share phase psi2, A1 and A2 psi3 (rad)."""
+    """Eq. 9's sensor harmonics as Eq. 10 coefficients (n = 360): A0 at 2, A1 at 1 and A2 at 16
+    cycles/rev, C1, C2, C3 at n, 2n and 4n; A0 and the C's share phase psi2, A1 and A2 psi3.
+
+    Parameters
+    ----------
+    amplitudes : mapping of str to float
+        Peak amplitudes (rad) by the paper's names A0, A1, A2, C1, C2, C3 (Table 4).
+    psi2 : float
+        Phase of A0 and the C's (rad).
+    psi3 : float
+        Phase of A1 and A2 (rad).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 40 coefficients (rad).
+    """
     a = amplitudes
     low = np.zeros(N_LOW)
     speed = np.zeros(N_SPEED)
@@ -102,17 +157,44 @@ def eq9_coefficients(amplitudes: Mapping[str, float], psi2: float, psi3: float) 
 
 
 def calibration_point_noise(reference_noise: float, sensor_noise: float, readings: int) -> float:
-    """rms error (rad) of one calibration point: the divided circle's ``reference_noise`` and
-    the Inductosyn's ``sensor_noise`` averaged over ``readings`` readings, in quadrature."""
+    """rms error of one calibration point: the divided circle's reference noise and the Inductosyn's
+    noise averaged over the readings, in quadrature.
+
+    Parameters
+    ----------
+    reference_noise : float
+        One reference point's noise (rad rms).
+    sensor_noise : float
+        One Inductosyn reading's noise (rad rms).
+    readings : int
+        Readings averaged per point.
+
+    Returns
+    -------
+    float
+        The point's error (rad rms).
+    """
     return math.hypot(reference_noise, sensor_noise / math.sqrt(readings))
 
 
 def calibration_fit_rms(point_noise: float, points: int) -> float:
-    """rms over the circle (rad) of the error a least-squares fit of Eq. 10's 40 coefficients
-    to ``points`` evenly spaced points of white error ``point_noise`` leaves:
-    ``point_noise sqrt(40 / points)``. Each coefficient's error has variance
-    ``2 point_noise^2 / points`` (the sine and cosine columns are orthogonal, ``points / 2``
-    each), and each of the 20 harmonics adds half its two coefficients' squares."""
+    """rms over the circle of the error a least-squares fit of Eq. 10's 40 coefficients to evenly
+    spaced points of white error leaves: ``point_noise sqrt(40 / points)``. Each coefficient's
+    error has variance ``2 point_noise^2 / points`` (the sine and cosine columns are orthogonal,
+    ``points / 2`` each), and each of the 20 harmonics adds half its two coefficients' squares.
+
+    Parameters
+    ----------
+    point_noise : float
+        One point's error (rad rms).
+    points : int
+        Calibration points (> 0).
+
+    Returns
+    -------
+    float
+        The fit's error (rad rms).
+    """
     if points <= 0:
         raise ValueError(f"points must be positive, got {points!r}")
     return point_noise * math.sqrt(N_COEFFICIENTS / points)

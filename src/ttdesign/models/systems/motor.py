@@ -54,20 +54,49 @@ COMPENSATED = (RIPPLE, COGGING)
 
 
 def absolute_value_circuit(u: Any, m: ScalarMath | None = None) -> tuple[Any, Any]:
-    """Magnitude (N m) of a torque command ``u`` (N m) and whether it is negative.
+    """The absolute-value circuit: the magnitude of a torque command and whether it is negative
+    (the sign selects the polarity of the one phase that reverses).
 
-    The sign selects the polarity of the one phase that reverses. ``m``: the scalar's
-    operations (default :func:`~ttdesign.models.systems._scalar.math_for` of ``u``); the
-    condition is a bool for numbers and a ``Formula`` for an expression.
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    magnitude : float, AutoDiffXd or Expression
+        ``|u|`` (N m).
+    negative : bool or Formula
+        ``u < 0``: a bool for numbers, a ``Formula`` for an expression.
     """
     return abs(u), u < 0.0
 
 
 def square_root_linearizer(magnitude: Any, peak_torque: float, m: ScalarMath | None = None) -> Any:
-    """Normalised phase current ``sqrt(magnitude / peak_torque)`` (1 at peak torque).
+    """The square-root torque linearizer: the normalised phase current ``sqrt(magnitude /
+    peak_torque)`` (1 at peak torque), so that the product of two such currents is proportional
+    to the commanded magnitude.
 
-    ``magnitude`` (N m) is non-negative (the absolute-value circuit's output); the product of two
-    such currents is then proportional to the commanded magnitude.
+    Parameters
+    ----------
+    magnitude : float, AutoDiffXd or Expression
+        Commanded magnitude (N m, >= 0: the absolute-value circuit's output).
+    peak_torque : float
+        The drive's peak torque (N m; Table 10: 5 ft-lb).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``magnitude``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The normalised current (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        For a negative magnitude (numbers only).
     """
     m = m or math_for(magnitude)
     x = magnitude / peak_torque
@@ -77,10 +106,23 @@ def square_root_linearizer(magnitude: Any, peak_torque: float, m: ScalarMath | N
 
 
 def phase_currents(u: Any, peak_torque: float, m: ScalarMath | None = None) -> tuple[Any, Any]:
-    """Normalised currents ``(i_a, i_b)`` of the two phases for a command ``u`` (N m).
+    """The normalised currents of the two phases for a command: the input amplifier limits the
+    command at the peak torque, so both have magnitude ``sqrt(min(|u|, peak_torque) /
+    peak_torque)``; phase a carries the sign of ``u``.
 
-    The input amplifier limits the command at ``peak_torque`` (N m), so both have magnitude
-    ``sqrt(min(|u|, peak_torque) / peak_torque)``; phase a carries the sign of ``u``.
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    peak_torque : float
+        The drive's peak torque (N m).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    i_a, i_b : float, AutoDiffXd or Expression
+        The currents of phase a (signed) and phase b (dimensionless).
     """
     m = m or math_for(u)
     magnitude, negative = absolute_value_circuit(u, m)
@@ -89,16 +131,44 @@ def phase_currents(u: Any, peak_torque: float, m: ScalarMath | None = None) -> t
 
 
 def torque_from_currents(i_a: Any, i_b: Any, peak_torque: float, gain_error: float = 0.0) -> Any:
-    """Carrier-averaged torque (N m) of two phase currents: ``(1 + gain_error) peak i_a i_b``.
+    """Carrier-averaged torque of two phase currents: ``(1 + gain_error) peak i_a i_b``. The
+    multipliers modulate a two-phase carrier; averaged over the carrier the torque is the product
+    of the two current amplitudes (unit currents give the peak torque).
 
-    The multipliers modulate a two-phase carrier; averaged over the carrier the torque is the
-    product of the two current amplitudes (unit currents give the peak torque).
+    Parameters
+    ----------
+    i_a : float, AutoDiffXd or Expression
+        Normalised current of phase a.
+    i_b : float, AutoDiffXd or Expression
+        Normalised current of phase b.
+    peak_torque : float
+        The drive's peak torque (N m).
+    gain_error : float, optional
+        The linearizer's gain error (fraction).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The torque (N m).
     """
     return (1.0 + gain_error) * peak_torque * i_a * i_b
 
 
 def saturate(u: Any, limit: float) -> Any:
-    """``u`` clipped to ``[-limit, limit]`` (N m); a clipped AutoDiffXd has zero derivative."""
+    """``u`` clipped to ``[-limit, limit]``; a clipped AutoDiffXd has zero derivative.
+
+    Parameters
+    ----------
+    u : float or AutoDiffXd
+        The value (N m).
+    limit : float
+        The limit (N m, > 0).
+
+    Returns
+    -------
+    float or AutoDiffXd
+        The clipped value, ``u``'s type.
+    """
     v = value_of(u)
     if v > limit:
         return 0.0 * u + limit if is_autodiff(u) else limit
@@ -108,12 +178,25 @@ def saturate(u: Any, limit: float) -> Any:
 
 
 def static_torque(u: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
-    """Steady-state torque (N m) of the drive chain for a command ``u`` (N m), no lag or ripple.
-
-    Unit-gain input amplifier, command limited at the peak torque, absolute value, square-root
-    linearizer, multipliers (carrier average) and power amplifiers: ``(1 + gain_error) sat(u)``.
-    For AutoDiffXd the value comes from the chain and the derivative from the chain's identity
+    """Steady-state torque of the drive chain for a command, no lag or ripple: unit-gain input
+    amplifier, command limited at the peak torque, absolute value, square-root linearizer,
+    multipliers (carrier average) and power amplifiers, ``(1 + gain_error) sat(u)``. For
+    AutoDiffXd the value comes from the chain and the derivative from the chain's identity
     ``i_a i_b = u / peak`` (the square root alone has an infinite slope at zero command).
+
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    params : MotorDriveParams
+        The drive (peak torque, gain error).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The torque (N m).
     """
     m = m or math_for(u)
     peak, gain = params.peak_torque, params.gain_error
@@ -125,17 +208,48 @@ def static_torque(u: Any, params: MotorDriveParams, m: ScalarMath | None = None)
 
 
 def lagged_torque(lagged: Any, target: Any, params: MotorDriveParams) -> Any:
-    """One period of the electrical lag: ``a lagged + (1 - a) target`` (N m), ``a`` the
-    discrete pole :attr:`MotorDriveParams.lag_factor`."""
+    """One servo period of the drive's first-order electrical lag: ``a lagged + (1 - a) target``,
+    ``a = exp(-period / tau)`` (:attr:`MotorDriveParams.lag_factor`).
+
+    Parameters
+    ----------
+    lagged : float, AutoDiffXd or Expression
+        The lagged torque of the last period (N m).
+    target : float, AutoDiffXd or Expression
+        The static torque of this period's command (N m, :func:`static_torque`).
+    params : MotorDriveParams
+        The drive (period, time constant).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The lagged torque of this period (N m).
+    """
     a = params.lag_factor
     return a * lagged + (1.0 - a) * target
 
 
 def ripple_torque(torque: Any, theta: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
-    """The ripple and cogging (N m) the compensation table leaves at axis angle ``theta`` (rad)
-    while the drive holds ``torque`` (N m): Eq. 8's ``B sin(m theta + psi1)`` with ``B`` the
-    amplitude :meth:`MotorDriveParams.ripple_amplitudes` gives, plus the cogging at its
-    cycles per revolution."""
+    """The torque ripple and cogging the compensation table leaves (Eq. 8's ``B sin(m theta +
+    psi1)``, with ``B`` from :meth:`MotorDriveParams.ripple_amplitudes`, plus the cogging at its
+    cycles per revolution) while the drive holds a torque.
+
+    Parameters
+    ----------
+    torque : float, AutoDiffXd or Expression
+        The torque the drive holds (N m; the ripple fractions scale with its magnitude).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MotorDriveParams
+        The drive (ripple and cogging orders, amplitudes, phases, compensation residual).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The ripple torque (N m).
+    """
     m = m or math_for(theta)
     ripple, cogging = params.ripple_amplitudes(abs(torque))
     out = ripple * m.sin(float(params.ripple_cycles) * theta + params.ripple_phase)

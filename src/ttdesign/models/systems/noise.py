@@ -32,7 +32,23 @@ class NoiseParams:
 
 
 def noise_samples(params: NoiseParams, start: int, count: int) -> np.ndarray:
-    """Samples ``start .. start + count - 1`` of every channel, shape (count, channels), scaled."""
+    """Samples ``start .. start + count - 1`` of every channel (Eq. 7-9 broadband noises), scaled by
+    their rms; a pure function of (seed, stream, sample index).
+
+    Parameters
+    ----------
+    params : NoiseParams
+        The sources: period, seed, channels and their rms (SI).
+    start : int
+        Index of the first sample.
+    count : int
+        Number of samples.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (count, channels), each channel in its SI unit.
+    """
     out = np.empty((count, len(params.channels)))
     first_block, last_block = start // BLOCK, (start + count - 1) // BLOCK
     row = 0

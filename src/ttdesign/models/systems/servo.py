@@ -73,7 +73,19 @@ class ServoParams:
 
 
 def closed_loop_polynomial(params: ServoParams) -> np.ndarray:
-    """Continuous-time closed-loop characteristic polynomial (exact estimator), highest power first."""
+    """The continuous-time closed-loop characteristic polynomial (exact estimator), highest power
+    first: ``s^3 + w_r s^2 + w_r (w_p + w_i) s + w_r w_i w_p``.
+
+    Parameters
+    ----------
+    params : ServoParams
+        The servo gains ``w_p``, ``w_r``, ``w_i`` (rad/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The four coefficients (1, 1/s, 1/s^2, 1/s^3).
+    """
     wp, wr, wi = params.position_gain, params.rate_gain, params.integral_gain
     return np.array([1.0, wr, wr * (wp + wi), wr * wi * wp])
 
@@ -181,8 +193,19 @@ class CommandParams:
 
 
 def command_disturbances(noise_rms: float) -> list[Disturbance]:
-    """What the command generator adds to the commanded angle (``command_noise``): the
-    broadband command noise delta_c (``phi1``, Eq. 7) of rms ``noise_rms`` (rad)."""
+    """What the command generator adds to the commanded angle (``command_noise``): the broadband
+    command noise delta_c (``phi1``, Eq. 7).
+
+    Parameters
+    ----------
+    noise_rms : float
+        Its rms (rad).
+
+    Returns
+    -------
+    list of Disturbance
+        The one broadband record.
+    """
     return [
         Disturbance("phi1", "broadband", "command_noise", rms=noise_rms, description="broadband command noise (Eq. 7)")
     ]

@@ -91,10 +91,21 @@ def _magnitude(rate: Any, params: RingFrictionParams) -> Any:
 
 
 def steady_friction(rate: Any, params: RingFrictionParams) -> Any:
-    """LuGre steady sliding torque (N m) at a constant ``rate`` (rad/s): ``-sign(v) g(v)``.
+    """LuGre steady sliding torque of the rings at a constant rate: ``-sign(v) g(v)``, ``g(v) =
+    T_run + (T_start - T_run) exp(-(v / v_s)^2)``; zero at v = 0 (at rest the static torque is
+    anywhere within the starting torque).
 
-    Zero at v = 0 (at rest the static torque is anywhere within the starting torque). Accepts a
-    float, a numpy array or an AutoDiffXd.
+    Parameters
+    ----------
+    rate : float, numpy.ndarray or AutoDiffXd
+        Axis rate (rad/s).
+    params : RingFrictionParams
+        The rings' friction.
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The friction torque (N m), as ``rate``.
     """
     if isinstance(rate, (np.ndarray, list, tuple)):
         r = np.asarray(rate, dtype=float)
@@ -106,13 +117,30 @@ def steady_friction(rate: Any, params: RingFrictionParams) -> Any:
 
 
 def bristle_step(z: Any, dx: Any, params: RingFrictionParams, m: ScalarMath | None = None) -> Any:
-    """The bristle deflection z (rad) after a period in which the axis moved by ``dx`` (rad):
-    the LuGre equation ``dz/dt = v - sigma0 |v| z / g(v)`` integrated exactly with the rate
-    ``v = dx / T`` constant over the period, ``z+ = z_ss + (z - z_ss) exp(-|dx| / z_ss)``,
-    ``z_ss = sign(dx) g(v) / sigma0``; ``z+ = z`` without displacement (``angle - z`` stays
-    constant while the bristles stick: a spring to a fixed point, no creep). Any scalar
-    (``m``: its operations); under AutoDiffXd the slope at ``dx = 0`` is 1, the mean of the
-    two one-sided slopes ``1 -/+ z / z_ss``: the presliding spring linearization sees."""
+    """The bristle deflection after a period in which the axis moved by ``dx``: the LuGre equation
+    ``dz/dt = v - sigma0 |v| z / g(v)`` integrated exactly with the rate ``v = dx / T`` constant
+    over the period, ``z+ = z_ss + (z - z_ss) exp(-|dx| / z_ss)``, ``z_ss = sign(dx) g(v) /
+    sigma0``; ``z+ = z`` without displacement (``angle - z`` stays constant while the bristles
+    stick: a spring to a fixed point, no creep). Under AutoDiffXd the slope at ``dx = 0`` is 1,
+    the mean of the two one-sided slopes ``1 -/+ z / z_ss``: the presliding spring linearization
+    sees.
+
+    Parameters
+    ----------
+    z : float, AutoDiffXd or Expression
+        The bristle deflection at the last tick (rad).
+    dx : float, AutoDiffXd or Expression
+        The axis's displacement over the period (rad).
+    params : RingFrictionParams
+        The rings' friction (period, torques, Stribeck velocity, stiffness sigma0).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``dx``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The deflection at this tick (rad).
+    """
     m = m or math_for(dx)
     sigma0 = params.stiffness
     if sigma0 == 0.0:
@@ -132,15 +160,43 @@ def bristle_step(z: Any, dx: Any, params: RingFrictionParams, m: ScalarMath | No
 
 
 def friction_torque(z: Any, previous_z: Any, params: RingFrictionParams) -> Any:
-    """The rings' torque (N m) at bristle deflection ``z`` (rad) reached from ``previous_z``
-    over the last period: ``-sigma0 z - (sigma1 / T) (z - previous_z)``, the bristle spring
-    and its micro-damping on the bristle rate of the period (no viscous term)."""
+    """The rings' torque at a bristle deflection reached over the last period: ``-sigma0 z -
+    (sigma1 / T) (z - previous_z)``, the bristle spring and its micro-damping on the bristle rate
+    of the period (no viscous term).
+
+    Parameters
+    ----------
+    z : float, AutoDiffXd or Expression
+        The bristle deflection (rad).
+    previous_z : float, AutoDiffXd or Expression
+        The deflection one period before (rad).
+    params : RingFrictionParams
+        The rings' friction (stiffness sigma0, damping sigma1, period T).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The friction torque (N m).
+    """
     return -params.stiffness * z - (params.damping / params.period) * (z - previous_z)
 
 
 def steady_deflection(rate: float, params: RingFrictionParams) -> float:
-    """The bristle deflection (rad) in steady sliding at ``rate`` (rad/s), the one whose torque
-    is :func:`steady_friction`; 0 at rest and without stiffness."""
+    """The bristle deflection in steady sliding, the one whose torque ``-sigma0 z`` is
+    :func:`steady_friction`; 0 at rest and without stiffness.
+
+    Parameters
+    ----------
+    rate : float
+        Axis rate (rad/s).
+    params : RingFrictionParams
+        The rings' friction.
+
+    Returns
+    -------
+    float
+        The deflection z (rad).
+    """
     friction = float(steady_friction(rate, params)) if rate != 0.0 else 0.0
     return -friction / params.stiffness if params.stiffness > 0 else 0.0
 

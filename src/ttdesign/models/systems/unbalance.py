@@ -31,8 +31,21 @@ class UnbalanceParams:
 
 
 def feedforward_torque(gravity: Any, params: UnbalanceParams) -> Any:
-    """The feedforward torque (N m) for a modelled gravity torque ``gravity`` (N m; a float, an
-    array of floats or one expression): ``-fraction * gravity``, the share the servo cancels."""
+    """The unbalance feedforward: ``-fraction * gravity``, the share of the modelled gravity torque
+    the servo cancels (the rest, ``1 - fraction``, acts on the axes).
+
+    Parameters
+    ----------
+    gravity : float, numpy.ndarray or Expression
+        Modelled gravity torque (N m), one per axis or one axis's.
+    params : UnbalanceParams
+        The feedforward's parameters (``fraction``).
+
+    Returns
+    -------
+    float, numpy.ndarray or Expression
+        The feedforward torque (N m), as ``gravity``.
+    """
     return -params.fraction * gravity
 
 
