@@ -10,7 +10,9 @@ magnitude below the 1e-6 (ppm) scale of every statistic the simulation feeds."""
 
 from __future__ import annotations
 
+import ast
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,6 +33,7 @@ from ttdesign.models.params import (
     table_model,
 )
 from ttdesign.models.plant import build_plant, build_simulation_plant
+from ttdesign.models.systems import fast as fast_module
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
@@ -360,3 +363,17 @@ def test_fast_diagram_names_every_component():
             "unbalance feedforward",
         ):
             assert name in names
+
+
+def test_the_fast_forms_write_no_equation_of_their_own():
+    """Each component's equations are written once, in its own module, as functions of the
+    scalar type; the fast forms evaluate them on symbolic variables. So the fast forms' module
+    calls no function of the physics itself from pydrake.symbolic, numpy or math (sin, exp,
+    sqrt, min, floor, ...; it keeps the hold logic of its state layout, ``if_then_else``)."""
+    source = Path(fast_module.__file__).read_text()
+    physics = {"sin", "cos", "exp", "sqrt", "min", "max", "abs", "floor", "atan2", "hypot", "pow", "log"}
+    used = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.attr in physics:
+            used.add(f"{node.value.id}.{node.attr}")
+    assert not used, f"the fast forms compute {sorted(used)} themselves"
