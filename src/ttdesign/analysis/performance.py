@@ -90,7 +90,7 @@ class RateSummary:
 
 
 def rate_summary(
-    design: Design, rates: Sequence[float] | None = None, analyzer: RateAnalyzer | None = None
+    design: Design, rates: Sequence[float] | np.ndarray | None = None, analyzer: RateAnalyzer | None = None
 ) -> RateSummary:
     """Worst 1-deg rate stability of each axis over the sweep's rates (closed form, Eq. 5-9).
 

@@ -36,7 +36,7 @@ from ttdesign.design.paper import reference
 from ttdesign.design.schema import file_value
 from ttdesign.models.diagram import steady_joint_friction
 from ttdesign.models.kinematics import ErrorSet, convention
-from ttdesign.models.params import rate_command_lsb, table_model, unbalance_phasor
+from ttdesign.models.params import drive_params, rate_command_lsb, table_model, unbalance_phasor
 from ttdesign.models.structure import gimbal_deflection
 
 __all__ = [
@@ -454,9 +454,8 @@ def _ripple(ev: Evaluator) -> Assessment:
         abs(unbalance_phasor(model, i)) + abs(steady_joint_friction(model.axes[i], design.rate_test.rate_max))
         for i in range(3)
     )
-    motor = getattr(design.motor.types, design.motor.type)
     residual = design.motor.ripple_compensation_residual
-    ripple = residual * (motor.ripple * steady + motor.cogging * steady)
+    ripple = drive_params(design).peak_ripple(steady)  # the drive's own model (the components view)
     text = f"Table 8 ripple and cogging of {design.motor.type} on the largest steady command"
     if residual != 1.0:
         text += f", {residual:g} of it left by the compensation table"

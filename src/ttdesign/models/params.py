@@ -153,14 +153,16 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
 # -- drive ---------------------------------------------------------------------------------------
 
 
-def drive_params(design: Design, rng: np.random.Generator) -> MotorDriveParams:
+def drive_params(design: Design, rng: np.random.Generator | None = None) -> MotorDriveParams:
     """Components view of the motor drive: Table 8 ripple and cogging of ``motor.type`` as
-    fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``), no
-    absolute ripple, the drive electronics' broadband noise ``motor.noise``; the compensation
-    table leaves ``motor.ripple_compensation_residual`` of the ripple and cogging."""
+    fractions of the command with random phases (uniform on [0, 2 pi) from ``rng``; zero
+    without one), no absolute ripple, the drive electronics' broadband noise ``motor.noise``;
+    the compensation table leaves ``motor.ripple_compensation_residual`` of the ripple and
+    cogging. (What the drive's peak ripple is at a torque:
+    :meth:`~ttdesign.models.systems.motor.MotorDriveParams.peak_ripple`.)"""
     m = design.motor
     kind = getattr(m.types, m.type)
-    ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2)
+    ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2) if rng is not None else (0.0, 0.0)
     return MotorDriveParams(
         period=design.simulation.servo_period,
         peak_torque=m.peak_torque,
@@ -378,7 +380,7 @@ class TableModel:
     inverse dynamics of the commanded motion (``servo.computed_torque_feedforward``)."""
 
     design: Design
-    axes: tuple[AxisModel, AxisModel, AxisModel]
+    axes: tuple[AxisModel, ...]  #: outer, middle, inner
     unbalance: UnbalanceParams
     phases: dict[str, float]
     hold_angles: tuple[float, float, float]
@@ -406,6 +408,8 @@ def supported_masses(design: Design) -> list[float]:
 def _axis(design: Design, i: int, inertia: float, mass: float, phases, rng: np.random.Generator) -> AxisModel:
     psi1, psi2, psi3 = phases
     kind = design.sensor.type
+    sensor: InductosynParams | OpticalEncoderParams
+    bearing: MagneticBearingParams | AirBearingParams
     if design.simulation.disturbances == "budget":
         if kind == "inductosyn":
             sensor = inductosyn_budget_params(design, psi2, psi3)
@@ -457,7 +461,7 @@ def table_model(design: Design) -> TableModel:
         axes,
         UnbalanceParams(8 * t, design.servo.unbalance_compensation),
         {"psi1": float(phases[0]), "psi2": float(phases[1]), "psi3": float(phases[2])},
-        tuple(design.rate_test.hold_angles),
+        design.rate_test.hold_angles,
         plant,
         design.servo.computed_torque,
     )

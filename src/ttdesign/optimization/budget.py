@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
@@ -44,6 +45,8 @@ __all__ = [
     "RATE_ITEMS",
     "allocate_pointing",
     "allocate_rate",
+    "pointing_cost",
+    "pointing_cost_weights",
     "rate_design",
     "SOLVER_NAME",
 ]
@@ -80,7 +83,7 @@ def _status(result) -> str:
 
 #: The largest tolerance an allocation gives (arcsec): what pointing.*_arcsec allows, so that
 #: an allocation can always be put back into a design.
-TOLERANCE_CAP_ARCSEC = float(spec_of(PointingSection, "wobble_arcsec").hi)
+TOLERANCE_CAP_ARCSEC = float(spec_of(PointingSection, "wobble_arcsec").hi or math.inf)
 
 
 def _tolerance_unit(goal_arcsec: float) -> float:
@@ -126,12 +129,49 @@ class PointingAllocation:
         }
 
 
-def _cost(design: Design, x_arcsec: np.ndarray) -> float:
-    total = 0.0
-    for k, kind in enumerate(ERROR_KINDS):
-        c = getattr(design.budget, kind)
-        total += sum(c.weight * (c.reference / A) / v for v in x_arcsec[3 * k : 3 * k + 3])
-    return float(total)
+def pointing_cost_weights(design: Design) -> np.ndarray:
+    """The cost model's coefficient of each of the nine pointing tolerances (ordered as
+    :meth:`~ttdesign.models.kinematics.ErrorSet.vector`): ``weight * reference`` of its kind
+    (``budget.<kind>``, in cost units times arcsec), so that a tolerance of ``x`` arcsec costs
+    the coefficient over ``x``.
+
+    Parameters
+    ----------
+    design : Design
+        The design whose ``budget`` section holds the cost model.
+
+    Returns
+    -------
+    numpy.ndarray
+        Nine coefficients (cost units x arcsec).
+    """
+    return np.repeat(
+        [getattr(design.budget, kind).weight * (getattr(design.budget, kind).reference / A) for kind in ERROR_KINDS], 3
+    )
+
+
+def pointing_cost(design: Design, x_arcsec) -> float:
+    """The cost of nine pointing tolerances under the design's cost model: ``sum weight *
+    reference / tolerance`` (:func:`pointing_cost_weights`; halving a tolerance doubles its
+    cost).
+
+    Parameters
+    ----------
+    design : Design
+        The design whose ``budget`` section holds the cost model.
+    x_arcsec : array_like
+        The nine tolerances (arcsec), ordered as :meth:`~ttdesign.models.kinematics.ErrorSet.vector`.
+
+    Returns
+    -------
+    numpy.float64
+        The cost (cost units).
+    """
+    weights, x = pointing_cost_weights(design), np.asarray(x_arcsec, dtype=float)
+    total = np.float64(0.0)
+    for k in range(len(ERROR_KINDS)):  # a subtotal per kind of error
+        total += sum(weights[j] / x[j] for j in range(3 * k, 3 * k + 3))
+    return total
 
 
 def _floor_message(design: Design, conv, goal: float) -> str:
@@ -204,7 +244,15 @@ def allocate_pointing(
                     " (the largest pointing.*_arcsec allows)"
                 )
             return PointingAllocation(
-                objective, tolerances, wc, goal, _cost(design, xs), iteration, SOLVER_NAME, equal_split, notes
+                objective,
+                tolerances,
+                wc,
+                goal,
+                float(pointing_cost(design, xs)),
+                iteration,
+                SOLVER_NAME,
+                equal_split,
+                notes,
             )
         if wc.upper_bound_linear <= g * (1 + 1e-9):
             # The cuts hold the small-angle worst case; what is left over the goal is the
@@ -240,9 +288,9 @@ def _pointing_program(design: Design, objective: str, floors, cap: float, level:
         prog.AddLinearCost(-np.ones(9), t)
     else:
         s = prog.NewContinuousVariables(9, "cost")
+        weights = pointing_cost_weights(design)
         for j in range(9):
-            cost = getattr(design.budget, ERROR_KINDS[j // 3])
-            k = math.sqrt(max(cost.weight * cost.reference / A / unit, 0.0))
+            k = math.sqrt(max(weights[j] / unit, 0.0))
             c = prog.AddRotatedLorentzConeConstraint(
                 np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 0.0, k]), [s[j], x[j]]
             )
@@ -302,7 +350,7 @@ def _items(budget: RateBudget) -> dict[str, float]:
 def rate_design(design: Design, items: dict[str, float]) -> Design:
     """``design`` with the Table 4 items replaced (file units); the loop, its Kalman gains
     included, stays as designed (the estimator has noise settings of its own)."""
-    new = {k: items[k] * RATE_ITEMS[k][0] for k in items}
+    new: dict[str, Any] = {k: items[k] * RATE_ITEMS[k][0] for k in items}
     return dataclasses.replace(design, rate_budget=dataclasses.replace(design.rate_budget, **new))
 
 
@@ -397,10 +445,10 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
             np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]), np.array([0.0, 1.0, 0.0]), [y[i], t[i]]
         )
         c.evaluator().set_description(f"log of {name}")
-    for ax, r, unit, fixed in points:
+    for ax, r, response, fixed in points:
         # sum_i (y_i table4_i)^2 unit_i + fixed <= goal^2: a cone in y, divided by the goal so
         # that the solver sees numbers near 1 for any goal.
-        weights = np.sqrt(unit) * np.array([table4[k] for k in names]) / goal_ppm
+        weights = np.sqrt(response) * np.array([table4[k] for k in names]) / goal_ppm
         a = np.vstack([np.zeros((1, len(names))), np.diag(weights)])
         b = np.r_[math.sqrt(goal2 - fixed) / goal_ppm, np.zeros(len(names))]
         c = prog.AddLorentzConeConstraint(a, b, y)
@@ -412,14 +460,14 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
     ys = result.GetSolution(y)
     items = {k: float(ys[i] * table4[k]) for i, k in enumerate(names)}
     totals = [math.sqrt(float(u @ np.array([items[k] for k in names]) ** 2) + f) for _, _, u, f in points]
-    worst = int(np.argmax(totals))
+    at = int(np.argmax(totals))
     return RateAllocation(
         objective,
         items,
         table4,
         goal_ppm,
-        totals[worst],
-        (points[worst][0], points[worst][1] / units.DEG),
+        totals[at],
+        (points[at][0], points[at][1] / units.DEG),
         SOLVER_NAME,
         len(points),
     )

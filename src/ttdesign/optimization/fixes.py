@@ -175,7 +175,9 @@ def _knob_fix(
     # The rounded value is on the passing side of the one found, so it passes too; say so only
     # when it does (a line flat near its limit may not), else keep the value found.
     value = rounded if passes(rounded) else found
-    return value, float(value_of(value))
+    reaches = value_of(value)
+    assert reaches is not None  # it passes there, so it is a valid design
+    return value, reaches
 
 
 def _passes(line: ComplianceLine, predicted: float) -> bool:

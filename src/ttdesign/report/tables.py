@@ -29,7 +29,7 @@ class Table:
     name: str
     title: str
     columns: Sequence[str]
-    rows: list[Sequence[Any]]
+    rows: Sequence[Sequence[Any]]
     notes: list[str] = dataclasses.field(default_factory=list)
     formats: dict[str, str] = dataclasses.field(default_factory=dict)
 
@@ -43,7 +43,8 @@ class Table:
         writer = csv.writer(out, lineterminator="\n")
         writer.writerow(self.columns)
         for row in self.rows:
-            writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
+            # float(v): a NumPy scalar's repr would be np.float64(...), not the number.
+            writer.writerow([repr(float(v)) if isinstance(v, float) else v for v in row])
         return out.getvalue()
 
     def to_markdown(self) -> str:

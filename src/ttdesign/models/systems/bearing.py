@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import scipy.linalg
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, value_of
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, math_for
 
 __all__ = [
     "MagneticBearingParams",
@@ -35,6 +37,13 @@ __all__ = [
     "dynamic_stiffness",
     "transmissibility",
     "hysteresis_step",
+    "play_anchor",
+    "hysteresis_drag",
+    "steady_hysteresis",
+    "suspension_step",
+    "suspension_discretization",
+    "bearing_wobble",
+    "viscous_drag",
     "wobble_amplitude",
     "suspension_matrices",
     "MagneticBearing",
@@ -88,14 +97,32 @@ class MagneticBearingParams:
         """k_i = k w_i (N/(m s))."""
         return self.stiffness * self.integral_corner
 
+    def steady_drag(self, rate: float) -> float:
+        """The drag torque (N m) in steady sliding at ``rate`` (rad/s): the hysteresis loss
+        ``-sign(rate) T_run``, whatever the rate (:func:`steady_hysteresis`)."""
+        return steady_hysteresis(0.0, rate, self)[1]
+
 
 def _s(frequency_hz) -> np.ndarray:
     return 2j * math.pi * np.asarray(frequency_hz, dtype=float)
 
 
 def dynamic_stiffness(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
-    """Fig. 14: ``K(j w) = -m w^2 + j c w + k + k_i / (j w)`` (N/m, complex), vectorised over
-    ``frequency_hz`` (Hz); infinite at 0 Hz when the servo has integral action."""
+    """Fig. 14: the radial suspension's dynamic stiffness ``K(j w) = -m w^2 + j c w + k + k_i / (j w)``;
+    infinite at 0 Hz when the servo has integral action.
+
+    Parameters
+    ----------
+    frequency_hz : float or array_like
+        Frequency (Hz).
+    params : MagneticBearingParams
+        The bearing (rotor mass, natural frequency, damping, integral corner).
+
+    Returns
+    -------
+    complex or numpy.ndarray
+        K (N/m, complex), as ``frequency_hz``.
+    """
     s = _s(frequency_hz)
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     safe = np.where(s == 0, 1.0, s)
@@ -106,8 +133,21 @@ def dynamic_stiffness(frequency_hz, params: MagneticBearingParams) -> np.ndarray
 
 
 def transmissibility(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
-    """Runout to rotor displacement, ``T(j w) = (c s + k + k_i / s) / K(s)`` (complex, 1 at 0 Hz),
-    vectorised over ``frequency_hz`` (Hz)."""
+    """Runout to rotor displacement, ``T(j w) = (c s + k + k_i / s) / K(s)`` (1 at 0 Hz): how much of
+    the reference ring's runout the rotor follows.
+
+    Parameters
+    ----------
+    frequency_hz : float or array_like
+        Frequency (Hz).
+    params : MagneticBearingParams
+        The bearing.
+
+    Returns
+    -------
+    complex or numpy.ndarray
+        T (dimensionless, complex), as ``frequency_hz``.
+    """
     s = _s(frequency_hz)
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     if ki > 0.0:
@@ -118,33 +158,190 @@ def transmissibility(frequency_hz, params: MagneticBearingParams) -> np.ndarray:
 
 
 def wobble_amplitude(rate, params: MagneticBearingParams):
-    """Steady-state peak wobble (rad) at a constant axis ``rate`` (rad/s): the once-per-rev
-    runout r0 at frequency rate / (2 pi), opposite at the two ends, ``2 r0 |T| / span``."""
+    """Steady-state peak wobble at a constant axis rate: the once-per-revolution runout r0 at
+    frequency rate / (2 pi), opposite at the two ends, ``2 r0 |T| / span``.
+
+    Parameters
+    ----------
+    rate : float or array_like
+        Axis rate (rad/s).
+    params : MagneticBearingParams
+        The bearing (runout, span).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The wobble (rad peak), as ``rate``.
+    """
     f = np.abs(np.asarray(rate, dtype=float)) / (2.0 * math.pi)
     return 2.0 * params.runout * np.abs(transmissibility(f, params)) / params.span
 
 
-def hysteresis_step(anchor, theta, params: MagneticBearingParams):
-    """One play-operator step at axis angle ``theta`` (rad): ``(new_anchor, torque)``, torque in
-    N m. The anchor (rad) follows ``theta`` at distance theta_lin only while the element is
-    saturated, so the torque is ``-T_run`` (or ``+T_run``) beyond the linear range and
-    ``-k_h (theta - anchor)`` inside it, whatever the rate. Works with AutoDiffXd."""
+def play_anchor(anchor: Any, theta: Any, params: MagneticBearingParams, m: ScalarMath | None = None) -> Any:
+    """The play element's anchor after a tick: it follows the axis angle at distance theta_lin only
+    while the element is saturated (the hysteresis loss, rate independent).
+
+    Parameters
+    ----------
+    anchor : float, AutoDiffXd or Expression
+        The anchor of the last tick (rad).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (linear range theta_lin).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The new anchor (rad).
+    """
+    m = m or math_for(theta)
     lin = params.linear_range
-    d = value_of(theta) - value_of(anchor)
-    if d > lin:
-        anchor = theta - lin
-    elif d < -lin:
-        anchor = theta + lin
-    return anchor, -params.hysteresis_slope * (theta - anchor)
+    d = theta - anchor
+    return m.where(d > lin, lambda: theta - lin, lambda: m.where(d < -lin, lambda: theta + lin, anchor))
+
+
+def hysteresis_drag(anchor: Any, theta: Any, params: MagneticBearingParams) -> Any:
+    """The hysteresis drag torque about the play anchor: ``-k_h (theta - anchor)``, within ``+-T_run``
+    for an anchor of :func:`play_anchor`.
+
+    Parameters
+    ----------
+    anchor : float, AutoDiffXd or Expression
+        Play anchor (rad).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (slope k_h = T_run / theta_lin).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The drag torque (N m).
+    """
+    return -params.hysteresis_slope * (theta - anchor)
+
+
+def hysteresis_step(anchor: Any, theta: Any, params: MagneticBearingParams) -> tuple[Any, Any]:
+    """One play-operator step: the anchor follows ``theta`` at distance theta_lin only while the
+    element is saturated, so the torque is ``-T_run`` (or ``+T_run``) beyond the linear range and
+    ``-k_h (theta - anchor)`` inside it, whatever the rate. Works with AutoDiffXd.
+
+    Parameters
+    ----------
+    anchor : float or AutoDiffXd
+        The anchor of the last tick (rad).
+    theta : float or AutoDiffXd
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing.
+
+    Returns
+    -------
+    anchor : float or AutoDiffXd
+        The new anchor (rad).
+    torque : float or AutoDiffXd
+        The drag torque (N m).
+    """
+    anchor = play_anchor(anchor, theta, params)
+    return anchor, hysteresis_drag(anchor, theta, params)
+
+
+def steady_hysteresis(angle: float, rate: float, params: MagneticBearingParams) -> tuple[float, float]:
+    """The play element in steady sliding: the last tick (one period back) moved the anchor to one
+    linear range behind its angle, and the drag is ``-sign(rate) T_run`` (0 at rest).
+
+    Parameters
+    ----------
+    angle : float
+        Axis angle now (rad).
+    rate : float
+        Axis rate (rad/s).
+    params : MagneticBearingParams
+        The bearing (period, linear range, running torque).
+
+    Returns
+    -------
+    anchor : float
+        The anchor (rad).
+    drag : float
+        The drag torque (N m).
+    """
+    sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
+    anchor = angle - rate * params.period - sign * params.linear_range
+    return anchor, -sign * params.running_torque
+
+
+def suspension_step(suspension: Sequence[Any], theta: Any, params: MagneticBearingParams, discrete, m=None) -> list:
+    """The radial suspension one period on, the runout ``r0 sin(theta + phase)`` sampled at the
+    axis angle and held: ``z+ = Ad z + Bd r``, the exact zero-order hold of
+    :func:`suspension_matrices`.
+
+    Parameters
+    ----------
+    suspension : sequence of float, AutoDiffXd or Expression
+        The state ``[x, v, q]`` (m, m/s, m s).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MagneticBearingParams
+        The bearing (runout amplitude and phase).
+    discrete : tuple
+        ``(Ad, Bd)`` of :func:`suspension_discretization`.
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    list
+        The next ``[x, v, q]``.
+    """
+    m = m or math_for(theta)
+    ad, bd = discrete
+    x, v, q = suspension
+    r = params.runout * m.sin(theta + params.runout_phase)
+    return [ad[i][0] * x + ad[i][1] * v + ad[i][2] * q + bd[i] * r for i in range(3)]
+
+
+def bearing_wobble(x: Any, params: MagneticBearingParams) -> Any:
+    """The axis tilt of a rotor displacement of opposite phase at the two bearing ends: ``2 x / span``.
+
+    Parameters
+    ----------
+    x : float, AutoDiffXd or Expression
+        Rotor displacement (m).
+    params : MagneticBearingParams
+        The bearing (span).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The wobble (rad).
+    """
+    return (2.0 / params.span) * x
 
 
 def suspension_matrices(params: MagneticBearingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous suspension ``z' = A z + B r``, ``x = C z`` with ``z = [x, v, q]`` (SI).
+    """The continuous suspension ``z' = A z + B r``, ``x = C z`` with ``z = [x, v, q]``. The gap
+    sensor reads ``e = x - r``; the servo force is ``-(k e + c e' + k_i q)``, ``q`` the integral
+    of e (m s). To keep the runout's derivative out of the input, the velocity state is ``v = x' -
+    (c/m) r`` (m/s), so that ``C (sI - A)^-1 B = T(s)`` and a held runout sample discretises
+    exactly.
 
-    The gap sensor reads ``e = x - r``; the servo force is ``-(k e + c e' + k_i q)``, ``q`` the
-    integral of e (m s). To keep the runout's derivative out of the input, the velocity state is
-    ``v = x' - (c/m) r`` (m/s), so that ``C (sI - A)^-1 B = T(s)`` and a held runout sample
-    discretises exactly.
+    Parameters
+    ----------
+    params : MagneticBearingParams
+        The bearing (rotor mass, natural frequency, damping, integral corner).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (3, 3), SI.
+    B : numpy.ndarray
+        (3,), SI.
+    C : numpy.ndarray
+        (3,): the displacement x.
     """
     m, c, k, ki = params.rotor_mass, params.damping, params.stiffness, params.integral_gain
     a = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, -ki / m], [1.0, 0.0, 0.0]])
@@ -159,6 +356,24 @@ def _zoh(a: np.ndarray, b: np.ndarray, period: float) -> tuple[np.ndarray, np.nd
     aug[:n, n] = b
     e = scipy.linalg.expm(aug * period)
     return e[:n, :n], e[:n, n]
+
+
+def suspension_discretization(params: MagneticBearingParams) -> tuple[tuple, tuple]:
+    """The suspension's exact zero-order hold at the bearing's period.
+
+    Parameters
+    ----------
+    params : MagneticBearingParams
+        The bearing (period and suspension).
+
+    Returns
+    -------
+    tuple
+        ``(Ad, Bd)``: the rows of Ad and Bd, as Python floats.
+    """
+    a, b, _ = suspension_matrices(params)
+    ad, bd = _zoh(a, b, params.period)
+    return tuple(tuple(float(v) for v in row) for row in ad), tuple(float(v) for v in bd)
 
 
 @TemplateSystem.define("MagneticBearing_", T_list=SCALARS)
@@ -180,13 +395,8 @@ def MagneticBearing_(T):
             self._angle = self.DeclareVectorInputPort("true_angle", 1)
             self._rate = self.DeclareVectorInputPort("true_rate", 1)
             self._xd = self.DeclareDiscreteState(BasicVector_[T](np.zeros(5)))
-            a, b, _ = suspension_matrices(params)
-            self._ad, self._bd = _zoh(a, b, params.period)
-            self._ad_rows = tuple(tuple(float(v) for v in row) for row in self._ad)
-            self._bd_list = tuple(float(v) for v in self._bd)
-            self._lin = params.linear_range
-            self._slope = params.hysteresis_slope
-            self._tilt = 2.0 / params.span
+            self._discrete = suspension_discretization(params)
+            self._math = FLOAT if T is float else AUTODIFF
             self.DeclarePeriodicDiscreteUpdateEvent(params.period, 0.0, self._update)
             # The outputs mirror the state in groups of their own: state output ports need
             # no Python call when the plant reads them.
@@ -200,47 +410,37 @@ def MagneticBearing_(T):
 
         def _update(self, context, discrete_state):
             theta = self._angle.Eval(context)[0]
-            p = self.params
-            if T is not float:
-                z = context.get_discrete_state(self._xd).CopyToVector()
-                anchor, torque = hysteresis_step(z[ANCHOR], theta, p)
-                r = p.runout * np.sin(theta + p.runout_phase)
-                s = self._ad @ z[X:] + self._bd * r
-                new = np.array([anchor, torque, s[0], s[1], s[2]], dtype=object)
-            else:  # the hot path: plain Python floats (numpy scalars are several times slower)
-                theta = float(theta)
-                z = context.get_discrete_state(self._xd).get_value().tolist()
-                anchor = z[ANCHOR]
-                lin = self._lin
-                d = theta - anchor
-                if d > lin:
-                    anchor = theta - lin
-                elif d < -lin:
-                    anchor = theta + lin
-                r = p.runout * math.sin(theta + p.runout_phase)
-                x, v, q = z[X], z[XDOT], z[X_INTEGRAL]
-                (a0, a1, a2), (b0, b1, b2) = self._ad_rows, self._bd_list
-                new = (
-                    anchor,
-                    -self._slope * (theta - anchor),
-                    a0[0] * x + a0[1] * v + a0[2] * q + b0 * r,
-                    a1[0] * x + a1[1] * v + a1[2] * q + b1 * r,
-                    a2[0] * x + a2[1] * v + a2[2] * q + b2 * r,
-                )
+            p, m = self.params, self._math
+            state = context.get_discrete_state(self._xd)
+            if T is float:  # plain Python floats (numpy scalars are several times slower)
+                theta, z = float(theta), state.get_value().tolist()
+            else:
+                z = state.CopyToVector()
+            anchor = play_anchor(z[ANCHOR], theta, p, m)
+            suspension = suspension_step(z[X:], theta, p, self._discrete, m)
+            new = (anchor, hysteresis_drag(anchor, theta, p), *suspension)
+            wobble = bearing_wobble(suspension[0], p)
             if T is float:
                 discrete_state.get_mutable_value(self._xd)[:] = new
                 discrete_state.get_mutable_value(self._drag_out)[0] = new[DRAG]
-                discrete_state.get_mutable_value(self._wobble_out)[0] = self._tilt * new[X]
+                discrete_state.get_mutable_value(self._wobble_out)[0] = wobble
             else:
-                discrete_state.get_mutable_vector(self._xd).set_value(new)
+                discrete_state.get_mutable_vector(self._xd).set_value(np.array(new, dtype=object))
                 discrete_state.get_mutable_vector(self._drag_out).SetAtIndex(0, new[DRAG])
-                discrete_state.get_mutable_vector(self._wobble_out).SetAtIndex(0, self._tilt * new[X])
+                discrete_state.get_mutable_vector(self._wobble_out).SetAtIndex(0, wobble)
 
         def set_state(self, context, state) -> None:
             """Set ``[anchor, drag_torque, x, xdot, x_integral]`` (and the held outputs)."""
             context.get_mutable_discrete_state(self._xd).SetFromVector(state)
             context.get_mutable_discrete_state(self._drag_out).SetAtIndex(0, state[DRAG])
-            context.get_mutable_discrete_state(self._wobble_out).SetAtIndex(0, self._tilt * state[X])
+            context.get_mutable_discrete_state(self._wobble_out).SetAtIndex(0, bearing_wobble(state[X], self.params))
+
+        def set_steady_state(self, context, angle: float, rate: float) -> None:
+            """Steady sliding at ``rate`` (rad/s), the axis at ``angle`` (rad) now
+            (:func:`steady_hysteresis`); the suspension keeps its state."""
+            x = context.get_discrete_state(self._xd).CopyToVector()
+            x[ANCHOR], x[DRAG] = steady_hysteresis(angle, rate, self.params)
+            self.set_state(context, x)
 
     return Impl
 
@@ -257,6 +457,28 @@ class AirBearingParams:
     viscous: float
     wobble: float
     stiffness: float
+
+    def steady_drag(self, rate: float) -> float:
+        """The drag torque (N m) at a steady ``rate`` (rad/s): :func:`viscous_drag`."""
+        return viscous_drag(rate, self)
+
+
+def viscous_drag(rate: Any, params: AirBearingParams) -> Any:
+    """The air bearing's drag torque: ``-b rate`` (no Coulomb friction).
+
+    Parameters
+    ----------
+    rate : float, AutoDiffXd or Expression
+        Axis rate (rad/s).
+    params : AirBearingParams
+        The bearing (viscous drag b).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The drag torque (N m).
+    """
+    return -params.viscous * rate
 
 
 @TemplateSystem.define("AirBearing_", T_list=SCALARS)
@@ -283,7 +505,11 @@ def AirBearing_(T):
 
         def _update(self, context, discrete_state):
             rate = self._rate.Eval(context)[0]
-            discrete_state.get_mutable_vector(self._xd).SetAtIndex(0, -self.params.viscous * rate)
+            discrete_state.get_mutable_vector(self._xd).SetAtIndex(0, viscous_drag(rate, self.params))
+
+        def set_steady_state(self, context, angle: float, rate: float) -> None:
+            """The drag of a steady ``rate`` (rad/s) held in ``context`` (``angle``, rad, unused)."""
+            context.get_mutable_discrete_state(self._xd).SetFromVector([viscous_drag(rate, self.params)])
 
         def _calc_wobble(self, context, output):
             output.SetAtIndex(0, self.params.wobble)

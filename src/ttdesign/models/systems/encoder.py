@@ -26,8 +26,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, quantize, value_of
-from ttdesign.models.systems.disturbance import Disturbance
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS
+from ttdesign.models.systems.disturbance import Disturbance, harmonic_reading
 
 __all__ = [
     "OpticalEncoderParams",
@@ -119,14 +119,40 @@ def _arrays(params: OpticalEncoderParams) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def track_error(theta, params: OpticalEncoderParams):
-    """Systematic error (rad) of one head reading the track at disk angle ``theta`` (rad; float,
-    array or AutoDiffXd): ``sum a_k sin(k theta) + b_k cos(k theta)``."""
+    """Systematic error of one head reading the reference track (Table 7): ``sum a_k sin(k theta) +
+    b_k cos(k theta)``.
+
+    Parameters
+    ----------
+    theta : float, array_like or AutoDiffXd
+        Disk angle (rad).
+    params : OpticalEncoderParams
+        The encoder (track harmonics).
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The error (rad), as ``theta``.
+    """
     return _harmonic_sum(theta, *_arrays(params))
 
 
 def averaged_error(theta, params: OpticalEncoderParams):
-    """Error (rad) of the mean of the ``heads`` readings at ``theta + 2 pi j / heads``, j = 0..N-1,
-    with the known head offsets removed; evaluated head by head (not from the closed form)."""
+    """Error of the mean of the heads' readings at ``theta + 2 pi j / heads``, j = 0..N-1, with the
+    known head offsets removed; evaluated head by head (not from the closed form).
+
+    Parameters
+    ----------
+    theta : float, array_like or AutoDiffXd
+        Disk angle (rad).
+    params : OpticalEncoderParams
+        The encoder (heads, track harmonics).
+
+    Returns
+    -------
+    float, numpy.ndarray or AutoDiffXd
+        The error (rad), as ``theta``.
+    """
     n = params.heads
     total = track_error(theta, params)
     for j in range(1, n):
@@ -135,23 +161,60 @@ def averaged_error(theta, params: OpticalEncoderParams):
 
 
 def residual_orders(params: OpticalEncoderParams) -> np.ndarray:
-    """Harmonic orders that survive averaging over the heads: the multiples of ``heads``."""
+    """The harmonic orders that survive averaging over the heads: the multiples of ``heads``.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+
+    Returns
+    -------
+    numpy.ndarray
+        The orders (int).
+    """
     orders = np.asarray(params.orders, dtype=int)
     return orders[orders % params.heads == 0]
 
 
 def residual_coefficients(params: OpticalEncoderParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The orders left after averaging (multiples of ``heads``) and their sine and cosine
-    coefficients (rad), unchanged by the averaging: ``(orders, a, b)``."""
+    """The orders left after averaging (multiples of ``heads``) and their coefficients, unchanged by
+    the averaging.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+
+    Returns
+    -------
+    orders : numpy.ndarray
+        The orders (int).
+    a : numpy.ndarray
+        Their sine coefficients (rad).
+    b : numpy.ndarray
+        Their cosine coefficients (rad).
+    """
     orders, a, b = _arrays(params)
     keep = np.asarray(params.orders, dtype=int) % params.heads == 0
     return orders[keep].astype(int), a[keep], b[keep]
 
 
 def peak_error_bound(params: OpticalEncoderParams, averaged: bool = True) -> float:
-    """Peak bound of the systematic error (rad): the sum of the harmonic amplitudes
-    ``hypot(a_k, b_k)``, over the orders left by averaging (``averaged``) or over all orders
-    (one head)."""
+    """Peak bound of the systematic error: the sum of the harmonic amplitudes ``hypot(a_k, b_k)``.
+
+    Parameters
+    ----------
+    params : OpticalEncoderParams
+        The encoder.
+    averaged : bool, optional
+        Over the orders left by averaging (True) or over all orders (one head).
+
+    Returns
+    -------
+    float
+        The bound (rad).
+    """
     if averaged:
         _, a, b = residual_coefficients(params)
     else:
@@ -160,8 +223,19 @@ def peak_error_bound(params: OpticalEncoderParams, averaged: bool = True) -> flo
 
 
 def point_by_point_memory_words(resolution_rad: float) -> int:
-    """Words of a point-by-point correction table for one revolution at ``resolution_rad`` (rad):
-    ``2 pi / resolution``, rounded up to a whole word (36 million at 1e-5 deg)."""
+    """Words of a point-by-point correction table for one revolution: ``2 pi / resolution``,
+    rounded up to a whole word (36 million at 1e-5 deg).
+
+    Parameters
+    ----------
+    resolution_rad : float
+        The table's resolution (rad, > 0).
+
+    Returns
+    -------
+    int
+        The words.
+    """
     if resolution_rad <= 0.0:
         raise ValueError(f"resolution must be positive, got {resolution_rad}")
     words = 2.0 * math.pi / resolution_rad
@@ -173,7 +247,9 @@ def point_by_point_memory_words(resolution_rad: float) -> int:
 def OpticalEncoder_(T):
     class Impl(LeafSystem_[T]):
         """Optical encoder: ``measured_angle = Q(theta + e_avg(theta) + noise)``, Q rounding to
-        the ``2 pi / 2**bits`` count (rad), e_avg the head-averaged track error.
+        the ``2 pi / 2**bits`` count (rad), e_avg the head-averaged track error
+        (:func:`~ttdesign.models.systems.disturbance.measured_angle` of the
+        :func:`~ttdesign.models.systems.disturbance.harmonic_sum` of the orders that survive).
 
         Ports: ``true_angle`` (1, rad) and ``sensor_noise`` (1, rad, the averaged-head broadband
         noise, fed by a noise source scaled by ``params.noise_rms``) in; ``measured_angle``
@@ -187,10 +263,9 @@ def OpticalEncoder_(T):
             LeafSystem_[T].__init__(self, converter)
             self.params = params
             orders, a, b = residual_coefficients(params)
-            self._orders = orders.astype(float)
-            self._m = orders.size
+            self._orders = orders.astype(float).tolist()
             self._resolution = params.resolution
-            self._autodiff = T is AutoDiffXd
+            self._math = AUTODIFF if T is AutoDiffXd else FLOAT
             self._angle = self.DeclareVectorInputPort("true_angle", 1)
             self._noise = self.DeclareVectorInputPort("sensor_noise", 1)
             self._coeffs = self.DeclareNumericParameter(BasicVector_[T](np.r_[a, b]))
@@ -200,18 +275,9 @@ def OpticalEncoder_(T):
             Impl._construct(self, other.params, converter=converter)
 
         def _calc(self, context, output):
-            theta = self._angle.Eval(context)[0]
-            measured = theta + self._noise.Eval(context)[0]
-            if self._m:
-                params = context.get_numeric_parameter(self._coeffs)
-                if self._autodiff:  # coefficients are not differentiated
-                    c = np.array([value_of(v) for v in params.CopyToVector()])
-                else:
-                    c = params.get_value()
-                arg = self._orders * theta
-                m = self._m
-                measured = measured + np.dot(np.sin(arg), c[:m]) + np.dot(np.cos(arg), c[m:])
-            output.SetAtIndex(0, quantize(measured, self._resolution))
+            theta, noise = self._angle.Eval(context)[0], self._noise.Eval(context)[0]
+            parameter = context.get_numeric_parameter(self._coeffs)
+            output.SetAtIndex(0, harmonic_reading(theta, noise, parameter, self._orders, self._resolution, self._math))
 
     return Impl
 

@@ -23,6 +23,7 @@ from pydrake.systems.primitives import Demultiplexer, LinearSystem, Multiplexer
 __all__ = [
     "MIN_TRACKING_INDEX",
     "AxisEstimator",
+    "alpha_beta_gains",
     "EstimatorDesignError",
     "EstimatorParams",
     "kalman_gains",
@@ -32,7 +33,33 @@ __all__ = [
 
 
 def model_matrices(period: float, inertia: float, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Discrete axis model ``(A, B, C)`` for ``kind`` two_state or three_state (SI)."""
+    """The discrete axis model of the estimator (Fig. 4): a rigid inertia with the torque held over
+    the period, ``x+ = A x + B u``, ``y = C x``; two-state ``x = [angle, rate]``, three-state with
+    the disturbance torque a random walk.
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    kind : str
+        ``"two_state"`` or ``"three_state"``.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (n, n).
+    B : numpy.ndarray
+        (n,): per N m of torque.
+    C : numpy.ndarray
+        (n,): the angle.
+
+    Raises
+    ------
+    ValueError
+        For another kind.
+    """
     t, j = period, inertia
     if kind == "two_state":
         a = np.array([[1.0, t], [0.0, 1.0]])
@@ -57,19 +84,50 @@ class EstimatorDesignError(ValueError):
     """The Kalman gains cannot be designed for these noise levels and period."""
 
 
-def tracking_index(period: float, inertia: float, torque_variance: float, sensor_variance: float) -> float:
+def tracking_index(period: float, inertia: float, torque_variance, sensor_variance: float):
     """Kalata's tracking index ``lambda = sigma_a T^2 / sigma_v`` of the axis model: the
     acceleration noise ``sigma_a = sqrt(torque_variance) / J`` (rad/s^2) against the sensor
-    noise ``sigma_v`` (rad); the steady-state gains depend on nothing else."""
-    return math.sqrt(torque_variance) / inertia * period**2 / math.sqrt(sensor_variance)
+    noise ``sigma_v`` (rad); the steady-state gains depend on nothing else.
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    torque_variance : float or complex
+        Per-sample variance of the torque noise (N^2 m^2); complex for a complex-step
+        derivative.
+    sensor_variance : float
+        Variance of the sensor noise (rad^2).
+
+    Returns
+    -------
+    float or complex
+        The tracking index (dimensionless).
+    """
+    return np.sqrt(torque_variance) / inertia * period**2 / math.sqrt(sensor_variance)
 
 
-def _alpha_beta(period: float, lam: float) -> np.ndarray:
+def alpha_beta_gains(period: float, lam) -> np.ndarray:
     """Steady-state gains ``[alpha, beta / T]`` of the two-state filter (the discrete white
     noise acceleration model) from the tracking index: with ``s = sqrt(lam^2 + 8 lam)`` and
     ``r = 4 / (4 + lam + s)``, ``alpha = 1 - r^2`` and ``beta = 2 (1 - r)^2`` (Kalata's
-    solution of the Riccati equation, written without cancellation for any ``lam > 0``)."""
-    s = math.sqrt(lam * lam + 8.0 * lam)
+    solution of the Riccati equation, written without cancellation for any ``lam > 0``).
+
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    lam : float or complex
+        Tracking index (:func:`tracking_index`); complex for a complex-step derivative.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[alpha, beta / T]`` (dimensionless, 1/s).
+    """
+    s = np.sqrt(lam * lam + 8.0 * lam)
     one_minus_r = (lam + s) / (4.0 + lam + s)
     r = 1.0 - one_minus_r
     return np.array([one_minus_r * (1.0 + r), 2.0 * one_minus_r**2 / period])
@@ -93,14 +151,38 @@ def kalman_gains(
     kind: str = "two_state",
     disturbance_variance: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Steady-state Kalman gain L and a-priori covariance P.
+    """Steady-state Kalman gain L and a-priori covariance P of the axis model (the update is
+    ``x = x- + L (y - C x-)``). Two-state: the exact closed form of the tracking index
+    (:func:`tracking_index`, :func:`alpha_beta_gains`), valid for any positive variances.
+    Three-state: Drake's DARE (by duality), for tracking indices of at least
+    :data:`MIN_TRACKING_INDEX`.
 
-    ``torque_variance`` (N^2 m^2) is the per-sample variance of torque noise held over the
-    period; ``disturbance_variance`` (N^2 m^2) the per-sample increment of the random-walk
-    disturbance (three_state only). The update is ``x = x- + L (y - C x-)``. Two-state: the
-    exact closed form of the tracking index (:func:`tracking_index`), valid for any positive
-    variances. Three-state: Drake's DARE (by duality), for tracking indices of at least
-    :data:`MIN_TRACKING_INDEX`; below, :class:`EstimatorDesignError`.
+    Parameters
+    ----------
+    period : float
+        Servo period T (s).
+    inertia : float
+        Model inertia J (kg m^2).
+    torque_variance : float
+        Per-sample variance of the torque noise held over the period (N^2 m^2).
+    sensor_variance : float
+        Variance of the sensor noise (rad^2).
+    kind : str, optional
+        ``"two_state"`` or ``"three_state"``.
+    disturbance_variance : float, optional
+        Per-sample increment of the random-walk disturbance (N^2 m^2; three-state only).
+
+    Returns
+    -------
+    gain : numpy.ndarray
+        L (n,): per rad of innovation.
+    covariance : numpy.ndarray
+        P (n, n), the a-priori covariance (SI).
+
+    Raises
+    ------
+    EstimatorDesignError
+        For a non-positive variance, period or inertia, or a degenerate three-state design.
     """
     if not (torque_variance > 0.0 and sensor_variance > 0.0 and period > 0.0 and inertia > 0.0):
         raise EstimatorDesignError(
@@ -111,7 +193,7 @@ def kalman_gains(
     q = torque_variance * np.outer(b, b)
     lam = tracking_index(period, inertia, torque_variance, sensor_variance)
     if kind == "two_state":
-        gain = _alpha_beta(period, lam)
+        gain = alpha_beta_gains(period, lam)
         return gain, _prior_covariance(a, c, q, sensor_variance, gain)
     q[2, 2] += disturbance_variance
     if lam < MIN_TRACKING_INDEX:
@@ -174,7 +256,15 @@ class EstimatorParams:
 
     @property
     def size(self) -> int:
+        """The number of states: 2 (two_state) or 3 (three_state)."""
         return 2 if self.kind == "two_state" else 3
+
+    def steady_estimate(self, angle: float, rate: float, model_torque: float) -> np.ndarray:
+        """The exact estimate on a steady operating point at ``angle`` (rad) and ``rate``
+        (rad/s) while the model torque ``model_torque`` (N m, applied less compensation)
+        acts: the angle, the rate and (three-state) the disturbance ``-model_torque`` that
+        balances it."""
+        return np.array([angle, rate, -model_torque][: self.size])
 
 
 class AxisEstimator(Diagram):
@@ -242,6 +332,11 @@ class AxisEstimator(Diagram):
         _, b, _ = model_matrices(self.params.period, self.params.inertia, self.params.kind)
         sub = self._filter.GetMyMutableContextFromRoot(context)
         sub.get_mutable_discrete_state(0).SetFromVector(np.linalg.solve(self._a, x - b * model_torque))
+
+    def set_steady_estimate(self, context, angle: float, rate: float, model_torque: float) -> None:
+        """Put the filter in the root ``context`` on the steady estimate of
+        :meth:`EstimatorParams.steady_estimate`."""
+        self.set_estimate(context, self.params.steady_estimate(angle, rate, model_torque), model_torque)
 
     def posterior(self, context) -> np.ndarray:
         """The posterior estimate of the previous tick, held in the root ``context``."""

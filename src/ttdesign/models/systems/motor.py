@@ -26,11 +26,10 @@ import dataclasses
 import math
 from typing import Any
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ttdesign.models.systems._scalar import SCALARS, is_autodiff, value_of
+from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, is_autodiff, math_for, value_of
 from ttdesign.models.systems.disturbance import Disturbance, sine_phasor
 
 __all__ = [
@@ -42,6 +41,8 @@ __all__ = [
     "torque_from_currents",
     "saturate",
     "static_torque",
+    "lagged_torque",
+    "ripple_torque",
     "InductionMotorDrive",
     "InductionMotorDrive_",
 ]
@@ -52,49 +53,122 @@ RIPPLE, COGGING = "B", "cogging"
 COMPENSATED = (RIPPLE, COGGING)
 
 
-def absolute_value_circuit(u: Any) -> tuple[Any, float]:
-    """Magnitude (N m) and sign (+1 or -1; +1 at zero) of a torque command ``u`` (N m).
+def absolute_value_circuit(u: Any, m: ScalarMath | None = None) -> tuple[Any, Any]:
+    """The absolute-value circuit: the magnitude of a torque command and whether it is negative
+    (the sign selects the polarity of the one phase that reverses).
 
-    The sign selects the polarity of the one phase that reverses; works for double and AutoDiffXd.
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    magnitude : float, AutoDiffXd or Expression
+        ``|u|`` (N m).
+    negative : bool or Formula
+        ``u < 0``: a bool for numbers, a ``Formula`` for an expression.
     """
-    if value_of(u) < 0.0:
-        return -u, -1.0
-    return u, 1.0
+    return abs(u), u < 0.0
 
 
-def square_root_linearizer(magnitude: Any, peak_torque: float) -> Any:
-    """Normalised phase current ``sqrt(magnitude / peak_torque)`` (1 at peak torque).
+def square_root_linearizer(magnitude: Any, peak_torque: float, m: ScalarMath | None = None) -> Any:
+    """The square-root torque linearizer: the normalised phase current ``sqrt(magnitude /
+    peak_torque)`` (1 at peak torque), so that the product of two such currents is proportional
+    to the commanded magnitude.
 
-    ``magnitude`` (N m) is non-negative (the absolute-value circuit's output); the product of two
-    such currents is then proportional to the commanded magnitude.
+    Parameters
+    ----------
+    magnitude : float, AutoDiffXd or Expression
+        Commanded magnitude (N m, >= 0: the absolute-value circuit's output).
+    peak_torque : float
+        The drive's peak torque (N m; Table 10: 5 ft-lb).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``magnitude``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The normalised current (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        For a negative magnitude (numbers only).
     """
+    m = m or math_for(magnitude)
     x = magnitude / peak_torque
-    if value_of(x) < 0.0:
+    if not m.symbolic and value_of(x) < 0.0:
         raise ValueError(f"the linearizer takes a magnitude >= 0, got {value_of(magnitude)!r} N m")
-    return np.sqrt(x) if is_autodiff(x) else math.sqrt(x)
+    return m.sqrt(x)
 
 
-def phase_currents(u: Any, peak_torque: float) -> tuple[Any, Any]:
-    """Normalised currents ``(i_a, i_b)`` of the two phases for a command ``u`` (N m).
+def phase_currents(u: Any, peak_torque: float, m: ScalarMath | None = None) -> tuple[Any, Any]:
+    """The normalised currents of the two phases for a command: the input amplifier limits the
+    command at the peak torque, so both have magnitude ``sqrt(min(|u|, peak_torque) /
+    peak_torque)``; phase a carries the sign of ``u``.
 
-    Both have magnitude ``sqrt(|u| / peak_torque)``; phase a carries the sign of ``u``.
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    peak_torque : float
+        The drive's peak torque (N m).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    i_a, i_b : float, AutoDiffXd or Expression
+        The currents of phase a (signed) and phase b (dimensionless).
     """
-    magnitude, sign = absolute_value_circuit(u)
-    current = square_root_linearizer(magnitude, peak_torque)
-    return sign * current, current
+    m = m or math_for(u)
+    magnitude, negative = absolute_value_circuit(u, m)
+    current = square_root_linearizer(m.minimum(magnitude, peak_torque), peak_torque, m)
+    return m.where(negative, -current, current), current
 
 
 def torque_from_currents(i_a: Any, i_b: Any, peak_torque: float, gain_error: float = 0.0) -> Any:
-    """Carrier-averaged torque (N m) of two phase currents: ``(1 + gain_error) peak i_a i_b``.
+    """Carrier-averaged torque of two phase currents: ``(1 + gain_error) peak i_a i_b``. The
+    multipliers modulate a two-phase carrier; averaged over the carrier the torque is the product
+    of the two current amplitudes (unit currents give the peak torque).
 
-    The multipliers modulate a two-phase carrier; averaged over the carrier the torque is the
-    product of the two current amplitudes (unit currents give the peak torque).
+    Parameters
+    ----------
+    i_a : float, AutoDiffXd or Expression
+        Normalised current of phase a.
+    i_b : float, AutoDiffXd or Expression
+        Normalised current of phase b.
+    peak_torque : float
+        The drive's peak torque (N m).
+    gain_error : float, optional
+        The linearizer's gain error (fraction).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The torque (N m).
     """
     return (1.0 + gain_error) * peak_torque * i_a * i_b
 
 
 def saturate(u: Any, limit: float) -> Any:
-    """``u`` clipped to ``[-limit, limit]`` (N m); a clipped AutoDiffXd has zero derivative."""
+    """``u`` clipped to ``[-limit, limit]``; a clipped AutoDiffXd has zero derivative.
+
+    Parameters
+    ----------
+    u : float or AutoDiffXd
+        The value (N m).
+    limit : float
+        The limit (N m, > 0).
+
+    Returns
+    -------
+    float or AutoDiffXd
+        The clipped value, ``u``'s type.
+    """
     v = value_of(u)
     if v > limit:
         return 0.0 * u + limit if is_autodiff(u) else limit
@@ -103,22 +177,85 @@ def saturate(u: Any, limit: float) -> Any:
     return u
 
 
-def static_torque(u: Any, params: MotorDriveParams) -> Any:
-    """Steady-state torque (N m) of the drive chain for a command ``u`` (N m), no lag or ripple.
-
-    Unit-gain input amplifier, command limited at the peak torque, absolute value, square-root
-    linearizer, multipliers (carrier average) and power amplifiers: ``(1 + gain_error) sat(u)``.
-    For AutoDiffXd the value comes from the chain and the derivative from the chain's identity
+def static_torque(u: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
+    """Steady-state torque of the drive chain for a command, no lag or ripple: unit-gain input
+    amplifier, command limited at the peak torque, absolute value, square-root linearizer,
+    multipliers (carrier average) and power amplifiers, ``(1 + gain_error) sat(u)``. For
+    AutoDiffXd the value comes from the chain and the derivative from the chain's identity
     ``i_a i_b = u / peak`` (the square root alone has an infinite slope at zero command).
+
+    Parameters
+    ----------
+    u : float, AutoDiffXd or Expression
+        Torque command (N m).
+    params : MotorDriveParams
+        The drive (peak torque, gain error).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``u``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The torque (N m).
     """
+    m = m or math_for(u)
     peak, gain = params.peak_torque, params.gain_error
-    command = saturate(u, peak)
-    if is_autodiff(command):
-        v = command.value()
-        i_a, i_b = phase_currents(v, peak)
-        return torque_from_currents(i_a, i_b, peak, gain) + (1.0 + gain) * (command - v)
-    i_a, i_b = phase_currents(command, peak)
-    return torque_from_currents(i_a, i_b, peak, gain)
+    if m.differentiates:
+        command = saturate(u, peak)
+        v = value_of(command)
+        return torque_from_currents(*phase_currents(v, peak, FLOAT), peak, gain) + (1.0 + gain) * (command - v)
+    return torque_from_currents(*phase_currents(u, peak, m), peak, gain)
+
+
+def lagged_torque(lagged: Any, target: Any, params: MotorDriveParams) -> Any:
+    """One servo period of the drive's first-order electrical lag: ``a lagged + (1 - a) target``,
+    ``a = exp(-period / tau)`` (:attr:`MotorDriveParams.lag_factor`).
+
+    Parameters
+    ----------
+    lagged : float, AutoDiffXd or Expression
+        The lagged torque of the last period (N m).
+    target : float, AutoDiffXd or Expression
+        The static torque of this period's command (N m, :func:`static_torque`).
+    params : MotorDriveParams
+        The drive (period, time constant).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The lagged torque of this period (N m).
+    """
+    a = params.lag_factor
+    return a * lagged + (1.0 - a) * target
+
+
+def ripple_torque(torque: Any, theta: Any, params: MotorDriveParams, m: ScalarMath | None = None) -> Any:
+    """The torque ripple and cogging the compensation table leaves (Eq. 8's ``B sin(m theta +
+    psi1)``, with ``B`` from :meth:`MotorDriveParams.ripple_amplitudes`, plus the cogging at its
+    cycles per revolution) while the drive holds a torque.
+
+    Parameters
+    ----------
+    torque : float, AutoDiffXd or Expression
+        The torque the drive holds (N m; the ripple fractions scale with its magnitude).
+    theta : float, AutoDiffXd or Expression
+        Axis angle (rad).
+    params : MotorDriveParams
+        The drive (ripple and cogging orders, amplitudes, phases, compensation residual).
+    m : ScalarMath, optional
+        The scalar's operations (default from ``theta``).
+
+    Returns
+    -------
+    float, AutoDiffXd or Expression
+        The ripple torque (N m).
+    """
+    m = m or math_for(theta)
+    ripple, cogging = params.ripple_amplitudes(abs(torque))
+    out = ripple * m.sin(float(params.ripple_cycles) * theta + params.ripple_phase)
+    if params.residual_cogging_fraction != 0.0:
+        out = out + cogging * m.sin(float(params.cogging_cycles) * theta + params.cogging_phase)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,19 +311,31 @@ class MotorDriveParams:
         """Table 8 cogging fraction of the command left by the compensation table."""
         return self.ripple_residual * self.cogging_fraction
 
+    def ripple_amplitudes(self, magnitude: Any) -> tuple[Any, Any]:
+        """Peak amplitudes (N m) of the ripple B (Eq. 8: the absolute B plus the Table 8
+        fraction of the command) and of the cogging (a fraction of the command) that the
+        compensation table leaves, while the drive holds a torque of ``magnitude`` (N m, >= 0;
+        any scalar)."""
+        ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
+        return ripple, self.residual_cogging_fraction * magnitude
+
+    def peak_ripple(self, torque: float) -> float:
+        """Peak of the ripple and cogging together (N m, the sum of their amplitudes) that the
+        compensation table leaves while the drive holds a steady ``torque`` (N m)."""
+        ripple, cogging = self.ripple_amplitudes(abs(torque))
+        return ripple + cogging
+
     def disturbances(self, torque: float) -> list[Disturbance]:
         """What the drive adds to the axis torque (``torque_noise``) while it holds a steady
         ``torque`` (N m): the broadband noise N2 (``phi2``, Eq. 8), the ripple ``B`` at
-        ``ripple_cycles`` (the absolute B plus the Table 8 fraction of the command) and the
-        cogging at ``cogging_cycles`` (a fraction of the command), both what the compensation
-        table leaves (``ripple_residual`` of them; none at 0)."""
+        ``ripple_cycles`` and the cogging at ``cogging_cycles``, of the amplitudes
+        :meth:`ripple_amplitudes` gives (none at 0)."""
         out = [
             Disturbance(
                 "phi2", "broadband", "torque_noise", rms=self.noise_rms, description="broadband torque noise N2 (Eq. 8)"
             )
         ]
-        magnitude = abs(torque)
-        ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
+        ripple, cogging = self.ripple_amplitudes(abs(torque))
         if ripple > 0:
             text = f"torque ripple, {self.ripple_cycles} cycles/rev (Eq. 8)"
             phasor = sine_phasor(ripple, self.ripple_phase)
@@ -195,7 +344,6 @@ class MotorDriveParams:
                     RIPPLE, "harmonic", "torque_noise", order=self.ripple_cycles, phasor=phasor, description=text
                 )
             )
-        cogging = self.residual_cogging_fraction * magnitude
         if cogging > 0:
             text = f"cogging, {self.cogging_cycles} cycles/rev"
             phasor = sine_phasor(cogging, self.cogging_phase)
@@ -247,46 +395,20 @@ def InductionMotorDrive_(T):
             self._modelled_out = self.DeclareDiscreteState(1)
             self.DeclareStateOutputPort("axis_torque", self._axis_out)
             self.DeclareStateOutputPort("modelled_torque", self._modelled_out)
-            self._a = params.lag_factor
-            self._b = 1.0 - self._a
             self._fast = T is float
-            self._sin = math.sin if T is float else np.sin
-            self._m = float(params.ripple_cycles)
-            self._mc = float(params.cogging_cycles)
-            # What the compensation table leaves (1 x each when there is none: the same floats).
-            self._ripple_peak = params.residual_ripple_peak
-            self._ripple_fraction = params.residual_ripple_fraction
-            self._cogging_fraction = params.residual_cogging_fraction
+            self._math = FLOAT if T is float else AUTODIFF
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
 
         def _update(self, context, discrete_state):
-            p = self.params
+            p, m = self.params, self._math
             x = context.get_discrete_state(self._state)
-            command = self._command.Eval(context)[0]
+            command, theta, noise = (port.Eval(context)[0] for port in (self._command, self._angle, self._noise))
             if self._fast:
-                command = float(command)
-                # The chain of static_torque in plain floats: limit, absolute value (sign),
-                # square-root linearizer, product of the two phase currents.
-                magnitude = min(abs(command), p.peak_torque)
-                current = math.sqrt(magnitude / p.peak_torque)
-                phase_a = -current if command < 0.0 else current
-                target = (1.0 + p.gain_error) * p.peak_torque * phase_a * current
-            else:
-                target = static_torque(command, p)
-            lagged = self._a * x.GetAtIndex(0) + self._b * target
-            theta = self._angle.Eval(context)[0]
-            if self._fast:
-                theta = float(theta)
-            magnitude = absolute_value_circuit(lagged)[0]
-            ripple = (self._ripple_peak + self._ripple_fraction * magnitude) * self._sin(
-                self._m * theta + p.ripple_phase
-            )
-            if self._cogging_fraction != 0.0:
-                ripple = ripple + self._cogging_fraction * magnitude * self._sin(self._mc * theta + p.cogging_phase)
-            noise = self._noise.Eval(context)[0]
-            axis = lagged + ripple + (float(noise) if self._fast else noise)
+                command, theta, noise = float(command), float(theta), float(noise)
+            lagged = lagged_torque(x.GetAtIndex(0), static_torque(command, p, m), p)
+            axis = lagged + ripple_torque(lagged, theta, p, m) + noise
             if self._fast:
                 state = discrete_state.get_mutable_value(self._state)
                 state[0], state[1] = lagged, axis
@@ -304,6 +426,11 @@ def InductionMotorDrive_(T):
             context.get_mutable_discrete_state(self._state).SetFromVector([lagged, axis])
             context.get_mutable_discrete_state(self._axis_out).SetAtIndex(0, axis)
             context.get_mutable_discrete_state(self._modelled_out).SetAtIndex(0, lagged)
+
+        def set_steady_state(self, context, torque) -> None:
+            """Hold a steady ``torque`` (N m), lagged and applied, in ``context`` (the ripple
+            and noise left out: the operating point's)."""
+            self.set_torque(context, torque, torque)
 
     return Impl
 
