@@ -12,7 +12,6 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Integrator, VectorLogSink
 
 from ttdesign.design import load_design, units
-from ttdesign.models.params import air_bearing_params, bearing_system, magnetic_bearing_params
 from ttdesign.models.systems.bearing import (
     AirBearing,
     MagneticBearing,
@@ -22,6 +21,8 @@ from ttdesign.models.systems.bearing import (
     transmissibility,
     wobble_amplitude,
 )
+from ttdesign.models.variants import bearing_kind
+from ttdesign.models.variants.bearings import air_bearing_params, magnetic_bearing_params
 
 REV = 2.0 * math.pi
 M_INNER = 200.0 * units.LB  # the weight the paper's inner-axis magnetic bearing supports
@@ -69,7 +70,7 @@ def _play(angles, lin):
 
 
 def test_params_from_design(design, outer, inner):
-    mb = design.bearing.magnetic
+    mb = design.bearing.variants["magnetic"]
     assert outer.running_torque == pytest.approx(0.8 * units.IN_LB, rel=1e-12)  # paper, outer axis
     assert outer.linear_range == pytest.approx(2 * 0.5e-3 / (8.0 * units.INCH), rel=1e-12)
     assert outer.hysteresis_slope == pytest.approx(outer.running_torque / outer.linear_range, rel=1e-15)
@@ -371,6 +372,8 @@ def test_air_bearing_autodiff(design):
 def test_make_bearing_follows_the_design_type(design):
     rng = np.random.default_rng(0)
     assert design.bearing.type == "magnetic"
-    assert isinstance(bearing_system(design, 2, M_INNER, rng), MagneticBearing)
+    kind = bearing_kind(design)
+    assert isinstance(kind.system(kind.params(design, 2, M_INNER, rng)), MagneticBearing)
     air = load_design(overrides=["bearing.type=air"])
-    assert isinstance(bearing_system(air, 2, M_INNER, rng), AirBearing)
+    kind = bearing_kind(air)
+    assert isinstance(kind.system(kind.params(air, 2, M_INNER, rng)), AirBearing)

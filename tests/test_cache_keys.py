@@ -46,7 +46,7 @@ def test_replace_and_overrides_keep_recording(design):
     reads.clear()
     trade = with_overrides(view, ["bearing.type=air"])
     assert unwrap(trade) == with_overrides(design, ["bearing.type=air"])
-    assert trade.bearing.air.stiffness == design.bearing.air.stiffness
+    assert trade.bearing.variants["air"].stiffness == design.bearing.variants["air"].stiffness
     assert "bearing.air.stiffness_lb_per_in" in reads and "pointing.wobble_arcsec" not in reads
 
 

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from ttdesign.design import units, with_overrides
-from ttdesign.models.params import inductosyn_params
+from ttdesign.models.variants.inductosyn import inductosyn_params
 from ttdesign.optimization.calibration import calibrate_inductosyn
 from ttdesign.report.calibration_tables import encoder_table, inductosyn_table
 

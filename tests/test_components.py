@@ -11,21 +11,15 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
 from ttdesign.design import load_design
-from ttdesign.models.params import (
-    air_bearing_params,
-    drive_budget_params,
-    drive_params,
-    encoder_params,
-    inductosyn_budget_params,
-    inductosyn_params,
-    magnetic_bearing_params,
-    ring_params,
-)
+from ttdesign.models.params import drive_budget_params, drive_params, ring_params
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.transmission import SignalTransmission
+from ttdesign.models.variants.bearings import air_bearing_params, magnetic_bearing_params
+from ttdesign.models.variants.inductosyn import inductosyn_budget_params, inductosyn_params
+from ttdesign.models.variants.optical_encoder import encoder_params
 
 SAMPLES = 25
 

@@ -34,7 +34,12 @@ def _specs(cls, where=""):
         spec = f.metadata.get("spec")
         key = spec.key if spec else f.name
         dotted = f"{where}.{key}" if where else key
-        if dataclasses.is_dataclass(hints[f.name]):
+        registry = f.metadata.get("variants")
+        if registry is not None:  # a slot's kinds: each kind's section under its name
+            table = f"{where}.{f.metadata['key']}" if f.metadata.get("key") else where
+            for name in registry:
+                yield from _specs(registry.section(name), f"{table}.{name}")
+        elif dataclasses.is_dataclass(hints[f.name]):
             yield from _specs(hints[f.name], dotted)
         else:
             yield dotted, spec

@@ -8,7 +8,6 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
 from ttdesign.design import load_design, units
-from ttdesign.models.params import encoder_params
 from ttdesign.models.systems.encoder import (
     OpticalEncoder,
     OpticalEncoderParams,
@@ -19,6 +18,7 @@ from ttdesign.models.systems.encoder import (
     residual_orders,
     track_error,
 )
+from ttdesign.models.variants.optical_encoder import encoder_params
 
 A = units.ARCSEC
 ANGLES = np.array([0.0, 0.123, 1.0, 2.5, -0.7, 3 * math.pi / 2, 5.9, 12.3])
@@ -69,7 +69,7 @@ def test_a_pure_harmonic_vanishes_unless_n_divides_its_order(heads):
 def test_default_design_peak_errors(design):
     """Paper: ~1 arcsec peak for one head, below 0.05 arcsec with 32 heads. With k**-1 amplitudes
     over k = 1..128 the 32-head residual (orders 32, 64, 96, 128) is H_4 / (32 H_128) arcsec."""
-    s = design.sensor.optical_encoder
+    s = design.sensor.variants["optical_encoder"]
     assert (s.bits, s.heads, s.systematic_harmonics) == (25, 32, 128)
     params = encoder_params(design, np.random.default_rng(7))
     assert peak_error_bound(params, averaged=False) == pytest.approx(s.systematic_error, rel=1e-12)
@@ -90,7 +90,7 @@ def test_default_design_peak_errors(design):
 
 def test_from_design_amplitudes_phases_and_noise():
     design = load_design(overrides=["sensor.optical_encoder.harmonic_decay=2", "sensor.optical_encoder.heads=4"])
-    s = design.sensor.optical_encoder
+    s = design.sensor.variants["optical_encoder"]
     params = encoder_params(design, np.random.default_rng(3))
     amp = np.hypot(params.sin_coefficients, params.cos_coefficients)
     k = np.arange(1, 129)
@@ -108,7 +108,7 @@ def test_from_design_amplitudes_phases_and_noise():
 
 def test_noise_is_head_noise_over_sqrt_heads(design):
     params = encoder_params(design, np.random.default_rng(0))
-    s = design.sensor.optical_encoder
+    s = design.sensor.variants["optical_encoder"]
     assert s.head_noise == pytest.approx(0.005 * A)
     assert params.noise_rms == pytest.approx(s.head_noise / math.sqrt(32), rel=1e-12)
 

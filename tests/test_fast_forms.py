@@ -21,17 +21,7 @@ from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import subsystem_names
 from ttdesign.models.fast_diagram import computer_label, simulation_table
-from ttdesign.models.params import (
-    air_bearing_params,
-    drive_budget_params,
-    drive_params,
-    encoder_params,
-    inductosyn_params,
-    magnetic_bearing_params,
-    rate_command,
-    ring_params,
-    table_model,
-)
+from ttdesign.models.params import drive_budget_params, drive_params, rate_command, ring_params, table_model
 from ttdesign.models.plant import build_plant, build_simulation_plant
 from ttdesign.models.systems import fast as fast_module
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
@@ -53,6 +43,9 @@ from ttdesign.models.systems.noise import NoiseParams, noise_samples
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator
 from ttdesign.models.systems.transmission import SignalTransmission
 from ttdesign.models.systems.unbalance import UnbalanceCompensation
+from ttdesign.models.variants.bearings import air_bearing_params, magnetic_bearing_params
+from ttdesign.models.variants.inductosyn import inductosyn_params
+from ttdesign.models.variants.optical_encoder import encoder_params
 
 SAMPLES = 30
 

@@ -8,7 +8,7 @@ from pydrake.autodiffutils import AutoDiffXd
 
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.design import DesignError, load_design, units, with_overrides
-from ttdesign.models.params import inductosyn_params, table_model
+from ttdesign.models.params import table_model
 from ttdesign.models.systems.inductosyn import (
     N_COEFFICIENTS,
     Inductosyn,
@@ -17,6 +17,7 @@ from ttdesign.models.systems.inductosyn import (
     eq10_basis,
     eq10_error,
 )
+from ttdesign.models.variants.inductosyn import inductosyn_params
 
 A = units.ARCSEC
 
@@ -86,7 +87,9 @@ def test_from_design_raw_and_calibrated(design):
     amps = np.hypot(raw[[0, 15]], raw[[16, 31]])
     assert amps / A == pytest.approx([0.25, 0.25])  # k = 1 and 16, the dominant low harmonics
     residual_amps = np.hypot(params.residual()[:16], params.residual()[16:32])
-    assert residual_amps.max() / A == pytest.approx(design.sensor.inductosyn.long_term_stability / A, rel=1e-9)
+    assert residual_amps.max() / A == pytest.approx(
+        design.sensor.variants["inductosyn"].long_term_stability / A, rel=1e-9
+    )
     assert params.noise_rms == pytest.approx(math.hypot(0.01, 0.0003) * A)
 
 

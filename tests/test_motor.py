@@ -8,8 +8,8 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator
 
-from ttdesign.design import DesignError, load_design, units
-from ttdesign.models.params import MOTOR_TYPE_NAMES, drive_budget_params, drive_params
+from ttdesign.design import MOTORS, DesignError, load_design, units
+from ttdesign.models.params import drive_budget_params, drive_params
 from ttdesign.models.systems.motor import (
     InductionMotorDrive,
     MotorDriveParams,
@@ -232,9 +232,9 @@ def test_ripple_and_cogging_of_table8_induction_laminated(design):
 @pytest.mark.parametrize("name", list(TABLE8_PERCENT))
 def test_table8_types(design, name):
     """The four Table 8 motors, their cogging and ripple fractions, and the ripple they produce."""
-    assert tuple(TABLE8_PERCENT) == MOTOR_TYPE_NAMES
+    assert tuple(TABLE8_PERCENT) == tuple(MOTORS)
     cogging, ripple = (v / 100 for v in TABLE8_PERCENT[name])
-    kind = getattr(design.motor.types, name)
+    kind = design.motor.types[name]
     assert (kind.cogging, kind.ripple) == pytest.approx((cogging, ripple), rel=1e-12, abs=0.0)
     params = drive_params(_with_motor_type(design, name), np.random.default_rng(5))
     assert (params.cogging_fraction, params.ripple_fraction) == (kind.cogging, kind.ripple)

@@ -13,8 +13,13 @@ from ttdesign.analysis.limit import limit_study
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.table10 import compliance
 from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, units
+from ttdesign.models.variants.inductosyn import INDUCTOSYN
+from ttdesign.models.variants.optical_encoder import ENCODER_BITS, ENCODER_HEADS
 from ttdesign.optimization import synthesis as S
 from ttdesign.report.writer import write_synthesis
+
+CALIBRATED = INDUCTOSYN.key("calibrated")
+DRIVE_NOISE = INDUCTOSYN.key("drive_noise_arcsec_rms")
 
 A = units.ARCSEC
 
@@ -26,7 +31,7 @@ def components():
 
 def test_every_combination_once_with_the_cost_of_the_design_it_makes(components):
     pool = S.candidates(components)
-    sensors = 2 + len(S.ENCODER_HEADS) * len(S.ENCODER_BITS)
+    sensors = 2 + len(ENCODER_HEADS) * len(ENCODER_BITS)
     assert len(pool) == sensors * 2 * 4 * 2 * 2 * 2
     assert len({c.settings for c in pool}) == len(pool)
     assert [c.cost for c in pool] == sorted(c.cost for c in pool)
@@ -58,7 +63,7 @@ def test_a_wobbling_bearing_is_dropped_without_tuning(components):
     assert result.data is None
     wobble = {ln.line: ln for ln in result.failed}["axis wobble"]
     # Certified: the bearing's wobble is no continuous value's business (Table 6: ~0.5 arcsec).
-    assert wobble.predicted == pytest.approx(max(components.bearing.air.wobble) / A)
+    assert wobble.predicted == pytest.approx(max(components.bearing.variants["air"].wobble) / A)
 
 
 def test_the_noise_line_sets_the_drive_noise_it_needs(components):
@@ -71,7 +76,7 @@ def test_the_noise_line_sets_the_drive_noise_it_needs(components):
         == {
             **dict(c.settings),
             S.SENSOR: "inductosyn",
-            S.CALIBRATED: True,
+            CALIBRATED: True,
             S.BEARING: "magnetic",
             S.MOTOR: "induction_laminated_copper",
             S.RINGS: "roll_rings",
@@ -80,10 +85,10 @@ def test_the_noise_line_sets_the_drive_noise_it_needs(components):
         }
     )
     result = S.screen(S._with(base, [("materials.cfrp.gravity_1inlb_unbalance_arcsec", 0.0009)]), paper, 0.0)
-    thermal = components.sensor.inductosyn.thermal_noise / A
+    thermal = components.sensor.variants["inductosyn"].thermal_noise / A
     exact = math.sqrt(0.01**2 - thermal**2)
-    assert S._get(result.data, S.DRIVE_NOISE) == pytest.approx(exact, rel=2 * S.BISECTION_TOL)
-    assert S._get(result.data, S.DRIVE_NOISE) <= exact
+    assert S._get(result.data, DRIVE_NOISE) == pytest.approx(exact, rel=2 * S.BISECTION_TOL)
+    assert S._get(result.data, DRIVE_NOISE) <= exact
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +108,7 @@ def test_the_held_loop_model_is_the_closed_form_at_other_values(held):
         changed = load_design(
             overrides=[
                 "simulation.disturbances=components",
-                f"{S.DRIVE_NOISE}={noise}",
+                f"{DRIVE_NOISE}={noise}",
                 f"{S.UNBALANCE}={1.0 - residual}",
                 f"{S.RIPPLE}={ripple}",
             ]
@@ -238,8 +243,8 @@ def test_a_rate_line_out_of_reach_says_what_the_limit_of_any_loop_is(components)
     paper = next(
         c
         for c in S.candidates(components)
-        if {k: v for k, v in c.settings if k in (S.SENSOR, S.CALIBRATED, S.BEARING, S.RINGS, S.ESTIMATOR)}
-        == {S.SENSOR: "inductosyn", S.CALIBRATED: True, S.BEARING: "magnetic", S.RINGS: "roll_rings",
+        if {k: v for k, v in c.settings if k in (S.SENSOR, CALIBRATED, S.BEARING, S.RINGS, S.ESTIMATOR)}
+        == {S.SENSOR: "inductosyn", CALIBRATED: True, S.BEARING: "magnetic", S.RINGS: "roll_rings",
             S.ESTIMATOR: "two_state"}
         and dict(c.settings)[S.MOTOR] == "induction_laminated_copper"
         and dict(c.settings)[S.MATERIAL] == "cfrp"

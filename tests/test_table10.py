@@ -30,7 +30,7 @@ def test_every_table10_line_has_a_numeric_prediction(lines, paper):
 
 
 def test_pointing_line_within_closed_form_bounds(design, lines):
-    bearing = design.bearing.magnetic
+    bearing = design.bearing.variants["magnetic"]
     peak = lines["encoder position accuracy"].predicted * A
     _, conv = from_section(design.pointing)
     orth = worst_case(ErrorSet((0.0,) * 3, bearing.orthogonality, (0.0,) * 3), conv).value
@@ -39,7 +39,7 @@ def test_pointing_line_within_closed_form_bounds(design, lines):
 
 
 def test_closed_form_lines(design, lines):
-    ind = design.sensor.inductosyn
+    ind = design.sensor.variants["inductosyn"]
     noise = lines["encoder broadband noise"]
     # The Inductosyn's drive noise alone equals the requirement; thermal noise adds in quadrature,
     # so the line fails by 4.5e-6 arcsec: the model keeps that visible.

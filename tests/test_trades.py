@@ -44,7 +44,7 @@ def test_bearing_trade_pointing_within_closed_form_bounds_and_air_misses(design)
     table = bearing_trade(design)
     rows = {r["bearing"]: r for r in table.as_dicts()}
     for kind in ("air", "magnetic"):
-        section = getattr(design.bearing, kind)
+        section = design.bearing.variants[kind]
         lo, hi = _separate_bounds(design, design.pointing.encoder, section.orthogonality, section.wobble)
         assert lo / A <= rows[kind]["pointing_worst_arcsec"] <= hi / A * (1 + 1e-6)
     # Table 6's verdict: the air bearing's wobble and orthogonality alone break 0.1 arcsec
@@ -57,7 +57,7 @@ def test_bearing_trade_pointing_within_closed_form_bounds_and_air_misses(design)
 
 def test_transducer_trade_peaks_and_noise(design):
     rows = {r["transducer"]: r for r in transducer_trade(design).as_dicts()}
-    ind = design.sensor.inductosyn
+    ind = design.sensor.variants["inductosyn"]
     amplitudes = [*ind.low_harmonics, *ind.speed_harmonics]
     raw = rows["Inductosyn, raw"]["peak_error_arcsec"] * A
     # The peak of a sum of sines lies between its largest amplitude and the sum of amplitudes.
@@ -67,7 +67,7 @@ def test_transducer_trade_peaks_and_noise(design):
     assert calibrated <= ind.long_term_stability * sum(1 for a in amplitudes if a > 0)
     assert calibrated < design.pointing.encoder[0]
     # 32 heads average the per-head noise by sqrt(32) and leave below the paper's 0.05 arcsec.
-    enc = design.sensor.optical_encoder
+    enc = design.sensor.variants["optical_encoder"]
     heads = rows[f"optical encoder, {enc.heads} heads"]
     assert heads["noise_arcsec_rms"] * A == pytest.approx(enc.head_noise / math.sqrt(enc.heads), rel=1e-12)
     assert heads["peak_error_arcsec"] < 0.05

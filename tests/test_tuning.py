@@ -136,7 +136,10 @@ def test_tuned_margins_hold_when_recomputed_from_the_diagram(tuned):
             assert _closed_loop_radius(model, k) < 1.0, (rate, k)
         for phi in np.linspace(-pm, pm, 13):
             assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate, phi)
-    assert tuned.after.crossover_hz <= design.bearing.magnetic.natural_frequency / design.tuning.bandwidth_factor
+    assert (
+        tuned.after.crossover_hz
+        <= design.bearing.variants["magnetic"].natural_frequency / design.tuning.bandwidth_factor
+    )
     assert tuned.after.peak_torque <= design.motor.peak_torque
 
 

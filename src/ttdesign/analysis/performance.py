@@ -15,9 +15,7 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.simulate import simulate
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES
-from ttdesign.models.params import encoder_params, inductosyn_params
-from ttdesign.models.systems.encoder import peak_error_bound
-from ttdesign.models.systems.inductosyn import eq10_error
+from ttdesign.models.variants import sensor_kind
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -130,27 +128,16 @@ def _axis_ppms(analyzer: RateAnalyzer, axis: int, rates: np.ndarray) -> tuple[li
 
 def sensor_peak_error(design: Design) -> float:
     """Peak static error (rad) of the design's angle transducer after what it is calibrated
-    by: the Inductosyn's Eq. 10 residual (raw, or the coefficients' long-term drift when
-    calibrated) for the phases of ``simulation.seed``, or the optical encoder's harmonic bound
-    after head averaging."""
-
-    rng = np.random.default_rng(design.simulation.seed)
-    if design.sensor.type == "inductosyn":
-        params = inductosyn_params(design, rng)
-        theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
-        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
-    params = encoder_params(design, rng)
-    return peak_error_bound(params, averaged=params.heads > 1)
+    by (its kind's :meth:`~ttdesign.models.variants.SensorKind.peak_error`: the Inductosyn's
+    Eq. 10 residual for the phases of ``simulation.seed``, the optical encoder's harmonic bound
+    after head averaging)."""
+    return sensor_kind(design).peak_error(design)
 
 
 def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
     """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer."""
-
-    if design.sensor.type == "inductosyn":
-        s = design.sensor.inductosyn
-        return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
-    params = encoder_params(design, np.random.default_rng(design.simulation.seed))
-    return params.noise_rms, params.resolution
+    kind = sensor_kind(design)
+    return kind.noise(design), kind.resolution(design)
 
 
 def stick_slip(design: Design, rate: float, duration: float = 12.0) -> tuple[float, float]:

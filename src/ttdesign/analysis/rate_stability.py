@@ -53,8 +53,8 @@ from ttdesign.models.diagram import analysis_input, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
-from ttdesign.models.systems.inductosyn import InductosynParams
 from ttdesign.models.systems.servo import command_disturbances
+from ttdesign.models.variants import SensorKind, kinds
 
 __all__ = [
     "Source",
@@ -634,15 +634,7 @@ def broadband_only(model: TableModel) -> TableModel:
     unbalance residual): only the broadband noises of Eq. 7-9 remain."""
     axes = []
     for ax in model.axes:
-        sensor = ax.sensor
-        if isinstance(sensor, InductosynParams):
-            sensor = dataclasses.replace(sensor, coefficients=(0.0,) * len(sensor.coefficients), calibration=None)
-        else:
-            sensor = dataclasses.replace(
-                sensor,
-                sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
-                cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
-            )
+        sensor = ax.sensor.without_harmonics()
         drive = dataclasses.replace(
             ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0, ripple_residual=1.0
         )
@@ -682,19 +674,12 @@ def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[floa
 
 
 #: Design keys (dotted prefixes) that change only what the disturbances are, never the plant
-#: the loop closes around: the view, the Table 4 budgets, the sensor's harmonics and noises,
+#: the loop closes around: the view, the Table 4 budgets (the sensor kinds add their harmonics and noises),
 #: the drive's ripple, cogging and noise, the unbalance feedforward's fraction (the plant is
 #: linearized with every harmonic out and the feedforward whole: :func:`broadband_only`).
 SOURCE_KEYS = (
     "simulation.disturbances",
     "rate_budget.",
-    "sensor.inductosyn.drive_noise_arcsec_rms",
-    "sensor.inductosyn.thermal_noise_arcsec_rms",
-    "sensor.inductosyn.low_harmonic_amplitudes_arcsec",
-    "sensor.inductosyn.speed_harmonic_amplitudes_arcsec",
-    "sensor.inductosyn.long_term_stability_arcsec",
-    "sensor.optical_encoder.head_noise_arcsec_rms",
-    "sensor.optical_encoder.systematic_error_arcsec_peak",
     "motor.noise_ftlb_rms",
     "motor.ripple_compensation_residual",
     "motor.types.",
@@ -703,9 +688,11 @@ SOURCE_KEYS = (
 
 
 def sources_only(key: str) -> bool:
-    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`):
+    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`
+    and each sensor kind's ``source_keys``, its harmonics and noises):
     a design that differs from another only in such keys has the same linearized plants."""
-    return any(key == p or (p.endswith(".") and key.startswith(p)) for p in SOURCE_KEYS)
+    sensors = (k.key(rel) for k in kinds(SensorKind) for rel in k.source_keys)
+    return any(key == p or (p.endswith(".") and key.startswith(p)) for p in (*SOURCE_KEYS, *sensors))
 
 
 def sweep_rates(design: Design) -> np.ndarray:

@@ -60,7 +60,7 @@ from ttdesign.design import Design
 from ttdesign.models.diagram import set_operating_point
 from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.params import AxisModel, rate_command, table_model
+from ttdesign.models.params import rate_command, table_model
 from ttdesign.models.systems.servo import ServoParams, closed_loop_polynomial
 from ttdesign.models.systems.transmission import steady_friction
 
@@ -229,14 +229,6 @@ def _sensitivities(analyzer: RateAnalyzer, axis: int, rate: float) -> tuple[floa
     return result.interval_ppm, sens["phi2"], sens["phi3"]
 
 
-def _steady_bearing(axis: AxisModel, rate: float) -> float:
-    """The bearing's drag in steady sliding at ``rate`` (N m): what ``steady_joint_friction``
-    adds to the rings' friction."""
-    if axis.bearing_kind == "magnetic":
-        return -math.copysign(axis.bearing.running_torque, rate)
-    return -axis.bearing.viscous * rate
-
-
 def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
     """Every point's plan (axes outer to inner, rates as given), see the module docstring."""
     if not 0.0 < spec.precision <= 0.5:
@@ -277,7 +269,7 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
                     torque,
                     sensor,
                     float(ax.sensor.resolution),
-                    _steady_bearing(ax, rate),
+                    ax.bearing.steady_drag(rate),
                     rings,
                     float(design.rate_test.hold_angles[axis]),
                 )

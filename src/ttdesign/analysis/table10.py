@@ -38,6 +38,16 @@ from ttdesign.models.diagram import steady_joint_friction
 from ttdesign.models.kinematics import ErrorSet, convention
 from ttdesign.models.params import drive_params, rate_command_lsb, table_model, unbalance_phasor
 from ttdesign.models.structure import gimbal_deflection
+from ttdesign.models.variants import (
+    BearingKind,
+    MotorKind,
+    RingKind,
+    SensorKind,
+    bearing_kind,
+    kinds,
+    ring_kind,
+    sensor_kind,
+)
 
 __all__ = [
     "AT_LIMIT",
@@ -221,24 +231,14 @@ def in_view(design: Design, view: str) -> Design:
 #: The origin of the built-in default design's values the lines read (a value the design file
 #: changed is the design file's). Prefixes of dotted keys, the longest that matches wins.
 PROVENANCE = {
-    "bearing.magnetic.wobble_arcsec": "paper, Table 6 (0.04 down to 0.02 arcsec)",
-    "bearing.magnetic.orthogonality_arcsec": "paper, Table 6 (regulated to 0.01 arcsec)",
-    "bearing.air.": "paper, Table 6",
     "bearing.type": "paper, Table 9",
     "sensor.type": "paper, Table 9",
-    "sensor.inductosyn.drive_noise_arcsec_rms": "paper (0.01 arcsec rms drive noise)",
-    "sensor.inductosyn.thermal_noise_arcsec_rms": "paper (0.0003 arcsec rms)",
-    "sensor.inductosyn.long_term_stability_arcsec": "paper (0.001 arcsec peak)",
-    "sensor.inductosyn.resolution_arcsec": "paper, Table 10",
-    "sensor.inductosyn.": "paper, Eq. 10 (amplitudes: assumption, two sources of about 0.5 arcsec)",
-    "sensor.optical_encoder.": "paper (25 bits, 32 heads, 0.005 arcsec rms quantization)",
     "materials.cfrp.": "paper, Table 5 (finite-element input)",
     "materials.aluminum.": "paper, Table 5 (finite-element input)",
     "structure.gimbal_material": "paper, Table 9",
     "structure.skin_thickness_in": "assumption (the paper gives no skin)",
     "structure.test_package_unbalance_inlb": "paper (counterbalanced to 1 in-lb)",
     "structure.": "paper (test package and gimbal dimensions)",
-    "motor.types.": "paper, Table 8",
     "motor.type": "paper, Table 9",
     "motor.noise_ftlb_rms": "assumption (within Table 10's 5e-5)",
     "motor.ripple_compensation_residual": "assumption (no compensation)",
@@ -251,6 +251,15 @@ PROVENANCE = {
     "signal_transmission.": "paper (roll rings, 100 lines, 100 rpm)",
     "tuning.max_acceleration_dps2": "assumption",
 }
+
+
+def provenance() -> dict[str, str]:
+    """:data:`PROVENANCE` with every registered kind's own (its keys' origins, by prefix)."""
+    out = dict(PROVENANCE)
+    for base in (SensorKind, BearingKind, MotorKind, RingKind):
+        for kind in kinds(base):
+            out.update((kind.key(k) if k else kind.prefix, text) for k, text in kind.provenance.items())
+    return out
 
 
 @functools.cache
@@ -276,19 +285,20 @@ def sources(design: Design, keys: Iterable[str]) -> tuple[str, ...]:
     """``key = value (origin)`` for each of ``keys``: ``design file`` where the design changed
     the built-in default's value, else the default's origin (:data:`PROVENANCE`)."""
     default = _default_data()
+    origins = provenance()
     out = []
     for key in keys:
         try:
             value = file_value(design, key)  # this key alone (a report section's reads stay exact)
-        except StopIteration:  # no such key in this design (another sensor's, say)
+        except KeyError:  # no such key in this design (a kind whose section it does not have)
             continue
         if isinstance(value, tuple):
             value = list(value)
         if value != _value(default, key):
             origin = "design file"
         else:
-            prefixes = [p for p in PROVENANCE if key == p or (p.endswith(".") and key.startswith(p))]
-            origin = PROVENANCE[max(prefixes, key=len)] if prefixes else "model default"
+            prefixes = [p for p in origins if key == p or (p.endswith(".") and key.startswith(p))]
+            origin = origins[max(prefixes, key=len)] if prefixes else "model default"
         out.append(f"{key} = {_shown(value)} ({origin})")
     return tuple(out)
 
@@ -299,9 +309,9 @@ def sources(design: Design, keys: Iterable[str]) -> tuple[str, ...]:
 def component_errors(design: Design, sensor_peak: float | None = None) -> ErrorSet:
     """The peak pointing errors (rad) the components give: the calibrated sensor's residual as
     the encoder error, the bearing's wobble and orthogonality."""
-    bearing = getattr(design.bearing, design.bearing.type)
+    bearing = bearing_kind(design)
     peak = sensor_error(design) if sensor_peak is None else sensor_peak
-    return ErrorSet((peak,) * 3, tuple(bearing.orthogonality), tuple(bearing.wobble))
+    return ErrorSet((peak,) * 3, bearing.orthogonality(design), bearing.wobble(design))
 
 
 def pointing_worst_case(design: Design, sensor_peak: float | None = None) -> tuple[WorstCase, ErrorSet]:
@@ -362,10 +372,9 @@ def _rate(ev: Evaluator) -> Assessment:
 
 def _rate_range_upper(ev: Evaluator) -> Assessment:
     design = ev.design
-    ring = getattr(design.signal_transmission, design.signal_transmission.type)
-    rings = design.signal_transmission.type.replace("_", " ")
+    ring = design.signal_transmission.selected
     top = min(design.rate_test.rate_max, ring.max_rate) / units.DEG
-    return Assessment(top, f"sweep upper end and the {rings}' speed limit")
+    return Assessment(top, f"sweep upper end and the {ring_kind(design).label}' speed limit")
 
 
 def _rate_range_lower(ev: Evaluator) -> Assessment:
@@ -391,22 +400,15 @@ def _deflection(ev: Evaluator) -> Assessment:
 def _bearing(attr: str) -> Callable[[Evaluator], Assessment]:
     def assess(ev: Evaluator) -> Assessment:
         design = ev.design
-        bearing = getattr(design.bearing, design.bearing.type)
-        return Assessment(max(getattr(bearing, attr)) / A, f"{design.bearing.type} bearing (Table 6)")
+        kind = bearing_kind(design)
+        return Assessment(max(getattr(kind, attr)(design)) / A, f"{kind.label} (Table 6)")
 
     return assess
 
 
 def _encoder_accuracy(ev: Evaluator) -> Assessment:
     design = ev.design
-    kind = design.sensor.type
-    model = f"{kind} model, peak over 2^18 angles (Eq. 10)"
-    ind = design.sensor.inductosyn
-    if kind == "inductosyn" and ind.calibrated and ind.calibration_points:
-        model += f"; drift and the fit of a {ind.calibration_points}-point divided-circle calibration"
-    elif kind == "optical_encoder":
-        heads = design.sensor.optical_encoder.heads
-        model = f"optical encoder model: sum of the track harmonics {heads} heads averaged leave (peak bound)"
+    model = sensor_kind(design).accuracy_model(design)
     budget = design.rate_budget
     harmonics = (budget.A0 + budget.A1 + budget.A2 + budget.C1 + budget.C2 + budget.C3) / A
     return Assessment(
@@ -510,29 +512,18 @@ def _lines(ev: Evaluator) -> Assessment:
 
 
 def _sensor_keys(design: Design) -> tuple[str, ...]:
-    s = f"sensor.{design.sensor.type}"
-    if design.sensor.type == "inductosyn":
-        return (
-            f"{s}.calibrated",
-            f"{s}.long_term_stability_arcsec",
-            f"{s}.low_harmonic_amplitudes_arcsec",
-            f"{s}.speed_harmonic_amplitudes_arcsec",
-        )
-    return (f"{s}.systematic_error_arcsec_peak", f"{s}.heads")
+    kind = sensor_kind(design)
+    return tuple(map(kind.key, kind.accuracy_keys))
 
 
 def _noise_keys(design: Design) -> tuple[str, ...]:
-    s = f"sensor.{design.sensor.type}"
-    if design.sensor.type == "inductosyn":
-        return (f"{s}.drive_noise_arcsec_rms", f"{s}.thermal_noise_arcsec_rms")
-    return (f"{s}.head_noise_arcsec_rms", f"{s}.heads")
+    kind = sensor_kind(design)
+    return tuple(map(kind.key, kind.noise_keys))
 
 
 def _noise_knobs(design: Design) -> tuple[Knob, ...]:
-    s = f"sensor.{design.sensor.type}"
-    if design.sensor.type == "inductosyn":
-        return (Knob(f"{s}.drive_noise_arcsec_rms", "lower", 0.0),)
-    return (Knob(f"{s}.head_noise_arcsec_rms", "lower", 0.0),)
+    kind = sensor_kind(design)
+    return tuple(Knob(kind.key(k.key), k.better, k.limit) for k in kind.noise_knobs)
 
 
 def _bearing_keys(attr: str) -> Callable[[Design], tuple[str, ...]]:
@@ -596,9 +587,8 @@ def _rate_knobs(design: Design) -> tuple[Knob, ...]:
 
 
 def _resolution_keys(design: Design) -> tuple[str, ...]:
-    if design.sensor.type == "inductosyn":
-        return ("sensor.inductosyn.resolution_arcsec",)
-    return ("sensor.optical_encoder.bits",)
+    kind = sensor_kind(design)
+    return tuple(map(kind.key, kind.resolution_keys))
 
 
 def _ripple_keys(design: Design) -> tuple[str, ...]:

@@ -13,6 +13,10 @@ __all__ = ["cmd_calibrate"]
 def cmd_calibrate(args: argparse.Namespace) -> int:
     design = design_of(args)
     noise_seed = seed(args.seed)
-    table = inductosyn_table(design, seed=noise_seed) if args.sensor == "inductosyn" else encoder_table(design)
+    studies = {
+        "inductosyn": lambda: inductosyn_table(design, seed=noise_seed),
+        "encoder": lambda: encoder_table(design),
+    }
+    table = studies[args.sensor]()
     print(table.to_markdown(), end="")
     return 0

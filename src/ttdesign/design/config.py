@@ -15,18 +15,43 @@ import dataclasses
 import importlib.resources
 import math
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
 import tomli_w
 
+from ttdesign.design.components import (
+    BEARINGS,
+    MOTORS,
+    RINGS,
+    SENSORS,
+    AirBearingSection,
+    BearingSection,
+    InductosynSection,
+    MagneticBearingSection,
+    MotorSection,
+    MotorType,
+    OpticalEncoderSection,
+    RingSection,
+    SensorSection,
+    SignalTransmissionSection,
+)
+from ttdesign.design.costs import (
+    CostSection,
+    FractionTightening,
+    NoiseTightening,
+    PointingCost,
+    ThicknessCost,
+)
 from ttdesign.design.schema import (
     DesignError,
     Rule,
+    Variants,
     axes,
     check_rules,
     choice,
+    field_for,
     flag,
     integer,
     quantity,
@@ -37,9 +62,14 @@ from ttdesign.design.schema import (
     shown,
     text,
     values,
+    variant_tables,
 )
 
 __all__ = [
+    "BEARINGS",
+    "MOTORS",
+    "RINGS",
+    "SENSORS",
     "AirBearingSection",
     "BearingSection",
     "BudgetSection",
@@ -53,7 +83,6 @@ __all__ = [
     "Materials",
     "MotorSection",
     "MotorType",
-    "MotorTypes",
     "OpticalEncoderSection",
     "PointingCost",
     "PointingSection",
@@ -506,321 +535,6 @@ class TuningSection:
 
 
 @dataclasses.dataclass(frozen=True)
-class InductosynSection:
-    """Inductosyn angle transducer (Eq. 10), rad."""
-
-    speed: int = integer("speed", 1, 4096, doc="Speed n: electrical cycles of the fine track per revolution.")
-    low_harmonics: tuple[float, ...] = values(
-        "low_harmonic_amplitudes_arcsec",
-        "arcsec",
-        16,
-        0.0,
-        100.0,
-        doc="Raw Eq. 10 error at harmonics k = 1..16, arcsec peak (16 values; phases seeded by simulation.seed).",
-    )
-    speed_harmonics: tuple[float, ...] = values(
-        "speed_harmonic_amplitudes_arcsec",
-        "arcsec",
-        4,
-        0.0,
-        100.0,
-        doc="Raw Eq. 10 error at n, 2n, 3n, 4n cycles/rev, arcsec peak (4 values).",
-    )
-    drive_noise: float = quantity(
-        "drive_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Broadband noise of the drive electronics, arcsec rms."
-    )
-    thermal_noise: float = quantity("thermal_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Thermal noise, arcsec rms.")
-    resolution: float = quantity(
-        "resolution_arcsec", "arcsec", 0.0, 3600.0, doc="Output resolution, arcsec (Table 10: 0.04)."
-    )
-    calibrated: bool = flag(
-        "calibrated", doc="If true the Eq. 10 coefficients are subtracted; what is left is their long-term drift."
-    )
-    long_term_stability: float = quantity(
-        "long_term_stability_arcsec",
-        "arcsec",
-        0.0,
-        100.0,
-        doc="Long-term stability of the calibrated coefficients, arcsec.",
-    )
-    calibration_points: int = integer(
-        "calibration_points",
-        0,
-        10**8,
-        doc="Calibrated only: divided-circle points the Eq. 10 fit used; its error (rms sigma sqrt(40/N)) adds"
-        " to the drift. 0: an exact fit (drift alone); else more than 8 speed (the 4n harmonic).",
-    )
-    calibration_reference_noise: float = quantity(
-        "calibration_reference_noise_arcsec_rms",
-        "arcsec",
-        0.0,
-        100.0,
-        doc="Noise of one divided-circle reference point, arcsec rms (paper: about 0.008).",
-    )
-    calibration_readings: int = integer(
-        "calibration_readings",
-        1,
-        10**6,
-        doc="Inductosyn readings averaged at each calibration point (their noise falls as 1 / sqrt(readings)).",
-    )
-
-    __rules__: ClassVar[tuple[Rule, ...]] = (
-        rule(
-            "calibration_points speed",
-            lambda n, speed: n == 0 or n > 8 * speed,
-            "calibration_points = 0 or calibration_points > 8 speed (the 4n-cycle harmonic of Eq. 10 resolved)",
-        ),
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class OpticalEncoderSection:
-    """Absolute optical encoder with multi-head averaging, rad."""
-
-    bits: int = integer("bits", 8, 40, doc="Word length of the absolute encoder, bits.")
-    heads: int = integer(
-        "heads", 1, 32, doc="Read heads averaged; only reference-track harmonics at multiples of this count survive."
-    )
-    systematic_error: float = quantity(
-        "systematic_error_arcsec_peak",
-        "arcsec",
-        0.0,
-        100.0,
-        doc="Peak total systematic error of the reference track, arcsec.",
-    )
-    systematic_harmonics: int = integer(
-        "systematic_harmonics", 1, 4096, doc="Number N of reference-track harmonics k = 1..N."
-    )
-    harmonic_decay: float = quantity("harmonic_decay", "1", 0.0, 10.0, doc="Harmonic amplitudes fall as k^-decay.")
-    head_noise: float = quantity(
-        "head_noise_arcsec_rms", "arcsec", 0.0, 100.0, doc="Broadband noise of one read head, arcsec rms."
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class SensorSection:
-    """Which angle transducer the axes use, and the two candidates (Table 7)."""
-
-    type: str = choice("type", ("inductosyn", "optical_encoder"), doc="Angle transducer of every axis (Table 7).")
-    inductosyn: InductosynSection = dataclasses.field(metadata={})
-    optical_encoder: OpticalEncoderSection = dataclasses.field(metadata={})
-
-
-@dataclasses.dataclass(frozen=True)
-class MotorType:
-    """One of Table 8's ac motors: cogging and ripple as fractions of the command."""
-
-    cogging: float = quantity(
-        "cogging_percent", "%", 0.0, 100.0, doc="Cogging torque, percent of the command (Table 8)."
-    )
-    ripple: float = quantity("ripple_percent", "%", 0.0, 100.0, doc="Torque ripple, percent of the command (Table 8).")
-
-
-@dataclasses.dataclass(frozen=True)
-class MotorTypes:
-    """Table 8's four motors and drives."""
-
-    synchronous_surface_wound: MotorType
-    synchronous_ironless: MotorType
-    induction_laminated_copper: MotorType
-    induction_ironless_drag_cup: MotorType
-
-
-@dataclasses.dataclass(frozen=True)
-class MotorSection:
-    """Two-phase ac induction motor drive (Fig. 16 text), SI."""
-
-    type: str = choice(
-        "type",
-        (
-            "synchronous_surface_wound",
-            "synchronous_ironless",
-            "induction_laminated_copper",
-            "induction_ironless_drag_cup",
-        ),
-        doc="Table 8 motor of every axis; its cogging and ripple are under [motor.types].",
-    )
-    peak_torque: float = quantity(
-        "peak_torque_ftlb", "ft-lb", 1e-6, 1000.0, doc="Peak torque of the drive, ft-lb; larger commands saturate."
-    )
-    electrical_time_constant: float = quantity(
-        "electrical_time_constant_s", "s", 0.0, 1.0, doc="Electrical lag of the drive, s."
-    )
-    ripple_cycles_per_rev: int = integer(
-        "ripple_cycles_per_rev", 1, 10000, doc="Torque ripple cycles per revolution (Eq. 8's m)."
-    )
-    cogging_cycles_per_rev: int = integer(
-        "cogging_cycles_per_rev", 1, 10000, doc="Cogging cycles per revolution (the slot count)."
-    )
-    linearizer_gain_error: float = quantity(
-        "linearizer_gain_error",
-        "1",
-        -0.5,
-        0.5,
-        doc="Relative torque gain error of the drive chain, 0 for exact: torque (1 + error) times the command.",
-    )
-    noise: float = quantity(
-        "noise_ftlb_rms",
-        "ft-lb",
-        0.0,
-        10.0,
-        doc="Broadband torque noise of the drive electronics, ft-lb rms (Table 10: below 5e-5).",
-    )
-    ripple_compensation_residual: float = quantity(
-        "ripple_compensation_residual",
-        "1",
-        0.0,
-        1.0,
-        doc="Fraction of the Table 8 ripple and cogging an angle-indexed compensation table leaves, 1 (none)"
-        " to 0 (exact); components view (the budget view's B is already a residual).",
-    )
-    types: MotorTypes = dataclasses.field(metadata={})
-
-
-@dataclasses.dataclass(frozen=True)
-class MagneticBearingSection:
-    """Active magnetic bearing (Fig. 12-14, Table 6), SI; per-axis lists are outer, middle, inner."""
-
-    running_torque: tuple[float, float, float] = axes(
-        "running_torque_inlb",
-        "in-lb",
-        0.0,
-        1000.0,
-        doc="Hysteresis drag per axis, rate independent, in-lb (paper: 0.8 outer; the others scaled).",
-    )
-    airgap: float = quantity("airgap_mm", "mm", 1e-3, 100.0, doc="Radial airgap, mm.")
-    journal_radius: tuple[float, float, float] = axes(
-        "journal_radius_in", "in", 0.01, 100.0, doc="Journal radius per axis, in."
-    )
-    bearing_span: tuple[float, float, float] = axes(
-        "bearing_span_in", "in", 0.1, 1000.0, doc="Distance between the two bearings of each axis, in."
-    )
-    natural_frequency: float = quantity(
-        "suspension_natural_frequency_hz",
-        "Hz",
-        0.1,
-        10000.0,
-        doc="Natural frequency of the radial suspension servo (type 3, Fig. 14), Hz.",
-    )
-    damping_ratio: float = quantity(
-        "suspension_damping_ratio", "1", 0.01, 10.0, doc="Damping ratio of the suspension servo."
-    )
-    integral_corner: float = quantity(
-        "suspension_integral_hz", "Hz", 0.0, 10000.0, doc="Integral corner of the suspension servo, Hz."
-    )
-    runout: float = quantity(
-        "reference_ring_runout_um",
-        "um",
-        0.0,
-        1000.0,
-        doc="Reference-ring runout seen by the gap sensors (opposite phase at the two ends), um.",
-    )
-    wobble: tuple[float, float, float] = axes(
-        "wobble_arcsec",
-        "arcsec",
-        0.0,
-        3600.0,
-        doc="Axis wobble the bearing leaves, arcsec (Table 6: 0.04 down to 0.02).",
-    )
-    orthogonality: tuple[float, float, float] = axes(
-        "orthogonality_arcsec",
-        "arcsec",
-        0.0,
-        3600.0,
-        doc="Orthogonality the bearing regulates to, arcsec (Table 6: 0.01).",
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class AirBearingSection:
-    """Externally pressurised air bearing (Table 6), SI."""
-
-    viscous: float = quantity(
-        "viscous_inlb_per_rad_s", "in-lb/(rad/s)", 0.0, 1000.0, doc="Viscous drag, in-lb per rad/s."
-    )
-    stiffness: float = quantity("stiffness_lb_per_in", "lb/in", 1.0, 1e12, doc="Radial stiffness, lb/in.")
-    wobble: tuple[float, float, float] = axes(
-        "wobble_arcsec", "arcsec", 0.0, 3600.0, doc="Axis wobble, arcsec (Table 6)."
-    )
-    orthogonality: tuple[float, float, float] = axes(
-        "orthogonality_arcsec", "arcsec", 0.0, 3600.0, doc="Axis orthogonality, arcsec (Table 6)."
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class BearingSection:
-    """Which bearing the axes use, and both candidates (Table 6)."""
-
-    type: str = choice("type", ("magnetic", "air"), doc="Bearing of every axis (Table 6).")
-    magnetic: MagneticBearingSection = dataclasses.field(metadata={})
-    air: AirBearingSection = dataclasses.field(metadata={})
-
-
-@dataclasses.dataclass(frozen=True)
-class RingSection:
-    """Friction of one ring technology per 100 lines (starting and running), SI."""
-
-    starting_torque: float = quantity(
-        "starting_torque_inoz_per_100_lines",
-        "in-oz",
-        0.0,
-        1000.0,
-        doc="Breakaway (starting) friction per 100 lines, in-oz.",
-    )
-    running_torque: float = quantity(
-        "running_torque_inoz_per_100_lines", "in-oz", 0.0, 1000.0, doc="Running friction per 100 lines, in-oz."
-    )
-    stribeck_velocity: float = quantity(
-        "stribeck_velocity_dps",
-        "deg/s",
-        1e-9,
-        100.0,
-        doc="Stribeck velocity of the LuGre model (friction falls from starting to running over it), deg/s.",
-    )
-    presliding_displacement: float = quantity(
-        "presliding_displacement_arcsec",
-        "arcsec",
-        1e-6,
-        3600.0,
-        doc="Presliding displacement of the LuGre bristles, arcsec.",
-    )
-    max_rate: float = quantity("max_rpm", "rpm", 0.0, 1e6, doc="Rated speed of the rings, rpm.")
-
-
-@dataclasses.dataclass(frozen=True)
-class SignalTransmissionSection:
-    """Signal transmission to the test package: slip rings or roll rings, on every axis."""
-
-    type: str = choice("type", ("roll_rings", "slip_rings"), doc="Ring technology on every axis.")
-    lines: int = integer(
-        "lines", 0, 10000, doc="Electrical lines to the test package; the friction scales with lines / 100."
-    )
-    bristle_damping_ratio: float = quantity(
-        "bristle_damping_ratio",
-        "1",
-        0.0,
-        10.0,
-        doc="Micro-damping of the brushes (LuGre sigma1 = 2 zeta sqrt(sigma0 J)); 1 is critical.",
-    )
-    slip_rings: RingSection = dataclasses.field(metadata={})
-    roll_rings: RingSection = dataclasses.field(metadata={})
-
-
-@dataclasses.dataclass(frozen=True)
-class PointingCost:
-    """Cost model of one kind of pointing error: ``weight * reference / tolerance`` (halving a
-    tolerance doubles its cost), never tighter than the technology ``floor`` (rad)."""
-
-    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Weight of this error in the cost model.")
-    reference: float = quantity(
-        "reference_arcsec", "arcsec", 1e-6, 3600.0, doc="Tolerance at which the cost equals the weight, arcsec."
-    )
-    floor: float = quantity(
-        "floor_arcsec", "arcsec", 0.0, 3600.0, doc="Tightest tolerance the technology reaches, arcsec."
-    )
-
-
-@dataclasses.dataclass(frozen=True)
 class BudgetSection:
     """Error-budget allocation: pointing cost model (Tables 6-7 floors) and rate-budget floors."""
 
@@ -834,85 +548,6 @@ class BudgetSection:
         rule(f"rate_floors.{k} rate_caps.{k}", lambda lo, hi: lo <= hi, f"rate_floors.{k} <= rate_caps.{k}")
         for k in ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
     )
-
-
-def _cost(key: str, doc: str) -> Any:
-    """A relative cost (cost units) of one discrete choice of the synthesis."""
-    return quantity(key, "1", 0.0, 1e6, doc=doc)
-
-
-@dataclasses.dataclass(frozen=True)
-class NoiseTightening:
-    """Cost of lowering a noise below its reference: ``weight * (reference / value - 1)``
-    (nothing at the reference; each halving adds the weight times the previous ratio), never
-    below ``floor``, which the technology cannot pass (rad rms)."""
-
-    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost at half the reference (cost units).")
-    reference: float = quantity(
-        "reference_arcsec_rms", "arcsec", 1e-9, 3600.0, doc="Noise that costs nothing, arcsec rms."
-    )
-    floor: float = quantity("floor_arcsec_rms", "arcsec", 1e-9, 3600.0, doc="Lowest noise reachable, arcsec rms.")
-
-    __rules__: ClassVar[tuple[Rule, ...]] = (
-        rule("floor_arcsec_rms reference_arcsec_rms", lambda f, r: f <= r, "floor_arcsec_rms <= reference_arcsec_rms"),
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class FractionTightening:
-    """Cost of a residual fraction below its reference, ``weight * (reference / value - 1)``,
-    never below ``floor`` (both fractions, 0 to 1)."""
-
-    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost at half the reference (cost units).")
-    reference: float = quantity("reference", "1", 1e-9, 1.0, doc="Residual that costs nothing.")
-    floor: float = quantity("floor", "1", 1e-9, 1.0, doc="Smallest residual reachable.")
-
-    __rules__: ClassVar[tuple[Rule, ...]] = (rule("floor reference", lambda f, r: f <= r, "floor <= reference"),)
-
-
-@dataclasses.dataclass(frozen=True)
-class ThicknessCost:
-    """Cost of a thicker gimbal skin: ``weight * (thickness / reference - 1)`` above the
-    reference (material and mass; doubling the skin costs the weight), at most ``max``."""
-
-    weight: float = quantity("weight", "1", 0.0, 1e6, doc="Cost of doubling the skin (cost units).")
-    reference: float = quantity("reference_in", "in", 1e-3, 100.0, doc="Skin that costs nothing, in.")
-    max: float = quantity("max_in", "in", 1e-3, 100.0, doc="Thickest skin the shells can take, in.")
-
-    __rules__: ClassVar[tuple[Rule, ...]] = (
-        rule("reference_in max_in", lambda r, m: r <= m, "reference_in <= max_in"),
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class CostSection:
-    """The synthesis's cost model (``ttdesign synthesize``): relative costs, in cost units, of
-    each discrete choice and of tightening each continuous value. Every default is an
-    assumption, anchored where the paper ranks the options (Table 6, Table 7's "Low" and
-    "High", the text on calibration effort); change them to your own quotes."""
-
-    inductosyn: float = _cost("inductosyn", "Inductosyn transducers of the three axes (Table 7: cost Low).")
-    inductosyn_calibration: float = _cost(
-        "inductosyn_calibration", "A divided-circle calibration of the three Inductosyns (Eq. 10 coefficients)."
-    )
-    optical_encoder: float = _cost("optical_encoder", "25-bit optical encoders, one head (Table 7: cost High).")
-    encoder_head: float = _cost("encoder_head", "Each optical-encoder readhead beyond the first, three axes.")
-    encoder_bit: float = _cost("encoder_bit", "Each output bit beyond the 25 of the paper's encoder (interpolation).")
-    magnetic_bearing: float = _cost("magnetic_bearing", "Active magnetic bearings (Table 6: complex support).")
-    air_bearing: float = _cost("air_bearing", "Air bearings (Table 6: simple support).")
-    synchronous_surface_wound: float = _cost("synchronous_surface_wound", "Table 8 motor and drive, three axes.")
-    synchronous_ironless: float = _cost("synchronous_ironless", "Table 8 motor and drive, three axes.")
-    induction_laminated_copper: float = _cost("induction_laminated_copper", "Table 8 motor and drive, three axes.")
-    induction_ironless_drag_cup: float = _cost("induction_ironless_drag_cup", "Table 8 motor and drive, three axes.")
-    roll_rings: float = _cost("roll_rings", "Roll rings, three axes.")
-    slip_rings: float = _cost("slip_rings", "Slip rings, three axes.")
-    cfrp: float = _cost("cfrp", "CFRP gimbal shells (Table 5).")
-    aluminum: float = _cost("aluminum", "Aluminum gimbal shells (Table 5).")
-    three_state_estimator: float = _cost("three_state_estimator", "The three-state estimator (software).")
-    inductosyn_drive_noise: NoiseTightening = dataclasses.field(metadata={})
-    unbalance_residual: FractionTightening = dataclasses.field(metadata={})
-    ripple_residual: FractionTightening = dataclasses.field(metadata={})
-    skin_thickness: ThicknessCost = dataclasses.field(metadata={})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -939,9 +574,8 @@ class Design:
     #: Rules between sections (file keys, file units: rpm is 6 deg/s).
     __rules__: ClassVar[tuple[Rule, ...]] = (
         rule(
-            "rate_test.rate_max_dps signal_transmission.type signal_transmission.roll_rings.max_rpm"
-            " signal_transmission.slip_rings.max_rpm",
-            lambda top, kind, roll, slip: top <= 6.0 * {"roll_rings": roll, "slip_rings": slip}[kind],
+            "rate_test.rate_max_dps signal_transmission.{signal_transmission.type}.max_rpm",
+            lambda top, rpm: top <= 6.0 * rpm,
             "rate_max_dps <= 6 x the chosen rings' max_rpm (deg/s): the rings turn with the axis at the top test"
             " rate; lower the rate or choose rings rated for it",
         ),
@@ -973,19 +607,26 @@ def default_design_text() -> str:
     return (importlib.resources.files("ttdesign") / "data" / "default_design.toml").read_text()
 
 
-def _merge(base: dict[str, Any], over: Mapping[str, Any], where: str = "") -> dict[str, Any]:
+def _merge(
+    base: dict[str, Any], over: Mapping[str, Any], where: str = "", tables: Mapping[str, Sequence[str]] | None = None
+) -> dict[str, Any]:
     out = copy.deepcopy(base)
+    tables = variant_tables(Design) if tables is None else tables
+    kinds = tables.get(where, ())  # a registered kind's table the base lacks may be added
     for key, value in over.items():
         dotted = f"{where}.{key}" if where else key
+        if key not in out and key in kinds:
+            out[key] = value
+            continue
         if key not in out:
-            allowed = ", ".join(sorted(out))
+            allowed = ", ".join(sorted({*out, *kinds}))
             raise DesignError(f"unknown key {dotted}; allowed keys here: {allowed}")
         if isinstance(out[key], dict):
             if not isinstance(value, Mapping):
                 raise DesignError(
                     f"{dotted}: expected a table of keys ({', '.join(sorted(out[key]))}), got {shown(value)}"
                 )
-            out[key] = _merge(out[key], value, dotted)
+            out[key] = _merge(out[key], value, dotted, tables)
         else:
             out[key] = value
     return out
@@ -1129,20 +770,15 @@ def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
 
 def _replace_key(obj: Any, keys: list[str], raw: Any, where: str) -> Any:
     """``obj`` (a section) with the value at dotted ``keys`` read from ``raw`` (file units)."""
-    by_key = {(f.metadata.get("spec").key if f.metadata.get("spec") else f.name): f for f in dataclasses.fields(obj)}
     dotted = f"{where}.{keys[0]}" if where else keys[0]
-    field = by_key.get(keys[0])
+    field = field_for(obj, keys[0])
     if field is None:
-        raise DesignError(f"unknown key {dotted}; allowed keys here: {', '.join(sorted(by_key))}")
+        raise DesignError(f"unknown key {dotted}; allowed keys here: {', '.join(sorted(section_to_dict(obj)))}")
     current = getattr(obj, field.name)
-    if dataclasses.is_dataclass(current):
-        if len(keys) == 1:  # a whole table: laid over the section's, then read as a file's
-            if not isinstance(raw, Mapping):
-                table = section_to_dict(current)
-                raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {shown(raw)}")
-            value = section_from_dict(type(current), _merge(section_to_dict(current), raw, dotted), dotted)
-        else:
-            value = _replace_key(current, keys[1:], raw, dotted)
+    if isinstance(current, Variants):
+        value = _replace_kind(current, field, keys, raw, dotted)
+    elif dataclasses.is_dataclass(current):
+        value = _replace_section(current, keys[1:], raw, dotted)
     else:
         if len(keys) > 1:
             raise DesignError(f"{dotted}: a value, not a table; got keys below it ({'.'.join(keys[1:])})")
@@ -1150,6 +786,34 @@ def _replace_key(obj: Any, keys: list[str], raw: Any, where: str) -> Any:
     new = dataclasses.replace(obj, **{field.name: value})
     check_rules(type(new), new, where)
     return new
+
+
+def _replace_section(current: Any, keys: list[str], raw: Any, dotted: str) -> Any:
+    """Section ``current`` at ``dotted`` with ``keys`` below it set (all of it: ``keys`` empty)."""
+    if keys:
+        return _replace_key(current, keys, raw, dotted)
+    if not isinstance(raw, Mapping):  # a whole table: laid over the section's, then read as a file's
+        table = section_to_dict(current)
+        raise DesignError(f"{dotted}: expected a table of keys ({', '.join(sorted(table))}), got {shown(raw)}")
+    return section_from_dict(type(current), _merge(section_to_dict(current), raw, dotted), dotted)
+
+
+def _replace_kind(current: Variants, field: dataclasses.Field, keys: list[str], raw: Any, dotted: str) -> Variants:
+    """The kinds' sections ``current`` with the key ``keys`` (``[kind, ...]`` or, below a kinds'
+    table of its own, ``["types", kind, ...]``) set."""
+    registry = field.metadata["variants"]
+    if field.metadata.get("key"):
+        if len(keys) < 2:
+            raise DesignError(f"{dotted}: a table of kinds; give a kind's key ({', '.join(current)})")
+        keys = keys[1:]
+        dotted = f"{dotted}.{keys[0]}"
+    name = keys[0]
+    if name not in current:
+        if name not in registry or len(keys) > 1 or not isinstance(raw, Mapping):
+            known = ", ".join(registry)
+            raise DesignError(f"{dotted}: no such table in the design; allowed: a whole table of a kind ({known})")
+        return current.replace(name, section_from_dict(registry.section(name), raw, dotted))
+    return current.replace(name, _replace_section(current[name], keys[1:], raw, dotted))
 
 
 def to_toml(data: Mapping[str, Any]) -> str:

@@ -6,6 +6,12 @@ name is the SI quantity used by the models (``wobble``, rad); the metadata carri
 file uses (``wobble_arcsec``), the unit of that key and the allowed range in that unit. Reading
 and writing a section (:func:`section_from_dict`, :func:`section_to_dict`) convert at this edge
 only, and every rejected value raises :class:`DesignError` naming the dotted key and the range.
+
+A slot that takes one of several kinds of component (the sensor, the bearing, the motor, the
+rings) is a tagged union: a :class:`Registry` of the kinds, each with the section class of its
+own keys; a :func:`choice` over the registry names the kind used, and a :func:`variants`
+field holds the sections of the kinds the file describes (:class:`Variants`), each under its
+kind's name. Registering a kind is all the schema needs to read, write, check and document it.
 """
 
 from __future__ import annotations
@@ -13,9 +19,10 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import re
 import reprlib
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 from ttdesign.design import units
@@ -23,11 +30,14 @@ from ttdesign.design import units
 __all__ = [
     "DesignError",
     "ReferenceRow",
+    "Registry",
     "Rule",
+    "Variants",
     "axes",
     "check_rules",
     "file_value",
     "choice",
+    "field_for",
     "file_key",
     "flag",
     "integer",
@@ -40,7 +50,10 @@ __all__ = [
     "section_to_dict",
     "spec",
     "spec_of",
+    "subsection",
     "text",
+    "variant_tables",
+    "variants",
 ]
 
 
@@ -58,7 +71,7 @@ class _Spec:
     unit: str | None = None
     lo: float | None = None
     hi: float | None = None
-    choices: tuple[str, ...] = ()
+    choices: Sequence[str] = ()  #: a tuple, or a :class:`Registry` (its names when read)
     length: int | None = None
     doc: str = ""
     note: str = ""  #: where a range comes from, appended to the allowed range
@@ -117,9 +130,114 @@ def values(
     return _field(_Spec(key, "list", unit, lo, hi, length=length, doc=doc))
 
 
-def choice(key: str, choices: tuple[str, ...], doc: str = "") -> Any:
-    """One of a fixed set of strings."""
+def subsection() -> Any:
+    """A nested section: a table of its own, with its own keys."""
+    return dataclasses.field(metadata={})
+
+
+def choice(key: str, choices: Sequence[str], doc: str = "") -> Any:
+    """One of a set of strings: a fixed tuple, or a :class:`Registry` (the kinds registered
+    when the value is read)."""
     return _field(_Spec(key, "choice", choices=choices, doc=doc))
+
+
+class Registry(Sequence[str]):
+    """The kinds one slot of the design may take (a tagged union): each kind's name, the value
+    of the slot's :func:`choice`, with the section class of its own keys. A sequence of the
+    names, in the order registered (the order the design file and the reference list them)."""
+
+    def __init__(self, slot: str) -> None:
+        self.slot = slot  #: dotted key of the slot's table, e.g. ``"sensor"``
+        self._sections: dict[str, type] = {}
+
+    def add(self, name: str, section: type) -> None:
+        """Register kind ``name`` with the section class of its keys (again with the same class:
+        nothing changes)."""
+        known = self._sections.get(name)
+        if known is not None and known is not section:
+            raise ValueError(f"{self.slot} kind {name!r} is registered already, with {known.__name__}")
+        if not name.isidentifier():
+            raise ValueError(f"{self.slot} kind {name!r}: a kind's name is a design-file key (an identifier)")
+        self._sections[name] = section
+
+    def remove(self, name: str) -> None:
+        """Unregister kind ``name`` (a kind a test registered for itself)."""
+        del self._sections[name]
+
+    def section(self, name: str) -> type:
+        """The section class of kind ``name``."""
+        return self._sections[name]
+
+    def __getitem__(self, index: Any) -> Any:
+        return tuple(self._sections)[index]
+
+    def __len__(self) -> int:
+        return len(self._sections)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(tuple(self._sections))
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._sections
+
+    def __repr__(self) -> str:
+        return f"Registry({self.slot!r}, {list(self._sections)!r})"
+
+
+class Variants(Mapping[str, Any]):
+    """The sections of a slot's kinds that a design describes: kind name -> section, in the
+    registry's order; immutable and hashable, like the dataclass sections around it."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()) -> None:
+        self._items: tuple[tuple[str, Any], ...] = tuple(dict(items).items())
+
+    def __getitem__(self, name: str) -> Any:
+        for key, value in self._items:
+            if key == name:
+                return value
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([key for key, _ in self._items])
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Variants) and self._items == other._items
+
+    def __repr__(self) -> str:
+        return f"Variants({dict(self._items)!r})"
+
+    def __reduce__(self) -> tuple:
+        return (Variants, (self._items,))
+
+    def replace(self, name: str, section: Any) -> Variants:
+        """A copy with kind ``name``'s section ``section`` (added if it was not there)."""
+        return Variants({**dict(self._items), name: section})
+
+
+def variants(registry: Registry, key: str | None = None, selector: str = "type") -> Any:
+    """The sections of ``registry``'s kinds: each under its kind's name, in the section's own
+    table (``key=None``: ``[sensor.inductosyn]``) or in a table of its own (``key="types"``:
+    ``[motor.types.induction_laminated_copper]``). A kind's section may be absent unless the
+    field ``selector`` (the slot's :func:`choice`) names it."""
+    return dataclasses.field(metadata={"variants": registry, "key": key, "selector": selector})
+
+
+def _variants_of(f: dataclasses.Field) -> Registry | None:
+    return f.metadata.get("variants")
+
+
+def _variant_prefix(f: dataclasses.Field) -> str:
+    """Dotted prefix of the kinds' tables below their section ("" or "types.")."""
+    key = f.metadata.get("key")
+    return f"{key}." if key else ""
 
 
 def integer(key: str, lo: int | None = None, hi: int | None = None, doc: str = "") -> Any:
@@ -154,7 +272,10 @@ def leaf_specs(obj: Any, prefix: str = "") -> dict[str, _Spec | None]:
         value = getattr(obj, f.name)
         spec = f.metadata.get("spec")
         key = f"{prefix}{spec.key if spec else f.name}"
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        if _variants_of(f) is not None:
+            for name, section in value.items():
+                out.update(leaf_specs(section, f"{prefix}{_variant_prefix(f)}{name}."))
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
             out.update(leaf_specs(value, key + "."))
         else:
             out[key] = spec
@@ -274,11 +395,19 @@ def _read(raw: object, where: str, spec: _Spec) -> Any:
 class Rule:
     """A check between keys of one section: ``test`` takes the values of ``keys`` (file keys,
     dotted below the section, in file units) and is true when they fit together; ``text``
-    states the rule in those keys."""
+    states the rule in those keys. A key may name the chosen kind of a slot by its selector in
+    braces (``signal_transmission.{signal_transmission.type}.max_rpm``)."""
 
     keys: tuple[str, ...]
     test: Callable[..., bool]
     text: str
+
+    def keys_of(self, obj: Any) -> list[str]:
+        """The keys with each ``{selector}`` replaced by its value in section ``obj``."""
+        return [_TEMPLATE.sub(lambda m: str(file_value(obj, m.group(1))), k) for k in self.keys]
+
+
+_TEMPLATE = re.compile(r"\{([A-Za-z0-9_.]+)\}")
 
 
 def rule(keys: str, test: Callable[..., bool], text: str) -> Rule:
@@ -290,13 +419,35 @@ def file_value(obj: Any, dotted: str) -> Any:
     """The value of the dotted design-file key ``dotted`` of section ``obj``, in file units
     (reads that one value, and the sections along its path)."""
     value = obj
-    for part in dotted.split("."):
-        field = next(f for f in dataclasses.fields(value) if (f.metadata.get("spec") or _NoSpec(f.name)).key == part)
+    parts = dotted.split(".")
+    while parts:
+        part = parts.pop(0)
+        field = field_for(value, part)
+        if field is None:
+            raise KeyError(dotted)
+        if _variants_of(field) is not None:
+            if field.metadata.get("key"):  # the kinds' own table: the next part names the kind
+                part = parts.pop(0) if parts else ""
+            value = getattr(value, field.name)[part]
+            continue
         value = getattr(value, field.name)
         spec = field.metadata.get("spec")
         if spec is not None:
             return _write(value, spec)
     return value
+
+
+def field_for(section: Any, key: str) -> dataclasses.Field | None:
+    """The field of dataclass ``section`` that holds file key ``key`` (a kind's name: the
+    variants field whose kinds sit in the section's own table)."""
+    for f in dataclasses.fields(section):
+        registry = _variants_of(f)
+        if registry is not None:
+            if f.metadata.get("key") == key or (not f.metadata.get("key") and key in registry):
+                return f
+        elif (f.metadata.get("spec") or _NoSpec(f.name)).key == key:
+            return f
+    return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -306,13 +457,29 @@ class _NoSpec:
 
 def check_rules(cls: type, obj: Any, where: str) -> None:
     """Raise :class:`DesignError` naming the keys if section ``obj`` breaks a rule of ``cls``."""
+    for f in dataclasses.fields(cls):
+        if _variants_of(f) is not None:
+            _check_selected(obj, f, where)
     for r in getattr(cls, "__rules__", ()):
-        values = [file_value(obj, k) for k in r.keys]
+        own = r.keys_of(obj)
+        values = [file_value(obj, k) for k in own]
         if not r.test(*values):
-            keys = [f"{where}.{k}" if where else k for k in r.keys]
+            keys = [f"{where}.{k}" if where else k for k in own]
             others = zip(keys[1:], values[1:], strict=True)
             got = f"got {shown(values[0])} with " + ", ".join(f"{k} = {shown(v)}" for k, v in others)
             raise DesignError(f"{keys[0]}: {got}; allowed: {r.text}")
+
+
+def _check_selected(obj: Any, f: dataclasses.Field, where: str) -> None:
+    """The kind the selector names must be described: its section among the variants."""
+    selector = f.metadata["selector"]
+    name = getattr(obj, selector)
+    if name not in getattr(obj, f.name):
+        prefix = f"{where}." if where else ""
+        raise DesignError(
+            f"{prefix}{selector}: got {shown(name)}, whose table [{prefix}{_variant_prefix(f)}{name}] the design"
+            " does not have; allowed: a kind the design describes"
+        )
 
 
 def _is_section(tp: object) -> bool:
@@ -325,26 +492,55 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
         raise DesignError(f"{where}: expected a table, got {shown(data)}")
     hints = typing.get_type_hints(cls)
     by_key: dict[str, dataclasses.Field] = {}
+    inline: list[dataclasses.Field] = []  # variants whose kinds sit in this table
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("spec")
-        by_key[spec.key if spec else f.name] = f
-    unknown = sorted(set(data) - set(by_key))
-    if unknown:
-        prefix = f"{where}." if where else ""
-        raise DesignError(f"unknown key {prefix}{unknown[0]}; allowed keys here: {', '.join(sorted(by_key))}")
-    kwargs = {}
+        registry = _variants_of(f)
+        if registry is not None and not f.metadata.get("key"):
+            inline.append(f)
+            by_key.update((name, f) for name in registry)
+        else:
+            by_key[spec.key if spec else (f.metadata.get("key") or f.name)] = f
+    _refuse_unknown(data, by_key, where)
+    kwargs: dict[str, Any] = {f.name: {} for f in inline}
     for key, f in by_key.items():
         dotted = f"{where}.{key}" if where else key
+        registry = _variants_of(f)
+        if registry is not None and f in inline:
+            if key in data:
+                kwargs[f.name][key] = section_from_dict(registry.section(key), data[key], dotted)
+            continue
         if key not in data:
             raise DesignError(f"missing key {dotted}")
+        if registry is not None:
+            kwargs[f.name] = _variants_from_dict(registry, data[key], dotted)
+            continue
         tp = hints[f.name]
         if _is_section(tp):
             kwargs[f.name] = section_from_dict(tp, data[key], dotted)
         else:
             kwargs[f.name] = _read(data[key], dotted, f.metadata["spec"])
+    for f in inline:  # in the file's order (a table written back keeps it)
+        kwargs[f.name] = Variants((name, kwargs[f.name][name]) for name in data if name in kwargs[f.name])
     obj = cls(**kwargs)
     check_rules(cls, obj, where)
     return obj
+
+
+def _refuse_unknown(data: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
+    known = set(allowed)
+    unknown = sorted(set(data) - known)
+    if unknown:
+        prefix = f"{where}." if where else ""
+        raise DesignError(f"unknown key {prefix}{unknown[0]}; allowed keys here: {', '.join(sorted(known))}")
+
+
+def _variants_from_dict(registry: Registry, data: Any, where: str) -> Variants:
+    """The kinds' table ``data`` at ``where``: each registered kind it describes, by its section."""
+    if not isinstance(data, Mapping):
+        raise DesignError(f"{where}: expected a table, got {shown(data)}")
+    _refuse_unknown(data, registry, where)
+    return Variants((name, section_from_dict(registry.section(name), data[name], f"{where}.{name}")) for name in data)
 
 
 def _write(value: Any, spec: _Spec) -> Any:
@@ -367,7 +563,13 @@ def section_to_dict(obj: Any) -> dict[str, Any]:
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         spec = f.metadata.get("spec")
-        if dataclasses.is_dataclass(value):
+        if _variants_of(f) is not None:
+            kinds = {name: section_to_dict(section) for name, section in value.items()}
+            if f.metadata.get("key"):
+                out[f.metadata["key"]] = kinds
+            else:
+                out.update(kinds)
+        elif dataclasses.is_dataclass(value):
             out[f.name if spec is None else spec.key] = section_to_dict(value)
         else:
             assert spec is not None, f"{f.name}: a value field carries its spec"
@@ -417,6 +619,12 @@ def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: 
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("spec")
         key = spec.key if spec else f.name
+        registry = _variants_of(f)
+        if registry is not None:
+            given = value_in(defaults, f.metadata["key"]) if f.metadata.get("key") else defaults
+            names = [n for n in given or {} if n in registry] + [n for n in registry if n not in (given or {})]
+            subsections += [(f"{_variant_prefix(f)}{name}", registry.section(name)) for name in names]
+            continue
         if _is_section(hints[f.name]):
             subsections.append((key, hints[f.name]))
             continue
@@ -434,8 +642,38 @@ def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: 
             )
         )
     for key, sub in subsections:
-        sub_defaults = defaults.get(key)
+        sub_defaults = value_in(defaults, key)
         rows += reference_rows(
             sub, sub_defaults if isinstance(sub_defaults, Mapping) else None, f"{where}.{key}" if where else key
         )
     return rows
+
+
+def value_in(table: Mapping[str, Any], dotted: str) -> Any:
+    """The value at dotted key ``dotted`` of the nested ``table``, or None."""
+    value: Any = table
+    for part in dotted.split("."):
+        if not isinstance(value, Mapping):
+            return None
+        value = value.get(part)
+    return value
+
+
+def variant_tables(cls: type, where: str = "") -> dict[str, Registry]:
+    """The dotted tables below section class ``cls`` that hold a slot's kinds, with the slot's
+    registry (``{"sensor": SENSORS, "motor.types": MOTORS, ...}`` for the design)."""
+    out: dict[str, Registry] = {}
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        key = spec.key if spec else f.name
+        dotted = f"{where}.{key}" if where else key
+        registry = _variants_of(f)
+        if registry is not None:
+            table = f"{where}.{f.metadata['key']}" if f.metadata.get("key") else where
+            out[table.strip(".")] = registry
+            for name in registry:
+                out.update(variant_tables(registry.section(name), f"{table}.{name}".strip(".")))
+        elif _is_section(hints[f.name]):
+            out.update(variant_tables(hints[f.name], dotted))
+    return out

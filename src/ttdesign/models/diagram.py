@@ -38,17 +38,15 @@ from pydrake.systems.primitives import (
 
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import AxisModel, TableModel
-from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
-from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
 from ttdesign.models.systems.fast import FastServoComputer, FastUnbalance
 from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
-from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams
 from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
 from ttdesign.models.systems.unbalance import UnbalanceCompensation, feedforward_torque
+from ttdesign.models.variants import bearing_kind, ring_kind, sensor_kind
 
 __all__ = [
     "ANALYSIS_INPUTS",
@@ -107,10 +105,6 @@ _PORT_TO_INPUT = {
     "torque_noise": "torque_noise",  # drive: added to the axis torque
     "command_noise": "commanded_angle",  # command generator: added to the commanded angle
 }
-
-SENSOR_LABEL = {"inductosyn": "Inductosyn", "optical_encoder": "optical encoder"}
-BEARING_LABEL = {"magnetic": "magnetic bearing", "air": "air bearing"}
-RING_LABEL = {"roll_rings": "roll rings", "slip_rings": "slip rings"}
 
 
 def analysis_input(axis: int, port: str) -> str:
@@ -187,9 +181,9 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
 
 
 def _add_sensor(builder: DiagramBuilder, axis: AxisModel):
-    """The axis's Inductosyn or optical encoder, named."""
-    sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
-    return builder.AddNamedSystem(f"{axis.name} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+    """The axis's sensor (its kind's system), named."""
+    kind = sensor_kind(axis.sensor_kind)
+    return builder.AddNamedSystem(f"{axis.name} {kind.label}", kind.system(axis.sensor))
 
 
 def _add_plant_side(builder: DiagramBuilder, axis: AxisModel, sensor):
@@ -199,9 +193,9 @@ def _add_plant_side(builder: DiagramBuilder, axis: AxisModel, sensor):
     exported, the friction summed. Returns ``(drive, bearing, rings, friction)``."""
     n = axis.name
     drive = builder.AddNamedSystem(f"{n} ac induction motor drive", InductionMotorDrive(axis.drive))
-    bearing_cls = MagneticBearing if axis.bearing_kind == "magnetic" else AirBearing
-    bearing = builder.AddNamedSystem(f"{n} {BEARING_LABEL[axis.bearing_kind]}", bearing_cls(axis.bearing))
-    rings = builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", SignalTransmission(axis.rings))
+    bearing_kind_ = bearing_kind(axis.bearing_kind)
+    bearing = builder.AddNamedSystem(f"{n} {bearing_kind_.label}", bearing_kind_.system(axis.bearing))
+    rings = builder.AddNamedSystem(f"{n} {ring_kind(axis.rings.name).label}", SignalTransmission(axis.rings))
     friction = builder.AddNamedSystem(f"{n} joint friction sum", Adder(2, 1))
     builder.ExportInput(sensor.GetInputPort("true_angle"), "true_angle")
     for system in (drive, bearing, rings):

@@ -54,10 +54,7 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, MatrixGain, Multiplexer
 
 from ttdesign.models.diagram import (
-    BEARING_LABEL,
     LOGGED,
-    RING_LABEL,
-    SENSOR_LABEL,
     AxisHandles,
     TableDiagram,
     _add_gimbals,
@@ -66,9 +63,7 @@ from ttdesign.models.diagram import (
 from ttdesign.models.params import AxisModel, TableModel
 from ttdesign.models.plant import build_simulation_plant
 from ttdesign.models.systems.fast import (
-    FastAirBearing,
     FastDrive,
-    FastMagneticBearing,
     FastNoise,
     FastRings,
     FastServoComputer,
@@ -77,6 +72,7 @@ from ttdesign.models.systems.fast import (
 )
 from ttdesign.models.systems.noise import NoiseParams
 from ttdesign.models.systems.servo import CommandParams
+from ttdesign.models.variants import bearing_kind, ring_kind, sensor_kind
 
 __all__ = ["STATE_LAYOUT", "build_fast_table", "computer_label", "simulation_table"]
 
@@ -120,23 +116,18 @@ def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> Axis
     computer = FastServoComputer(command, axis.estimator, axis.servo, i)
     builder.AddNamedSystem(computer_label(axis), computer.system)
     sensor = fast_sensor(axis.sensor)
-    builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor.system)
+    builder.AddNamedSystem(f"{n} {sensor_kind(axis.sensor_kind).label}", sensor.system)
     builder.Connect(_mux(builder, f"{n} sensor inputs", [angle, noise[3 * i + 2]]), sensor.system.get_input_port())
     drive = FastDrive(axis.drive)
     builder.AddNamedSystem(f"{n} ac induction motor drive", drive.system)
     drive_in = [computer.system.get_output_port(), angle, noise[3 * i + 1]]
-    bearing: FastMagneticBearing | FastAirBearing
     builder.Connect(_mux(builder, f"{n} drive inputs", drive_in), drive.system.get_input_port())
-    if axis.bearing_kind == "magnetic":
-        bearing = FastMagneticBearing(axis.bearing)
-        builder.AddNamedSystem(f"{n} {BEARING_LABEL['magnetic']}", bearing.system)
-        builder.Connect(angle, bearing.system.get_input_port())
-    else:
-        bearing = FastAirBearing(axis.bearing)
-        builder.AddNamedSystem(f"{n} {BEARING_LABEL['air']}", bearing.system)
-        builder.Connect(rate, bearing.system.get_input_port())
+    kind = bearing_kind(axis.bearing_kind)
+    bearing = kind.fast_system(axis.bearing)
+    builder.AddNamedSystem(f"{n} {kind.label}", bearing.system)
+    builder.Connect({"true_angle": angle, "true_rate": rate}[kind.fast_input], bearing.system.get_input_port())
     rings = FastRings(axis.rings)
-    builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", rings.system)
+    builder.AddNamedSystem(f"{n} {ring_kind(axis.rings.name).label}", rings.system)
     builder.Connect(angle, rings.system.get_input_port())
     return AxisHandles(n, i, None, sensor, computer, computer, drive, bearing, rings)
 

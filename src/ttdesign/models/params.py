@@ -1,10 +1,11 @@
-"""The one adapter from a design to the components: each system's frozen ``Params`` (SI).
+"""The adapter from a design to the components: each system's frozen ``Params`` (SI).
 
 The systems under :mod:`ttdesign.models.systems` know only their own parameter dataclasses;
-this module reads the :class:`~ttdesign.design.Design` and makes them, designs the estimator's
-Kalman gains, and assembles the whole table's :class:`TableModel` (every axis's components,
-the unbalance feedforward, the harmonic phases and the gimbal plant, built once per design).
-Nothing else turns design sections into component parameters.
+this module reads the :class:`~ttdesign.design.Design` and makes them (the drive, rings,
+servo, estimator with its Kalman gains and commands here; the sensor and the bearing by their
+kind, :mod:`ttdesign.models.variants`), and assembles the whole table's :class:`TableModel`
+(every axis's components, the unbalance feedforward, the harmonic phases and the gimbal
+plant, built once per design).
 
 Two views of the disturbances (``simulation.disturbances``): ``budget``, the Table 4
 residuals of Eq. 7-9 (the paper's Fig. 6); ``components``, the component models' own errors
@@ -17,53 +18,31 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
-from ttdesign.design import Design, DesignError, MotorTypes, units
+from ttdesign.design import Design, DesignError, units
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.plant import build_plant
 from ttdesign.models.structure import mass_properties
 from ttdesign.models.systems._scalar import quantize, value_of
-from ttdesign.models.systems.bearing import (
-    AirBearing,
-    AirBearingParams,
-    MagneticBearing,
-    MagneticBearingParams,
-)
-from ttdesign.models.systems.encoder import OpticalEncoderParams
 from ttdesign.models.systems.estimator import EstimatorDesignError, EstimatorParams
-from ttdesign.models.systems.inductosyn import (
-    N_LOW,
-    N_SPEED,
-    InductosynParams,
-    calibration_fit_rms,
-    calibration_point_noise,
-    coefficients_from_amplitudes,
-    eq9_coefficients,
-)
 from ttdesign.models.systems.motor import MotorDriveParams
 from ttdesign.models.systems.servo import CommandParams, ServoParams
-from ttdesign.models.systems.transmission import RING_KINDS, RingFrictionParams
+from ttdesign.models.systems.transmission import RingFrictionParams
 from ttdesign.models.systems.unbalance import UnbalanceParams
+from ttdesign.models.variants import bearing_kind, sensor_kind
 
 __all__ = [
-    "MOTOR_TYPE_NAMES",
     "AxisModel",
     "TableModel",
-    "air_bearing_params",
     "axis_inertias",
-    "bearing_system",
-    "calibration_fit_error",
     "check_ring_rate",
     "drive_budget_params",
     "drive_params",
-    "encoder_params",
     "estimator_params",
-    "inductosyn_budget_params",
-    "inductosyn_params",
-    "magnetic_bearing_params",
     "position_command",
     "rate_command",
     "rate_command_lsb",
@@ -75,79 +54,10 @@ __all__ = [
     "unbalance_phasor",
 ]
 
-#: The four motors and drives of Table 8, as the design file names them.
-MOTOR_TYPE_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(MotorTypes))
-
 
 def _check_axis(axis: int) -> None:
     if axis not in (0, 1, 2):
         raise ValueError(f"axis must be 0 (outer), 1 (middle) or 2 (inner), got {axis!r}")
-
-
-# -- sensors -------------------------------------------------------------------------------------
-
-
-def inductosyn_params(design: Design, rng: np.random.Generator) -> InductosynParams:
-    """Components view of the Inductosyn (Eq. 10): the raw error with random phases (uniform on
-    [0, 2 pi) from ``rng``); if ``sensor.inductosyn.calibrated``, a calibration equal to it up
-    to the coefficients' long-term drift (random, of the stated peak size) and, with
-    ``calibration_points`` N > 0, the fit's error (:func:`calibration_fit_error`)."""
-    s = design.sensor.inductosyn
-    phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
-    raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
-    noise = math.hypot(s.drive_noise, s.thermal_noise)
-    calibration = None
-    if s.calibrated:
-        drift_phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
-        amps = np.where(np.r_[s.low_harmonics, s.speed_harmonics] > 0, s.long_term_stability, 0.0)
-        drift = coefficients_from_amplitudes(amps[:N_LOW], amps[N_LOW:], drift_phase)
-        if s.calibration_points:
-            # A generator of its own (spawned: the stream of ``rng`` is left as it was), so the
-            # number of points changes the fit error alone, not the other components' phases.
-            drift = drift + calibration_fit_error(design, noise, rng.spawn(1)[0])
-        calibration = tuple(raw - drift)
-    return InductosynParams(s.speed, tuple(raw), calibration, noise, s.resolution)
-
-
-def calibration_fit_error(design: Design, sensor_noise: float, rng: np.random.Generator) -> np.ndarray:
-    """The Eq. 10 coefficients (rad) of what the divided-circle calibration's fit gets wrong
-    with ``sensor.inductosyn.calibration_points`` N points: every one of the 20 harmonics with
-    the fit's rms amplitude ``2 sigma / sqrt(N)`` (sigma: one point's error, the reference noise
-    and the Inductosyn's ``sensor_noise`` (rad rms) averaged over ``calibration_readings``) and a
-    random phase from ``rng``; their rms over the circle is ``sigma sqrt(40 / N)``."""
-    s = design.sensor.inductosyn
-    sigma = calibration_point_noise(s.calibration_reference_noise, sensor_noise, s.calibration_readings)
-    # 20 harmonics of amplitude a: mean square 20 a^2 / 2 = the fit's sigma^2 40 / N.
-    amplitude = calibration_fit_rms(sigma, s.calibration_points) / math.sqrt((N_LOW + N_SPEED) / 2)
-    phase = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
-    return coefficients_from_amplitudes(np.full(N_LOW, amplitude), np.full(N_SPEED, amplitude), phase)
-
-
-def inductosyn_budget_params(design: Design, psi2: float, psi3: float) -> InductosynParams:
-    """Budget view of the Inductosyn (Table 4): the residual harmonics of Eq. 9 with phases
-    psi2, psi3 (rad), broadband noise phi3; the quantization is part of phi3 (no quantizer)."""
-    b = design.rate_budget
-    amplitudes = {"A0": b.A0, "A1": b.A1, "A2": b.A2, "C1": b.C1, "C2": b.C2, "C3": b.C3}
-    c = eq9_coefficients(amplitudes, psi2, psi3)
-    return InductosynParams(design.sensor.inductosyn.speed, tuple(c), None, design.rate_budget.phi3, 0.0)
-
-
-def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderParams:
-    """The optical encoder (Table 7): track harmonics k = 1..``systematic_harmonics`` with
-    amplitude proportional to ``k**-harmonic_decay``, scaled so the amplitudes sum to
-    ``systematic_error`` (the peak bound, rad), each with a random phase uniform on [0, 2 pi)
-    from ``rng``; the head noise averaged over the heads (``/ sqrt(heads)``)."""
-    s = design.sensor.optical_encoder
-    k = np.arange(1, s.systematic_harmonics + 1, dtype=float)
-    shape = k**-s.harmonic_decay
-    amplitude = s.systematic_error * shape / shape.sum()
-    phase = rng.uniform(0.0, 2.0 * math.pi, k.size)
-    # amplitude sin(k theta + phase) = a sin(k theta) + b cos(k theta)
-    a = amplitude * np.cos(phase)
-    b = amplitude * np.sin(phase)
-    orders = tuple(range(1, s.systematic_harmonics + 1))
-    noise = s.head_noise / math.sqrt(s.heads)
-    return OpticalEncoderParams(s.bits, s.heads, orders, tuple(a.tolist()), tuple(b.tolist()), noise)
 
 
 # -- drive ---------------------------------------------------------------------------------------
@@ -161,7 +71,7 @@ def drive_params(design: Design, rng: np.random.Generator | None = None) -> Moto
     cogging. (What the drive's peak ripple is at a torque:
     :meth:`~ttdesign.models.systems.motor.MotorDriveParams.peak_ripple`.)"""
     m = design.motor
-    kind = getattr(m.types, m.type)
+    kind = m.selected
     ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2) if rng is not None else (0.0, 0.0)
     return MotorDriveParams(
         period=design.simulation.servo_period,
@@ -205,55 +115,18 @@ def drive_budget_params(design: Design, psi1: float) -> MotorDriveParams:
 # -- bearings and rings --------------------------------------------------------------------------
 
 
-def magnetic_bearing_params(
-    design: Design, axis: int, rotor_mass: float, rng: np.random.Generator
-) -> MagneticBearingParams:
-    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.magnetic``; ``rotor_mass`` (kg) is
-    what the suspension carries; the runout phase is uniform on [0, 2 pi) from ``rng``."""
-    _check_axis(axis)
-    if not rotor_mass > 0.0:
-        raise ValueError(f"rotor_mass must be positive (kg), got {rotor_mass!r}")
-    mb = design.bearing.magnetic
-    return MagneticBearingParams(
-        period=design.simulation.servo_period,
-        running_torque=mb.running_torque[axis],
-        linear_range=2.0 * mb.airgap / mb.journal_radius[axis],
-        rotor_mass=float(rotor_mass),
-        natural_frequency=2.0 * math.pi * mb.natural_frequency,
-        damping_ratio=mb.damping_ratio,
-        integral_corner=2.0 * math.pi * mb.integral_corner,
-        runout=mb.runout,
-        span=mb.bearing_span[axis],
-        runout_phase=float(rng.uniform(0.0, 2.0 * math.pi)),
-    )
-
-
-def air_bearing_params(design: Design, axis: int) -> AirBearingParams:
-    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.air``."""
-    _check_axis(axis)
-    ab = design.bearing.air
-    return AirBearingParams(design.simulation.servo_period, ab.viscous, ab.wobble[axis], ab.stiffness)
-
-
-def bearing_system(design: Design, axis: int, rotor_mass: float, rng: np.random.Generator):
-    """The bearing system ``bearing.type`` selects for ``axis``; ``rotor_mass`` (kg) and
-    ``rng`` are used by the magnetic bearing only."""
-    if design.bearing.type == "magnetic":
-        return MagneticBearing(magnetic_bearing_params(design, axis, rotor_mass, rng))
-    return AirBearing(air_bearing_params(design, axis))
-
-
 def ring_params(design: Design, kind: str | None = None, inertia: float | None = None) -> RingFrictionParams:
-    """The rings of ``kind`` ("roll_rings" or "slip_rings"; default ``signal_transmission.type``)
-    for the design's number of lines (the per-100-lines torques scaled), at the servo period.
+    """The rings of ``kind`` (a ring technology the design describes; default
+    ``signal_transmission.type``) for the design's number of lines (the per-100-lines torques
+    scaled), at the servo period.
 
     With the axis ``inertia`` (kg m^2) the micro-damping is ``sigma1 = 2 zeta sqrt(sigma0 J)``
     for ``signal_transmission.bristle_damping_ratio`` zeta; without it, none."""
     section = design.signal_transmission
     kind = section.type if kind is None else kind
-    if kind not in RING_KINDS:
-        raise ValueError(f"unknown ring type {kind!r} (use one of: {', '.join(RING_KINDS)})")
-    ring = getattr(section, kind)
+    if kind not in section.variants:
+        raise ValueError(f"unknown ring type {kind!r} (use one of: {', '.join(section.variants)})")
+    ring = section.variants[kind]
     scale = section.lines / 100.0
     starting = ring.starting_torque * scale
     stiffness = starting / ring.presliding_displacement
@@ -352,13 +225,13 @@ class AxisModel:
     name: str
     index: int
     inertia: float
-    sensor_kind: str
-    sensor: InductosynParams | OpticalEncoderParams
+    sensor_kind: str  #: the sensor kind's name (:func:`~ttdesign.models.variants.sensor_kind`)
+    sensor: Any  #: its parameters (InductosynParams, OpticalEncoderParams, ...)
     estimator: EstimatorParams
     servo: ServoParams
     drive: MotorDriveParams
-    bearing_kind: str
-    bearing: MagneticBearingParams | AirBearingParams
+    bearing_kind: str  #: the bearing kind's name (:func:`~ttdesign.models.variants.bearing_kind`)
+    bearing: Any  #: its parameters (MagneticBearingParams, AirBearingParams, ...)
     rings: RingFrictionParams
     command_noise_rms: float
 
@@ -407,34 +280,24 @@ def supported_masses(design: Design) -> list[float]:
 
 def _axis(design: Design, i: int, inertia: float, mass: float, phases, rng: np.random.Generator) -> AxisModel:
     psi1, psi2, psi3 = phases
-    kind = design.sensor.type
-    sensor: InductosynParams | OpticalEncoderParams
-    bearing: MagneticBearingParams | AirBearingParams
+    sensor_kind_, bearing_kind_ = sensor_kind(design), bearing_kind(design)
     if design.simulation.disturbances == "budget":
-        if kind == "inductosyn":
-            sensor = inductosyn_budget_params(design, psi2, psi3)
-        else:
-            sensor = dataclasses.replace(encoder_params(design, rng), noise_rms=design.rate_budget.phi3)
+        sensor = sensor_kind_.budget_params(design, (psi2, psi3), rng)
         drive = drive_budget_params(design, psi1)
     else:
-        sensor = inductosyn_params(design, rng) if kind == "inductosyn" else encoder_params(design, rng)
+        sensor = sensor_kind_.params(design, rng)
         drive = drive_params(design, rng)
-    bearing_kind = design.bearing.type
-    if bearing_kind == "magnetic":
-        bearing = magnetic_bearing_params(design, i, mass, rng)
-    else:
-        bearing = air_bearing_params(design, i)
     return AxisModel(
         name=AXIS_NAMES[i],
         index=i,
         inertia=inertia,
-        sensor_kind=kind,
+        sensor_kind=sensor_kind_.name,
         sensor=sensor,
         estimator=estimator_params(design, i, inertia),
         servo=servo_params(design, i, inertia),
         drive=drive,
-        bearing_kind=bearing_kind,
-        bearing=bearing,
+        bearing_kind=bearing_kind_.name,
+        bearing=bearing_kind_.params(design, i, mass, rng),
         rings=ring_params(design, inertia=inertia),
         command_noise_rms=design.rate_budget.phi1,
     )

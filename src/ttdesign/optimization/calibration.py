@@ -24,8 +24,8 @@ import math
 import numpy as np
 
 from ttdesign.design import Design, units
-from ttdesign.models.params import inductosyn_params
 from ttdesign.models.systems.inductosyn import calibration_fit_rms, calibration_point_noise, eq10_basis, eq10_error
+from ttdesign.models.variants.inductosyn import INDUCTOSYN, inductosyn_params
 
 __all__ = ["CalibrationRun", "calibrate_inductosyn"]
 
@@ -55,7 +55,7 @@ def calibrate_inductosyn(
     ``readings`` Inductosyn readings averaged per point and the reference's noise
     ``reference_noise`` (rad rms); each defaults to the design's ``sensor.inductosyn``
     calibration keys (``calibration_points`` must then be set)."""
-    s = design.sensor.inductosyn
+    s = INDUCTOSYN.section(design)
     points = s.calibration_points if points is None else points
     readings = s.calibration_readings if readings is None else readings
     reference_noise = s.calibration_reference_noise if reference_noise is None else reference_noise

@@ -25,7 +25,6 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from ttdesign.analysis.performance import sensor_noise_and_resolution
 from ttdesign.analysis.rate_stability import sources_only, sweep_rates
 from ttdesign.analysis.table10 import (
     PREDICTION_VIEW,
@@ -36,9 +35,10 @@ from ttdesign.analysis.table10 import (
     in_view,
     requirement,
 )
-from ttdesign.design import Design, DesignError, units, with_overrides
+from ttdesign.design import Design, DesignError, with_overrides
 from ttdesign.design.schema import file_value
 from ttdesign.models.systems.motor import COMPENSATED
+from ttdesign.models.variants import sensor_kind
 from ttdesign.optimization.synthesis import design_cost
 
 __all__ = ["Fix", "LineFixes", "RATE_LINE", "fixes"]
@@ -230,21 +230,15 @@ class _RateParts:
         """The rate line as a function of ``knob`` (None: the knob does not reach the line here)."""
         d = self.design
         key = knob.key
-        if key == "sensor.inductosyn.drive_noise_arcsec_rms":
-            t, s0 = d.sensor.inductosyn.thermal_noise, d.sensor.inductosyn.drive_noise
+        sensor = sensor_kind(d)
+        if key in {sensor.key(k.key) for k in sensor.noise_knobs}:  # the sensor's noise scales phi3
+            n0 = sensor.noise(d)
 
-            def phi3(v: float) -> float:
-                return math.sqrt(((v * units.ARCSEC) ** 2 + t * t) / (s0 * s0 + t * t))
-
-            return lambda v: self.worst({"phi3": phi3(v)})
-        if key == "sensor.optical_encoder.head_noise_arcsec_rms":
-            n0 = sensor_noise_and_resolution(d)[0]
-
-            def encoder(v: float) -> float | None:
+            def phi3(v: float) -> float | None:
                 moved = _moved(d, knob, v)
-                return None if moved is None else self.worst({"phi3": sensor_noise_and_resolution(moved)[0] / n0})
+                return None if moved is None or n0 == 0 else self.worst({"phi3": sensor.noise(moved) / n0})
 
-            return encoder
+            return phi3
         if key == "motor.noise_ftlb_rms":
             return lambda v: self.worst({"phi2": v / _current(d, key)}) if _current(d, key) > 0 else None
         if key == "rate_budget.phi1":

@@ -54,8 +54,19 @@ from ttdesign.analysis.table10 import REQUIREMENTS, ComplianceLine, compliance, 
 from ttdesign.design import Design, DesignError, design_from_dict, design_to_dict, units
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
-from ttdesign.models.params import MOTOR_TYPE_NAMES
 from ttdesign.models.systems.motor import COMPENSATED
+from ttdesign.models.variants import (
+    BearingKind,
+    MotorKind,
+    RingKind,
+    SensorKind,
+    TunableNoise,
+    bearing_kind,
+    kinds,
+    motor_kind,
+    ring_kind,
+    sensor_kind,
+)
 from ttdesign.optimization.tuning import TuningError, tune
 
 __all__ = [
@@ -76,21 +87,15 @@ __all__ = [
 ]
 
 A = units.ARCSEC
-#: Optical-encoder heads and output bits the search tries.
-ENCODER_HEADS = (1, 2, 4, 8, 16, 32)
-ENCODER_BITS = (25, 26, 27, 28)
-#: The design keys a candidate's discrete choices set (file keys).
+#: The design keys a candidate's discrete choices set (file keys; each kind's own options set
+#: keys of its section: :meth:`~ttdesign.models.variants.Kind.options`).
 SENSOR = "sensor.type"
-CALIBRATED = "sensor.inductosyn.calibrated"
-HEADS = "sensor.optical_encoder.heads"
-BITS = "sensor.optical_encoder.bits"
 BEARING = "bearing.type"
 MOTOR = "motor.type"
 RINGS = "signal_transmission.type"
 MATERIAL = "structure.gimbal_material"
 ESTIMATOR = "estimator.kind"
-#: The continuous values (file keys).
-DRIVE_NOISE = "sensor.inductosyn.drive_noise_arcsec_rms"
+#: The continuous values (file keys; and the sensor kind's tunable noise, if it has one).
 UNBALANCE = "servo.unbalance_compensation_fraction"
 SKIN = "structure.skin_thickness_in"
 RIPPLE = "motor.ripple_compensation_residual"
@@ -117,13 +122,13 @@ class Candidate:
     @property
     def label(self) -> str:
         s = dict(self.settings)
-        if s[SENSOR] == "inductosyn":
-            sensor = "Inductosyn" + (" calibrated" if s[CALIBRATED] else " raw")
-        else:
-            sensor = f"optical encoder {s[HEADS]} heads {s[BITS]} bits"
-        return ", ".join(
-            [sensor, f"{s[BEARING]} bearing", s[MOTOR], s[RINGS].replace("_", " "), s[MATERIAL], s[ESTIMATOR]]
-        )
+        parts = [
+            sensor_kind(s[SENSOR]).option_label(s),
+            bearing_kind(s[BEARING]).option_label(s),
+            motor_kind(s[MOTOR]).option_label(s),
+            ring_kind(s[RINGS]).option_label(s),
+        ]
+        return ", ".join([*parts, s[MATERIAL], s[ESTIMATOR]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,29 +185,25 @@ class Synthesis:
 # -- the cost model ------------------------------------------------------------------------------
 
 
-def _sensor_options(costs) -> list[tuple[tuple[tuple[str, Any], ...], float]]:
-    out = [
-        (((SENSOR, "inductosyn"), (CALIBRATED, cal)), costs.inductosyn + (costs.inductosyn_calibration if cal else 0.0))
-        for cal in (False, True)
+def _options(slot: str, base: type, design: Design) -> list[tuple[tuple[tuple[str, Any], ...], float]]:
+    """The options of every registered kind for ``slot`` (its ``type`` key) that ``design``
+    describes (a kind without its section in the design has no parameters to try), with their
+    costs."""
+    return [
+        (((slot, kind.name), *((kind.key(k), v) for k, v in option.settings)), option.cost)
+        for kind in kinds(base)
+        if kind.name in kind.variants(design)
+        for option in kind.options(design)
     ]
-    for heads, bits in itertools.product(ENCODER_HEADS, ENCODER_BITS):
-        cost = costs.optical_encoder + costs.encoder_head * (heads - 1) + costs.encoder_bit * (bits - 25)
-        out.append((((SENSOR, "optical_encoder"), (HEADS, heads), (BITS, bits)), cost))
-    return out
 
 
 def _discrete_cost(design: Design) -> float:
     """The discrete part of a design's cost."""
     c = design.cost
-    s = design.sensor
-    if s.type == "inductosyn":
-        total = c.inductosyn + (c.inductosyn_calibration if s.inductosyn.calibrated else 0.0)
-    else:
-        e = s.optical_encoder
-        total = c.optical_encoder + c.encoder_head * (e.heads - 1) + c.encoder_bit * max(e.bits - 25, 0)
-    total += c.magnetic_bearing if design.bearing.type == "magnetic" else c.air_bearing
-    total += getattr(c, design.motor.type)
-    total += getattr(c, design.signal_transmission.type)
+    total = sensor_kind(design).cost(design)
+    total += bearing_kind(design).cost(design)
+    total += motor_kind(design).cost(design)
+    total += ring_kind(design).cost(design)
     total += getattr(c, design.structure.gimbal_material)
     total += c.three_state_estimator if design.estimator.kind == "three_state" else 0.0
     return float(total)
@@ -213,13 +214,15 @@ def _tightening(cost, value: float) -> float:
 
 
 def _continuous_cost(design: Design) -> float:
-    """The continuous part: the drive noise below its reference (Inductosyn only), the
+    """The continuous part: the sensor's tunable noise below its reference (the Inductosyn's
+    drive noise), the
     unbalance and ripple residuals below their references, the skin above its reference."""
     c = design.cost
     total = _tightening(c.unbalance_residual, max(1.0 - design.servo.unbalance_compensation, 1e-300))
     total += _tightening(c.ripple_residual, max(design.motor.ripple_compensation_residual, 1e-300))
-    if design.sensor.type == "inductosyn":
-        total += _tightening(c.inductosyn_drive_noise, design.sensor.inductosyn.drive_noise)
+    noise = sensor_kind(design).tunable_noise(design)
+    if noise is not None:
+        total += _tightening(noise.cost, noise.value)
     t = design.structure.skin_thickness
     total += c.skin_thickness.weight * max(t / c.skin_thickness.reference - 1.0, 0.0)
     return float(total)
@@ -233,10 +236,10 @@ def design_cost(design: Design) -> float:
 def candidates(design: Design) -> list[Candidate]:
     """Every combination of the discrete choices, cheapest first (ties in a fixed order)."""
     c = design.cost
-    sensors = _sensor_options(c)
-    bearings = [(((BEARING, b),), getattr(c, f"{b}_bearing")) for b in ("magnetic", "air")]
-    motors = [(((MOTOR, m),), getattr(c, m)) for m in MOTOR_TYPE_NAMES]
-    rings = [(((RINGS, r),), getattr(c, r)) for r in ("roll_rings", "slip_rings")]
+    sensors = _options(SENSOR, SensorKind, design)
+    bearings = _options(BEARING, BearingKind, design)
+    motors = _options(MOTOR, MotorKind, design)
+    rings = _options(RINGS, RingKind, design)
     materials = [(((MATERIAL, m),), getattr(c, m)) for m in ("cfrp", "aluminum")]
     estimators = [(((ESTIMATOR, "two_state"),), 0.0), (((ESTIMATOR, "three_state"),), c.three_state_estimator)]
     out = []
@@ -349,8 +352,9 @@ def _best_values(data: dict, design: Design) -> list[tuple[str, Any]]:
         (UNBALANCE, 1.0 - c.unbalance_residual.floor),
         (RIPPLE, min(c.ripple_residual.floor, _get(data, RIPPLE))),
     ]
-    if _get(data, SENSOR) == "inductosyn":
-        best.append((DRIVE_NOISE, c.inductosyn_drive_noise.floor / A))
+    key, noise = _tunable_noise(design)
+    if noise is not None:
+        best.append((key, noise.cost.floor / A))
     return best
 
 
@@ -390,14 +394,15 @@ def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
     t_in = _get(data, SKIN)
     skin = _bisect(data, SKIN, t_in, _skin_max(data, design), deflection_ok, True)
     data = _with(data, [(SKIN, skin)])
-    if _get(data, SENSOR) == "inductosyn":
+    key, noise = _tunable_noise(design)
+    if noise is not None:
 
         def noise_ok(d: dict) -> bool:
             return not _failing(_design(d), margin, ["encoder broadband noise"])
 
-        floor = c.inductosyn_drive_noise.floor / A
-        noise_in = _get(data, DRIVE_NOISE)
-        data = _with(data, [(DRIVE_NOISE, _bisect(data, DRIVE_NOISE, min(floor, noise_in), noise_in, noise_ok, False))])
+        floor = noise.cost.floor / A
+        noise_in = _get(data, key)
+        data = _with(data, [(key, _bisect(data, key, min(floor, noise_in), noise_in, noise_ok, False))])
 
     def ripple_ok(d: dict) -> bool:
         return not _failing(_design(d), margin, ["actuator torque ripple"])
@@ -411,6 +416,13 @@ def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
 
 def _design(data: Mapping[str, Any]) -> Design:
     return design_from_dict(data)
+
+
+def _tunable_noise(design: Design) -> tuple[str, TunableNoise | None]:
+    """The sensor's noise the synthesis may buy down (its full key), or ("", None)."""
+    kind = sensor_kind(design)
+    noise = kind.tunable_noise(design)
+    return (kind.key(noise.key), noise) if noise is not None else ("", None)
 
 
 # -- the rate program ------------------------------------------------------------------------------
@@ -446,9 +458,10 @@ def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoi
     analyzer = analyzer or RateAnalyzer(design)
     theta0 = design.rate_test.interval
     scale = (theta0 * 1e-6) ** 2
-    knob = design.sensor.type == "inductosyn"
-    thermal = design.sensor.inductosyn.thermal_noise / A
-    s0 = design.sensor.inductosyn.drive_noise / A
+    tunable = sensor_kind(design).tunable_noise(design)
+    knob = tunable is not None
+    thermal = tunable.other / A if tunable is not None else 0.0
+    s0 = tunable.value / A if tunable is not None else 0.0
     w0 = 1.0 - design.servo.unbalance_compensation
     r0 = design.motor.ripple_compensation_residual
     names, rows = [], []
@@ -505,7 +518,8 @@ def rate_program(
     the choice or the names of the points no value can bring within the goal."""
     c = design.cost
     g2 = (goal_ppm * (1.0 - SAFETY)) ** 2
-    s_lo = c.inductosyn_drive_noise.floor / A
+    _, tunable = _tunable_noise(design)
+    s_lo = tunable.cost.floor / A if tunable is not None else 0.0
     r_hi = design.motor.ripple_compensation_residual if ripple_max is None else ripple_max
     r_lo = min(c.ripple_residual.floor, r_hi)
     # Points out of reach even with the quietest drive and both residuals at their best.
@@ -524,10 +538,10 @@ def rate_program(
         return exact[name], exact[name]
 
     knobs = {"w": _knob(prog, "unbalance_residual", c.unbalance_residual, *box("w", c.unbalance_residual.floor, 1.0))}
-    if points.noise_knob:
-        ref = c.inductosyn_drive_noise.reference / A
+    if points.noise_knob and tunable is not None:
+        ref = tunable.cost.reference / A
         hi = max(noise_max_arcsec if noise_max_arcsec is not None else ref, s_lo)
-        knobs["s"] = _knob(prog, "drive_noise", c.inductosyn_drive_noise, *box("s", s_lo, hi), ref)
+        knobs["s"] = _knob(prog, "drive_noise", tunable.cost, *box("s", s_lo, hi), ref)
     if points.ripple_knob:
         knobs["r"] = _knob(prog, "ripple_residual", c.ripple_residual, *box("r", r_lo, r_hi))
     variables = [k[0] for k in knobs.values()]
@@ -582,10 +596,10 @@ def _rate_goal(margin: float) -> float:
     return _goal("rate stability over 1 deg, all axes", reference()["table10"]["rate_stability_ppm"], margin)
 
 
-def _chosen(data: dict, choice: RateChoice) -> dict:
+def _chosen(data: dict, choice: RateChoice, design: Design) -> dict:
     settings = [(UNBALANCE, 1.0 - choice.unbalance_residual)]
     if choice.drive_noise_arcsec is not None:
-        settings.append((DRIVE_NOISE, choice.drive_noise_arcsec))
+        settings.append((_tunable_noise(design)[0], choice.drive_noise_arcsec))
     if choice.ripple_residual is not None:
         settings.append((RIPPLE, choice.ripple_residual))
     return _with(data, settings)
@@ -611,7 +625,7 @@ def _round(
             + ", ".join(choice[:4])
             + (f" and {len(choice) - 4} more points" if len(choice) > 4 else "")
         )
-    return _chosen(design_to_dict(tuned), choice), tuned, points
+    return _chosen(design_to_dict(tuned), choice, tuned), tuned, points
 
 
 def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float, tops, given: Design) -> RateChoice:
@@ -619,10 +633,11 @@ def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float,
     more (the program is indifferent over a value's free range, and its optimum can sit a
     roundoff inside a bound): the rest chosen again around it, so no change is made for
     nothing."""
+    _, noise = _tunable_noise(given)
     inputs = {
         "w": 1.0 - given.servo.unbalance_compensation,
         "r": given.motor.ripple_compensation_residual,
-        "s": given.sensor.inductosyn.drive_noise / A,
+        "s": noise.value / A if noise is not None else 0.0,  # held to no effect without the knob
     }
     held: dict[str, float] = {}
     for name, value in inputs.items():
@@ -640,7 +655,8 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
     if data is None:
         raise ValueError("a candidate dropped by the screen has nothing to evaluate")
     goal = _rate_goal(margin)
-    noise_max = _get(data, DRIVE_NOISE) if _get(data, SENSOR) == "inductosyn" else None
+    key, noise = _tunable_noise(_design(data))
+    noise_max = _get(data, key) if noise is not None else None
     ripple_max = _get(data, RIPPLE)  # what the ripple line allows (the screen's bisection)
     design = given = _design(data)
     best: CandidateResult | None = None
@@ -682,7 +698,7 @@ def _front(points: RatePoints, tuned: Design, chosen: dict, goal: float, tops, p
     for g in goal * np.geomspace(0.7, 1.5, 9):
         choice = rate_program(points, tuned, float(g), *tops)
         if isinstance(choice, RateChoice):
-            out.append((design_cost(_design(_chosen(chosen, choice))), choice.worst_ppm, pointing))
+            out.append((design_cost(_design(_chosen(chosen, choice, tuned))), choice.worst_ppm, pointing))
     return out
 
 

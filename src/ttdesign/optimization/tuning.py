@@ -50,6 +50,7 @@ from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model, supported_masses
 from ttdesign.models.systems.estimator import EstimatorDesignError
+from ttdesign.models.variants import bearing_kind
 from ttdesign.optimization.budget import RATE_ITEMS
 from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues
 
@@ -173,10 +174,7 @@ def bearing_frequency(design: Design, axis: int) -> float:
     """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
     suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
     carries."""
-    if design.bearing.type == "magnetic":
-        return design.bearing.magnetic.natural_frequency
-    mass = supported_masses(design)[axis]
-    return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
+    return bearing_kind(design).natural_frequency(design, supported_masses(design)[axis])
 
 
 # -- one axis ----------------------------------------------------------------------------------

@@ -3,15 +3,15 @@ the optical encoder's multi-head averaging. The computation is :mod:`ttdesign.op
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from ttdesign.design import Design, units
-from ttdesign.models.params import encoder_params, inductosyn_params
+from ttdesign.design import Design, units, with_overrides
 from ttdesign.models.systems.encoder import peak_error_bound, point_by_point_memory_words
 from ttdesign.models.systems.inductosyn import eq10_basis
+from ttdesign.models.variants.inductosyn import INDUCTOSYN, inductosyn_params
+from ttdesign.models.variants.optical_encoder import OPTICAL_ENCODER, encoder_params
 from ttdesign.optimization.calibration import calibrate_inductosyn
 from ttdesign.report.tables import Table
 
@@ -24,7 +24,7 @@ def inductosyn_table(
     design: Design, points=(3000, 4096, 8192, 16384, 65536, 262144), readings: int = 16, seed: int = 0
 ) -> Table:
     """Residual of the Eq. 10 calibration against the number of reference points."""
-    stability = design.sensor.inductosyn.long_term_stability
+    stability = INDUCTOSYN.section(design).long_term_stability
     rows = []
     for n in points:
         run = calibrate_inductosyn(design, n, readings, seed)
@@ -41,11 +41,11 @@ def inductosyn_table(
         )
     raw = np.asarray(inductosyn_params(design, np.random.default_rng(design.simulation.seed)).coefficients)
     grid = np.linspace(0.0, 2 * math.pi, 23040, endpoint=False)
-    raw_peak = float(np.abs(eq10_basis(grid, design.sensor.inductosyn.speed) @ raw).max()) / A
+    raw_peak = float(np.abs(eq10_basis(grid, INDUCTOSYN.section(design).speed) @ raw).max()) / A
     need = next((r[0] for r in rows if r[-1]), None)
     notes = [
         f"Raw systematic error {raw_peak:.3g} arcsec peak (Eq. 10, the design's amplitudes). Each reference point"
-        f" carries the divided circle's {design.sensor.inductosyn.calibration_reference_noise / A:g} arcsec rms"
+        f" carries the divided circle's {INDUCTOSYN.section(design).calibration_reference_noise / A:g} arcsec rms"
         " and the Inductosyn's own noise averaged"
         f" over {readings} readings; seed {seed}.",
         "The fitted residual follows the least-squares floor sigma sqrt(40/N) (40 coefficients): the reference"
@@ -77,12 +77,7 @@ def encoder_table(design: Design, heads=(1, 2, 4, 8, 16, 32)) -> Table:
     """Optical encoder: systematic error left against the number of heads; correction memory."""
     rows = []
     for n in heads:
-        d = dataclasses.replace(
-            design,
-            sensor=dataclasses.replace(
-                design.sensor, optical_encoder=dataclasses.replace(design.sensor.optical_encoder, heads=n)
-            ),
-        )
+        d = with_overrides(design, [f"{OPTICAL_ENCODER.key('heads')}={n}"])
         params = encoder_params(d, np.random.default_rng(design.simulation.seed))
         rows.append(
             [

@@ -11,50 +11,30 @@ from typing import Any
 from ttdesign.analysis.table10 import ComplianceLine
 from ttdesign.design import Design
 from ttdesign.design.paper import reference
+from ttdesign.models.variants import bearing_kind, motor_kind, ring_kind, sensor_kind
 from ttdesign.report.summary import fix_text
 from ttdesign.report.tables import Table
 
 __all__ = ["check_lines", "configuration_table", "datasheet_table10", "state_sentence"]
 
-#: How a design names its choices, in words (the design file's values are keys).
-_WORDS = {
-    "cfrp": "CFRP",
-    "aluminum": "Aluminum",
-    "magnetic": "Active magnetic",
-    "air": "Air (aerostatic)",
-    "inductosyn": "Inductosyn",
-    "optical_encoder": "Absolute optical encoder",
-    "roll_rings": "Roll rings",
-    "slip_rings": "Slip rings",
-    "induction_laminated_copper": "ac induction motor, laminated iron rotor with a copper conducting sheet",
-    "induction_ironless_drag_cup": "ac induction motor, ironless drag cup",
-    "synchronous_surface_wound": "ac synchronous motor, surface wound",
-    "synchronous_ironless": "ac synchronous motor, ironless",
-}
-
-
-def _sensor(design: Design) -> str:
-    s = design.sensor
-    if s.type == "inductosyn":
-        state = "calibrated (Eq. 10)" if s.inductosyn.calibrated else "raw"
-        return f"Inductosyn, {s.inductosyn.speed}-speed, {state}"
-    return f"Absolute optical encoder, {s.optical_encoder.bits} bits, {s.optical_encoder.heads} heads averaged"
+#: How a design names its gimbal material, in words (the design file's values are keys).
+_MATERIALS = {"cfrp": "CFRP", "aluminum": "Aluminum"}
 
 
 def configuration_table(design: Design) -> Table:
     """Table 9 of this design: each component's choice beside the paper's recommendation."""
     paper = reference()["table9"]
-    rings = f"{_WORDS[design.signal_transmission.type]}, {design.signal_transmission.lines} lines"
+    rings = f"{ring_kind(design).describe(design)}, {design.signal_transmission.lines} lines"
     estimator = design.estimator.kind.replace("_", "-") + " Kalman filter"
     bearings = "Two radial and two thrust bearings per axis"
     rows = [
         ["Structure", "base material", "Granite (the SDF's base)", paper["base_material"]],
-        ["Structure", "gimbal material", _WORDS[design.structure.gimbal_material], paper["gimbal_material"]],
+        ["Structure", "gimbal material", _MATERIALS[design.structure.gimbal_material], paper["gimbal_material"]],
         ["Structure", "configuration", "Spherical shell, double walled (the SDF)", paper["gimbal_configuration"]],
-        ["Support bearing", "type", _WORDS[design.bearing.type], paper["bearing_type"]],
+        ["Support bearing", "type", bearing_kind(design).describe(design), paper["bearing_type"]],
         ["Support bearing", "configuration", bearings, paper["bearing_configuration"]],
-        ["Position encoding", "angle transducer", _sensor(design), paper["angle_transducer"]],
-        ["Actuator", "motor", _WORDS[design.motor.type], paper["actuator"]],
+        ["Position encoding", "angle transducer", sensor_kind(design).describe(design), paper["angle_transducer"]],
+        ["Actuator", "motor", motor_kind(design).describe(design), paper["actuator"]],
         ["Signal transmission", "rings", rings, paper["signal_transmission"]],
         ["Control", "estimator", estimator, "two-stage estimator (Fig. 4)"],
     ]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from ttdesign.design.schema import leaf_specs
+from ttdesign.design.schema import Variants, leaf_specs
 
 __all__ = ["Reads", "leaf_keys", "recording", "unwrap"]
 
@@ -42,6 +42,8 @@ def leaf_keys(obj: Any, prefix: str = "") -> list[str]:
 
 def unwrap(obj: Any) -> Any:
     """The plain dataclass behind a recording view (``obj`` itself if it is not one)."""
+    if isinstance(obj, _RecordingVariants):
+        return Variants((name, unwrap(section)) for name, section in obj.plain_items())
     base = _BASE.get(type(obj))
     if base is None:
         return obj
@@ -60,6 +62,8 @@ def _record_all(obj: Any) -> None:
         value = object.__getattribute__(obj, name)
         if type(value) in _BASE:
             _record_all(value)
+        elif isinstance(value, _RecordingVariants):
+            value.record_all()
 
 
 def _getattribute(self: Any, name: str) -> Any:
@@ -75,7 +79,14 @@ def _getattribute(self: Any, name: str) -> Any:
     if state is None:  # made by dataclasses.replace from a view: its parts record on their own
         return value
     reads, prefix, children = state
-    dotted = prefix + _key(fields[name])
+    field = fields[name]
+    if isinstance(value, Variants):
+        child = children.get(name)
+        if child is None:
+            table = field.metadata.get("key")
+            child = children[name] = _RecordingVariants(value, reads, f"{prefix}{table}." if table else prefix)
+        return child
+    dotted = prefix + _key(field)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         child = children.get(name)
         if child is None:
@@ -83,6 +94,43 @@ def _getattribute(self: Any, name: str) -> Any:
         return child
     reads.add(dotted)
     return value
+
+
+class _RecordingVariants(Variants):
+    """A recording view of a slot's kinds: each kind's section read through it is a recording
+    view under ``prefix + kind``; comparing or hashing the whole records every key below."""
+
+    __slots__ = ("_children", "_prefix", "_reads")
+
+    def __init__(self, plain: Variants, reads: Reads, prefix: str) -> None:
+        super().__init__(plain.items())
+        self._reads, self._prefix = reads, prefix
+        self._children: dict[str, Any] = {}
+
+    def plain_items(self) -> tuple[tuple[str, Any], ...]:
+        return self._items
+
+    def __getitem__(self, name: str) -> Any:
+        child = self._children.get(name)
+        if child is None:
+            child = self._children[name] = recording(super().__getitem__(name), self._reads, f"{self._prefix}{name}.")
+        return child
+
+    def record_all(self) -> None:
+        for name, section in self._items:
+            self._reads.update(leaf_keys(section, f"{self._prefix}{name}."))
+
+    def __eq__(self, other: object) -> bool:
+        self.record_all()
+        return unwrap(self) == unwrap(other)
+
+    def __hash__(self) -> int:
+        self.record_all()
+        return hash(unwrap(self))
+
+    def __reduce__(self) -> tuple:
+        self.record_all()
+        return unwrap(self).__reduce__()
 
 
 def _eq(self: Any, other: Any) -> bool:

@@ -16,8 +16,6 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error, stick_slip
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
@@ -26,9 +24,11 @@ from ttdesign.analysis.table10 import PREDICTION_VIEW, component_errors, in_view
 from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
-from ttdesign.models.params import axis_inertias, magnetic_bearing_params, supported_masses
+from ttdesign.models.params import axis_inertias, supported_masses
 from ttdesign.models.structure import gimbal_deflection, mass_properties
-from ttdesign.models.systems.bearing import dynamic_stiffness
+from ttdesign.models.variants.bearings import AIR, MAGNETIC
+from ttdesign.models.variants.inductosyn import INDUCTOSYN
+from ttdesign.models.variants.optical_encoder import OPTICAL_ENCODER
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -72,31 +72,25 @@ def bearing_trade(design: Design) -> Table:
         " drag; soft at midband (0.1e6 lb/in); moderately complex (chosen, Table 9)",
     }
     masses = supported_masses(design)
-    for kind in ("air", "magnetic"):
-        section = getattr(design.bearing, kind)
-        variant = _predicted(with_overrides(design, [f"bearing.type={kind}"]))
+    for kind in (AIR, MAGNETIC):
+        section = kind.section(design)
+        variant = _predicted(with_overrides(design, [f"bearing.type={kind.name}"]))
         pointing = pointing_worst_case(variant)[0].value
         rate = rate_summary(variant)
-        if kind == "air":
-            stiffness = section.stiffness
-            friction = f"viscous {section.viscous / (units.IN_LB):.3g} in-lb/(rad/s)"
-        else:
-            params = magnetic_bearing_params(design, 2, masses[2], np.random.default_rng(0))
-            stiffness = float(np.abs(dynamic_stiffness(np.array([10.0]), params))[0])
-            friction = f"hysteresis {_inlb3(section.running_torque)} in-lb, rate independent"
-        sag = masses[2] * 9.80665 / stiffness
+        stiffness = kind.radial_stiffness(design, masses[2])
+        sag = masses[2] * units.G0 / stiffness
         rows.append(
             [
-                kind,
+                kind.name,
                 _arcsec3(section.wobble),
                 _arcsec3(section.orthogonality),
                 pointing / A,
-                friction,
+                kind.drag_words(design),
                 stiffness / units.LB_PER_IN,
                 sag / units.INCH * 1e6,
                 rate.text(),
                 rate.dominant,
-                verdicts[kind],
+                verdicts[kind.name],
             ]
         )
     notes = [
@@ -130,10 +124,6 @@ def bearing_trade(design: Design) -> Table:
     )
 
 
-def _inlb3(values) -> str:
-    return ", ".join(f"{v / units.IN_LB:.3g}" for v in values)
-
-
 # -- Table 7: transducers ---------------------------------------------------------------------
 
 
@@ -141,29 +131,31 @@ def transducer_trade(design: Design) -> Table:
     """Table 7: Inductosyn against the optical encoder, raw and calibrated, through pointing
     (the sensor's peak systematic error as the encoder term of Eq. 4), position jitter (its
     broadband noise) and rate stability (components mode)."""
-    enc = design.sensor.optical_encoder
+    heads_now = OPTICAL_ENCODER.section(design).heads
+    inductosyn = [f"sensor.type={INDUCTOSYN.name}"]
+    encoder = [f"sensor.type={OPTICAL_ENCODER.name}"]
     candidates = [
         (
             "Inductosyn, raw",
-            ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=false"],
+            [*inductosyn, f"{INDUCTOSYN.key('calibrated')}=false"],
             "about 1 arcsec peak systematic error before calibration",
         ),
         (
             "Inductosyn, calibrated (Eq. 10 fit)",
-            ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=true"],
+            [*inductosyn, f"{INDUCTOSYN.key('calibrated')}=true"],
             "calibrated by the compact Eq. 10 formula to its 0.001 arcsec long-term stability; low cost;"
             " sensitive to translation and EMI (chosen, Table 9)",
         ),
         *(
             (
                 f"optical encoder, {heads} head{'s' if heads > 1 else ''}",
-                ["sensor.type=optical_encoder", f"sensor.optical_encoder.heads={heads}"],
+                [*encoder, f"{OPTICAL_ENCODER.key('heads')}={heads}"],
                 "1 arcsec peak systematic error; 0.05 arcsec peak with 32 heads, point-by-point calibration"
                 " beyond that (36e6 words); insensitive to translation; high cost"
                 if heads > 1
                 else "one head: the whole 1 arcsec reference-track error",
             )
-            for heads in (1, enc.heads)
+            for heads in (1, heads_now)
         ),
     ]
     rows: list[list[Any]] = []
@@ -228,7 +220,7 @@ def actuator_trade(design: Design) -> Table:
     the rate stability across the range with each (components mode)."""
     rows: list[list[Any]] = []
     for kind, verdict in MOTOR_VERDICTS.items():
-        t = getattr(design.motor.types, kind)
+        t = design.motor.types[kind]
         rate = rate_summary(_predicted(with_overrides(design, [f"motor.type={kind}"])))
         rows.append([kind, t.cogging * 100, t.ripple * 100, rate.text(), rate.dominant, verdict])
     return Table(
@@ -263,7 +255,7 @@ def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
         ("slip_rings", "30-50 in-oz starting, 15-25 running per 100 lines: stick-slip at low rates"),
         ("roll_rings", "below 1 in-oz per 100 lines, no breakaway; limited to 100 rpm (chosen, Table 9)"),
     ):
-        ring = getattr(design.signal_transmission, kind)
+        ring = design.signal_transmission.variants[kind]
         variant = _predicted(with_overrides(design, [f"signal_transmission.type={kind}"]))
         rate = rate_summary(variant)
         unstable = [a.unstable_below for a in rate.axes if a.unstable_below is not None]

@@ -89,6 +89,16 @@ class OpticalEncoderParams:
         """One count, ``2 pi / 2**bits`` (rad)."""
         return 2.0 * math.pi / 2**self.bits
 
+    def without_harmonics(self) -> OpticalEncoderParams:
+        """The same encoder with no track error (its noise and word alone)."""
+        zero = (0.0,) * len(self.orders)
+        return dataclasses.replace(self, sin_coefficients=zero, cos_coefficients=zero)
+
+    def error_harmonics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The error the heads leave as ``(orders, sin, cos)`` (rad; :func:`residual_coefficients`)."""
+        orders, a, b = residual_coefficients(self)
+        return orders.astype(float), a, b
+
 
 def _is_double(theta) -> bool:
     return isinstance(theta, (float, int, np.floating, np.integer)) or (

@@ -32,6 +32,7 @@ forms are for simulation.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pydrake.symbolic as sym
@@ -58,9 +59,7 @@ from ttdesign.models.systems.bearing import (
     viscous_drag,
 )
 from ttdesign.models.systems.disturbance import harmonic_sum, measured_angle
-from ttdesign.models.systems.encoder import OpticalEncoderParams, residual_coefficients
 from ttdesign.models.systems.estimator import AxisEstimator, EstimatorParams, model_matrices
-from ttdesign.models.systems.inductosyn import _COS, _SIN, InductosynParams, _orders
 from ttdesign.models.systems.motor import MotorDriveParams, lagged_torque, ripple_torque, static_torque
 from ttdesign.models.systems.noise import NoiseParams, noise_samples
 from ttdesign.models.systems.servo import AxisServo, CommandParams, ServoParams
@@ -149,13 +148,14 @@ class FastSensor(FastComponent):
         self.system = _svs([], [theta, noise], [], [measured], 0.0)
 
 
-def fast_sensor(params: InductosynParams | OpticalEncoderParams) -> FastSensor:
-    """The fast form of the reference sensor (Inductosyn or optical encoder) with ``params``.
+def fast_sensor(params: Any) -> FastSensor:
+    """The fast form of a reference sensor with ``params``.
 
     Parameters
     ----------
     params : InductosynParams or OpticalEncoderParams
-        The sensor's parameters (the reference system's).
+        The sensor's parameters (the reference system's): any with ``error_harmonics()``
+        and ``resolution``.
 
     Returns
     -------
@@ -163,12 +163,8 @@ def fast_sensor(params: InductosynParams | OpticalEncoderParams) -> FastSensor:
         Its fast form: the residual harmonics (Eq. 10, or the orders the heads leave) and the
         quantizer as one ``SymbolicVectorSystem``.
     """
-    if isinstance(params, InductosynParams):
-        c = params.residual()
-        orders = _orders(params.speed)
-        return FastSensor(orders, c[_SIN], c[_COS], params.resolution)
-    orders, a, b = residual_coefficients(params)
-    return FastSensor(orders.astype(float), a, b, params.resolution)
+    orders, sin, cos = params.error_harmonics()
+    return FastSensor(orders, sin, cos, params.resolution)
 
 
 # -- drive ---------------------------------------------------------------------------------------

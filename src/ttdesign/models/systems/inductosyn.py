@@ -240,6 +240,15 @@ class InductosynParams:
         c = np.asarray(self.coefficients, dtype=float)
         return c - np.asarray(self.calibration, dtype=float) if self.calibration is not None else c
 
+    def without_harmonics(self) -> InductosynParams:
+        """The same Inductosyn with no Eq. 10 error (its noise and quantizer alone)."""
+        return dataclasses.replace(self, coefficients=(0.0,) * len(self.coefficients), calibration=None)
+
+    def error_harmonics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The residual error as ``(orders, sin, cos)``: ``sum sin_k sin(k theta) + cos_k cos(k theta)`` (rad)."""
+        c = self.residual()
+        return _orders(self.speed), c[_SIN], c[_COS]
+
 
 @TemplateSystem.define("Inductosyn_", T_list=SCALARS)
 def Inductosyn_(T):

@@ -30,7 +30,6 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from ttdesign.models.systems._scalar import AUTODIFF, FLOAT, SCALARS, ScalarMath, math_for, value_of
 
 __all__ = [
-    "RING_KINDS",
     "RingFrictionParams",
     "steady_friction",
     "steady_deflection",
@@ -39,9 +38,6 @@ __all__ = [
     "SignalTransmission",
     "SignalTransmission_",
 ]
-
-#: The ring technologies a design file may select (``signal_transmission.type``).
-RING_KINDS = ("roll_rings", "slip_rings")
 
 
 @dataclasses.dataclass(frozen=True)
