@@ -489,10 +489,17 @@ def test_a_simulated_rate_too_short_for_one_interval_says_so(capsys):
 
 
 def test_the_limit_of_a_table_without_broadband_noise_is_zero(capsys):
-    """Every Table 4 item at zero: no broadband noise reaches the plant, so any stabilizing loop
-    reaches the limit's broadband part, 0 ppm (an answer, not a refusal)."""
-    items = ("B", "phi1", "phi2", "phi3", "A0", "A1", "A2", "C1", "C2", "C3")
-    zero = [a for k in items for a in ("--set", f"rate_budget.{k}=0")]
+    """Every broadband noise of the components at zero (the command's phi1, the drive's, the
+    Inductosyn's drive and thermal noise; the limit reads the component models): no broadband
+    noise reaches the plant, so any stabilizing loop reaches the limit's broadband part, 0 ppm
+    (an answer, not a refusal)."""
+    keys = (
+        "rate_budget.phi1",
+        "motor.noise_ftlb_rms",
+        "sensor.inductosyn.drive_noise_arcsec_rms",
+        "sensor.inductosyn.thermal_noise_arcsec_rms",
+    )
+    zero = [a for k in keys for a in ("--set", f"{k}=0")]
     assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", *zero]) == 0
     point = json.loads(capsys.readouterr().out)["axes"]["inner"]["points"][0]
     assert point["limit_ppm"] == 0.0

@@ -1,5 +1,6 @@
 """Rate stability (Eq. 5-9): closed form against simulation, the 1-deg cancellation, Table 2."""
 
+import csv
 import dataclasses
 import json
 import math
@@ -188,8 +189,9 @@ def test_fig5_study_writes_autocorrelation_and_allan(tmp_path):
         assert (out / name).stat().st_size > 0
     rows = (out / "fig5_autocorrelation.csv").read_text().splitlines()
     assert len(rows) == 1 + 1025  # lags 0..1 s at the servo period
-    summary = {line.split(",")[0]: line.split(",")[1:] for line in (out / "fig5_summary.csv").read_text().splitlines()}
-    closed_inst = float(summary["instantaneous_ppm"][2])
+    with (out / "fig5_summary.csv").open(newline="") as f:
+        summary = {row["quantity"]: row for row in csv.DictReader(f)}
+    closed_inst = float(summary["instantaneous rate stability (Eq. 5), ppm"]["closed_form"])
     r0 = float(rows[1].split(",")[2])
     assert r0 == pytest.approx(closed_inst**2, rel=1e-9)  # R(0) is the Eq. 5 variance
 

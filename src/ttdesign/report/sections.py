@@ -45,7 +45,7 @@ from ttdesign.design import (
 from ttdesign.design.config import value_at
 from ttdesign.design.paper import reference
 from ttdesign.design.schema import section_from_dict
-from ttdesign.models.kinematics import from_section
+from ttdesign.models.kinematics import convention
 from ttdesign.optimization.fixes import fixes
 from ttdesign.optimization.tuning import TuningError, tune_axis
 from ttdesign.report import plots, trades
@@ -301,8 +301,9 @@ def _compliance(design: Design, loop: str = "the design file's loop", **_: Any) 
     ev = Evaluator(design)
     worst, errors = ev.pointing
     lines = compliance(design, ev)
-    conv = from_section(design.pointing)[1]
-    pointing = pointing_summary(worst, errors, conv, design.pointing.goal, design.pointing.certificate_gap)
+    p = design.pointing
+    conv = convention(p.orthogonality_convention, p.wobble_convention)  # the conventions alone, not the tolerances
+    pointing = pointing_summary(worst, errors, conv, p.goal, p.certificate_gap)
     data = ComplianceData(
         tuple(lines), fixes(design, lines, ev), pointing, ev.rates(PREDICTION_VIEW), ev.rates(BUDGET_VIEW), loop
     )
