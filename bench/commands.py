@@ -27,7 +27,7 @@ from ttdesign.analysis.parallel import available_cpus
 #: Runs of each quick command (the best is kept: the machine's noise only adds).
 ROUNDS = 3
 #: Every module the command line imported before its commands were split (the old start-up).
-EAGER = "import ttdesign.report.writer, ttdesign.optimization.synthesis, ttdesign.analysis.limit, scipy.stats"
+EAGER = "import ttdesign.report.pipeline, ttdesign.optimization.synthesis, ttdesign.analysis.limit, scipy.stats"
 
 
 def _seconds(argv: list[str], rounds: int, cwd: Path) -> float:

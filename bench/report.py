@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ttdesign.analysis.parallel import available_cpus
 from ttdesign.design import load_design
-from ttdesign.report.writer import write_report
+from ttdesign.report.pipeline import write_report
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ttdesign.design import load_design
-from ttdesign.report.writer import write_budget, write_calibration
+from ttdesign.report.pipeline import write_budget, write_calibration
 
 
 def main(argv: list[str] | None = None) -> int:

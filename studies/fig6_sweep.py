@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from ttdesign.design import load_design
-from ttdesign.report.writer import write_sweep
+from ttdesign.report.pipeline import write_sweep
 
 
 def main(argv: list[str] | None = None) -> int:

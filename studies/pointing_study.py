@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from ttdesign.design import load_design
-from ttdesign.report.writer import write_pointing_study
+from ttdesign.report.pipeline import write_pointing_study
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,7 +14,7 @@ import argparse
 import sys
 
 from ttdesign.design import load_design
-from ttdesign.report.writer import write_tuning
+from ttdesign.report.pipeline import write_tuning
 
 
 def main(argv: list[str] | None = None) -> int:

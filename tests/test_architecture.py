@@ -104,3 +104,70 @@ def test_no_function_is_longer_than_100_lines(path):
     sizes = ((fn.name, fn.end_lineno - fn.lineno + 1) for fn in _functions(path))
     long = [f"{name} ({n} lines)" for name, n in sizes if n > 100]
     assert not long, f"{_module_name(path)}: {long}"
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Module -> the package's modules it imports (a name imported from a package is its
+    submodule where there is one; the packages' own ``__init__`` re-exports are left out)."""
+    modules = {_module_name(p): p for p in _modules()}
+    packages = {_module_name(p) for p in _modules() if p.name == "__init__.py"}
+    graph = {}
+    for name, path in modules.items():
+        out = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ttdesign"):
+                for alias in node.names:
+                    sub = f"{node.module}.{alias.name}"
+                    out.add(sub if sub in modules else node.module)
+            elif isinstance(node, ast.Import):
+                out |= {a.name for a in node.names}
+        graph[name] = {m for m in out if m in modules and m not in packages and m != name}
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while (w := stack.pop()) != v:
+                group.append(w)
+            if group:
+                found.append(sorted([v, *group]))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_module_imports_itself_round_a_circle():
+    graph = _module_graph()
+    assert len(graph) > 80 and "ttdesign.report.summary" in graph["ttdesign.report.datasheet"]
+    assert _circles(graph) == []
+
+
+def test_the_circle_finder_finds_one():
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+#: The longest a module may be: past it, a module holds two things.
+MAX_MODULE_LINES = 800
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
+def test_no_module_is_longer_than_800_lines(path):
+    assert len(path.read_text().splitlines()) <= MAX_MODULE_LINES

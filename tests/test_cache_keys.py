@@ -12,11 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ttdesign.design import design_to_dict, load_design, with_overrides
-from ttdesign.design.config import value_at
+from ttdesign.design.files import value_at
 from ttdesign.design.schema import leaf_specs
 from ttdesign.report import sections
+from ttdesign.report.pipeline import _Cache
 from ttdesign.report.recording import Reads, leaf_keys, recording, unwrap
-from ttdesign.report.writer import _Cache
 
 
 def test_view_records_each_value_read_as_its_file_key(design):

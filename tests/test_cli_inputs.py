@@ -414,7 +414,7 @@ def test_deep_nesting_and_long_texts_are_refused_at_parse_time(capsys, tmp_path)
     """A --set value nested 3000 deep, a design file of 5000 nested arrays, a value nested
     past MAX_NESTING, a 2 MB text: one line each naming where, never a RecursionError, and the
     line does not echo the value whole."""
-    from ttdesign.design.config import MAX_NESTING, MAX_TEXT
+    from ttdesign.design.files import MAX_NESTING, MAX_TEXT
 
     deep = tmp_path / "deep.toml"
     deep.write_text("name = " + "[" * 5000 + "]" * 5000 + "\n")
@@ -599,3 +599,16 @@ def test_a_scheduler_that_stops_answering_is_lost_not_a_task_error():
         cluster.close()
     lost = scheduler_lost(OSError("connection closed"), address)
     assert isinstance(lost, SchedulerError) and "lost mid-run" in str(lost)
+
+
+@pytest.mark.parametrize("content", [b"\xff\xfe not text", b"{not json"])
+def test_a_synthesis_summary_that_is_not_text_or_json_is_one_line(capsys, tmp_path, content):
+    """``report --synthesis`` on a binary or broken file: the option, what was wrong, what is
+    allowed (a file that does not decode has no ``strerror``: the decoding error is the reason)."""
+    path = tmp_path / "summary.json"
+    path.write_bytes(content)
+    assert main(["report", "--out", str(tmp_path / "r"), "--synthesis", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"ttdesign: error: --synthesis: got {path} (")
+    assert "allowed: the summary.json that ttdesign synthesize wrote" in err[0]
+    assert not (tmp_path / "r").exists()

@@ -27,7 +27,7 @@ def test_seeded_simulation_is_byte_identical(tmp_path, capsys):
 def test_same_figure_same_svg_and_png(tmp_path):
     import matplotlib.pyplot as plt
 
-    from ttdesign.report.writer import write_figure
+    from ttdesign.report.pipeline import write_figure
 
     def figure():
         fig, ax = plt.subplots()

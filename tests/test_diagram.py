@@ -13,7 +13,7 @@ from ttdesign.models.diagram import AXIS_INPUTS, AXIS_OUTPUTS, build_table_diagr
 from ttdesign.models.params import table_model
 from ttdesign.models.plant import build_plant
 from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
-from ttdesign.report.writer import write_diagram_svg
+from ttdesign.report.pipeline import write_diagram_svg
 
 AXES = ("outer", "middle", "inner")
 

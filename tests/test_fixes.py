@@ -8,9 +8,9 @@ import math
 
 import pytest
 
-from ttdesign.analysis.table10 import Evaluator, compliance, requirement
+from ttdesign.analysis.table10 import RATE_LINE, Evaluator, compliance, requirement
 from ttdesign.design import load_design, with_overrides
-from ttdesign.optimization.fixes import RATE_LINE, _RateParts, fixes
+from ttdesign.optimization.fixes import _RateParts, fixes
 from ttdesign.optimization.tuning import design_state
 
 

@@ -12,7 +12,8 @@ from ttdesign.analysis.margins import loop_slacks
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.design import load_design
 from ttdesign.optimization.loop_evaluation import AxisEvaluator, controller_at
-from ttdesign.optimization.tuning import LoopGains, _constraint_limits, gains_of, with_gains
+from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
+from ttdesign.optimization.tuning import _constraint_limits
 
 H = 1e-5  # central-difference step in log knobs: truncation ~H^2, roundoff ~1e-16 / H
 #: Relative roundoff of a function value: the resolvent solves near the unit circle and the

@@ -75,12 +75,12 @@ def test_file_at_out_is_refused(capsys, tmp_path, no_simulation):
 
 
 def test_report_refuses_a_user_folder_before_any_section(capsys, tmp_path, monkeypatch):
-    from ttdesign.report import writer
+    from ttdesign.report import pipeline
 
     def refuse(*args, **kwargs):
         raise AssertionError("a section ran before the output path was checked")
 
-    monkeypatch.setattr(writer, "_compute_sections", refuse)
+    monkeypatch.setattr(pipeline, "_compute_sections", refuse)
     user = tmp_path / "report"
     user.mkdir()
     (user / "thesis.tex").write_text("\\documentclass{article}")
@@ -92,9 +92,9 @@ def test_report_refuses_a_user_folder_before_any_section(capsys, tmp_path, monke
 
 @pytest.mark.parametrize("flag", ["--out", "--cache"])
 def test_report_checks_out_and_cache_paths(capsys, tmp_path, monkeypatch, flag):
-    from ttdesign.report import writer
+    from ttdesign.report import pipeline
 
-    monkeypatch.setattr(writer, "_compute_sections", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr(pipeline, "_compute_sections", lambda *a, **k: pytest.fail("computed"))
     blocker = tmp_path / "blocker"
     blocker.write_text("x")
     argv = ["report", "--quiet", "--out", str(tmp_path / "rep"), "--cache", str(tmp_path / "cache")]

@@ -21,7 +21,7 @@ from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
 from ttdesign.report import browser
 from ttdesign.report.formatting import against, number
-from ttdesign.report.writer import write_report
+from ttdesign.report.pipeline import write_report
 
 CHROMIUM = browser.find_chromium()
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (Debian's chromium; .ci/run installs it)")

@@ -16,7 +16,7 @@ from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_
 from ttdesign.models.variants.inductosyn import INDUCTOSYN
 from ttdesign.models.variants.optical_encoder import ENCODER_BITS, ENCODER_HEADS
 from ttdesign.optimization import synthesis as S
-from ttdesign.report.writer import write_synthesis
+from ttdesign.report.pipeline import write_synthesis
 
 CALIBRATED = INDUCTOSYN.key("calibrated")
 DRIVE_NOISE = INDUCTOSYN.key("drive_noise_arcsec_rms")

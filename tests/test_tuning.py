@@ -18,11 +18,9 @@ from ttdesign.cli import main
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import axis_inertias, table_model
+from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
 from ttdesign.optimization.tuning import (
-    LoopGains,
-    gains_of,
     tune_axis,
-    with_gains,
 )
 from ttdesign.report.results import RateCurve
 

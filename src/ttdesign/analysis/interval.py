@@ -30,6 +30,8 @@ from typing import cast
 
 import numpy as np
 
+from ttdesign.design import units
+
 __all__ = [
     "IntervalProblem",
     "IntervalResult",
@@ -78,7 +80,7 @@ class IntervalResult:
 
     def ppm(self, interval: float) -> np.ndarray:
         """Rate stability over the interval (ppm)."""
-        return np.sqrt(np.maximum(self.variance, 0.0)) / interval * 1e6
+        return units.ppm(np.sqrt(np.maximum(self.variance, 0.0)) / interval)
 
 
 def lyapunov_stack(a: np.ndarray, q: np.ndarray, max_doublings: int = 64, strict: bool = True) -> np.ndarray:

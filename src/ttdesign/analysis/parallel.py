@@ -232,9 +232,9 @@ def iter_tasks(
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context, initializer=_ignore_sigint)
     try:
         with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
-            futures = {pool.submit(func, task): i for i, task in enumerate(tasks)}
-        for future in concurrent.futures.as_completed(futures):
-            yield futures[future], future.result()
+            index = {pool.submit(func, task): i for i, task in enumerate(tasks)}
+        for future in concurrent.futures.as_completed(index):
+            yield index[future], future.result()
     except BaseException:
         _terminate(pool)
         raise

@@ -18,7 +18,7 @@ from scipy import stats
 
 from ttdesign.analysis.rate_stability import check_rate, eq6_average_ppm
 from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
-from ttdesign.design import Design
+from ttdesign.design import Design, units
 from ttdesign.models.diagram import set_operating_point
 from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.params import TableModel, table_model
@@ -197,10 +197,10 @@ def simulate_point(
         design.simulation.seed if seed is None else seed,
         jitter,
         _batch_ci(np.sqrt(arr[:, 0])),
-        math.sqrt(arr[:, 1].mean()) / abs(command.rate) * 1e6,
-        _batch_ci(np.sqrt(arr[:, 1]) / abs(command.rate) * 1e6),
-        math.sqrt(max(np.nanmean(arr[:, 2]), 0.0)) / theta0 * 1e6 if np.isfinite(arr[:, 2]).any() else math.nan,
-        _batch_ci(np.sqrt(np.maximum(arr[:, 2], 0.0)) / theta0 * 1e6),
+        units.ppm(math.sqrt(arr[:, 1].mean()) / abs(command.rate)),
+        _batch_ci(units.ppm(np.sqrt(arr[:, 1]) / abs(command.rate))),
+        units.ppm(math.sqrt(max(np.nanmean(arr[:, 2]), 0.0)) / theta0) if np.isfinite(arr[:, 2]).any() else math.nan,
+        _batch_ci(units.ppm(np.sqrt(np.maximum(arr[:, 2], 0.0)) / theta0)),
         eq6_average_ppm(jitter, theta0),
         steps=round((duration + warmup) / period),
     )

@@ -87,7 +87,7 @@ def check_rate(design: Design, rate: float) -> None:
 
 def eq6_average_ppm(jitter: float, interval: float) -> float:
     """Eq. 6: average rate stability = position jitter / observation interval (ppm)."""
-    return jitter / interval * 1e6
+    return units.ppm(jitter / interval)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,7 +144,7 @@ class RateResult:
     @property
     def instantaneous_ppm(self) -> float:
         """Eq. 5: rms rate error over the commanded rate (ppm)."""
-        return math.sqrt(self._total("rate_variance")) / abs(self.rate) * 1e6
+        return units.ppm(math.sqrt(self._total("rate_variance")) / abs(self.rate))
 
     @property
     def average_ppm(self) -> float:
@@ -154,7 +154,7 @@ class RateResult:
     @property
     def interval_ppm(self) -> float:
         """rms error of the mean rate over theta0 (ppm): ``sqrt(2 (R(0) - R(T))) / theta0``."""
-        return math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval * 1e6
+        return units.ppm(math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval)
 
     def coherent_totals(self) -> tuple[float, float, float]:
         """Angle, rate and interval variances for the design's particular harmonic phases:
@@ -186,11 +186,11 @@ class RateResult:
         out = {}
         for c in self.contributions:
             if metric == "interval":
-                out[c.source.name] = math.sqrt(max(c.interval_variance, 0.0)) / self.interval * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(max(c.interval_variance, 0.0)) / self.interval)
             elif metric == "instantaneous":
-                out[c.source.name] = math.sqrt(c.rate_variance) / abs(self.rate) * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(c.rate_variance) / abs(self.rate))
             elif metric == "average":
-                out[c.source.name] = math.sqrt(c.position_variance) / self.interval * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(c.position_variance) / self.interval)
         return out
 
     def autocorrelation(self, lags: np.ndarray, output: str = "rate") -> np.ndarray:
@@ -258,7 +258,7 @@ class LoopSweep:
     evaluated together (:func:`ttdesign.analysis.interval.interval_variance`), rates grouped
     by the size of their reduced plant."""
 
-    def __init__(self, analyzer: RateAnalyzer, axis: int, rates: Sequence[float]):
+    def __init__(self, analyzer: RateAnalyzer, axis: int, rates: Sequence[float] | np.ndarray):
         self.axis = axis
         self.rates = np.array([float(r) for r in rates])
         self.interval = analyzer.design.rate_test.interval
@@ -303,7 +303,7 @@ class LoopSweep:
 
     def ppm(self, controller: Controller) -> np.ndarray:
         """Interval rate stability (ppm) per rate."""
-        return np.sqrt(np.maximum(self.variance(controller), 0.0)) / self.interval * 1e6
+        return units.ppm(np.sqrt(np.maximum(self.variance(controller), 0.0)) / self.interval)
 
     def ppm_and_gradient(self, controller: Controller, derivatives: Sequence[Controller]):
         """Interval rate stability (ppm) per rate and its derivative with respect to each
@@ -316,8 +316,8 @@ class LoopSweep:
             ga, gb, gc, gd = result.grad_a, result.grad_b, result.grad_c, result.grad_d
             assert ga is not None and gb is not None and gc is not None and gd is not None, "asked with the gradient"
             value = np.sqrt(np.maximum(result.variance, 0.0))
-            ppm[g] = value / self.interval * 1e6
-            scale = 0.5 / np.maximum(value, 1e-300) / self.interval * 1e6  # d sqrt(V) = dV / 2 sqrt(V)
+            ppm[g] = units.ppm(value / self.interval)
+            scale = units.ppm(0.5 / np.maximum(value, 1e-300) / self.interval)  # d sqrt(V) = dV / 2 sqrt(V)
             for j, dk in enumerate(derivatives):
                 da, db, dc, dd = self._angle(*close_loops(*stack, dk, derivative=True))
                 dv = (
@@ -344,7 +344,7 @@ class LoopSweep:
                 result = interval_variance(*self._angle(*stacked), sub)
                 self._check(result, g[members])
                 out[g[members]] = result.variance
-        return np.sqrt(np.maximum(out, 0.0)) / self.interval * 1e6
+        return units.ppm(np.sqrt(np.maximum(out, 0.0)) / self.interval)
 
 
 #: The fields of an IntervalProblem that hold one entry per rate.
@@ -569,15 +569,15 @@ class RateAnalyzer:
                     angle = h[k, 0, model.input_index(source.input)]
                 var_pos = 0.5 * abs(source.phasor * angle) ** 2
                 variance += 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
-        return math.sqrt(max(variance, 0.0)) / interval * 1e6
+        return units.ppm(math.sqrt(max(variance, 0.0)) / interval)
 
-    def sweep_model(self, axis: int, rates: Sequence[float]) -> LoopSweep:
+    def sweep_model(self, axis: int, rates: Sequence[float] | np.ndarray) -> LoopSweep:
         """The batched closed-form sweep of ``axis`` over ``rates`` for any controller."""
         for rate in rates:
             check_rate(self.design, rate)
         return LoopSweep(self, axis, rates)
 
-    def interval_ppms(self, axis: int, rates: Sequence[float]) -> np.ndarray:
+    def interval_ppms(self, axis: int, rates: Sequence[float] | np.ndarray) -> np.ndarray:
         """:meth:`interval_ppm` at every rate of ``rates`` at once (batched)."""
         sweep = self.sweep_model(axis, rates)
         return sweep.ppm(self.controller(axis))
@@ -709,10 +709,10 @@ def result_summary(result: RateResult, goal_ppm: float = 1.0) -> dict:
         contributions[c.source.name] = {
             "kind": c.source.kind,
             "description": c.source.description,
-            "instantaneous_ppm": math.sqrt(c.rate_variance) / abs(result.rate) * 1e6,
+            "instantaneous_ppm": units.ppm(math.sqrt(c.rate_variance) / abs(result.rate)),
             "position_jitter_arcsec": math.sqrt(c.position_variance) / units.ARCSEC,
-            "average_ppm": math.sqrt(c.position_variance) / result.interval * 1e6,
-            "interval_ppm": math.sqrt(max(c.interval_variance, 0.0)) / result.interval * 1e6,
+            "average_ppm": units.ppm(math.sqrt(c.position_variance) / result.interval),
+            "interval_ppm": units.ppm(math.sqrt(max(c.interval_variance, 0.0)) / result.interval),
             "frequency_hz": c.frequency,
             "aliased_frequency_hz": c.aliased_frequency,
         }

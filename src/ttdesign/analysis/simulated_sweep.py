@@ -56,7 +56,7 @@ from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, available_cpus, scheduler_lost
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
 from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
-from ttdesign.design import Design
+from ttdesign.design import Design, units
 from ttdesign.models.diagram import set_operating_point
 from ttdesign.models.fast_diagram import simulation_table
 from ttdesign.models.kinematics import AXIS_NAMES
@@ -418,12 +418,12 @@ def point_result(plan: PointPlan, finals: Sequence[Checkpoint]) -> PointResult:
     sums = np.array([c.sums for c in finals])
     theta0 = plan.interval
     value, ci = rms_estimate(sums[:, 0] / sums[:, 1])
-    value, ci = value / theta0 * 1e6, ci / theta0 * 1e6
+    value, ci = units.ppm(value / theta0), units.ppm(ci / theta0)
     r = len(finals)
     samples = sums[:, 4].sum()
 
     def ppm(variance: float, sensitivity: float) -> float:
-        return math.sqrt(variance * sensitivity) / theta0 * 1e6 if math.isfinite(sensitivity) else math.nan
+        return units.ppm(math.sqrt(variance * sensitivity) / theta0) if math.isfinite(sensitivity) else math.nan
 
     variances = {
         "hysteresis": sums[:, 5].sum() / samples,

@@ -52,7 +52,9 @@ from ttdesign.models.variants import (
 __all__ = [
     "AT_LIMIT",
     "BUDGET_VIEW",
+    "POINTING_LINE",
     "PREDICTION_VIEW",
+    "RATE_LINE",
     "REQUIREMENTS",
     "Assessment",
     "ComplianceLine",
@@ -607,6 +609,10 @@ def _knob(key: str, better: str, limit: float) -> Callable[[Design], tuple[Knob,
     return lambda design: (Knob(key, better, limit),)
 
 
+#: The two headline lines of Table 10, by name (the others are named once, in their records).
+POINTING_LINE = "pointing accuracy"
+RATE_LINE = "rate stability over 1 deg, all axes"
+
 OVERALL, GIMBAL, ENCODING, ACTUATOR, CONTROL, PACKAGE = (
     "Overall performance",
     "Gimbal system",
@@ -619,11 +625,11 @@ OVERALL, GIMBAL, ENCODING, ACTUATOR, CONTROL, PACKAGE = (
 #: The lines of Table 10, in its order (the rate range counts twice: its two ends).
 REQUIREMENTS: tuple[Requirement, ...] = (
     Requirement(
-        "pointing accuracy", "pointing_accuracy_arcsec", "arcsec", "<=", OVERALL, _pointing, _pointing_keys,
+        POINTING_LINE, "pointing_accuracy_arcsec", "arcsec", "<=", OVERALL, _pointing, _pointing_keys,
         _pointing_knobs, modelled=True,
     ),
     Requirement(
-        "rate stability over 1 deg, all axes", "rate_stability_ppm", "ppm", "<=", OVERALL, _rate, _rate_keys,
+        RATE_LINE, "rate_stability_ppm", "ppm", "<=", OVERALL, _rate, _rate_keys,
         _rate_knobs, loop=True, modelled=True,
     ),
     Requirement(

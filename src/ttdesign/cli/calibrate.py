@@ -13,6 +13,7 @@ __all__ = ["cmd_calibrate"]
 def cmd_calibrate(args: argparse.Namespace) -> int:
     design = design_of(args)
     noise_seed = seed(args.seed)
+    assert noise_seed is not None  # the option has a default
     studies = {
         "inductosyn": lambda: inductosyn_table(design, seed=noise_seed),
         "encoder": lambda: encoder_table(design),

@@ -11,7 +11,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from ttdesign.design import Design, DesignError, load_design, parse_override, units
-from ttdesign.design.config import MAX_TEXT, SimulationSection
+from ttdesign.design.config import SimulationSection
+from ttdesign.design.files import MAX_TEXT
 from ttdesign.design.schema import read_value, spec, spec_of
 from ttdesign.report.strict_json import json_text
 

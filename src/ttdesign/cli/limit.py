@@ -12,7 +12,7 @@ from ttdesign.optimization.tuning import design_state
 from ttdesign.report.console import limit_lines
 from ttdesign.report.limit_tables import limit_summary
 from ttdesign.report.outputs import check_output_folder
-from ttdesign.report.writer import write_limit
+from ttdesign.report.pipeline import write_limit
 
 __all__ = ["cmd_limit"]
 

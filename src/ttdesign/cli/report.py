@@ -12,7 +12,7 @@ from ttdesign.cli.common import MAX_WORKERS, UsageError, count, design_of, seed
 from ttdesign.cli.scheduler import scheduler_arg
 from ttdesign.design import Design
 from ttdesign.report.outputs import check_cache_folder, check_output_folder
-from ttdesign.report.writer import write_report
+from ttdesign.report.pipeline import write_report
 
 __all__ = ["cmd_report"]
 
@@ -80,7 +80,9 @@ def _synthesis(text: str | None, design: Design) -> dict | None:
     try:
         data = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"--synthesis: got {text} ({exc.strerror or exc}); allowed: {_SYNTHESIS_ALLOWED}") from None
+        raise UsageError(
+            f"--synthesis: got {text} ({getattr(exc, 'strerror', None) or exc}); allowed: {_SYNTHESIS_ALLOWED}"
+        ) from None
     except json.JSONDecodeError:
         raise UsageError(f"--synthesis: got {text} (not JSON); allowed: {_SYNTHESIS_ALLOWED}") from None
     needed = ("design", "candidate", "cost", "input_cost", "changes", "lines")

@@ -13,7 +13,7 @@ def scheduler_arg(text: str | None) -> str | None:
     """``text`` when a Dask scheduler answers there now (within
     :data:`~ttdesign.analysis.parallel.CHECK_TIMEOUT` s a step), None when not given; else one
     UsageError naming ``--scheduler``."""
-    if nonempty("--scheduler", text) is None:
+    if text is None or nonempty("--scheduler", text) is None:
         return None
     try:
         check_scheduler(text)

@@ -10,7 +10,7 @@ from tqdm import tqdm
 from ttdesign.analysis.simulate import simulate
 from ttdesign.cli.common import design_of, duration, rate_arg, seed
 from ttdesign.report.outputs import check_output_folder
-from ttdesign.report.writer import write_simulation
+from ttdesign.report.pipeline import write_simulation
 
 __all__ = ["cmd_simulate"]
 

@@ -14,8 +14,8 @@ from ttdesign.cli.scheduler import scheduler_arg
 from ttdesign.design import Design
 from ttdesign.design.schema import spec
 from ttdesign.report.outputs import check_output_folder, check_writable
+from ttdesign.report.pipeline import write_sweep
 from ttdesign.report.simulated_sweep import SweepFolderError, write_simulated_sweep
-from ttdesign.report.writer import write_sweep
 
 __all__ = ["cmd_sweep"]
 

@@ -23,7 +23,7 @@ from ttdesign.design.schema import spec
 from ttdesign.optimization.synthesis import SynthesisInfeasible, synthesize
 from ttdesign.report.console import synthesis_lines
 from ttdesign.report.outputs import check_output_folder
-from ttdesign.report.writer import write_synthesis
+from ttdesign.report.pipeline import write_synthesis
 
 __all__ = ["cmd_synthesize"]
 
@@ -57,6 +57,7 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
             return fail(EXIT_GOAL_NOT_MET, str(exc))
     write_synthesis(syn, out)
     best = syn.best
+    assert best is not None  # synthesize raises SynthesisInfeasible when there is none
     output = {
         "written": str(out),
         "candidate": best.candidate.label,

@@ -28,6 +28,7 @@ from typing import Any
 from ttdesign.design import units
 
 __all__ = [
+    "AXES",
     "DesignError",
     "ReferenceRow",
     "Registry",
@@ -61,6 +62,8 @@ class DesignError(ValueError):
     """A design file or ``--set`` value is invalid; the message names the key and the range."""
 
 
+#: The three axes, outer to inner: the order of every per-axis value (``axes`` fields, and the
+#: models' ``AXIS_NAMES``).
 AXES = ("outer", "middle", "inner")
 
 

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any
 
 __all__ = [
+    "ppm",
     "ARCSEC",
     "DEG",
     "FT_LB",
@@ -120,6 +122,12 @@ UNITS: dict[str, tuple[str, float]] = {
 
 class UnitError(ValueError):
     """A quantity could not be read or has the wrong dimension."""
+
+
+def ppm(fraction: Any) -> Any:
+    """A dimensionless ``fraction`` (a float or an array) in parts per million, the edge unit of
+    rate stability: times 1e6, exact, so the ppm of a fraction is the same number everywhere."""
+    return fraction * 1e6
 
 
 def dimension_of(unit: str) -> str:

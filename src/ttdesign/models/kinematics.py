@@ -19,6 +19,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ttdesign.design.schema import AXES
+
 __all__ = [
     "AXIS_NAMES",
     "ERROR_KINDS",
@@ -38,7 +40,7 @@ __all__ = [
     "skew",
 ]
 
-AXIS_NAMES = ("outer", "middle", "inner")
+AXIS_NAMES = AXES  # outer, middle, inner (the design's order of per-axis values)
 ERROR_KINDS = ("encoder", "orthogonality", "wobble")
 #: Principal axis (0 = x, 1 = y, 2 = z of the table frame) of each joint at zero angles.
 JOINT_AXES = (2, 1, 0)

@@ -378,7 +378,7 @@ def _unit_responses(design: Design, analyzer: RateAnalyzer, rates) -> list[tuple
     # Each item's share is its unit response times the item squared (the sources are
     # independent and the loop does not depend on them), so the analysis runs at one unit each.
     theta0 = design.rate_test.interval
-    scale = (theta0 * 1e-6) ** 2  # one ppm over theta0, squared
+    scale = (theta0 * units.PPM) ** 2  # one ppm over theta0, squared
     out = []
     names = list(RATE_ITEMS)
     for axis in range(3):

@@ -28,6 +28,7 @@ from typing import Any
 from ttdesign.analysis.rate_stability import sources_only, sweep_rates
 from ttdesign.analysis.table10 import (
     PREDICTION_VIEW,
+    RATE_LINE,
     ComplianceLine,
     Evaluator,
     Knob,
@@ -35,15 +36,14 @@ from ttdesign.analysis.table10 import (
     in_view,
     requirement,
 )
-from ttdesign.design import Design, DesignError, with_overrides
+from ttdesign.design import Design, DesignError, units, with_overrides
 from ttdesign.design.schema import file_value
 from ttdesign.models.systems.motor import COMPENSATED
 from ttdesign.models.variants import sensor_kind
 from ttdesign.optimization.synthesis import design_cost
 
-__all__ = ["Fix", "LineFixes", "RATE_LINE", "fixes"]
+__all__ = ["Fix", "LineFixes", "fixes"]
 
-RATE_LINE = "rate stability over 1 deg, all axes"
 #: Significant digits of a fix's value (rounded toward passing, then verified).
 DIGITS = 4
 #: Relative tolerance of the bisection on a knob (against the span searched).
@@ -201,7 +201,7 @@ class _RateParts:
         self.design = in_view(ev.design, PREDICTION_VIEW)
         analyzer = ev.analyzer(PREDICTION_VIEW)
         theta0 = self.design.rate_test.interval
-        scale = (theta0 * 1e-6) ** 2
+        scale = (theta0 * units.PPM) ** 2
         self.fraction = self.design.servo.unbalance_compensation
         self.points: list[_Point] = []
         for axis in range(3):

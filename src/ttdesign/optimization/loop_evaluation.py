@@ -1,6 +1,6 @@
 """What the tuner evaluates at a candidate loop of one axis, with exact gradients.
 
-A candidate is a vector of log knobs (:class:`ttdesign.optimization.tuning.LoopGains`): the
+A candidate is a vector of log knobs (:class:`ttdesign.optimization.loop_gains.LoopGains`): the
 position-loop bandwidth, the rate-loop bandwidth, the integral corner (Hz), the estimator's
 torque-noise weight (and, three-state, the disturbance's random walk). Its controller is
 known in closed form (:func:`ttdesign.analysis.closed_loop.controller_matrices`); so are the

@@ -1,6 +1,6 @@
 """The limit of any linear time-invariant loop (``ttdesign limit``): its table beside the
 design's loop and the JSON summary (the study folder is written by
-:func:`ttdesign.report.writer.write_limit`)."""
+:func:`ttdesign.report.pipeline.write_limit`)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Figures (matplotlib, headless). Each function returns a Figure; report.py saves them."""
+"""Figures (matplotlib, headless). Each function returns a Figure; the report's pipeline
+(:mod:`ttdesign.report.pipeline`) saves them."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 import matplotlib
 
 from ttdesign.design import units
+from ttdesign.design.schema import AXES as AXIS_NAMES
 
 matplotlib.use("Agg")
 
@@ -83,7 +85,7 @@ def simulation_csv(result) -> str:
     out = io.StringIO()
     names = ["time_s"]
     columns = [result.time]
-    axes = ("outer", "middle", "inner")
+    axes = AXIS_NAMES
     for i, axis in enumerate(axes):
         err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
         names += [f"{axis}_angle_deg", f"{axis}_rate_dps", f"{axis}_error_arcsec", f"{axis}_torque_Nm"]
@@ -103,12 +105,12 @@ def simulation(result) -> Figure:
     """Rate error (ppm of the command), position error (arcsec) and torque of each axis."""
 
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), dpi=110, sharex=True)
-    names = ("outer", "middle", "inner")
+    names = AXIS_NAMES
     for i, name in enumerate(names):
         rate = result.rates[i]
         err = (result.angle[:, i] - result.signals["commanded_angle"][:, i]) / units.ARCSEC
         if rate != 0.0:
-            axes[0].plot(result.time, (result.rate[:, i] / rate - 1.0) * 1e6, lw=0.8, label=name)
+            axes[0].plot(result.time, units.ppm(result.rate[:, i] / rate - 1.0), lw=0.8, label=name)
         else:
             axes[0].plot(result.time, result.rate[:, i] / units.ARCSEC, lw=0.8, label=f"{name} (arcsec/s)")
         axes[1].plot(result.time, err, lw=0.8, label=name)
@@ -127,7 +129,7 @@ def simulation(result) -> Figure:
 
 def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
     """Fig. 6: rate stability (interval, Eq. 6, instantaneous) and position jitter vs rate."""
-    axes_names = ("outer", "middle", "inner")
+    axes_names = AXIS_NAMES
     fig, axes = plt.subplots(2, 3, figsize=(12.0, 6.5), dpi=100, sharex=True)
     rows = table.as_dicts()
     for j, name in enumerate(axes_names):
@@ -179,7 +181,7 @@ def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
     rate stability, ppm) against rate (deg/s), log-log, one panel per axis in the table, and
     the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there."""
     rows = table.as_dicts()
-    names = [n for n in ("outer", "middle", "inner") if any(r["axis"] == n for r in rows)]
+    names = [n for n in AXIS_NAMES if any(r["axis"] == n for r in rows)]
     fig, axes = plt.subplots(1, max(len(names), 1), figsize=(4.0 * max(len(names), 1), 3.8), dpi=100, squeeze=False)
     for j, name in enumerate(names):
         data = [r for r in rows if r["axis"] == name]
@@ -262,7 +264,7 @@ def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
     rows = table.as_dicts()
     fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.8), dpi=100, sharey=True)
     styles = ["o-", "s--", "^:", "d-."]
-    for j, name in enumerate(("outer", "middle", "inner")):
+    for j, name in enumerate(AXIS_NAMES):
         data = [r for r in rows if r["axis"] == name]
         rate = np.array([r["rate_dps"] for r in data])
         ax = axes[j]
@@ -337,7 +339,7 @@ def summary_pointing(pointing: Mapping[str, Any]) -> Figure:
     left = 0.0
     colors = {"encoder": "C0", "orthogonality": "C3", "wobble": "C4"}
     for kind, shares in pointing["contribution_fraction"].items():
-        for axis, share, alpha in zip(("outer", "middle", "inner"), shares, (1.0, 0.7, 0.45), strict=True):
+        for axis, share, alpha in zip(AXIS_NAMES, shares, (1.0, 0.7, 0.45), strict=True):
             width = total * share
             ax.barh(0, width, left=left, height=0.6, color=colors.get(kind, "0.5"), alpha=alpha, edgecolor="white")
             if width > 0.06 * max(total, goal):

@@ -170,10 +170,10 @@ def aliasing_table(
                     ca.frequency,
                     ca.aliased_frequency,
                     math.sqrt(ca.position_variance) / units.ARCSEC,
-                    math.sqrt(ca.rate_variance) / rate * 1e6,
+                    units.ppm(math.sqrt(ca.rate_variance) / rate),
                     cb.aliased_frequency,
                     math.sqrt(cb.position_variance) / units.ARCSEC,
-                    math.sqrt(cb.rate_variance) / rate * 1e6,
+                    units.ppm(math.sqrt(cb.rate_variance) / rate),
                 ]
             )
     period_ms = design.simulation.servo_period * 1e3
@@ -316,7 +316,7 @@ def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
     r0 = result.autocorrelation(np.array([0.0]), "angle")[0]
     r1 = result.autocorrelation(taus, "angle")
     r2 = result.autocorrelation(2 * taus, "angle")
-    adev = np.sqrt(np.maximum(3 * r0 - 4 * r1 + r2, 0.0)) / (taus * abs(result.rate)) * 1e6
+    adev = units.ppm(np.sqrt(np.maximum(3 * r0 - 4 * r1 + r2, 0.0)) / (taus * abs(result.rate)))
     rows = [[float(t), float(a)] for t, a in zip(taus, adev, strict=True)]
     return Table(
         "allan",

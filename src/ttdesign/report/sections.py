@@ -6,7 +6,7 @@ typed result (:mod:`ttdesign.report.results`). Each declares its **stage**: ``lo
 tuning of one axis, from the design file), ``design`` (what needs no loop: pointing, Monte
 Carlo, calibration) or ``state`` (everything else, computed on the design state: the design
 with the loop the report tuned, or the file's with ``--no-tune``; a trade varies one choice of
-that state and keeps the rest). The report (:mod:`ttdesign.report.writer`) runs the sections on
+that state and keeps the rest). The report (:mod:`ttdesign.report.pipeline`) runs the sections on
 a process pool or a Dask cluster, the ``loop`` and ``design`` stages side by side and the
 ``state`` stage once the loop is tuned, caches their results keyed by the values of exactly the
 design keys they read (recorded while they run, :mod:`ttdesign.report.recording`), draws each
@@ -42,10 +42,10 @@ from ttdesign.design import (
     load_design,
     units,
 )
-from ttdesign.design.config import value_at
+from ttdesign.design.files import value_at
 from ttdesign.design.paper import reference
 from ttdesign.design.schema import section_from_dict
-from ttdesign.models.kinematics import convention
+from ttdesign.models.kinematics import AXIS_NAMES, convention
 from ttdesign.optimization.fixes import fixes
 from ttdesign.optimization.tuning import TuningError, tune_axis
 from ttdesign.report import plots, trades
@@ -334,7 +334,7 @@ def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionR
     simulated rate run of all three axes from that attitude (the Diagram of ``ttdesign
     simulate``), sampled at :data:`SCENE_FPS`. Where the design's loop cannot run (a
     marginal mode), the commanded angles stand in, and the page says so."""
-    worst, _ = pointing_worst_case(design)
+    worst = pointing_worst_case(design)[0]
     rate_max = design.rate_test.rate_max / units.DEG
     rates = tuple(min(r, rate_max) for r in SCENE_RATES_DPS)
     frames = np.arange(0.0, seconds, 1.0 / SCENE_FPS)
@@ -404,7 +404,7 @@ SECTIONS: dict[str, Section] = {
         Section("scene", "The table in 3D (Drake's Meshcat)", _scene),
         *(
             Section(f"tuning_{name}", f"Tuning, {name} axis", _tuning_axis(i), "loop")
-            for i, name in enumerate(("outer", "middle", "inner"))
+            for i, name in enumerate(AXIS_NAMES)
         ),
     )
 }

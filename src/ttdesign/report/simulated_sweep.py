@@ -35,8 +35,8 @@ from ttdesign import __version__
 from ttdesign.analysis.simulated_sweep import Checkpoint, PointResult, SweepSpec, run_sweep
 from ttdesign.design import Design, design_to_dict, units
 from ttdesign.models.fast_diagram import STATE_LAYOUT
+from ttdesign.report.pipeline import atomic_write, write_figure, write_table
 from ttdesign.report.tables import Table
-from ttdesign.report.writer import atomic_write, write_figure, write_table
 
 __all__ = ["MARKER", "SweepFolder", "SweepFolderError", "sweep_figure", "sweep_table", "write_simulated_sweep"]
 

@@ -21,9 +21,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ttdesign.analysis.performance import ACTIVE_RTOL, AxisRate, active_points
-from ttdesign.analysis.table10 import AT_LIMIT, REQUIREMENTS, ComplianceLine
+from ttdesign.analysis.table10 import AT_LIMIT, POINTING_LINE, RATE_LINE, REQUIREMENTS, ComplianceLine
 from ttdesign.design import Design, design_to_dict, units
-from ttdesign.design.config import value_at
+from ttdesign.design.files import value_at
 from ttdesign.report.formatting import against, margin, number, prose, requirement
 
 __all__ = [
@@ -190,7 +190,7 @@ def _shortfall(line: ComplianceLine, design: Design, results: Mapping[str, Any],
         short_by = "unbounded (the linear loop is unstable)"
     if line.line.startswith("rate stability"):
         binds = _rate_binds(results)
-    elif line.line == "pointing accuracy":
+    elif line.line == POINTING_LINE:
         binds = _pointing_binds(results)
     else:
         binds = _keys_text(design, line)
@@ -206,7 +206,7 @@ def _shortfall(line: ComplianceLine, design: Design, results: Mapping[str, Any],
 
 #: Lines set by the whole loop (sensor noise, feedforward, gains, estimator): every change of a
 #: synthesis may move them.
-LOOP_WIDE_LINES = ("rate stability over 1 deg, all axes", "actuator peak torque")
+LOOP_WIDE_LINES = (RATE_LINE, "actuator peak torque")
 #: Per component line, the design sections whose keys (a choice of type included) set it.
 _LINE_SECTIONS = {
     "rate range (upper end)": ("signal_transmission.", "rate_test.rate_max"),

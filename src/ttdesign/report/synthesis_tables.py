@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from ttdesign.analysis.table10 import POINTING_LINE
 from ttdesign.design import design_from_dict
 from ttdesign.optimization.synthesis import Synthesis
 from ttdesign.report.compliance import compliance_table
@@ -38,7 +39,7 @@ def candidates_table(syn: Synthesis) -> Table:
     rows = []
     for r in syn.results:
         worst = next((ln.predicted for ln in r.lines if ln.line.startswith("rate stability")), math.nan)
-        pointing = next((ln.predicted for ln in r.lines if ln.line == "pointing accuracy"), math.nan)
+        pointing = next((ln.predicted for ln in r.lines if ln.line == POINTING_LINE), math.nan)
         rows.append([r.candidate.label, r.candidate.cost, r.lower_bound, r.feasible, r.cost, worst, pointing, r.reason])
     notes = [
         f"{syn.total} candidates; {syn.screened} dropped without tuning (a line that needs no loop fails even at"

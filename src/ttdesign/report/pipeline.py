@@ -1,4 +1,6 @@
-"""Writing results: tables (CSV, Markdown), figures (PNG, SVG), JSON; always atomically.
+"""The report's pipeline: the sections' cache, the phases (the loop, then the design state's
+sections, on the pool or a Dask scheduler), and writing the results (tables as CSV and
+Markdown, figures as PNG and SVG, JSON), always atomically.
 
 Files are first written to a temporary sibling and renamed into place, and a whole output
 folder is assembled in a temporary folder and committed by renames
@@ -95,7 +97,7 @@ def write_table(folder: Path, table: Table) -> list[Path]:
 
 #: The same figure gives the same SVG bytes: matplotlib's element ids are hashes salted by this
 #: (a random salt by default), and the SVG carries no date.
-_SVG_RC = {"svg.hashsalt": "ttdesign"}
+_SVG_RC: dict[Any, Any] = {"svg.hashsalt": "ttdesign"}
 
 
 def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
@@ -614,6 +616,8 @@ def write_synthesis(syn: Synthesis, out: str | Path) -> Path:
     tuned, the Pareto front (CSV, Markdown, plot) and ``summary.json``."""
     tables = synthesis_tables(syn)
     best = syn.best
+    if best is None or best.data is None:
+        raise ValueError("a synthesis without a compliant candidate has no design to write")
     header = (
         f"{SYNTHESIZED_MARK} from {syn.input_data['name']!r}: {best.candidate.label};"
         f" cost {best.cost:.4g} (input {syn.input_cost:.4g}; the [cost] section's assumptions)\n"
