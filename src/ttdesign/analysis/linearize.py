@@ -36,6 +36,7 @@ __all__ = [
     "jacobians",
     "discrete_lyapunov",
     "simulate_linear",
+    "LinearStepper",
     "reduced",
     "stable_part",
     "impulse_response",
@@ -343,46 +344,74 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> 
     raise ValueError("discrete Lyapunov sum did not converge: a mode is on or too near the unit circle")
 
 
-def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
-    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs).
+class LinearStepper:
+    """``x+ = A x + B u, y = C x + D u`` of ``model`` stepped from any state, lifted by blocks
+    of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few hundred matrix
+    products instead of one Python step per sample. The block matrices are formed once, so a
+    stepper serves any number of calls (a long run fed chunk by chunk)."""
 
-    Lifted by blocks of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few
-    hundred matrix products instead of one Python step per sample.
-    """
-    a, b, c, d = model.A, model.B, model.C, model.D
-    n, m = a.shape[0], b.shape[1]
-    steps = inputs.shape[0]
-    # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
-    obs = np.empty((block, c.shape[0], n))
-    row = c
-    for i in range(block):
-        obs[i] = row
-        row = row @ a
-    a_block = np.linalg.matrix_power(a, block)
-    markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
-    toeplitz = np.zeros((block, c.shape[0], block, m))
-    for i in range(block):
-        toeplitz[i, :, i] = d
-        for j in range(i):
-            toeplitz[i, :, j] = markov[i - 1 - j]
-    reach = np.empty((n, block, m))  # A^(block-1-j) B
-    vec = b.copy()
-    for j in range(block - 1, -1, -1):
-        reach[:, j] = vec
-        vec = a @ vec
-    out = np.empty((steps, c.shape[0]))
-    x = np.zeros(n)
-    flat_t = toeplitz.reshape(block * c.shape[0], block * m)
-    flat_r = reach.reshape(n, block * m)
-    for start in range(0, steps, block):
-        u = inputs[start : start + block]
+    def __init__(self, model: LinearModel, block: int = 64):
+        a, b, c, d = model.A, model.B, model.C, model.D
+        n, m = a.shape[0], b.shape[1]
+        self.block, self.inputs, self.outputs = block, m, c.shape[0]
+        # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
+        obs = np.empty((block, c.shape[0], n))
+        row = c
+        for i in range(block):
+            obs[i] = row
+            row = row @ a
+        markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
+        toeplitz = np.zeros((block, c.shape[0], block, m))
+        for i in range(block):
+            toeplitz[i, :, i] = d
+            for j in range(i):
+                toeplitz[i, :, j] = markov[i - 1 - j]
+        reach = np.empty((n, block, m))  # A^(block-1-j) B
+        vec = b.copy()
+        for j in range(block - 1, -1, -1):
+            reach[:, j] = vec
+            vec = a @ vec
+        self._a = a
+        self._a_block = np.linalg.matrix_power(a, block)
+        self._obs = obs.reshape(block * c.shape[0], n)
+        self._toeplitz = toeplitz.reshape(block * c.shape[0], block * m)
+        self._reach = reach.reshape(n, block * m)
+
+    def run(self, state: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs for the input sequence ``inputs`` (steps x inputs) from ``state``, and the
+        state after the last step: ``(outputs (steps x outputs), state)``."""
+        block, m, p = self.block, self.inputs, self.outputs
+        steps = inputs.shape[0]
+        out = np.empty((steps, p))
+        x = np.array(state, dtype=float)
+        for start in range(0, steps, block):
+            u = inputs[start : start + block]
+            size = u.shape[0]
+            if size < block:
+                u = np.vstack([u, np.zeros((block - size, m))])
+            y = self._obs @ x + self._toeplitz @ u.ravel()
+            out[start : start + size] = y.reshape(block, p)[:size]
+            if size < block:  # the padding must not move the state: the last steps one by one
+                x = self._tail_state(x, u[:size])
+            else:
+                x = self._a_block @ x + self._reach @ u.ravel()
+        return out, x
+
+    def _tail_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The state after the ``len(u) < block`` steps of a last, short block:
+        ``A^size x + sum_j A^(size-1-j) B u_j``, the ``A^i B`` read from the reach columns."""
+        reach = self._reach.reshape(x.size, self.block, self.inputs)
         size = u.shape[0]
-        if size < block:
-            u = np.vstack([u, np.zeros((block - size, m))])
-        y = obs.reshape(block * c.shape[0], n) @ x + flat_t @ u.ravel()
-        out[start : start + size] = y.reshape(block, c.shape[0])[:size]
-        x = a_block @ x + flat_r @ u.ravel()
-    return out
+        out = np.linalg.matrix_power(self._a, size) @ x
+        for j in range(size):
+            out = out + reach[:, self.block - size + j] @ u[j]
+        return out
+
+
+def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
+    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs),
+    lifted by blocks of ``block`` steps (:class:`LinearStepper`)."""
+    return LinearStepper(model, block).run(np.zeros(model.A.shape[0]), inputs)[0]
 
 
 def impulse_response(model: LinearModel, steps: int) -> np.ndarray:

@@ -64,6 +64,7 @@ __all__ = [
     "eq6_average_ppm",
     "check_rate",
     "broadband_only",
+    "broadband_interval_variance",
     "sweep_rates",
     "result_summary",
 ]
@@ -390,6 +391,16 @@ def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     return (1 - frac) * r0 + frac * _autocovariance(model, p, b, d, k0 + 1)
 
 
+def broadband_interval_variance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, steps: float) -> float:
+    """``2 (R(0) - R(T))`` of the angle (output 0 of ``model``): the variance (rad^2) of its
+    change over ``steps`` servo periods (not necessarily whole: R linear between neighbours)
+    for unit white noise on the inputs whose columns are ``b``, ``d`` (stationary state
+    covariance ``p``). The closed form's broadband interval statistic."""
+    r0 = _autocovariance(model, p, b, d, 0)
+    r_t = _interpolated_r(model, p, b, d, steps)
+    return 2.0 * (r0 - r_t)
+
+
 def _alias(frequency: float, period: float) -> float:
     fs = 1.0 / period
     f = math.fmod(abs(frequency), fs)
@@ -542,9 +553,7 @@ class RateAnalyzer:
         rms = np.array([s.rms for s in broadband])
         b, d = model.B[:, columns] * rms, model.D[:, columns] * rms
         p = discrete_lyapunov(model.A, b @ b.T)
-        r0 = _autocovariance(model, p, b, d, 0)
-        r_t = _interpolated_r(model, p, b, d, steps)
-        variance = 2.0 * (r0 - r_t)
+        variance = broadband_interval_variance(model, p, b, d, steps)
         harmonics = [s for s in sources if s.kind != "broadband"]
         if harmonics:
             h = model.frequency_response(np.array([abs(s.order * rate) for s in harmonics]))

@@ -78,7 +78,7 @@ from ttdesign.models.systems.fast import (
 from ttdesign.models.systems.noise import NoiseParams
 from ttdesign.models.systems.servo import CommandParams
 
-__all__ = ["STATE_LAYOUT", "build_fast_table", "computer_label", "simulation_table"]
+__all__ = ["STATE_LAYOUT", "build_fast_table", "computer_label", "noise_params", "simulation_table"]
 
 #: Names the layout of the fast Diagram's discrete state (what a simulated sweep's checkpoints
 #: hold): a checkpoint is resumed only into a Diagram of the same layout.
@@ -93,13 +93,20 @@ def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> O
     return mux.get_output_port()
 
 
-def _noise(builder: DiagramBuilder, model: TableModel, seed: int, stream: int) -> tuple[FastNoise, list[OutputPort]]:
+def noise_params(model: TableModel, seed: int, stream: int = 0) -> NoiseParams:
+    """The noise sources of the fast Diagram: channels ``<axis>_command_noise``,
+    ``<axis>_torque_noise``, ``<axis>_sensor_noise`` per axis, outer first (rms in SI)."""
     channels, rms = [], []
     for axis in model.axes:
         channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
         rms += [axis.command_noise_rms, axis.torque_noise_rms, axis.sensor_noise_rms]
-    period = model.design.simulation.servo_period
-    noise = FastNoise(NoiseParams(period, seed, tuple(channels), tuple(rms), stream))
+    return NoiseParams(model.design.simulation.servo_period, seed, tuple(channels), tuple(rms), stream)
+
+
+def _noise(builder: DiagramBuilder, model: TableModel, seed: int, stream: int) -> tuple[FastNoise, list[OutputPort]]:
+    params = noise_params(model, seed, stream)
+    channels = params.channels
+    noise = FastNoise(params)
     builder.AddNamedSystem("noise sources dc, N2, N3 (phi1, phi2, phi3)", noise.source)
     builder.AddNamedSystem("noise window loader (seeded samples)", noise.loader)
     split = builder.AddNamedSystem("noise channels", Demultiplexer(len(channels), 1))

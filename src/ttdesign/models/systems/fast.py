@@ -62,6 +62,7 @@ __all__ = [
     "FastUnbalance",
     "NOISE_WINDOW",
     "fast_sensor",
+    "held_samples",
 ]
 
 #: Samples per noise window (the noise source is reloaded every ``NOISE_WINDOW`` periods).
@@ -401,6 +402,17 @@ class _NoiseLoader(LeafSystem):
         self._noise.load(round(context.get_time() / self._noise.params.period))
 
 
+def held_samples(params: NoiseParams, first: int, count: int) -> np.ndarray:
+    """What :class:`FastNoise` outputs at ticks ``first .. first + count - 1``: sample ``k - 1``
+    of :func:`~ttdesign.models.systems.noise.noise_samples` at tick k, zero at tick 0; shape
+    (count, channels)."""
+    out = np.zeros((count, len(params.channels)))
+    lo = max(first, 1)
+    if lo < first + count:
+        out[lo - first :] = noise_samples(params, lo - 1, first + count - lo)
+    return out
+
+
 class FastNoise:
     """The broadband noise sources (Eq. 7-9) of :class:`~ttdesign.models.systems.noise.BroadbandNoise`
     as a C++ ``TrajectorySource`` over a window of the seeded samples.
@@ -423,11 +435,7 @@ class FastNoise:
 
     def samples_at_ticks(self, first: int, count: int) -> np.ndarray:
         """The outputs at ticks ``first .. first + count - 1``, shape (count, channels)."""
-        out = np.zeros((count, len(self.params.channels)))
-        lo = max(first, 1)
-        if lo < first + count:
-            out[lo - first :] = noise_samples(self.params, lo - 1, first + count - lo)
-        return out
+        return held_samples(self.params, first, count)
 
     def _trajectory(self, first: int) -> DiscreteTimeTrajectory:
         count = self.window + 1
