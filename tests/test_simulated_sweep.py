@@ -1,12 +1,13 @@
-"""The simulated Fig. 6 sweep: agreement with the closed form where the model is linear, the
-same table whatever the scheduling (interrupted and resumed, a Dask cluster losing a worker),
-the confidence interval's coverage, and the command line's refusals.
+"""The simulated Fig. 6 sweep: agreement with the linear loop's exact value where the model is
+linear, the same table whatever the scheduling (interrupted and resumed, a Dask cluster losing a
+worker), and the command line's refusals. The estimator's own tests (its exact value, its
+interval's coverage) are in test_control_variate.py.
 
 The sweep points are the inner axis at 64 and 128 deg/s: roll rings sliding far above their
 Stribeck velocity, the magnetic bearing's play element saturated (steady drag), and no sensor
 quantizer in the budget view, so the Diagram is linear in its disturbances there and the
-closed form is its exact statistic. Small runs keep the tests short: precision 0.15, 5 runs,
-4-s segments (one warm-up segment and three of statistics per run)."""
+linear loop's value is its exact statistic. Small runs keep the tests short: precision 0.15,
+5 runs, 4-s segments (one warm-up segment, then a pilot segment and an extension per run)."""
 
 from __future__ import annotations
 
@@ -16,9 +17,7 @@ import signal
 
 import numpy as np
 import pytest
-from scipy.signal import lfilter
 
-from ttdesign.analysis.simulated_sweep import interval_sums, rms_estimate
 from ttdesign.cli import EXIT_INTERRUPTED, main
 from ttdesign.report import simulated_sweep as writer
 from ttdesign.report.simulated_sweep import MARKER
@@ -44,16 +43,25 @@ def test_linear_points_agree_with_the_closed_form(reference_table):
     assert len(rows) == 3
     for line in rows[1:]:
         row = dict(zip(header, line.split(","), strict=True))
-        simulated, ci, closed = (float(row[k]) for k in ("simulated_ppm", "ci95_ppm", "closed_form_ppm"))
-        assert abs(simulated - closed) <= ci, row
+        simulated, ci, linear = (float(row[k]) for k in ("simulated_ppm", "ci95_ppm", "linear_ppm"))
+        assert abs(simulated - linear) <= ci, row
         assert row["agrees"] == "yes" and row["nonlinear_cause"] == ""
-        assert 0 < ci < 0.5 * closed  # an interval that says something
+        assert 0 < ci < 0.5 * linear  # an interval that says something
+        # The linear loop is the Diagram's linearization: on the same noise their statistics
+        # differ by far less than either varies (the nonlinearity here is the sensor
+        # harmonics' slopes, parts in 10^6 of the angle error).
+        assert float(row["variance_ratio"]) > 1e4, row
+        # The closed form's Fig. 6 value adds the two once-per-revolution harmonics (gravity
+        # and the sensor's A1) as independent; the simulation has one angle drive both.
+        assert float(row["closed_form_ppm"]) == pytest.approx(linear, rel=0.01)
     assert (reference_table / "simulated_sweep.png").is_file()
     assert (reference_table / MARKER).is_file()
 
 
 def test_interrupted_and_resumed_gives_the_same_table(reference_table, tmp_path, monkeypatch):
-    """Ctrl-C after 7 checkpoints (of 40), then --resume, in this process (one worker)."""
+    """Ctrl-C after 17 checkpoints (of 30: the first point's pilots are done and its
+    extensions set, the second point's half done), then --resume, in this process (one
+    worker)."""
     out = tmp_path / "interrupted"
     saved = []
     original = writer.SweepFolder.save
@@ -61,13 +69,13 @@ def test_interrupted_and_resumed_gives_the_same_table(reference_table, tmp_path,
     def interrupting(self, *args):
         original(self, *args)
         saved.append(args)
-        if len(saved) == 7:
+        if len(saved) == 17:
             raise KeyboardInterrupt
 
     monkeypatch.setattr(writer.SweepFolder, "save", interrupting)
     assert _sweep(out, "--workers", "1") == EXIT_INTERRUPTED  # one line, exit 130
     assert not (out / "simulated_sweep.csv").exists()
-    assert len(list((out / "checkpoints").iterdir())) <= 7  # the last checkpoint of each run only
+    assert len(list((out / "checkpoints").iterdir())) == 10  # the last checkpoint of each run only
     monkeypatch.setattr(writer.SweepFolder, "save", original)
     assert _sweep(out, "--workers", "1", "--resume") == 0
     assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
@@ -98,43 +106,6 @@ def test_dask_cluster_losing_a_worker_gives_the_same_table(reference_table, tmp_
         with distributed.Client(cluster, set_as_default=False) as client:
             assert pids[0] not in client.run(os.getpid).values()  # the worker did die (its nanny restarted it)
     assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
-
-
-def test_interval_covers_the_truth_at_its_nominal_rate():
-    """The sweep's statistic and interval on a process with a known answer: a stationary
-    Gaussian AR(1) sequence, ``x+ = a x + w``, whose interval rms over a lag of L samples is
-    ``sqrt(2 sigma^2 (1 - a^L) / (1 - a^2))``. 17 runs of 20000 samples per case, fed in
-    chunks as the segments are, over 400 seeded cases: the 95% interval must cover the truth
-    in a fraction inside the binomial 99.9% range around 0.95 (0.915 to 0.979 for 400)."""
-    a, sigma, lag, runs, samples, cases = 0.999, 1.0, 200, 17, 20000, 400
-    truth = math.sqrt(2.0 * sigma**2 * (1.0 - a**lag) / (1.0 - a**2))
-    rng = np.random.default_rng(2024)
-    covered = 0
-    for _ in range(cases):
-        w = rng.normal(0.0, sigma, (runs, samples))
-        before = rng.normal(0.0, sigma / math.sqrt(1.0 - a**2), (runs, 1))  # started stationary
-        x, _ = lfilter([1.0], [1.0, -a], w, axis=1, zi=a * before)
-        ms = []
-        for run in range(runs):
-            sums, tail = np.zeros(2), np.zeros(0)
-            for chunk in np.array_split(x[run], 5):  # the segments of a run
-                tail = interval_sums(lag, tail, chunk, sums)
-            ms.append(sums[0] / sums[1])
-        value, half = rms_estimate(np.array(ms))
-        covered += abs(value - truth) <= half
-    assert 0.915 <= covered / cases <= 0.979, covered / cases
-
-
-def test_interval_sums_do_not_depend_on_where_the_stream_is_cut():
-    x = np.random.default_rng(3).normal(size=1000)
-    whole = np.zeros(2)
-    interval_sums(37, np.zeros(0), x, whole)
-    for cuts in ([10], [36, 37, 38], [500, 501, 999]):
-        sums, tail = np.zeros(2), np.zeros(0)
-        for chunk in np.split(x, cuts):
-            tail = interval_sums(37, tail, chunk, sums)
-        assert sums[1] == whole[1] == 1000 - 37
-        assert sums[0] == pytest.approx(whole[0], rel=1e-12)
 
 
 def test_unreachable_scheduler_is_one_line_before_any_work(tmp_path, capsys):
@@ -187,15 +158,23 @@ def test_simulate_options_need_the_simulate_method(tmp_path, capsys):
 def test_no_closed_form_where_the_linear_loop_is_unstable():
     """Slip rings at 0.001 deg/s: below the Stribeck velocity the linearized friction has a
     negative slope and the linear loop is unstable (|lambda| > 1), so there is no closed-form
-    value; such a point never agrees, and the larger torque deviation names its cause."""
+    value and no control variate (the plain estimator remains, variance ratio 1); such a
+    point never agrees, and the larger torque deviation names its cause."""
     from ttdesign.analysis.simulated_sweep import SUMS, Checkpoint, SweepSpec, plan_sweep, point_result
     from ttdesign.design import load_design, units
 
     design = load_design(overrides=["signal_transmission.type=slip_rings"])
     (plan,) = plan_sweep(design, SweepSpec((2,), (0.001 * units.DEG,), 0.2, 1, runs=3))
     assert math.isnan(plan.closed_form_ppm) and math.isnan(plan.torque_sensitivity)
+    assert plan.surrogate is None and plan.linear_mean_square == 0.0
     sums = np.zeros(len(SUMS))
-    sums[[0, 1, 4, 5, 6]] = [1e-16, 1e3, 1e3, 1e-8, 4e-6]  # ring deviations 20 times the bearing's
-    finals = [Checkpoint(0, np.zeros(1), np.zeros(0), sums * (1 + 0.1 * k)) for k in range(3)]
+    sums[[2, 3, 4]] = [1e3, 1e-8, 4e-6]  # ring deviations 20 times the bearing's
+    rng = np.random.default_rng(0)
+    finals = []
+    for k in range(3):
+        blocks = np.zeros((plan.pilot_blocks + 4, 3))
+        blocks[:, 0] = blocks[:, 1] = plan.sampling.block * 1e-16 * (1 + 0.1 * rng.random(blocks.shape[0]))
+        finals.append(Checkpoint(0, np.zeros(1), np.zeros(0), np.zeros((2, 0)), sums * (1 + 0.1 * k), blocks))
     result = point_result(plan, finals)
+    assert result.variance_ratio == 1.0 and result.mean_square == pytest.approx(1.05e-16, rel=0.05)
     assert not result.agrees and result.cause == "stick-slip"

@@ -1,41 +1,50 @@
 """Fig. 6 by simulation: the nonlinear Diagram at every operating point, checkpointed and
-distributed, against the closed form.
+distributed, against the closed form, with the closed form's linear loop as control variate.
 
 A *point* is one axis at one commanded rate (the others hold the rate-test attitude). Its
 statistic is the closed form's: the rate stability over the interval theta0 (1 deg),
 ``sqrt(E[(e(t + T) - e(t))^2]) / theta0`` with ``T = theta0 / rate`` and ``e`` the angle
-error against the exact ramp.
+error against the exact ramp, T interpolated between the neighbouring servo periods as the
+closed form interpolates ``R(T)``.
 
-How long (:func:`plan_sweep`). A relative precision P (standard error of that rms) needs
-``n = ceil(1 / (2 P^2))`` independent samples of ``e(t + T) - e(t)`` (the standard error of an
-rms of n independent Gaussian samples is ``1 / sqrt(2 n)``). The angle error decorrelates over
-the slowest time constant tau of the closed position loop, so those samples are independent
-every ``3 tau`` whatever ``T`` (``2 tau`` for the correlation of the difference, and half as
-much again for the correlation of ``e(t + T) - e(t)`` with ``e(t + 2T) - e(t + T)``); a run's
-statistic takes ``T`` (to fill the delay line) plus its share of ``n`` such spacings. The point
-is simulated as ``runs`` (17)
-independent runs, each with its own noise stream, that start at angles evenly spread over one
-revolution of the moving axis: the mean over the runs averages every harmonic whose order is
-not a multiple of 17/2 (none of the model's) over its phase, as a whole revolution would,
-without any run being a revolution long; the spread of the runs' estimates gives the 95%
-confidence interval (Student t, 16 degrees of freedom). Each run first settles for a warm-up
-(five slowest time constants, at least 2 s) from the steady operating point.
+How it is estimated (:mod:`ttdesign.analysis.control_variate`). Each run steps, beside the
+nonlinear Diagram, the closed form's linear loop at the point on the same noise samples and
+the same angle (common random numbers), started in its stationary state; the exact
+expectation of the linear statistic is known in closed form, so the nonlinear mean square is
+estimated as that value plus the mean of the paired differences of the two statistics, which
+carry only the nonlinearity's variance. Where the linear loop is unstable (no closed form)
+the plain estimator remains: the linear stream is zero.
+
+How long (:func:`plan_sweep`, :func:`run_ticks`). The angle error decorrelates over the
+slowest time constant tau of the closed position loop; the statistics are kept in blocks of a
+few tau, the batches of the interval (which samples and how batched:
+:class:`~ttdesign.analysis.control_variate.Sampling`). A point is ``runs`` runs (each its own
+noise stream, started at angles evenly spread over one revolution of the moving axis); each
+first settles for a warm-up (16 tau, at least 2 s) from the steady operating point, fills its
+delay line (T) and runs a pilot of ``PILOT_BLOCKS`` blocks over the runs. From the pilots'
+blocks every run's length is then set (:func:`run_ticks`) for a relative standard error
+``precision`` of the rms: the variance of the differences, not of the statistic, sets it, so
+a point where the Diagram is nearly linear needs little more than its pilot and the minimum of
+batches, and one where the nonlinearity dominates as long as the plain estimator would. The
+estimate comes from the blocks after the pilot.
 
 How it runs (:func:`run_sweep`). A run is cut into segments of at most ``segment_ticks``
-servo periods; a segment is one task (:func:`run_segment`) that starts from the previous
-segment's checkpoint (the Diagram's whole discrete state, the time, and the statistic's
-running sums and delay line) and returns the next one. Tasks go to a local process pool or a
-Dask cluster; the caller's ``store`` keeps the checkpoints, so an interrupted sweep resumes
-where it stopped. The noise is a pure function of (seed, stream, tick) and a segment always
-starts from a stored checkpoint, so the result is the same whatever the scheduling, the
-worker count or the interruptions.
+servo periods (and at the end of its pilot); a segment is one task (:func:`run_segment`) that
+starts from the previous segment's checkpoint (the Diagram's discrete state, the time, the
+linear loop's state, the two delay lines and the running sums) and returns the next one.
+Tasks go to a local process pool or a Dask cluster; the caller's ``store`` keeps the
+checkpoints, so an interrupted sweep resumes where it stopped. The noise is a pure function of
+(seed, stream, tick), a segment always starts from a stored checkpoint and a run's length is a
+pure function of its point's pilot blocks, which every later checkpoint carries, so the result
+is the same whatever the scheduling, the worker count or the interruptions.
 
-Which points disagree and why (:class:`PointResult`). A point agrees when the closed form is
-inside the simulated 95% interval. For each nonlinear element the runs accumulate what the
-linear model does not have: the bearing's drag and the rings' friction deviations from their
-steady sliding values (hysteresis, stick-slip) and the sensor's quantization (``q^2 / 12``);
-each is turned into ppm with the closed form's sensitivity to white torque (phi2) or sensor
-(phi3) noise of that variance, and the largest names the dominant cause of a disagreement.
+Which points disagree and why (:class:`PointResult`). A point agrees when the linear loop's
+exact value is inside the simulated 95% interval (both in mean squares). For each nonlinear
+element the runs accumulate what the linear model does not have: the bearing's drag and the
+rings' friction deviations from their steady sliding values (hysteresis, stick-slip) and the
+sensor's quantization (``q^2 / 12``); each is turned into ppm with the closed form's
+sensitivity to white torque (phi2) or sensor (phi3) noise of that variance, and the largest
+names the dominant cause of a disagreement.
 """
 
 from __future__ import annotations
@@ -51,15 +60,23 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
-from scipy import stats
 
+from ttdesign.analysis.control_variate import (
+    LinearSurrogate,
+    Sampling,
+    build_surrogate,
+    cv_estimate,
+    interval_blocks,
+    interval_lag,
+    run_blocks,
+)
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, SchedulerError, available_cpus
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
 from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
 from ttdesign.design import Design
 from ttdesign.models.diagram import set_operating_point
-from ttdesign.models.fast_diagram import simulation_table
+from ttdesign.models.fast_diagram import noise_params, simulation_table
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import AxisModel, rate_command, table_model
 from ttdesign.models.systems.servo import ServoParams, closed_loop_polynomial
@@ -67,31 +84,41 @@ from ttdesign.models.systems.transmission import steady_friction
 
 __all__ = [
     "CAUSES",
+    "CHECKPOINT_LAYOUT",
     "RUNS",
     "SEGMENT_TICKS",
     "Checkpoint",
     "PointPlan",
+    "PILOT_BLOCKS",
     "PointResult",
     "SegmentTask",
-    "SweepSpec",
     "Store",
+    "SweepSpec",
     "check_scheduler",
-    "interval_sums",
     "plan_sweep",
     "point_result",
-    "rms_estimate",
     "run_segment",
     "run_sweep",
+    "run_ticks",
 ]
 
-#: Independent runs per point (a prime: see the module docstring).
-RUNS = 17
+#: Independent runs per point (their start angles evenly spread over a revolution).
+RUNS = 2
 #: Servo periods per segment at most (1024 s at the default period).
 SEGMENT_TICKS = 2**20
 #: The nonlinear causes a disagreement is put down to.
 CAUSES = ("hysteresis", "stick-slip", "quantization")
-#: Running sums of a run, in order.
-SUMS = ("interval_sq", "intervals", "error_sq", "rate_error_sq", "samples", "bearing_dev_sq", "ring_dev_sq")
+#: Running sums of a run's statistics stream, in order.
+SUMS = ("error_sq", "rate_error_sq", "samples", "bearing_dev_sq", "ring_dev_sq")
+#: What a checkpoint holds (a checkpoint folder of another layout is not resumed).
+CHECKPOINT_LAYOUT = (
+    "control variate: tick, Diagram state, linear loop state, delay lines (nonlinear, linear), "
+    "sums (error, rate error, samples, bearing, rings), blocks (difference, nonlinear, linear)"
+)
+#: Blocks of every point's pilot, over its runs (their variance sets the runs' length).
+PILOT_BLOCKS = 4
+#: Slowest time constants of warm-up (at least 2 s): the start's transient is then below 1e-6.
+WARMUP_TAU = 16.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,9 +151,11 @@ class PointPlan:
     """One operating point's simulation plan and the closed-form numbers it is judged by (SI).
 
     ``rate`` is the commanded rate (``requested`` quantized as the command system does, a few
-    parts in 10^5 at the lowest rate); ``lag`` the
-    interval in servo periods; each run is ``warmup`` periods of settling and then ``ticks``
-    periods of statistics (the first ``lag`` of them fill the delay line)."""
+    parts in 10^5 at the lowest rate); ``sampling`` holds the interval in servo periods and
+    which interval samples the statistic uses in blocks. A run is ``warmup`` periods of
+    settling, ``lag + 1`` to fill the delay line, then blocks: ``pilot_blocks`` of pilot, then
+    as many as :func:`run_ticks` sets. ``width`` (3 tau) is how long the angle error stays
+    correlated, in periods."""
 
     index: int
     axis: int
@@ -134,9 +163,11 @@ class PointPlan:
     rate: float
     period: float
     interval: float  #: theta0 (rad)
-    lag: int
+    sampling: Sampling
     warmup: int
-    ticks: int
+    width: int
+    pilot_blocks: int
+    precision: float
     segment_ticks: int
     closed_form_ppm: float  #: nan where the linear loop is unstable
     torque_sensitivity: float  #: interval variance per unit variance of white torque noise (rad^2 / (N m)^2)
@@ -145,19 +176,39 @@ class PointPlan:
     steady_bearing: float  #: the bearing's steady drag at the rate (N m)
     steady_rings: float  #: the rings' steady friction at the rate (N m)
     start: float  #: the moving axis's angle at the start of run 0 (rad)
+    surrogate: LinearSurrogate | None  #: the control variate (None where the linear loop is unstable)
 
     @property
     def axis_name(self) -> str:
         return AXIS_NAMES[self.axis]
 
-    def segments(self) -> list[tuple[int, int]]:
-        """Tick ranges ``[first, last)`` of the segments of a run: the warm-up, then the
-        statistics cut at ``segment_ticks``."""
+    @property
+    def linear_mean_square(self) -> float:
+        """The linear loop's exact interval mean square (rad^2; 0 without one)."""
+        return self.surrogate.mean_square if self.surrogate is not None else 0.0
+
+    @property
+    def lag(self) -> int:
+        """The interval's whole servo periods."""
+        return self.sampling.lag
+
+    def end_tick(self, blocks: int) -> int:
+        """The last tick of a run of ``blocks`` blocks of statistics."""
+        return self.warmup + self.lag + 2 + self.sampling.last_sample(blocks)
+
+    @property
+    def pilot_end(self) -> int:
+        return self.end_tick(self.pilot_blocks)
+
+    def segments(self, end: int | None = None) -> list[tuple[int, int]]:
+        """Tick ranges ``[first, last)`` of the segments of a run ending at ``end`` (default:
+        its pilot): the warm-up, then the statistics cut at ``segment_ticks`` and at the end of
+        the pilot. A longer run's segments begin with the pilot's."""
         out = [(0, self.warmup)]
-        first, end = self.warmup, self.warmup + self.ticks
-        while first < end:
-            out.append((first, min(first + self.segment_ticks, end)))
-            first = out[-1][1]
+        for first, stop in ((self.warmup, self.pilot_end), (self.pilot_end, end or self.pilot_end)):
+            while first < stop:
+                out.append((first, min(first + self.segment_ticks, stop)))
+                first = out[-1][1]
         return out
 
     def stream(self, run: int) -> int:
@@ -168,31 +219,38 @@ class PointPlan:
 
 @dataclasses.dataclass
 class Checkpoint:
-    """The state of a run at ``tick``: the Diagram's discrete state, the last ``lag`` angle
-    errors (the interval statistic's delay line) and the running sums ``SUMS``."""
+    """The state of a run at ``tick``: the Diagram's discrete state, the linear loop's state at
+    the next tick, the last ``lag + 1`` angle errors of both (the delay lines, shape (2, n)),
+    the running sums ``SUMS`` and the block sums of the interval statistics (blocks x 3)."""
 
     tick: int
     state: np.ndarray
+    surrogate: np.ndarray
     tail: np.ndarray
     sums: np.ndarray
+    blocks: np.ndarray
 
     def to_arrays(self) -> dict[str, np.ndarray]:
-        return {"tick": np.array(self.tick), "state": self.state, "tail": self.tail, "sums": self.sums}
+        fields = ("state", "surrogate", "tail", "sums", "blocks")
+        return {"tick": np.array(self.tick), **{k: getattr(self, k) for k in fields}}
 
     @classmethod
     def from_arrays(cls, data) -> Checkpoint:
-        return cls(int(data["tick"]), np.array(data["state"]), np.array(data["tail"]), np.array(data["sums"]))
+        fields = ("state", "surrogate", "tail", "sums", "blocks")
+        return cls(int(data["tick"]), *(np.array(data[k]) for k in fields))
 
 
 @dataclasses.dataclass(frozen=True)
 class SegmentTask:
-    """Segment ``segment`` of run ``run`` of a point, from ``checkpoint`` (None: the start)."""
+    """Segment ``segment`` (ticks ``span``) of run ``run`` of a point, from ``checkpoint``
+    (None: the start)."""
 
     design: Design
     plan: PointPlan
     runs: int
     run: int
     segment: int
+    span: tuple[int, int]
     seed: int
     checkpoint: Checkpoint | None
 
@@ -231,6 +289,13 @@ def _sensitivities(analyzer: RateAnalyzer, axis: int, rate: float) -> tuple[floa
     return result.interval_ppm, sens["phi2"], sens["phi3"]
 
 
+def _surrogate(analyzer: RateAnalyzer, axis: int, rate: float, interval: float) -> LinearSurrogate | None:
+    try:
+        return build_surrogate(analyzer, axis, rate, interval)
+    except MarginalModeError:
+        return None
+
+
 def _steady_bearing(axis: AxisModel, rate: float) -> float:
     """The bearing's drag in steady sliding at ``rate`` (N m): what ``steady_joint_friction``
     adds to the rings' friction."""
@@ -244,47 +309,56 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
     if not 0.0 < spec.precision <= 0.5:
         raise ValueError(f"precision must be > 0 and <= 0.5, got {spec.precision!r}")
     if spec.runs < 2:
-        raise ValueError(f"runs must be at least 2 (the interval comes from their spread), got {spec.runs!r}")
+        raise ValueError(f"runs must be at least 2, got {spec.runs!r}")
     analyzer = RateAnalyzer(design)
     model = analyzer.model
     period = design.simulation.servo_period
     theta0 = design.rate_test.interval
-    intervals = math.ceil(1.0 / (2.0 * spec.precision**2))
     plans = []
     for axis in spec.axes:
+        tau = _slowest_time_constant(model.axes[axis].servo)
+        width = math.ceil(3.0 * tau / period)
+        warmup = max(math.ceil(WARMUP_TAU * tau / period), math.ceil(2.0 / period))
+        ax = model.axes[axis]
         for requested in spec.rates:
             check_rate(design, requested)
             rate = rate_command(design, requested).rate
-            tau = _slowest_time_constant(model.axes[axis].servo)
-            lag = max(round(theta0 / abs(rate) / period), 1)
-            spacing = math.ceil(3.0 * tau / period)
-            ticks = lag + math.ceil(intervals / spec.runs) * spacing
-            warmup = max(math.ceil(5.0 * tau / period), math.ceil(2.0 / period))
+            lag, weight = interval_lag(theta0, rate, period)
             cf, torque, sensor = _sensitivities(analyzer, axis, requested)
-            ax = model.axes[axis]
-            rings = float(steady_friction(rate, ax.rings))
             plans.append(
                 PointPlan(
-                    len(plans),
-                    axis,
-                    float(requested),
-                    rate,
-                    period,
-                    theta0,
-                    lag,
-                    warmup,
-                    ticks,
-                    spec.segment_ticks,
-                    cf,
-                    torque,
-                    sensor,
-                    float(ax.sensor.resolution),
-                    _steady_bearing(ax, rate),
-                    rings,
-                    float(design.rate_test.hold_angles[axis]),
+                    index=len(plans),
+                    axis=axis,
+                    requested=float(requested),
+                    rate=rate,
+                    period=period,
+                    interval=theta0,
+                    sampling=Sampling.of(lag, weight, width),
+                    warmup=warmup,
+                    width=width,
+                    pilot_blocks=math.ceil(PILOT_BLOCKS / spec.runs),
+                    precision=spec.precision,
+                    segment_ticks=spec.segment_ticks,
+                    closed_form_ppm=cf,
+                    torque_sensitivity=torque,
+                    sensor_sensitivity=sensor,
+                    quantization_step=float(ax.sensor.resolution),
+                    steady_bearing=_steady_bearing(ax, rate),
+                    steady_rings=float(steady_friction(rate, ax.rings)),
+                    start=float(design.rate_test.hold_angles[axis]),
+                    surrogate=_surrogate(analyzer, axis, rate, theta0) if math.isfinite(cf) else None,
                 )
             )
     return plans
+
+
+def run_ticks(plan: PointPlan, pilots: Sequence[Checkpoint]) -> int:
+    """The last tick of every run of ``plan``, from its runs' checkpoints at or after the end
+    of their pilots (:func:`~ttdesign.analysis.control_variate.run_blocks` on the pilot's
+    blocks, which later checkpoints keep unchanged)."""
+    pilot = np.array([c.blocks[: plan.pilot_blocks] for c in pilots])
+    blocks = run_blocks(pilot, plan.linear_mean_square, plan.precision, plan.sampling)
+    return plan.end_tick(blocks)
 
 
 # -- one segment ---------------------------------------------------------------------------------
@@ -329,52 +403,64 @@ def _run_setup(task: SegmentTask):
     return table, simulator, commands[plan.axis]
 
 
-def interval_sums(lag: int, tail: np.ndarray, chunk: np.ndarray, sums: np.ndarray) -> np.ndarray:
-    """Add the squares of ``x[k + lag] - x[k]`` that ``chunk`` completes to ``sums[0]`` and
-    their count to ``sums[1]``; ``tail`` holds the samples before it (at most ``lag``).
-    Returns the new tail: a stream cut anywhere gives the same sums."""
-    x = np.concatenate([tail, chunk])
-    if x.size > lag:
-        diff = x[lag:] - x[:-lag]
-        diff = diff[max(tail.size - lag, 0) :] if tail.size >= lag else diff
-        sums[0] += diff @ diff
-        sums[1] += diff.size
-    return x[-lag:] if x.size >= lag else x
+class _Run:
+    """A run's statistics between two checkpoints: the linear loop stepped in lockstep with
+    the Diagram, the delay lines, the sums and the blocks."""
 
+    def __init__(self, task: SegmentTask, table, command):
+        plan, checkpoint = task.plan, task.checkpoint
+        self.plan, self.command = plan, command
+        self.noise = noise_params(table.model, task.seed, plan.stream(task.run))
+        self.surrogate = plan.surrogate
+        self.stepper = self.surrogate.stepper() if self.surrogate is not None else None
+        if checkpoint is None:
+            self.next = 1  # the tick the linear loop's state is at
+            self.x = self.surrogate.start(command.start, self.noise) if self.surrogate is not None else np.zeros(0)
+            self.tail, self.sums, self.blocks = np.zeros((2, 0)), np.zeros(len(SUMS)), np.zeros((0, 3))
+        else:
+            self.next = checkpoint.tick + 1
+            self.x, self.tail = checkpoint.surrogate, checkpoint.tail
+            self.sums, self.blocks = checkpoint.sums.copy(), checkpoint.blocks.copy()
 
-def _accumulate(plan: PointPlan, tail: np.ndarray, sums: np.ndarray, time, signals, command) -> np.ndarray:
-    """Add one chunk of logged samples to the running sums; returns the new delay line."""
-    axis = plan.axis
-    error = signals["state"][:, axis] - (command.start + command.rate * time)
-    velocity = signals["state"][:, 3 + axis] - command.rate
-    tail = interval_sums(plan.lag, tail, error, sums)
-    sums[2] += error @ error
-    sums[3] += velocity @ velocity
-    sums[4] += error.size
-    bearing = signals["bearing_torque"][:, axis] - plan.steady_bearing
-    rings = signals["ring_torque"][:, axis] - plan.steady_rings
-    sums[5] += bearing @ bearing
-    sums[6] += rings @ rings
-    return tail
+    def push(self, time: np.ndarray, signals: dict[str, np.ndarray], statistics: bool) -> None:
+        """One chunk of the Diagram's logged samples (the ticks after the last one pushed)."""
+        plan, command, axis = self.plan, self.command, self.plan.axis
+        first = round(time[0] / plan.period)
+        if first != self.next:
+            raise ValueError(f"samples from tick {first}, the linear loop is at tick {self.next}")
+        error = signals["state"][:, axis] - (command.start + command.rate * time)
+        if self.surrogate is not None:
+            linear, self.x = self.surrogate.advance(self.stepper, self.x, first, time.size, command.start, self.noise)
+        else:
+            linear = np.zeros(time.size)
+        self.next = first + time.size
+        if not statistics:
+            return
+        seen = first - (plan.warmup + 1)
+        self.tail, self.blocks = interval_blocks(
+            plan.sampling, self.tail, np.vstack([error, linear]), seen, self.blocks
+        )
+        velocity = signals["state"][:, 3 + axis] - command.rate
+        bearing = signals["bearing_torque"][:, axis] - plan.steady_bearing
+        rings = signals["ring_torque"][:, axis] - plan.steady_rings
+        self.sums += [error @ error, velocity @ velocity, error.size, bearing @ bearing, rings @ rings]
 
 
 def run_segment(task: SegmentTask) -> Checkpoint:
     """Simulate one segment of a run from its checkpoint and return the next checkpoint."""
     plan = task.plan
-    first, last = plan.segments()[task.segment]
+    first, last = task.span
     if (task.checkpoint.tick if task.checkpoint is not None else 0) != first:
         raise ValueError(f"segment {task.segment} starts at tick {first}, the checkpoint is at another tick")
     table, simulator, command = _run_setup(task)
-    statistics = task.segment > 0
-    tail = task.checkpoint.tail if task.checkpoint is not None else np.zeros(0)
-    sums = task.checkpoint.sums.copy() if task.checkpoint is not None else np.zeros(len(SUMS))
+    run = _Run(task, table, command)
     start_time = first * plan.period
     for time, signals in run_chunks(table, simulator, (last - first) * plan.period, chunk=4.0):
         keep = time > start_time  # the sample at the start was the previous segment's last
-        if statistics and keep.any():
-            tail = _accumulate(plan, tail, sums, time[keep], {k: v[keep] for k, v in signals.items()}, command)
+        if keep.any():
+            run.push(time[keep], {k: v[keep] for k, v in signals.items()}, task.segment > 0)
     state = _discrete_state(simulator.get_context())
-    return Checkpoint(last, state, np.asarray(tail, dtype=float), sums)
+    return Checkpoint(last, state, run.x, np.asarray(run.tail, dtype=float), run.sums, run.blocks)
 
 
 # -- results -------------------------------------------------------------------------------------
@@ -382,8 +468,10 @@ def run_segment(task: SegmentTask) -> Checkpoint:
 
 @dataclasses.dataclass(frozen=True)
 class PointResult:
-    """A point's simulated interval statistic (ppm) with its 95% half-width, the closed form,
-    whether they agree, and each nonlinear cause's share in ppm (see the module docstring)."""
+    """A point's simulated interval statistic (ppm) with its 95% half-width, the linear loop's
+    exact value it is judged by, whether they agree, the variance ratio (how many times the
+    simulated statistics the plain estimator would have needed for the same interval) and each
+    nonlinear cause's share in ppm (see the module docstring)."""
 
     plan: PointPlan
     simulated_ppm: float
@@ -393,12 +481,25 @@ class PointResult:
     causes_ppm: dict[str, float]
     #: rms deviations from the linear model: bearing and ring torques (N m), quantization (rad)
     deviations: dict[str, float] = dataclasses.field(default_factory=dict)
+    mean_square: float = math.nan  #: the estimate (rad^2)
+    half_width: float = math.nan  #: its 95% half-width (rad^2)
+    variance_ratio: float = math.nan
+    batches: int = 0
+
+    @property
+    def linear_ppm(self) -> float:
+        """The linear loop's exact value of the simulated statistic (nan: no closed form)."""
+        if self.plan.surrogate is None:
+            return math.nan
+        return math.sqrt(self.plan.linear_mean_square) / self.plan.interval * 1e6
 
     @property
     def agrees(self) -> bool:
-        """The closed form inside the simulated 95% interval (never where the closed form's
-        loop is unstable: it has no value there)."""
-        return abs(self.simulated_ppm - self.plan.closed_form_ppm) <= self.ci95_ppm
+        """The linear loop's exact mean square inside the simulated 95% interval (never where
+        the linear loop is unstable: it has no value there)."""
+        if self.plan.surrogate is None:
+            return False
+        return abs(self.mean_square - self.plan.linear_mean_square) <= self.half_width
 
     @property
     def cause(self) -> str:
@@ -414,39 +515,41 @@ class PointResult:
         return max(torques, key=torques.get) if torques else "unknown"
 
 
-def rms_estimate(mean_squares: np.ndarray) -> tuple[float, float]:
-    """The rms of independent runs' mean squares, ``sqrt(mean)``, and its 95% half-width from
-    the spread of the runs' rms values (Student t with runs - 1 degrees of freedom)."""
-    ms = np.asarray(mean_squares, dtype=float)
-    r = ms.size
-    half = float(stats.t.ppf(0.975, r - 1) * np.sqrt(ms).std(ddof=1) / math.sqrt(r))
-    return math.sqrt(ms.mean()), half
+def _to_ppm(mean_square: float, half_width: float, interval: float) -> tuple[float, float]:
+    """The rms (ppm of ``interval``) of a mean square and the half-width of the image of its
+    interval ``mean_square +- half_width`` (the square root taken at the ends, not of the
+    difference)."""
+    low, high = math.sqrt(max(mean_square - half_width, 0.0)), math.sqrt(max(mean_square + half_width, 0.0))
+    return math.sqrt(max(mean_square, 0.0)) / interval * 1e6, 0.5 * (high - low) / interval * 1e6
 
 
 def point_result(plan: PointPlan, finals: Sequence[Checkpoint]) -> PointResult:
     """Combine the final checkpoints of a point's runs (see the module docstring)."""
+    blocks = np.array([c.blocks[plan.pilot_blocks :] for c in finals])  # the pilot set the length: left out
+    estimate = cv_estimate(plan.linear_mean_square, blocks, plan.sampling.group, plan.sampling.block)
+    value, ci = _to_ppm(estimate.mean_square, estimate.half_width, plan.interval)
     sums = np.array([c.sums for c in finals])
     theta0 = plan.interval
-    value, ci = rms_estimate(sums[:, 0] / sums[:, 1])
-    value, ci = value / theta0 * 1e6, ci / theta0 * 1e6
-    r = len(finals)
-    samples = sums[:, 4].sum()
+    samples = sums[:, 2].sum()
 
     def ppm(variance: float, sensitivity: float) -> float:
         return math.sqrt(variance * sensitivity) / theta0 * 1e6 if math.isfinite(sensitivity) else math.nan
 
     variances = {
-        "hysteresis": sums[:, 5].sum() / samples,
-        "stick-slip": sums[:, 6].sum() / samples,
+        "hysteresis": sums[:, 3].sum() / samples,
+        "stick-slip": sums[:, 4].sum() / samples,
         "quantization": plan.quantization_step**2 / 12.0,
     }
     causes = {
         k: ppm(v, plan.sensor_sensitivity if k == "quantization" else plan.torque_sensitivity)
         for k, v in variances.items()
     }
-    seconds = float((plan.warmup + plan.ticks) * plan.period * r)
+    seconds = float(sum(c.tick for c in finals) * plan.period)
     deviations = {k: math.sqrt(v) for k, v in variances.items()}
-    return PointResult(plan, value, ci, r, seconds, causes, deviations)
+    return PointResult(
+        plan, value, ci, len(finals), seconds, causes, deviations, estimate.mean_square, estimate.half_width,
+        estimate.variance_ratio, estimate.batches,
+    )  # fmt: skip
 
 
 # -- scheduling ----------------------------------------------------------------------------------
@@ -515,6 +618,42 @@ class _Executor:
             self._client.close()
 
 
+class _Point:
+    """Where the runs of one point are: their last checkpoints and, once every pilot is done,
+    the tick they all end at."""
+
+    def __init__(self, plan: PointPlan, runs: int):
+        self.plan = plan
+        self.latest: list[tuple[int, Checkpoint | None]] = [(-1, None)] * runs
+        self.end: int | None = None
+
+    def segments(self) -> list[tuple[int, int]]:
+        return self.plan.segments(self.end)
+
+    def decide(self) -> bool:
+        """Set the runs' end once every run is past its pilot; True when it was set now."""
+        if self.end is not None:
+            return False
+        checkpoints = [c for _, c in self.latest]
+        if any(c is None or c.tick < self.plan.pilot_end for c in checkpoints):
+            return False
+        self.end = run_ticks(self.plan, checkpoints)
+        return True
+
+    def next_task(self, design: Design, seed: int, run: int) -> SegmentTask | None:
+        """The run's next segment, or None when it is done or waits for the other pilots."""
+        segment, checkpoint = self.latest[run]
+        segments = self.segments()
+        if segment + 1 >= len(segments):
+            return None
+        return SegmentTask(
+            design, self.plan, len(self.latest), run, segment + 1, segments[segment + 1], seed, checkpoint
+        )
+
+    def total(self) -> int:
+        return len(self.segments()) * len(self.latest)
+
+
 def run_sweep(
     design: Design,
     spec: SweepSpec,
@@ -524,41 +663,50 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
 ) -> list[PointResult]:
     """Simulate every point of ``spec`` (see the module docstring), resuming from ``store``;
-    ``progress(done, total)`` is called as segments complete. Results in plan order."""
+    ``progress(done, total)`` is called as segments complete (the total grows as the pilots
+    set the runs' lengths). Results in plan order."""
     plans = plan_sweep(design, spec)
-    total = sum(len(p.segments()) for p in plans) * spec.runs
-    finals: dict[tuple[int, int], Checkpoint] = {}
+    points = [_Point(plan, spec.runs) for plan in plans]
     executor = _Executor(scheduler, workers)
-    done = 0
-    try:
-        pending = 0
-        for plan in plans:
-            for run in range(spec.runs):
-                latest = store.latest(plan.index, run)
-                segment, checkpoint = (-1, None) if latest is None else latest
-                done += segment + 1
-                if segment + 1 >= len(plan.segments()):
-                    finals[plan.index, run] = checkpoint
-                    continue
-                task = SegmentTask(design, plan, spec.runs, run, segment + 1, spec.seed, checkpoint)
-                executor.submit((plan.index, run, segment + 1), run_segment, task)
+    done = pending = 0
+
+    def submit(point: _Point) -> None:
+        nonlocal pending
+        for run in range(spec.runs):
+            task = point.next_task(design, spec.seed, run)
+            if task is not None:
+                executor.submit((point.plan.index, run, task.segment), run_segment, task)
                 pending += 1
+
+    def report() -> None:
         if progress is not None:
-            progress(done, total)
+            progress(done, sum(p.total() for p in points))
+
+    try:
+        for point in points:
+            for run in range(spec.runs):
+                latest = store.latest(point.plan.index, run)
+                if latest is not None:
+                    point.latest[run] = latest
+                    done += latest[0] + 1
+            point.decide()
+            submit(point)
+        report()
         while pending:
-            (point, run, segment), checkpoint = executor.next_result()
+            (index, run, segment), checkpoint = executor.next_result()
             pending -= 1
-            store.save(point, run, segment, checkpoint)
+            store.save(index, run, segment, checkpoint)
             done += 1
-            if progress is not None:
-                progress(done, total)
-            plan = plans[point]
-            if segment + 1 < len(plan.segments()):
-                task = SegmentTask(design, plan, spec.runs, run, segment + 1, spec.seed, checkpoint)
-                executor.submit((point, run, segment + 1), run_segment, task)
-                pending += 1
-            else:
-                finals[point, run] = checkpoint
+            point = points[index]
+            point.latest[run] = (segment, checkpoint)
+            if point.decide():
+                submit(point)  # every run's extension (this one's included)
+            elif point.end is not None or checkpoint.tick < point.plan.pilot_end:
+                task = point.next_task(design, spec.seed, run)
+                if task is not None:
+                    executor.submit((index, run, task.segment), run_segment, task)
+                    pending += 1
+            report()
     finally:
         executor.close()
-    return [point_result(p, [finals[p.index, r] for r in range(spec.runs)]) for p in plans]
+    return [point_result(p.plan, [c for _, c in p.latest]) for p in points]

@@ -30,7 +30,7 @@ from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from ttdesign import __version__
-from ttdesign.analysis.simulated_sweep import Checkpoint, PointResult, SweepSpec, run_sweep
+from ttdesign.analysis.simulated_sweep import CHECKPOINT_LAYOUT, Checkpoint, PointResult, SweepSpec, run_sweep
 from ttdesign.design import Design, design_to_dict, units
 from ttdesign.models.fast_diagram import STATE_LAYOUT
 from ttdesign.report.tables import Table
@@ -39,6 +39,8 @@ from ttdesign.report.writer import atomic_write, write_figure, write_table
 __all__ = ["MARKER", "SweepFolder", "SweepFolderError", "sweep_figure", "sweep_table", "write_simulated_sweep"]
 
 MARKER = ".ttdesign-sweep"
+#: Below this variance ratio the control variate saved less than half the plain estimator's time.
+STRONG_RATIO = 2.0
 _CHECKPOINT = re.compile(r"^p(\d{4})-r(\d{3})-s(\d{5})\.npz$")
 
 
@@ -47,9 +49,10 @@ class SweepFolderError(ValueError):
 
 
 def sweep_key(design: Design, spec: SweepSpec) -> str:
-    """A digest of the design, the options and the simulation Diagram's state layout (what
-    the checkpoints hold): what a resumed sweep must share."""
+    """A digest of the design, the options, the simulation Diagram's state layout and the
+    checkpoints' layout (what the checkpoints hold): what a resumed sweep must share."""
     payload = {"design": design_to_dict(design), "spec": spec.key(), "state": STATE_LAYOUT}
+    payload["checkpoint"] = CHECKPOINT_LAYOUT
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -119,8 +122,10 @@ class SweepFolder:
 
 
 def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
-    """Per point: the closed form, the simulated value and its 95% half-width, agreement, and
-    the dominant nonlinear cause of a disagreement with each cause's share (ppm)."""
+    """Per point: the closed form, the linear loop's exact value of the simulated statistic,
+    the simulated value and its 95% half-width, agreement, the dominant nonlinear cause of a
+    disagreement with each cause's share (ppm), and the variance ratio of the control
+    variate."""
     rows = []
     for r in results:
         causes = r.causes_ppm
@@ -129,6 +134,7 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
                 r.plan.axis_name,
                 r.plan.requested / units.DEG,
                 r.plan.closed_form_ppm,
+                r.linear_ppm,
                 r.simulated_ppm,
                 r.ci95_ppm,
                 "yes" if r.agrees else "no",
@@ -138,24 +144,36 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
                 causes["quantization"],
                 r.runs,
                 r.simulated_seconds,
+                r.variance_ratio,
             ]
         )
     columns = [
-        "axis", "rate_dps", "closed_form_ppm", "simulated_ppm", "ci95_ppm", "agrees", "nonlinear_cause",
-        "hysteresis_ppm", "stick_slip_ppm", "quantization_ppm", "runs", "simulated_s",
+        "axis", "rate_dps", "closed_form_ppm", "linear_ppm", "simulated_ppm", "ci95_ppm", "agrees", "nonlinear_cause",
+        "hysteresis_ppm", "stick_slip_ppm", "quantization_ppm", "runs", "simulated_s", "variance_ratio",
     ]  # fmt: skip
-    disagree = [
-        f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s ({r.cause})" for r in results if not r.agrees
-    ]
-    unstable = [f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s" for r in results]
-    unstable = [u for u, r in zip(unstable, results, strict=True) if np.isnan(r.plan.closed_form_ppm)]
+
+    def name(r: PointResult) -> str:
+        return f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s"
+
+    disagree = [f"{name(r)} ({r.cause})" for r in results if not r.agrees]
+    unstable = [name(r) for r in results if r.plan.surrogate is None]
+    strong = [name(r) for r in results if r.plan.surrogate is not None and r.variance_ratio < STRONG_RATIO]
     notes = [
-        f"rate stability over the 1-deg interval; simulated: mean over {spec.runs} independent runs per point"
-        f" (seed {spec.seed}) with its 95% interval (Student t); relative precision asked {spec.precision:g}",
+        f"rate stability over the 1-deg interval; simulated: the linear loop's exact value (linear_ppm) plus the"
+        f" mean difference of the nonlinear Diagram's statistic and the linear loop's on the same noise, over"
+        f" {spec.runs} runs per point (seed {spec.seed}), with its 95% interval (Student t over batch means);"
+        f" relative precision asked {spec.precision:g}",
+        "variance_ratio: the plain estimator's variance over the control variate's, how many times the simulated"
+        " statistics the plain estimator would have needed for the same interval",
         "disagreeing beyond the interval: " + (", ".join(disagree) if disagree else "none"),
+        f"nonlinearity strong (variance ratio below {STRONG_RATIO:g}: as long as the plain estimator): "
+        + (", ".join(strong) if strong else "none"),
     ]
     if unstable:
-        notes.append("no closed form (the linearized loop is unstable there): " + ", ".join(unstable))
+        notes.append(
+            "no closed form (the linearized loop is unstable there; plain estimator, variance ratio 1): "
+            + ", ".join(unstable)
+        )
     return Table("simulated_sweep", "Fig. 6 by simulation against the closed form", columns, rows, notes)
 
 
