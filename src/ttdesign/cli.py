@@ -742,7 +742,7 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     p_sweep.add_argument("--workers", type=int, help="simulate: local worker processes (default: the CPUs)")
     p_sweep.add_argument("--scheduler", metavar="ADDRESS", help="simulate: run the segments on this Dask scheduler")
     p_sweep.add_argument("--resume", action="store_true", help="simulate: continue the sweep in --out")
-    p_sweep.add_argument("--runs", type=int, help="simulate: independent runs per point (default 17)")
+    p_sweep.add_argument("--runs", type=int, help=f"simulate: independent runs per point (default {RUNS})")
     p_sweep.add_argument("--segment-s", type=float, help="simulate: simulated seconds per segment (default 1024)")
     p_sweep.add_argument("--quiet", action="store_true", help="simulate: no progress bar")
     p_sweep.set_defaults(func=cmd_sweep)
