@@ -140,7 +140,7 @@ def test_folder_refusals(tmp_path, capsys):
         (["--rates", "1,x"], "--rates: got 'x'"),
         (["--precision", "0"], "--precision: got 0; allowed: > 0 and <= 0.5"),
         (["--workers", "0"], "--workers: got 0; allowed: an integer >= 1"),
-        (["--runs", "1"], "--runs: got 1; allowed: 2 to 1000"),
+        (["--runs", "0"], "--runs: got 0; allowed: 1 to 1000"),
     ],
 )
 def test_bad_options_are_one_line(tmp_path, capsys, args, message):

@@ -471,8 +471,8 @@ def _sweep_spec(args: argparse.Namespace, design: Design):
     if seed < 0:
         raise UsageError(f"--seed: got {seed}; allowed: an integer >= 0")
     runs = RUNS if args.runs is None else args.runs
-    if not 2 <= runs <= 1000:
-        raise UsageError(f"--runs: got {runs}; allowed: 2 to 1000")
+    if not 1 <= runs <= 1000:
+        raise UsageError(f"--runs: got {runs}; allowed: 1 to 1000")
     period = design.simulation.servo_period
     ticks = SEGMENT_TICKS if args.segment_s is None else round(args.segment_s / period)
     if not (args.segment_s is None or (args.segment_s > 0 and 1 <= ticks <= 2**24)):

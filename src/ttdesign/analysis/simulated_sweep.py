@@ -102,8 +102,10 @@ __all__ = [
     "run_ticks",
 ]
 
-#: Independent runs per point (their start angles evenly spread over a revolution).
-RUNS = 2
+#: Independent runs per point (their start angles evenly spread over a revolution). One: the
+#: control variate takes the linear part's dependence on the start angle exactly, and at the
+#: low rates a run's delay line (1000 s at 0.001 deg/s) is what a point costs.
+RUNS = 1
 #: Servo periods per segment at most (1024 s at the default period).
 SEGMENT_TICKS = 2**20
 #: The nonlinear causes a disagreement is put down to.
@@ -308,8 +310,8 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
     """Every point's plan (axes outer to inner, rates as given), see the module docstring."""
     if not 0.0 < spec.precision <= 0.5:
         raise ValueError(f"precision must be > 0 and <= 0.5, got {spec.precision!r}")
-    if spec.runs < 2:
-        raise ValueError(f"runs must be at least 2, got {spec.runs!r}")
+    if spec.runs < 1:
+        raise ValueError(f"runs must be at least 1, got {spec.runs!r}")
     analyzer = RateAnalyzer(design)
     model = analyzer.model
     period = design.simulation.servo_period
