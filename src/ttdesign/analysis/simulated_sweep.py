@@ -39,7 +39,8 @@ pure function of its point's pilot blocks, which every later checkpoint carries,
 is the same whatever the scheduling, the worker count or the interruptions.
 
 Which points disagree and why (:class:`PointResult`). A point agrees when the linear loop's
-exact value is inside the simulated 95% interval (both in mean squares). For each nonlinear
+exact value is inside the simulated 95% interval (both in mean squares) or the two rms values
+are within the relative precision asked of each other. For each nonlinear
 element the runs accumulate what the linear model does not have: the bearing's drag and the
 rings' friction deviations from their steady sliding values (hysteresis, stick-slip) and the
 sensor's quantization (``q^2 / 12``); each is turned into ppm with the closed form's
@@ -497,11 +498,16 @@ class PointResult:
 
     @property
     def agrees(self) -> bool:
-        """The linear loop's exact mean square inside the simulated 95% interval (never where
-        the linear loop is unstable: it has no value there)."""
+        """The linear loop's exact mean square inside the simulated 95% interval, or the two
+        rms values within the relative precision asked of each other: the control variate's
+        interval is often 10^-5 wide, and a nonlinearity below the precision asked is not what
+        the sweep looks for (never where the linear loop is unstable: it has no value there)."""
         if self.plan.surrogate is None:
             return False
-        return abs(self.mean_square - self.plan.linear_mean_square) <= self.half_width
+        linear = self.plan.linear_mean_square
+        if abs(self.mean_square - linear) <= self.half_width:
+            return True
+        return abs(math.sqrt(max(self.mean_square, 0.0)) - math.sqrt(linear)) <= self.plan.precision * math.sqrt(linear)
 
     @property
     def cause(self) -> str:

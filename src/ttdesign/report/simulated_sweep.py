@@ -165,7 +165,8 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
         f" relative precision asked {spec.precision:g}",
         "variance_ratio: the plain estimator's variance over the control variate's, how many times the simulated"
         " statistics the plain estimator would have needed for the same interval",
-        "disagreeing beyond the interval: " + (", ".join(disagree) if disagree else "none"),
+        f"disagreeing (the linear value outside the interval and more than {spec.precision:g} from the simulated"
+        " one, relative): " + (", ".join(disagree) if disagree else "none"),
         f"nonlinearity strong (variance ratio below {STRONG_RATIO:g}: as long as the plain estimator): "
         + (", ".join(strong) if strong else "none"),
     ]
