@@ -158,10 +158,11 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
     disagree = [f"{name(r)} ({r.cause})" for r in results if not r.agrees]
     unstable = [name(r) for r in results if r.plan.surrogate is None]
     strong = [name(r) for r in results if r.plan.surrogate is not None and r.variance_ratio < STRONG_RATIO]
+    runs = f"{spec.runs} runs" if spec.runs > 1 else "one run"
     notes = [
         f"rate stability over the 1-deg interval; simulated: the linear loop's exact value (linear_ppm) plus the"
         f" mean difference of the nonlinear Diagram's statistic and the linear loop's on the same noise, over"
-        f" {spec.runs} runs per point (seed {spec.seed}), with its 95% interval (Student t over batch means);"
+        f" {runs} per point (seed {spec.seed}), with its 95% interval (Student t over batch means);"
         f" relative precision asked {spec.precision:g}",
         "variance_ratio: the plain estimator's variance over the control variate's, how many times the simulated"
         " statistics the plain estimator would have needed for the same interval",
