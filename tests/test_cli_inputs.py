@@ -422,7 +422,8 @@ def test_deep_nesting_and_long_texts_are_refused_at_parse_time(capsys, tmp_path)
         (["design", "show", "--set", "name=" + "[" * 3000 + "]" * 3000], "name"),
         (["design", "show", "--design", str(deep)], str(deep)),
         (["design", "show", "--set", "name=" + "[" * (MAX_NESTING + 2) + "1" + "]" * (MAX_NESTING + 2)], "name"),
-        (["design", "show", "--set", "name=" + "a" * 2_000_000], "--set"),
+        (["design", "show", "--set", "name=" + "a" * 2_000_000], "name: got a text of 2000000 characters"),
+        (["design", "show", "--set", "a" * 20_000], "--set: got an item of 20000 characters"),
         (["design", "show", "--set", "pointing.wobble_arcsec=" + "x" * (MAX_TEXT - 30)], "pointing.wobble_arcsec"),
     ]
     for argv, where in cases:

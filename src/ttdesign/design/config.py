@@ -1031,8 +1031,11 @@ def _toml(text: str, what: str) -> dict[str, Any]:
 
 def parse_override(item: str) -> tuple[list[str], Any]:
     """Split ``KEY=VALUE`` (dotted key) and read VALUE as TOML, a comma list, or a string."""
-    if len(item) > MAX_TEXT:
+    key, _, value_text = item.partition("=")
+    if len(key) > MAX_TEXT:  # no key to name (a whole item without "=" is a key)
         raise DesignError(f"--set: got an item of {len(item)} characters; allowed: at most {MAX_TEXT}")
+    if len(value_text) > MAX_TEXT:  # the key is known: the error names it
+        raise DesignError(f"{key.strip()}: got a text of {len(value_text)} characters; allowed: at most {MAX_TEXT}")
     if "=" not in item:
         raise DesignError(
             f"--set {shown(item)}: expected KEY=VALUE with a dotted KEY, e.g. pointing.wobble_arcsec=0.02"
