@@ -45,7 +45,7 @@ def _sweep_spec(args: argparse.Namespace, design: Design) -> SweepSpec:
     precision_spec = spec("quantity", "--precision", "1", FINEST_PRECISION, 0.5, note="relative standard error")
     precision = option("--precision", args.precision, precision_spec)
     noise_seed = seed(args.seed)
-    runs = count("--runs", args.runs, 2, 1000)
+    runs = count("--runs", args.runs, 1, 1000)
     period = design.simulation.servo_period
     segment_spec = spec("quantity", "--segment-s", "s", period, 2**24 * period, note="whole servo periods")
     segment = option("--segment-s", args.segment_s, segment_spec)
