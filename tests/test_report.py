@@ -308,7 +308,7 @@ def _boxes_page(out: Path, tmp_path: Path) -> Path:
     """A copy of report.html that, once loaded, writes the bounding boxes of the summary's parts."""
     script = """<script>window.addEventListener("load", () => {
       const box = (id) => { const r = document.getElementById(id).getBoundingClientRect();
-        return {top: r.top, bottom: r.bottom, height: r.height}; };
+        return {top: r.top, bottom: r.bottom, height: r.height, width: r.width}; };
       const pre = document.createElement("pre"); pre.id = "boxes";
       pre.textContent = JSON.stringify({width: innerWidth, height: innerHeight, verdict: box("verdict"),
         shortfalls: box("shortfalls"), figures: box("key-figures"), contents: box("contents")});
@@ -337,6 +337,8 @@ def test_summary_and_verdict_fit_a_laptop_screen(built, tmp_path):
         assert boxes[part]["height"] > 0 and 0 <= boxes[part]["top"], part
         assert boxes[part]["bottom"] <= 768, (part, boxes[part])
     assert boxes["figures"]["height"] > 200  # the figures are drawn, not collapsed
+    # The failing lines are as wide as the verdict: no column (the fix) hidden behind a scroll.
+    assert boxes["shortfalls"]["width"] <= boxes["verdict"]["width"] + 0.5
     shot = browser.screenshot((out / "report.html").as_uri(), tmp_path / "fold.png", 1366, 768)
     image = matplotlib.image.imread(shot)[..., :3]
     assert image.shape[:2] == (768, 1366)
@@ -363,7 +365,8 @@ def test_pdf_first_page_is_the_summary(built, tmp_path, capsys):
     assert len(reader.pages) > 10
     assert [float(v) for v in reader.pages[0].mediabox[2:]] == [612.0, 792.0]  # US Letter
     assert 'href="report.pdf"' in (out / "report.html").read_text()
-    assert json.loads((out / ".ttdesign-output.json").read_text())["files"].count("report.pdf") == 1
+    listed = json.loads((out / ".ttdesign-output.json").read_text())["files"]["report.pdf"]
+    assert listed["size"] == (out / "report.pdf").stat().st_size  # the marker records the PDF it wrote
 
 
 def test_pdf_without_chromium_is_one_line_and_the_html_is_written(built, tmp_path, capsys, monkeypatch):
