@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ttdesign.analysis.rate_simulation import IntervalAccumulator, StreamingAutocorrelator, simulate_point
-from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, eq6_average_ppm
+from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, eq6_average_ppm, sources_only
 from ttdesign.analysis.simulate import simulate
 from ttdesign.cli import main
 from ttdesign.design import load_design, units, with_overrides
@@ -339,3 +339,37 @@ def test_the_unbalance_fraction_is_a_variable_of_the_closed_form(design):
     quadratic = np.polyfit([0.0, 0.5, 1.0], [values[0.0], values[0.5], values[1.0]], 2)
     assert np.polyval(quadratic, 0.8) == pytest.approx(values[0.8], rel=1e-9)
     assert values[0.0] > values[0.5] > values[1.0] > 0.0
+
+
+#: Changes that :func:`sources_only` says leave the plant alone: one of each kind of key (a
+#: motor for another, a sensor of static reading for another, its calibration, word and heads,
+#: the drive's noise, a Table 4 budget).
+SOURCE_CHANGES = (
+    ["motor.type=synchronous_ironless"],
+    ["motor.noise_ftlb_rms=0.002"],
+    ["sensor.type=optical_encoder"],
+    ["sensor.type=optical_encoder", "sensor.optical_encoder.heads=4", "sensor.optical_encoder.bits=21"],
+    ["sensor.inductosyn.calibrated=false", "sensor.inductosyn.resolution_arcsec=0.2"],
+    ["rate_budget.phi3=0.02"],
+)
+
+
+@pytest.mark.parametrize("overrides", SOURCE_CHANGES, ids=lambda o: o[-1].split("=")[0])
+def test_keys_that_change_sources_only_leave_the_linearized_plant_bit_for_bit(design, analyzer, overrides):
+    """The trades and the fixes share one linearization between designs that differ in such
+    keys: the plant linearized afresh for the changed design is the shared one to the bit
+    (Drake's linearization of the Diagram built from the changed design's own parameters)."""
+    assert all(sources_only(item.split("=")[0]) for item in overrides)
+    fresh = RateAnalyzer(with_overrides(design, overrides))
+    for axis, rate_dps in ((2, 0.001), (2, 15.73), (0, 200.0)):
+        a, b = (
+            fresh.open_loop(axis).plant_at(rate_dps * units.DEG),
+            analyzer.open_loop(axis).plant_at(rate_dps * units.DEG),
+        )
+        for name in ("A", "B", "C", "D"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (axis, rate_dps, name)
+
+
+@pytest.mark.parametrize("key", ["structure.skin_thickness_in", "servo.rate_bandwidth_hz", "bearing.type"])
+def test_keys_that_move_the_plant_or_the_loop_are_not_sources_only(key):
+    assert not sources_only(key)

@@ -683,12 +683,14 @@ def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[floa
 
 
 #: Design keys (dotted prefixes) that change only what the disturbances are, never the plant
-#: the loop closes around: the view, the Table 4 budgets (the sensor kinds add their harmonics and noises),
-#: the drive's ripple, cogging and noise, the unbalance feedforward's fraction (the plant is
-#: linearized with every harmonic out and the feedforward whole: :func:`broadband_only`).
+#: the loop closes around: the view, the Table 4 budgets, the motor type and the drive's
+#: ripple, cogging and noise, the unbalance feedforward's fraction (the plant is linearized
+#: with every harmonic out and the feedforward whole: :func:`broadband_only`). The sensor
+#: kinds add their own (:func:`sources_only`).
 SOURCE_KEYS = (
     "simulation.disturbances",
     "rate_budget.",
+    "motor.type",
     "motor.noise_ftlb_rms",
     "motor.ripple_compensation_residual",
     "motor.types.",
@@ -697,10 +699,13 @@ SOURCE_KEYS = (
 
 
 def sources_only(key: str) -> bool:
-    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`
-    and each sensor kind's ``source_keys``, its harmonics and noises):
-    a design that differs from another only in such keys has the same linearized plants."""
-    sensors = (k.key(rel) for k in kinds(SensorKind) for rel in k.source_keys)
+    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`,
+    each sensor kind's ``source_keys``, and ``sensor.type`` itself while every registered kind
+    is a static reading): a design that differs from another only in such keys has the same
+    linearized plants."""
+    sensors = [k.key(rel) for k in kinds(SensorKind) for rel in k.source_keys]
+    if all(k.static_reading for k in kinds(SensorKind)):  # one sensor for another: the same plant
+        sensors.append("sensor.type")
     return any(key == p or (p.endswith(".") and key.startswith(p)) for p in (*SOURCE_KEYS, *sensors))
 
 

@@ -17,9 +17,15 @@ from collections.abc import Sequence
 from typing import Any
 
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error, stick_slip
+from ttdesign.analysis.performance import (
+    RateSummary,
+    rate_summary,
+    sensor_noise_and_resolution,
+    sensor_peak_error,
+    stick_slip,
+)
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
-from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, sources_only
 from ttdesign.analysis.table10 import PREDICTION_VIEW, component_errors, in_view, pointing_worst_case
 from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
@@ -48,6 +54,25 @@ A = units.ARCSEC
 def _predicted(design: Design) -> Design:
     """``design`` with the component models' disturbances (a trade's figures are predictions)."""
     return in_view(design, PREDICTION_VIEW)
+
+
+class _Variants:
+    """The variants of one trade: each is ``design`` with a few keys overridden, in the
+    prediction view; a variant whose keys change only what the disturbances are
+    (:func:`~ttdesign.analysis.rate_stability.sources_only`: a motor type, a calibration, a
+    sensor of static reading) shares the linearized plants of the others, built once."""
+
+    def __init__(self, design: Design) -> None:
+        self.design = design
+        self._shared: RateAnalyzer | None = None
+
+    def rates(self, variant: Design, overrides: Sequence[str]) -> RateSummary:
+        """The rate stability over the sweep of ``variant`` (``design`` with ``overrides``)."""
+        if not all(sources_only(item.split("=", 1)[0].strip()) for item in overrides):
+            return rate_summary(variant)
+        analyzer = RateAnalyzer(variant, plants_of=self._shared)
+        self._shared = self._shared or analyzer
+        return rate_summary(variant, analyzer=analyzer)
 
 
 def _pointing(design: Design, encoder, orthogonality, wobble) -> float:
@@ -160,12 +185,13 @@ def transducer_trade(design: Design) -> Table:
     ]
     rows: list[list[Any]] = []
     theta0 = design.rate_test.interval
+    variants = _Variants(design)
     for name, overrides, verdict in candidates:
         variant = _predicted(with_overrides(design, overrides))
         peak = sensor_peak_error(variant)
         noise, _ = sensor_noise_and_resolution(variant)
         pointing = pointing_worst_case(variant, peak)[0].value
-        rate = rate_summary(variant)
+        rate = variants.rates(variant, overrides)
         rows.append(
             [
                 name,
@@ -219,9 +245,11 @@ def actuator_trade(design: Design) -> Table:
     """Table 8: the four ac motors, their cogging and ripple (as a fraction of the command) and
     the rate stability across the range with each (components mode)."""
     rows: list[list[Any]] = []
+    variants = _Variants(design)
     for kind, verdict in MOTOR_VERDICTS.items():
         t = design.motor.types[kind]
-        rate = rate_summary(_predicted(with_overrides(design, [f"motor.type={kind}"])))
+        overrides = [f"motor.type={kind}"]
+        rate = variants.rates(_predicted(with_overrides(design, overrides)), overrides)
         rows.append([kind, t.cogging * 100, t.ripple * 100, rate.text(), rate.dominant, verdict])
     return Table(
         "trade_actuators",

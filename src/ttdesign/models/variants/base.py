@@ -135,6 +135,10 @@ class SensorKind(Kind):
     noise_knobs: ClassVar[tuple[KnobSpec, ...]] = ()
     #: Keys that change only what the disturbances are (the harmonics and noises), never the loop.
     source_keys: ClassVar[tuple[str, ...]] = ()
+    #: With its harmonics out, the reading is the angle plus the noise, rounded at unit slope:
+    #: no dynamics of the sensor's own enter the loop, so the linearized plant is the same
+    #: whichever such sensor it is (a kind with a filter or a lag of its own says False).
+    static_reading: ClassVar[bool] = False
 
     def variants(self, design: Design) -> Mapping[str, Any]:
         return design.sensor.variants

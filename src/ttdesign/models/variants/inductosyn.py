@@ -95,7 +95,13 @@ class InductosynKind(SensorKind):
         "low_harmonic_amplitudes_arcsec",
         "speed_harmonic_amplitudes_arcsec",
         "long_term_stability_arcsec",
+        "resolution_arcsec",
+        "calibrated",
+        "calibration_points",
+        "calibration_reference_noise_arcsec_rms",
+        "calibration_readings",
     )
+    static_reading = True
     provenance: ClassVar[Mapping[str, str]] = {
         "drive_noise_arcsec_rms": "paper (0.01 arcsec rms drive noise)",
         "thermal_noise_arcsec_rms": "paper (0.0003 arcsec rms)",

@@ -52,7 +52,15 @@ class OpticalEncoderKind(SensorKind):
     noise_keys = ("head_noise_arcsec_rms", "heads")
     resolution_keys = ("bits",)
     noise_knobs = (KnobSpec("head_noise_arcsec_rms", "lower", 0.0),)
-    source_keys = ("head_noise_arcsec_rms", "systematic_error_arcsec_peak")
+    source_keys = (
+        "head_noise_arcsec_rms",
+        "systematic_error_arcsec_peak",
+        "systematic_harmonics",
+        "harmonic_decay",
+        "heads",
+        "bits",
+    )
+    static_reading = True
     provenance: ClassVar[Mapping[str, str]] = {"": "paper (25 bits, 32 heads, 0.005 arcsec rms quantization)"}
 
     def params(self, design: Design, rng: np.random.Generator) -> OpticalEncoderParams:
