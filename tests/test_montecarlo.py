@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
@@ -20,7 +21,7 @@ from ttdesign.analysis.montecarlo import (
     run_chunk,
     sample_pointing_errors,
 )
-from ttdesign.analysis.parallel import SchedulerError, map_tasks, task_seeds
+from ttdesign.analysis.parallel import SchedulerError, TaskPool, map_tasks, task_seeds
 from ttdesign.analysis.pointing import design_worst_case, worst_case
 from ttdesign.design import units
 from ttdesign.models.kinematics import ErrorSet, convention, pointing_error_exact
@@ -177,6 +178,35 @@ def test_missing_dask_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     with pytest.raises(SchedulerError, match=r"pip install ttdesign\[dask\]"):
         map_tasks(abs, [1, 2], scheduler="tcp://127.0.0.1:8786")
+
+
+def _pid(_: int) -> int:
+    return os.getpid()
+
+
+def _nested_pids(_: int) -> tuple[int, list[int]]:
+    """A pool worker's pid and the pids its own task list (default workers) ran in."""
+    return os.getpid(), map_tasks(_pid, [0, 1, 2])
+
+
+def test_a_workers_own_task_list_runs_in_the_worker():
+    """No pool inside a pool (the synthesis tunes candidates in workers, each tuning three axes):
+    a worker's task list runs in the worker itself unless it asks for workers."""
+    results = map_tasks(_nested_pids, [0, 1], workers=2)
+    assert {outer for outer, _ in results} != {os.getpid()}
+    for outer, inner in results:
+        assert inner == [outer] * 3
+
+
+def test_a_task_pool_starts_its_workers_once_for_several_lists():
+    """The synthesis's batches on one TaskPool: the second list runs in the processes the first
+    started (none started again), results in task order once sorted by index."""
+    with TaskPool(workers=2) as pool:
+        first = dict(pool.iter(_pid, range(4)))
+        second = dict(pool.iter(_pid, range(4)))
+        assert sorted(pool.iter(math.factorial, [3, 4])) == [(0, 6), (1, 24)]
+    assert os.getpid() not in first.values()
+    assert set(second.values()) <= set(first.values()) and len(set(first.values())) <= 2
 
 
 def test_map_tasks_keeps_order_in_process_and_on_a_pool():

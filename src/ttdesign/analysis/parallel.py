@@ -23,6 +23,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
+import functools
 import multiprocessing
 import os
 import signal
@@ -37,6 +38,7 @@ __all__ = [
     "CHECK_TIMEOUT",
     "DEFAULT_TIMEOUT",
     "SchedulerError",
+    "TaskPool",
     "available_cpus",
     "check_scheduler",
     "iter_tasks",
@@ -59,6 +61,11 @@ CHECK_TIMEOUT = 8.0
 # and Windows and costs about one interpreter start plus the numpy import per worker, which is
 # small against tasks that each take tens of milliseconds or more.
 _MP_CONTEXT = "spawn"
+#: Whether this process is a worker of :func:`iter_tasks` (a pool's or a Dask cluster's): its
+#: own task lists then run in it, one after another, unless ``workers`` is given. A nested
+#: pool would only oversubscribe the CPUs its parent's pool already fills, and each of its
+#: processes would pay the interpreter's start and the imports again.
+_IN_WORKER = False
 
 
 class SchedulerError(RuntimeError):
@@ -97,7 +104,8 @@ def map_tasks(
     """``[func(task) for task in tasks]``, computed in parallel; results in task order.
 
     ``func`` must be a module-level function and the tasks picklable. ``scheduler=None`` runs a
-    local process pool of ``workers`` processes (default ``min(len(tasks), CPUs)``); with one
+    local process pool of ``workers`` processes (default ``min(len(tasks), CPUs)``, or 1 in a
+    worker of another such call); with one
     task or ``workers == 1`` everything runs in the calling process. Otherwise ``scheduler`` is
     a Dask scheduler address (``tcp://host:port``) and ``workers`` is ignored: the cluster has
     its own. ``timeout`` (s) bounds the wait for the scheduler to answer.
@@ -198,53 +206,102 @@ def iter_tasks(
 ) -> Iterator[tuple[int, Any]]:
     """Like :func:`map_tasks`, but yields ``(index, result)`` as each task finishes (for a
     progress bar); the caller puts them back in order."""
-    tasks = list(tasks)
-    if scheduler is not None:
-        _check_dask(scheduler, timeout)
-        if not tasks:
+    with TaskPool(scheduler, workers, timeout) as pool:
+        yield from pool.iter(func, tasks)
+
+
+class TaskPool:
+    """One pool (or one Dask client) for several task lists in turn, as :func:`iter_tasks`
+    runs one: its worker processes start once, at the first list that needs them, and each
+    pays the interpreter's start and the imports once (the synthesis hands out its candidates
+    batch by batch). ``workers``: at most this many processes (default the CPUs, or 1 in a
+    worker of another pool). Use it as a context manager; it ends its processes on leaving,
+    at once when leaving on an error or a Ctrl-C."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = DEFAULT_TIMEOUT):
+        if scheduler is not None:
+            _check_dask(scheduler, timeout)
+        elif workers is not None and (
+            isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
+        ):
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        self.scheduler, self.timeout = scheduler, timeout
+        self.workers = (1 if _IN_WORKER else available_cpus()) if workers is None else int(workers)
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+        self._client: Any = None
+
+    def __enter__(self) -> TaskPool:
+        return self
+
+    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
+        if self._pool is not None:
+            if kind is None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+            else:
+                _terminate(self._pool)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+    def iter(self, func: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """``(index, func(task))`` for each of ``tasks`` as it finishes (:func:`iter_tasks`)."""
+        tasks = list(tasks)
+        if self.scheduler is not None:
+            if tasks:
+                yield from self._dask(func, tasks)
             return
-        client = _client(scheduler, timeout)
+        if min(len(tasks), self.workers) <= 1:
+            for i, task in enumerate(tasks):
+                yield i, func(task)
+            return
+        if self._pool is None:
+            context = multiprocessing.get_context(_MP_CONTEXT)
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=context, initializer=_ignore_sigint
+            )
+        try:
+            with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
+                index = {self._pool.submit(func, task): i for i, task in enumerate(tasks)}
+            for future in concurrent.futures.as_completed(index):
+                yield index[future], future.result()
+        except BaseException:
+            _terminate(self._pool)
+            self._pool = None
+            raise
+
+    def _dask(self, func: Callable[[Any], Any], tasks: list[Any]) -> Iterator[tuple[int, Any]]:
+        assert self.scheduler is not None
+        if self._client is None:
+            self._client = _client(self.scheduler, self.timeout)
         futures = []
         try:
-            futures = client.map(func, tasks, pure=False)
+            futures = self._client.map(functools.partial(_as_worker, func), tasks, pure=False)
             # In submission order (distributed.as_completed needs a default client, which this
             # module never installs): the tasks still run concurrently on the cluster.
             for i, future in enumerate(futures):
                 yield i, future.result()
         except BaseException as exc:
             with contextlib.suppress(Exception):
-                client.cancel(futures)
-            lost = scheduler_lost(exc, scheduler)
+                self._client.cancel(futures)
+            lost = scheduler_lost(exc, self.scheduler)
             if lost is not None:
                 raise lost from None
             raise
-        finally:
-            client.close()
-        return
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    count = min(len(tasks), available_cpus()) if workers is None else min(len(tasks), int(workers))
-    if count <= 1:
-        for i, task in enumerate(tasks):
-            yield i, func(task)
-        return
-    context = multiprocessing.get_context(_MP_CONTEXT)
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=count, mp_context=context, initializer=_ignore_sigint)
-    try:
-        with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
-            index = {pool.submit(func, task): i for i, task in enumerate(tasks)}
-        for future in concurrent.futures.as_completed(index):
-            yield index[future], future.result()
-    except BaseException:
-        _terminate(pool)
-        raise
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: a Ctrl-C is the parent's to handle."""
+    """Worker initializer: a Ctrl-C is the parent's to handle; the process is a worker."""
+    global _IN_WORKER
+    _IN_WORKER = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _as_worker(func: Callable[[Any], Any], task: Any) -> Any:
+    """``func(task)`` on a Dask worker, which is then a worker (``_IN_WORKER``)."""
+    global _IN_WORKER
+    _IN_WORKER = True
+    return func(task)
 
 
 @contextlib.contextmanager

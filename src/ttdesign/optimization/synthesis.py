@@ -47,7 +47,7 @@ import numpy as np
 
 from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.parallel import available_cpus, iter_tasks
+from ttdesign.analysis.parallel import TaskPool, available_cpus
 from ttdesign.analysis.table10 import (
     POINTING_LINE,
     RATE_LINE,
@@ -622,30 +622,31 @@ def synthesize(
     best: CandidateResult | None = None
     tried: dict[str, _Screen] = {}
     i = 0
-    while True:
-        bound = min(best.cost if best else math.inf, max_cost)
-        while i < len(pool) and pool[i].cost < bound and (not queue or pool[i].cost <= queue[0][0]):
-            s = screen(base, pool[i], margin)
-            i += 1
-            if s.data is None:
-                dropped.append(s)
-            elif s.lower_bound < bound:
-                heapq.heappush(queue, (s.lower_bound, i, s))
-            if progress and i % 25 == 0:
-                progress("screened", i, len(pool))
-        nxt = pool[i].cost if i < len(pool) else math.inf
-        take: list[_Screen] = []
-        while queue and queue[0][0] < bound and queue[0][0] <= nxt and len(take) < batch:
-            take.append(heapq.heappop(queue)[2])
-        if not take:
-            break
-        tried.update({s.candidate.label: s for s in take})
-        for _, r in iter_tasks(_evaluate_task, [(s, margin, rounds) for s in take], scheduler, workers):
-            results.append(r)
-            if r.feasible and (best is None or r.cost < best.cost):
-                best = r
-            if progress:
-                progress(f"tuned {r.candidate.label}", i, len(pool))
+    with TaskPool(scheduler, workers) as tasks:  # one pool for every batch: its workers import once
+        while True:
+            bound = min(best.cost if best else math.inf, max_cost)
+            while i < len(pool) and pool[i].cost < bound and (not queue or pool[i].cost <= queue[0][0]):
+                s = screen(base, pool[i], margin)
+                i += 1
+                if s.data is None:
+                    dropped.append(s)
+                elif s.lower_bound < bound:
+                    heapq.heappush(queue, (s.lower_bound, i, s))
+                if progress and i % 25 == 0:
+                    progress("screened", i, len(pool))
+            nxt = pool[i].cost if i < len(pool) else math.inf
+            take: list[_Screen] = []
+            while queue and queue[0][0] < bound and queue[0][0] <= nxt and len(take) < batch:
+                take.append(heapq.heappop(queue)[2])
+            if not take:
+                break
+            tried.update({s.candidate.label: s for s in take})
+            for _, r in tasks.iter(_evaluate_task, [(s, margin, rounds) for s in take]):
+                results.append(r)
+                if r.feasible and (best is None or r.cost < best.cost):
+                    best = r
+                if progress:
+                    progress(f"tuned {r.candidate.label}", i, len(pool))
     if best is None:
         raise SynthesisInfeasible(
             f"no candidate within the bounds meets every Table 10 line (margin {margin:g}, max cost {max_cost:g}): "
