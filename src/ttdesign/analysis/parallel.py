@@ -245,38 +245,43 @@ class TaskPool:
             self._client = None
 
     def iter(self, func: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        """``(index, func(task))`` for each of ``tasks`` as it finishes (:func:`iter_tasks`)."""
+        """``(index, func(task))`` for each of ``tasks`` as it finishes (:func:`iter_tasks`).
+        On a pool or a cluster the tasks are submitted at once, so the caller may do other work
+        before it reads the results; in this process they run as they are read."""
         tasks = list(tasks)
         if self.scheduler is not None:
-            if tasks:
-                yield from self._dask(func, tasks)
-            return
+            return self._dask(func, tasks) if tasks else iter(())
         if min(len(tasks), self.workers) <= 1:
-            for i, task in enumerate(tasks):
-                yield i, func(task)
-            return
+            return ((i, func(task)) for i, task in enumerate(tasks))
         if self._pool is None:
             context = multiprocessing.get_context(_MP_CONTEXT)
             self._pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=context, initializer=_ignore_sigint
             )
+        with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
+            index = {self._pool.submit(func, task): i for i, task in enumerate(tasks)}
+        return self._finished(index)
+
+    def _finished(self, index: dict[concurrent.futures.Future, int]) -> Iterator[tuple[int, Any]]:
         try:
-            with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
-                index = {self._pool.submit(func, task): i for i, task in enumerate(tasks)}
             for future in concurrent.futures.as_completed(index):
                 yield index[future], future.result()
         except BaseException:
-            _terminate(self._pool)
-            self._pool = None
+            if self._pool is not None:
+                _terminate(self._pool)
+                self._pool = None
             raise
 
     def _dask(self, func: Callable[[Any], Any], tasks: list[Any]) -> Iterator[tuple[int, Any]]:
         assert self.scheduler is not None
         if self._client is None:
             self._client = _client(self.scheduler, self.timeout)
-        futures = []
+        futures = self._client.map(functools.partial(_as_worker, func), tasks, pure=False)
+        return self._dask_results(futures)
+
+    def _dask_results(self, futures: list[Any]) -> Iterator[tuple[int, Any]]:
+        assert self.scheduler is not None
         try:
-            futures = self._client.map(functools.partial(_as_worker, func), tasks, pure=False)
             # In submission order (distributed.as_completed needs a default client, which this
             # module never installs): the tasks still run concurrently on the cluster.
             for i, future in enumerate(futures):

@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from ttdesign import __version__
 from ttdesign.analysis.limit import AxisLimit
-from ttdesign.analysis.parallel import iter_tasks
+from ttdesign.analysis.parallel import TaskPool
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.analysis.simulate import rate_commands
 from ttdesign.design import Design, design_to_dict, to_toml
@@ -100,20 +100,27 @@ def write_table(folder: Path, table: Table) -> list[Path]:
 _SVG_RC: dict[Any, Any] = {"svg.hashsalt": "ttdesign"}
 
 
-def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
-    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it (the same
-    figure always gives the same bytes)."""
+def figure_bytes(fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> dict[str, bytes]:
+    """``fig`` drawn in each of ``formats`` (the same figure always gives the same bytes), and
+    closed."""
 
-    paths = []
+    out = {}
     try:
         for ext in formats:
             buffer = io.BytesIO()
             with matplotlib.rc_context(_SVG_RC):
                 fig.savefig(buffer, format=ext, metadata={"Date": None} if ext == "svg" else None)
-            paths.append(atomic_write(folder / f"{name}.{ext}", buffer.getvalue()))
+            out[ext] = buffer.getvalue()
     finally:
         plt.close(fig)
-    return paths
+    return out
+
+
+def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it (the same
+    figure always gives the same bytes)."""
+
+    return [atomic_write(folder / f"{name}.{ext}", data) for ext, data in figure_bytes(fig, formats).items()]
 
 
 def write_json(path: Path, data: Any) -> Path:
@@ -347,7 +354,7 @@ def _order(names: list[str]) -> list[str]:
     return sorted(names, key=lambda n: _SUBMIT_FIRST.index(n) if n in _SUBMIT_FIRST else len(_SUBMIT_FIRST))
 
 
-def _run_phase(phase, data, options, cache, results, done, scheduler, workers, bar) -> None:
+def _run_phase(phase, data, options, cache, results, done, pool: TaskPool, bar) -> None:
     """Run the sections ``phase`` (from ``cache`` where it has them) into ``results``; note each
     as computed or cached in ``done``."""
 
@@ -361,7 +368,7 @@ def _run_phase(phase, data, options, cache, results, done, scheduler, workers, b
         else:
             todo.append(name)
     tasks = [(name, data, options[name]) for name in todo]
-    for i, (reads, payload) in iter_tasks(sections.run_task, tasks, scheduler=scheduler, workers=workers):
+    for i, (reads, payload) in pool.iter(sections.run_task, tasks):
         name = todo[i]
         results[name] = pickle.loads(payload)
         done["computed"].append(name)
@@ -371,7 +378,7 @@ def _run_phase(phase, data, options, cache, results, done, scheduler, workers, b
         bar.update(1)
 
 
-def _compute_sections(design, names, tune, options, cache, scheduler, workers, bar) -> tuple[dict, dict, Design]:
+def _compute_sections(design, names, tune, options, cache, pool: TaskPool, bar) -> tuple[dict, dict, Design]:
     """Every section's result, which were computed and which came from the cache, and the
     design state the report judges.
 
@@ -384,19 +391,26 @@ def _compute_sections(design, names, tune, options, cache, scheduler, workers, b
     done: dict[str, list[str]] = {"computed": [], "cached": []}
     first = [n for n in names if sections.SECTIONS[n].stage == "design"]
     first += list(sections.TUNING_SECTIONS) if tune else []
-    _run_phase(first, data, options, cache, results, done, scheduler, workers, bar)
+    _run_phase(first, data, options, cache, results, done, pool, bar)
+    state = _state(design, data, results, options, tune)
+    late = [n for n in names if sections.SECTIONS[n].stage == "state"]
+    state_cache = cache.for_design(design_to_dict(state)) if cache is not None else None
+    _run_phase(late, design_to_dict(state), options, state_cache, results, done, pool, bar)
+    if tune:
+        results["tuning"] = _tuning_result(results)
+    return {n: results[n] for n in names}, done, state
+
+
+def _state(design: Design, data: dict, results: dict, options: dict, tune: bool) -> Design:
+    """The design state the late sections judge (the tuned loops, or the file's), with the
+    options that say so."""
     state = design
     if tune:
         axis_results = [results[n].data.tuning for n in sections.TUNING_SECTIONS]
         state = tuned_design(design, axis_results)
         options["tuning"] = {"file_loops": {k: data[k] for k in ("servo", "estimator")}}
     options["compliance"] = {"loop": _loop_words(results, tune)}
-    late = [n for n in names if sections.SECTIONS[n].stage == "state"]
-    state_cache = cache.for_design(design_to_dict(state)) if cache is not None else None
-    _run_phase(late, design_to_dict(state), options, state_cache, results, done, scheduler, workers, bar)
-    if tune:
-        results["tuning"] = _tuning_result(results)
-    return {n: results[n] for n in names}, done, state
+    return state
 
 
 def _loop_words(results: dict, tune: bool) -> str:
@@ -458,26 +472,48 @@ def _links(scene_file: str | None, pdf: bool) -> list[tuple[str, str]]:
     return [*links, ("Markdown", "report.md"), ("design.toml", "design.toml"), ("summary.json", "summary.json")]
 
 
-def _write_report_files(
-    tmp: Path, design: Design, results: dict, meta: dict, pdf: bool, synthesis: Mapping[str, Any] | None
-) -> dict:
-    """The report's files into ``tmp``: tables, figures, the Diagram, the 3D page, HTML,
-    Markdown, design, and the PDF when asked; returns notes for the summary (what was not
-    written and why)."""
+def _draw_task(task: tuple) -> list[tuple[str, str, dict[str, bytes]]]:
+    """The figures of one drawing task (a worker's): a section's, the trades' overview or the
+    summary's key figures, each as ``(name, caption, {format: bytes})``."""
+    kind, name, design, results = task
+    if kind == "section":
+        figures = sections.SECTIONS[name].figures(results[name], design)
+    elif kind == "trades":
+        figures = {"trades": (plots.trades([t for n in name for t in results[n].tables]), TRADES_CAPTION)}
+    else:
+        figures = {fig_name: (fig, "") for fig_name, fig in _key_figures(results).items()}
+    return [(fig_name, caption, figure_bytes(fig)) for fig_name, (fig, caption) in figures.items()]
 
-    figures: dict[str, list[tuple[str, str]]] = {}
-    for name, result in results.items():
-        for table in result.tables:
-            write_table(tmp, table)
-        for fig_name, (fig, caption) in sections.SECTIONS[name].figures(result, design).items():
-            write_figure(tmp, fig_name, fig)
-            figures.setdefault(name, []).append((fig_name, caption))
+
+def _draw_tasks(design: Design, results: dict) -> list[tuple]:
+    """Every figure of the report as drawing tasks, in page order, each with only the results
+    it draws (what a worker is sent)."""
+    tasks: list[tuple] = [("section", n, design, {n: r}) for n, r in results.items() if sections.SECTIONS[n].draws]
     trade_names = [n for n in results if n.startswith("trade_")]
     if trade_names:  # one overview of every trade, after the last trade section
-        write_figure(tmp, "trades", plots.trades([t for n in trade_names for t in results[n].tables]))
-        figures.setdefault(trade_names[-1], []).append(("trades", TRADES_CAPTION))
-    for fig_name, fig in _key_figures(results).items():
-        write_figure(tmp, fig_name, fig)
+        tasks.append(("trades", tuple(trade_names), design, {n: results[n] for n in trade_names}))
+    tasks.append(("key", "", design, {"compliance": results["compliance"]}))
+    return tasks
+
+
+def _write_report_files(
+    tmp: Path,
+    design: Design,
+    results: dict,
+    meta: dict,
+    pdf: bool,
+    synthesis: Mapping[str, Any] | None,
+    pool: TaskPool,
+) -> dict:
+    """The report's files into ``tmp``: tables, figures (drawn on ``pool`` while this process
+    writes the rest), the Diagram, the 3D page, HTML, Markdown, design, and the PDF when asked;
+    returns notes for the summary (what was not written and why)."""
+
+    tasks = _draw_tasks(design, results)
+    drawing = pool.iter(_draw_task, tasks)
+    for result in results.values():
+        for table in result.tables:
+            write_table(tmp, table)
     table = build_table_diagram(table_model(design), rate_commands(design, [0.0, 0.0, 0.0]), "simulate")
     diagram_name = write_diagram_svg(table.diagram, tmp / "diagram.svg").name
     # The page shows one axis servo (Fig. 4) at its natural size, readable; the whole table's
@@ -493,6 +529,16 @@ def _write_report_files(
     sheet = [configuration_table(design), datasheet_table10(results["compliance"].data.lines)]
     for table in sheet:
         write_table(tmp, table)
+    drawn: dict[int, list[tuple[str, str, dict[str, bytes]]]] = dict(drawing)
+    figures: dict[str, list[tuple[str, str]]] = {}
+    trades_after = next((n for n in reversed(results) if n.startswith("trade_")), "")
+    for i, task in enumerate(tasks):  # in page order, whichever finished first
+        kind, name = task[0], task[1]
+        for fig_name, caption, data in drawn[i]:
+            for ext, payload in data.items():
+                atomic_write(tmp / f"{fig_name}.{ext}", payload)
+            if kind != "key":
+                figures.setdefault(name if kind == "section" else trades_after, []).append((fig_name, caption))
 
     def pages(with_pdf: bool) -> None:
         links = _links(scene_file, with_pdf)
@@ -561,10 +607,11 @@ def write_report(
     bar = tqdm(total=total, desc="ttdesign report", unit="task", file=sys.stderr, disable=not progress)
     try:
         cache = _Cache(cache_folder, design_to_dict(design), sections.code_fingerprint()) if cache_folder else None
-        results, done, state = _compute_sections(design, names, tune, options, cache, scheduler, workers, bar)
-        meta = {"version": __version__, "montecarlo_seed": seed, "montecarlo_samples": samples, **done}
-        with output_folder(out) as tmp:
-            notes = _write_report_files(tmp, state, results, meta, pdf, synthesis)
+        # One set of workers for both stages and the figures: each process imports once.
+        with TaskPool(scheduler, workers) as pool, output_folder(out) as tmp:
+            results, done, state = _compute_sections(design, names, tune, options, cache, pool, bar)
+            meta = {"version": __version__, "montecarlo_seed": seed, "montecarlo_samples": samples, **done}
+            notes = _write_report_files(tmp, state, results, meta, pdf, synthesis, pool)
             summary = {
                 "design": design.name,
                 "verdict": notes["verdict"],

@@ -134,6 +134,11 @@ class Section:
     stage: str = "state"
     figures: Figures = _no_figures
 
+    @property
+    def draws(self) -> bool:
+        """Whether the section has figures of its own."""
+        return self.figures is not _no_figures
+
 
 def todays_tables() -> list[tuple[str, Design]]:
     """The present-day tables of Table 1 (air and mechanical bearings) as designs."""
