@@ -171,7 +171,7 @@ def test_public_functions_document_every_parameter_and_the_return(function):
     """Python-control's docstrings test: the names of the docstring's Parameters section are the
     signature's, in order, and a function that returns something has a Returns section."""
     doc = inspect.getdoc(function) or ""
-    parameters = [p for p in inspect.signature(function).parameters if p not in ("self", "cls")]
+    parameters = list(inspect.signature(function).parameters)  # plain functions: a `cls` is a parameter too
     documented = _documented_parameters(doc)
     if parameters:
         assert documented == parameters, f"Parameters section {documented} against the signature {parameters}"

@@ -51,7 +51,23 @@ __all__ = [
 
 def builtin_design_path(name: str) -> Path:
     """Path of the built-in design file ``name`` (``"air_bearing_table"``, ...) shipped in the
-    package (``ttdesign/data/designs/<name>.toml``)."""
+    package (``ttdesign/data/designs/<name>.toml``).
+
+    Parameters
+    ----------
+    name : str
+        The built-in design's name (the file's stem).
+
+    Returns
+    -------
+    pathlib.Path
+        Its path.
+
+    Raises
+    ------
+    DesignError
+        If there is no such design.
+    """
     path = Path(str(importlib.resources.files("ttdesign") / "data" / "designs" / f"{name}.toml"))
     if not path.is_file():
         raise DesignError(f"no built-in design {shown(name)}")
@@ -59,7 +75,13 @@ def builtin_design_path(name: str) -> Path:
 
 
 def default_design_text() -> str:
-    """The built-in default design file (the paper's recommended table), as TOML text."""
+    """The built-in default design file (the paper's recommended table), as TOML text.
+
+    Returns
+    -------
+    str
+        The TOML text (file units).
+    """
     return (importlib.resources.files("ttdesign") / "data" / "default_design.toml").read_text()
 
 
@@ -127,7 +149,26 @@ def _toml(text: str, what: str) -> dict[str, Any]:
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:
-    """Split ``KEY=VALUE`` (dotted key) and read VALUE as TOML, a comma list, or a string."""
+    """Split ``KEY=VALUE`` (dotted key) and read VALUE as TOML, a comma list, or a string.
+
+    Parameters
+    ----------
+    item : str
+        ``KEY=VALUE``, the key dotted (``pointing.wobble_arcsec=0.02``), the value in the key's file
+        unit.
+
+    Returns
+    -------
+    keys : list of str
+        The key's parts.
+    value : object
+        The value as read (a TOML value, a list for a comma list, NaN for ``nan``, else the text).
+
+    Raises
+    ------
+    DesignError
+        If the item has no ``=``, an empty key part, or a text too long or nested too deep.
+    """
     key, _, value_text = item.partition("=")
     if len(key) > MAX_TEXT:  # no key to name (a whole item without "=" is a key)
         raise DesignError(f"--set: got an item of {len(item)} characters; allowed: at most {MAX_TEXT}")
@@ -171,7 +212,22 @@ _MISSING = "<no such key>"
 
 def value_at(data: Mapping[str, Any], dotted: str, missing: Any = _MISSING) -> Any:
     """The value of dotted key ``dotted`` in the design table ``data`` (file units), or
-    ``missing`` when there is no such key."""
+    ``missing`` when there is no such key.
+
+    Parameters
+    ----------
+    data : Mapping
+        A nested design table (file units).
+    dotted : str
+        The dotted key.
+    missing : object, optional
+        Returned when there is no such key (default the text ``"<no such key>"``).
+
+    Returns
+    -------
+    object
+        The value (file units), or ``missing``.
+    """
     value: Any = data
     for part in dotted.split("."):
         if not isinstance(value, Mapping) or part not in value:
@@ -181,20 +237,62 @@ def value_at(data: Mapping[str, Any], dotted: str, missing: Any = _MISSING) -> A
 
 
 def design_from_dict(data: Mapping[str, Any]) -> Design:
-    """Build and validate a :class:`Design` from a complete design table (file units)."""
+    """Build and validate a :class:`Design` from a complete design table (file units).
+
+    Parameters
+    ----------
+    data : Mapping
+        Every section of the design file, values in file units.
+
+    Returns
+    -------
+    Design
+        The design (SI).
+
+    Raises
+    ------
+    DesignError
+        On a missing or unknown key or an invalid value.
+    """
     return section_from_dict(Design, data, "")
 
 
 def design_to_dict(design: Design) -> dict[str, Any]:
-    """The design table (file units) of ``design``; ``design_from_dict`` inverts it."""
+    """The design table (file units) of ``design``; ``design_from_dict`` inverts it.
+
+    Parameters
+    ----------
+    design : Design
+        The design (SI).
+
+    Returns
+    -------
+    dict
+        Its nested table, values in file units.
+    """
     return section_to_dict(design)
 
 
 def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Design:
     """Load the default design, lay ``path`` over it, then the ``--set`` ``overrides``.
 
-    Raises :class:`DesignError` (one message naming the key and the allowed range) for any
-    unreadable file, unknown key or invalid value.
+    Parameters
+    ----------
+    path : str or pathlib.Path or None, optional
+        A design file (TOML, file units), laid over the default (default None: the default alone).
+    overrides : iterable of str, optional
+        ``KEY=VALUE`` items (dotted keys, file units), applied in order (default none).
+
+    Returns
+    -------
+    Design
+        The validated design (SI).
+
+    Raises
+    ------
+    DesignError
+        One message naming the key and the allowed range, for any unreadable file, unknown key or
+        invalid value.
     """
     data = tomllib.loads(default_design_text())
     if path is not None:
@@ -220,7 +318,25 @@ def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
 
     Each value is checked as in a design file (same ranges, same messages, the rules of its
     section) and put in place by :func:`dataclasses.replace` along its key, so the variant
-    shares every untouched part with ``design`` (and reads nothing else of it)."""
+    shares every untouched part with ``design`` (and reads nothing else of it).
+
+    Parameters
+    ----------
+    design : Design
+        The design (SI).
+    overrides : iterable of str
+        ``KEY=VALUE`` items (dotted keys, file units), applied in order.
+
+    Returns
+    -------
+    Design
+        The variant (SI).
+
+    Raises
+    ------
+    DesignError
+        Naming the key and the allowed range, for an unknown key or an invalid value.
+    """
     for item in overrides:
         keys, value = parse_override(item)
         design = _replace_key(design, keys, value, "")
@@ -277,7 +393,18 @@ def _replace_kind(current: Variants, field: dataclasses.Field, keys: list[str], 
 
 def to_toml(data: Mapping[str, Any]) -> str:
     """Write a nested table (a design table in file units) as TOML, by tomli-w: every string
-    (newlines, quotes, any Unicode) and every float reads back as the same value."""
+    (newlines, quotes, any Unicode) and every float reads back as the same value.
+
+    Parameters
+    ----------
+    data : Mapping
+        The nested table.
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     return tomli_w.dumps(_plain_table(data))
 
 

@@ -112,12 +112,46 @@ def _field(spec: _Spec) -> Any:
 
 
 def quantity(key: str, unit: str, lo: float | None = 0.0, hi: float | None = None, doc: str = "") -> Any:
-    """A scalar physical quantity, stored in SI; the file gives it in ``unit``."""
+    """A scalar physical quantity, stored in SI; the file gives it in ``unit``.
+
+    Parameters
+    ----------
+    key : str
+        The design-file key (carries its unit).
+    unit : str
+        The key's file unit.
+    lo, hi : float or None, optional
+        Allowed range in ``unit`` (default at least 0, no upper end); None for no bound.
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata.
+    """
     return _field(_Spec(key, "quantity", unit, lo, hi, doc=doc))
 
 
 def axes(key: str, unit: str, lo: float | None = 0.0, hi: float | None = None, doc: str = "") -> Any:
-    """One value per axis (outer, middle, inner), stored in SI as a 3-tuple."""
+    """One value per axis (outer, middle, inner), stored in SI as a 3-tuple.
+
+    Parameters
+    ----------
+    key : str
+        The design-file key (carries its unit: ``wobble_arcsec``).
+    unit : str
+        The key's file unit (``"arcsec"``).
+    lo, hi : float or None, optional
+        Allowed range of each value in ``unit`` (default at least 0, no upper end); None for no bound.
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata.
+    """
     return _field(_Spec(key, "axes", unit, lo, hi, doc=doc))
 
 
@@ -134,13 +168,34 @@ def values(
 
 
 def subsection() -> Any:
-    """A nested section: a table of its own, with its own keys."""
+    """A nested section: a table of its own, with its own keys.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field (no spec: its type, a section class, says what it holds).
+    """
     return dataclasses.field(metadata={})
 
 
 def choice(key: str, choices: Sequence[str], doc: str = "") -> Any:
     """One of a set of strings: a fixed tuple, or a :class:`Registry` (the kinds registered
-    when the value is read)."""
+    when the value is read).
+
+    Parameters
+    ----------
+    key : str
+        The design-file key.
+    choices : Sequence of str or Registry
+        The allowed strings.
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata.
+    """
     return _field(_Spec(key, "choice", choices=choices, doc=doc))
 
 
@@ -229,7 +284,22 @@ def variants(registry: Registry, key: str | None = None, selector: str = "type")
     """The sections of ``registry``'s kinds: each under its kind's name, in the section's own
     table (``key=None``: ``[sensor.inductosyn]``) or in a table of its own (``key="types"``:
     ``[motor.types.induction_laminated_copper]``). A kind's section may be absent unless the
-    field ``selector`` (the slot's :func:`choice`) names it."""
+    field ``selector`` (the slot's :func:`choice`) names it.
+
+    Parameters
+    ----------
+    registry : Registry
+        The slot's kinds.
+    key : str or None, optional
+        The table of the kinds' sections below the section (default None: the section's own table).
+    selector : str, optional
+        The name of the section's field that chooses the kind (default ``"type"``).
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, holding a ``Variants`` mapping of kind name to section.
+    """
     return dataclasses.field(metadata={"variants": registry, "key": key, "selector": selector})
 
 
@@ -244,22 +314,81 @@ def _variant_prefix(f: dataclasses.Field) -> str:
 
 
 def integer(key: str, lo: int | None = None, hi: int | None = None, doc: str = "") -> Any:
-    """An integer count."""
+    """An integer count.
+
+    Parameters
+    ----------
+    key : str
+        The design-file key.
+    lo, hi : int or None, optional
+        Allowed range (default none).
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata (unit ``"count"``).
+    """
     return _field(_Spec(key, "integer", "count", lo, hi, doc=doc))
 
 
 def flag(key: str, doc: str = "") -> Any:
-    """A boolean switch."""
+    """A boolean switch.
+
+    Parameters
+    ----------
+    key : str
+        The design-file key.
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata.
+    """
     return _field(_Spec(key, "flag", doc=doc))
 
 
 def text(key: str, doc: str = "") -> Any:
-    """A free string (names, descriptions)."""
+    """A free string (names, descriptions).
+
+    Parameters
+    ----------
+    key : str
+        The design-file key.
+    doc : str, optional
+        One line for the design-file reference.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, its spec in the metadata.
+    """
     return _field(_Spec(key, "text", doc=doc))
 
 
 def file_key(cls: type, name: str) -> str:
-    """The design-file key of field ``name`` of section class ``cls``."""
+    """The design-file key of field ``name`` of section class ``cls``.
+
+    Parameters
+    ----------
+    cls : type
+        A section class.
+    name : str
+        The field's (SI) name, e.g. ``"wobble"``.
+
+    Returns
+    -------
+    str
+        Its file key, e.g. ``"wobble_arcsec"`` (the field name where the field has no spec).
+
+    Raises
+    ------
+    KeyError
+        If ``cls`` has no field ``name``.
+    """
     for f in dataclasses.fields(cls):
         if f.name == name:
             spec = f.metadata.get("spec")
@@ -269,7 +398,20 @@ def file_key(cls: type, name: str) -> str:
 
 def leaf_specs(obj: Any, prefix: str = "") -> dict[str, _Spec | None]:
     """Every dotted design-file key below the dataclass ``obj`` (a design or a section) with
-    its field spec (None for a field that has none)."""
+    its field spec (None for a field that has none).
+
+    Parameters
+    ----------
+    obj : object
+        A section dataclass instance.
+    prefix : str, optional
+        Prepended to every key (``"sensor."``); default none.
+
+    Returns
+    -------
+    dict of str to _Spec or None
+        Each dotted file key, in field order, with its spec.
+    """
     out: dict[str, _Spec | None] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -287,7 +429,25 @@ def leaf_specs(obj: Any, prefix: str = "") -> dict[str, _Spec | None]:
 
 def spec_of(cls: type, key: str) -> _Spec:
     """The field spec of design-file key ``key`` of section class ``cls`` (for checking a
-    command-line value against the same range, with the same message)."""
+    command-line value against the same range, with the same message).
+
+    Parameters
+    ----------
+    cls : type
+        A section class.
+    key : str
+        One of its file keys.
+
+    Returns
+    -------
+    _Spec
+        The key's spec.
+
+    Raises
+    ------
+    KeyError
+        If ``cls`` has no such key.
+    """
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("spec")
         if spec is not None and spec.key == key:
@@ -304,7 +464,31 @@ def spec(
     note: str = "",
 ) -> _Spec:
     """A spec for a value that is not a design key (a command-line option): ``kind`` is
-    ``"quantity"`` or ``"integer"``; ``note`` says where the range comes from."""
+    ``"quantity"`` or ``"integer"``; ``note`` says where the range comes from.
+
+    Parameters
+    ----------
+    kind : str
+        ``"quantity"`` or ``"integer"``.
+    key : str
+        The name the messages use (an option, ``--rate``).
+    unit : str or None, optional
+        The unit of a quantity (ignored for an integer, whose unit is ``"count"``).
+    lo, hi : float or None, optional
+        Allowed range in ``unit`` (default none).
+    note : str, optional
+        Where the range comes from, appended to the range text.
+
+    Returns
+    -------
+    _Spec
+        The spec, for :func:`read_value`.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is neither.
+    """
     if kind not in ("quantity", "integer"):
         raise ValueError(f"kind must be 'quantity' or 'integer', got {kind!r}")
     return _Spec(key, kind, unit if kind == "quantity" else "count", lo, hi, note=note)
@@ -324,7 +508,27 @@ def shown(value: object) -> str:
 
 def read_value(raw: object, where: str, field_spec: _Spec) -> Any:
     """Check ``raw`` (file units, or a string with its own unit) against ``field_spec``; the
-    value in SI, or :class:`DesignError` naming ``where`` and the allowed range."""
+    value in SI, or :class:`DesignError` naming ``where`` and the allowed range.
+
+    Parameters
+    ----------
+    raw : object
+        The value as the file or the command line gives it.
+    where : str
+        The dotted key, for the message.
+    field_spec : _Spec
+        The key's spec (kind, unit, range).
+
+    Returns
+    -------
+    object
+        The value in SI (a float, a tuple for axes and list keys, an int, a str or a bool).
+
+    Raises
+    ------
+    DesignError
+        If ``raw`` is of the wrong kind, not finite or out of range.
+    """
     return _read(raw, where, field_spec)
 
 
@@ -414,13 +618,48 @@ _TEMPLATE = re.compile(r"\{([A-Za-z0-9_.]+)\}")
 
 
 def rule(keys: str, test: Callable[..., bool], text: str) -> Rule:
-    """A :class:`Rule` on the space-separated ``keys``."""
+    """A :class:`Rule` on the space-separated ``keys``.
+
+    Parameters
+    ----------
+    keys : str
+        The file keys the rule reads, separated by spaces (dotted below the section; a
+        ``{selector}`` is replaced by its value).
+    test : callable
+        Takes their values (file units) in that order; true when they fit together.
+    text : str
+        The rule in those keys, for the message.
+
+    Returns
+    -------
+    Rule
+        The rule.
+    """
     return Rule(tuple(keys.split()), test, text)
 
 
 def file_value(obj: Any, dotted: str) -> Any:
     """The value of the dotted design-file key ``dotted`` of section ``obj``, in file units
-    (reads that one value, and the sections along its path)."""
+    (reads that one value, and the sections along its path).
+
+    Parameters
+    ----------
+    obj : object
+        A section dataclass (a design or one of its sections).
+    dotted : str
+        A design-file key below it (``"sensor.inductosyn.cycle_error_arcsec"``).
+
+    Returns
+    -------
+    object
+        The value in the key's file unit (a list for an axes or list key); a section dataclass if
+        ``dotted`` names a table.
+
+    Raises
+    ------
+    KeyError
+        If no field holds the key.
+    """
     value = obj
     parts = dotted.split(".")
     while parts:
@@ -442,7 +681,20 @@ def file_value(obj: Any, dotted: str) -> Any:
 
 def field_for(section: Any, key: str) -> dataclasses.Field | None:
     """The field of dataclass ``section`` that holds file key ``key`` (a kind's name: the
-    variants field whose kinds sit in the section's own table)."""
+    variants field whose kinds sit in the section's own table).
+
+    Parameters
+    ----------
+    section : object
+        A section dataclass or its class.
+    key : str
+        One file key of that section (no dots).
+
+    Returns
+    -------
+    dataclasses.Field or None
+        The field, or None if the section has no such key.
+    """
     for f in dataclasses.fields(section):
         registry = _variants_of(f)
         if registry is not None:
@@ -459,7 +711,23 @@ class _NoSpec:
 
 
 def check_rules(cls: type, obj: Any, where: str) -> None:
-    """Raise :class:`DesignError` naming the keys if section ``obj`` breaks a rule of ``cls``."""
+    """Raise :class:`DesignError` naming the keys if section ``obj`` breaks a rule of ``cls``.
+
+    Parameters
+    ----------
+    cls : type
+        The section class, with its ``__rules__`` and its variants fields.
+    obj : object
+        The section, an instance of ``cls`` (SI values).
+    where : str
+        The section's dotted table in the file (``""`` for the top level), for the message.
+
+    Raises
+    ------
+    DesignError
+        If a selector names a kind the section does not describe, or a rule does not hold: the
+        rule's keys, their values in file units and the rule's text.
+    """
     for f in dataclasses.fields(cls):
         if _variants_of(f) is not None:
             _check_selected(obj, f, where)
@@ -490,7 +758,27 @@ def _is_section(tp: object) -> bool:
 
 
 def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """Build section ``cls`` from its design-file table ``data`` (file units) at ``where``."""
+    """Build section ``cls`` from its design-file table ``data`` (file units) at ``where``.
+
+    Parameters
+    ----------
+    cls : type
+        The section class.
+    data : Mapping
+        Its design-file table (file units).
+    where : str
+        The table's dotted name (``""`` for the top level), for the messages.
+
+    Returns
+    -------
+    object
+        The section, an instance of ``cls`` (SI values).
+
+    Raises
+    ------
+    DesignError
+        On a missing or unknown key, a value of the wrong kind or out of range, or a broken rule.
+    """
     if not isinstance(data, Mapping):
         raise DesignError(f"{where}: expected a table, got {shown(data)}")
     hints = typing.get_type_hints(cls)
@@ -561,7 +849,18 @@ def _tidy(x: float) -> float:
 
 
 def section_to_dict(obj: Any) -> dict[str, Any]:
-    """The design-file table (file units) of section ``obj``; inverse of section_from_dict."""
+    """The design-file table (file units) of section ``obj``; inverse of section_from_dict.
+
+    Parameters
+    ----------
+    obj : object
+        A section dataclass instance (SI values).
+
+    Returns
+    -------
+    dict
+        Its table, values in file units (nested tables for subsections and kinds).
+    """
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -614,6 +913,20 @@ def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: 
     A section's own keys come first (declaration order), then its subsections, depth first, as
     in a TOML file. ``defaults`` is the matching design table in file units, e.g.
     ``design_to_dict(load_design())`` for :class:`~ttdesign.design.config.Design`.
+
+    Parameters
+    ----------
+    cls : type
+        A section class (``Design`` for the whole file).
+    defaults : Mapping or None, optional
+        Its design table in file units, for the default column (default none).
+    where : str, optional
+        The section's dotted table (default the top level).
+
+    Returns
+    -------
+    list of ReferenceRow
+        One row per key, in file order.
     """
     defaults = {} if defaults is None else defaults
     hints = typing.get_type_hints(cls)
@@ -664,7 +977,20 @@ def value_in(table: Mapping[str, Any], dotted: str) -> Any:
 
 def variant_tables(cls: type, where: str = "") -> dict[str, Registry]:
     """The dotted tables below section class ``cls`` that hold a slot's kinds, with the slot's
-    registry (``{"sensor": SENSORS, "motor.types": MOTORS, ...}`` for the design)."""
+    registry (``{"sensor": SENSORS, "motor.types": MOTORS, ...}`` for the design).
+
+    Parameters
+    ----------
+    cls : type
+        A section class (``Design`` for the whole file).
+    where : str, optional
+        The section's dotted table (default the top level).
+
+    Returns
+    -------
+    dict of str to Registry
+        Each dotted table that holds a slot's kinds, with the slot's registry.
+    """
     out: dict[str, Registry] = {}
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):

@@ -126,12 +126,39 @@ class UnitError(ValueError):
 
 def ppm(fraction: Any) -> Any:
     """A dimensionless ``fraction`` (a float or an array) in parts per million, the edge unit of
-    rate stability: times 1e6, exact, so the ppm of a fraction is the same number everywhere."""
+    rate stability: times 1e6, exact, so the ppm of a fraction is the same number everywhere.
+
+    Parameters
+    ----------
+    fraction : float or numpy.ndarray
+        A dimensionless fraction (a rate error over the rate, say).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The same in ppm, as ``fraction``.
+    """
     return fraction * 1e6
 
 
 def dimension_of(unit: str) -> str:
-    """The dimension name of ``unit`` (``"angle"``, ``"torque"``, ...)."""
+    """The dimension name of ``unit`` (``"angle"``, ``"torque"``, ...).
+
+    Parameters
+    ----------
+    unit : str
+        A unit name of ``UNITS`` (``"arcsec"``).
+
+    Returns
+    -------
+    str
+        Its dimension.
+
+    Raises
+    ------
+    UnitError
+        If the unit is unknown.
+    """
     try:
         return UNITS[unit][0]
     except KeyError as exc:
@@ -139,12 +166,38 @@ def dimension_of(unit: str) -> str:
 
 
 def to_si(value: float, unit: str) -> float:
-    """Convert ``value`` given in ``unit`` to SI."""
+    """Convert ``value`` given in ``unit`` to SI.
+
+    Parameters
+    ----------
+    value : float
+        The value in ``unit``.
+    unit : str
+        A unit name of ``UNITS``.
+
+    Returns
+    -------
+    float
+        The value in SI.
+    """
     return float(value) * UNITS[unit][1]
 
 
 def from_si(value: float, unit: str) -> float:
-    """Convert an SI ``value`` to ``unit``."""
+    """Convert an SI ``value`` to ``unit``.
+
+    Parameters
+    ----------
+    value : float
+        The value in SI.
+    unit : str
+        A unit name of ``UNITS``.
+
+    Returns
+    -------
+    float
+        The value in ``unit``.
+    """
     return float(value) / UNITS[unit][1]
 
 
@@ -163,7 +216,24 @@ def parse_quantity(value: object, unit: str) -> float:
     """Read a design-file value whose key is in ``unit``; return it in SI.
 
     ``value`` is a number (taken in ``unit``) or a string ``"<number> <unit>"`` whose unit has
-    the same dimension as ``unit``. Raises :class:`UnitError` otherwise.
+    the same dimension as ``unit``.
+
+    Parameters
+    ----------
+    value : object
+        The file's value: a number in ``unit``, or a string with its own unit.
+    unit : str
+        The unit the key names (a unit of ``UNITS``).
+
+    Returns
+    -------
+    float
+        The value in SI.
+
+    Raises
+    ------
+    UnitError
+        If ``value`` is neither, or its unit is unknown or of another dimension.
     """
     if isinstance(value, bool):
         raise UnitError(f"expected a number in {unit}, got {_shown(value)}")

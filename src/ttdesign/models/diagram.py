@@ -110,7 +110,20 @@ _PORT_TO_INPUT = {
 def analysis_input(axis: int, port: str) -> str:
     """The analysis Diagram's exported input where a disturbance entering at ``port`` (a
     component's input: ``sensor_noise``, ``torque_noise``, ``command_noise``) of ``axis``
-    enters."""
+    enters.
+
+    Parameters
+    ----------
+    axis : int
+        The axis index (0 outer, 1 middle, 2 inner).
+    port : str
+        The component's input port the disturbance adds to.
+
+    Returns
+    -------
+    str
+        The exported input's name, ``<axis>_<input>`` (``"outer_commanded_angle"``).
+    """
     return f"{AXIS_NAMES[axis]}_{_PORT_TO_INPUT[port]}"
 
 
@@ -134,12 +147,23 @@ class AxisHandles:
 def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool = False) -> AxisHandles:
     """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``.
 
-    ``loop_break``: the drive's torque command is the servo's plus an extra input
-    ``torque_injection`` (N m), the point where the loop is broken for its stability margins.
-    ``open_loop``: the axis without its controller (estimator and servo), the ports of
-    ``OPEN_AXIS_INPUTS`` and ``OPEN_AXIS_OUTPUTS``: the drive's ``torque_command`` comes in,
-    the controller's measurements (``measured_angle``, ``modelled_torque``) go out; the
-    controller is then closed around it by matrix algebra (:mod:`ttdesign.analysis.closed_loop`).
+    Parameters
+    ----------
+    axis : AxisModel
+        The axis's component parameters (SI).
+    loop_break : bool, optional
+        The drive's torque command is the servo's plus an extra input ``torque_injection``
+        (N m), the point where the loop is broken for its stability margins.
+    open_loop : bool, optional
+        The axis without its controller (estimator and servo), the ports of
+        ``OPEN_AXIS_INPUTS`` and ``OPEN_AXIS_OUTPUTS``: the drive's ``torque_command`` comes in,
+        the controller's measurements (``measured_angle``, ``modelled_torque``) go out; the
+        controller is then closed around it by matrix algebra (:mod:`ttdesign.analysis.closed_loop`).
+
+    Returns
+    -------
+    AxisHandles
+        The axis Diagram and its systems (``estimator`` and ``servo`` None when ``open_loop``).
     """
     if open_loop:
         return _build_open_axis(axis)
@@ -395,18 +419,43 @@ def build_table_diagram(
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
-    ``mode="simulate"``: ``commands`` (one :class:`CommandParams` per axis) drive command
-    generators; Eq. 7-9 broadband noises come from seeded sources (sample and hold at the
-    servo period, scaled by their rms, seeded by ``seed``, default ``simulation.seed``); the
-    unbalance feedforward and loggers (every ``log_period``, default the servo period) are
-    added. ``mode="analysis"``: the per-axis inputs ``<axis>_<input>`` (commands, noises,
-    feedforward, and the loop-break injection at the drive's torque command) are exported;
-    ``open_axis`` (analysis only): that axis without its controller, its drive's
-    ``torque_command`` an input and ``measured_angle``, ``modelled_torque`` outputs.
-
     The same table from the components' fast forms (no Python call per servo period) is
-    :func:`ttdesign.models.fast_diagram.build_fast_table`. ``stream`` tells apart noise sources
-    that share a seed (independent runs of one study).
+    :func:`ttdesign.models.fast_diagram.build_fast_table`.
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters (SI).
+    commands : sequence of CommandParams or None, optional
+        ``mode="simulate"``: one per axis, driving the command generators.
+    mode : str, optional
+        ``"simulate"`` (default): command generators, the Eq. 7-9 broadband noises from seeded
+        sources (sample and hold at the servo period, scaled by their rms), the unbalance
+        feedforward and loggers are added. ``"analysis"``: the per-axis inputs ``<axis>_<input>``
+        (commands, noises, feedforward, and the loop-break injection at the drive's torque
+        command) are exported instead.
+    log_period : float or None, optional
+        The loggers' period (s; default the servo period).
+    seed : int or None, optional
+        Seed of the noise sources (default ``simulation.seed``).
+    logged : sequence of str, optional
+        The axis-servo outputs logged (default angle and rate estimates, axis torque, joint
+        friction torque and wobble).
+    open_axis : int or None, optional
+        Analysis only: that axis without its controller, its drive's ``torque_command`` an input
+        and ``measured_angle``, ``modelled_torque`` outputs.
+    stream : int, optional
+        Tells apart noise sources that share a seed (independent runs of one study).
+
+    Returns
+    -------
+    TableDiagram
+        The Diagram with typed handles to its gimbals, axes, sources and loggers.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``mode``, or ``open_axis`` outside the analysis mode.
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
@@ -469,7 +518,22 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
     estimator coefficients of ``model`` in place, without building a new Diagram (Python
     systems are not freed by pydrake, so rebuilding per candidate would leak).
 
-    The estimator kinds (state sizes) must not change."""
+    The estimator kinds (state sizes) must not change.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        A reference (not fast) Diagram; its ``model`` becomes ``model``.
+    model : TableModel
+        The new parameters.
+    converted : sequence of Diagram, optional
+        Copies of ``table``'s Diagram converted to another scalar type (AutoDiffXd), retuned too.
+
+    Raises
+    ------
+    ValueError
+        For a fast Diagram or a changed estimator kind.
+    """
     if table.fast:
         raise ValueError("retune a reference Diagram (the fast forms are built per simulation)")
     for axis, old, handles in zip(model.axes, table.model.axes, table.axes, strict=True):
@@ -491,7 +555,20 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
 
 def steady_joint_friction(axis: AxisModel, rate: float) -> float:
     """Joint friction torque (N m) at a steady rate (rad/s): bearing drag plus ring friction;
-    zero at rest (the static friction is anywhere within the breakaway torque)."""
+    zero at rest (the static friction is anywhere within the breakaway torque).
+
+    Parameters
+    ----------
+    axis : AxisModel
+        The axis (its bearing and rings).
+    rate : float
+        The steady rate (rad/s).
+
+    Returns
+    -------
+    float
+        The friction torque (N m).
+    """
     if rate == 0.0:
         return 0.0
     return axis.bearing.steady_drag(rate) + float(steady_friction(rate, axis.rings))
@@ -518,6 +595,17 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
     ramp): the servo's integral term holds the torque that balances the steady joint friction
     (the part the estimator's torque model leaves out, so the estimates are exact), the drive
     holds that torque, bearing and ring states are in steady sliding.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        The built table.
+    context : Context
+        A Context of ``table.diagram``, changed in place.
+    angles : sequence of float
+        Gimbal angles, outer, middle, inner (rad).
+    rates : sequence of float
+        Gimbal rates (rad/s).
     """
     gimbal_angles = np.array(angles, dtype=float)
     plant = table.model.plant
@@ -557,7 +645,20 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
 
 
 def subsystem_names(diagram: Diagram, max_depth: int = 99) -> list[str]:
-    """Names of every subsystem down to ``max_depth`` levels of nesting (1: the top level)."""
+    """Names of every subsystem down to ``max_depth`` levels of nesting (1: the top level).
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The Diagram.
+    max_depth : int, optional
+        Levels of nesting to descend (default 99).
+
+    Returns
+    -------
+    list of str
+        The names, depth first.
+    """
     names = []
     for system in diagram.GetSystems():
         names.append(system.get_name())

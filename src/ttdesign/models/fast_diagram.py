@@ -91,7 +91,22 @@ def _mux(builder: DiagramBuilder, name: str, sources: Sequence[OutputPort]) -> O
 
 def noise_params(model: TableModel, seed: int, stream: int = 0) -> NoiseParams:
     """The noise sources of the fast Diagram: channels ``<axis>_command_noise``,
-    ``<axis>_torque_noise``, ``<axis>_sensor_noise`` per axis, outer first (rms in SI)."""
+    ``<axis>_torque_noise``, ``<axis>_sensor_noise`` per axis, outer first (rms in SI).
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters (each axis's noise rms).
+    seed : int
+        Seed of the sources.
+    stream : int, optional
+        Tells apart sources that share a seed.
+
+    Returns
+    -------
+    NoiseParams
+        Nine channels at the servo period.
+    """
     channels, rms = [], []
     for axis in model.axes:
         channels += [f"{axis.name}_command_noise", f"{axis.name}_torque_noise", f"{axis.name}_sensor_noise"]
@@ -112,7 +127,18 @@ def _noise(builder: DiagramBuilder, model: TableModel, seed: int, stream: int) -
 
 def computer_label(axis: AxisModel) -> str:
     """The display name of ``axis``'s servo computer: what runs on it, named as the
-    reference Diagram names each part."""
+    reference Diagram names each part.
+
+    Parameters
+    ----------
+    axis : AxisModel
+        The axis (its name and estimator kind).
+
+    Returns
+    -------
+    str
+        The name, ``"<axis> servo computer: ..."``.
+    """
     gains = "l1, l2" if axis.estimator.kind == "two_state" else "l1, l2, l3"
     return f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R"
 
@@ -228,7 +254,33 @@ def build_fast_table(
     stream: int = 0,
 ) -> TableDiagram:
     """The simulate-mode table Diagram from the fast forms (see the module docstring); the
-    arguments as :func:`ttdesign.models.diagram.build_table_diagram`'s."""
+    arguments as :func:`ttdesign.models.diagram.build_table_diagram`'s.
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters (SI).
+    commands : sequence of CommandParams
+        One per axis, outer first.
+    log_period : float or None
+        The logger's period (s; None: the servo period).
+    seed : int
+        Seed of the noise sources.
+    logged : sequence of str
+        The signals logged besides the commanded angle (each a name the fast Diagram can log).
+    stream : int, optional
+        Tells apart noise sources that share a seed.
+
+    Returns
+    -------
+    TableDiagram
+        The Diagram (``fast`` true) with its handles, logger and noise loader.
+
+    Raises
+    ------
+    ValueError
+        Without one command per axis, or for a signal it cannot log.
+    """
     if commands is None or len(commands) != 3:
         raise ValueError("simulate mode needs one command per axis")
     loggable = [s for s in _SOURCES if s != "commanded_angle"]  # always logged, last
@@ -286,8 +338,32 @@ def simulation_table(
 ) -> TableDiagram:
     """The simulate-mode table Diagram: from the fast forms (:func:`build_fast_table`), or with
     ``fast=False`` the reference systems (:func:`ttdesign.models.diagram.build_table_diagram`).
-    ``seed`` defaults to ``simulation.seed``. The fast forms have no computed-torque
-    feedforward: with ``servo.computed_torque_feedforward`` on, the reference systems run."""
+    The fast forms have no computed-torque feedforward: with
+    ``servo.computed_torque_feedforward`` on, the reference systems run.
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters (SI).
+    commands : sequence of CommandParams
+        One per axis, outer first.
+    log_period : float or None, optional
+        The logger's period (s; default the servo period).
+    seed : int or None, optional
+        Seed of the noise sources (default ``simulation.seed``).
+    logged : sequence of str, optional
+        The signals logged (default angle and rate estimates, axis torque, joint friction torque
+        and wobble).
+    stream : int, optional
+        Tells apart noise sources that share a seed.
+    fast : bool, optional
+        The fast forms (default) or the reference systems.
+
+    Returns
+    -------
+    TableDiagram
+        The simulate-mode Diagram.
+    """
     seed = model.design.simulation.seed if seed is None else seed
     if fast and not model.computed_torque:
         return build_fast_table(model, commands, log_period, seed, logged, stream)

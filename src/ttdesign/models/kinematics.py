@@ -100,10 +100,25 @@ class Convention:
 def convention(orthogonality: str = "table3", wobble: str = "table3") -> Convention:
     """The error convention named in the design file (``pointing.*_convention``).
 
-    ``orthogonality``: ``table3`` (K1, K2 tilt the middle and inner axes, K3 a fixed offset
-    between the middle and inner rotations), ``k2_fixed`` (K2 a fixed offset instead of a tilt)
-    or ``k3_base`` (K3 tilts the outer axis against the base). ``wobble``: ``table3`` (tilts
-    about body y, x, y of outer, middle, inner) or ``alternate`` (x, z, z).
+    Parameters
+    ----------
+    orthogonality : str, optional
+        ``table3`` (default: K1, K2 tilt the middle and inner axes, K3 a fixed offset between the
+        middle and inner rotations), ``k2_fixed`` (K2 a fixed offset instead of a tilt) or
+        ``k3_base`` (K3 tilts the outer axis against the base).
+    wobble : str, optional
+        ``table3`` (default: tilts about body y, x, y of outer, middle, inner) or ``alternate``
+        (x, z, z).
+
+    Returns
+    -------
+    Convention
+        The convention, named ``"<orthogonality>/<wobble>"``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown orthogonality convention (an unknown wobble convention is a KeyError).
     """
     x, y, z = 0, 1, 2
     w_dirs = {"table3": (y, x, y), "alternate": (x, z, z)}[wobble]
@@ -159,7 +174,20 @@ class ErrorSet:
 
 
 def rotation(direction: int, angle: np.ndarray | float) -> np.ndarray:
-    """Rotation matrices about principal axis ``direction`` by ``angle`` (any shape, rad)."""
+    """Rotation matrices about principal axis ``direction`` by ``angle`` (any shape, rad).
+
+    Parameters
+    ----------
+    direction : int
+        0, 1 or 2 (x, y, z).
+    angle : float or numpy.ndarray
+        The angle (rad).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(*angle.shape, 3, 3)``.
+    """
     a = np.asarray(angle, dtype=float)
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
@@ -173,7 +201,18 @@ def rotation(direction: int, angle: np.ndarray | float) -> np.ndarray:
 
 
 def nominal_rotation(angles: np.ndarray) -> np.ndarray:
-    """``R0 = Rz(alpha) Ry(beta) Rx(gamma)`` for angles ``(..., 3)`` (outer, middle, inner)."""
+    """``R0 = Rz(alpha) Ry(beta) Rx(gamma)`` for angles ``(..., 3)`` (outer, middle, inner).
+
+    Parameters
+    ----------
+    angles : numpy.ndarray
+        Gimbal angles, shape ``(..., 3)`` (rad).
+
+    Returns
+    -------
+    numpy.ndarray
+        R0, shape ``(..., 3, 3)``.
+    """
     angles = np.asarray(angles, dtype=float)
     out = rotation(JOINT_AXES[0], angles[..., 0])
     for i in (1, 2):
@@ -182,7 +221,22 @@ def nominal_rotation(angles: np.ndarray) -> np.ndarray:
 
 
 def as_built_rotation(angles: np.ndarray, signed_errors: np.ndarray, conv: Convention) -> np.ndarray:
-    """The exact as-built rotation R'(Omega, E) for angles ``(..., 3)`` and 9 signed errors."""
+    """The exact as-built rotation R'(Omega, E) for angles ``(..., 3)`` and 9 signed errors.
+
+    Parameters
+    ----------
+    angles : numpy.ndarray
+        Gimbal angles, shape ``(..., 3)``, outer, middle, inner (rad).
+    signed_errors : numpy.ndarray
+        The 9 signed errors (rad): encoder, orthogonality, wobble, each outer, middle, inner.
+    conv : Convention
+        Where each error enters the chain.
+
+    Returns
+    -------
+    numpy.ndarray
+        R', shape ``(..., 3, 3)``.
+    """
     angles = np.asarray(angles, dtype=float)
     e = np.asarray(signed_errors, dtype=float)
     out = np.broadcast_to(np.eye(3), (*angles.shape[:-1], 3, 3))
@@ -200,12 +254,40 @@ def as_built_rotation(angles: np.ndarray, signed_errors: np.ndarray, conv: Conve
 
 
 def pointing_error_exact(angles: np.ndarray, signed_errors: np.ndarray, conv: Convention) -> np.ndarray:
-    """Worst pointing error over directions, ``sqrt(tr(dR^T dR) / 2)``, from exact rotations (rad)."""
+    """Worst pointing error over directions, ``sqrt(tr(dR^T dR) / 2)``, from exact rotations (rad).
+
+    Parameters
+    ----------
+    angles : numpy.ndarray
+        Gimbal angles, shape ``(..., 3)`` (rad).
+    signed_errors : numpy.ndarray
+        The 9 signed errors (rad).
+    conv : Convention
+        Where each error enters the chain.
+
+    Returns
+    -------
+    numpy.ndarray
+        The error (rad), shape ``(...)``.
+    """
     d = nominal_rotation(angles) - as_built_rotation(angles, signed_errors, conv)
     return np.sqrt(np.einsum("...ij,...ij->...", d, d) / 2.0)
 
 
 def skew(direction: int) -> np.ndarray:
+    """The cross-product matrix of the unit vector along principal axis ``direction``: the
+    derivative of :func:`rotation` about it at angle 0.
+
+    Parameters
+    ----------
+    direction : int
+        0, 1 or 2 (x, y, z).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 3 x 3 skew-symmetric matrix (``skew(d) @ v`` is ``e_d x v``).
+    """
     k = np.zeros((3, 3))
     i, j = (direction + 1) % 3, (direction + 2) % 3
     k[j, i], k[i, j] = 1.0, -1.0
@@ -234,10 +316,23 @@ def _after_transposes(angles: np.ndarray, derivative: int | None = None) -> list
 
 
 def error_vectors(angles: np.ndarray, conv: Convention, derivative: int | None = None) -> np.ndarray:
-    """First-order error-rotation vectors ``u_j`` (inner-body frame) per unit error, (N, 3, 9).
+    """First-order error-rotation vectors ``u_j`` (inner-body frame) per unit error.
 
-    The small-angle model is ``e = sum_j s_j m_j u_j(angles)``. With ``derivative = k`` the
-    partial derivative by joint angle k is returned instead.
+    The small-angle model is ``e = sum_j s_j m_j u_j(angles)``.
+
+    Parameters
+    ----------
+    angles : numpy.ndarray
+        Gimbal angles, shape (N, 3) or (3,) (rad).
+    conv : Convention
+        Where each error enters the chain.
+    derivative : int or None, optional
+        With ``k``, the partial derivative by joint angle k instead (default None).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``u``, shape (N, 3, 9): column j the rotation vector of unit error j (rad/rad).
     """
     angles = np.atleast_2d(np.asarray(angles, dtype=float))
     mts = _after_transposes(angles, derivative)
@@ -248,12 +343,40 @@ def error_vectors(angles: np.ndarray, conv: Convention, derivative: int | None =
 
 
 def pointing_error_linear(angles: np.ndarray, signed_errors: np.ndarray, conv: Convention) -> np.ndarray:
-    """Small-angle pointing error ``|sum_j e_j u_j(angles)|`` (rad) for angles (N, 3)."""
+    """Small-angle pointing error ``|sum_j e_j u_j(angles)|`` (rad) for angles (N, 3).
+
+    Parameters
+    ----------
+    angles : numpy.ndarray
+        Gimbal angles, shape (N, 3) or (3,) (rad).
+    signed_errors : numpy.ndarray
+        The 9 signed errors (rad).
+    conv : Convention
+        Where each error enters the chain.
+
+    Returns
+    -------
+    numpy.ndarray
+        The error (rad), shape (N,).
+    """
     u = error_vectors(angles, conv)
     return np.linalg.norm(u @ np.asarray(signed_errors, dtype=float), axis=-1)
 
 
 def from_section(section) -> tuple[ErrorSet, Convention]:
-    """The error set and convention of a design's ``[pointing]`` section."""
+    """The error set and convention of a design's ``[pointing]`` section.
+
+    Parameters
+    ----------
+    section : PointingSection
+        The ``[pointing]`` section (peak errors per axis in rad, the convention names).
+
+    Returns
+    -------
+    errors : ErrorSet
+        The encoder, orthogonality and wobble errors (rad).
+    conv : Convention
+        The convention the section names.
+    """
     errors = ErrorSet(tuple(section.encoder), tuple(section.orthogonality), tuple(section.wobble))
     return errors, convention(section.orthogonality_convention, section.wobble_convention)

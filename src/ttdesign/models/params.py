@@ -69,7 +69,20 @@ def drive_params(design: Design, rng: np.random.Generator | None = None) -> Moto
     without one), no absolute ripple, the drive electronics' broadband noise ``motor.noise``;
     the compensation table leaves ``motor.ripple_compensation_residual`` of the ripple and
     cogging. (What the drive's peak ripple is at a torque:
-    :meth:`~ttdesign.models.systems.motor.MotorDriveParams.peak_ripple`.)"""
+    :meth:`~ttdesign.models.systems.motor.MotorDriveParams.peak_ripple`.)
+
+    Parameters
+    ----------
+    design : Design
+        The design (``motor`` and its selected type).
+    rng : numpy.random.Generator or None, optional
+        Draws the ripple and cogging phases (default None: both 0).
+
+    Returns
+    -------
+    MotorDriveParams
+        The drive (SI: N m, s).
+    """
     m = design.motor
     kind = m.selected
     ripple_phase, cogging_phase = rng.uniform(0.0, 2.0 * math.pi, 2) if rng is not None else (0.0, 0.0)
@@ -94,7 +107,20 @@ def drive_budget_params(design: Design, psi1: float) -> MotorDriveParams:
     """Budget view of the motor drive (Table 4, Eq. 8): ripple ``B sin(m theta + psi1)``
     independent of the command, no Table 8 fractions or cogging, broadband noise phi2. The
     drive's own transfer (peak torque, lag, linearizer gain error) stays that of ``motor``. B is
-    already the residual the budget allows: the compensation table's residual does not apply."""
+    already the residual the budget allows: the compensation table's residual does not apply.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``motor``, ``rate_budget``: B and phi2).
+    psi1 : float
+        The ripple's phase (rad).
+
+    Returns
+    -------
+    MotorDriveParams
+        The drive (SI: N m, s).
+    """
     m, budget = design.motor, design.rate_budget
     return MotorDriveParams(
         period=design.simulation.servo_period,
@@ -116,12 +142,29 @@ def drive_budget_params(design: Design, psi1: float) -> MotorDriveParams:
 
 
 def ring_params(design: Design, kind: str | None = None, inertia: float | None = None) -> RingFrictionParams:
-    """The rings of ``kind`` (a ring technology the design describes; default
-    ``signal_transmission.type``) for the design's number of lines (the per-100-lines torques
-    scaled), at the servo period.
+    """The rings of ``kind`` (a ring technology the design describes) for the design's number of
+    lines (the per-100-lines torques scaled), at the servo period.
 
-    With the axis ``inertia`` (kg m^2) the micro-damping is ``sigma1 = 2 zeta sqrt(sigma0 J)``
-    for ``signal_transmission.bristle_damping_ratio`` zeta; without it, none."""
+    Parameters
+    ----------
+    design : Design
+        The design (``signal_transmission``, the servo period).
+    kind : str or None, optional
+        The ring technology (default ``signal_transmission.type``).
+    inertia : float or None, optional
+        The axis inertia J (kg m^2): the micro-damping is then ``sigma1 = 2 zeta sqrt(sigma0 J)``
+        for ``signal_transmission.bristle_damping_ratio`` zeta; without it (default), none.
+
+    Returns
+    -------
+    RingFrictionParams
+        The rings' LuGre parameters (SI: N m, rad, rad/s).
+
+    Raises
+    ------
+    ValueError
+        If the design does not describe ``kind``.
+    """
     section = design.signal_transmission
     kind = section.type if kind is None else kind
     if kind not in section.variants:
@@ -144,7 +187,20 @@ def ring_params(design: Design, kind: str | None = None, inertia: float | None =
 
 
 def check_ring_rate(rate: float, params: RingFrictionParams) -> None:
-    """Raise ValueError if ``|rate|`` (rad/s) exceeds the rings' rated speed ``max_rate``."""
+    """Raise ValueError if ``|rate|`` (rad/s) exceeds the rings' rated speed ``max_rate``.
+
+    Parameters
+    ----------
+    rate : float or AutoDiffXd
+        The axis rate (rad/s).
+    params : RingFrictionParams
+        The rings (their ``max_rate``, rad/s).
+
+    Raises
+    ------
+    ValueError
+        Naming the rings, the rate and the limit (deg/s and rpm).
+    """
     v = value_of(rate)
     if not abs(v) <= params.max_rate:
         raise ValueError(
@@ -158,7 +214,22 @@ def check_ring_rate(rate: float, params: RingFrictionParams) -> None:
 
 def servo_params(design: Design, axis: int, inertia: float) -> ServoParams:
     """The position and rate loops of ``axis`` (``servo`` section, Hz to rad/s) for the model
-    inertia ``inertia`` (kg m^2); the integral is compensation with the two-state estimator."""
+    inertia ``inertia`` (kg m^2); the integral is compensation with the two-state estimator.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``servo`` bandwidths in Hz, ``motor.peak_torque``, ``estimator.kind``).
+    axis : int
+        The axis index (0 outer, 1 middle, 2 inner).
+    inertia : float
+        The model inertia J (kg m^2).
+
+    Returns
+    -------
+    ServoParams
+        The loops (bandwidths in rad/s).
+    """
     s = design.servo
     two_pi = 2 * math.pi
     return ServoParams(
@@ -176,7 +247,27 @@ def estimator_params(design: Design, axis: int, inertia: float) -> EstimatorPara
     """The Kalman estimator of ``axis`` (Fig. 4): steady-state gains for the estimator's own
     design noise (``estimator.design_torque_noise``, ``design_sensor_noise``, weighted by
     the scales), on the model inertia ``inertia`` (kg m^2). The disturbances the loop is
-    analysed against do not enter: a zero budget item leaves the loop unchanged."""
+    analysed against do not enter: a zero budget item leaves the loop unchanged.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``estimator``, ``simulation.servo_period``).
+    axis : int
+        The axis index (0 outer, 1 middle, 2 inner).
+    inertia : float
+        The model inertia J (kg m^2).
+
+    Returns
+    -------
+    EstimatorParams
+        The estimator's kind and steady-state gains.
+
+    Raises
+    ------
+    DesignError
+        If no steady-state estimator exists for these noises, naming the keys that help.
+    """
     t = design.simulation.servo_period
     est = design.estimator
     try:
@@ -197,20 +288,59 @@ def estimator_params(design: Design, axis: int, inertia: float) -> EstimatorPara
 
 
 def rate_command_lsb(design: Design) -> float:
-    """One count of the rate command register (rad/s): full scale +-rate_max over the word."""
+    """One count of the rate command register (rad/s): full scale +-rate_max over the word.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``rate_test.rate_max``, ``servo.rate_command_bits``).
+
+    Returns
+    -------
+    float
+        ``2 rate_max / 2^bits`` (rad/s).
+    """
     return 2.0 * design.rate_test.rate_max / 2.0**design.servo.rate_command_bits
 
 
 def rate_command(design: Design, rate: float, start: float = 0.0) -> CommandParams:
     """Rate mode from ``start`` (rad) at ``rate`` (rad/s), quantized to the rate resolution and
-    to the rate register's count (Table 10)."""
+    to the rate register's count (Table 10).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``servo.rate_resolution``, the rate register, the servo period).
+    rate : float
+        The commanded rate (rad/s).
+    start : float, optional
+        The ramp's start angle (rad; default 0).
+
+    Returns
+    -------
+    CommandParams
+        The rate-mode command, its rate quantized.
+    """
     rate = quantize(rate, design.servo.rate_resolution)
     rate = quantize(rate, rate_command_lsb(design))
     return CommandParams(design.simulation.servo_period, "rate", start, float(rate))
 
 
 def position_command(design: Design, angle: float) -> CommandParams:
-    """Position mode: hold ``angle`` (rad) quantized to the position resolution (Table 10)."""
+    """Position mode: hold ``angle`` (rad) quantized to the position resolution (Table 10).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``servo.position_resolution``, the servo period).
+    angle : float
+        The angle to hold (rad).
+
+    Returns
+    -------
+    CommandParams
+        The position-mode command.
+    """
     held = float(quantize(angle, design.servo.position_resolution))
     return CommandParams(design.simulation.servo_period, "position", held, 0.0)
 
@@ -262,9 +392,23 @@ class TableModel:
 
 
 def axis_inertias(design: Design, angles: Sequence[float] | None = None, plant: MultibodyPlant | None = None):
-    """Diagonal of the gimbal mass matrix (kg m^2) at ``angles`` (default: the rate-test hold
-    angles): the inertia J each axis's estimator and servo model. ``plant``: the design's
-    plant, if already built."""
+    """Diagonal of the gimbal mass matrix (kg m^2): the inertia J each axis's estimator and servo
+    model.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its structure and the rate-test hold angles).
+    angles : sequence of float or None, optional
+        Gimbal angles, outer, middle, inner (rad; default the rate-test hold angles).
+    plant : MultibodyPlant or None, optional
+        The design's plant, if already built (default: built here).
+
+    Returns
+    -------
+    numpy.ndarray
+        J of the outer, middle and inner axes (kg m^2).
+    """
     plant = plant if plant is not None else build_plant(design)
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(angles if angles is not None else design.rate_test.hold_angles))
@@ -272,7 +416,18 @@ def axis_inertias(design: Design, angles: Sequence[float] | None = None, plant: 
 
 
 def supported_masses(design: Design) -> list[float]:
-    """Mass each axis's bearings carry (kg): its gimbal and everything inside it."""
+    """Mass each axis's bearings carry (kg): its gimbal and everything inside it.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its structure).
+
+    Returns
+    -------
+    list of float
+        The mass (kg) of the outer, middle and inner axes.
+    """
     mp = mass_properties(design)
     chain = ["outer_gimbal", "middle_gimbal", "inner_gimbal", "test_package"]
     return [sum(mp[name].mass for name in chain[i:]) for i in range(3)]
@@ -311,6 +466,17 @@ def table_model(design: Design) -> TableModel:
     the motor's m cycles/rev (phase psi1), noises phi1-phi3. ``"components"``: the sensor's raw
     or calibrated Eq. 10 error, the motor type's ripple and cogging, the drive's noise (random
     phases from ``simulation.seed``).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    TableModel
+        The three axes' parameters, the unbalance feedforward, the budget phases (rad) and the
+        gimbal plant.
     """
     t = design.simulation.servo_period
     phases = np.random.default_rng(design.rate_budget.phase_seed).uniform(0.0, 2 * math.pi, 3)
@@ -336,7 +502,20 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
     the loop: the unbalance feedforward fraction, the computed-torque switch and the ripple
     compensation's residual (``servo.unbalance_compensation_fraction``,
     ``servo.computed_torque_feedforward``, ``motor.ripple_compensation_residual``). Every other
-    section must be ``model``'s."""
+    section must be ``model``'s.
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters.
+    design : Design
+        The design with the new ``servo`` and ``estimator`` sections.
+
+    Returns
+    -------
+    TableModel
+        The retuned parameters (its ``design`` is ``design``).
+    """
     residual = design.motor.ripple_compensation_residual if design.simulation.disturbances == "components" else 1.0
     axes = tuple(
         dataclasses.replace(
@@ -356,7 +535,25 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
 def unbalance_phasor(model: TableModel, axis: int) -> complex:
     """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude, as the
     phasor of ``Re(P exp(j angle))`` (the package's unbalance; Drake's gravity torque at four
-    quadrature angles)."""
+    quadrature angles).
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's parameters (its plant and the rate-test hold angles).
+    axis : int
+        The axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    complex
+        P (N m).
+
+    Raises
+    ------
+    ValueError
+        For an axis index other than 0, 1, 2.
+    """
     _check_axis(axis)
     plant = model.plant
     context = plant.CreateDefaultContext()

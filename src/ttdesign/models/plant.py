@@ -50,7 +50,13 @@ class PlantError(ValueError):
 
 
 def sdf_path() -> Path:
-    """The gimbal SDF: inside the installed package (wheel) or the source tree's ``sdf/``."""
+    """The gimbal SDF: inside the installed package (wheel) or the source tree's ``sdf/``.
+
+    Returns
+    -------
+    pathlib.Path
+        The file's path.
+    """
     packaged = importlib.resources.files("ttdesign") / "sdf" / SDF_NAME
     if packaged.is_file():
         return Path(str(packaged))
@@ -103,9 +109,30 @@ def sdf_text(
 ) -> str:
     """The SDF text for ``design`` (inertials rewritten) and, if given, the as-built errors.
 
-    ``signed_errors`` are the 9 signed errors of :mod:`ttdesign.models.kinematics` (rad); their
-    orthogonality and wobble entries are written into the joint frames as ``conv`` places
-    them, the encoder entries are ignored.
+    Parameters
+    ----------
+    design : Design or None, optional
+        Its mass properties are written into the links (default None: the file's own).
+    signed_errors : sequence of float or None, optional
+        The 9 signed errors of :mod:`ttdesign.models.kinematics` (rad); their orthogonality and
+        wobble entries are written into the joint frames as ``conv`` places them, the encoder
+        entries are ignored (default None: the nominal table).
+    conv : Convention or None, optional
+        Where the errors enter (needed with ``signed_errors``).
+    path : str or pathlib.Path or None, optional
+        The SDF file (default :func:`sdf_path`).
+
+    Returns
+    -------
+    str
+        The SDF (XML) text.
+
+    Raises
+    ------
+    PlantError
+        If the file is missing, not well-formed, or lacks a link or joint the model needs.
+    ValueError
+        For ``signed_errors`` without ``conv``.
     """
     path = Path(path) if path is not None else sdf_path()
     try:
@@ -162,9 +189,31 @@ def load_plant(
     """Add the three-axis table to ``plant`` (not finalized); return its model instance.
 
     Sets the plant's gravity to standard gravity (9.80665 m/s^2, Drake's default is 9.81), the
-    value in which the test package's in-lb unbalance is defined. Raises :class:`PlantError`
-    with one line naming the file and the problem when the SDF is broken, instead of the
-    parser's traceback.
+    value in which the test package's in-lb unbalance is defined.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        The plant to add to, not finalized.
+    design : Design or None, optional
+        Its mass properties are written into the SDF (default None: the SDF's own inertials).
+    signed_errors : sequence of float or None, optional
+        The 9 signed as-built errors (rad; default None: the nominal table), as :func:`sdf_text`.
+    conv : Convention or None, optional
+        Where the errors enter (needed with ``signed_errors``).
+    path : str or pathlib.Path or None, optional
+        The SDF file (default :func:`sdf_path`).
+
+    Returns
+    -------
+    ModelInstanceIndex
+        The table's model instance.
+
+    Raises
+    ------
+    PlantError
+        One line naming the file and the problem when the SDF is broken, instead of the parser's
+        traceback.
     """
     return _parse(plant, sdf_text(design, signed_errors, conv, path), path)
 
@@ -189,7 +238,29 @@ def build_plant(
     conv: Convention | None = None,
     path: str | Path | None = None,
 ) -> MultibodyPlant:
-    """A finalized continuous-time plant holding only the table (for kinematics)."""
+    """A finalized continuous-time plant holding only the table (for kinematics).
+
+    Parameters
+    ----------
+    design : Design or None, optional
+        Its mass properties are written into the SDF (default None: the SDF's own inertials).
+    signed_errors : sequence of float or None, optional
+        The 9 signed as-built errors (rad; default None: the nominal table), as :func:`sdf_text`.
+    conv : Convention or None, optional
+        Where the errors enter (needed with ``signed_errors``).
+    path : str or pathlib.Path or None, optional
+        The SDF file (default :func:`sdf_path`).
+
+    Returns
+    -------
+    MultibodyPlant
+        The finalized plant (``time_step=0``).
+
+    Raises
+    ------
+    PlantError
+        When the SDF is broken.
+    """
     plant = MultibodyPlant(time_step=0.0)
     load_plant(plant, design, signed_errors, conv, path)
     plant.Finalize()
@@ -201,7 +272,24 @@ def build_simulation_plant(design: Design) -> MultibodyPlant:
     gimbal: the mount is a weld, so the two are one rigid body (mass, centre of mass and
     inertia summed, :class:`~ttdesign.models.structure.MassProperties`), the same dynamics
     with one body fewer for the articulated-body algorithm each simulation step runs. No
-    ``test_package`` body: for the simulation's gimbals, not for kinematics."""
+    ``test_package`` body: for the simulation's gimbals, not for kinematics.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its mass properties).
+
+    Returns
+    -------
+    MultibodyPlant
+        The finalized plant; the nominal plant of :func:`build_plant` unmerged if the SDF mounts
+        the package elsewhere than at the inner gimbal's origin.
+
+    Raises
+    ------
+    PlantError
+        When the SDF is broken.
+    """
     root = ET.fromstring(sdf_text(design))
     model = root.find("model")
     if model is None:
@@ -224,7 +312,22 @@ def build_simulation_plant(design: Design) -> MultibodyPlant:
 
 
 def package_rotation_in_table(plant: MultibodyPlant, angles: Sequence[float], context=None) -> np.ndarray:
-    """Rotation of the test package in the table frame T at joint angles (outer, middle, inner), rad."""
+    """Rotation of the test package in the table frame T at joint angles (outer, middle, inner), rad.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        A finalized plant with a ``test_package`` body (:func:`build_plant`).
+    angles : sequence of float
+        Joint angles, outer, middle, inner (rad).
+    context : Context, optional
+        A Context of ``plant`` to set the angles in (default a new one).
+
+    Returns
+    -------
+    numpy.ndarray
+        The 3 x 3 rotation matrix.
+    """
     context = context or plant.CreateDefaultContext()
     for name, q in zip(JOINT_NAMES, angles, strict=True):
         plant.GetJointByName(name).set_angle(context, float(q))

@@ -262,7 +262,26 @@ def _slot(kind: Kind) -> _Kinds:
 
 def register(kind: K) -> K:
     """Register ``kind`` (and its ``section_class``, if it brings one, with the design's
-    registry of the slot); returns it."""
+    registry of the slot); returns it.
+
+    Parameters
+    ----------
+    kind : SensorKind, BearingKind, MotorKind or RingKind
+        The kind; its slot is the class it is an instance of.
+
+    Returns
+    -------
+    SensorKind, BearingKind, MotorKind or RingKind
+        ``kind``.
+
+    Raises
+    ------
+    ValueError
+        If another kind of that name is registered, or the kind brings no section and the
+        slot's registry has none of its name.
+    TypeError
+        If ``kind`` is of none of the four kind classes.
+    """
     slot = _slot(kind)
     if kind.section_class is not None:
         slot.registry.add(kind.name, kind.section_class)
@@ -276,7 +295,13 @@ def register(kind: K) -> K:
 
 
 def unregister(kind: Kind) -> None:
-    """Take ``kind`` out again (its section too, if it brought one)."""
+    """Take ``kind`` out again (its section too, if it brought one).
+
+    Parameters
+    ----------
+    kind : SensorKind, BearingKind, MotorKind or RingKind
+        A registered kind.
+    """
     slot = _slot(kind)
     del slot.by_name[kind.name]
     if kind.section_class is not None:
@@ -306,29 +331,104 @@ def _find(base: Any, name: str) -> Any:
 
 
 def sensor_kind(design_or_name: Design | str) -> SensorKind:
-    """The sensor kind ``design`` uses (or of that name)."""
+    """The sensor kind ``design`` uses (or of that name).
+
+    Parameters
+    ----------
+    design_or_name : Design or str
+        A design (its ``sensor.type``) or a kind's name.
+
+    Returns
+    -------
+    SensorKind
+        The registered kind.
+
+    Raises
+    ------
+    KeyError
+        If no such kind is registered.
+    """
     name = design_or_name if isinstance(design_or_name, str) else design_or_name.sensor.type
     return _find(SensorKind, name)
 
 
 def bearing_kind(design_or_name: Design | str) -> BearingKind:
-    """The bearing kind ``design`` uses (or of that name)."""
+    """The bearing kind ``design`` uses (or of that name).
+
+    Parameters
+    ----------
+    design_or_name : Design or str
+        A design (its ``bearing.type``) or a kind's name.
+
+    Returns
+    -------
+    BearingKind
+        The registered kind.
+
+    Raises
+    ------
+    KeyError
+        If no such kind is registered.
+    """
     name = design_or_name if isinstance(design_or_name, str) else design_or_name.bearing.type
     return _find(BearingKind, name)
 
 
 def motor_kind(design_or_name: Design | str) -> MotorKind:
-    """The Table 8 motor ``design`` uses (or of that name)."""
+    """The Table 8 motor ``design`` uses (or of that name).
+
+    Parameters
+    ----------
+    design_or_name : Design or str
+        A design (its ``motor.type``) or a kind's name.
+
+    Returns
+    -------
+    MotorKind
+        The registered kind.
+
+    Raises
+    ------
+    KeyError
+        If no such kind is registered.
+    """
     name = design_or_name if isinstance(design_or_name, str) else design_or_name.motor.type
     return _find(MotorKind, name)
 
 
 def ring_kind(design_or_name: Design | str) -> RingKind:
-    """The ring technology ``design`` uses (or of that name)."""
+    """The ring technology ``design`` uses (or of that name).
+
+    Parameters
+    ----------
+    design_or_name : Design or str
+        A design (its ``signal_transmission.type``) or a kind's name.
+
+    Returns
+    -------
+    RingKind
+        The registered kind.
+
+    Raises
+    ------
+    KeyError
+        If no such kind is registered.
+    """
     name = design_or_name if isinstance(design_or_name, str) else design_or_name.signal_transmission.type
     return _find(RingKind, name)
 
 
 def kinds(base: Any) -> Sequence[Any]:
-    """Every registered kind of the slot of ``base`` (e.g. ``kinds(SensorKind)``), in order."""
+    """Every registered kind of the slot of ``base`` (e.g. ``kinds(SensorKind)``), in order.
+
+    Parameters
+    ----------
+    base : type
+        The slot's kind class: ``SensorKind``, ``BearingKind``, ``MotorKind`` or ``RingKind``.
+
+    Returns
+    -------
+    tuple
+        The registered kinds, in registration order.
+    """
     return tuple(_SLOTS[base].by_name.values())

@@ -37,7 +37,29 @@ def magnetic_bearing_params(
     design: Design, axis: int, rotor_mass: float, rng: np.random.Generator
 ) -> MagneticBearingParams:
     """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.magnetic``; ``rotor_mass`` (kg) is
-    what the suspension carries; the runout phase is uniform on [0, 2 pi) from ``rng``."""
+    what the suspension carries; the runout phase is uniform on [0, 2 pi) from ``rng``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``bearing.magnetic``, the servo period).
+    axis : int
+        The axis index.
+    rotor_mass : float
+        The mass the suspension carries (kg), positive.
+    rng : numpy.random.Generator
+        Draws the runout phase.
+
+    Returns
+    -------
+    MagneticBearingParams
+        The bearing (SI; frequencies from Hz to rad/s, ``linear_range = 2 airgap / journal_radius``).
+
+    Raises
+    ------
+    ValueError
+        For an axis index other than 0, 1, 2, or a rotor mass not positive.
+    """
     _check_axis(axis)
     if not rotor_mass > 0.0:
         raise ValueError(f"rotor_mass must be positive (kg), got {rotor_mass!r}")
@@ -57,7 +79,25 @@ def magnetic_bearing_params(
 
 
 def air_bearing_params(design: Design, axis: int) -> AirBearingParams:
-    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.air``."""
+    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.air``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``bearing.air``, the servo period).
+    axis : int
+        The axis index.
+
+    Returns
+    -------
+    AirBearingParams
+        The bearing (viscous drag N m s/rad, wobble rad, radial stiffness N/m).
+
+    Raises
+    ------
+    ValueError
+        For an axis index other than 0, 1, 2.
+    """
     _check_axis(axis)
     ab = AIR.section(design)
     return AirBearingParams(design.simulation.servo_period, ab.viscous, ab.wobble[axis], ab.stiffness)

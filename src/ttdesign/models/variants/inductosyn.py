@@ -34,7 +34,21 @@ def inductosyn_params(design: Design, rng: np.random.Generator) -> InductosynPar
     """Components view of the Inductosyn (Eq. 10): the raw error with random phases (uniform on
     [0, 2 pi) from ``rng``); if ``sensor.inductosyn.calibrated``, a calibration equal to it up
     to the coefficients' long-term drift (random, of the stated peak size) and, with
-    ``calibration_points`` N > 0, the fit's error (:func:`calibration_fit_error`)."""
+    ``calibration_points`` N > 0, the fit's error (:func:`calibration_fit_error`).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``sensor.inductosyn``).
+    rng : numpy.random.Generator
+        Draws the phases of the raw error and of the drift (the fit error from a generator
+        spawned from it).
+
+    Returns
+    -------
+    InductosynParams
+        The sensor (rad): raw coefficients, calibration or None, noise (rad rms), resolution.
+    """
     s = INDUCTOSYN.section(design)
     phases = rng.uniform(0.0, 2 * math.pi, N_LOW + N_SPEED)
     raw = coefficients_from_amplitudes(np.array(s.low_harmonics), np.array(s.speed_harmonics), phases)
@@ -57,7 +71,22 @@ def calibration_fit_error(design: Design, sensor_noise: float, rng: np.random.Ge
     with ``sensor.inductosyn.calibration_points`` N points: every one of the 20 harmonics with
     the fit's rms amplitude ``2 sigma / sqrt(N)`` (sigma: one point's error, the reference noise
     and the Inductosyn's ``sensor_noise`` (rad rms) averaged over ``calibration_readings``) and a
-    random phase from ``rng``; their rms over the circle is ``sigma sqrt(40 / N)``."""
+    random phase from ``rng``; their rms over the circle is ``sigma sqrt(40 / N)``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``sensor.inductosyn``'s calibration keys).
+    sensor_noise : float
+        The Inductosyn's own noise (rad rms).
+    rng : numpy.random.Generator
+        Draws the 20 phases.
+
+    Returns
+    -------
+    numpy.ndarray
+        The 40 coefficients (rad).
+    """
     s = INDUCTOSYN.section(design)
     sigma = calibration_point_noise(s.calibration_reference_noise, sensor_noise, s.calibration_readings)
     # 20 harmonics of amplitude a: mean square 20 a^2 / 2 = the fit's sigma^2 40 / N.
@@ -68,7 +97,22 @@ def calibration_fit_error(design: Design, sensor_noise: float, rng: np.random.Ge
 
 def inductosyn_budget_params(design: Design, psi2: float, psi3: float) -> InductosynParams:
     """Budget view of the Inductosyn (Table 4): the residual harmonics of Eq. 9 with phases
-    psi2, psi3 (rad), broadband noise phi3; the quantization is part of phi3 (no quantizer)."""
+    psi2, psi3 (rad), broadband noise phi3; the quantization is part of phi3 (no quantizer).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``rate_budget``: A0-A2, C1-C3, phi3; the Inductosyn's speed).
+    psi2 : float
+        Phase of A0 and the C's (rad).
+    psi3 : float
+        Phase of A1 and A2 (rad).
+
+    Returns
+    -------
+    InductosynParams
+        The sensor (rad), no calibration.
+    """
     b = design.rate_budget
     amplitudes = {"A0": b.A0, "A1": b.A1, "A2": b.A2, "C1": b.C1, "C2": b.C2, "C3": b.C3}
     c = eq9_coefficients(amplitudes, psi2, psi3)

@@ -29,7 +29,20 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
     """The optical encoder (Table 7): track harmonics k = 1..``systematic_harmonics`` with
     amplitude proportional to ``k**-harmonic_decay``, scaled so the amplitudes sum to
     ``systematic_error`` (the peak bound, rad), each with a random phase uniform on [0, 2 pi)
-    from ``rng``; the head noise averaged over the heads (``/ sqrt(heads)``)."""
+    from ``rng``; the head noise averaged over the heads (``/ sqrt(heads)``).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``sensor.optical_encoder``).
+    rng : numpy.random.Generator
+        Draws the harmonics' phases.
+
+    Returns
+    -------
+    OpticalEncoderParams
+        The encoder (its harmonics' sine and cosine coefficients in rad, noise in rad rms).
+    """
     s = OPTICAL_ENCODER.section(design)
     k = np.arange(1, s.systematic_harmonics + 1, dtype=float)
     shape = k**-s.harmonic_decay
