@@ -1,7 +1,8 @@
 """The package's shape, read from its source: imports at the top of each module, pointing one
 way (report -> optimization -> analysis -> models -> design); the component systems know only
 their own parameters; the built Diagram is reached through typed handles, never through
-display names; no function longer than 100 lines."""
+display names; no function longer than 100 lines and no module longer than 800, docstrings not
+counted (the numpydoc sections are documentation, not what a function or module holds)."""
 
 from __future__ import annotations
 
@@ -99,9 +100,21 @@ def test_imports_are_at_the_top_of_the_module(path):
     assert not inside, f"{_module_name(path)} imports inside functions: {inside}"
 
 
+def _docstring_lines(node: ast.AST) -> set[int]:
+    """The line numbers the docstrings of ``node`` and of everything inside it take."""
+    lines: set[int] = set()
+    for n in ast.walk(node):
+        if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and n.body:
+            first = n.body[0]
+            value = first.value if isinstance(first, ast.Expr) else None
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
+                lines |= set(range(first.lineno, first.end_lineno + 1))
+    return lines
+
+
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
 def test_no_function_is_longer_than_100_lines(path):
-    sizes = ((fn.name, fn.end_lineno - fn.lineno + 1) for fn in _functions(path))
+    sizes = ((fn.name, fn.end_lineno - fn.lineno + 1 - len(_docstring_lines(fn))) for fn in _functions(path))
     long = [f"{name} ({n} lines)" for name, n in sizes if n > 100]
     assert not long, f"{_module_name(path)}: {long}"
 
@@ -164,10 +177,16 @@ def test_the_circle_finder_finds_one():
     assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-#: The longest a module may be: past it, a module holds two things.
+#: The longest a module may be, its docstrings not counted: past it, a module holds two things.
 MAX_MODULE_LINES = 800
 
 
 @pytest.mark.parametrize("path", _modules(), ids=lambda p: _module_name(p))
 def test_no_module_is_longer_than_800_lines(path):
-    assert len(path.read_text().splitlines()) <= MAX_MODULE_LINES
+    text = path.read_text()
+    assert len(text.splitlines()) - len(_docstring_lines(ast.parse(text))) <= MAX_MODULE_LINES
+
+
+def test_the_line_counts_leave_out_docstrings_only():
+    tree = ast.parse('"""Module.\n\nMore."""\n\n\ndef f(x):\n    """One.\n\n    Two.\n    """\n    return x\n')
+    assert _docstring_lines(tree) == {1, 2, 3, 7, 8, 9, 10}
