@@ -112,6 +112,25 @@ def test_every_public_module_is_in_the_api_reference():
 
 #: The modules whose public functions carry numpydoc ``Parameters`` / ``Returns`` sections.
 NUMPYDOC_MODULES = (
+    "ttdesign.design.components",
+    "ttdesign.design.config",
+    "ttdesign.design.costs",
+    "ttdesign.design.files",
+    "ttdesign.design.paper",
+    "ttdesign.design.schema",
+    "ttdesign.design.units",
+    "ttdesign.models.diagram",
+    "ttdesign.models.fast_diagram",
+    "ttdesign.models.kinematics",
+    "ttdesign.models.params",
+    "ttdesign.models.plant",
+    "ttdesign.models.structure",
+    "ttdesign.models.variants.base",
+    "ttdesign.models.variants.bearings",
+    "ttdesign.models.variants.inductosyn",
+    "ttdesign.models.variants.motors",
+    "ttdesign.models.variants.optical_encoder",
+    "ttdesign.models.variants.rings",
     "ttdesign.models.systems._scalar",
     "ttdesign.models.systems.bearing",
     "ttdesign.models.systems.disturbance",
@@ -129,6 +148,8 @@ NUMPYDOC_MODULES = (
     "ttdesign.analysis.interval",
     "ttdesign.analysis.pointing",
 )
+#: Modules of NUMPYDOC_MODULES whose classes' methods are not documented yet (only their functions checked).
+METHODS_PENDING = ("ttdesign.analysis.linearize", "ttdesign.analysis.interval")
 
 
 def _section(doc: str, title: str) -> list[str] | None:
@@ -158,20 +179,30 @@ def _documented_parameters(doc: str) -> list[str] | None:
 
 
 def _public_functions():
+    """The functions of each module's ``__all__`` and the methods its public classes define (not
+    inherited ones, not Drake's generated scalar conversions), with whether the first parameter
+    (``self``, a classmethod's ``cls``) is implicit."""
     for name in NUMPYDOC_MODULES:
         module = importlib.import_module(name)
         for attr in getattr(module, "__all__", ()):
             value = getattr(module, attr)
             if inspect.isfunction(value) and value.__module__ == name:
-                yield pytest.param(value, id=f"{name}.{attr}")
+                yield pytest.param(value, False, id=f"{name}.{attr}")
+            elif inspect.isclass(value) and value.__module__ == name and name not in METHODS_PENDING:
+                for key, raw in vars(value).items():
+                    function = getattr(raw, "__func__", raw)
+                    own = inspect.isfunction(function) and function.__qualname__ == f"{value.__qualname__}.{key}"
+                    if own and not key.startswith("_") and function.__module__ == name:
+                        implicit = not isinstance(raw, staticmethod)
+                        yield pytest.param(function, implicit, id=f"{name}.{attr}.{key}")
 
 
-@pytest.mark.parametrize("function", list(_public_functions()))
-def test_public_functions_document_every_parameter_and_the_return(function):
+@pytest.mark.parametrize(("function", "implicit_first"), list(_public_functions()))
+def test_public_functions_document_every_parameter_and_the_return(function, implicit_first):
     """Python-control's docstrings test: the names of the docstring's Parameters section are the
     signature's, in order, and a function that returns something has a Returns section."""
     doc = inspect.getdoc(function) or ""
-    parameters = list(inspect.signature(function).parameters)  # plain functions: a `cls` is a parameter too
+    parameters = list(inspect.signature(function).parameters)[1 if implicit_first else 0 :]
     documented = _documented_parameters(doc)
     if parameters:
         assert documented == parameters, f"Parameters section {documented} against the signature {parameters}"

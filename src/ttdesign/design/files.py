@@ -65,7 +65,7 @@ def builtin_design_path(name: str) -> Path:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         If there is no such design.
     """
     path = Path(str(importlib.resources.files("ttdesign") / "data" / "designs" / f"{name}.toml"))
@@ -166,7 +166,7 @@ def parse_override(item: str) -> tuple[list[str], Any]:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         If the item has no ``=``, an empty key part, or a text too long or nested too deep.
     """
     key, _, value_text = item.partition("=")
@@ -251,7 +251,7 @@ def design_from_dict(data: Mapping[str, Any]) -> Design:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         On a missing or unknown key or an invalid value.
     """
     return section_from_dict(Design, data, "")
@@ -290,7 +290,7 @@ def load_design(path: str | Path | None = None, overrides: Iterable[str] = ()) -
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         One message naming the key and the allowed range, for any unreadable file, unknown key or
         invalid value.
     """
@@ -334,7 +334,7 @@ def with_overrides(design: Design, overrides: Iterable[str]) -> Design:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         Naming the key and the allowed range, for an unknown key or an invalid value.
     """
     for item in overrides:

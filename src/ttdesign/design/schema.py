@@ -210,7 +210,15 @@ class Registry(Sequence[str]):
 
     def add(self, name: str, section: type) -> None:
         """Register kind ``name`` with the section class of its keys (again with the same class:
-        nothing changes)."""
+        nothing changes).
+
+        Parameters
+        ----------
+        name : str
+            The kind's name, a design-file key (an identifier).
+        section : type
+            The section dataclass of its keys.
+        """
         known = self._sections.get(name)
         if known is not None and known is not section:
             raise ValueError(f"{self.slot} kind {name!r} is registered already, with {known.__name__}")
@@ -219,11 +227,28 @@ class Registry(Sequence[str]):
         self._sections[name] = section
 
     def remove(self, name: str) -> None:
-        """Unregister kind ``name`` (a kind a test registered for itself)."""
+        """Unregister kind ``name`` (a kind a test registered for itself).
+
+        Parameters
+        ----------
+        name : str
+            A registered kind.
+        """
         del self._sections[name]
 
     def section(self, name: str) -> type:
-        """The section class of kind ``name``."""
+        """The section class of kind ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A registered kind.
+
+        Returns
+        -------
+        type
+            Its section dataclass.
+        """
         return self._sections[name]
 
     def __getitem__(self, index: Any) -> Any:
@@ -276,7 +301,20 @@ class Variants(Mapping[str, Any]):
         return (Variants, (self._items,))
 
     def replace(self, name: str, section: Any) -> Variants:
-        """A copy with kind ``name``'s section ``section`` (added if it was not there)."""
+        """A copy with kind ``name``'s section ``section`` (added if it was not there).
+
+        Parameters
+        ----------
+        name : str
+            The kind.
+        section : Any
+            Its section (a section dataclass instance).
+
+        Returns
+        -------
+        Variants
+            The new variants.
+        """
         return Variants({**dict(self._items), name: section})
 
 
@@ -526,7 +564,7 @@ def read_value(raw: object, where: str, field_spec: _Spec) -> Any:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         If ``raw`` is of the wrong kind, not finite or out of range.
     """
     return _read(raw, where, field_spec)
@@ -610,7 +648,18 @@ class Rule:
     text: str
 
     def keys_of(self, obj: Any) -> list[str]:
-        """The keys with each ``{selector}`` replaced by its value in section ``obj``."""
+        """The keys with each ``{selector}`` replaced by its value in section ``obj``.
+
+        Parameters
+        ----------
+        obj : Any
+            The section the selectors are read from.
+
+        Returns
+        -------
+        list[str]
+            The dotted keys.
+        """
         return [_TEMPLATE.sub(lambda m: str(file_value(obj, m.group(1))), k) for k in self.keys]
 
 
@@ -724,7 +773,7 @@ def check_rules(cls: type, obj: Any, where: str) -> None:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         If a selector names a kind the section does not describe, or a rule does not hold: the
         rule's keys, their values in file units and the rule's text.
     """
@@ -776,7 +825,7 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         On a missing or unknown key, a value of the wrong kind or out of range, or a broken rule.
     """
     if not isinstance(data, Mapping):

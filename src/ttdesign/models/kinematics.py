@@ -83,6 +83,11 @@ class Convention:
         Position p means the error rotation sits just before joint p (p = 3: after the inner
         joint); its effect in the inner-body frame is ``M_p^T e_direction`` with ``M_p`` the
         product of the nominal joint rotations from joint p on.
+
+        Returns
+        -------
+        list[tuple[int, int, int, float]]
+            One tuple per piece; direction is a body-axis index 0..2, coefficient +1 or -1.
         """
         out = []
         for i, joint in enumerate(self.joints):
@@ -156,7 +161,13 @@ class ErrorSet:
     wobble: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def vector(self) -> np.ndarray:
-        """The 9 magnitudes in :attr:`Factor.index` order."""
+        """The 9 magnitudes in :attr:`Factor.index` order.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (9,), rad.
+        """
         v = np.array([*self.encoder, *self.orthogonality, *self.wobble], dtype=float)
         if np.any(~np.isfinite(v)) or np.any(v < 0):
             raise ValueError("error magnitudes must be finite and >= 0")
@@ -164,12 +175,39 @@ class ErrorSet:
 
     @classmethod
     def from_vector(cls, v: Sequence[float] | np.ndarray) -> ErrorSet:
-        """The errors of a 9-vector in :attr:`Factor.index` order (rad)."""
+        """The errors of a 9-vector in :attr:`Factor.index` order (rad).
+
+        Parameters
+        ----------
+        v : Sequence[float] | np.ndarray
+            The 9 magnitudes (rad).
+
+        Returns
+        -------
+        ErrorSet
+            The error set.
+        """
         x = [float(value) for value in v]
         return cls((x[0], x[1], x[2]), (x[3], x[4], x[5]), (x[6], x[7], x[8]))
 
     @classmethod
     def uniform(cls, encoder: float = 0.0, orthogonality: float = 0.0, wobble: float = 0.0) -> ErrorSet:
+        """The same magnitude (rad) on the three axes for each kind of error.
+
+        Parameters
+        ----------
+        encoder : float
+            Encoder error of each axis (rad).
+        orthogonality : float
+            Orthogonality error of each axis (rad).
+        wobble : float
+            Wobble of each axis (rad).
+
+        Returns
+        -------
+        ErrorSet
+            The error set.
+        """
         return cls((encoder,) * 3, (orthogonality,) * 3, (wobble,) * 3)
 
 

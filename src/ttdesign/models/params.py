@@ -265,7 +265,7 @@ def estimator_params(design: Design, axis: int, inertia: float) -> EstimatorPara
 
     Raises
     ------
-    DesignError
+    ~ttdesign.design.schema.DesignError
         If no steady-state estimator exists for these noises, naming the keys that help.
     """
     t = design.simulation.servo_period

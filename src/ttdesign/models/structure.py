@@ -89,6 +89,22 @@ def spherical_skin(outer_radius: float, thickness: float, density: float, openin
 
     ``opening_area`` (m^2) of skin removed is taken off the mass with the shell's mean inertia
     per unit mass (the openings are small against the sphere).
+
+    Parameters
+    ----------
+    outer_radius : float
+        Outer radius (m).
+    thickness : float
+        Wall thickness (m).
+    density : float
+        Density (kg/m^3).
+    opening_area : float
+        Skin area removed (m^2).
+
+    Returns
+    -------
+    MassProperties
+        Mass properties about the centre (kg, m, kg m^2).
     """
     ro, ri = outer_radius, outer_radius - thickness
     volume = 4.0 / 3.0 * math.pi * (ro**3 - ri**3)
@@ -105,7 +121,24 @@ def solid_box(
     mass: float | None = None,
     com: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> MassProperties:
-    """A uniform box with edges ``size`` (m) along the body axes; give density or mass."""
+    """A uniform box with edges ``size`` (m) along the body axes; give density or mass.
+
+    Parameters
+    ----------
+    size : tuple[float, float, float]
+        Edge lengths along body x, y, z (m).
+    density : float | None
+        Density (kg/m^3); used when ``mass`` is None.
+    mass : float | None
+        Mass (kg); overrides ``density``.
+    com : tuple[float, float, float]
+        Centre of the box in the body frame (m).
+
+    Returns
+    -------
+    MassProperties
+        Mass properties about the body origin (kg, m, kg m^2).
+    """
     a, b, c = size
     if mass is None:
         assert density is not None
@@ -115,7 +148,24 @@ def solid_box(
 
 
 def square_tube(inside: float, thickness: float, length: float, density: float) -> MassProperties:
-    """A square tube along body x: ``inside`` (m) square hole, wall ``thickness``, ``length``."""
+    """A square tube along body x: ``inside`` (m) square hole, wall ``thickness``, ``length``.
+
+    Parameters
+    ----------
+    inside : float
+        Side of the square hole (m).
+    thickness : float
+        Wall thickness (m).
+    length : float
+        Length along body x (m).
+    density : float
+        Density (kg/m^3).
+
+    Returns
+    -------
+    MassProperties
+        Mass properties about the centre (kg, m, kg m^2).
+    """
     outside = inside + 2.0 * thickness
     full = solid_box((length, outside, outside), density)
     hole = solid_box((length, inside, inside), density)
@@ -125,7 +175,18 @@ def square_tube(inside: float, thickness: float, length: float, density: float) 
 
 def mass_properties(design: Design) -> dict[str, MassProperties]:
     """Mass properties of ``base``, ``outer_gimbal``, ``middle_gimbal``, ``inner_gimbal`` and
-    ``test_package`` for ``design`` (its structure section and selected material)."""
+    ``test_package`` for ``design`` (its structure section and selected material).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    dict[str, MassProperties]
+        Mass properties of each body, by the names above (kg, m, kg m^2).
+    """
     s = design.structure
     rho = design.material.density
     t = s.skin_thickness
@@ -156,14 +217,40 @@ TABLE5_UNBALANCE = 1.0 * IN_LB
 
 def annulus_second_moment(outer_radius: float, thickness: float) -> float:
     """Second moment of area (m^4) of an annulus about a diameter: the great-circle section of
-    a spherical skin, ``pi / 4 (r_o^4 - r_i^4)``."""
+    a spherical skin, ``pi / 4 (r_o^4 - r_i^4)``.
+
+    Parameters
+    ----------
+    outer_radius : float
+        Outer radius r_o (m).
+    thickness : float
+        Wall thickness (m); r_i = r_o - thickness.
+
+    Returns
+    -------
+    float
+        Second moment of area (m^4).
+    """
     inner = outer_radius - thickness
     return math.pi / 4.0 * (outer_radius**4 - inner**4)
 
 
 def square_tube_second_moment(inside: float, thickness: float) -> float:
     """Second moment of area (m^4) of a square tube's section about a central axis parallel to
-    a side: ``((a + 2 t)^4 - a^4) / 12``."""
+    a side: ``((a + 2 t)^4 - a^4) / 12``.
+
+    Parameters
+    ----------
+    inside : float
+        Side a of the square hole (m).
+    thickness : float
+        Wall thickness t (m).
+
+    Returns
+    -------
+    float
+        Second moment of area (m^4).
+    """
     outside = inside + 2.0 * thickness
     return (outside**4 - inside**4) / 12.0
 
@@ -173,7 +260,20 @@ def bending_compliance(design: Design, thickness: float | None = None) -> float:
     design's): the outer and middle gimbals' two spherical skins (the double wall, both skins
     bending together), the inner gimbal's skin and square tube, each over its outer radius
     L_i. Times ``moment / E`` it is the beam rotation of the chain; ttdesign uses it only in
-    ratios, calibrated to Table 5."""
+    ratios, calibrated to Table 5.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its structure section).
+    thickness : float | None
+        Skin thickness (m); None for the design's.
+
+    Returns
+    -------
+    float
+        The compliance sum (m^-3).
+    """
     s = design.structure
     t = s.skin_thickness if thickness is None else thickness
     if not t > 0.0:
@@ -201,7 +301,20 @@ def gimbal_deflection(design: Design, thickness: float | None = None) -> Deflect
     ``structure.deflection_reference_thickness_in``, times the ratio of the bending compliances
     (:func:`bending_compliance`); the 1 in-lb case also times the package's unbalance over
     1 in-lb. The thermal rotation is Table 5's (the paper found it the same for both
-    materials: it is set by the heat path, not the stiffness)."""
+    materials: it is set by the heat path, not the stiffness).
+
+    Parameters
+    ----------
+    design : Design
+        The design (its structure section and selected material).
+    thickness : float | None
+        Skin thickness (m); None for the design's.
+
+    Returns
+    -------
+    Deflection
+        The test-package rotations (rad).
+    """
     s = design.structure
     m = design.material
     t = s.skin_thickness if thickness is None else thickness

@@ -99,7 +99,18 @@ class MagneticBearingParams:
 
     def steady_drag(self, rate: float) -> float:
         """The drag torque (N m) in steady sliding at ``rate`` (rad/s): the hysteresis loss
-        ``-sign(rate) T_run``, whatever the rate (:func:`steady_hysteresis`)."""
+        ``-sign(rate) T_run``, whatever the rate (:func:`steady_hysteresis`).
+
+        Parameters
+        ----------
+        rate : float
+            Axis rate (rad/s).
+
+        Returns
+        -------
+        float
+            Drag torque (N m).
+        """
         return steady_hysteresis(0.0, rate, self)[1]
 
 
@@ -459,7 +470,18 @@ class AirBearingParams:
     stiffness: float
 
     def steady_drag(self, rate: float) -> float:
-        """The drag torque (N m) at a steady ``rate`` (rad/s): :func:`viscous_drag`."""
+        """The drag torque (N m) at a steady ``rate`` (rad/s): :func:`viscous_drag`.
+
+        Parameters
+        ----------
+        rate : float
+            Axis rate (rad/s).
+
+        Returns
+        -------
+        float
+            Drag torque (N m).
+        """
         return viscous_drag(rate, self)
 
 

@@ -63,7 +63,13 @@ class OpticalEncoderParams:
 
     def disturbances(self) -> list[Disturbance]:
         """The averaged heads' broadband noise (``phi3``) and every harmonic the averaging
-        leaves (``k<order>``), all added to the measured angle (``sensor_noise``)."""
+        leaves (``k<order>``), all added to the measured angle (``sensor_noise``).
+
+        Returns
+        -------
+        list[Disturbance]
+            The disturbances, noise first.
+        """
         out = [
             Disturbance(
                 "phi3", "broadband", "sensor_noise", rms=self.noise_rms, description="broadband sensor noise N3 (Eq. 9)"
@@ -90,12 +96,24 @@ class OpticalEncoderParams:
         return 2.0 * math.pi / 2**self.bits
 
     def without_harmonics(self) -> OpticalEncoderParams:
-        """The same encoder with no track error (its noise and word alone)."""
+        """The same encoder with no track error (its noise and word alone).
+
+        Returns
+        -------
+        OpticalEncoderParams
+            The parameters without harmonics.
+        """
         zero = (0.0,) * len(self.orders)
         return dataclasses.replace(self, sin_coefficients=zero, cos_coefficients=zero)
 
     def error_harmonics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The error the heads leave as ``(orders, sin, cos)`` (rad; :func:`residual_coefficients`)."""
+        """The error the heads leave as ``(orders, sin, cos)`` (rad; :func:`residual_coefficients`).
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray, np.ndarray]
+            Orders (cycles/rev), sine and cosine coefficients (rad).
+        """
         orders, a, b = residual_coefficients(self)
         return orders.astype(float), a, b
 

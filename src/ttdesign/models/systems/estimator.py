@@ -242,7 +242,28 @@ class EstimatorParams:
         sensor_variance: float,
         disturbance_variance: float = 0.0,
     ) -> EstimatorParams:
-        """Parameters whose gains are the steady-state Kalman gains for these variances."""
+        """Parameters whose gains are the steady-state Kalman gains for these variances.
+
+        Parameters
+        ----------
+        period : float
+            Sample period (s).
+        inertia : float
+            Axis inertia (kg m^2).
+        kind : str
+            The filter's kind (two- or three-state).
+        torque_variance : float
+            Variance of the torque noise (N^2 m^2).
+        sensor_variance : float
+            Variance of the sensor noise (rad^2).
+        disturbance_variance : float
+            Variance of the disturbance's step per period (N^2 m^2), three-state only.
+
+        Returns
+        -------
+        EstimatorParams
+            The parameters.
+        """
         gain, _ = kalman_gains(period, inertia, torque_variance, sensor_variance, kind, disturbance_variance)
         return cls(
             period,
@@ -263,7 +284,22 @@ class EstimatorParams:
         """The exact estimate on a steady operating point at ``angle`` (rad) and ``rate``
         (rad/s) while the model torque ``model_torque`` (N m, applied less compensation)
         acts: the angle, the rate and (three-state) the disturbance ``-model_torque`` that
-        balances it."""
+        balances it.
+
+        Parameters
+        ----------
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        model_torque : float
+            Model torque (N m).
+
+        Returns
+        -------
+        np.ndarray
+            Angle, rate[, disturbance].
+        """
         return np.array([angle, rate, -model_torque][: self.size])
 
 
@@ -305,7 +341,18 @@ class AxisEstimator(Diagram):
 
     @staticmethod
     def coefficients(params: EstimatorParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C, D)`` of the filter's ``LinearSystem`` for ``params``."""
+        """``(A, B, C, D)`` of the filter's ``LinearSystem`` for ``params``.
+
+        Parameters
+        ----------
+        params : EstimatorParams
+            The estimator's parameters.
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+            The filter's A, B, C, D matrices.
+        """
         a, b, c = model_matrices(params.period, params.inertia, params.kind)
         gain = np.array(params.gains)
         ilc = np.eye(params.size) - np.outer(gain, c)
@@ -321,13 +368,34 @@ class AxisEstimator(Diagram):
 
     def coefficient_targets(self, params: EstimatorParams) -> list[tuple[LinearSystem, tuple]]:
         """The filter's ``LinearSystem`` with its ``(A, B, C, D)`` for ``params`` (same kind,
-        period and inertia): what retuning a built Diagram replaces."""
+        period and inertia): what retuning a built Diagram replaces.
+
+        Parameters
+        ----------
+        params : EstimatorParams
+            The new parameters.
+
+        Returns
+        -------
+        list[tuple[LinearSystem, tuple]]
+            One (system, (A, B, C, D)) pair.
+        """
         return [(self._filter, self.coefficients(params))]
 
     def set_estimate(self, context, estimate, model_torque: float = 0.0) -> None:
         """Make the estimate for the next tick ``estimate`` (angle, rate[, disturbance]) when
         the model torque ``u`` (N m; applied less compensation) acts over the last period: the
-        posterior is set one period back along the model, ``x = A^-1 (estimate - B u)``."""
+        posterior is set one period back along the model, ``x = A^-1 (estimate - B u)``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        estimate : numpy.ndarray
+            Angle (rad), rate (rad/s) and, three-state, disturbance (N m).
+        model_torque : float
+            Model torque u over the last period (N m).
+        """
         x = np.asarray(estimate, dtype=float)[: self.params.size]
         _, b, _ = model_matrices(self.params.period, self.params.inertia, self.params.kind)
         sub = self._filter.GetMyMutableContextFromRoot(context)
@@ -335,9 +403,32 @@ class AxisEstimator(Diagram):
 
     def set_steady_estimate(self, context, angle: float, rate: float, model_torque: float) -> None:
         """Put the filter in the root ``context`` on the steady estimate of
-        :meth:`EstimatorParams.steady_estimate`."""
+        :meth:`EstimatorParams.steady_estimate`.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        model_torque : float
+            Model torque (N m).
+        """
         self.set_estimate(context, self.params.steady_estimate(angle, rate, model_torque), model_torque)
 
     def posterior(self, context) -> np.ndarray:
-        """The posterior estimate of the previous tick, held in the root ``context``."""
+        """The posterior estimate of the previous tick, held in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        np.ndarray
+            Angle (rad), rate (rad/s)[, disturbance (N m)].
+        """
         return self._filter.GetMyContextFromRoot(context).get_discrete_state(0).CopyToVector()

@@ -97,14 +97,48 @@ class FastComponent:
     outputs: tuple[tuple[str, int], ...] = ()
 
     def GetMyMutableContextFromRoot(self, root_context):
-        """The leaf's own context inside ``root_context`` (what the reference forms return)."""
+        """The leaf's own context inside ``root_context`` (what the reference forms return).
+
+        Parameters
+        ----------
+        root_context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        pydrake.systems.framework.Context
+            The leaf's mutable context.
+        """
         return self.system.GetMyMutableContextFromRoot(root_context)
 
     def GetMyContextFromRoot(self, root_context):
+        """The leaf's own context inside ``root_context`` (read only).
+
+        Parameters
+        ----------
+        root_context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        pydrake.systems.framework.Context
+            The leaf's context.
+        """
         return self.system.GetMyContextFromRoot(root_context)
 
     def output_index(self, name: str) -> int:
-        """Offset of output block ``name`` in the output vector."""
+        """Offset of output block ``name`` in the output vector.
+
+        Parameters
+        ----------
+        name : str
+            An output block's name.
+
+        Returns
+        -------
+        int
+            Its offset.
+        """
         offset = 0
         for block, size in self.outputs:
             if block == name:
@@ -198,11 +232,29 @@ class FastDrive(FastComponent):
         self.system = _svs(state, inputs, [new_lagged, ripple + noise], [lagged + held_ripple, lagged], p.period)
 
     def set_torque(self, context, lagged: float, axis: float) -> None:
-        """Set the lagged and applied torques (N m) in the leaf ``context``."""
+        """Set the lagged and applied torques (N m) in the leaf ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        lagged : float
+            Lagged torque (N m).
+        axis : float
+            Applied torque (N m).
+        """
         context.get_mutable_discrete_state(0).SetFromVector([lagged, axis - lagged])
 
     def set_steady_state(self, context, torque: float) -> None:
-        """As :meth:`InductionMotorDrive.set_steady_state` (``context`` the leaf's)."""
+        """As :meth:`InductionMotorDrive.set_steady_state` (``context`` the leaf's).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        torque : float
+            Steady torque (N m).
+        """
         self.set_torque(context, torque, torque)
 
 
@@ -234,13 +286,31 @@ class FastMagneticBearing(FastComponent):
 
     def set_state(self, context, state) -> None:
         """Set the reference form's state ``[anchor, drag_torque, x, xdot, x_integral]`` in the
-        leaf ``context`` (the last angle the one that gives that drag)."""
+        leaf ``context`` (the last angle the one that gives that drag).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        state : numpy.ndarray
+            The reference form's state (rad, N m, m, m/s, m s).
+        """
         anchor, drag = float(state[0]), float(state[1])
         last = anchor - drag / self.params.hysteresis_slope
         context.get_mutable_discrete_state(0).SetFromVector(np.r_[anchor, last, state[2:]])
 
     def set_steady_state(self, context, angle: float, rate: float) -> None:
-        """As :meth:`MagneticBearing.set_steady_state` (``context`` the leaf's)."""
+        """As :meth:`MagneticBearing.set_steady_state` (``context`` the leaf's).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        """
         x = context.get_discrete_state(0).CopyToVector()
         x[0], x[1] = steady_hysteresis(angle, rate, self.params)
         self.set_state(context, x)
@@ -261,7 +331,17 @@ class FastAirBearing(FastComponent):
         self.system = _svs([drag], [rate], [viscous_drag(rate, p)], [drag, Expression(p.wobble) + 0.0 * drag], p.period)
 
     def set_steady_state(self, context, angle: float, rate: float) -> None:
-        """As :meth:`AirBearing.set_steady_state` (``context`` the leaf's)."""
+        """As :meth:`AirBearing.set_steady_state` (``context`` the leaf's).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        """
         context.get_mutable_discrete_state(0).SetFromVector([viscous_drag(rate, self.params)])
 
 
@@ -284,11 +364,31 @@ class FastRings(FastComponent):
         self.system = _svs([z, previous_z, previous], [theta], [new_z, z, theta], [torque], p.period)
 
     def set_deflection(self, context, z: float, angle: float) -> None:
-        """Set the bristle deflection z (rad), steady (torque ``-sigma0 z``), and the last angle (rad)."""
+        """Set the bristle deflection z (rad), steady (torque ``-sigma0 z``), and the last angle (rad).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        z : float
+            Bristle deflection (rad).
+        angle : float
+            Last angle (rad).
+        """
         context.get_mutable_discrete_state(0).SetFromVector([z, z, angle])
 
     def set_steady_state(self, context, angle: float, rate: float) -> None:
-        """As :meth:`SignalTransmission.set_steady_state` (``context`` the leaf's)."""
+        """As :meth:`SignalTransmission.set_steady_state` (``context`` the leaf's).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The leaf's context.
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        """
         self.set_deflection(context, steady_deflection(rate, self.params), angle - rate * self.params.period)
 
 
@@ -331,7 +431,24 @@ class FastServoComputer(FastComponent):
     @staticmethod
     def matrices(command: CommandParams, estimator: EstimatorParams, servo: ServoParams, axis: int):
         """``(A, B, C, D, f0, y0)`` of the interconnection (the reference primitives' own
-        coefficients, composed as rows over ``[state, input, 1]``)."""
+        coefficients, composed as rows over ``[state, input, 1]``).
+
+        Parameters
+        ----------
+        command : CommandParams
+            The command's parameters.
+        estimator : EstimatorParams
+            The estimator's parameters.
+        servo : ServoParams
+            The servo's parameters.
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            A, B, C, D, f0, y0.
+        """
         (la, lb, lc, ld), _ = AxisServo.coefficients(servo)
         ea, eb, ec, ed = AxisEstimator.coefficients(estimator)
         _, wr, wi, j = servo.gains()
@@ -365,7 +482,17 @@ class FastServoComputer(FastComponent):
         return self.system.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
 
     def set_estimate(self, context, estimate, model_torque: float = 0.0) -> None:
-        """As :meth:`AxisEstimator.set_estimate` (``context`` the root context)."""
+        """As :meth:`AxisEstimator.set_estimate` (``context`` the root context).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        estimate : numpy.ndarray
+            Angle (rad), rate (rad/s) and, three-state, disturbance (N m).
+        model_torque : float
+            Model torque over the last period (N m).
+        """
         x = np.asarray(estimate, dtype=float)[: self._ne]
         _, b, _ = model_matrices(self._estimator.period, self._estimator.inertia, self._estimator.kind)
         state = self._state(context)
@@ -373,32 +500,100 @@ class FastServoComputer(FastComponent):
             state.SetAtIndex(1 + k, value)
 
     def set_steady_estimate(self, context, angle: float, rate: float, model_torque: float) -> None:
-        """As :meth:`AxisEstimator.set_steady_estimate` (``context`` the root context)."""
+        """As :meth:`AxisEstimator.set_steady_estimate` (``context`` the root context).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        angle : float
+            Angle (rad).
+        rate : float
+            Rate (rad/s).
+        model_torque : float
+            Model torque (N m).
+        """
         self.set_estimate(context, self._estimator.steady_estimate(angle, rate, model_torque), model_torque)
 
     def set_steady_integral(self, context, load: float, feedforward: float) -> float:
-        """As :meth:`AxisServo.set_steady_integral` (``context`` the root context)."""
+        """As :meth:`AxisServo.set_steady_integral` (``context`` the root context).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        load : float
+            Torque left to the loop (N m).
+        feedforward : float
+            Feedforward torque (N m).
+
+        Returns
+        -------
+        float
+            Model torque the estimator sees (N m).
+        """
         integral, compensation, model_torque = self.params[2].steady_state(load, feedforward)
         self.set_integral(context, integral, compensation)
         return model_torque
 
     def posterior(self, context) -> np.ndarray:
-        """The estimator's posterior of the previous tick, held in the root ``context``."""
+        """The estimator's posterior of the previous tick, held in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        np.ndarray
+            Angle (rad), rate (rad/s)[, disturbance (N m)].
+        """
         state = self.system.GetMyContextFromRoot(context).get_discrete_state(0).CopyToVector()
         return state[1 : 1 + self._ne]
 
     def set_integral(self, context, value: float, compensation: float) -> None:
         """Set the rate-error integral (rad) and the last period's compensation torque (N m)
-        in the root ``context``."""
+        in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        value : float
+            Rate-error integral (rad).
+        compensation : float
+            Last period's compensation torque (N m).
+        """
         state = self._state(context)
         state.SetAtIndex(1 + self._ne, value)
         state.SetAtIndex(2 + self._ne, compensation)
 
     def integral(self, context) -> float:
+        """The rate-error integral (rad) held in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        float
+            Rate-error integral (rad).
+        """
         return float(self.system.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(1 + self._ne))
 
     def set_ramp(self, context, angle: float) -> None:
-        """Set the command ramp's present value (rad) in the root ``context``."""
+        """Set the command ramp's present value (rad) in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        angle : float
+            Ramp value (rad).
+        """
         self._state(context).SetAtIndex(0, angle)
 
 
@@ -467,7 +662,20 @@ class FastNoise:
         self.first_tick = 0
 
     def samples_at_ticks(self, first: int, count: int) -> np.ndarray:
-        """The outputs at ticks ``first .. first + count - 1``, shape (count, channels)."""
+        """The outputs at ticks ``first .. first + count - 1``, shape (count, channels).
+
+        Parameters
+        ----------
+        first : int
+            First tick.
+        count : int
+            Number of ticks.
+
+        Returns
+        -------
+        np.ndarray
+            Shape (count, channels), in each channel's unit.
+        """
         return held_samples(self.params, first, count)
 
     def _trajectory(self, first: int) -> DiscreteTimeTrajectory:
@@ -477,7 +685,13 @@ class FastNoise:
         return DiscreteTimeTrajectory(times, list(values))
 
     def load(self, tick: int) -> None:
-        """Load the window that starts at ``tick``."""
+        """Load the window that starts at ``tick``.
+
+        Parameters
+        ----------
+        tick : int
+            First tick of the window.
+        """
         if tick != self.first_tick:
             self.source.UpdateTrajectory(self._trajectory(tick))
             self.first_tick = tick
@@ -522,12 +736,31 @@ class FastUnbalance:
         self.system = _svs([*held, phase], angles, update, list(held), servo_period)
 
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
-        """The feedforward torque (N m) at gimbal angles (rad), from the numeric plant."""
+        """The feedforward torque (N m) at gimbal angles (rad), from the numeric plant.
+
+        Parameters
+        ----------
+        angles : np.ndarray
+            Gimbal angles (rad), outer to inner.
+
+        Returns
+        -------
+        np.ndarray
+            Feedforward torque per axis (N m).
+        """
         self._model.SetPositions(self._model_context, angles)
         return feedforward_torque(self._model.CalcGravityGeneralizedForces(self._model_context), self.params)
 
     def set_feedforward(self, root_context, torque: np.ndarray) -> None:
-        """Hold ``torque`` (N m) in the root ``context``, at the phase of its time."""
+        """Hold ``torque`` (N m) in the root ``context``, at the phase of its time.
+
+        Parameters
+        ----------
+        root_context : pydrake.systems.framework.Context
+            The root context.
+        torque : np.ndarray
+            Torque per axis (N m).
+        """
         tick = round(root_context.get_time() / self.servo_period)
         state = self.system.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0)
         state.SetFromVector(np.r_[torque, tick % self.periods])

@@ -224,7 +224,13 @@ class InductosynParams:
     def disturbances(self) -> list[Disturbance]:
         """The broadband noise N3 (``phi3``, Eq. 9) and every residual Eq. 10 harmonic, each
         named by Eq. 9's symbol where it has one (A1, A0, A2 at 1, 2, 16 cycles/rev; C1, C2, C3
-        at n, 2n, 4n) or ``k<order>``; all added to the measured angle (``sensor_noise``)."""
+        at n, 2n, 4n) or ``k<order>``; all added to the measured angle (``sensor_noise``).
+
+        Returns
+        -------
+        list[Disturbance]
+            The disturbances, noise first.
+        """
         out = [Disturbance("phi3", "broadband", "sensor_noise", rms=self.noise_rms, description=NOISE_TEXT)]
         c = self.residual()
         speed_names = {self.speed: "C1", 2 * self.speed: "C2", 4 * self.speed: "C3"}
@@ -236,16 +242,34 @@ class InductosynParams:
         return out
 
     def residual(self) -> np.ndarray:
-        """The Eq. 10 coefficients of the error left after calibration (rad)."""
+        """The Eq. 10 coefficients of the error left after calibration (rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            The coefficients (rad), in the order of ``coefficients``.
+        """
         c = np.asarray(self.coefficients, dtype=float)
         return c - np.asarray(self.calibration, dtype=float) if self.calibration is not None else c
 
     def without_harmonics(self) -> InductosynParams:
-        """The same Inductosyn with no Eq. 10 error (its noise and quantizer alone)."""
+        """The same Inductosyn with no Eq. 10 error (its noise and quantizer alone).
+
+        Returns
+        -------
+        InductosynParams
+            The parameters without the Eq. 10 error.
+        """
         return dataclasses.replace(self, coefficients=(0.0,) * len(self.coefficients), calibration=None)
 
     def error_harmonics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The residual error as ``(orders, sin, cos)``: ``sum sin_k sin(k theta) + cos_k cos(k theta)`` (rad)."""
+        """The residual error as ``(orders, sin, cos)``: ``sum sin_k sin(k theta) + cos_k cos(k theta)`` (rad).
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray, np.ndarray]
+            Orders (cycles/rev), sine and cosine coefficients (rad).
+        """
         c = self.residual()
         return _orders(self.speed), c[_SIN], c[_COS]
 

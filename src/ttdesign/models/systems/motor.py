@@ -315,13 +315,35 @@ class MotorDriveParams:
         """Peak amplitudes (N m) of the ripple B (Eq. 8: the absolute B plus the Table 8
         fraction of the command) and of the cogging (a fraction of the command) that the
         compensation table leaves, while the drive holds a torque of ``magnitude`` (N m, >= 0;
-        any scalar)."""
+        any scalar).
+
+        Parameters
+        ----------
+        magnitude : float or AutoDiffXd or Expression
+            Held torque (N m, >= 0).
+
+        Returns
+        -------
+        tuple[Any, Any]
+            Ripple and cogging amplitudes (N m), of the type of ``magnitude``.
+        """
         ripple = self.residual_ripple_peak + self.residual_ripple_fraction * magnitude
         return ripple, self.residual_cogging_fraction * magnitude
 
     def peak_ripple(self, torque: float) -> float:
         """Peak of the ripple and cogging together (N m, the sum of their amplitudes) that the
-        compensation table leaves while the drive holds a steady ``torque`` (N m)."""
+        compensation table leaves while the drive holds a steady ``torque`` (N m).
+
+        Parameters
+        ----------
+        torque : float
+            Held torque (N m).
+
+        Returns
+        -------
+        float
+            Peak ripple plus cogging (N m).
+        """
         ripple, cogging = self.ripple_amplitudes(abs(torque))
         return ripple + cogging
 
@@ -329,7 +351,18 @@ class MotorDriveParams:
         """What the drive adds to the axis torque (``torque_noise``) while it holds a steady
         ``torque`` (N m): the broadband noise N2 (``phi2``, Eq. 8), the ripple ``B`` at
         ``ripple_cycles`` and the cogging at ``cogging_cycles``, of the amplitudes
-        :meth:`ripple_amplitudes` gives (none at 0)."""
+        :meth:`ripple_amplitudes` gives (none at 0).
+
+        Parameters
+        ----------
+        torque : float
+            Held torque (N m).
+
+        Returns
+        -------
+        list[Disturbance]
+            The disturbances, noise first.
+        """
         out = [
             Disturbance(
                 "phi2", "broadband", "torque_noise", rms=self.noise_rms, description="broadband torque noise N2 (Eq. 8)"

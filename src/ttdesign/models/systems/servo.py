@@ -54,7 +54,13 @@ class ServoParams:
     integral_compensates: bool = True
 
     def gains(self) -> np.ndarray:
-        """``[w_p, w_r, w_i, J]``, the servo's numeric parameter."""
+        """``[w_p, w_r, w_i, J]``, the servo's numeric parameter.
+
+        Returns
+        -------
+        np.ndarray
+            w_p (rad/s), w_r (rad/s), w_i (rad/s), J (kg m^2).
+        """
         return np.array([self.position_gain, self.rate_gain, self.integral_gain, self.inertia])
 
     def steady_state(self, load: float, feedforward: float) -> tuple[float, float, float]:
@@ -65,7 +71,20 @@ class ServoParams:
         sees (applied less compensation, N m). With ``integral_compensates`` the integral
         carries the load and the estimator sees none of it; otherwise the integral rests at 0,
         the compensation is the feedforward alone and the estimator's disturbance state takes
-        the load."""
+        the load.
+
+        Parameters
+        ----------
+        load : float
+            Torque left to the loop (N m).
+        feedforward : float
+            Feedforward torque (N m).
+
+        Returns
+        -------
+        tuple[float, float, float]
+            Integral (rad), compensation (N m), model torque (N m).
+        """
         if self.integral_compensates:
             integral = load / (self.inertia * self.rate_gain * max(self.integral_gain, 1e-300))
             return integral, load + feedforward, 0.0
@@ -140,7 +159,18 @@ class AxisServo(Diagram):
 
     @classmethod
     def coefficients(cls, params: ServoParams) -> tuple[tuple, tuple]:
-        """``(A, B, C, D)`` of the loop and of the compensation hold for ``params``."""
+        """``(A, B, C, D)`` of the loop and of the compensation hold for ``params``.
+
+        Parameters
+        ----------
+        params : ServoParams
+            The servo's parameters.
+
+        Returns
+        -------
+        tuple[tuple, tuple]
+            The loop's and the hold's (A, B, C, D).
+        """
         wp, wr, wi, j = params.gains()
         # Rate error e = [w_p, 1, -w_p, -1, 0, 0] . inputs; I+ = I + T e;
         # torque = J w_r (e + w_i I) - disturbance + feedforward;
@@ -158,25 +188,72 @@ class AxisServo(Diagram):
 
     def coefficient_targets(self, params: ServoParams) -> list[tuple[LinearSystem, tuple]]:
         """The servo's two ``LinearSystem`` primitives with their ``(A, B, C, D)`` for
-        ``params`` (same period and sizes): what retuning a built Diagram replaces."""
+        ``params`` (same period and sizes): what retuning a built Diagram replaces.
+
+        Parameters
+        ----------
+        params : ServoParams
+            The new parameters.
+
+        Returns
+        -------
+        list[tuple[LinearSystem, tuple]]
+            Two (system, (A, B, C, D)) pairs.
+        """
         loop, hold = self.coefficients(params)
         return [(self._loop, loop), (self._hold, hold)]
 
     def set_integral(self, context, value: float, compensation: float) -> None:
         """Set the rate-error integral (rad) and the last period's compensation torque (N m)
-        in the root ``context``."""
+        in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        value : float
+            Rate-error integral (rad).
+        compensation : float
+            Last period's compensation torque (N m).
+        """
         self._loop.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([value])
         self._hold.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector([compensation])
 
     def set_steady_integral(self, context, load: float, feedforward: float) -> float:
         """Put the servo in the root ``context`` on the steady state of
-        :meth:`ServoParams.steady_state`; returns the model torque the estimator sees (N m)."""
+        :meth:`ServoParams.steady_state`; returns the model torque the estimator sees (N m).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        load : float
+            Torque left to the loop (N m).
+        feedforward : float
+            Feedforward torque (N m).
+
+        Returns
+        -------
+        float
+            Model torque the estimator sees (N m).
+        """
         integral, compensation, model_torque = self.params.steady_state(load, feedforward)
         self.set_integral(context, integral, compensation)
         return model_torque
 
     def integral(self, context) -> float:
-        """The rate-error integral (rad) held in the root ``context``."""
+        """The rate-error integral (rad) held in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+
+        Returns
+        -------
+        float
+            Rate-error integral (rad).
+        """
         return float(self._loop.GetMyContextFromRoot(context).get_discrete_state(0).GetAtIndex(0))
 
 
@@ -237,5 +314,13 @@ class CommandGenerator(Diagram):
         builder.BuildInto(self)
 
     def set_ramp(self, context, angle: float) -> None:
-        """Set the ramp's present value (rad) in the root ``context``."""
+        """Set the ramp's present value (rad) in the root ``context``.
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The root context.
+        angle : float
+            Ramp value (rad).
+        """
         self._ramp.set_integral_value(self._ramp.GetMyMutableContextFromRoot(context), [angle])

@@ -64,12 +64,31 @@ class UnbalanceCompensation(LeafSystem):
         self.DeclareStateOutputPort("torque_feedforward", self._torque)
 
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
-        """The feedforward torque (N m) at gimbal angles (rad)."""
+        """The feedforward torque (N m) at gimbal angles (rad).
+
+        Parameters
+        ----------
+        angles : np.ndarray
+            Gimbal angles (rad), outer to inner.
+
+        Returns
+        -------
+        np.ndarray
+            Feedforward torque per axis (N m).
+        """
         self._model.SetPositions(self._model_context, angles)
         return feedforward_torque(self._model.CalcGravityGeneralizedForces(self._model_context), self.params)
 
     def set_feedforward(self, root_context, torque: np.ndarray) -> None:
-        """Hold ``torque`` (N m) in the root ``context``."""
+        """Hold ``torque`` (N m) in the root ``context``.
+
+        Parameters
+        ----------
+        root_context : pydrake.systems.framework.Context
+            The root context.
+        torque : np.ndarray
+            Torque per axis (N m).
+        """
         self.GetMyMutableContextFromRoot(root_context).get_mutable_discrete_state(0).SetFromVector(torque)
 
     def _update(self, context, discrete_state):

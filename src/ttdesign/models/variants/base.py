@@ -90,7 +90,18 @@ class Kind(abc.ABC):
     provenance: ClassVar[Mapping[str, str]] = {}
 
     def describe(self, design: Design) -> str:
-        """This kind as the configuration table names it (:attr:`words`, else the label)."""
+        """This kind as the configuration table names it (:attr:`words`, else the label).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        str
+            The words.
+        """
         return self.words or self.label
 
     @property
@@ -99,27 +110,93 @@ class Kind(abc.ABC):
         return f"{self.registry.slot}.{self.name}."
 
     def key(self, relative: str) -> str:
-        """The full dotted key of ``relative`` below this kind's section."""
+        """The full dotted key of ``relative`` below this kind's section.
+
+        Parameters
+        ----------
+        relative : str
+            A key of this kind's section (``"calibrated"``).
+
+        Returns
+        -------
+        str
+            The dotted key (``"sensor.inductosyn.calibrated"``).
+        """
         return self.prefix + relative
 
     def section(self, design: Design) -> Any:
-        """This kind's section of ``design``."""
+        """This kind's section of ``design``.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        Any
+            The section dataclass instance.
+        """
         return self.variants(design)[self.name]
 
     @abc.abstractmethod
     def variants(self, design: Design) -> Mapping[str, Any]:
-        """The slot's kinds' sections in ``design``."""
+        """The slot's kinds' sections in ``design``.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        Mapping[str, Any]
+            Each kind's section by kind name.
+        """
 
     @abc.abstractmethod
     def cost(self, design: Design) -> float:
-        """The cost of this kind as ``design`` has it (``[cost]`` units, three axes)."""
+        """The cost of this kind as ``design`` has it (``[cost]`` units, three axes).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Cost (``[cost]`` units).
+        """
 
     def options(self, design: Design) -> list[Option]:
-        """The discrete choices of this kind the synthesis tries (one: as it is)."""
+        """The discrete choices of this kind the synthesis tries (one: as it is).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        list[Option]
+            The options, each with its settings and cost.
+        """
         return [Option((), self.cost(design))]
 
     def option_label(self, settings: Mapping[str, Any]) -> str:
-        """Words for one :class:`Option` (its ``settings``, full keys)."""
+        """Words for one :class:`Option` (its ``settings``, full keys).
+
+        Parameters
+        ----------
+        settings : Mapping[str, Any]
+            An option's settings by full dotted key.
+
+        Returns
+        -------
+        str
+            The words.
+        """
         return self.label
 
 
@@ -141,36 +218,130 @@ class SensorKind(Kind):
 
     @abc.abstractmethod
     def params(self, design: Design, rng: np.random.Generator) -> Any:
-        """The components view's parameters of the sensor system (random phases from ``rng``)."""
+        """The components view's parameters of the sensor system (random phases from ``rng``).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        rng : np.random.Generator
+            Source of the random phases.
+
+        Returns
+        -------
+        Any
+            The sensor system's parameters (a frozen dataclass).
+        """
 
     @abc.abstractmethod
     def budget_params(self, design: Design, psi: tuple[float, float], rng: np.random.Generator) -> Any:
-        """The budget view's (Table 4, Eq. 9 with phases ``psi`` = psi2, psi3, rad)."""
+        """The budget view's (Table 4, Eq. 9 with phases ``psi`` = psi2, psi3, rad).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        psi : tuple[float, float]
+            Phases psi2, psi3 (rad).
+        rng : np.random.Generator
+            Source of any other random phases.
+
+        Returns
+        -------
+        Any
+            The sensor system's parameters (a frozen dataclass).
+        """
 
     @abc.abstractmethod
     def system(self, params: Any) -> Any:
-        """The reference LeafSystem of ``params``."""
+        """The reference LeafSystem of ``params``.
+
+        Parameters
+        ----------
+        params : Any
+            Parameters from :meth:`params`.
+
+        Returns
+        -------
+        Any
+            The LeafSystem.
+        """
 
     @abc.abstractmethod
     def peak_error(self, design: Design) -> float:
-        """Peak static error (rad) after what the sensor is calibrated by."""
+        """Peak static error (rad) after what the sensor is calibrated by.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Peak static error (rad).
+        """
 
     @abc.abstractmethod
     def accuracy_model(self, design: Design) -> str:
-        """How :meth:`peak_error` is computed, in words."""
+        """How :meth:`peak_error` is computed, in words.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        str
+            The words.
+        """
 
     @abc.abstractmethod
     def noise(self, design: Design) -> float:
-        """Broadband noise of the reading (rad rms)."""
+        """Broadband noise of the reading (rad rms).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Noise (rad rms).
+        """
 
     noise_model: ClassVar[str] = "sensor noise"
 
     @abc.abstractmethod
     def resolution(self, design: Design) -> float:
-        """One count of the output word (rad)."""
+        """One count of the output word (rad).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            One count (rad).
+        """
 
     def tunable_noise(self, design: Design) -> TunableNoise | None:
-        """The noise the synthesis may buy down continuously, or None."""
+        """The noise the synthesis may buy down continuously, or None.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        TunableNoise | None
+            The noise term and its cost, or None if there is none.
+        """
         return None
 
 
@@ -186,36 +357,134 @@ class BearingKind(Kind):
 
     @abc.abstractmethod
     def params(self, design: Design, axis: int, supported_mass: float, rng: np.random.Generator) -> Any:
-        """Axis ``axis``'s parameters; ``supported_mass`` (kg): what the bearing carries."""
+        """Axis ``axis``'s parameters; ``supported_mass`` (kg): what the bearing carries.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        supported_mass : float
+            Mass the bearing carries (kg).
+        rng : np.random.Generator
+            Source of the random parameters.
+
+        Returns
+        -------
+        Any
+            The bearing system's parameters (a frozen dataclass).
+        """
 
     @abc.abstractmethod
     def system(self, params: Any) -> Any:
-        """The reference LeafSystem of ``params``."""
+        """The reference LeafSystem of ``params``.
+
+        Parameters
+        ----------
+        params : Any
+            Parameters from :meth:`params`.
+
+        Returns
+        -------
+        Any
+            The LeafSystem.
+        """
 
     @abc.abstractmethod
     def fast_system(self, params: Any) -> Any:
-        """The fast form of ``params`` (its input: :attr:`fast_input`)."""
+        """The fast form of ``params`` (its input: :attr:`fast_input`).
+
+        Parameters
+        ----------
+        params : Any
+            Parameters from :meth:`params`.
+
+        Returns
+        -------
+        Any
+            The fast system.
+        """
 
     def wobble(self, design: Design) -> tuple[float, float, float]:
-        """Axis wobble per axis (rad, Table 6)."""
+        """Axis wobble per axis (rad, Table 6).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        tuple[float, float, float]
+            Wobble of the outer, middle and inner axes (rad).
+        """
         return tuple(self.section(design).wobble)
 
     def orthogonality(self, design: Design) -> tuple[float, float, float]:
-        """Axes orthogonality per axis (rad, Table 6)."""
+        """Axes orthogonality per axis (rad, Table 6).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        tuple[float, float, float]
+            Orthogonality of the outer, middle and inner axes (rad).
+        """
         return tuple(self.section(design).orthogonality)
 
     @abc.abstractmethod
     def radial_stiffness(self, design: Design, supported_mass: float) -> float:
-        """Radial stiffness (N/m) carrying ``supported_mass`` (kg), as Table 6 compares it."""
+        """Radial stiffness (N/m) carrying ``supported_mass`` (kg), as Table 6 compares it.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Radial stiffness (N/m).
+        """
 
     @abc.abstractmethod
     def drag_words(self, design: Design) -> str:
-        """The bearing's drag, in words with its size (in-lb), as Table 6 compares it."""
+        """The bearing's drag, in words with its size (in-lb), as Table 6 compares it.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        str
+            The words.
+        """
 
     @abc.abstractmethod
     def natural_frequency(self, design: Design, supported_mass: float) -> float:
         """The bearing's radial natural frequency (Hz) on ``supported_mass`` (kg): what the
-        servo loop must stay below."""
+        servo loop must stay below.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Natural frequency (Hz).
+        """
 
 
 class MotorKind(Kind):

@@ -125,11 +125,37 @@ class MagneticBearingKind(BearingKind):
         return FastMagneticBearing(params)
 
     def natural_frequency(self, design: Design, supported_mass: float) -> float:
-        """The suspension servo's (Fig. 14, about 100 Hz), whatever it carries."""
+        """The suspension servo's (Fig. 14, about 100 Hz), whatever it carries.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Natural frequency (Hz).
+        """
         return self.section(design).natural_frequency
 
     def radial_stiffness(self, design: Design, supported_mass: float) -> float:
-        """The suspension's dynamic stiffness at :data:`STIFFNESS_AT_HZ` on the inner axis."""
+        """The suspension's dynamic stiffness at :data:`STIFFNESS_AT_HZ` on the inner axis.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Dynamic stiffness (N/m).
+        """
         params = magnetic_bearing_params(design, 2, supported_mass, np.random.default_rng(0))
         return float(np.abs(dynamic_stiffness(np.array([STIFFNESS_AT_HZ]), params))[0])
 
@@ -160,7 +186,20 @@ class AirBearingKind(BearingKind):
         return FastAirBearing(params)
 
     def natural_frequency(self, design: Design, supported_mass: float) -> float:
-        """The radial stiffness on the mass it carries."""
+        """The radial stiffness on the mass it carries.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Natural frequency (Hz).
+        """
         return math.sqrt(self.section(design).stiffness / supported_mass) / (2 * math.pi)
 
     def radial_stiffness(self, design: Design, supported_mass: float) -> float:

@@ -159,7 +159,18 @@ class InductosynKind(SensorKind):
 
     def peak_error(self, design: Design) -> float:
         """The Eq. 10 residual's peak (raw, or the coefficients' drift and the fit's error when
-        calibrated) for the phases of ``simulation.seed``, over :data:`PEAK_GRID` angles."""
+        calibrated) for the phases of ``simulation.seed``, over :data:`PEAK_GRID` angles.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Peak static error (rad).
+        """
         params = inductosyn_params(design, np.random.default_rng(design.simulation.seed))
         theta = np.linspace(0.0, 2 * math.pi, PEAK_GRID, endpoint=False)
         return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())

@@ -72,14 +72,40 @@ class OpticalEncoderKind(SensorKind):
         return encoder_params(design, rng)
 
     def budget_params(self, design: Design, psi: tuple[float, float], rng: np.random.Generator) -> OpticalEncoderParams:
-        """The track's own harmonics (Table 4 describes an Inductosyn's), noise phi3."""
+        """The track's own harmonics (Table 4 describes an Inductosyn's), noise phi3.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        psi : tuple[float, float]
+            Phases psi2, psi3 (rad); unused, the track's harmonics have their own.
+        rng : np.random.Generator
+            Source of the harmonics' random phases.
+
+        Returns
+        -------
+        OpticalEncoderParams
+            The encoder's parameters.
+        """
         return dataclasses.replace(encoder_params(design, rng), noise_rms=design.rate_budget.phi3)
 
     def system(self, params: OpticalEncoderParams) -> Any:
         return OpticalEncoder(params)
 
     def peak_error(self, design: Design) -> float:
-        """The harmonic bound after head averaging (:func:`peak_error_bound`)."""
+        """The harmonic bound after head averaging (:func:`peak_error_bound`).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Peak static error (rad).
+        """
         params = encoder_params(design, np.random.default_rng(design.simulation.seed))
         return peak_error_bound(params, averaged=params.heads > 1)
 
