@@ -144,12 +144,23 @@ NUMPYDOC_MODULES = (
     "ttdesign.models.systems.servo",
     "ttdesign.models.systems.transmission",
     "ttdesign.models.systems.unbalance",
-    "ttdesign.analysis.linearize",
+    "ttdesign.analysis.control_variate",
     "ttdesign.analysis.interval",
+    "ttdesign.analysis.linearize",
+    "ttdesign.analysis.montecarlo",
+    "ttdesign.analysis.parallel",
+    "ttdesign.analysis.performance",
     "ttdesign.analysis.pointing",
+    "ttdesign.analysis.rate_simulation",
+    "ttdesign.analysis.rate_stability",
+    "ttdesign.analysis.simulate",
+    "ttdesign.analysis.simulated_sweep",
+    "ttdesign.analysis.stepping",
+    "ttdesign.analysis.table10",
+    "ttdesign.analysis.torque_demand",
 )
 #: Modules of NUMPYDOC_MODULES whose classes' methods are not documented yet (only their functions checked).
-METHODS_PENDING = ("ttdesign.analysis.linearize", "ttdesign.analysis.interval")
+METHODS_PENDING = ("ttdesign.analysis.linearize",)
 
 
 def _section(doc: str, title: str) -> list[str] | None:

@@ -57,7 +57,22 @@ BLOCK_SUMS = ("difference", "nonlinear", "linear")
 
 def interval_lag(interval: float, rate: float, period: float) -> tuple[int, float]:
     """The interval ``theta0 / |rate|`` in servo periods as ``(L, f)``: L whole periods and the
-    fraction f of one more (``interval`` rad, ``rate`` rad/s, ``period`` s)."""
+    fraction f of one more (``interval`` rad, ``rate`` rad/s, ``period`` s).
+
+    Parameters
+    ----------
+    interval : float
+        Interval theta0 (rad).
+    rate : float
+        Table rate (rad/s).
+    period : float
+        Servo period (s).
+
+    Returns
+    -------
+    tuple[int, float]
+        L (periods) and f (fraction of one).
+    """
     steps = interval / abs(rate) / period
     lag = math.floor(steps)
     if lag < 1:
@@ -93,7 +108,24 @@ class LinearSurrogate:
 
     def inputs(self, first: int, count: int, angle: float, noise: NoiseParams) -> np.ndarray:
         """The inputs at ticks ``first .. first + count - 1`` of a run started at ``angle``
-        (rad): the Diagram's noise samples there and the harmonics at the ramp's angle."""
+        (rad): the Diagram's noise samples there and the harmonics at the ramp's angle.
+
+        Parameters
+        ----------
+        first : int
+            First tick.
+        count : int
+            Number of ticks.
+        angle : float
+            Angle at the run's start (rad).
+        noise : NoiseParams
+            The Diagram's noise parameters.
+
+        Returns
+        -------
+        np.ndarray
+            Shape (count, inputs), in each input's unit.
+        """
         u = np.zeros((count, self.model.B.shape[1]))
         samples = held_samples(noise, first, count)
         index = [noise.channels.index(c) for c in self.channels]
@@ -107,7 +139,20 @@ class LinearSurrogate:
         """The state at tick 1 of a run started at ``angle`` (rad): at tick 0 the stationary
         state (the harmonics' steady state, a draw of the noise's covariance) and a draw of the
         noise input (the Diagram's noise is zero there), both seeded by the run's noise
-        stream, so that every tick of the run is stationary."""
+        stream, so that every tick of the run is stationary.
+
+        Parameters
+        ----------
+        angle : float
+            Angle at the run's start (rad).
+        noise : NoiseParams
+            The Diagram's noise parameters (its seed and stream seed the draws).
+
+        Returns
+        -------
+        np.ndarray
+            The state at tick 1.
+        """
         rng = np.random.default_rng([noise.seed, noise.stream, 0, 1])  # not a noise block's key
         x = self.factor @ rng.standard_normal(self.factor.shape[1])
         if self.orders.size:
@@ -117,13 +162,41 @@ class LinearSurrogate:
         return self.model.A @ x + self.model.B @ u
 
     def stepper(self) -> LinearStepper:
+        """A stepper of the surrogate's linear model.
+
+        Returns
+        -------
+        LinearStepper
+            The stepper.
+        """
         return LinearStepper(self.model)
 
     def advance(
         self, stepper: LinearStepper, state: np.ndarray, first: int, count: int, angle: float, noise: NoiseParams
     ) -> tuple[np.ndarray, np.ndarray]:
         """The angle error (rad) at ticks ``first .. first + count - 1`` from the state at
-        ``first``, and the state at ``first + count``."""
+        ``first``, and the state at ``first + count``.
+
+        Parameters
+        ----------
+        stepper : LinearStepper
+            From :meth:`stepper`.
+        state : np.ndarray
+            The state at tick ``first``.
+        first : int
+            First tick.
+        count : int
+            Number of ticks.
+        angle : float
+            Angle at the run's start (rad).
+        noise : NoiseParams
+            The Diagram's noise parameters.
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray]
+            Angle error (rad), shape (count,), and the state at ``first + count``.
+        """
         out, state = stepper.run(state, self.inputs(first, count, angle, noise))
         return out[:, 0], state
 
@@ -261,7 +334,22 @@ class Sampling:
     @classmethod
     def of(cls, lag: int, weight: float, width: int) -> Sampling:
         """The sampling of an interval of ``lag + weight`` ticks for a correlation time of
-        ``width`` ticks (blocks of ``2 width`` samples)."""
+        ``width`` ticks (blocks of ``2 width`` samples).
+
+        Parameters
+        ----------
+        lag : int
+            Whole servo periods L of the interval.
+        weight : float
+            Fraction f of one more period.
+        width : int
+            Correlation time (ticks).
+
+        Returns
+        -------
+        Sampling
+            The sampling.
+        """
         if lag <= width:
             return cls(lag, weight, 2 * width)
         block = 4 * width  # the change over the interval is now correlated as long as the error itself
@@ -270,14 +358,36 @@ class Sampling:
         return cls(lag, weight, block, (lag - width) // block * block)
 
     def last_sample(self, blocks: int) -> int:
-        """The interval sample j of the last used sample of ``blocks`` blocks."""
+        """The interval sample j of the last used sample of ``blocks`` blocks.
+
+        Parameters
+        ----------
+        blocks : int
+            Number of blocks.
+
+        Returns
+        -------
+        int
+            The interval sample index j.
+        """
         used = blocks * self.block - 1
         if not self.window:
             return used
         return used // self.window * 2 * self.lag + used % self.window
 
     def used(self, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Which of the interval samples ``j`` are used, and their count among the used."""
+        """Which of the interval samples ``j`` are used, and their count among the used.
+
+        Parameters
+        ----------
+        j : np.ndarray
+            Interval sample indices.
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray]
+            A mask of the used samples and their index among the used.
+        """
         if not self.window:
             return np.ones(j.shape, dtype=bool), j
         phase = j % (2 * self.lag)

@@ -79,7 +79,18 @@ class IntervalResult:
     grad_d: np.ndarray | None = None  #: (R, inputs)
 
     def ppm(self, interval: float) -> np.ndarray:
-        """Rate stability over the interval (ppm)."""
+        """Rate stability over the interval (ppm).
+
+        Parameters
+        ----------
+        interval : float
+            The interval (rad).
+
+        Returns
+        -------
+        np.ndarray
+            Rate stability (ppm), per point.
+        """
         return units.ppm(np.sqrt(np.maximum(self.variance, 0.0)) / interval)
 
 

@@ -83,6 +83,20 @@ def pointing_error_batch(angles: np.ndarray, signed_errors: np.ndarray, conv: Co
     ``angles`` (N, 3) gimbal angles (outer, middle, inner), ``signed_errors`` (N, 9) in
     :meth:`ErrorSet.vector` order, both rad. Returns ``sqrt(tr(dR^T dR) / 2)`` (N,), rad, with
     the as-built rotation R' built exactly as :func:`~ttdesign.models.kinematics.as_built_rotation`.
+
+    Parameters
+    ----------
+    angles : np.ndarray
+        Gimbal angles (N, 3), rad.
+    signed_errors : np.ndarray
+        Signed errors (N, 9), rad.
+    conv : Convention
+        The gimbal convention.
+
+    Returns
+    -------
+    np.ndarray
+        Pointing errors (N,), rad.
     """
     angles = np.asarray(angles, dtype=float)
     e = np.asarray(signed_errors, dtype=float)
@@ -130,7 +144,22 @@ class ChunkTask:
 
 def draw_chunk(magnitudes: np.ndarray, seed: int, size: int) -> tuple[np.ndarray, np.ndarray]:
     """The random inputs of one chunk: angles (size, 3) uniform on [0, 2 pi) and signed errors
-    (size, 9) uniform on [-m_j, +m_j], both rad, from ``numpy.random.default_rng(seed)``."""
+    (size, 9) uniform on [-m_j, +m_j], both rad, from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    magnitudes : np.ndarray
+        Peaks m_j of the 9 errors (rad), :meth:`ErrorSet.vector` order.
+    seed : int
+        Seed of the chunk's generator.
+    size : int
+        Number of samples.
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
+        Angles (size, 3) and signed errors (size, 9), rad.
+    """
     m = np.asarray(magnitudes, dtype=float)
     rng = np.random.default_rng(seed)
     signed = rng.uniform(-1.0, 1.0, size=(size, 9)) * m
@@ -139,7 +168,18 @@ def draw_chunk(magnitudes: np.ndarray, seed: int, size: int) -> tuple[np.ndarray
 
 
 def run_chunk(task: ChunkTask) -> np.ndarray:
-    """Pointing errors (rad) of one chunk; the unit of work sent to a process or a Dask worker."""
+    """Pointing errors (rad) of one chunk; the unit of work sent to a process or a Dask worker.
+
+    Parameters
+    ----------
+    task : ChunkTask
+        One chunk's magnitudes, convention, seed and size.
+
+    Returns
+    -------
+    np.ndarray
+        Pointing errors (rad).
+    """
     angles, signed = draw_chunk(np.array(task.magnitudes), task.seed, task.size)
     return pointing_error_batch(angles, signed, task.convention)
 
@@ -169,7 +209,30 @@ def sample_pointing_errors(
     timeout: float = DEFAULT_TIMEOUT,
 ) -> np.ndarray:
     """``samples`` exact pointing errors (rad) for errors uniform within the peaks ``errors``
-    and angles uniform on [0, 2 pi) (Eq. 1-4); see :func:`pointing_monte_carlo`."""
+    and angles uniform on [0, 2 pi) (Eq. 1-4); see :func:`pointing_monte_carlo`.
+
+    Parameters
+    ----------
+    errors : ErrorSet
+        Peak errors (rad).
+    conv : Convention
+        The gimbal convention.
+    samples : int
+        Number of samples, 1..10 000 000.
+    seed : int
+        Seed, >= 0.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+    timeout : float
+        Wait for the scheduler (s).
+
+    Returns
+    -------
+    np.ndarray
+        Pointing errors (samples,), rad.
+    """
     samples = _check_int("samples", samples, 1, MAX_SAMPLES)
     seed = _check_int("seed", seed, 0, None)
     m = tuple(float(v) for v in errors.vector())
@@ -211,13 +274,35 @@ class MonteCarloResult:
         return float(np.max(self.errors_arcsec))
 
     def percentile(self, q: float) -> float:
-        """The ``q``-th percentile (0-100) of the samples, arcsec (linear interpolation)."""
+        """The ``q``-th percentile (0-100) of the samples, arcsec (linear interpolation).
+
+        Parameters
+        ----------
+        q : float
+            Percentile, 0..100.
+
+        Returns
+        -------
+        float
+            Pointing error (arcsec).
+        """
         if not 0.0 <= float(q) <= 100.0:
             raise ValueError(f"q must be in 0..100, got {q!r}")
         return float(np.percentile(self.errors_arcsec, float(q)))
 
     def fraction_above(self, level: float) -> float:
-        """Fraction of samples whose pointing error exceeds ``level`` (arcsec)."""
+        """Fraction of samples whose pointing error exceeds ``level`` (arcsec).
+
+        Parameters
+        ----------
+        level : float
+            Pointing error (arcsec).
+
+        Returns
+        -------
+        float
+            The fraction, 0..1.
+        """
         return float(np.count_nonzero(self.errors_arcsec > float(level)) / self.errors_arcsec.size)
 
 
@@ -236,6 +321,26 @@ def pointing_monte_carlo(
     ``samples`` is an integer in 1..10 000 000, ``seed`` an integer >= 0; the samples depend on
     nothing else. ``scheduler``, ``workers`` and ``timeout`` (s) are those of
     :func:`ttdesign.analysis.parallel.map_tasks`. Values in the result are in arcsec.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its ``[pointing]`` tolerances).
+    samples : int
+        Number of samples, 1..10 000 000.
+    seed : int
+        Seed, >= 0.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+    timeout : float
+        Wait for the scheduler (s).
+
+    Returns
+    -------
+    MonteCarloResult
+        The samples (arcsec), their statistics and the certified bound.
     """
     samples = _check_int("samples", samples, 1, MAX_SAMPLES)
     seed = _check_int("seed", seed, 0, None)
@@ -256,7 +361,20 @@ def pointing_monte_carlo(
 
 
 def histogram(result: MonteCarloResult, bins: int = 60) -> tuple[np.ndarray, np.ndarray]:
-    """Counts and bin edges (arcsec) of the samples on [0, certified upper bound], for a figure."""
+    """Counts and bin edges (arcsec) of the samples on [0, certified upper bound], for a figure.
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+        The Monte Carlo result.
+    bins : int
+        Number of bins (>= 1).
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
+        Counts (bins,) and edges (bins + 1,), arcsec.
+    """
     bins = _check_int("bins", bins, 1, None)
     bound = result.worst_case_bound_arcsec
     top = max(bound if math.isfinite(bound) else 0.0, result.max)

@@ -66,7 +66,13 @@ class SchedulerError(RuntimeError):
 
 
 def available_cpus() -> int:
-    """CPUs this process may run on (the affinity mask where the OS has one), at least 1."""
+    """CPUs this process may run on (the affinity mask where the OS has one), at least 1.
+
+    Returns
+    -------
+    int
+        Number of CPUs.
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
@@ -78,6 +84,18 @@ def task_seeds(seed: int, count: int) -> list[int]:
 
     Seed i depends only on ``seed`` and i (the first k seeds are the same for any ``count >=
     k``), so a task's random stream does not depend on which process or machine runs it.
+
+    Parameters
+    ----------
+    seed : int
+        Seed, >= 0.
+    count : int
+        Number of tasks, >= 0.
+
+    Returns
+    -------
+    list[int]
+        The seeds.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
@@ -103,6 +121,24 @@ def map_tasks(
     its own. ``timeout`` (s) bounds the wait for the scheduler to answer.
 
     Raises :class:`SchedulerError` if Dask is not installed or the scheduler does not answer.
+
+    Parameters
+    ----------
+    func : Callable[[Any], Any]
+        A module-level function of one task.
+    tasks : Sequence[Any]
+        Picklable tasks.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: ``min(len(tasks), CPUs)``).
+    timeout : float
+        Wait for the scheduler (s).
+
+    Returns
+    -------
+    list[Any]
+        The results, in task order.
     """
     results: list[Any] = [None] * len(tasks)
     for i, result in iter_tasks(func, tasks, scheduler, workers, timeout):
@@ -146,7 +182,15 @@ def check_scheduler(address: str, timeout: float = CHECK_TIMEOUT) -> None:
     installed, the address is well formed, something listens there (a closed TCP port is
     refused at once) and it replies to Dask's ``identity`` message as a scheduler, each step
     within ``timeout`` s. No client is made, so nothing is left to close or to time out later;
-    whatever a peer that is not Dask sends back is refused, never raised."""
+    whatever a peer that is not Dask sends back is refused, never raised.
+
+    Parameters
+    ----------
+    address : str
+        Scheduler address (``tcp://host:port``).
+    timeout : float
+        Wait for each step (s).
+    """
     _check_dask(address, timeout)
     from distributed.comm.addressing import parse_address, parse_host_port
 
@@ -167,7 +211,20 @@ def check_scheduler(address: str, timeout: float = CHECK_TIMEOUT) -> None:
 def scheduler_lost(exc: BaseException, address: str) -> SchedulerError | None:
     """After ``exc`` from a task's future on the scheduler at ``address``: a
     :class:`SchedulerError` to raise instead when the scheduler is gone (it no longer answers),
-    or None when it still does (the task itself failed: ``exc`` is the error)."""
+    or None when it still does (the task itself failed: ``exc`` is the error).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception from the task's future.
+    address : str
+        Scheduler address.
+
+    Returns
+    -------
+    SchedulerError | None
+        The error to raise, or None.
+    """
     if not isinstance(exc, Exception) or isinstance(exc, SchedulerError):
         return None
     try:
@@ -197,7 +254,26 @@ def iter_tasks(
     timeout: float = DEFAULT_TIMEOUT,
 ) -> Iterator[tuple[int, Any]]:
     """Like :func:`map_tasks`, but yields ``(index, result)`` as each task finishes (for a
-    progress bar); the caller puts them back in order."""
+    progress bar); the caller puts them back in order.
+
+    Parameters
+    ----------
+    func : Callable[[Any], Any]
+        A module-level function of one task.
+    tasks : Sequence[Any]
+        Picklable tasks.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: ``min(len(tasks), CPUs)``).
+    timeout : float
+        Wait for the scheduler (s).
+
+    Yields
+    ------
+    tuple[int, Any]
+        A task's index and its result, in the order they finish.
+    """
     tasks = list(tasks)
     if scheduler is not None:
         _check_dask(scheduler, timeout)

@@ -35,7 +35,20 @@ ACTIVE_RTOL = 1e-5
 
 
 def active_points(values: Sequence[float], rtol: float = ACTIVE_RTOL) -> list[int]:
-    """Indices, in order, of the ``values`` within ``rtol`` (relative) of their largest."""
+    """Indices, in order, of the ``values`` within ``rtol`` (relative) of their largest.
+
+    Parameters
+    ----------
+    values : Sequence[float]
+        The values.
+    rtol : float
+        Relative tolerance.
+
+    Returns
+    -------
+    list[int]
+        The indices.
+    """
     top = max(values)
     floor = top - rtol * abs(top) if math.isfinite(top) else top
     return [i for i, v in enumerate(values) if v >= floor]
@@ -78,7 +91,13 @@ class RateSummary:
         return max(a.worst_ppm for a in self.axes)
 
     def text(self) -> str:
-        """``outer/middle/inner`` worst ppm, e.g. ``0.79 / 0.98 / 30``."""
+        """``outer/middle/inner`` worst ppm, e.g. ``0.79 / 0.98 / 30``.
+
+        Returns
+        -------
+        str
+            The text.
+        """
         return " / ".join(f"{a.worst_ppm:.3g}" for a in self.axes)
 
     @property
@@ -93,7 +112,22 @@ def rate_summary(
     """Worst 1-deg rate stability of each axis over the sweep's rates (closed form, Eq. 5-9).
 
     Rates at which the linearized loop is unstable (the slip rings' falling friction at low
-    rates) are skipped and listed in ``unstable``. ``analyzer``: one already built for ``design``."""
+    rates) are skipped and listed in ``unstable``. ``analyzer``: one already built for ``design``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    rates : Sequence[float] | np.ndarray | None
+        Rates of the sweep (rad/s); None for the design's sweep.
+    analyzer : RateAnalyzer | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    RateSummary
+        Worst ppm of each axis and the rates skipped as unstable.
+    """
     analyzer = analyzer or RateAnalyzer(design)
     rates = sweep_rates(design) if rates is None else np.asarray(rates, dtype=float)
     out = []
@@ -130,19 +164,56 @@ def sensor_peak_error(design: Design) -> float:
     """Peak static error (rad) of the design's angle transducer after what it is calibrated
     by (its kind's :meth:`~ttdesign.models.variants.SensorKind.peak_error`: the Inductosyn's
     Eq. 10 residual for the phases of ``simulation.seed``, the optical encoder's harmonic bound
-    after head averaging)."""
+    after head averaging).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    float
+        Peak static error (rad).
+    """
     return sensor_kind(design).peak_error(design)
 
 
 def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
-    """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer."""
+    """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    tuple[float, float]
+        Noise (rad rms) and one count (rad).
+    """
     kind = sensor_kind(design)
     return kind.noise(design), kind.resolution(design)
 
 
 def stick_slip(design: Design, rate: float, duration: float = 12.0) -> tuple[float, float]:
     """Simulate the inner axis at ``rate`` (rad/s) for ``duration`` s: the fraction of time
-    it moves at less than half the commanded rate and its largest rate over the command."""
+    it moves at less than half the commanded rate and its largest rate over the command.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    rate : float
+        Inner-axis rate (rad/s).
+    duration : float
+        Simulated time (s).
+
+    Returns
+    -------
+    tuple[float, float]
+        Fraction of time below half the rate, and the largest rate over the command.
+    """
 
     result = simulate(design, [0.0, 0.0, rate], duration)
     v = result.rate[round(2.0 / design.simulation.servo_period) :, 2]

@@ -43,6 +43,13 @@ class StreamingAutocorrelator:
         self._count = np.zeros(lags)
 
     def push(self, chunk: np.ndarray) -> None:
+        """Take the next samples of the stream.
+
+        Parameters
+        ----------
+        chunk : np.ndarray
+            The samples, in time order.
+        """
         x = np.concatenate([self._tail, np.asarray(chunk, dtype=float)])
         start = self._tail.size
         n = x.size
@@ -58,6 +65,13 @@ class StreamingAutocorrelator:
         self._tail = x[max(n - (self.lags - 1), 0) :] if self.lags > 1 else np.zeros(0)
 
     def autocorrelation(self) -> np.ndarray:
+        """``R(k)`` for k = 0..L-1 over the samples so far.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (L,), the samples' unit squared.
+        """
         count = np.maximum(self._count, 1)
         mean = self._sum_now[0] / count[0]
         return self._prod / count - mean * (self._sum_now + self._sum_then) / count + mean * mean
@@ -78,6 +92,13 @@ class IntervalAccumulator:
         self._count = 0
 
     def push(self, chunk: np.ndarray) -> None:
+        """Take the next samples of the stream.
+
+        Parameters
+        ----------
+        chunk : np.ndarray
+            The samples, in time order.
+        """
         x = np.concatenate([self._tail, np.asarray(chunk, dtype=float)])
         if x.size > self.lag:
             diff = x[self.lag :] - x[: -self.lag]
@@ -89,13 +110,26 @@ class IntervalAccumulator:
         self._tail = x[-self.lag :] if x.size >= self.lag else x
 
     def variance(self) -> float:
+        """The variance of ``x(t + L) - x(t)`` over the samples so far (NaN below two).
+
+        Returns
+        -------
+        float
+            The variance (the samples' unit squared).
+        """
         if self._count < 2:
             return float("nan")
         mean = self._sum / self._count
         return self._sum_sq / self._count - mean * mean
 
     def mean_square(self) -> float:
-        """``E[(x(t + L) - x(t))^2]`` without removing a mean (for a zero-mean process)."""
+        """``E[(x(t + L) - x(t))^2]`` without removing a mean (for a zero-mean process).
+
+        Returns
+        -------
+        float
+            The mean square (the samples' unit squared); NaN with no sample.
+        """
         return self._sum_sq / self._count if self._count else float("nan")
 
     @property
@@ -153,6 +187,34 @@ def simulate_point(
     the batch estimates gives the 95% confidence half-widths (Student t), so a batch should
     span whole periods of the slowest harmonic. With ``correlation_window`` (s) the rate's
     autocorrelation up to that lag is accumulated on line as well (Fig. 5).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Commanded rate (rad/s).
+    duration : float
+        Measured time after the warmup (s).
+    seed : int | None
+        Noise seed; None for ``simulation.seed``.
+    warmup : float
+        Time simulated before the measurement (s).
+    batches : int
+        Number of batches for the confidence half-widths.
+    correlation_window : float
+        Largest lag of the rate's autocorrelation (s); 0 for none.
+    model : TableModel | None
+        The table model, or None to build it from ``design``.
+    progress : Callable[[float], None] | None
+        Called with the fraction done (0..1).
+
+    Returns
+    -------
+    SimulatedPoint
+        The point's rate stability (ppm) and errors, with their 95% half-widths.
     """
 
     check_rate(design, rate)

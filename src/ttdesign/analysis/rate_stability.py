@@ -77,7 +77,15 @@ BROADBAND_INPUTS = {"phi1": "commanded_angle", "phi2": "torque_noise", "phi3": "
 
 
 def check_rate(design: Design, rate: float) -> None:
-    """Raise ValueError unless ``rate_min <= |rate| <= rate_max`` (rad/s, either sign)."""
+    """Raise ValueError unless ``rate_min <= |rate| <= rate_max`` (rad/s, either sign).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    rate : float
+        Rate (rad/s).
+    """
     lo, hi = design.rate_test.rate_min, design.rate_test.rate_max
     if not (lo <= abs(rate) <= hi) or not math.isfinite(rate):
         raise ValueError(
@@ -87,7 +95,20 @@ def check_rate(design: Design, rate: float) -> None:
 
 
 def eq6_average_ppm(jitter: float, interval: float) -> float:
-    """Eq. 6: average rate stability = position jitter / observation interval (ppm)."""
+    """Eq. 6: average rate stability = position jitter / observation interval (ppm).
+
+    Parameters
+    ----------
+    jitter : float
+        Position jitter (rad).
+    interval : float
+        Interval (rad).
+
+    Returns
+    -------
+    float
+        Average rate stability (ppm).
+    """
     return units.ppm(jitter / interval)
 
 
@@ -160,7 +181,13 @@ class RateResult:
     def coherent_totals(self) -> tuple[float, float, float]:
         """Angle, rate and interval variances for the design's particular harmonic phases:
         harmonics at the same order add as phasors (what one simulation realises); the
-        contributions and the metrics above are the expectation over random phases (Eq. 8-9)."""
+        contributions and the metrics above are the expectation over random phases (Eq. 8-9).
+
+        Returns
+        -------
+        tuple[float, float, float]
+            Angle (rad^2), rate ((rad/s)^2) and interval (rad^2) variances.
+        """
         pos = rate = interval = 0.0
         groups: dict[float, list[Contribution]] = {}
         for c in self.contributions:
@@ -179,11 +206,34 @@ class RateResult:
         return pos, rate, interval
 
     def dominant(self, metric: str = "interval_variance") -> str:
+        """The name of the source with the largest ``metric``.
+
+        Parameters
+        ----------
+        metric : str
+            A variance field of :class:`Contribution`.
+
+        Returns
+        -------
+        str
+            The source's name.
+        """
         best = max(self.contributions, key=lambda c: getattr(c, metric))
         return best.source.name
 
     def ppm_by_source(self, metric: str = "interval") -> dict[str, float]:
-        """Each source's metric alone (ppm; for the jitter, arcsec-free fraction of theta0)."""
+        """Each source's metric alone (ppm; for the jitter, arcsec-free fraction of theta0).
+
+        Parameters
+        ----------
+        metric : str
+            ``"interval"``, ``"instantaneous"`` or ``"average"``.
+
+        Returns
+        -------
+        dict[str, float]
+            Each source's value (ppm) by name.
+        """
         out = {}
         for c in self.contributions:
             if metric == "interval":
@@ -195,7 +245,20 @@ class RateResult:
         return out
 
     def autocorrelation(self, lags: np.ndarray, output: str = "rate") -> np.ndarray:
-        """R(tau) of the rate (or angle) error at lags (s), summed over the sources."""
+        """R(tau) of the rate (or angle) error at lags (s), summed over the sources.
+
+        Parameters
+        ----------
+        lags : np.ndarray
+            Lags (s).
+        output : str
+            ``"rate"`` or ``"angle"``.
+
+        Returns
+        -------
+        np.ndarray
+            R(tau) ((rad/s)^2 or rad^2), shape of ``lags``.
+        """
         index = 1 if output == "rate" else 0
         lags = np.asarray(lags, dtype=float)
         total = np.zeros(lags.shape)
@@ -405,7 +468,26 @@ def broadband_interval_variance(model: LinearModel, p: np.ndarray, b: np.ndarray
     """``2 (R(0) - R(T))`` of the angle (output 0 of ``model``): the variance (rad^2) of its
     change over ``steps`` servo periods (not necessarily whole: R linear between neighbours)
     for unit white noise on the inputs whose columns are ``b``, ``d`` (stationary state
-    covariance ``p``). The closed form's broadband interval statistic."""
+    covariance ``p``). The closed form's broadband interval statistic.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The closed loop.
+    p : np.ndarray
+        Stationary state covariance.
+    b : np.ndarray
+        Columns of B of the noise inputs.
+    d : np.ndarray
+        Columns of D of the noise inputs.
+    steps : float
+        Interval in servo periods.
+
+    Returns
+    -------
+    float
+        Interval variance (rad^2).
+    """
     r0 = _autocovariance(model, p, b, d, 0)
     r_t = _interpolated_r(model, p, b, d, steps)
     return 2.0 * (r0 - r_t)
@@ -438,13 +520,35 @@ class RateAnalyzer:
         self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
-        """The plant of ``axis`` (built and linearized on first use)."""
+        """The plant of ``axis`` (built and linearized on first use).
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+
+        Returns
+        -------
+        OpenLoop
+            The plant.
+        """
         if axis not in self._open:
             self._open[axis] = OpenLoop(broadband_only(self.model), axis)
         return self._open[axis]
 
     def controller(self, axis: int) -> Controller:
-        """The estimator and servo of ``axis`` as one linear system."""
+        """The estimator and servo of ``axis`` as one linear system.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+
+        Returns
+        -------
+        Controller
+            The controller.
+        """
         ax = self.model.axes[axis]
         return controller_matrices(ax.servo, ax.estimator)
 
@@ -454,7 +558,13 @@ class RateAnalyzer:
         the design's other sections must be this analyzer's): the closed loops are reassembled;
         a plant whose other axes' loops changed is retuned and linearized again. The fraction
         and the residual change sources only, no plant: the unbalance term's variance is
-        quadratic in the fraction, the ripple's is the residual squared times its own."""
+        quadratic in the fraction, the ripple's is the residual squared times its own.
+
+        Parameters
+        ----------
+        design : Design
+            The retuned design.
+        """
         new = retuned_model(self.model, design)
         changed = {
             ax.index
@@ -470,18 +580,55 @@ class RateAnalyzer:
 
     def unbalance_phasor(self, axis: int) -> complex:
         """The gravity torque on ``axis`` (N m) as it turns at the rate-test attitude
-        (:func:`ttdesign.models.params.unbalance_phasor`)."""
+        (:func:`ttdesign.models.params.unbalance_phasor`).
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+
+        Returns
+        -------
+        complex
+            Gravity torque phasor (N m).
+        """
         if axis not in self._gravity:
             self._gravity[axis] = unbalance_phasor(self.model, axis)
         return self._gravity[axis]
 
     def unbalance_amplitude(self, axis: int) -> float:
-        """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude."""
+        """Peak gravity torque (N m) on ``axis`` as it turns at the rate-test attitude.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+
+        Returns
+        -------
+        float
+            Peak gravity torque (N m).
+        """
         return abs(self.unbalance_phasor(axis))
 
     def unbalance_response(self, model: LinearModel, axis: int, rate: float) -> np.ndarray:
         """Angle and rate response (per N m of unbalance) to gravity minus its feedforward,
-        ``gravity - f * feedforward`` of :meth:`unbalance_paths` for the design's fraction."""
+        ``gravity - f * feedforward`` of :meth:`unbalance_paths` for the design's fraction.
+
+        Parameters
+        ----------
+        model : LinearModel
+            The closed loop.
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        np.ndarray
+            Angle (rad) and rate (rad/s) phasors per N m.
+        """
         gravity, feedforward = self.unbalance_paths(model, axis, rate)
         return gravity - self.model.unbalance.fraction * feedforward
 
@@ -494,6 +641,20 @@ class RateAnalyzer:
         ``f`` times the unbalance sampled every P and held (``sinc(w P / 2)``, visible one tick
         after its sample, so a delay of ``(P + 1) / 2`` periods). Both paths come from the same
         linearized Diagram.
+
+        Parameters
+        ----------
+        model : LinearModel
+            The closed loop.
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray]
+            Gravity's and the whole feedforward's angle (rad) and rate (rad/s) phasors per N m.
         """
         omega = abs(rate)
         period = model.period
@@ -512,7 +673,20 @@ class RateAnalyzer:
     def sources(self, axis: int, rate: float) -> list[Source]:
         """Every disturbance source of ``axis`` at ``rate`` (SI), as the components describe
         them (:meth:`disturbances`), at the analysis Diagram's input where each enters, and the
-        gravity unbalance the feedforward leaves."""
+        gravity unbalance the feedforward leaves.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        list[Source]
+            The sources.
+        """
         out = [_source(d, analysis_input(axis, d.port)) for d in self.disturbances(axis, rate)]
         unbalance = self.unbalance_phasor(axis)
         if abs(unbalance) > 0:
@@ -532,7 +706,20 @@ class RateAnalyzer:
     def disturbances(self, axis: int, rate: float) -> list[Disturbance]:
         """The components' own disturbance records of ``axis`` turning at ``rate`` (rad/s):
         command noise, the drive's (at the torque that holds the steady joint friction), the
-        sensor's; broadband first, then harmonics."""
+        sensor's; broadband first, then harmonics.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        list[Disturbance]
+            The records.
+        """
         ax = self.model.axes[axis]
         records = (
             command_disturbances(ax.command_noise_rms)
@@ -547,7 +734,22 @@ class RateAnalyzer:
         """The closed loop of ``axis`` at ``rate`` (rad/s; :func:`.closed_loop.close_loop`:
         inputs the axis's commands, noises, feedforward, gravity torque and loop-break
         injection; outputs angle, rate, torque command, axis torque), for ``controller``
-        (default the design's). Raises :class:`MarginalModeError` when it is unstable."""
+        (default the design's). Raises :class:`MarginalModeError` when it is unstable.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+        controller : Controller | None
+            The controller; None for the design's.
+
+        Returns
+        -------
+        LinearModel
+            The closed loop.
+        """
         model = close_loop(self.open_loop(axis).plant_at(rate), controller or self.controller(axis), axis)
         check_stable(model)
         return model
@@ -556,7 +758,20 @@ class RateAnalyzer:
         """The 1-deg interval rate stability (ppm) of :meth:`analyze`, total only: the broadband
         sources share one Lyapunov equation (their input covariance is diagonal, so the output
         covariances add) and the harmonics one batched frequency response. For the tuner, which
-        needs the total at many candidates."""
+        needs the total at many candidates.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        float
+            Rate stability (ppm).
+        """
         check_rate(self.design, rate)
         interval = self.design.rate_test.interval
         model = self.linear_model(axis, rate)
@@ -581,18 +796,59 @@ class RateAnalyzer:
         return units.ppm(math.sqrt(max(variance, 0.0)) / interval)
 
     def sweep_model(self, axis: int, rates: Sequence[float] | np.ndarray) -> LoopSweep:
-        """The batched closed-form sweep of ``axis`` over ``rates`` for any controller."""
+        """The batched closed-form sweep of ``axis`` over ``rates`` for any controller.
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rates : Sequence[float] | np.ndarray
+            Rates (rad/s).
+
+        Returns
+        -------
+        LoopSweep
+            The sweep.
+        """
         for rate in rates:
             check_rate(self.design, rate)
         return LoopSweep(self, axis, rates)
 
     def interval_ppms(self, axis: int, rates: Sequence[float] | np.ndarray) -> np.ndarray:
-        """:meth:`interval_ppm` at every rate of ``rates`` at once (batched)."""
+        """:meth:`interval_ppm` at every rate of ``rates`` at once (batched).
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rates : Sequence[float] | np.ndarray
+            Rates (rad/s).
+
+        Returns
+        -------
+        np.ndarray
+            Rate stability (ppm) per rate.
+        """
         sweep = self.sweep_model(axis, rates)
         return sweep.ppm(self.controller(axis))
 
     def analyze(self, axis: int, rate: float, interval: float | None = None) -> RateResult:
-        """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad)."""
+        """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad).
+
+        Parameters
+        ----------
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+        interval : float | None
+            Interval (rad); None for ``rate_test.interval``.
+
+        Returns
+        -------
+        RateResult
+            The result, by source.
+        """
         check_rate(self.design, rate)
         interval = self.design.rate_test.interval if interval is None else interval
         model = self.linear_model(axis, rate)
@@ -634,13 +890,37 @@ class RateAnalyzer:
         return RateResult(axis, rate, interval, contributions, model, period)
 
     def sweep(self, rates: Sequence[float] | np.ndarray, axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
-        """The closed-form result of each axis in ``axes`` at each of ``rates`` (rad/s), axis by axis."""
+        """The closed-form result of each axis in ``axes`` at each of ``rates`` (rad/s), axis by axis.
+
+        Parameters
+        ----------
+        rates : Sequence[float] | np.ndarray
+            Rates (rad/s).
+        axes : Sequence[int]
+            Axis indices.
+
+        Returns
+        -------
+        list[RateResult]
+            The results, axis by axis.
+        """
         return [self.analyze(axis, rate) for axis in axes for rate in rates]
 
 
 def broadband_only(model: TableModel) -> TableModel:
     """The same table with every harmonic source removed (sensor harmonics, ripple, cogging,
-    unbalance residual): only the broadband noises of Eq. 7-9 remain."""
+    unbalance residual): only the broadband noises of Eq. 7-9 remain.
+
+    Parameters
+    ----------
+    model : TableModel
+        The table model.
+
+    Returns
+    -------
+    TableModel
+        The model without harmonics.
+    """
     axes = []
     for ax in model.axes:
         sensor = ax.sensor.without_harmonics()
@@ -655,7 +935,18 @@ def without_ring_friction(model: TableModel) -> TableModel:
     """The same table with the rings' friction removed: the servo loop by itself, which must be
     stable whatever the friction does (the rings' falling friction at low rates may make the
     linearized loop unstable and the nonlinear one stick and slip; a loop unstable without it
-    diverges)."""
+    diverges).
+
+    Parameters
+    ----------
+    model : TableModel
+        The table model.
+
+    Returns
+    -------
+    TableModel
+        The model without ring friction.
+    """
     axes = [
         dataclasses.replace(
             ax, rings=dataclasses.replace(ax.rings, starting_torque=0.0, running_torque=0.0, stiffness=0.0, damping=0.0)
@@ -668,7 +959,17 @@ def without_ring_friction(model: TableModel) -> TableModel:
 def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[float]) -> None:
     """Raise :class:`MarginalModeError` naming the first axis and rate (rad/s) at which the
     servo loop without the rings' friction (:func:`without_ring_friction`) is unstable: a
-    simulation there would diverge (before any is started)."""
+    simulation there would diverge (before any is started).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axes : Sequence[int]
+        Axis indices.
+    rates : Sequence[float]
+        Rates (rad/s).
+    """
     analyzer = RateAnalyzer(design, model=without_ring_friction(table_model(design)))
     for axis in dict.fromkeys(axes):
         for rate in rates:
@@ -702,7 +1003,18 @@ def sources_only(key: str) -> bool:
     """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`,
     each sensor kind's ``source_keys``, and ``sensor.type`` itself while every registered kind
     is a static reading): a design that differs from another only in such keys has the same
-    linearized plants."""
+    linearized plants.
+
+    Parameters
+    ----------
+    key : str
+        A dotted design key.
+
+    Returns
+    -------
+    bool
+        Whether it changes only the sources.
+    """
     sensors = [k.key(rel) for k in kinds(SensorKind) for rel in k.source_keys]
     if all(k.static_reading for k in kinds(SensorKind)):  # one sensor for another: the same plant
         sensors.append("sensor.type")
@@ -710,13 +1022,37 @@ def sources_only(key: str) -> bool:
 
 
 def sweep_rates(design: Design) -> np.ndarray:
-    """The Fig. 6 operating points: ``sweep_points`` log-spaced rates, rate_min to rate_max (rad/s)."""
+    """The Fig. 6 operating points: ``sweep_points`` log-spaced rates, rate_min to rate_max (rad/s).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    np.ndarray
+        Rates (rad/s).
+    """
     t = design.rate_test
     return np.geomspace(t.rate_min, t.rate_max, t.sweep_points)
 
 
 def result_summary(result: RateResult, goal_ppm: float = 1.0) -> dict:
-    """JSON-ready metrics (edge units: ppm, arcsec, deg/s, Hz) with every source's share."""
+    """JSON-ready metrics (edge units: ppm, arcsec, deg/s, Hz) with every source's share.
+
+    Parameters
+    ----------
+    result : RateResult
+        The closed-form result.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    dict
+        The metrics (edge units) and each source's share.
+    """
 
     contributions = {}
     for c in result.contributions:

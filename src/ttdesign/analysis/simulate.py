@@ -44,7 +44,22 @@ class SimulationResult:
 
 
 def rate_commands(design: Design, rates: Sequence[float], start: Sequence[float] | None = None) -> list[CommandParams]:
-    """Rate-mode commands for the three axes (a zero rate holds position)."""
+    """Rate-mode commands for the three axes (a zero rate holds position).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    rates : Sequence[float]
+        Commanded rate of each axis (rad/s).
+    start : Sequence[float] | None
+        Start angle of each axis (rad); None for ``rate_test.hold_angles``.
+
+    Returns
+    -------
+    list[CommandParams]
+        One command per axis.
+    """
     start = start if start is not None else design.rate_test.hold_angles
     out = []
     for rate, angle in zip(rates, start, strict=True):
@@ -59,7 +74,20 @@ def make_simulator(table: TableDiagram, tick: bool = True) -> Simulator | TickSi
     """The simulator of ``table``: for the fast forms (every discrete update at the servo
     period, no continuous state) a :class:`~ttdesign.analysis.stepping.TickSimulator`, the
     same states and logs as Drake's ``Simulator`` at a fraction of its bookkeeping; else, or
-    with ``tick=False``, Drake's ``Simulator``."""
+    with ``tick=False``, Drake's ``Simulator``.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        The built table Diagram.
+    tick : bool
+        Use the tick simulator where it applies.
+
+    Returns
+    -------
+    Simulator | TickSimulator
+        The simulator.
+    """
     if table.fast and tick:
         try:
             return TickSimulator(table.diagram, table.publishers, handlers=(table.gimbals,))
@@ -80,7 +108,28 @@ def prepare(
     noise sources (``seed``, default ``simulation.seed``) and return it with its Simulator.
     ``fast``: the components' fast forms (:mod:`ttdesign.models.fast_diagram`), the same
     difference equation without a Python call per servo period; else the reference Diagram.
-    ``tick``: as :func:`make_simulator`'s."""
+    ``tick``: as :func:`make_simulator`'s.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    commands : Sequence[CommandParams]
+        One command per axis.
+    seed : int | None
+        Noise seed; None for ``simulation.seed``.
+    log_period : float | None
+        Logging period (s); None for every servo period.
+    fast : bool
+        Build the fast forms.
+    tick : bool
+        As :func:`make_simulator`'s.
+
+    Returns
+    -------
+    tuple[TableDiagram, Simulator | TickSimulator]
+        The table Diagram and its simulator.
+    """
     table = simulation_table(table_model(design), commands, log_period, seed, fast=fast)
     simulator = make_simulator(table, tick)
     context = simulator.get_mutable_context()
@@ -112,7 +161,26 @@ def run_chunks(
     chunk: float = 1.0,
     progress: Callable[[float], None] | None = None,
 ) -> Iterator[tuple[np.ndarray, dict[str, np.ndarray]]]:
-    """Advance by ``duration`` (s) in chunks, yielding each chunk's logged signals."""
+    """Advance by ``duration`` (s) in chunks, yielding each chunk's logged signals.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        The table Diagram.
+    simulator : Simulator | TickSimulator
+        Its simulator.
+    duration : float
+        Time to advance (s).
+    chunk : float
+        Length of each chunk (s).
+    progress : Callable[[float], None] | None
+        Called with the fraction done (0..1).
+
+    Yields
+    ------
+    tuple[numpy.ndarray, dict[str, numpy.ndarray]]
+        The chunk's log times (s) and logged signals (SI) by name.
+    """
     context = simulator.get_mutable_context()
     start = context.get_time()
     end = start + duration
@@ -137,7 +205,30 @@ def simulate(
 ) -> SimulationResult:
     """Simulate ``duration`` s with the axes commanded at ``rates`` (rad/s, 0 holds position)
     from ``start`` (default the rate-test hold angles); all signals logged every period.
-    ``fast``: as :func:`prepare`."""
+    ``fast``: as :func:`prepare`.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    rates : Sequence[float]
+        Commanded rate of each axis (rad/s).
+    duration : float
+        Simulated time (s).
+    seed : int | None
+        Noise seed; None for ``simulation.seed``.
+    start : Sequence[float] | None
+        Start angle of each axis (rad); None for ``rate_test.hold_angles``.
+    progress : Callable[[float], None] | None
+        Called with the fraction done (0..1).
+    fast : bool
+        As :func:`prepare`'s.
+
+    Returns
+    -------
+    SimulationResult
+        The logged signals (SI).
+    """
     commands = rate_commands(design, rates, start)
     table, simulator = prepare(design, commands, seed, fast=fast)
     times, parts = [], []

@@ -136,7 +136,13 @@ class SweepSpec:
     segment_ticks: int = SEGMENT_TICKS
 
     def key(self) -> dict[str, Any]:
-        """The spec as plain data (for a checkpoint folder's marker)."""
+        """The spec as plain data (for a checkpoint folder's marker).
+
+        Returns
+        -------
+        dict[str, Any]
+            The spec's fields (SI, units in the names).
+        """
         return {
             "axes": list(self.axes),
             "rates_rad_per_s": [float(r) for r in self.rates],
@@ -194,7 +200,18 @@ class PointPlan:
         return self.sampling.lag
 
     def end_tick(self, blocks: int) -> int:
-        """The last tick of a run of ``blocks`` blocks of statistics."""
+        """The last tick of a run of ``blocks`` blocks of statistics.
+
+        Parameters
+        ----------
+        blocks : int
+            Number of blocks.
+
+        Returns
+        -------
+        int
+            The tick.
+        """
         return self.warmup + self.lag + 2 + self.sampling.last_sample(blocks)
 
     @property
@@ -204,7 +221,18 @@ class PointPlan:
     def segments(self, end: int | None = None) -> list[tuple[int, int]]:
         """Tick ranges ``[first, last)`` of the segments of a run ending at ``end`` (default:
         its pilot): the warm-up, then the statistics cut at ``segment_ticks`` and at the end of
-        the pilot. A longer run's segments begin with the pilot's."""
+        the pilot. A longer run's segments begin with the pilot's.
+
+        Parameters
+        ----------
+        end : int | None
+            The run's last tick; None for its pilot's.
+
+        Returns
+        -------
+        list[tuple[int, int]]
+            The ranges.
+        """
         out = [(0, self.warmup)]
         for first, stop in ((self.warmup, self.pilot_end), (self.pilot_end, end or self.pilot_end)):
             while first < stop:
@@ -213,7 +241,18 @@ class PointPlan:
         return out
 
     def stream(self, run: int) -> int:
-        """The noise stream of ``run``: a stable 63-bit number of (axis, rate, run)."""
+        """The noise stream of ``run``: a stable 63-bit number of (axis, rate, run).
+
+        Parameters
+        ----------
+        run : int
+            Run index.
+
+        Returns
+        -------
+        int
+            The stream.
+        """
         text = f"{self.axis}:{self.rate!r}:{run}".encode()
         return int.from_bytes(hashlib.sha256(text).digest()[:8], "little") >> 1
 
@@ -232,11 +271,30 @@ class Checkpoint:
     blocks: np.ndarray
 
     def to_arrays(self) -> dict[str, np.ndarray]:
+        """The checkpoint as named arrays (for ``numpy.savez``).
+
+        Returns
+        -------
+        dict[str, np.ndarray]
+            The arrays by field name.
+        """
         fields = ("state", "surrogate", "tail", "sums", "blocks")
         return {"tick": np.array(self.tick), **{k: getattr(self, k) for k in fields}}
 
     @classmethod
     def from_arrays(cls, data) -> Checkpoint:
+        """The checkpoint of :meth:`to_arrays`'s arrays.
+
+        Parameters
+        ----------
+        data : Mapping[str, numpy.ndarray]
+            The arrays by field name (a loaded ``.npz``).
+
+        Returns
+        -------
+        Checkpoint
+            The checkpoint.
+        """
         fields = ("state", "surrogate", "tail", "sums", "blocks")
         return cls(int(data["tick"]), *(np.array(data[k]) for k in fields))
 
@@ -260,10 +318,35 @@ class Store(Protocol):
     """Where the checkpoints live (the caller's; the sweep itself writes no file)."""
 
     def latest(self, point: int, run: int) -> tuple[int, Checkpoint] | None:
-        """The last completed segment of a run and its checkpoint, or None."""
+        """The last completed segment of a run and its checkpoint, or None.
+
+        Parameters
+        ----------
+        point : int
+            Point index.
+        run : int
+            Run index.
+
+        Returns
+        -------
+        tuple[int, Checkpoint] | None
+            Segment index and checkpoint, or None.
+        """
 
     def save(self, point: int, run: int, segment: int, checkpoint: Checkpoint) -> None:
-        """Keep ``checkpoint`` as the state after ``segment``."""
+        """Keep ``checkpoint`` as the state after ``segment``.
+
+        Parameters
+        ----------
+        point : int
+            Point index.
+        run : int
+            Run index.
+        segment : int
+            Segment index.
+        checkpoint : Checkpoint
+            The state after it.
+        """
 
 
 # -- planning ------------------------------------------------------------------------------------
@@ -298,7 +381,20 @@ def _surrogate(analyzer: RateAnalyzer, axis: int, rate: float, interval: float) 
 
 
 def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
-    """Every point's plan (axes outer to inner, rates as given), see the module docstring."""
+    """Every point's plan (axes outer to inner, rates as given), see the module docstring.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    spec : SweepSpec
+        The sweep.
+
+    Returns
+    -------
+    list[PointPlan]
+        One plan per point.
+    """
     if not 0.0 < spec.precision <= 0.5:
         raise ValueError(f"precision must be > 0 and <= 0.5, got {spec.precision!r}")
     if spec.runs < 1:
@@ -348,7 +444,20 @@ def plan_sweep(design: Design, spec: SweepSpec) -> list[PointPlan]:
 def run_ticks(plan: PointPlan, pilots: Sequence[Checkpoint]) -> int:
     """The last tick of every run of ``plan``, from its runs' checkpoints at or after the end
     of their pilots (:func:`~ttdesign.analysis.control_variate.run_blocks` on the pilot's
-    blocks, which later checkpoints keep unchanged)."""
+    blocks, which later checkpoints keep unchanged).
+
+    Parameters
+    ----------
+    plan : PointPlan
+        The point's plan.
+    pilots : Sequence[Checkpoint]
+        Each run's checkpoint at or after its pilot.
+
+    Returns
+    -------
+    int
+        The tick.
+    """
     pilot = np.array([c.blocks[: plan.pilot_blocks] for c in pilots])
     blocks = run_blocks(pilot, plan.linear_mean_square, plan.precision, plan.sampling)
     return plan.end_tick(blocks)
@@ -440,7 +549,18 @@ class _Run:
 
 
 def run_segment(task: SegmentTask) -> Checkpoint:
-    """Simulate one segment of a run from its checkpoint and return the next checkpoint."""
+    """Simulate one segment of a run from its checkpoint and return the next checkpoint.
+
+    Parameters
+    ----------
+    task : SegmentTask
+        The plan, the segment's tick range and the checkpoint at its start.
+
+    Returns
+    -------
+    Checkpoint
+        The checkpoint at its end.
+    """
     plan = task.plan
     first, last = task.span
     if (task.checkpoint.tick if task.checkpoint is not None else 0) != first:
@@ -522,7 +642,20 @@ def _to_ppm(mean_square: float, half_width: float, interval: float) -> tuple[flo
 
 
 def point_result(plan: PointPlan, finals: Sequence[Checkpoint]) -> PointResult:
-    """Combine the final checkpoints of a point's runs (see the module docstring)."""
+    """Combine the final checkpoints of a point's runs (see the module docstring).
+
+    Parameters
+    ----------
+    plan : PointPlan
+        The point's plan.
+    finals : Sequence[Checkpoint]
+        The final checkpoint of each run.
+
+    Returns
+    -------
+    PointResult
+        The point's rate stability (ppm) and its confidence half-width.
+    """
     blocks = np.array([c.blocks[plan.pilot_blocks :] for c in finals])  # the pilot set the length: left out
     estimate = cv_estimate(plan.linear_mean_square, blocks, plan.sampling.group, plan.sampling.block)
     value, ci = _to_ppm(estimate.mean_square, estimate.half_width, plan.interval)
@@ -649,7 +782,28 @@ def run_sweep(
 ) -> list[PointResult]:
     """Simulate every point of ``spec`` (see the module docstring), resuming from ``store``;
     ``progress(done, total)`` is called as segments complete (the total grows as the pilots
-    set the runs' lengths). Results in plan order."""
+    set the runs' lengths). Results in plan order.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    spec : SweepSpec
+        The sweep.
+    store : Store
+        The checkpoints.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+    progress : Callable[[int, int], None] | None
+        Called with the segments done and the total.
+
+    Returns
+    -------
+    list[PointResult]
+        One result per point.
+    """
     plans = plan_sweep(design, spec)
     points = [_Point(plan, spec.runs) for plan in plans]
     executor = _Executor(scheduler, workers)

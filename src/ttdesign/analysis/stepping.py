@@ -37,7 +37,18 @@ __all__ = ["TickSimulator", "tick_period"]
 
 def tick_period(diagram: Diagram) -> float | None:
     """The one period (s) of every discrete update of ``diagram`` at offset zero, or None when
-    it has continuous state, no discrete update, several periods or an offset."""
+    it has continuous state, no discrete update, several periods or an offset.
+
+    Parameters
+    ----------
+    diagram : Diagram
+        The Diagram.
+
+    Returns
+    -------
+    float | None
+        The period (s), or None.
+    """
     if diagram.num_continuous_states():
         return None
     attribute = diagram.GetUniquePeriodicDiscreteUpdateAttribute()
@@ -103,9 +114,23 @@ class TickSimulator:
         self._pending = False  # the discrete updates of the present tick are still to be done
 
     def get_context(self) -> Context:
+        """The root context (as Drake's ``Simulator.get_context``).
+
+        Returns
+        -------
+        Context
+            The root context.
+        """
         return self._context
 
     def get_mutable_context(self) -> Context:
+        """The root context, to change (as Drake's ``Simulator.get_mutable_context``).
+
+        Returns
+        -------
+        Context
+            The root context.
+        """
         return self._context
 
     def _publish(self, tick: int) -> None:
@@ -152,7 +177,13 @@ class TickSimulator:
     def AdvanceTo(self, boundary: float) -> None:
         """Advance to ``boundary`` (s) as Drake's ``Simulator.AdvanceTo`` does: the pending
         updates of the present tick, then tick after tick; a boundary between ticks ends a
-        step without events."""
+        step without events.
+
+        Parameters
+        ----------
+        boundary : float
+            Time to advance to (s).
+        """
         context, period = self._context, self.period
         if boundary < context.get_time():
             raise ValueError(f"cannot advance to {boundary} s: the time is {context.get_time()} s")

@@ -169,6 +169,18 @@ class Requirement:
         return float(table[self.key[0]][self.key[1]] if isinstance(self.key, tuple) else table[self.key])
 
     def evaluate(self, evaluator: Evaluator) -> ComplianceLine:
+        """This line's compliance: what ``assess`` finds against the budget, with the keys it rests on.
+
+        Parameters
+        ----------
+        evaluator : Evaluator
+            The design's evaluator.
+
+        Returns
+        -------
+        ComplianceLine
+            The line.
+        """
         found = self.assess(evaluator)
         design = evaluator.design
         return ComplianceLine(
@@ -222,7 +234,20 @@ class Evaluator:
 
 
 def in_view(design: Design, view: str) -> Design:
-    """``design`` with the disturbances of ``view`` (``components`` or ``budget``)."""
+    """``design`` with the disturbances of ``view`` (``components`` or ``budget``).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    view : str
+        ``"components"`` or ``"budget"``.
+
+    Returns
+    -------
+    Design
+        The design in that view.
+    """
     if design.simulation.disturbances == view:
         return design
     return dataclasses.replace(design, simulation=dataclasses.replace(design.simulation, disturbances=view))
@@ -285,7 +310,20 @@ def _shown(value: Any) -> str:
 
 def sources(design: Design, keys: Iterable[str]) -> tuple[str, ...]:
     """``key = value (origin)`` for each of ``keys``: ``design file`` where the design changed
-    the built-in default's value, else the default's origin (:data:`PROVENANCE`)."""
+    the built-in default's value, else the default's origin (:data:`PROVENANCE`).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    keys : Iterable[str]
+        Dotted design-file keys.
+
+    Returns
+    -------
+    tuple[str, ...]
+        One text per key.
+    """
     default = _default_data()
     origins = provenance()
     out = []
@@ -310,7 +348,20 @@ def sources(design: Design, keys: Iterable[str]) -> tuple[str, ...]:
 
 def component_errors(design: Design, sensor_peak: float | None = None) -> ErrorSet:
     """The peak pointing errors (rad) the components give: the calibrated sensor's residual as
-    the encoder error, the bearing's wobble and orthogonality."""
+    the encoder error, the bearing's wobble and orthogonality.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    sensor_peak : float | None
+        The sensor's peak error (rad); None to compute it.
+
+    Returns
+    -------
+    ErrorSet
+        Peak errors (rad).
+    """
     bearing = bearing_kind(design)
     peak = sensor_error(design) if sensor_peak is None else sensor_peak
     return ErrorSet((peak,) * 3, bearing.orthogonality(design), bearing.wobble(design))
@@ -318,7 +369,20 @@ def component_errors(design: Design, sensor_peak: float | None = None) -> ErrorS
 
 def pointing_worst_case(design: Design, sensor_peak: float | None = None) -> tuple[WorstCase, ErrorSet]:
     """The certified worst case (Eq. 1-4) of the component errors, and those errors: the
-    pointing line, its worst-case gimbal angles and each error's share (rad)."""
+    pointing line, its worst-case gimbal angles and each error's share (rad).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    sensor_peak : float | None
+        The sensor's peak error (rad); None to compute it.
+
+    Returns
+    -------
+    tuple[WorstCase, ErrorSet]
+        The worst case and the errors (rad).
+    """
     errors = component_errors(design, sensor_peak)
     return worst_case_with(design, errors), errors
 
@@ -709,7 +773,18 @@ _BY_NAME = {r.name: r for r in REQUIREMENTS}
 
 
 def requirement(name: str) -> Requirement:
-    """The record of Table 10 line ``name``."""
+    """The record of Table 10 line ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The line's name.
+
+    Returns
+    -------
+    Requirement
+        Its record.
+    """
     return _BY_NAME[name]
 
 
@@ -722,17 +797,54 @@ def _evaluate(design: Design, wanted: Sequence[Requirement], evaluator: Evaluato
 
 def compliance(design: Design, evaluator: Evaluator | None = None) -> list[ComplianceLine]:
     """Every Table 10 line for the design state ``design`` (its loop as it is), in Table 10's
-    order."""
+    order.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    evaluator : Evaluator | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    list[ComplianceLine]
+        The lines.
+    """
     return _evaluate(design, REQUIREMENTS, evaluator)
 
 
 def static_lines(design: Design, only: Iterable[str] | None = None) -> list[ComplianceLine]:
     """The lines that follow from the components alone (no loop), fast (the certified pointing
-    worst case is the slowest, ~0.1 s); ``only``: just these lines."""
+    worst case is the slowest, ~0.1 s); ``only``: just these lines.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    only : Iterable[str] | None
+        Names of the lines wanted; None for all.
+
+    Returns
+    -------
+    list[ComplianceLine]
+        The lines.
+    """
     wanted = None if only is None else set(only)
     return _evaluate(design, [r for r in REQUIREMENTS if not r.loop and (wanted is None or r.name in wanted)], None)
 
 
 def loop_lines(design: Design) -> list[ComplianceLine]:
-    """The lines that need the closed loop (rate stability over 1 deg, the peak torque)."""
+    """The lines that need the closed loop (rate stability over 1 deg, the peak torque).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    list[ComplianceLine]
+        The lines.
+    """
     return _evaluate(design, [r for r in REQUIREMENTS if r.loop], None)

@@ -19,7 +19,20 @@ TORQUE_SECONDS = 12.0
 
 def holding_torque(analyzer: RateAnalyzer, axis: int) -> float:
     """What holds ``axis`` at the top rate (N m): bearing drag, ring friction, the whole
-    gravity unbalance."""
+    gravity unbalance.
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    float
+        Holding torque (N m).
+    """
     design = analyzer.design
     steady = steady_joint_friction(analyzer.model.axes[axis], design.rate_test.rate_max)
     return abs(steady) + analyzer.unbalance_amplitude(axis)
@@ -27,7 +40,22 @@ def holding_torque(analyzer: RateAnalyzer, axis: int) -> float:
 
 def parabolic_command(acceleration: float, period: float, steps: int) -> np.ndarray:
     """A command accelerating at ``acceleration`` (rad/s^2) for ``steps`` periods: columns
-    commanded angle (the command generator's sum of the rate) and commanded rate ``a k T``."""
+    commanded angle (the command generator's sum of the rate) and commanded rate ``a k T``.
+
+    Parameters
+    ----------
+    acceleration : float
+        Acceleration a (rad/s^2).
+    period : float
+        Servo period T (s).
+    steps : int
+        Number of periods.
+
+    Returns
+    -------
+    np.ndarray
+        Shape (steps, 2): commanded angle (rad) and rate (rad/s).
+    """
     k = np.arange(steps)
     return np.column_stack([acceleration * period * period * k * (k - 1) / 2.0, acceleration * k * period])
 
@@ -36,7 +64,22 @@ def peak_torque_of(loop: LinearModel, acceleration: float, hold: float) -> float
     """Peak motor torque (N m) of ``loop`` (a closed loop of
     :func:`~ttdesign.analysis.closed_loop.close_loop`) following a command accelerating at
     ``acceleration`` (rad/s^2) for :data:`TORQUE_SECONDS`, at its largest over the transient,
-    plus ``hold`` (N m)."""
+    plus ``hold`` (N m).
+
+    Parameters
+    ----------
+    loop : LinearModel
+        The closed loop.
+    acceleration : float
+        Acceleration (rad/s^2).
+    hold : float
+        Holding torque (N m).
+
+    Returns
+    -------
+    float
+        Peak torque (N m).
+    """
     steps = round(TORQUE_SECONDS / loop.period)
     response = simulate_linear(torque_model(loop), parabolic_command(acceleration, loop.period, steps))
     return float(np.abs(response[:, 0]).max()) + hold
@@ -45,7 +88,18 @@ def peak_torque_of(loop: LinearModel, acceleration: float, hold: float) -> float
 def torque_model(loop: LinearModel) -> LinearModel:
     """The loop from the commanded angle and rate (inputs 0, 1 of
     :func:`~ttdesign.analysis.closed_loop.close_loop`) to the axis torque (output 3); of a
-    derivative loop, the same selection of its derivative matrices."""
+    derivative loop, the same selection of its derivative matrices.
+
+    Parameters
+    ----------
+    loop : LinearModel
+        The closed loop.
+
+    Returns
+    -------
+    LinearModel
+        The selected loop.
+    """
     return loop.select(loop.input_names[:2], [loop.output_names[3]])
 
 
@@ -54,6 +108,21 @@ def peak_torque(analyzer: RateAnalyzer, axis: int, acceleration: float) -> float
     the drive's response to the parabolic command (``commanded_rate = a t``, ``commanded_angle
     = a t^2 / 2``) on the closed loop at the lowest sweep rate, at its largest over the
     transient, plus what holds the axis at the top rate (bearing drag, ring friction, the whole
-    gravity unbalance)."""
+    gravity unbalance).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    acceleration : float
+        Acceleration (rad/s^2).
+
+    Returns
+    -------
+    float
+        Peak torque (N m).
+    """
     loop = analyzer.linear_model(axis, analyzer.design.rate_test.rate_min)
     return peak_torque_of(loop, acceleration, holding_torque(analyzer, axis))
