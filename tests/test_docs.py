@@ -158,6 +158,14 @@ NUMPYDOC_MODULES = (
     "ttdesign.analysis.stepping",
     "ttdesign.analysis.table10",
     "ttdesign.analysis.torque_demand",
+    "ttdesign.optimization.budget",
+    "ttdesign.optimization.calibration",
+    "ttdesign.optimization.fixes",
+    "ttdesign.optimization.loop_evaluation",
+    "ttdesign.optimization.loop_gains",
+    "ttdesign.optimization.rate_program",
+    "ttdesign.optimization.synthesis",
+    "ttdesign.optimization.tuning",
 )
 #: Modules of NUMPYDOC_MODULES whose classes' methods are not documented yet (only their functions checked).
 METHODS_PENDING = ("ttdesign.analysis.linearize",)

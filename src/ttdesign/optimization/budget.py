@@ -109,6 +109,13 @@ class PointingAllocation:
     notes: list[str] = dataclasses.field(default_factory=list)
 
     def as_dict(self) -> dict:
+        """The allocation as JSON-ready data (edge units).
+
+        Returns
+        -------
+        dict
+            The fields by name.
+        """
         m = self.tolerances.vector() / A
         return {
             "objective": self.objective,
@@ -195,6 +202,22 @@ def allocate_pointing(
     """Allocate the nine pointing tolerances so the certified worst case is within ``goal`` (rad).
 
     Raises :class:`BudgetInfeasible` naming the binding technology floors when none exists.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    goal : float | None
+        Pointing goal (rad); None for ``pointing.goal``.
+    objective : str
+        ``"equal"`` or ``"cost"``.
+    max_iterations : int
+        Largest number of iterations.
+
+    Returns
+    -------
+    PointingAllocation
+        The tolerances, their worst case and cost.
     """
     if objective not in ("equal", "cost"):
         raise ValueError(f"objective must be 'equal' or 'cost', got {objective!r}")
@@ -323,6 +346,13 @@ class RateAllocation:
     points: int
 
     def as_dict(self) -> dict:
+        """The allocation as JSON-ready data (edge units).
+
+        Returns
+        -------
+        dict
+            The fields by name.
+        """
         return {
             "objective": self.objective,
             "solver": self.solver,
@@ -349,7 +379,20 @@ def _items(budget: RateBudget) -> dict[str, float]:
 
 def rate_design(design: Design, items: dict[str, float]) -> Design:
     """``design`` with the Table 4 items replaced (file units); the loop, its Kalman gains
-    included, stays as designed (the estimator has noise settings of its own)."""
+    included, stays as designed (the estimator has noise settings of its own).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    items : dict[str, float]
+        The Table 4 items by name (file units).
+
+    Returns
+    -------
+    Design
+        The design with those items.
+    """
     new: dict[str, Any] = {k: items[k] * RATE_ITEMS[k][0] for k in items}
     return dataclasses.replace(design, rate_budget=dataclasses.replace(design.rate_budget, **new))
 
@@ -403,6 +446,20 @@ def allocate_rate(design: Design, goal_ppm: float = 1.0, objective: str = "equal
 
     Raises :class:`BudgetInfeasible` naming the operating points where the part the budget does
     not cover (the unbalance residual) or the items' floors alone exceed the goal.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    goal_ppm : float
+        Goal (ppm).
+    objective : str
+        ``"equal"`` only.
+
+    Returns
+    -------
+    RateAllocation
+        The items, the worst point's ppm and the solver.
     """
     if objective != "equal":
         raise ValueError("the rate budget has one objective: 'equal' (equal difficulty relative to Table 4)")

@@ -54,7 +54,26 @@ def calibrate_inductosyn(
     """Fit Eq. 10 to a simulated divided-circle calibration with ``points`` reference angles,
     ``readings`` Inductosyn readings averaged per point and the reference's noise
     ``reference_noise`` (rad rms); each defaults to the design's ``sensor.inductosyn``
-    calibration keys (``calibration_points`` must then be set)."""
+    calibration keys (``calibration_points`` must then be set).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    points : int | None
+        Reference angles; None for ``calibration_points``.
+    readings : int | None
+        Readings averaged per point; None for ``calibration_readings``.
+    seed : int
+        Seed of the simulated readings.
+    reference_noise : float | None
+        Reference noise (rad rms); None for the design's.
+
+    Returns
+    -------
+    CalibrationRun
+        The fitted coefficients and the fit's errors (rad).
+    """
     s = INDUCTOSYN.section(design)
     points = s.calibration_points if points is None else points
     readings = s.calibration_readings if readings is None else readings

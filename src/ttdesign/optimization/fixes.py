@@ -316,7 +316,22 @@ def _with_breaks(design: Design, fix: Fix, lines: Sequence[ComplianceLine], ev: 
 
 def fixes(design: Design, lines: Sequence[ComplianceLine], evaluator: Evaluator | None = None) -> dict[str, LineFixes]:
     """Per failing line of ``lines`` (the compliance of the design state ``design``), its fixes
-    (see the module docstring); the best one of each checked against every other line."""
+    (see the module docstring); the best one of each checked against every other line.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    lines : Sequence[ComplianceLine]
+        Its compliance lines.
+    evaluator : Evaluator | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    dict[str, LineFixes]
+        The fixes of each failing line by line name.
+    """
     ev = evaluator if evaluator is not None and evaluator.design is design else Evaluator(design)
     failing = [ln for ln in lines if not ln.passed and math.isfinite(ln.predicted)]
     rate = _RateParts(ev) if any(ln.line == RATE_LINE for ln in failing) else None

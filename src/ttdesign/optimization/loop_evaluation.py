@@ -99,7 +99,26 @@ def _estimator(design: Design, axis: int, inertia: float, kind: str, x) -> Estim
 
 
 def controller_at(design: Design, axis: int, inertia: float, kind: str, x: np.ndarray) -> Controller:
-    """The controller of ``axis`` at log knobs ``x`` (:data:`KNOB_NAMES`)."""
+    """The controller of ``axis`` at log knobs ``x`` (:data:`KNOB_NAMES`).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    inertia : float
+        Axis inertia (kg m^2).
+    kind : str
+        The estimator's kind.
+    x : np.ndarray
+        Log knobs (:data:`KNOB_NAMES` order).
+
+    Returns
+    -------
+    Controller
+        The controller.
+    """
     return controller_matrices(_servo(design, axis, inertia, kind, x), _estimator(design, axis, inertia, kind, x))
 
 
@@ -125,7 +144,26 @@ def _three_state_gain_derivatives(design: Design, axis: int, inertia: float, x: 
 
 
 def controller_derivatives(design: Design, axis: int, inertia: float, kind: str, x: np.ndarray) -> list[Controller]:
-    """The derivative of each of the controller's matrices with respect to each knob."""
+    """The derivative of each of the controller's matrices with respect to each knob.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    inertia : float
+        Axis inertia (kg m^2).
+    kind : str
+        The estimator's kind.
+    x : np.ndarray
+        Log knobs (:data:`KNOB_NAMES` order).
+
+    Returns
+    -------
+    list[Controller]
+        One derivative per knob.
+    """
     h = COMPLEX_STEP
     out = []
     servo = _servo(design, axis, inertia, kind, x)
@@ -178,21 +216,67 @@ class AxisEvaluator:
         self.hold_torque = holding_torque(self.analyzer, axis)
 
     def slacks(self, loop: LinearModel):
-        """The margin and bandwidth slacks of a closed loop (and where each is least)."""
+        """The margin and bandwidth slacks of a closed loop (and where each is least).
+
+        Parameters
+        ----------
+        loop : LinearModel
+            The closed loop.
+
+        Returns
+        -------
+        tuple
+            Margin and bandwidth slacks and where each is least.
+        """
         return self._slacks(self.margin_loop(loop))
 
     def torque(self, loop: LinearModel) -> float:
-        """Peak torque (N m) of a closed loop following the largest commanded acceleration."""
+        """Peak torque (N m) of a closed loop following the largest commanded acceleration.
+
+        Parameters
+        ----------
+        loop : LinearModel
+            The closed loop.
+
+        Returns
+        -------
+        float
+            Peak torque (N m).
+        """
         return self._torque(loop)
 
     def margin_loop(self, loop: LinearModel) -> LinearModel:
-        """The closed loop from the injection at the drive to the torque command."""
+        """The closed loop from the injection at the drive to the torque command.
+
+        Parameters
+        ----------
+        loop : LinearModel
+            The closed loop.
+
+        Returns
+        -------
+        LinearModel
+            The SISO loop.
+        """
         n = AXIS_NAMES[self.axis]
         return loop.select([f"{n}_torque_injection"], [f"{n}_torque_command"])
 
     def evaluate(self, x: np.ndarray, gradient: bool = False) -> LoopValues:
         """The tuner's functions at log knobs ``x``. Raises :class:`MarginalModeError` when a
-        loop is unstable."""
+        loop is unstable.
+
+        Parameters
+        ----------
+        x : np.ndarray
+            Log knobs (:data:`KNOB_NAMES` order).
+        gradient : bool
+            Also the gradients.
+
+        Returns
+        -------
+        LoopValues
+            The tuner's functions (SI).
+        """
         controller = controller_at(self.design, self.axis, self.inertia, self.kind, x)
         loop = close_loop(self.margin_plant, controller, self.axis)
         check_stable(loop)

@@ -25,28 +25,86 @@ class LoopGains:
     disturbance_noise_ftlb_per_s: float | None = None  # three-state estimator only
 
     def names(self) -> list[str]:
+        """The knobs' file keys, in decision-variable order.
+
+        Returns
+        -------
+        list[str]
+            The keys.
+        """
         keys = ["position_bandwidth_hz", "rate_bandwidth_hz", "integral_hz", "process_noise_scale"]
         return keys + (["disturbance_noise_ftlb_per_s"] if self.disturbance_noise_ftlb_per_s is not None else [])
 
     def vector(self) -> np.ndarray:
-        """The knobs as the program's decision variables (natural logs)."""
+        """The knobs as the program's decision variables (natural logs).
+
+        Returns
+        -------
+        numpy.ndarray
+            Natural logs of the knobs (file units).
+        """
         return np.log([getattr(self, k) for k in self.names()])
 
     @classmethod
     def from_vector(cls, x: Sequence[float], three_state: bool) -> LoopGains:
+        """The knobs of decision variables ``x`` (natural logs).
+
+        Parameters
+        ----------
+        x : Sequence[float]
+            Logs of the knobs (file units), :meth:`names` order.
+        three_state : bool
+            Whether ``x`` has the disturbance noise.
+
+        Returns
+        -------
+        LoopGains
+            The knobs.
+        """
         v = np.exp(np.asarray(x, dtype=float))
         return cls(float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]) if three_state else None)
 
     def as_dict(self) -> dict[str, float]:
+        """The knobs by file key (file units).
+
+        Returns
+        -------
+        dict[str, float]
+            The knobs.
+        """
         return {k: getattr(self, k) for k in self.names()}
 
     def within(self, box: dict[str, tuple[float, float]]) -> LoopGains:
-        """The knobs clipped into ``box`` (file units): ``exp(log(x))`` may step past a bound."""
+        """The knobs clipped into ``box`` (file units): ``exp(log(x))`` may step past a bound.
+
+        Parameters
+        ----------
+        box : dict[str, tuple[float, float]]
+            Lower and upper bound of each knob (file units).
+
+        Returns
+        -------
+        LoopGains
+            The clipped knobs.
+        """
         return dataclasses.replace(self, **{k: min(max(getattr(self, k), box[k][0]), box[k][1]) for k in self.names()})
 
 
 def gains_of(design: Design, axis: int) -> LoopGains:
-    """The knobs ``design`` has on ``axis``."""
+    """The knobs ``design`` has on ``axis``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    LoopGains
+        The knobs (file units).
+    """
     s, e = design.servo, design.estimator
     return LoopGains(
         s.position_bandwidth[axis],
@@ -64,7 +122,24 @@ def _put(values: tuple, axis: int, value: float) -> tuple:
 
 
 def with_gains(design: Design, axis: int, gains: LoopGains, kind: str | None = None) -> Design:
-    """``design`` with ``axis``'s loop set to ``gains`` (and the estimator ``kind``, if given)."""
+    """``design`` with ``axis``'s loop set to ``gains`` (and the estimator ``kind``, if given).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    gains : LoopGains
+        The knobs (file units).
+    kind : str | None
+        The estimator's kind; None to keep the design's.
+
+    Returns
+    -------
+    Design
+        The design.
+    """
     s, e = design.servo, design.estimator
     servo = dataclasses.replace(
         s,

@@ -30,7 +30,18 @@ SAFETY = 1e-6
 
 
 def tunable_noise(design: Design) -> tuple[str, TunableNoise | None]:
-    """The sensor's noise the synthesis may buy down (its full key), or ("", None)."""
+    """The sensor's noise the synthesis may buy down (its full key), or ("", None).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    tuple[str, TunableNoise | None]
+        The full key and the noise, or ``("", None)``.
+    """
     kind = sensor_kind(design)
     noise = kind.tunable_noise(design)
     return (kind.key(noise.key), noise) if noise is not None else ("", None)
@@ -56,13 +67,42 @@ class RatePoints:
     ripple_knob: bool = False
 
     def variance(self, s: float, w: float, r: float) -> np.ndarray:
+        """``V`` at every point for these values (ppm^2).
+
+        Parameters
+        ----------
+        s : float
+            Drive noise (arcsec rms).
+        w : float
+            Unbalance residual.
+        r : float
+            Ripple residual.
+
+        Returns
+        -------
+        np.ndarray
+            Variance per point (ppm^2).
+        """
         ripple = self.rho * r**2 if self.rho is not None else 0.0
         return self.alpha * s**2 + self.beta * (1.0 - self.mu - w) ** 2 + ripple + self.gamma
 
 
 def rate_points(design: Design, analyzer: RateAnalyzer | None = None) -> RatePoints:
     """:class:`RatePoints` of ``design`` (its own loop). Raises :class:`MarginalModeError` if
-    the loop is unstable at some point."""
+    the loop is unstable at some point.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    analyzer : RateAnalyzer | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    RatePoints
+        The points.
+    """
     analyzer = analyzer or RateAnalyzer(design)
     theta0 = design.rate_test.interval
     scale = (theta0 * units.PPM) ** 2
@@ -124,7 +164,28 @@ def rate_program(
     ``noise_max_arcsec``: the largest drive noise the noise line allows; ``ripple_max``: the
     largest ripple residual the ripple line allows (default the design's); ``fixed``: values
     held (``"w"`` unbalance residual, ``"s"`` drive noise, ``"r"`` ripple residual). Returns
-    the choice or the names of the points no value can bring within the goal."""
+    the choice or the names of the points no value can bring within the goal.
+
+    Parameters
+    ----------
+    points : RatePoints
+        The points.
+    design : Design
+        The design.
+    goal_ppm : float
+        Goal (ppm).
+    noise_max_arcsec : float | None
+        Largest drive noise (arcsec rms), or None.
+    ripple_max : float | None
+        Largest ripple residual; None for the design's.
+    fixed : Mapping[str, float] | None
+        Values held by name.
+
+    Returns
+    -------
+    RateChoice | list[str]
+        The choice, or the names of the infeasible points.
+    """
     c = design.cost
     g2 = (goal_ppm * (1.0 - SAFETY)) ** 2
     _, tunable = tunable_noise(design)

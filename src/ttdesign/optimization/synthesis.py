@@ -227,12 +227,34 @@ def _continuous_cost(design: Design) -> float:
 
 
 def design_cost(design: Design) -> float:
-    """Total relative cost of ``design`` under its own ``[cost]`` model (cost units)."""
+    """Total relative cost of ``design`` under its own ``[cost]`` model (cost units).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    float
+        Cost (``[cost]`` units).
+    """
     return _discrete_cost(design) + _continuous_cost(design)
 
 
 def candidates(design: Design) -> list[Candidate]:
-    """Every combination of the discrete choices, cheapest first (ties in a fixed order)."""
+    """Every combination of the discrete choices, cheapest first (ties in a fixed order).
+
+    Parameters
+    ----------
+    design : Design
+        The design (its ``[cost]`` and kinds).
+
+    Returns
+    -------
+    list[Candidate]
+        The candidates.
+    """
     c = design.cost
     sensors = _options(SENSOR, SensorKind, design)
     bearings = _options(BEARING, BearingKind, design)
@@ -287,7 +309,20 @@ MARGIN_LINES = tuple(r.name for r in REQUIREMENTS if r.modelled)
 
 def meets(line: ComplianceLine, margin: float) -> bool:
     """Whether ``line`` passes with ``margin`` (a fraction of the requirement, on the
-    :data:`MARGIN_LINES`; the other lines as Table 10 states them)."""
+    :data:`MARGIN_LINES`; the other lines as Table 10 states them).
+
+    Parameters
+    ----------
+    line : ComplianceLine
+        A compliance line.
+    margin : float
+        Fraction of the requirement, >= 0 and < 1.
+
+    Returns
+    -------
+    bool
+        Whether it passes.
+    """
     if line.line not in MARGIN_LINES or margin == 0.0:
         return line.passed
     if line.sense == "<=":
@@ -376,7 +411,22 @@ def screen(base: dict, candidate: Candidate, margin: float) -> _Screen:
     """Drop ``candidate`` if a static line fails even at the best continuous values; else
     set the skin, the drive noise and the ripple residual the static lines need (the least
     costly) and bound the candidate's cost from below by the discrete and the forced
-    continuous cost."""
+    continuous cost.
+
+    Parameters
+    ----------
+    base : dict
+        The input design file's data.
+    candidate : Candidate
+        The discrete choices.
+    margin : float
+        Fraction of the requirement, >= 0 and < 1.
+
+    Returns
+    -------
+    _Screen
+        The screened candidate (its data None when dropped) and its cost bound.
+    """
     data = _with(base, candidate.settings)
     design = _design(data)
     best = _design(_with(data, _best_values(data, design)))
@@ -477,7 +527,22 @@ def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float,
 def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROUNDS) -> CandidateResult:
     """Tune the loop of a screened candidate, choose its continuous values (:func:`rate_program`)
     and verify every line on the written design; alternate ``rounds`` times (tune again at the
-    chosen values), keeping the cheapest verified answer."""
+    chosen values), keeping the cheapest verified answer.
+
+    Parameters
+    ----------
+    screened : _Screen
+        A candidate the screen kept.
+    margin : float
+        Fraction of the requirement, >= 0 and < 1.
+    rounds : int
+        Rounds of tuning and choosing.
+
+    Returns
+    -------
+    CandidateResult
+        The candidate's design, cost and lines.
+    """
     data = screened.data
     if data is None:
         raise ValueError("a candidate dropped by the screen has nothing to evaluate")
@@ -549,7 +614,20 @@ def _leaves(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> list[Change]:
     """Every key whose value differs, with the cost of changing it alone (the design's cost
-    with that one key changed, less the input's; the loop gains cost nothing)."""
+    with that one key changed, less the input's; the loop gains cost nothing).
+
+    Parameters
+    ----------
+    before : Mapping[str, Any]
+        The input design file's data.
+    after : Mapping[str, Any]
+        The chosen design's data.
+
+    Returns
+    -------
+    list[Change]
+        The changes.
+    """
     old, new = _leaves(before), _leaves(after)
     base = design_cost(_design(before))
     out = []
@@ -607,7 +685,30 @@ def synthesize(
     """The cheapest candidate (module docstring) meeting every Table 10 line with ``margin``,
     at most ``max_cost``; candidates are tuned on the local pool (``workers``) or the Dask
     ``scheduler``. Raises :class:`SynthesisInfeasible` naming the lines when none does.
-    ``progress(what, done, total)`` is called after each candidate."""
+    ``progress(what, done, total)`` is called after each candidate.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    margin : float
+        Fraction of the requirement, >= 0 and < 1.
+    max_cost : float
+        Largest cost (``[cost]`` units).
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+    progress : Callable[[str, int, int], None] | None
+        Called with what, done and total.
+    rounds : int
+        Rounds of tuning and choosing per candidate.
+
+    Returns
+    -------
+    Synthesis
+        The cheapest design, its changes and every candidate's outcome.
+    """
     if not (0.0 <= margin < 1.0):
         raise DesignError(f"--margin: got {margin!r}; allowed: a fraction >= 0 and < 1")
     if not (max_cost > 0.0):

@@ -98,7 +98,20 @@ class TuningError(RuntimeError):
 def bearing_frequency(design: Design, axis: int) -> float:
     """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
     suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
-    carries."""
+    carries.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    float
+        Natural frequency (Hz).
+    """
     return bearing_kind(design).natural_frequency(design, supported_masses(design)[axis])
 
 
@@ -447,7 +460,32 @@ def tune_axis(
     """Tune ``axis``'s loop of ``design`` (estimator ``kind``, default the design's) to minimise
     its worst interval rate stability over the sweep, within the margins of ``[tuning]``.
     ``hints``: more starting loops (e.g. the two-state result for a three-state run);
-    ``gradient``: ``"exact"``, or ``"finite_difference"`` (the former method, for comparison)."""
+    ``gradient``: ``"exact"``, or ``"finite_difference"`` (the former method, for comparison).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    kind : str | None
+        The estimator's kind; None for the design's.
+    goal_ppm : float | None
+        Goal (ppm); None for ``tuning.goal_ppm``.
+    max_iterations : int | None
+        Largest number of iterations; None for the design's.
+    progress : Callable[[str], None] | None
+        Called with a line of progress.
+    hints : Sequence[LoopGains]
+        More starting loops.
+    gradient : str
+        ``"exact"`` or ``"finite_difference"``.
+
+    Returns
+    -------
+    AxisTuning
+        The tuned loop, its ppm, margins and torque.
+    """
     if gradient not in ("exact", "finite_difference"):
         raise ValueError(f"gradient must be 'exact' or 'finite_difference', got {gradient!r}")
     kind = kind or design.estimator.kind
@@ -550,6 +588,13 @@ class AxisTuning:
         return self.after.worst_ppm <= self.goal_ppm * (1 + 1e-9)
 
     def as_dict(self) -> dict:
+        """The result as JSON-ready data (edge units: Hz, ppm, ft-lb, dB, deg).
+
+        Returns
+        -------
+        dict
+            The fields by name.
+        """
         ft = units.FT_LB
         return {
             "axis": AXIS_NAMES[self.axis],
@@ -614,7 +659,20 @@ def limiting_items(results: Sequence[RateResult], goal: float) -> dict[str, dict
     """What keeps the tuned loop above ``goal``: for each rate that fails, the source group
     (a Table 4 item, or the unbalance residual) with the largest share; per group, the rates
     it dominates (deg/s) and the factor it alone must shrink by there, the loop as tuned and
-    every other source as it is (``inf``: the others alone exceed the goal)."""
+    every other source as it is (``inf``: the others alone exceed the goal).
+
+    Parameters
+    ----------
+    results : Sequence[RateResult]
+        Closed-form results of the tuned loop.
+    goal : float
+        Goal (ppm).
+
+    Returns
+    -------
+    dict[str, dict]
+        Per source group, the rates (deg/s) it dominates and the factors.
+    """
     out: dict[str, dict] = {}
     for r in results:
         if r.interval_ppm <= goal:
@@ -677,7 +735,20 @@ def _tune_task(task: tuple) -> tuple[AxisTuning | None, str]:
 
 
 def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design:
-    """``design`` with every tuned axis's loop (an axis without a result keeps the design's)."""
+    """``design`` with every tuned axis's loop (an axis without a result keeps the design's).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    results : Sequence[AxisTuning | None]
+        Per axis, a result or None.
+
+    Returns
+    -------
+    Design
+        The design.
+    """
     tuned = design
     for r in results:
         if r is not None:
@@ -697,7 +768,32 @@ def tune_axes(
 ) -> list[tuple[AxisTuning | None, str]]:
     """Tune each of ``axes`` with the other axes at the design's loops (the axes are tuned
     apart, so side by side on ``workers`` processes, default the CPUs): per axis the result
-    (its ``design`` None: :func:`tuned_design` puts them together) or None and why."""
+    (its ``design`` None: :func:`tuned_design` puts them together) or None and why.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axes : Sequence[int]
+        Axis indices.
+    kind : str | None
+        The estimator's kind; None for the design's.
+    goal_ppm : float | None
+        Goal (ppm); None for ``tuning.goal_ppm``.
+    max_iterations : int | None
+        Largest number of iterations; None for the design's.
+    hints : Sequence[LoopGains] | None
+        One more starting loop per axis of ``axes``.
+    gradient : str
+        ``"exact"`` or ``"finite_difference"``.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+
+    Returns
+    -------
+    list[tuple[AxisTuning | None, str]]
+        Per axis, the result or None and why.
+    """
     tasks = [
         (design, axis, kind, goal_ppm, max_iterations, [hints[i]] if hints else [], gradient)
         for i, axis in enumerate(axes)
@@ -711,7 +807,22 @@ def tune_axes(
 def design_state(design: Design, tune: bool = True, workers: int | None = None) -> tuple[Design, str]:
     """The design state every judging command evaluates: the design with each axis's loop
     tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's), or with ``tune=False``
-    the design file's loop; and which loop that is, in words (the outputs say it)."""
+    the design file's loop; and which loop that is, in words (the outputs say it).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    tune : bool
+        Tune the loops (else the file's).
+    workers : int | None
+        Local processes (None: as many as CPUs).
+
+    Returns
+    -------
+    tuple[Design, str]
+        The design state and its loop in words.
+    """
     if not tune:
         return design, "the design file's loop (not tuned: --no-tune)"
     found = tune_axes(design, kind=design.estimator.kind, workers=workers)
@@ -736,7 +847,34 @@ def tune(
     """Tune each of ``axes``, each with the other axes at the design's loops (the loop the
     report's design state has, :func:`tune_axes`); returns the per-axis results and the design
     with every tuned loop (each result's ``design``). ``hints``: one extra starting loop per
-    entry of ``axes``. Raises :class:`TuningError` naming the first axis no loop tunes."""
+    entry of ``axes``. Raises :class:`TuningError` naming the first axis no loop tunes.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axes : Sequence[int]
+        Axis indices.
+    kind : str | None
+        The estimator's kind; None for the design's.
+    goal_ppm : float | None
+        Goal (ppm); None for ``tuning.goal_ppm``.
+    max_iterations : int | None
+        Largest number of iterations; None for the design's.
+    progress : Callable[[str], None] | None
+        Called with a line of progress.
+    hints : Sequence[LoopGains] | None
+        One more starting loop per axis of ``axes``.
+    gradient : str
+        ``"exact"`` or ``"finite_difference"``.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+
+    Returns
+    -------
+    tuple[list[AxisTuning], Design]
+        The per-axis results and the tuned design.
+    """
     base = design
     if kind:
         base = dataclasses.replace(base, estimator=dataclasses.replace(base.estimator, kind=kind))
