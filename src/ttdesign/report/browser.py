@@ -45,7 +45,13 @@ class BrowserError(RuntimeError):
 
 def find_chromium() -> str | None:
     """The Chromium executable: ``$TTDESIGN_CHROMIUM`` if set, else the first of
-    :data:`CHROMIUM_NAMES` on the PATH; None if there is none."""
+    :data:`CHROMIUM_NAMES` on the PATH; None if there is none.
+
+    Returns
+    -------
+    str | None
+        Its path, or None.
+    """
     explicit = os.environ.get("TTDESIGN_CHROMIUM")
     if explicit:
         return shutil.which(explicit)
@@ -53,7 +59,22 @@ def find_chromium() -> str | None:
 
 
 def run_chromium(args: Sequence[str], timeout: float = 120.0, executable: str | None = None) -> str:
-    """Run headless Chromium offline with ``args``; its standard output."""
+    """Run headless Chromium offline with ``args``; its standard output.
+
+    Parameters
+    ----------
+    args : Sequence[str]
+        Chromium's arguments.
+    timeout : float
+        Wait for Chromium (s).
+    executable : str | None
+        Chromium; None to find it.
+
+    Returns
+    -------
+    str
+        Its standard output.
+    """
     exe = executable or find_chromium()
     if exe is None:
         raise BrowserError("no Chromium found (install Debian's chromium, or set TTDESIGN_CHROMIUM)")
@@ -80,7 +101,20 @@ def run_chromium(args: Sequence[str], timeout: float = 120.0, executable: str | 
 
 def print_to_pdf(page: Path, timeout: float = 180.0) -> bytes:
     """The PDF bytes of the HTML file ``page`` printed by Chromium (its print stylesheet, no
-    header or footer)."""
+    header or footer).
+
+    Parameters
+    ----------
+    page : Path
+        The HTML file.
+    timeout : float
+        Wait for Chromium (s).
+
+    Returns
+    -------
+    bytes
+        The PDF.
+    """
     with tempfile.TemporaryDirectory(prefix="ttdesign-pdf-") as tmp:
         out = Path(tmp) / "page.pdf"
         flags = [f"--print-to-pdf={out}", "--no-pdf-header-footer", "--run-all-compositor-stages-before-draw"]
@@ -92,7 +126,28 @@ def print_to_pdf(page: Path, timeout: float = 180.0) -> bytes:
 
 
 def screenshot(url: str, out: Path, width: int, height: int, wait_ms: int = 3000, timeout: float = 120.0) -> Path:
-    """A PNG of ``url`` at ``width`` x ``height`` CSS pixels after ``wait_ms`` of virtual time."""
+    """A PNG of ``url`` at ``width`` x ``height`` CSS pixels after ``wait_ms`` of virtual time.
+
+    Parameters
+    ----------
+    url : str
+        The page.
+    out : Path
+        The PNG file.
+    width : int
+        Window width (CSS pixels).
+    height : int
+        Window height (CSS pixels).
+    wait_ms : int
+        Virtual time for its scripts (ms).
+    timeout : float
+        Wait for Chromium (s).
+
+    Returns
+    -------
+    Path
+        The PNG file.
+    """
     run_chromium(
         [f"--window-size={width},{height}", f"--virtual-time-budget={wait_ms}", f"--screenshot={out}", url], timeout
     )
@@ -102,7 +157,26 @@ def screenshot(url: str, out: Path, width: int, height: int, wait_ms: int = 3000
 
 
 def dump_dom(url: str, width: int, height: int, wait_ms: int = 2000, timeout: float = 120.0) -> str:
-    """The document of ``url`` after its scripts ran, laid out at ``width`` x ``height``."""
+    """The document of ``url`` after its scripts ran, laid out at ``width`` x ``height``.
+
+    Parameters
+    ----------
+    url : str
+        The page.
+    width : int
+        Window width (CSS pixels).
+    height : int
+        Window height (CSS pixels).
+    wait_ms : int
+        Virtual time for its scripts (ms).
+    timeout : float
+        Wait for Chromium (s).
+
+    Returns
+    -------
+    str
+        The serialized DOM.
+    """
     return run_chromium(
         [f"--window-size={width},{height}", f"--virtual-time-budget={wait_ms}", "--dump-dom", url], timeout
     )

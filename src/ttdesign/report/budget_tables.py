@@ -18,7 +18,18 @@ A = units.ARCSEC
 
 
 def pointing_budget_table(design: Design) -> Table:
-    """Equal-difficulty and cost-optimal allocations, the equal split and Table 10's budgets."""
+    """Equal-difficulty and cost-optimal allocations, the equal split and Table 10's budgets.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     _, conv = from_section(design.pointing)
     equal = allocate_pointing(design, objective="equal")
     cost = allocate_pointing(design, objective="cost")
@@ -96,7 +107,18 @@ def pointing_budget_table(design: Design) -> Table:
 
 def rate_budget_table(design: Design) -> Table:
     """The Table 4 allocation for the design, or (if its unbalance residual makes any allocation
-    impossible) for the same design with the package perfectly balanced, with the reason."""
+    impossible) for the same design with the package perfectly balanced, with the reason.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     notes = []
     try:
         alloc = allocate_rate(design)
@@ -129,4 +151,16 @@ def rate_budget_table(design: Design) -> Table:
 
 
 def budget_tables(design: Design) -> list[Table]:
+    """The pointing and the rate budget tables.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    list[Table]
+        The two tables.
+    """
     return [pointing_budget_table(design), rate_budget_table(design)]

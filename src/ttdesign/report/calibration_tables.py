@@ -23,7 +23,24 @@ A = units.ARCSEC
 def inductosyn_table(
     design: Design, points=(3000, 4096, 8192, 16384, 65536, 262144), readings: int = 16, seed: int = 0
 ) -> Table:
-    """Residual of the Eq. 10 calibration against the number of reference points."""
+    """Residual of the Eq. 10 calibration against the number of reference points.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    points : Sequence[int]
+        Numbers of reference points.
+    readings : int
+        Readings averaged per point.
+    seed : int
+        Seed of the simulated readings.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     stability = INDUCTOSYN.section(design).long_term_stability
     rows = []
     for n in points:
@@ -74,7 +91,20 @@ def inductosyn_table(
 
 
 def encoder_table(design: Design, heads=(1, 2, 4, 8, 16, 32)) -> Table:
-    """Optical encoder: systematic error left against the number of heads; correction memory."""
+    """Optical encoder: systematic error left against the number of heads; correction memory.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    heads : Sequence[int]
+        Numbers of heads.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = []
     for n in heads:
         d = with_overrides(design, [f"{OPTICAL_ENCODER.key('heads')}={n}"])

@@ -16,7 +16,20 @@ __all__ = ["compliance_table"]
 
 def compliance_table(lines: list[ComplianceLine], design: Design) -> Table:
     """The compliance lines as a table (Table 10): the requirement (Table 10), the budget (the
-    allocation behind the line), the prediction (the component models), margin and verdict."""
+    allocation behind the line), the prediction (the component models), margin and verdict.
+
+    Parameters
+    ----------
+    lines : list[ComplianceLine]
+        The compliance lines.
+    design : Design
+        The design state.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = [
         [
             ln.line,

@@ -28,7 +28,18 @@ __all__ = [
 
 
 def plain(value: Any) -> str:
-    """A value for human-readable output: plain floats to 6 digits, lists and tables inline."""
+    """A value for human-readable output: plain floats to 6 digits, lists and tables inline.
+
+    Parameters
+    ----------
+    value : Any
+        A number, text, list or dict.
+
+    Returns
+    -------
+    str
+        The text.
+    """
 
     if isinstance(value, dict):
         return "{" + ", ".join(f"{k}: {plain(v)}" for k, v in value.items()) + "}"
@@ -45,14 +56,44 @@ def plain(value: Any) -> str:
 
 def worst_points(tuning: Mapping[str, Any], when: str = "after") -> str:
     """The worst points of a tuned axis (its ``as_dict``) in words, every one that is tied:
-    ``phi3 at 15.73 deg/s, unbalance at 200 deg/s``; ``when``: ``before`` or ``after``."""
+    ``phi3 at 15.73 deg/s, unbalance at 200 deg/s``; ``when``: ``before`` or ``after``.
+
+    Parameters
+    ----------
+    tuning : Mapping[str, Any]
+        A tuned axis's ``as_dict``.
+    when : str
+        ``"before"`` or ``"after"``.
+
+    Returns
+    -------
+    str
+        The words.
+    """
     rates, sources = tuning[f"worst_rates_dps_{when}"], tuning[f"dominant_sources_{when}"]
     return ", ".join(f"{s} at {number(r)} deg/s" for r, s in zip(rates, sources, strict=True))
 
 
 def pointing_lines(result: Mapping[str, Any], design_name: str, convention: str, goal_arcsec: float) -> list[str]:
     """``ttdesign pointing``: the inputs, the worst case (Eq. 4, and as printed), its
-    certificate, where it is and what dominates, against the goal."""
+    certificate, where it is and what dominates, against the goal.
+
+    Parameters
+    ----------
+    result : Mapping[str, Any]
+        The worst case as data (arcsec).
+    design_name : str
+        The design's name.
+    convention : str
+        The gimbal convention's name.
+    goal_arcsec : float
+        Goal (arcsec).
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     a = result
     lines = [f"design: {design_name}   convention: {convention}"]
     for kind in ("encoder", "orthogonality", "wobble"):
@@ -76,7 +117,24 @@ def pointing_lines(result: Mapping[str, Any], design_name: str, convention: str,
 def with_simulation(summary: dict, sim: Any, duration: float, analytic_ppm: float) -> dict:
     """``ttdesign rate --method simulate``: the closed form's ``summary`` with the simulated
     metrics (:class:`~ttdesign.analysis.rate_simulation.SimulatedPoint`) and their 95% half-widths
-    in its place, the closed form's interval figure kept beside."""
+    in its place, the closed form's interval figure kept beside.
+
+    Parameters
+    ----------
+    summary : dict
+        The closed form's ``result_summary``.
+    sim : Any
+        The simulated point.
+    duration : float
+        Simulated time (s).
+    analytic_ppm : float
+        The closed form's interval figure (ppm).
+
+    Returns
+    -------
+    dict
+        The merged summary (edge units).
+    """
     out = dict(summary)
     out.update(
         method="simulate",
@@ -101,7 +159,20 @@ def _ppm(value: float) -> str:
 
 
 def rate_lines(summary: Mapping[str, Any], axis: str) -> list[str]:
-    """``ttdesign rate``: the metrics of Eq. 5-6 and the interval statistic, every source's share."""
+    """``ttdesign rate``: the metrics of Eq. 5-6 and the interval statistic, every source's share.
+
+    Parameters
+    ----------
+    summary : Mapping[str, Any]
+        The result's ``result_summary`` (edge units).
+    axis : str
+        The axis's name.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     return [
         f"{axis} axis at {summary['rate_dps']:g} deg/s ({summary['method']}), interval {summary['interval_deg']:g} deg",
         f"  instantaneous rate stability (Eq. 5): {_ppm(summary['instantaneous_rate_stability_ppm'])}",
@@ -116,7 +187,20 @@ def rate_lines(summary: Mapping[str, Any], axis: str) -> list[str]:
 
 def limit_lines(study: Sequence[Any], loop: str) -> list[str]:
     """``ttdesign limit``: per axis and rate the design state's loop beside the limit of any LTI
-    loop, then each axis's verdict."""
+    loop, then each axis's verdict.
+
+    Parameters
+    ----------
+    study : Sequence[Any]
+        One limit per axis.
+    loop : str
+        Which loop, in words.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     lines = [
         f"1-deg interval rate stability, ppm: {loop} (tuned_ppm) and the limit of any LTI loop,"
         " with the component models' disturbances",
@@ -132,7 +216,20 @@ def limit_lines(study: Sequence[Any], loop: str) -> list[str]:
 
 
 def budget_lines(kind: str, result: Mapping[str, Any]) -> list[str]:
-    """``ttdesign budget``: the allocation, what it achieves, its notes."""
+    """``ttdesign budget``: the allocation, what it achieves, its notes.
+
+    Parameters
+    ----------
+    kind : str
+        ``"pointing"`` or ``"rate"``.
+    result : Mapping[str, Any]
+        The allocation's ``as_dict``.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     lines = [f"{kind} budget ({result['objective']}, solver {result['solver']}):"]
     lines += [f"  {key}: {plain(value)}" for key, value in result["allocation"].items()]
     for key in ("achieved_worst_case_arcsec", "certified_upper_bound_arcsec", "cost", "worst_interval_ppm"):
@@ -144,7 +241,18 @@ def budget_lines(kind: str, result: Mapping[str, Any]) -> list[str]:
 
 def tune_lines(axes: Sequence[Mapping[str, Any]]) -> list[str]:
     """``ttdesign tune``: per tuned axis (its ``as_dict``) the objective before and after, where
-    it is worst, the margins and the solver."""
+    it is worst, the margins and the solver.
+
+    Parameters
+    ----------
+    axes : Sequence[Mapping[str, Any]]
+        Each tuned axis's ``as_dict``.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     return [
         f"{d['axis']}: worst {d['worst_interval_ppm_before']:.4g} -> {d['worst_interval_ppm_after']:.4g} ppm"
         f" ({worst_points(d)});"
@@ -162,7 +270,20 @@ def _rate_span(rates_dps: Sequence[float]) -> str:
 
 def tune_missed(missed: Sequence[Mapping[str, Any]], goal_ppm: float) -> str:
     """One line: the axes that missed ``goal_ppm``, each with its best figure, what binds the
-    tuner and which Table 4 item would have to shrink, by how much and where."""
+    tuner and which Table 4 item would have to shrink, by how much and where.
+
+    Parameters
+    ----------
+    missed : Sequence[Mapping[str, Any]]
+        The ``as_dict`` of each axis that missed the goal.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    str
+        The line.
+    """
     parts = []
     for d in missed:
         binding = "; ".join(d["binding_constraints"]) or "no loop constraint (the sources trade against each other)"
@@ -183,7 +304,20 @@ def tune_missed(missed: Sequence[Mapping[str, Any]], goal_ppm: float) -> str:
 
 
 def synthesis_lines(output: Mapping[str, Any], syn: Any) -> list[str]:
-    """``ttdesign synthesize``: the cheapest candidate, its cost against the input's, the lines."""
+    """``ttdesign synthesize``: the cheapest candidate, its cost against the input's, the lines.
+
+    Parameters
+    ----------
+    output : Mapping[str, Any]
+        The synthesis as data.
+    syn : Any
+        The synthesis.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     best = syn.best
     return [
         f"{best.candidate.label}: cost {best.cost:.4g} (input {syn.input_cost:.4g}),"

@@ -22,7 +22,18 @@ _MATERIALS = {"cfrp": "CFRP", "aluminum": "Aluminum"}
 
 
 def configuration_table(design: Design) -> Table:
-    """Table 9 of this design: each component's choice beside the paper's recommendation."""
+    """Table 9 of this design: each component's choice beside the paper's recommendation.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     paper = reference()["table9"]
     rings = f"{ring_kind(design).describe(design)}, {design.signal_transmission.lines} lines"
     estimator = design.estimator.kind.replace("_", "-") + " Kalman filter"
@@ -47,7 +58,18 @@ def configuration_table(design: Design) -> Table:
 
 
 def datasheet_table10(lines: Sequence[ComplianceLine]) -> Table:
-    """Table 10 on the first page: requirement, budget, prediction, margin, verdict."""
+    """Table 10 on the first page: requirement, budget, prediction, margin, verdict.
+
+    Parameters
+    ----------
+    lines : Sequence[ComplianceLine]
+        The compliance lines.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = [
         [ln.line, f"{ln.sense} {ln.required:g}", _budget(ln), ln.predicted, ln.unit, ln.margin, ln.verdict]
         for ln in lines
@@ -67,7 +89,18 @@ def _budget(line: ComplianceLine) -> float:
 
 
 def state_sentence(loop: str) -> str:
-    """What every number of the report is of, in one paragraph."""
+    """What every number of the report is of, in one paragraph.
+
+    Parameters
+    ----------
+    loop : str
+        Which loop, in words.
+
+    Returns
+    -------
+    str
+        The paragraph.
+    """
     how = (
         " (each axis tuned by this report against the disturbances the design file names, within the margins of"
         " its [tuning] section)"
@@ -85,7 +118,24 @@ def state_sentence(loop: str) -> str:
 
 def check_lines(design_name: str, loop: str, lines: Sequence[ComplianceLine], fixes: Mapping[str, Any]) -> list[str]:
     """``ttdesign check``: the verdict, Table 10 (requirement, budget, prediction, margin, verdict)
-    as the report's first page writes it, and each failing line's fix."""
+    as the report's first page writes it, and each failing line's fix.
+
+    Parameters
+    ----------
+    design_name : str
+        The design's name.
+    loop : str
+        Which loop, in words.
+    lines : Sequence[ComplianceLine]
+        The compliance lines.
+    fixes : Mapping[str, Any]
+        Each failing line's fixes by line name.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
     from_table = datasheet_table10(lines).to_markdown().splitlines()
     failed = [ln for ln in lines if not ln.passed]
     out = [

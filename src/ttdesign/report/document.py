@@ -37,12 +37,34 @@ KEY_FIGURES = {
 
 
 def data_only(table: Table) -> bool:
-    """Tables behind a figure: linked as CSV, not printed in the report."""
+    """Tables behind a figure: linked as CSV, not printed in the report.
+
+    Parameters
+    ----------
+    table : Table
+        The table.
+
+    Returns
+    -------
+    bool
+        Whether it is data only.
+    """
     return table.name.endswith("_histogram") or table.name in ("fig3_series", "fig5_autocorrelation")
 
 
 def scene_words(data: SceneData) -> tuple[str, str]:
-    """The two phases of the 3D page's animation in words (from the ``scene`` section)."""
+    """The two phases of the 3D page's animation in words (from the ``scene`` section).
+
+    Parameters
+    ----------
+    data : SceneData
+        The ``scene`` section's data.
+
+    Returns
+    -------
+    tuple[str, str]
+        The two phases in words.
+    """
     angles = ", ".join(
         f"{axis} {number(math.degrees(a), 4)}°" for axis, a in zip(AXIS_NAMES, data.worst_angles, strict=True)
     )
@@ -93,7 +115,34 @@ def build_page(
 ) -> Page:
     """The page model: ``results`` (section -> SectionResult), ``figures`` (section -> the stems
     and captions of its figure files, written beside the page), the Diagram's SVG files (one
-    axis servo, the whole table), the 3D page's file and the first page's tables."""
+    axis servo, the whole table), the 3D page's file and the first page's tables.
+
+    Parameters
+    ----------
+    design_name : str
+        The design's name.
+    meta : str
+        The line under the title.
+    summary : Summary
+        The report's summary.
+    results : Mapping[str, Any]
+        Section results by name.
+    figures : Mapping[str, Sequence[tuple[str, str]]]
+        Per section, the stem and caption of each figure file.
+    links : Sequence[tuple[str, str]]
+        Text and target of each link.
+    diagrams : tuple[str, str]
+        SVG files of one axis servo and of the whole table.
+    scene_file : str | None
+        The 3D page's file, or None.
+    datasheet : Sequence[Table]
+        The first page's tables.
+
+    Returns
+    -------
+    Page
+        The page model.
+    """
     sections = []
     for name in PAGE_ORDER:
         if name not in results:

@@ -91,7 +91,20 @@ def _exponent(x: float) -> int:
 
 def number(value: float, digits: int = SIGNIFICANT) -> str:
     """``value`` to ``digits`` significant digits, as an engineer writes it: ``0.0174``,
-    ``6060``, ``6.02×10⁻⁵``; ``∞`` for infinity, an empty cell for NaN (no estimate)."""
+    ``6060``, ``6.02×10⁻⁵``; ``∞`` for infinity, an empty cell for NaN (no estimate).
+
+    Parameters
+    ----------
+    value : float
+        The value.
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     x = float(value)
     if math.isnan(x):
         return ""
@@ -117,14 +130,36 @@ def _fixed(x: float, decimals: int) -> str:
 
 def precision(value: float | str) -> int:
     """The decimals ``value`` is written with (``0.001`` -> 3, ``200`` -> 0, ``3e-06`` -> 6):
-    a requirement's precision."""
+    a requirement's precision.
+
+    Parameters
+    ----------
+    value : float | str
+        A number or a requirement cell.
+
+    Returns
+    -------
+    int
+        Number of decimals.
+    """
     text = value.split()[-1] if isinstance(value, str) else repr(float(value))
     exponent = decimal.Decimal(text).normalize().as_tuple().exponent
     return max(-int(exponent), 0)
 
 
 def requirement(text: str) -> str:
-    """A requirement cell ``<= 0.1`` as ``≤ 0.1`` (``3e-06`` as ``3×10⁻⁶``)."""
+    """A requirement cell ``<= 0.1`` as ``≤ 0.1`` (``3e-06`` as ``3×10⁻⁶``).
+
+    Parameters
+    ----------
+    text : str
+        The requirement cell.
+
+    Returns
+    -------
+    str
+        The cell as the report writes it.
+    """
     parts = text.replace("<=", "≤").replace(">=", "≥").split()
     if parts and "e" in parts[-1]:
         mantissa, exponent = parts[-1].split("e")
@@ -143,7 +178,20 @@ def _required(reference: float | str) -> tuple[float, str]:
 def margin(value: float, reference: float | str) -> str:
     """A margin at the precision of the requirement ``reference`` (a number or a cell such as
     ``<= 0.001``); two significant digits where the margin is finer than that; ``0`` for
-    round-off."""
+    round-off.
+
+    Parameters
+    ----------
+    value : float
+        The margin.
+    reference : float | str
+        The requirement (a number or a cell such as ``<= 0.001``).
+
+    Returns
+    -------
+    str
+        The text.
+    """
     x = float(value)
     if not math.isfinite(x):
         return number(x)
@@ -159,7 +207,22 @@ def margin(value: float, reference: float | str) -> str:
 
 def against(value: float, reference: float | str, digits: int = SIGNIFICANT) -> str:
     """A prediction to ``digits`` significant digits, or more where a failing value would
-    read as the requirement itself (``0.0100045`` against ``<= 0.01`` is not ``0.01``)."""
+    read as the requirement itself (``0.0100045`` against ``<= 0.01`` is not ``0.01``).
+
+    Parameters
+    ----------
+    value : float
+        The prediction.
+    reference : float | str
+        The requirement (a number or a cell such as ``<= 0.01``).
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     x = float(value)
     required, sense = _required(reference)
     text = number(x, digits)
@@ -182,7 +245,18 @@ _MACHINE = re.compile(r"(?<![\w.])(\d+(?:\.\d+)?)[eE]([+-]?\d+)(?![\w.])")
 def prose(text: str) -> str:
     """``text`` (a note, a model's description) with every number in machine notation written
     as the report writes it: ``7.24e-08 arcsec`` -> ``7.24×10⁻⁸ arcsec``; the digits given
-    are kept (the text's author chose them)."""
+    are kept (the text's author chose them).
+
+    Parameters
+    ----------
+    text : str
+        The text.
+
+    Returns
+    -------
+    str
+        The text as the report writes it.
+    """
     return _MACHINE.sub(lambda m: f"{m.group(1)}×10{str(int(m.group(2))).translate(_SUPERSCRIPT)}", text)
 
 
@@ -264,7 +338,20 @@ def split_unit(column: str) -> tuple[str, str | None]:
 
 
 def header(column: str, prefix: str = "") -> str:
-    """The report's header for ``column``: words, then the unit in parentheses."""
+    """The report's header for ``column``: words, then the unit in parentheses.
+
+    Parameters
+    ----------
+    column : str
+        A column name (its unit as the suffix).
+    prefix : str
+        Text before the unit.
+
+    Returns
+    -------
+    str
+        The header.
+    """
     words, unit = split_unit(column)
     return f"{words} ({prefix}{unit})" if unit else words
 
@@ -322,7 +409,18 @@ def _cell(value: Any, spec: str | None, row: Mapping[str, Any], floor: float, sc
 def format_table(table: Any) -> FormattedTable:
     """The strings the report shows for ``table`` (a :class:`ttdesign.report.tables.Table`):
     headers with units, every cell by the rules above and the table's own ``formats``
-    (column -> ``requirement``, ``margin:<column>``, ``against:<column>`` or ``sig:<n>``)."""
+    (column -> ``requirement``, ``margin:<column>``, ``against:<column>`` or ``sig:<n>``).
+
+    Parameters
+    ----------
+    table : Any
+        The table.
+
+    Returns
+    -------
+    FormattedTable
+        The formatted table.
+    """
     columns = list(table.columns)
     formats: Mapping[str, str] = getattr(table, "formats", None) or {}
     headers, floors, scales = [], [], []

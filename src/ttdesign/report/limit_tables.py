@@ -23,7 +23,18 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
     """Per axis and rate (deg/s): the design's loop and the limit over the 1-deg interval
     (ppm, Eq. 6 over theta0, Table 10), whether the limit is the exact infimum, the interval in
     servo periods, and the limit with the same-frequency harmonics of a loop without a phase
-    reference (ppm); one note per axis with its verdict."""
+    reference (ppm); one note per axis with its verdict.
+
+    Parameters
+    ----------
+    study : Sequence[AxisLimit]
+        One limit per axis.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = []
     for ax in study:
         for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
@@ -58,7 +69,22 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
 def limit_summary(design_name: str, study: Sequence[AxisLimit], loop: str) -> dict[str, Any]:
     """JSON-ready: which loop the study judges (``loop``: the tuned one unless ``--no-tune``), per
     axis the verdict, its one-line summary, the worst points and every point's ``limit_ppm``
-    beside that loop's ``tuned_ppm`` (``None`` where it is unstable)."""
+    beside that loop's ``tuned_ppm`` (``None`` where it is unstable).
+
+    Parameters
+    ----------
+    design_name : str
+        The design's name.
+    study : Sequence[AxisLimit]
+        One limit per axis.
+    loop : str
+        Which loop, in words.
+
+    Returns
+    -------
+    dict[str, Any]
+        The summary.
+    """
     axes = {}
     for ax in study:
         points = [

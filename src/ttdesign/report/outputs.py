@@ -79,7 +79,13 @@ def clear_interrupt() -> None:
 
 
 def interrupt_requested() -> bool:
-    """Whether an interrupt was noted (even if some library swallowed its KeyboardInterrupt)."""
+    """Whether an interrupt was noted (even if some library swallowed its KeyboardInterrupt).
+
+    Returns
+    -------
+    bool
+        Whether one was noted.
+    """
     return _interrupted
 
 
@@ -92,7 +98,13 @@ def _raise_if_interrupted() -> None:
 def deferred_interrupts() -> Iterator[None]:
     """Hold SIGINT back while the block runs (a commit of renames, a cleanup), then deliver it.
 
-    Only the main thread receives signals; elsewhere this does nothing."""
+    Only the main thread receives signals; elsewhere this does nothing.
+
+    Yields
+    ------
+    None
+        Once, while SIGINT is held back.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -221,7 +233,20 @@ def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
     Allowed: a new path in a writable folder, an empty folder, or a folder ttdesign marked that
     holds only the files it wrote. Refused with :class:`OutputError` (one line naming the path
     and what to do): a path that is a file, a folder holding anything ttdesign did not write,
-    a place that cannot be written."""
+    a place that cannot be written.
+
+    Parameters
+    ----------
+    path : str | Path
+        The output folder.
+    flag : str
+        The option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The folder, absolute.
+    """
     target = _resolved(path, flag)
     if target.is_symlink() and not target.exists():
         raise OutputError(f"{flag} {path}: a broken symbolic link; remove it or give another folder")
@@ -246,7 +271,20 @@ def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
 def check_writable(path: str | Path, flag: str) -> Path:
     """Check, before any work, that ttdesign can write at ``path`` (an existing folder, or a
     new path in a writable folder), whatever else decides whether it may; return it absolute.
-    A place that cannot be written is one :class:`OutputError` naming ``flag``."""
+    A place that cannot be written is one :class:`OutputError` naming ``flag``.
+
+    Parameters
+    ----------
+    path : str | Path
+        A folder or a new path.
+    flag : str
+        The option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The path, absolute.
+    """
     target = _resolved(path, flag)
     if target.is_dir():
         _check_writable_folder(target, flag, target)
@@ -258,7 +296,22 @@ def check_writable(path: str | Path, flag: str) -> Path:
 def check_output_file(path: str | Path, flag: str, mark: bytes) -> Path:
     """Check, before any work, that file ``path`` may be written; return it absolute.
 
-    An existing file is replaced only if its first kilobyte holds ``mark`` (ttdesign wrote it)."""
+    An existing file is replaced only if its first kilobyte holds ``mark`` (ttdesign wrote it).
+
+    Parameters
+    ----------
+    path : str | Path
+        The file.
+    flag : str
+        The option that named it, for the message.
+    mark : bytes
+        Bytes that mark a file ttdesign wrote.
+
+    Returns
+    -------
+    Path
+        The file, absolute.
+    """
     target = _resolved(path, flag)
     if target.is_dir():
         raise OutputError(f"{flag} {path}: is a folder; give a file name")
@@ -282,7 +335,20 @@ def check_cache_folder(path: str | Path, flag: str = "--cache") -> Path:
     """Check, before any work, that ``path`` may hold ttdesign's result cache; return it absolute.
 
     A new folder, an empty one, or one ttdesign marked as its cache (or that holds only cache
-    entries of an earlier version)."""
+    entries of an earlier version).
+
+    Parameters
+    ----------
+    path : str | Path
+        The cache folder.
+    flag : str
+        The option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The folder, absolute.
+    """
     target = _resolved(path, flag)
     if target.exists() and not target.is_dir():
         raise OutputError(f"{flag} {path}: is a file, not a folder; give another cache folder or --no-cache")
@@ -302,7 +368,13 @@ def check_cache_folder(path: str | Path, flag: str = "--cache") -> Path:
 
 
 def mark_cache_folder(folder: Path) -> None:
-    """Create the cache folder if needed and mark it as ttdesign's cache."""
+    """Create the cache folder if needed and mark it as ttdesign's cache.
+
+    Parameters
+    ----------
+    folder : Path
+        The cache folder.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     if not (folder / CACHE_MARKER).exists():
         atomic_write(folder / CACHE_MARKER, json.dumps({"written_by": "ttdesign", "kind": "cache"}) + "\n")
@@ -337,7 +409,20 @@ def _remove_empty(folders: list[Path]) -> None:
 def atomic_write(path: str | Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
 
-    Ctrl-C is held back while the file is written, so that no temporary file is left."""
+    Ctrl-C is held back while the file is written, so that no temporary file is left.
+
+    Parameters
+    ----------
+    path : str | Path
+        The file.
+    data : str | bytes
+        Its contents.
+
+    Returns
+    -------
+    Path
+        The file.
+    """
     path = Path(path)
     with deferred_interrupts():
         created = _make_parents(path.parent)
@@ -377,7 +462,20 @@ def output_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
     ``path`` is checked first (:func:`check_output_folder`). A new folder is assembled beside
     its place and renamed; an existing one (empty, or ttdesign's own) is filled through a
     temporary folder inside it: the new files are renamed into place, the files of the earlier
-    run that the new one does not have are removed, and the marker lists the new files."""
+    run that the new one does not have are removed, and the marker lists the new files.
+
+    Parameters
+    ----------
+    path : str | Path
+        The output folder.
+    flag : str
+        The option that named it, for the message.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder to write into.
+    """
     target = check_output_folder(path, flag)
     existing = target.is_dir()
     created = [] if existing else _make_parents(target.parent)

@@ -88,7 +88,20 @@ __all__ = [
 
 
 def write_table(folder: Path, table: Table) -> list[Path]:
-    """``<name>.csv`` and ``<name>.md`` of ``table`` in ``folder``."""
+    """``<name>.csv`` and ``<name>.md`` of ``table`` in ``folder``.
+
+    Parameters
+    ----------
+    folder : Path
+        Output folder.
+    table : Table
+        The table.
+
+    Returns
+    -------
+    list[Path]
+        The files.
+    """
     return [
         atomic_write(folder / f"{table.name}.csv", table.to_csv()),
         atomic_write(folder / f"{table.name}.md", table.to_markdown()),
@@ -102,7 +115,24 @@ _SVG_RC: dict[Any, Any] = {"svg.hashsalt": "ttdesign"}
 
 def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Save ``fig`` as ``<name>.png`` and ``<name>.svg`` in ``folder`` and close it (the same
-    figure always gives the same bytes)."""
+    figure always gives the same bytes).
+
+    Parameters
+    ----------
+    folder : Path
+        Output folder.
+    name : str
+        File name without extension.
+    fig : Figure
+        The figure.
+    formats : tuple[str, ...]
+        Extensions.
+
+    Returns
+    -------
+    list[Path]
+        The files.
+    """
 
     paths = []
     try:
@@ -117,7 +147,20 @@ def write_figure(folder: Path, name: str, fig: Figure, formats: tuple[str, ...] 
 
 
 def write_json(path: Path, data: Any) -> Path:
-    """``data`` as strict JSON (:func:`json_text`) at ``path``."""
+    """``data`` as strict JSON (:func:`json_text`) at ``path``.
+
+    Parameters
+    ----------
+    path : Path
+        Output file.
+    data : Any
+        Plain data.
+
+    Returns
+    -------
+    Path
+        The file.
+    """
     return atomic_write(path, json_text(data))
 
 
@@ -135,7 +178,20 @@ def _write_study(out: str | Path, tables, figures: dict[str, Figure], texts: dic
 
 
 def write_pointing_study(design: Design, out: str | Path) -> Path:
-    """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``."""
+    """The pointing study (Table 3, Fig. 3, Table 1, Table 10 budget) into folder ``out``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    out : str | Path
+        Output folder.
+
+    Returns
+    -------
+    Path
+        The folder.
+    """
 
     tables = pointing_tables(design)
     figure = plots.fig3(tables["fig3_series"], tables["fig3_slopes"], reference()["fig3"]["slope_arcsec_per_arcsec"])
@@ -154,7 +210,22 @@ DIAGRAM_MARK = b"<!-- written by ttdesign: the Drake Diagram of the three-axis t
 def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> Path:
     """Write the Diagram as SVG (:func:`ttdesign.report.graphviz.diagram_svg`: Graphviz in
     WebAssembly, in process; the same Diagram always gives the same bytes), marked as
-    ttdesign's (:data:`DIAGRAM_MARK`, after the XML declaration)."""
+    ttdesign's (:data:`DIAGRAM_MARK`, after the XML declaration).
+
+    Parameters
+    ----------
+    diagram : pydrake.systems.framework.Diagram
+        The Diagram.
+    path : str | Path
+        Output file.
+    max_depth : int
+        Depth of subdiagrams drawn.
+
+    Returns
+    -------
+    Path
+        The file.
+    """
     svg = diagram_svg(diagram, max_depth)
     head, sep, rest = svg.partition(b"\n")
     marked = head + sep + DIAGRAM_MARK + b"\n" + rest if head.startswith(b"<?xml") else DIAGRAM_MARK + b"\n" + svg
@@ -164,7 +235,18 @@ def write_diagram_svg(diagram, path: str | Path, max_depth: int = 2) -> Path:
 def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
     """The arrays as a compressed NPZ (what :func:`numpy.savez_compressed` writes, read by
     :func:`numpy.load`), with a fixed date on every member so the same arrays give the same
-    bytes."""
+    bytes.
+
+    Parameters
+    ----------
+    arrays : Mapping[str, Any]
+        The arrays by name.
+
+    Returns
+    -------
+    bytes
+        The NPZ file's bytes.
+    """
 
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
@@ -645,7 +727,20 @@ def write_synthesis(syn: Synthesis, out: str | Path) -> Path:
 
 def write_limit(study: Sequence[AxisLimit], out: str | Path) -> Path:
     """The limit table (CSV, Markdown with the verdicts) and Fig. 6 with the limit (PNG, SVG)
-    into folder ``out`` (checked and written atomically, :func:`.outputs.output_folder`)."""
+    into folder ``out`` (checked and written atomically, :func:`.outputs.output_folder`).
+
+    Parameters
+    ----------
+    study : Sequence[AxisLimit]
+        One limit per axis.
+    out : str | Path
+        Output folder.
+
+    Returns
+    -------
+    Path
+        The folder.
+    """
     table = limit_table(study)
     goal = study[0].goal_ppm if study else 1.0
     with output_folder(out) as tmp:

@@ -46,7 +46,22 @@ _AXIS_COLORS = {"outer": "C0", "middle": "C1", "inner": "C2"}
 
 
 def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
-    """Fig. 3: worst pointing error against orthogonality error, one line per encoder/wobble."""
+    """Fig. 3: worst pointing error against orthogonality error, one line per encoder/wobble.
+
+    Parameters
+    ----------
+    series : Table
+        The Fig. 3 series.
+    slopes : Table
+        Their slopes.
+    paper_slope : float
+        The paper's slope (arcsec/arcsec).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     data = np.array([[float(v) for v in row] for row in series.rows])
     fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=110)
     styles = {0.01: "-", 0.02: "--"}
@@ -80,7 +95,18 @@ def fig3(series: Table, slopes: Table, paper_slope: float) -> Figure:
 
 
 def simulation_csv(result) -> str:
-    """CSV of the logged signals in edge units (deg, arcsec, deg/s, N m)."""
+    """CSV of the logged signals in edge units (deg, arcsec, deg/s, N m).
+
+    Parameters
+    ----------
+    result : ttdesign.analysis.simulate.SimulationResult
+        The simulation.
+
+    Returns
+    -------
+    str
+        CSV text.
+    """
 
     out = io.StringIO()
     names = ["time_s"]
@@ -102,7 +128,18 @@ def simulation_csv(result) -> str:
 
 
 def simulation(result) -> Figure:
-    """Rate error (ppm of the command), position error (arcsec) and torque of each axis."""
+    """Rate error (ppm of the command), position error (arcsec) and torque of each axis.
+
+    Parameters
+    ----------
+    result : ttdesign.analysis.simulate.SimulationResult
+        The simulation.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
 
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), dpi=110, sharex=True)
     names = AXIS_NAMES
@@ -128,7 +165,20 @@ def simulation(result) -> Figure:
 
 
 def fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
-    """Fig. 6: rate stability (interval, Eq. 6, instantaneous) and position jitter vs rate."""
+    """Fig. 6: rate stability (interval, Eq. 6, instantaneous) and position jitter vs rate.
+
+    Parameters
+    ----------
+    table : Table
+        The sweep table.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     axes_names = AXIS_NAMES
     fig, axes = plt.subplots(2, 3, figsize=(12.0, 6.5), dpi=100, sharex=True)
     rows = table.as_dicts()
@@ -179,7 +229,20 @@ def _rate_panel(ax, name: str, goal_ppm: float, first: bool) -> None:
 def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
     """Fig. 6 with the limit: the design's loop and the limit of any LTI loop (1-deg interval
     rate stability, ppm) against rate (deg/s), log-log, one panel per axis in the table, and
-    the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there."""
+    the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there.
+
+    Parameters
+    ----------
+    table : Table
+        The sweep table.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     rows = table.as_dicts()
     names = [n for n in AXIS_NAMES if any(r["axis"] == n for r in rows)]
     fig, axes = plt.subplots(1, max(len(names), 1), figsize=(4.0 * max(len(names), 1), 3.8), dpi=100, squeeze=False)
@@ -200,7 +263,18 @@ def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
 
 
 def fig5(table: Table) -> Figure:
-    """Fig. 5: autocorrelation of the rate process, simulated and closed form."""
+    """Fig. 5: autocorrelation of the rate process, simulated and closed form.
+
+    Parameters
+    ----------
+    table : Table
+        The autocorrelation table.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     rows = table.as_dicts()
     lag = [r["lag_s"] for r in rows]
     fig, ax = plt.subplots(figsize=(7.0, 4.2), dpi=110)
@@ -216,6 +290,18 @@ def fig5(table: Table) -> Figure:
 
 
 def allan(table: Table) -> Figure:
+    """The Allan deviation of the fractional rate against the averaging time (log-log).
+
+    Parameters
+    ----------
+    table : Table
+        The Allan table (:func:`~ttdesign.report.rate_tables.allan_table`).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     rows = table.as_dicts()
     fig, ax = plt.subplots(figsize=(6.0, 4.0), dpi=110)
     ax.loglog([r["tau_s"] for r in rows], [r["allan_deviation_ppm"] for r in rows], "o-", ms=3)
@@ -228,7 +314,20 @@ def allan(table: Table) -> Figure:
 
 
 def calibration(inductosyn: Table, encoder: Table) -> Figure:
-    """Inductosyn residual against reference points, and encoder error against heads."""
+    """Inductosyn residual against reference points, and encoder error against heads.
+
+    Parameters
+    ----------
+    inductosyn : Table
+        The Inductosyn calibration table.
+    encoder : Table
+        The optical encoder table.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     fig, (a, b) = plt.subplots(1, 2, figsize=(10.0, 4.0), dpi=110)
     rows = inductosyn.as_dicts()
     n = [r["reference_points"] for r in rows]
@@ -259,7 +358,20 @@ def calibration(inductosyn: Table, encoder: Table) -> Figure:
 
 
 def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
-    """Fig. 6 for the baseline and the tuned loops: 1-deg rate stability against rate."""
+    """Fig. 6 for the baseline and the tuned loops: 1-deg rate stability against rate.
+
+    Parameters
+    ----------
+    table : Table
+        The sweep table.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     labels = [c[: -len("_interval_ppm")] for c in table.columns if c.endswith("_interval_ppm")]
     rows = table.as_dicts()
     fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.8), dpi=100, sharey=True)
@@ -278,7 +390,22 @@ def tuning_fig6(table: Table, goal_ppm: float = 1.0) -> Figure:
 
 
 def montecarlo(histogram: Table, worst_case_arcsec: float, goal_arcsec: float) -> Figure:
-    """Distribution of pointing error with random errors, against the certified worst case."""
+    """Distribution of pointing error with random errors, against the certified worst case.
+
+    Parameters
+    ----------
+    histogram : Table
+        The histogram table.
+    worst_case_arcsec : float
+        Certified worst case (arcsec).
+    goal_arcsec : float
+        Goal (arcsec).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     rows = histogram.as_dicts()
     lower = np.array([r["lower_arcsec"] for r in rows])
     upper = np.array([r["upper_arcsec"] for r in rows])
@@ -296,7 +423,18 @@ def montecarlo(histogram: Table, worst_case_arcsec: float, goal_arcsec: float) -
 
 
 def trades(tables: list[Table]) -> Figure:
-    """Trade overview: certified pointing and worst 1-deg rate stability of each candidate."""
+    """Trade overview: certified pointing and worst 1-deg rate stability of each candidate.
+
+    Parameters
+    ----------
+    tables : list[Table]
+        The trade tables.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.0, 5.0), dpi=100)
     labels, pointing, rate = [], [], []
     for t in tables:
@@ -332,7 +470,18 @@ def trades(tables: list[Table]) -> Figure:
 
 def summary_pointing(pointing: Mapping[str, Any]) -> Figure:
     """Key figure: the certified pointing worst case of the component errors (Eq. 1-4) as one
-    bar split into each error's share, against the goal (arcsec)."""
+    bar split into each error's share, against the goal (arcsec).
+
+    Parameters
+    ----------
+    pointing : Mapping[str, Any]
+        The pointing summary (arcsec).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     total = pointing["max_average_pointing_error_arcsec"]
     goal = pointing["goal_arcsec"]
     fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
@@ -360,7 +509,20 @@ def summary_pointing(pointing: Mapping[str, Any]) -> Figure:
 
 def summary_rate_by_axis(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
     """Key figure: the worst 1-deg rate stability of each axis, per loop (the design's, the
-    tuned), with the rate and dominant source of the worst point."""
+    tuned), with the rate and dominant source of the worst point.
+
+    Parameters
+    ----------
+    curves : Sequence[RateCurve]
+        Each loop's curve per axis.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     labels = list(dict.fromkeys(c.label for c in curves))
     axes = list(dict.fromkeys(c.axis for c in curves))
     fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
@@ -389,7 +551,20 @@ def summary_rate_by_axis(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> 
 
 def summary_fig6(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
     """Key figure: Fig. 6 in one panel, the 1-deg rate stability against rate for each axis
-    (the last loop solid, an earlier one dashed)."""
+    (the last loop solid, an earlier one dashed).
+
+    Parameters
+    ----------
+    curves : Sequence[RateCurve]
+        Each loop's curve per axis.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     labels = list(dict.fromkeys(c.label for c in curves))
     fig, ax = plt.subplots(figsize=KEY_FIGURE_SIZE, dpi=100)
     for c in curves:
@@ -416,7 +591,22 @@ def summary_fig6(curves: Sequence[RateCurve], goal_ppm: float = 1.0) -> Figure:
 
 def synthesis_front(front: Table, chosen_cost: float, goal_ppm: float = 1.0) -> Figure:
     """Pareto front of the synthesis: cost against the worst 1-deg rate stability, coloured by
-    the certified pointing error; the chosen design and the Table 10 line marked."""
+    the certified pointing error; the chosen design and the Table 10 line marked.
+
+    Parameters
+    ----------
+    front : Table
+        The front table.
+    chosen_cost : float
+        The chosen design's cost.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
     cost = np.array(front.column("cost"), dtype=float)
     ppm = np.array(front.column("worst_rate_ppm"), dtype=float)
     arcsec = np.array(front.column("pointing_arcsec"), dtype=float)

@@ -37,7 +37,26 @@ def _per_kind(values: tuple[float, ...], scale: float = 1.0) -> dict[str, list[f
 
 
 def summary(wc: WorstCase, errors: ErrorSet, conv: Convention, goal: float, gap: float) -> dict[str, Any]:
-    """The JSON-ready result of one certified worst case, in arcsec and deg."""
+    """The JSON-ready result of one certified worst case, in arcsec and deg.
+
+    Parameters
+    ----------
+    wc : WorstCase
+        The certified worst case.
+    errors : ErrorSet
+        The peak errors (rad).
+    conv : Convention
+        The gimbal convention.
+    goal : float
+        Goal (rad).
+    gap : float
+        Certificate's gap (rad).
+
+    Returns
+    -------
+    dict[str, Any]
+        The result (arcsec, deg).
+    """
     m = errors.vector()
     shares = np.array(wc.contributions)
     j = int(np.argmax(shares)) if m.any() else 0
@@ -75,7 +94,18 @@ def _uniform(encoder: float, orthogonality: float, wobble: float) -> ErrorSet:
 
 
 def table3_comparison(design: Design) -> Table:
-    """Table 3: each row's paper value next to ttdesign's worst case (same errors on every axis)."""
+    """Table 3: each row's paper value next to ttdesign's worst case (same errors on every axis).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     ref = reference()["table3"]
     _, conv = from_section(design.pointing)
     gap = design.pointing.certificate_gap
@@ -126,7 +156,20 @@ def table3_comparison(design: Design) -> Table:
 
 
 def fig3_series(design: Design, points: int = 9) -> Table:
-    """Fig. 3: worst pointing error against orthogonality for each encoder and wobble level."""
+    """Fig. 3: worst pointing error against orthogonality for each encoder and wobble level.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    points : int
+        Orthogonality values per series.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     ref = reference()["fig3"]
     _, conv = from_section(design.pointing)
     lo, hi = ref["orthogonality_range_arcsec"]
@@ -145,7 +188,20 @@ def fig3_series(design: Design, points: int = 9) -> Table:
 
 
 def fig3_slopes(series: Table, design: Design) -> Table:
-    """Least-squares slope of each Fig. 3 series next to the paper's 3.5 arcsec/arcsec."""
+    """Least-squares slope of each Fig. 3 series next to the paper's 3.5 arcsec/arcsec.
+
+    Parameters
+    ----------
+    series : Table
+        The Fig. 3 series.
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     ref = reference()["fig3"]
     _, conv = from_section(design.pointing)
     bound = worst_case(_uniform(0.0, 1.0, 0.0), conv).value / A
@@ -191,7 +247,18 @@ def fig3_slopes(series: Table, design: Design) -> Table:
 
 
 def table1_comparison(design: Design) -> Table:
-    """Table 1: the root-sum-square figure of merit next to Eq. 4 on the same values."""
+    """Table 1: the root-sum-square figure of merit next to Eq. 4 on the same values.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     ref = reference()["table1"]
     rows = []
     for i, system in enumerate(ref["systems"]):
@@ -218,7 +285,18 @@ def table1_comparison(design: Design) -> Table:
 
 
 def table10_budget(design: Design) -> Table:
-    """The design's pointing budgets (Table 10: 0.02 arcsec each) through Eq. 4, against the goal."""
+    """The design's pointing budgets (Table 10: 0.02 arcsec each) through Eq. 4, against the goal.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     wc, errors, _ = design_worst_case(design)
     goal = design.pointing.goal / A
     m = errors.vector() / A
@@ -267,7 +345,18 @@ def table10_budget(design: Design) -> Table:
 
 
 def pointing_tables(design: Design) -> dict[str, Table]:
-    """Every pointing table of the study, by name."""
+    """Every pointing table of the study, by name.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    dict[str, Table]
+        The tables by name.
+    """
     series = fig3_series(design)
     return {
         "table3": table3_comparison(design),
@@ -279,7 +368,18 @@ def pointing_tables(design: Design) -> dict[str, Table]:
 
 
 def montecarlo_table(result: MonteCarloResult) -> Table:
-    """The sample statistics next to the certified worst case and the goal (arcsec)."""
+    """The sample statistics next to the certified worst case and the goal (arcsec).
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+        The Monte Carlo result.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     wc = result.worst_case_arcsec
     stats = [
         ("mean", result.mean),

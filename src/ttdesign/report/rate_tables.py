@@ -35,7 +35,20 @@ SOURCE_ORDER = ("phi1", "phi2", "phi3", "B", "A0", "A1", "A2", "C1", "C2", "C3",
 
 
 def sweep_results(design: Design, analyzer: RateAnalyzer | None = None) -> list[RateResult]:
-    """Closed-form results at every sweep rate for the three axes (outer, middle, inner)."""
+    """Closed-form results at every sweep rate for the three axes (outer, middle, inner).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    analyzer : RateAnalyzer | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    list[RateResult]
+        The results, axis by axis.
+    """
     analyzer = analyzer or RateAnalyzer(design)
     return analyzer.sweep(sweep_rates(design))
 
@@ -73,7 +86,20 @@ def unstable_note(unstable: list[tuple[int, float]]) -> str:
 
 
 def sweep_table(results: list[RateResult], goal_ppm: float = 1.0) -> Table:
-    """Fig. 6 as a table: one row per rate and axis, every metric and each source's share."""
+    """Fig. 6 as a table: one row per rate and axis, every metric and each source's share.
+
+    Parameters
+    ----------
+    results : list[RateResult]
+        Closed-form results.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     names = [n for n in SOURCE_ORDER if any(c.source.name == n for r in results for c in r.contributions)]
     extra = sorted({c.source.name for r in results for c in r.contributions} - set(names))
     names += extra
@@ -112,7 +138,20 @@ def sweep_table(results: list[RateResult], goal_ppm: float = 1.0) -> Table:
 
 
 def sweep_verdict(results: list[RateResult], goal_ppm: float = 1.0) -> list[str]:
-    """Plain words: does each axis meet the goal over the whole range, and if not where and why."""
+    """Plain words: does each axis meet the goal over the whole range, and if not where and why.
+
+    Parameters
+    ----------
+    results : list[RateResult]
+        Closed-form results.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    list[str]
+        One sentence per axis.
+    """
     out = []
     for axis in range(3):
         rows = [r for r in results if r.axis == axis]
@@ -147,7 +186,24 @@ def aliasing_table(
 ) -> Table:
     """The 360-, 720- and 1440-speed sensor harmonics at high rate: physical and aliased
     frequency at the design's servo period, and their contribution there and at a shorter
-    servo period (what sampling does to them)."""
+    servo period (what sampling does to them).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rates_dps : Sequence[float]
+        Rates (deg/s).
+    fast_period : float
+        The shorter servo period (s).
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     base = RateAnalyzer(design)
     fast_design = dataclasses.replace(
         design, simulation=dataclasses.replace(design.simulation, servo_period=fast_period)
@@ -217,7 +273,20 @@ def aliasing_table(
 
 
 def table2_check(results: list[RateResult], design: Design) -> Table:
-    """Table 2's jitter -> average rate stability relation, and the tool's own rows."""
+    """Table 2's jitter -> average rate stability relation, and the tool's own rows.
+
+    Parameters
+    ----------
+    results : list[RateResult]
+        Closed-form results.
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     ref = reference()["table2"]
     theta0 = design.rate_test.interval
     rows: list[list[Any]] = []
@@ -253,7 +322,26 @@ def fig5_table(
 ) -> tuple[Table, Table]:
     """Fig. 5: autocorrelation of the rate process at a steady 1 rad/s, 1 s correlation
     interval, computed every servo period (1/1024 s ~ the paper's 1 ms): simulated on line
-    and in closed form. Returns the autocorrelation table and a summary table."""
+    and in closed form. Returns the autocorrelation table and a summary table.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    duration : float
+        Simulated time (s).
+    seed : int | None
+        Noise seed; None for ``simulation.seed``.
+    analyzer : RateAnalyzer | None
+        One built for ``design``, or None to build one.
+
+    Returns
+    -------
+    tuple[Table, Table]
+        The autocorrelation table and the summary table.
+    """
     analyzer = analyzer or RateAnalyzer(design)
     rate = 1.0  # rad/s
     result = analyzer.analyze(axis, rate)
@@ -311,7 +399,20 @@ def _rate_words(rate: float) -> str:
 def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
     """Allan deviation of the fractional rate from the angle error's autocorrelation:
     ``sigma_y^2(tau) = (3 R(0) - 4 R(tau) + R(2 tau)) / (tau rate)^2`` (IEEE 952 definition,
-    the rate averaged over tau)."""
+    the rate averaged over tau).
+
+    Parameters
+    ----------
+    result : RateResult
+        A closed-form result.
+    taus : np.ndarray | None
+        Averaging times (s); None for 40 log-spaced to 100 s.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     taus = np.geomspace(result.period * 4, 100.0, 40) if taus is None else np.asarray(taus)
     r0 = result.autocorrelation(np.array([0.0]), "angle")[0]
     r1 = result.autocorrelation(taus, "angle")

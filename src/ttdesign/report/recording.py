@@ -36,12 +36,36 @@ def _key(field: dataclasses.Field) -> str:
 
 def leaf_keys(obj: Any, prefix: str = "") -> list[str]:
     """Every dotted design-file key below dataclass ``obj`` (its leaves; ``obj`` may be a
-    recording view, read without recording)."""
+    recording view, read without recording).
+
+    Parameters
+    ----------
+    obj : Any
+        A design section (dataclass) or its recording view.
+    prefix : str
+        Prefix of the keys (``"sensor."``).
+
+    Returns
+    -------
+    list[str]
+        The dotted keys.
+    """
     return list(leaf_specs(unwrap(obj), prefix))
 
 
 def unwrap(obj: Any) -> Any:
-    """The plain dataclass behind a recording view (``obj`` itself if it is not one)."""
+    """The plain dataclass behind a recording view (``obj`` itself if it is not one).
+
+    Parameters
+    ----------
+    obj : Any
+        A recording view or a dataclass.
+
+    Returns
+    -------
+    Any
+        The dataclass.
+    """
     if isinstance(obj, _RecordingVariants):
         return Variants((name, unwrap(section)) for name, section in obj.plain_items())
     base = _BASE.get(type(obj))
@@ -176,7 +200,22 @@ def _recording_class(cls: type) -> type:
 
 def recording(obj: Any, reads: Reads, prefix: str = "") -> Any:
     """A view of dataclass ``obj`` that adds to ``reads`` the dotted key (after ``prefix``) of
-    each value read through it."""
+    each value read through it.
+
+    Parameters
+    ----------
+    obj : Any
+        A design section (dataclass).
+    reads : Reads
+        Where the keys read are added.
+    prefix : str
+        Prefix of the keys (``"sensor."``).
+
+    Returns
+    -------
+    Any
+        The view.
+    """
     obj = unwrap(obj)
     view: Any = object.__new__(_recording_class(type(obj)))
     for f in dataclasses.fields(obj):

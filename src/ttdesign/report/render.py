@@ -110,18 +110,48 @@ _ENV = jinja2.Environment(
 
 
 def stylesheet() -> str:
-    """The report's CSS (screen and print), inlined into the page."""
+    """The report's CSS (screen and print), inlined into the page.
+
+    Returns
+    -------
+    str
+        The CSS.
+    """
     return (resources.files("ttdesign.report") / "templates" / "report.css").read_text()
 
 
 def table_html(table: FormattedTable, csv_href: str | None = None) -> str:
-    """One table as HTML: a scrolling box with the table, its notes and its CSV link."""
+    """One table as HTML: a scrolling box with the table, its notes and its CSV link.
+
+    Parameters
+    ----------
+    table : FormattedTable
+        The formatted table.
+    csv_href : str | None
+        Link to its CSV, or None.
+
+    Returns
+    -------
+    str
+        The HTML.
+    """
     macro = _ENV.get_template("report.html.j2").module.table  # type: ignore[attr-defined]
     return str(macro(TableItem(table, csv_href))).strip() + "\n"
 
 
 def page_html(page: Page) -> str:
-    """The report page as one HTML document (images linked, stylesheet inlined)."""
+    """The report page as one HTML document (images linked, stylesheet inlined).
+
+    Parameters
+    ----------
+    page : Page
+        The page model.
+
+    Returns
+    -------
+    str
+        The HTML.
+    """
     return _ENV.get_template("report.html.j2").render(page=page, css=stylesheet())
 
 
@@ -133,7 +163,18 @@ def _md_cell(text: str) -> str:
 
 
 def table_markdown(table: FormattedTable) -> str:
-    """One table as Markdown: title, header with units, numeric columns right-aligned, notes."""
+    """One table as Markdown: title, header with units, numeric columns right-aligned, notes.
+
+    Parameters
+    ----------
+    table : FormattedTable
+        The formatted table.
+
+    Returns
+    -------
+    str
+        The Markdown.
+    """
     numeric = [
         bool(table.rows) and all(row[j].kind == "num" or not row[j].text for row in table.rows)
         for j in range(len(table.headers))
@@ -184,7 +225,18 @@ def _items_markdown(items: Sequence) -> list[str]:
 
 
 def page_markdown(page: Page) -> str:
-    """The report as Markdown, with the same sections, tables and strings as the HTML."""
+    """The report as Markdown, with the same sections, tables and strings as the HTML.
+
+    Parameters
+    ----------
+    page : Page
+        The page model.
+
+    Returns
+    -------
+    str
+        The Markdown.
+    """
     out = [f"# Design report: {page.design}", "", page.meta, ""]
     out += _summary_markdown(page)
     out += [""] + [f"![{f.caption}]({f.file})" for f in page.key_figures] + [""]

@@ -37,6 +37,18 @@ class SectionResult:
     data: Any = None
 
     def table(self, name: str) -> Table:
+        """The table named ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The table's name.
+
+        Returns
+        -------
+        Table
+            The table.
+        """
         return next(t for t in self.tables if t.name == name)
 
 
@@ -110,7 +122,20 @@ class RateCurve:
 
 
 def curves(summary: RateSummary, label: str) -> list[RateCurve]:
-    """Each axis's curve of a rate summary (the dominant source known at its worst points)."""
+    """Each axis's curve of a rate summary (the dominant source known at its worst points).
+
+    Parameters
+    ----------
+    summary : RateSummary
+        A rate summary.
+    label : str
+        The curves' label.
+
+    Returns
+    -------
+    list[RateCurve]
+        One curve per axis.
+    """
     out = []
     for axis in summary.axes:
         dominant = {r: d for r, d in zip(axis.worst_rates, axis.dominants, strict=True)}

@@ -119,7 +119,24 @@ def _faces(verts: Sequence[Sequence[float]], norms: Sequence[Sequence[float]]) -
 def band_mesh(outer_radius: float, inner_radius: float, half_width: float, axis: int) -> str:
     """OBJ text of a band of a thick spherical shell: the solid between radii ``inner_radius``
     and ``outer_radius`` (m) within ``half_width`` of the plane through the centre normal to
-    body axis ``axis`` (0, 1, 2 = x, y, z), with outward normals."""
+    body axis ``axis`` (0, 1, 2 = x, y, z), with outward normals.
+
+    Parameters
+    ----------
+    outer_radius : float
+        Outer radius (m).
+    inner_radius : float
+        Inner radius (m).
+    half_width : float
+        Half width of the band (m).
+    axis : int
+        Body axis normal to the band's plane (0, 1, 2 = x, y, z).
+
+    Returns
+    -------
+    str
+        OBJ text.
+    """
     w = min(half_width, 0.95 * inner_radius)
     us = np.linspace(-w, w, ARC_POINTS)
     surfaces = []
@@ -148,7 +165,18 @@ def _num(x: float, decimals: int) -> str:
 
 
 def mesh_texts(design: Design) -> dict[str, str]:
-    """The OBJ text of each gimbal's band for ``design``, by file name."""
+    """The OBJ text of each gimbal's band for ``design``, by file name.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    dict[str, str]
+        OBJ text by file name.
+    """
     return {
         f"{name}.obj": band_mesh(ro, ri, BAND_HALF_WIDTH * ro, _BAND_AXIS[name])
         for name, (ro, ri) in _radii(design).items()
@@ -228,7 +256,18 @@ def _base_visuals(design: Design, outer_radius: float) -> list[ET.Element]:
 def visual_elements(design: Design) -> dict[str, list[ET.Element]]:
     """The ``<visual>`` elements of every link for ``design`` (dimensions from its structure
     section, SI), by link name; gimbal bands reference :data:`MESH_FOLDER` files of
-    :func:`mesh_texts`."""
+    :func:`mesh_texts`.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    dict[str, list[ET.Element]]
+        The elements by link name.
+    """
     s = design.structure
     radii = _radii(design)
     (ro, ri), (mo, mi), (io, _) = radii["outer_gimbal"], radii["middle_gimbal"], radii["inner_gimbal"]
@@ -264,7 +303,20 @@ def visual_elements(design: Design) -> dict[str, list[ET.Element]]:
 
 
 def with_visuals(text: str, design: Design) -> str:
-    """The SDF ``text`` with every link's visuals replaced by those of ``design``."""
+    """The SDF ``text`` with every link's visuals replaced by those of ``design``.
+
+    Parameters
+    ----------
+    text : str
+        SDF text.
+    design : Design
+        The design.
+
+    Returns
+    -------
+    str
+        SDF text.
+    """
     root = ET.fromstring(text)
     model = root.find("model")
     assert model is not None
@@ -294,7 +346,20 @@ def _replace_visuals(text: str, link: str, visuals: Sequence[ET.Element]) -> str
 def write_sdf_assets(design: Design, sdf_file: str | Path | None = None) -> list[Path]:
     """Rewrite the visuals of ``sdf_file`` (default the package's SDF) and its meshes for
     ``design``, everything else in the file kept as written: how the committed ``sdf/`` is
-    regenerated after a change of the geometry (docs/development.md)."""
+    regenerated after a change of the geometry (docs/development.md).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    sdf_file : str | Path | None
+        The SDF file; None for the package's.
+
+    Returns
+    -------
+    list[Path]
+        The files written.
+    """
     path = Path(sdf_file) if sdf_file is not None else sdf_path()
     text = path.read_text()
     for link, visuals in visual_elements(design).items():
@@ -326,7 +391,22 @@ def _caption(phases: Sequence[tuple[float, str]], title: str) -> str:
 
 def animation_html(design: Design, animation: Animation, title: str = "") -> str:
     """A self-contained HTML page (Meshcat's ``StaticHtml``: the viewer and the meshes inlined,
-    no network needed) showing the table of ``design`` moving through ``animation``."""
+    no network needed) showing the table of ``design`` moving through ``animation``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    animation : Animation
+        The frames.
+    title : str
+        The page's title.
+
+    Returns
+    -------
+    str
+        The HTML page.
+    """
     with tempfile.TemporaryDirectory(prefix="ttdesign-scene-") as tmp:
         folder = Path(tmp)
         (folder / MESH_FOLDER).mkdir()
@@ -398,7 +478,30 @@ def report_animation(
 ) -> Animation:
     """The report's animation: from zero to the worst-case pointing attitude ``worst_angles``
     (rad) in ``move_seconds``, held for ``hold_seconds``, then the rate run (``run_time`` s
-    from 0, ``run_angles`` rad, starting at that attitude). ``words``: the two phases' captions."""
+    from 0, ``run_angles`` rad, starting at that attitude). ``words``: the two phases' captions.
+
+    Parameters
+    ----------
+    worst_angles : Sequence[float]
+        Worst-case pointing attitude (rad), outer to inner.
+    run_time : Sequence[float]
+        Times of the rate run (s).
+    run_angles : Sequence[Sequence[float]]
+        Gimbal angles of the rate run (rad), one row per time.
+    words : tuple[str, str]
+        Captions of the two phases.
+    fps : float
+        Frames per second.
+    move_seconds : float
+        Time to reach the attitude (s).
+    hold_seconds : float
+        Time held there (s).
+
+    Returns
+    -------
+    Animation
+        The frames.
+    """
     move = _ease((0.0, 0.0, 0.0), worst_angles, max(round(move_seconds * fps), 1))
     times = [k / fps for k in range(len(move))]
     angles = list(move)

@@ -136,7 +136,13 @@ class Section:
 
 
 def todays_tables() -> list[tuple[str, Design]]:
-    """The present-day tables of Table 1 (air and mechanical bearings) as designs."""
+    """The present-day tables of Table 1 (air and mechanical bearings) as designs.
+
+    Returns
+    -------
+    list[tuple[str, Design]]
+        Label and design of each.
+    """
     return [(label, load_design(builtin_design_path(name))) for label, name in TODAYS_TABLES]
 
 
@@ -174,7 +180,20 @@ def _montecarlo_figures(result: SectionResult, design: Design) -> dict[str, tupl
 
 
 def histogram_table(counts, edges) -> Table:
-    """The Monte Carlo histogram (counts per bin, bin edges in arcsec) as a table."""
+    """The Monte Carlo histogram (counts per bin, bin edges in arcsec) as a table.
+
+    Parameters
+    ----------
+    counts : numpy.ndarray
+        Counts per bin.
+    edges : numpy.ndarray
+        Bin edges (arcsec).
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     return Table(
         "pointing_montecarlo_histogram",
         "Monte Carlo pointing error: histogram",
@@ -414,7 +433,13 @@ TRADE_SECTIONS = tuple(n for n in SECTIONS if n.startswith("trade_"))
 
 def code_fingerprint() -> str:
     """A hash of ttdesign's own source and data files: a cached result is reused only by the
-    code that made it."""
+    code that made it.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     root = Path(str(resources.files("ttdesign")))
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*")):
@@ -429,26 +454,80 @@ def code_fingerprint() -> str:
 
 
 def cache_base(name: str, options: Mapping[str, Any], fingerprint: str) -> str:
-    """The part of section ``name``'s cache key that is not the design: its options, the code."""
+    """The part of section ``name``'s cache key that is not the design: its options, the code.
+
+    Parameters
+    ----------
+    name : str
+        The section's name.
+    options : Mapping[str, Any]
+        Its options.
+    fingerprint : str
+        :func:`code_fingerprint`'s hash.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     payload = {"section": name, "options": options, "code": fingerprint}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
 
 def reads_digest(reads: Sequence[str], data: Mapping[str, Any]) -> str:
-    """The design part of a cache key: the keys a section read and their values in ``data``."""
+    """The design part of a cache key: the keys a section read and their values in ``data``.
+
+    Parameters
+    ----------
+    reads : Sequence[str]
+        Dotted keys the section read.
+    data : Mapping[str, Any]
+        The design table (file units).
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
     payload = {key: value_at(data, key) for key in sorted(reads)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
 
 def run_section(name: str, data: Mapping[str, Any], options: Mapping[str, Any]) -> SectionResult:
-    """Compute section ``name`` for the design table ``data`` (file units)."""
+    """Compute section ``name`` for the design table ``data`` (file units).
+
+    Parameters
+    ----------
+    name : str
+        The section's name.
+    data : Mapping[str, Any]
+        The design table (file units).
+    options : Mapping[str, Any]
+        The section's options.
+
+    Returns
+    -------
+    SectionResult
+        The section's result.
+    """
     return SECTIONS[name].compute(design_from_dict(data), **options)
 
 
 def run_task(task: tuple[str, Mapping[str, Any], Mapping[str, Any]]) -> tuple[tuple[str, ...], bytes]:
     """Run section ``task = (name, data, options)`` on a recording view of the design: the
     sorted keys it read and its pickled result (pickled here, so that what the result keeps of
-    the design is recorded too). The picklable entry point for the process pool and Dask."""
+    the design is recorded too). The picklable entry point for the process pool and Dask.
+
+    Parameters
+    ----------
+    task : tuple[str, Mapping[str, Any], Mapping[str, Any]]
+        Section name, design table (file units) and options.
+
+    Returns
+    -------
+    tuple[tuple[str, ...], bytes]
+        The sorted keys read and the pickled result.
+    """
 
     name, data, options = task
     reads = Reads()

@@ -108,6 +108,20 @@ class SweepFolder:
         return self.checkpoints / f"p{point:04d}-r{run:03d}-s{segment:05d}.npz"
 
     def latest(self, point: int, run: int) -> tuple[int, Checkpoint] | None:
+        """The last completed segment of a run and its checkpoint, or None (:meth:`Store.latest`).
+
+        Parameters
+        ----------
+        point : int
+            Point index.
+        run : int
+            Run index.
+
+        Returns
+        -------
+        tuple[int, Checkpoint] | None
+            Segment index and checkpoint, or None.
+        """
         segment = self._latest.get((point, run))
         if segment is None:
             return None
@@ -115,6 +129,19 @@ class SweepFolder:
             return segment, Checkpoint.from_arrays(data)
 
     def save(self, point: int, run: int, segment: int, checkpoint: Checkpoint) -> None:
+        """Write ``checkpoint`` as the state after ``segment`` (the folder and its marker first).
+
+        Parameters
+        ----------
+        point : int
+            Point index.
+        run : int
+            Run index.
+        segment : int
+            Segment index.
+        checkpoint : Checkpoint
+            The state after it.
+        """
         if self._marker is not None:  # the first checkpoint: the folder and its marker first
             self.path.mkdir(parents=True, exist_ok=True)
             atomic_write(self.path / MARKER, json.dumps(self._marker, indent=2) + "\n")
@@ -132,7 +159,20 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
     """Per point: the closed form, the linear loop's exact value of the simulated statistic,
     the simulated value and its 95% half-width, agreement, the dominant nonlinear cause of a
     disagreement with each cause's share (ppm), and the variance ratio of the control
-    variate."""
+    variate.
+
+    Parameters
+    ----------
+    results : Sequence[PointResult]
+        One result per point.
+    spec : SweepSpec
+        The sweep.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = []
     for r in results:
         causes = r.causes_ppm
@@ -188,7 +228,20 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
 
 def sweep_figure(results: Sequence[PointResult], goal_ppm: float = 1.0) -> Figure:
     """Simulated values with their 95% intervals beside the closed form, one panel per axis;
-    points that disagree are drawn in red."""
+    points that disagree are drawn in red.
+
+    Parameters
+    ----------
+    results : Sequence[PointResult]
+        One result per point.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
 
     axes = sorted({r.plan.axis for r in results})
     fig, panels = plt.subplots(1, len(axes), figsize=(4.2 * len(axes), 3.8), dpi=100, squeeze=False)
@@ -226,7 +279,30 @@ def write_simulated_sweep(
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Path, list[PointResult]]:
     """Run (or resume) the simulated sweep with its checkpoints in ``out``; write its table and
-    figure there. Raises :class:`SweepFolderError` for a folder it must not use."""
+    figure there. Raises :class:`SweepFolderError` for a folder it must not use.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    spec : SweepSpec
+        The sweep.
+    out : str | Path
+        Output folder.
+    resume : bool
+        Resume from its checkpoints.
+    scheduler : str | None
+        Dask scheduler address, or None for a local process pool.
+    workers : int | None
+        Local processes (None: as many as CPUs).
+    progress : Callable[[int, int], None] | None
+        Called with the segments done and the total.
+
+    Returns
+    -------
+    tuple[Path, list[PointResult]]
+        The folder and one result per point.
+    """
     folder = SweepFolder(out, design, spec, resume)
     results = run_sweep(design, spec, folder, scheduler, workers, progress)
     write_table(folder.path, sweep_table(results, spec))

@@ -37,7 +37,18 @@ def _plain(value: Any, where: str, reasons: dict[str, str]) -> Any:
 
 def json_text(data: Any) -> str:
     """Strict JSON of ``data`` (plain floats, no NaN or infinity): each non-finite number is
-    ``null``, and ``null_reasons`` (for a table) maps its place to why."""
+    ``null``, and ``null_reasons`` (for a table) maps its place to why.
+
+    Parameters
+    ----------
+    data : Any
+        Plain data (dicts, lists, numbers, text, numpy values).
+
+    Returns
+    -------
+    str
+        The JSON text.
+    """
     reasons: dict[str, str] = {}
     plain = _plain(data, "", reasons)
     if reasons and isinstance(plain, dict):

@@ -82,7 +82,18 @@ class Summary:
 
 def binding_keys(design: Design) -> dict[str, list[str]]:
     """Per Table 10 line, the design keys whose values set the prediction (file units): the
-    records' own (:data:`ttdesign.analysis.table10.REQUIREMENTS`)."""
+    records' own (:data:`ttdesign.analysis.table10.REQUIREMENTS`).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    dict[str, list[str]]
+        The keys by line name.
+    """
     return {r.name: list(r.keys(design)) for r in REQUIREMENTS}
 
 
@@ -255,7 +266,22 @@ def synthesis_fixes(
     """Per failing line of ``lines``, the cheapest change that fixes it: the changes of a
     synthesis (``ttdesign synthesize``'s ``summary.json``, parsed) that move the line, with
     their cost ([cost] section) and the value the synthesized design reaches. The rate line and
-    the peak torque depend on the whole loop, so they list every change."""
+    the peak torque depend on the whole loop, so they list every change.
+
+    Parameters
+    ----------
+    design : Design
+        The design state.
+    lines : Sequence[ComplianceLine]
+        The compliance lines.
+    synthesis : Mapping[str, Any] | None
+        A synthesis's ``summary.json``, parsed, or None.
+
+    Returns
+    -------
+    dict[str, str]
+        The words by line name.
+    """
     if not synthesis:
         return {}
     return {ln.line: _fix_text(ln, design, synthesis) for ln in lines if not ln.passed}
@@ -269,7 +295,20 @@ def _one_fix(fix: Any, unit: str) -> str:
 
 def fix_text(fixes: Any, unit: str) -> str:
     """A line's fixes (:class:`~ttdesign.optimization.fixes.LineFixes`) in words: the best, the
-    lines it would make fail, the alternatives, or why no single key fixes it."""
+    lines it would make fail, the alternatives, or why no single key fixes it.
+
+    Parameters
+    ----------
+    fixes : Any
+        A line's fixes.
+    unit : str
+        The line's unit.
+
+    Returns
+    -------
+    str
+        The words.
+    """
     if fixes.best is None:
         return "no single key fixes it with the rest held: " + "; ".join(fixes.out_of_reach)
     text = _one_fix(fixes.best, unit)
@@ -295,7 +334,18 @@ def _fix_record(fix: Any) -> dict[str, Any]:
 
 def fixes_record(fixes: Mapping[str, Any]) -> dict[str, Any]:
     """The fixes of every failing line as plain data (``summary.json``, ``check --json``): the
-    best fix (None when no single key fixes the line), the alternatives and what cannot."""
+    best fix (None when no single key fixes the line), the alternatives and what cannot.
+
+    Parameters
+    ----------
+    fixes : Mapping[str, Any]
+        Each failing line's fixes by line name.
+
+    Returns
+    -------
+    dict[str, Any]
+        The record by line name.
+    """
     return {
         line: {
             "fix": _fix_record(f.best) if f.best is not None else None,
@@ -311,7 +361,22 @@ def build_summary(design: Design, results: Mapping[str, Any], synthesis: Mapping
     :class:`~ttdesign.report.results.SectionResult` (``compliance`` required); ``design`` is the
     design state. Each failing line's fix is the compliance's (:mod:`ttdesign.optimization.fixes`),
     or, with ``synthesis`` (``ttdesign synthesize``'s ``summary.json`` of this design), the
-    synthesis's cheapest change."""
+    synthesis's cheapest change.
+
+    Parameters
+    ----------
+    design : Design
+        The design state.
+    results : Mapping[str, Any]
+        Section results by name.
+    synthesis : Mapping[str, Any] | None
+        A synthesis's ``summary.json``, parsed, or None.
+
+    Returns
+    -------
+    Summary
+        The summary.
+    """
     data = results["compliance"].data
     lines: Sequence[ComplianceLine] = data.lines
     failing = [ln for ln in lines if not ln.passed]

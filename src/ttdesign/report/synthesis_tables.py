@@ -16,7 +16,18 @@ __all__ = ["candidates_table", "changes_table", "front_table", "synthesis_tables
 
 def changes_table(syn: Synthesis) -> Table:
     """Every key the synthesized design changes, its value before and after, and the cost of
-    that change alone (cost units; the loop gains and the disturbance view cost nothing)."""
+    that change alone (cost units; the loop gains and the disturbance view cost nothing).
+
+    Parameters
+    ----------
+    syn : Synthesis
+        The synthesis.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     best = syn.best
     assert best is not None, "a synthesis with a result"
     rows = [[c.key, _shown(c.before), _shown(c.after), c.cost] for c in syn.changes]
@@ -35,7 +46,18 @@ def changes_table(syn: Synthesis) -> Table:
 
 
 def candidates_table(syn: Synthesis) -> Table:
-    """The candidates whose loops were tuned, in the order the search took them."""
+    """The candidates whose loops were tuned, in the order the search took them.
+
+    Parameters
+    ----------
+    syn : Synthesis
+        The synthesis.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = []
     for r in syn.results:
         worst = next((ln.predicted for ln in r.lines if ln.line.startswith("rate stability")), math.nan)
@@ -65,7 +87,18 @@ def candidates_table(syn: Synthesis) -> Table:
 
 
 def front_table(syn: Synthesis) -> Table:
-    """The Pareto front of cost against the worst rate stability and the pointing error."""
+    """The Pareto front of cost against the worst rate stability and the pointing error.
+
+    Parameters
+    ----------
+    syn : Synthesis
+        The synthesis.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = [[cost, ppm, arcsec, label] for cost, ppm, arcsec, label in syn.front]
     notes = [
         "Each tuned candidate's loop, with the continuous values re-chosen for rate goals from 0.7 to 1.5 times"
@@ -81,7 +114,18 @@ def front_table(syn: Synthesis) -> Table:
 
 
 def synthesis_tables(syn: Synthesis) -> list[Table]:
-    """The changes, the synthesized design's Table 10 compliance, the candidates, the front."""
+    """The changes, the synthesized design's Table 10 compliance, the candidates, the front.
+
+    Parameters
+    ----------
+    syn : Synthesis
+        The synthesis.
+
+    Returns
+    -------
+    list[Table]
+        The tables.
+    """
     best = syn.best
     assert best is not None and best.data is not None, "a synthesis with a result"
     compliance = compliance_table(best.lines, design_from_dict(best.data))

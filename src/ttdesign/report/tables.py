@@ -34,11 +34,29 @@ class Table:
     formats: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def column(self, name: str) -> list[Any]:
+        """The values of column ``name``, row by row.
+
+        Parameters
+        ----------
+        name : str
+            A column name.
+
+        Returns
+        -------
+        list[Any]
+            The values.
+        """
         i = list(self.columns).index(name)
         return [row[i] for row in self.rows]
 
     def to_csv(self) -> str:
-        """Machine column names, every float as ``repr`` (full precision)."""
+        """Machine column names, every float as ``repr`` (full precision).
+
+        Returns
+        -------
+        str
+            CSV text.
+        """
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
         writer.writerow(self.columns)
@@ -48,13 +66,37 @@ class Table:
         return out.getvalue()
 
     def to_markdown(self) -> str:
-        """The table in Markdown, as the report shows it (headers with units, formatted cells)."""
+        """The table in Markdown, as the report shows it (headers with units, formatted cells).
+
+        Returns
+        -------
+        str
+            Markdown text.
+        """
         return render.table_markdown(format_table(self))
 
     def to_html(self, csv_href: str | None = None) -> str:
         """The table as an HTML ``<table>`` (the same strings as :meth:`to_markdown`) with its
-        title, notes and a link to its CSV."""
+        title, notes and a link to its CSV.
+
+        Parameters
+        ----------
+        csv_href : str | None
+            Link to its CSV, or None.
+
+        Returns
+        -------
+        str
+            HTML text.
+        """
         return render.table_html(format_table(self), csv_href)
 
     def as_dicts(self) -> list[dict[str, Any]]:
+        """The rows as dicts keyed by column name.
+
+        Returns
+        -------
+        list[dict[str, Any]]
+            The rows.
+        """
         return [dict(zip(self.columns, row, strict=True)) for row in self.rows]

@@ -88,7 +88,18 @@ def _arcsec3(values) -> str:
 
 
 def bearing_trade(design: Design) -> Table:
-    """Table 6: air against magnetic bearings through the pointing and rate models."""
+    """Table 6: air against magnetic bearings through the pointing and rate models.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows: list[list[Any]] = []
     verdicts = {
         "air": "wobble about 0.5 arcsec, orthogonality about 1 arcsec and not adjustable; viscous drag;"
@@ -155,7 +166,18 @@ def bearing_trade(design: Design) -> Table:
 def transducer_trade(design: Design) -> Table:
     """Table 7: Inductosyn against the optical encoder, raw and calibrated, through pointing
     (the sensor's peak systematic error as the encoder term of Eq. 4), position jitter (its
-    broadband noise) and rate stability (components mode)."""
+    broadband noise) and rate stability (components mode).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     heads_now = OPTICAL_ENCODER.section(design).heads
     inductosyn = [f"sensor.type={INDUCTOSYN.name}"]
     encoder = [f"sensor.type={OPTICAL_ENCODER.name}"]
@@ -243,7 +265,18 @@ MOTOR_VERDICTS = {
 
 def actuator_trade(design: Design) -> Table:
     """Table 8: the four ac motors, their cogging and ripple (as a fraction of the command) and
-    the rate stability across the range with each (components mode)."""
+    the rate stability across the range with each (components mode).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows: list[list[Any]] = []
     variants = _Variants(design)
     for kind, verdict in MOTOR_VERDICTS.items():
@@ -276,7 +309,20 @@ def actuator_trade(design: Design) -> Table:
 def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
     """Slip rings against roll rings at low rates: friction per the design's lines, the speed
     limit against Table 10's 200 deg/s, the linearized loop's stability and a simulation of the
-    inner axis at the lowest rate (stick-slip)."""
+    inner axis at the lowest rate (stick-slip).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    simulate_seconds : float
+        Simulated time of the stick-slip run (s).
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows: list[list[Any]] = []
     low = design.rate_test.rate_min
     for kind, verdict in (
@@ -334,7 +380,18 @@ def structure_trade(design: Design) -> Table:
     """Table 5: aluminum against CFRP gimbals: masses and inertias from the structure model,
     the finite-element test-package rotations of Table 5 (budget inputs, scaled to the design's
     skin by :func:`~ttdesign.models.structure.gimbal_deflection`) against Table 10's 0.001 arcsec
-    gimbal deflection, and the rate stability with each."""
+    gimbal deflection, and the rate stability with each.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows: list[list[Any]] = []
     factor = 1.0
     for material in ("aluminum", "cfrp"):
@@ -396,7 +453,20 @@ def structure_trade(design: Design) -> Table:
 def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> Table:
     """Tables 1 and 2: present-day tables (design files) through the same models, next to the
     recommended ``design``: pointing (Table 1's root sum square and the certified worst case)
-    and rate (jitter and 1-deg rate stability at the lowest rate)."""
+    and rate (jitter and 1-deg rate stability at the lowest rate).
+
+    Parameters
+    ----------
+    design : Design
+        The recommended design.
+    today : Sequence[tuple[str, Design]]
+        Label and design of each present-day table.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
 
     ref = reference()
     rows: list[list[Any]] = []
@@ -450,7 +520,20 @@ TRADES = ("bearings", "transducers", "actuators", "transmission", "structure", "
 
 
 def trade_tables(design: Design, today: Sequence[tuple[str, Design]] = ()) -> list[Table]:
-    """All trade tables for ``design``."""
+    """All trade tables for ``design``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    today : Sequence[tuple[str, Design]]
+        Label and design of each present-day table.
+
+    Returns
+    -------
+    list[Table]
+        The tables.
+    """
     return [
         bearing_trade(design),
         transducer_trade(design),

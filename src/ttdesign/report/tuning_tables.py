@@ -24,14 +24,40 @@ __all__ = ["comparison_table", "label_words", "tune_both_estimators", "tuning_ta
 def tune_both_estimators(
     design: Design, max_iterations: int | None = None, progress=None
 ) -> dict[str, tuple[list[AxisTuning], Design]]:
-    """``tune`` every axis with the two-state and with the three-state estimator."""
+    """``tune`` every axis with the two-state and with the three-state estimator.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    max_iterations : int | None
+        Largest number of iterations; None for the design's.
+    progress : Callable[[str], None] or None
+        Called with a line of progress.
+
+    Returns
+    -------
+    dict[str, tuple[list[AxisTuning], Design]]
+        The results and tuned design by estimator kind.
+    """
     return {
         kind: tune(design, (0, 1, 2), kind, None, max_iterations, progress) for kind in ("two_state", "three_state")
     }
 
 
 def tuning_table(results: Sequence[AxisTuning]) -> Table:
-    """One row per tuned axis: the objective before and after, the gains, the margins."""
+    """One row per tuned axis: the objective before and after, the gains, the margins.
+
+    Parameters
+    ----------
+    results : Sequence[AxisTuning]
+        Per-axis tuning results.
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     rows = []
     for r in results:
         d = r.as_dict()
@@ -91,7 +117,20 @@ def tuning_table(results: Sequence[AxisTuning]) -> Table:
 
 def comparison_table(designs: Mapping[str, Design], goal_ppm: float = 1.0) -> Table:
     """Fig. 6 for several loops: the 1-deg rate stability and the dominant source at every
-    sweep rate and axis, one column pair per labelled design."""
+    sweep rate and axis, one column pair per labelled design.
+
+    Parameters
+    ----------
+    designs : Mapping[str, Design]
+        Designs by label.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    Table
+        The table.
+    """
     labels = list(designs)
     first = designs[labels[0]]
     analyzers = {label: RateAnalyzer(d) for label, d in designs.items()}
@@ -115,7 +154,18 @@ def comparison_table(designs: Mapping[str, Design], goal_ppm: float = 1.0) -> Ta
 
 
 def label_words(label: str) -> str:
-    """A loop's column label in words: ``baseline`` the design file's loop, ``tuned_<kind>``."""
+    """A loop's column label in words: ``baseline`` the design file's loop, ``tuned_<kind>``.
+
+    Parameters
+    ----------
+    label : str
+        The column label.
+
+    Returns
+    -------
+    str
+        The words.
+    """
     if label == "baseline":
         return "the design file's loop"
     return f"the tuned loop ({label.removeprefix('tuned_').replace('_', '-')} estimator)"
@@ -123,7 +173,20 @@ def label_words(label: str) -> str:
 
 def verdict(table: Table, goal_ppm: float = 1.0) -> list[str]:
     """Per design label and axis: met everywhere, or the worst rates (every one tied with the
-    worst) and what dominates there."""
+    worst) and what dominates there.
+
+    Parameters
+    ----------
+    table : Table
+        The comparison table.
+    goal_ppm : float
+        Goal (ppm).
+
+    Returns
+    -------
+    list[str]
+        The sentences.
+    """
     labels = [c[: -len("_interval_ppm")] for c in table.columns if c.endswith("_interval_ppm")]
     rows = table.as_dicts()
     out = []
