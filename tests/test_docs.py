@@ -193,6 +193,23 @@ NUMPYDOC_MODULES = (
     "ttdesign.report.tables",
     "ttdesign.report.trades",
     "ttdesign.report.tuning_tables",
+    "ttdesign.cli",
+    "ttdesign.cli.common",
+    "ttdesign.cli.parser",
+    "ttdesign.cli.scheduler",
+    "ttdesign.cli.check",
+    "ttdesign.cli.design",
+    "ttdesign.cli.pointing",
+    "ttdesign.cli.diagram",
+    "ttdesign.cli.simulate",
+    "ttdesign.cli.rate",
+    "ttdesign.cli.limit",
+    "ttdesign.cli.sweep",
+    "ttdesign.cli.budget",
+    "ttdesign.cli.calibrate",
+    "ttdesign.cli.tune",
+    "ttdesign.cli.synthesize",
+    "ttdesign.cli.report",
 )
 #: Modules of NUMPYDOC_MODULES whose classes' methods are not documented yet (only their functions checked).
 METHODS_PENDING = ("ttdesign.analysis.linearize",)

@@ -108,7 +108,18 @@ def _unexpected(exc: Exception) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ttdesign`` with ``argv``; return the exit status (0, 1, 2, or 130 interrupted).
 
-    Ctrl-C is one line and 130, also when a library swallowed its KeyboardInterrupt."""
+    Ctrl-C is one line and 130, also when a library swallowed its KeyboardInterrupt.
+
+    Parameters
+    ----------
+    argv : Sequence[str] | None
+        Arguments after the program name; None for ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
 
     outputs.clear_interrupt()
     installed, previous = False, None

@@ -26,6 +26,18 @@ def _goal_arcsec(design: Design, text: str | None) -> float:
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
+    """Run ``ttdesign budget`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     try:
         if args.budget_kind == "pointing":

@@ -11,6 +11,18 @@ __all__ = ["cmd_calibrate"]
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Run ``ttdesign calibrate`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     noise_seed = seed(args.seed)
     assert noise_seed is not None  # the option has a default

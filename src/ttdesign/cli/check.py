@@ -18,6 +18,18 @@ __all__ = ["cmd_check"]
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """Run ``ttdesign check`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     state, loop = design_state(design, args.tune)
     ev = Evaluator(state)

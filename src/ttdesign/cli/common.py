@@ -58,19 +58,60 @@ def _one_line(message: str) -> str:
 
 
 def fail(code: int, message: str) -> int:
-    """Print ``ttdesign: <message>`` as one line on stderr; return ``code``."""
+    """Print ``ttdesign: <message>`` as one line on stderr; return ``code``.
+
+    Parameters
+    ----------
+    code : int
+        Exit status.
+    message : str
+        The message.
+
+    Returns
+    -------
+    int
+        ``code``.
+    """
     print(f"ttdesign: {_one_line(message)}", file=sys.stderr)
     return code
 
 
 def design_of(args: argparse.Namespace, extra: Sequence[str] = ()) -> Design:
-    """The effective design: the default, then ``--design``, then ``--set`` (and ``extra``)."""
+    """The effective design: the default, then ``--design``, then ``--set`` (and ``extra``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    extra : Sequence[str]
+        More ``key=value`` overrides.
+
+    Returns
+    -------
+    Design
+        The design.
+    """
     return load_design(args.design, [*args.overrides, *extra])
 
 
 def option(flag: str, text: str | None, field_spec) -> Any:
     """A command-line value read like a design value (TOML number, or a string with its own
-    unit) and checked against ``field_spec``: SI value, or a DesignError naming ``flag``."""
+    unit) and checked against ``field_spec``: SI value, or a DesignError naming ``flag``.
+
+    Parameters
+    ----------
+    flag : str
+        The option, for the message.
+    text : str | None
+        Its text, or None.
+    field_spec : ttdesign.design.schema._Spec
+        The spec it is checked against (:func:`~ttdesign.design.schema.spec`).
+
+    Returns
+    -------
+    Any
+        The value (SI), or None when not given.
+    """
     if text is None:
         return None
     if len(text) > MAX_TEXT:
@@ -80,42 +121,125 @@ def option(flag: str, text: str | None, field_spec) -> Any:
 
 
 def seed(text: str | None) -> int | None:
-    """``--seed``: an integer in the range of ``simulation.seed``."""
+    """``--seed``: an integer in the range of ``simulation.seed``.
+
+    Parameters
+    ----------
+    text : str | None
+        The option's text, or None.
+
+    Returns
+    -------
+    int | None
+        The seed, or None when not given.
+    """
     seed_spec = dataclasses.replace(spec_of(SimulationSection, "seed"), note="the range of simulation.seed")
     return option("--seed", text, seed_spec)
 
 
 def count(flag: str, text: str | None, lo: int, hi: int) -> int | None:
-    """An integer option in ``[lo, hi]``."""
+    """An integer option in ``[lo, hi]``.
+
+    Parameters
+    ----------
+    flag : str
+        The option, for the message.
+    text : str | None
+        Its text, or None.
+    lo : int
+        Smallest allowed.
+    hi : int
+        Largest allowed.
+
+    Returns
+    -------
+    int | None
+        The integer, or None when not given.
+    """
     return option(flag, text, spec("integer", flag, lo=lo, hi=hi))
 
 
 def duration(design: Design, text: str, hi: float) -> float:
-    """A simulated time (s): at least MIN_SERVO_PERIODS servo periods, at most ``hi``."""
+    """A simulated time (s): at least MIN_SERVO_PERIODS servo periods, at most ``hi``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its servo period).
+    text : str
+        The option's text.
+    hi : float
+        Largest allowed (s).
+
+    Returns
+    -------
+    float
+        The time (s).
+    """
     lo = MIN_SERVO_PERIODS * design.simulation.servo_period
     note = f"at least {MIN_SERVO_PERIODS} servo periods of simulation.servo_period_s"
     return option("--duration", text, spec("quantity", "--duration", "s", lo, hi, note=note))
 
 
 def nonempty(flag: str, text: str | None) -> str | None:
+    """``text`` unless it is empty or blank (a UsageError naming ``flag``).
+
+    Parameters
+    ----------
+    flag : str
+        The option, for the message.
+    text : str | None
+        Its text, or None.
+
+    Returns
+    -------
+    str | None
+        ``text``.
+    """
     if text is not None and not text.strip():
         raise UsageError(f"{flag}: empty; give a value")
     return text
 
 
 def print_json(data: Any) -> None:
-    """``data`` as strict JSON on stdout."""
+    """``data`` as strict JSON on stdout.
+
+    Parameters
+    ----------
+    data : Any
+        Plain data.
+    """
     print(json_text(data), end="")
 
 
 def print_lines(lines: Sequence[str]) -> None:
+    """Print each line on stdout.
+
+    Parameters
+    ----------
+    lines : Sequence[str]
+        The lines.
+    """
     for line in lines:
         print(line)
 
 
 def rate_arg(design: Design, text: str) -> float:
     """A commanded rate from the command line (deg/s, or a string with its own unit), checked
-    against the design's rate range; rad/s."""
+    against the design's rate range; rad/s.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its rate range).
+    text : str
+        The option's text.
+
+    Returns
+    -------
+    float
+        Rate (rad/s).
+    """
 
     try:
         rate = option("--rate", text, spec("quantity", "--rate", "deg/s", None, None))
@@ -132,7 +256,20 @@ def rate_arg(design: Design, text: str) -> float:
 
 def sweep_rates_arg(design: Design, text: str | None) -> tuple[float, ...] | None:
     """``--rates`` (deg/s, comma-separated) in rad/s, each within the rate range; None when
-    not given (the caller takes the Fig. 6 sweep's rates)."""
+    not given (the caller takes the Fig. 6 sweep's rates).
+
+    Parameters
+    ----------
+    design : Design
+        The design (its rate range).
+    text : str | None
+        The option's text, or None.
+
+    Returns
+    -------
+    tuple[float, ...] | None
+        Rates (rad/s), or None.
+    """
 
     if text is None:
         return None

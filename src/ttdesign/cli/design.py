@@ -11,5 +11,17 @@ __all__ = ["cmd_design_show"]
 
 
 def cmd_design_show(args: argparse.Namespace) -> int:
+    """Run ``ttdesign design show`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     print(to_toml(design_to_dict(design_of(args))), end="")
     return 0

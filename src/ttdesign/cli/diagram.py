@@ -15,6 +15,18 @@ __all__ = ["cmd_diagram"]
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
+    """Run ``ttdesign diagram`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     depth = count("--depth", args.depth, 0, 100)
     assert depth is not None  # the option has a default

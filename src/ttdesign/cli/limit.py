@@ -20,7 +20,18 @@ __all__ = ["cmd_limit"]
 def cmd_limit(args: argparse.Namespace) -> int:
     """The limit of any LTI loop beside the loop of the design state (tuned, unless
     ``--no-tune``): a diagnosis, so exit 0 whatever the verdict (2 for bad input, or a plant the
-    limit does not cover)."""
+    limit does not cover).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
 
     design = design_of(args)
     rates = sweep_rates_arg(design, args.rates) or tuple(float(r) for r in sweep_rates(design))

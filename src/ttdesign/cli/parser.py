@@ -49,6 +49,13 @@ def _common() -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ttdesign`` argument parser with every subcommand and its options.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
+    """
     common = _common()
     parser = _Parser(prog="ttdesign", description="Design and analysis of high-accuracy three-axis test tables.")
     parser.add_argument("--version", action="version", version=f"ttdesign {__version__}")

@@ -14,6 +14,18 @@ __all__ = ["cmd_pointing"]
 
 
 def cmd_pointing(args: argparse.Namespace) -> int:
+    """Run ``ttdesign pointing`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     extra = []
     for flag, key in (
         ("encoder", "encoder_arcsec"),

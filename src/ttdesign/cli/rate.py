@@ -13,6 +13,18 @@ __all__ = ["cmd_rate"]
 
 
 def cmd_rate(args: argparse.Namespace) -> int:
+    """Run ``ttdesign rate`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     rate = rate_arg(design, args.rate)
     axis = AXIS_CHOICES.index(args.axis)

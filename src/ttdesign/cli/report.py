@@ -18,6 +18,18 @@ __all__ = ["cmd_report"]
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """Run ``ttdesign report`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     workers = count("--workers", args.workers, 1, MAX_WORKERS)
     samples = count("--samples", args.samples, 1, 10_000_000)

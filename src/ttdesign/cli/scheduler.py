@@ -12,7 +12,18 @@ __all__ = ["scheduler_arg"]
 def scheduler_arg(text: str | None) -> str | None:
     """``text`` when a Dask scheduler answers there now (within
     :data:`~ttdesign.analysis.parallel.CHECK_TIMEOUT` s a step), None when not given; else one
-    UsageError naming ``--scheduler``."""
+    UsageError naming ``--scheduler``.
+
+    Parameters
+    ----------
+    text : str | None
+        The option's text, or None.
+
+    Returns
+    -------
+    str | None
+        The scheduler address, or None.
+    """
     if text is None or nonempty("--scheduler", text) is None:
         return None
     try:

@@ -16,6 +16,18 @@ __all__ = ["cmd_simulate"]
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run ``ttdesign simulate`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     rate = rate_arg(design, args.rate)
     seconds = duration(design, args.duration, 3600.0)

@@ -25,6 +25,18 @@ SIMULATE_ONLY = {"axis": None, "rates": None, "precision": None, "seed": None, "
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run ``ttdesign sweep`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     if args.method == "simulate":
         return _sweep_simulate(args)
     for name, default in SIMULATE_ONLY.items():

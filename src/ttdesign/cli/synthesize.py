@@ -29,6 +29,18 @@ __all__ = ["cmd_synthesize"]
 
 
 def cmd_synthesize(args: argparse.Namespace) -> int:
+    """Run ``ttdesign synthesize`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     margin = option("--margin", args.margin, spec("quantity", "--margin", "1", 0.0, 0.5))
     max_cost = option("--max-cost", args.max_cost, spec("quantity", "--max-cost", "1", 1e-9, 1e9))

@@ -29,6 +29,18 @@ TUNED_MARK = "# Written by ttdesign tune"
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
+    """Run ``ttdesign tune`` on the parsed command line (what it does: the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     design = design_of(args)
     goal = option("--goal", args.goal, spec_of(TuningSection, "goal_ppm"))
     goal = design.tuning.goal_ppm if goal is None else goal
