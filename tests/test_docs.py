@@ -144,9 +144,12 @@ NUMPYDOC_MODULES = (
     "ttdesign.models.systems.servo",
     "ttdesign.models.systems.transmission",
     "ttdesign.models.systems.unbalance",
+    "ttdesign.analysis.closed_loop",
     "ttdesign.analysis.control_variate",
     "ttdesign.analysis.interval",
+    "ttdesign.analysis.limit",
     "ttdesign.analysis.linearize",
+    "ttdesign.analysis.margins",
     "ttdesign.analysis.montecarlo",
     "ttdesign.analysis.parallel",
     "ttdesign.analysis.performance",
@@ -211,8 +214,6 @@ NUMPYDOC_MODULES = (
     "ttdesign.cli.synthesize",
     "ttdesign.cli.report",
 )
-#: Modules of NUMPYDOC_MODULES whose classes' methods are not documented yet (only their functions checked).
-METHODS_PENDING = ("ttdesign.analysis.linearize",)
 
 
 def _section(doc: str, title: str) -> list[str] | None:
@@ -251,7 +252,7 @@ def _public_functions():
             value = getattr(module, attr)
             if inspect.isfunction(value) and value.__module__ == name:
                 yield pytest.param(value, False, id=f"{name}.{attr}")
-            elif inspect.isclass(value) and value.__module__ == name and name not in METHODS_PENDING:
+            elif inspect.isclass(value) and value.__module__ == name:
                 for key, raw in vars(value).items():
                     function = getattr(raw, "__func__", raw)
                     own = inspect.isfunction(function) and function.__qualname__ == f"{value.__qualname__}.{key}"

@@ -63,7 +63,20 @@ class Controller:
 def controller_matrices(servo: ServoParams, estimator: EstimatorParams) -> Controller:
     """The controller of :class:`Controller` from the coefficients of the estimator's and the
     servo's ``LinearSystem`` primitives (the very matrices the Diagram holds), interconnected
-    as :func:`ttdesign.models.diagram.build_axis_servo` wires them."""
+    as :func:`ttdesign.models.diagram.build_axis_servo` wires them.
+
+    Parameters
+    ----------
+    servo : ServoParams
+        The servo's parameters.
+    estimator : EstimatorParams
+        The estimator's parameters.
+
+    Returns
+    -------
+    Controller
+        The controller.
+    """
     (la, lb, lc, ld), (ha, hb, _, _) = AxisServo.coefficients(servo)
     ea, eb, ec, ed = AxisEstimator.coefficients(estimator)
     ne = ea.shape[0]
@@ -95,7 +108,18 @@ def controller_matrices(servo: ServoParams, estimator: EstimatorParams) -> Contr
 
 
 def closed_loop_names(axis: int) -> tuple[list[str], list[str]]:
-    """Input and output names of :func:`close_loop`'s model for ``axis``."""
+    """Input and output names of :func:`close_loop`'s model for ``axis``.
+
+    Parameters
+    ----------
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    tuple[list[str], list[str]]
+        Input names and output names.
+    """
     n = AXIS_NAMES[axis]
     inputs = [
         f"{n}_commanded_angle",
@@ -121,6 +145,22 @@ def close_loop(plant: LinearModel, controller: Controller, axis: int, derivative
     The loop's matrices are linear in the controller's: with ``derivative``, ``controller``
     holds derivatives of the controller's matrices and the result the loop's derivatives (the
     plant's own terms, which do not change, left out).
+
+    Parameters
+    ----------
+    plant : LinearModel
+        The reduced plant.
+    controller : Controller
+        The controller (or, with ``derivative``, its matrices' derivatives).
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    derivative : bool
+        Whether ``controller`` holds derivatives.
+
+    Returns
+    -------
+    LinearModel
+        The closed loop (or its derivative).
     """
     matrices = close_loops(plant.A[None], plant.B[None], plant.C[None], plant.D[None], controller, derivative)
     inputs, outputs = closed_loop_names(axis)
@@ -131,7 +171,28 @@ def close_loops(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, controller: Controller, derivative: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`close_loop` for a stack of plants of one size (``a`` (R, n, n), ``b``, ``c``,
-    ``d``): the stacked closed-loop ``(A, B, C, D)``."""
+    ``d``): the stacked closed-loop ``(A, B, C, D)``.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        Plants' A, shape (R, n, n).
+    b : np.ndarray
+        Plants' B.
+    c : np.ndarray
+        Plants' C.
+    d : np.ndarray
+        Plants' D.
+    controller : Controller
+        The controller (or, with ``derivative``, its matrices' derivatives).
+    derivative : bool
+        Whether ``controller`` holds derivatives.
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+        The stacked closed-loop A, B, C, D.
+    """
     own = 0.0 if derivative else 1.0  # the plant's own terms: absent from a derivative
     b_u, b_e = b[:, :, :1], b[:, :, 1:]  # command; sensor noise, torque noise, gravity
     c_y, d_ye = c[:, :2], d[:, :2, 1:]  # measured angle, modelled torque
@@ -170,7 +231,15 @@ def close_loops(
 
 def check_stable(model: LinearModel, margin: float = 1e-9) -> None:
     """Raise :class:`MarginalModeError` if ``model`` (a reduced closed loop: every mode left is
-    reached by its inputs) has a mode on or outside the unit circle."""
+    reached by its inputs) has a mode on or outside the unit circle.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The reduced closed loop.
+    margin : float
+        How far inside the unit circle every mode must be.
+    """
     radius = model.spectral_radius()
     if radius >= 1.0 - margin:
         raise MarginalModeError(
@@ -204,7 +273,18 @@ class OpenLoop:
             self.plant_at(rate)
 
     def plant_at(self, rate: float) -> LinearModel:
-        """The reduced plant with the axis at ``rate`` (rad/s), linearized on first use."""
+        """The reduced plant with the axis at ``rate`` (rad/s), linearized on first use.
+
+        Parameters
+        ----------
+        rate : float
+            Rate (rad/s).
+
+        Returns
+        -------
+        LinearModel
+            The reduced plant.
+        """
         rate = float(rate)
         if rate not in self._plants:
             speeds = [0.0, 0.0, 0.0]
@@ -215,11 +295,30 @@ class OpenLoop:
 
     def retune(self, model: TableModel) -> None:
         """The other axes' loops of ``model`` (same design otherwise): the Diagram's
-        coefficients replaced in place and every plant linearized again on use."""
+        coefficients replaced in place and every plant linearized again on use.
+
+        Parameters
+        ----------
+        model : TableModel
+            The table model with the new loops.
+        """
         self.linearizer.retune(model)
         self.model = model
         self._plants.clear()
 
     def closed(self, controller: Controller, rates: Sequence[float]) -> list[LinearModel]:
-        """The closed loop at each of ``rates`` for ``controller``."""
+        """The closed loop at each of ``rates`` for ``controller``.
+
+        Parameters
+        ----------
+        controller : Controller
+            The controller.
+        rates : Sequence[float]
+            Rates (rad/s).
+
+        Returns
+        -------
+        list[LinearModel]
+            One closed loop per rate.
+        """
         return [close_loop(self.plant_at(r), controller, self.axis) for r in rates]

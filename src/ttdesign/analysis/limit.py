@@ -213,7 +213,24 @@ def minimal_realization(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A minimal realization of ``c (zI - a)^-1 b``: the states reachable from ``b`` and seen
     by ``c`` (staircase by orthogonal projections, after balancing and with unit input columns
-    and output rows so that the tolerance is relative)."""
+    and output rows so that the tolerance is relative).
+
+    Parameters
+    ----------
+    a : np.ndarray
+        A.
+    b : np.ndarray
+        B.
+    c : np.ndarray
+        C.
+    tol : float
+        Relative rank tolerance.
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray]
+        The minimal A, B, C.
+    """
     _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
     a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
     cols = np.where(np.linalg.norm(b1, axis=0) > 0, np.linalg.norm(b1, axis=0), 1.0)
@@ -256,7 +273,24 @@ def limit_plant(analyzer: RateAnalyzer, axis: int, rate: float, computation_dela
     with the axis's controller taken out, minimal from the torque command and the broadband
     noises to the angle and the measured angle. Raises :class:`LimitError` when the drive's
     modelled torque (the controller's second input) carries noise, which the one-measurement
-    formulas leave out; :class:`NoBroadbandNoise` when no broadband noise reaches it."""
+    formulas leave out; :class:`NoBroadbandNoise` when no broadband noise reaches it.
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+    computation_delay : bool
+        Give the controller the design's computation delay.
+
+    Returns
+    -------
+    LimitPlant
+        The plant.
+    """
     check_rate(analyzer.design, rate)
     plant, e, y, u = _open_plant(analyzer, axis, rate)
     model = plant.output_index(f"{AXIS_NAMES[axis]}_modelled_torque")
@@ -318,7 +352,18 @@ def predictor(plant: LimitPlant) -> Predictor:
     """The steady Kalman predictor of ``plant``: Drake's ``DiscreteAlgebraicRiccatiEquation``
     (the cross term of the sensor noise taken out, in balanced coordinates), refined by
     Hewer's iteration (the exact error covariance of the predictor with the last gain, a
-    Lyapunov equation) until it no longer changes."""
+    Lyapunov equation) until it no longer changes.
+
+    Parameters
+    ----------
+    plant : LimitPlant
+        The limit's plant.
+
+    Returns
+    -------
+    Predictor
+        The predictor.
+    """
     r = float(plant.d_w @ plant.d_w)
     if not r > 0.0:
         raise LimitError("the measurement has no noise: the limit of a perfect sensor is not covered")
@@ -428,7 +473,22 @@ def _pieces(plant: LimitPlant, pred: Predictor) -> _Pieces:
 def weighted_infimum(pieces: _Pieces, factor_at: np.ndarray, weight: dict[int, float]) -> float:
     """``r || [W x]_(lags <= lead) ||^2 + sum_k phi_k R_eps(k)`` (rad^2) for the weight
     ``Phi = |W|^2`` given as ``factor_at = W(M)`` (the outer factor evaluated at the pieces'
-    matrix) and its autocorrelation coefficients ``weight = {k: phi_k}`` (``k >= 0``; ``phi_-k = phi_k``)."""
+    matrix) and its autocorrelation coefficients ``weight = {k: phi_k}`` (``k >= 0``; ``phi_-k = phi_k``).
+
+    Parameters
+    ----------
+    pieces : _Pieces
+        The plant's predictor pieces.
+    factor_at : np.ndarray
+        W evaluated at the pieces' matrix.
+    weight : dict[int, float]
+        Autocorrelation coefficients phi_k of the weight, by k >= 0.
+
+    Returns
+    -------
+    float
+        The infimum (rad^2).
+    """
     v = pieces.out @ factor_at
     controlled = pieces.innovation_variance * float(v @ pieces.gram @ v)
     smoothed = sum((1.0 if k == 0 else 2.0) * p * pieces.smoothing_autocovariance(k) for k, p in weight.items())
@@ -514,7 +574,20 @@ def weight_roots(k0: int, f: float) -> tuple[np.ndarray, float, float]:
     from :func:`_branch_roots` (O(k0)), else :func:`_colleague_roots`, polished by Newton.
     Returns the roots, ``w0`` and the largest error of ``|W|^2`` against ``Phi`` on a check
     grid relative to the largest ``Phi`` (infinite when the roots are not ``k0`` distinct
-    ones outside the unit circle)."""
+    ones outside the unit circle).
+
+    Parameters
+    ----------
+    k0 : int
+        Whole periods of the interval.
+    f : float
+        Fraction of one more period (0 < f < 1).
+
+    Returns
+    -------
+    tuple[np.ndarray, float, float]
+        The roots, w0 and the relative error.
+    """
     roots = _newton(_branch_roots(k0, f), k0 + 1, f)
     w0, error = _factor_error(k0, f, roots)
     if error > FACTOR_TOLERANCE:
@@ -527,7 +600,20 @@ def factor_coefficients(roots: np.ndarray, w0: float) -> np.ndarray:
     """The coefficients ``w_0 .. w_(k0+1)`` of ``W(lam) = w0 (1 - lam) prod (1 - lam / rho)``:
     its values on a grid of the unit circle summed in logarithms (the partial products of
     hundreds of factors would overflow; ``|W| <= 2`` there) and an inverse FFT (exact for a
-    polynomial of degree below the grid's size)."""
+    polynomial of degree below the grid's size).
+
+    Parameters
+    ----------
+    roots : np.ndarray
+        The roots rho outside the unit circle.
+    w0 : float
+        The factor's gain.
+
+    Returns
+    -------
+    np.ndarray
+        The coefficients w_0 .. w_(k0+1).
+    """
     degree = roots.size + 1
     size = 1 << (2 * degree + 1).bit_length()
     z = np.exp(-2j * math.pi * np.arange(size) / size)
@@ -562,7 +648,24 @@ def interval_limit(
     """The lowest variance (rad^2) of the change of angle error over ``steps`` servo periods
     that any LTI controller of ``plant`` reaches: ``(variance, exact, method)``. ``exact``:
     the infimum itself (a whole ``steps``, or a fractional one with ``k0 <= exact_steps`` whose
-    weight factors to FACTOR_TOLERANCE, on a minimum-phase plant), else a lower bound."""
+    weight factors to FACTOR_TOLERANCE, on a minimum-phase plant), else a lower bound.
+
+    Parameters
+    ----------
+    plant : LimitPlant
+        The limit's plant.
+    steps : float
+        Interval in servo periods.
+    pred : Predictor | None
+        Its Kalman predictor; None to compute it.
+    exact_steps : int
+        Largest ``k0`` for the exact fractional infimum.
+
+    Returns
+    -------
+    tuple[float, bool, str]
+        Variance (rad^2), whether it is exact, and the method in words.
+    """
     pred = pred or predictor(plant)
     pieces = _pieces(plant, pred)
     k0 = math.floor(steps)
@@ -596,7 +699,20 @@ def _plausible(pieces: _Pieces, value: float, bound: float) -> bool:
 def minimum_phase(plant: LimitPlant, tol: float = 1e-6) -> bool:
     """Whether the torque-to-angle transfer has no zero outside the unit circle: with
     ``z^h`` taken off it is biproper, its zeros the eigenvalues of ``A - b c_e A^h / (c_e A^(h-1) b)``
-    (``h`` its delay; the states it does not reach or see give zeros at their own poles, inside)."""
+    (``h`` its delay; the states it does not reach or see give zeros at their own poles, inside).
+
+    Parameters
+    ----------
+    plant : LimitPlant
+        The limit's plant.
+    tol : float
+        Tolerance on the zeros' magnitudes.
+
+    Returns
+    -------
+    bool
+        Whether it is minimum phase.
+    """
     d = plant.delay
     top = plant.c_e @ np.linalg.matrix_power(plant.A, d)
     first = float(plant.c_e @ np.linalg.matrix_power(plant.A, d - 1) @ plant.b)
@@ -614,7 +730,22 @@ def harmonic_floor(analyzer: RateAnalyzer, axis: int, rate: float) -> float:
     ``min_q sum_i p_i |g_i + q h_i|^2 = sum p |g|^2 - |sum p conj(h) g|^2 / sum p |h|^2`` over
     the sources of the frequency (``g``, ``h`` their open-loop angle and measured-angle
     responses, ``p = 1 - cos(order theta0)``, ``q`` the loop's value there). A harmonic alone
-    at its frequency adds nothing (a notch or a resonator of the internal model removes it)."""
+    at its frequency adds nothing (a notch or a resonator of the internal model removes it).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+
+    Returns
+    -------
+    float
+        The added variance (rad^2).
+    """
     design = analyzer.design
     theta0, period = design.rate_test.interval, design.simulation.servo_period
     plant, e, y, u = _open_plant(analyzer, axis, rate)
@@ -665,7 +796,24 @@ def _traded(members: list) -> float:
 def axis_limits(
     analyzer: RateAnalyzer, axis: int, rates: Sequence[float], computation_delay: bool = True
 ) -> list[LimitPoint]:
-    """The limit of ``axis`` at each of ``rates`` (rad/s), with the harmonic floor."""
+    """The limit of ``axis`` at each of ``rates`` (rad/s), with the harmonic floor.
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rates : Sequence[float]
+        Rates (rad/s).
+    computation_delay : bool
+        Give the limit's controller the design's computation delay.
+
+    Returns
+    -------
+    list[LimitPoint]
+        One point per rate.
+    """
     theta0 = analyzer.design.rate_test.interval
     out = []
     for rate in rates:
@@ -726,7 +874,13 @@ class AxisLimit:
         return "hardware problem" if self.worst_limit.ppm > self.goal_ppm else "loop problem"
 
     def summary(self) -> str:
-        """The verdict in one line, with the numbers it rests on (ppm, deg/s)."""
+        """The verdict in one line, with the numbers it rests on (ppm, deg/s).
+
+        Returns
+        -------
+        str
+            The line.
+        """
         k = self.worst_tuned
         tuned, at = self.tuned_ppm[k], self.points[k]
         loop = "unstable" if tuned is None else f"{tuned:.4g} ppm"
@@ -764,7 +918,26 @@ def limit_study(
     Fig. 6 sweep) beside the design's own loop, with a verdict per axis against ``goal_ppm``
     (default Table 10's 1 ppm). The design's loop gains are used as they are (no tuning); the
     limit's controller has the same computation delay as the design's (its torque command has
-    no direct term from the measured angle). ``analyzer``: one already built for ``design``."""
+    no direct term from the measured angle). ``analyzer``: one already built for ``design``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axes : Sequence[int]
+        Axis indices.
+    rates : Sequence[float] | None
+        Rates (rad/s); None for the Fig. 6 sweep.
+    analyzer : RateAnalyzer | None
+        One built for ``design``, or None to build one.
+    goal_ppm : float | None
+        Goal (ppm); None for 1 ppm.
+
+    Returns
+    -------
+    list[AxisLimit]
+        One limit per axis.
+    """
     analyzer = analyzer or RateAnalyzer(design)
     rates = [float(r) for r in (sweep_rates(design) if rates is None else rates)]
     for rate in rates:

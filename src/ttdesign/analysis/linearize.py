@@ -57,13 +57,50 @@ class LinearModel:
     output_names: list[str]
 
     def input_index(self, name: str) -> int:
+        """The index of input ``name``.
+
+        Parameters
+        ----------
+        name : str
+            An input name.
+
+        Returns
+        -------
+        int
+            Its index.
+        """
         return self.input_names.index(name)
 
     def output_index(self, name: str) -> int:
+        """The index of output ``name``.
+
+        Parameters
+        ----------
+        name : str
+            An output name.
+
+        Returns
+        -------
+        int
+            Its index.
+        """
         return self.output_names.index(name)
 
     def select(self, inputs: Sequence[str], outputs: Sequence[str]) -> LinearModel:
-        """The same model restricted to some inputs and outputs (by name)."""
+        """The same model restricted to some inputs and outputs (by name).
+
+        Parameters
+        ----------
+        inputs : Sequence[str]
+            Input names kept, in this order.
+        outputs : Sequence[str]
+            Output names kept, in this order.
+
+        Returns
+        -------
+        LinearModel
+            The restricted model.
+        """
         bi = [self.input_index(n) for n in inputs]
         ci = [self.output_index(n) for n in outputs]
         return LinearModel(
@@ -78,7 +115,18 @@ class LinearModel:
 
     def frequency_response(self, omega: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """``H(e^{j w T}) = C (zI - A)^-1 B + D`` for angular frequencies ``omega`` (rad/s);
-        shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does."""
+        shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does.
+
+        Parameters
+        ----------
+        omega : float | Sequence[float] | np.ndarray
+            Angular frequencies (rad/s).
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex, shape (len(omega), outputs, inputs).
+        """
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         n = self.A.shape[0]
         out = np.empty((omega.size, self.C.shape[0], self.B.shape[1]), dtype=complex)
@@ -93,7 +141,18 @@ class LinearModel:
         """The frequency response of a one-input, one-output model at ``omega`` (rad/s), from
         its eigendecomposition (after balancing): ``H = d + sum_i r_i / (z - lambda_i)``, a few
         operations per frequency. The decomposition is checked against the direct solve at
-        three frequencies once; where it is not accurate to 1e-10 the direct solve is used."""
+        three frequencies once; where it is not accurate to 1e-10 the direct solve is used.
+
+        Parameters
+        ----------
+        omega : float | np.ndarray
+            Angular frequencies (rad/s).
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex, shape (len(omega),).
+        """
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         if self.__dict__.get("_modal") is None:
             self._modal = _modal_form(self)
@@ -104,7 +163,13 @@ class LinearModel:
         return d + (residues[None, :] / (z[:, None] - poles[None, :])).sum(axis=1)
 
     def spectral_radius(self) -> float:
-        """Largest eigenvalue magnitude of A (computed once per model: its matrices are not changed)."""
+        """Largest eigenvalue magnitude of A (computed once per model: its matrices are not changed).
+
+        Returns
+        -------
+        float
+            The radius.
+        """
         if self.__dict__.get("_radius") is None:
             self._radius = float(np.abs(np.linalg.eigvals(self.A)).max()) if self.A.size else 0.0
         return self._radius
@@ -165,16 +230,46 @@ class Linearizer:
         self._m = sum(p.size() for p in inputs)
 
     def retune(self, model: TableModel) -> None:
-        """Give the Diagram (and its AutoDiff copy) the servo and estimator of ``model``."""
+        """Give the Diagram (and its AutoDiff copy) the servo and estimator of ``model``.
+
+        Parameters
+        ----------
+        model : TableModel
+            The table model with the new loops.
+        """
         retune(self.table, model, [self._ad])
 
     def at(self, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
-        """The linear model at the steady operating point (``angles`` rad, ``rates`` rad/s)."""
+        """The linear model at the steady operating point (``angles`` rad, ``rates`` rad/s).
+
+        Parameters
+        ----------
+        angles : Sequence[float]
+            Gimbal angles (rad).
+        rates : Sequence[float]
+            Gimbal rates (rad/s).
+
+        Returns
+        -------
+        LinearModel
+            The linear model.
+        """
         set_operating_point(self.table, self.context, angles, rates)
         return self.of_context(self.context)
 
     def of_context(self, context) -> LinearModel:
-        """The linear model at ``context`` (every exported input fixed)."""
+        """The linear model at ``context`` (every exported input fixed).
+
+        Parameters
+        ----------
+        context : pydrake.systems.framework.Context
+            The Diagram's root context.
+
+        Returns
+        -------
+        LinearModel
+            The linear model.
+        """
         diagram, ad, ad_context = self.table.diagram, self._ad, self._ad_context
         n, m = self._n, self._m
         total = n + m
@@ -453,7 +548,20 @@ class LinearStepper:
 
     def run(self, state: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Outputs for the input sequence ``inputs`` (steps x inputs) from ``state``, and the
-        state after the last step: ``(outputs (steps x outputs), state)``."""
+        state after the last step: ``(outputs (steps x outputs), state)``.
+
+        Parameters
+        ----------
+        state : np.ndarray
+            The state at the first step.
+        inputs : np.ndarray
+            Shape (steps, inputs).
+
+        Returns
+        -------
+        tuple[np.ndarray, np.ndarray]
+            Outputs (steps, outputs) and the state after the last step.
+        """
         block, m, p = self.block, self.inputs, self.outputs
         steps = inputs.shape[0]
         out = np.empty((steps, p))

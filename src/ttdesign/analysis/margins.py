@@ -36,7 +36,22 @@ GRID_POINTS = 240
 
 def loop_model(analyzer: RateAnalyzer, axis: int, rate: float) -> LinearModel:
     """The closed loop of ``analyzer``'s design from the injection at ``axis``'s drive input to
-    the servo's torque command, with ``axis`` turning at ``rate`` (rad/s)."""
+    the servo's torque command, with ``axis`` turning at ``rate`` (rad/s).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+
+    Returns
+    -------
+    LinearModel
+        The SISO closed loop.
+    """
     n = AXIS_NAMES[axis]
     return analyzer.linear_model(axis, rate).select([f"{n}_torque_injection"], [f"{n}_torque_command"])
 
@@ -47,6 +62,18 @@ def open_loop(model: LinearModel, omega: float | np.ndarray) -> np.ndarray:
     With the injection ``d`` added to the command ``c`` (``u = c + d``) and ``c = -L u``,
     ``T = c / d = -L / (1 + L)``, so ``L = -T / (1 + T)``: exact, with no loop cut open in the
     Diagram (and so no need for the open loop to be stable).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The injection-to-command loop (:func:`loop_model`).
+    omega : float | np.ndarray
+        Angular frequencies (rad/s).
+
+    Returns
+    -------
+    np.ndarray
+        L at each frequency.
     """
     t = model.siso_response(omega)
     return -t / (1.0 + t)
@@ -76,7 +103,22 @@ class Margins:
 
 def loop_margins(model: LinearModel, rate: float = 0.0, points: int = GRID_POINTS) -> Margins:
     """Margins of :func:`open_loop` from a log grid (1 mHz to Nyquist), each crossing refined
-    by Brent's method on the exact frequency response (kept with ``model``: computed once)."""
+    by Brent's method on the exact frequency response (kept with ``model``: computed once).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The injection-to-command loop (:func:`loop_model`).
+    rate : float
+        The operating point's rate (rad/s), kept in the result.
+    points : int
+        Points of the log grid.
+
+    Returns
+    -------
+    Margins
+        Gain and phase margins and crossover frequencies.
+    """
     cached = model.__dict__.setdefault("_margins", {})
     if points not in cached:
         cached[points] = _margins(model, rate, points)
@@ -242,6 +284,24 @@ def loop_slacks(
     search around the grid's least. ``model``: the injection-to-command loop (:func:`loop_model`).
     Returns the two slacks and, for each, ``(frequency rad/s, kappa)`` with ``d slack = Re(kappa dL / L)``
     at that frequency (None where the slack does not move).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The injection-to-command loop (:func:`loop_model`).
+    gain_margin_db : float
+        Gain margin (dB).
+    phase_margin_deg : float
+        Phase margin (deg).
+    max_crossover_hz : float
+        Largest crossover frequency (Hz).
+    points : int
+        Points of the log grid.
+
+    Returns
+    -------
+    tuple[float, float, tuple]
+        Margin slack, bandwidth slack, and each one's (frequency rad/s, kappa) or None.
     """
     nyquist = math.pi / model.period
     omega = np.geomspace(2 * math.pi * 1e-3, nyquist * (1 - 1e-9), points)
