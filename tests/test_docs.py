@@ -112,6 +112,25 @@ def test_every_public_module_is_in_the_api_reference():
 
 #: The modules whose public functions carry numpydoc ``Parameters`` / ``Returns`` sections.
 NUMPYDOC_MODULES = (
+    "ttdesign.design.components",
+    "ttdesign.design.config",
+    "ttdesign.design.costs",
+    "ttdesign.design.files",
+    "ttdesign.design.paper",
+    "ttdesign.design.schema",
+    "ttdesign.design.units",
+    "ttdesign.models.diagram",
+    "ttdesign.models.fast_diagram",
+    "ttdesign.models.kinematics",
+    "ttdesign.models.params",
+    "ttdesign.models.plant",
+    "ttdesign.models.structure",
+    "ttdesign.models.variants.base",
+    "ttdesign.models.variants.bearings",
+    "ttdesign.models.variants.inductosyn",
+    "ttdesign.models.variants.motors",
+    "ttdesign.models.variants.optical_encoder",
+    "ttdesign.models.variants.rings",
     "ttdesign.models.systems._scalar",
     "ttdesign.models.systems.bearing",
     "ttdesign.models.systems.disturbance",
@@ -125,9 +144,75 @@ NUMPYDOC_MODULES = (
     "ttdesign.models.systems.servo",
     "ttdesign.models.systems.transmission",
     "ttdesign.models.systems.unbalance",
-    "ttdesign.analysis.linearize",
+    "ttdesign.analysis.closed_loop",
+    "ttdesign.analysis.control_variate",
     "ttdesign.analysis.interval",
+    "ttdesign.analysis.limit",
+    "ttdesign.analysis.linearize",
+    "ttdesign.analysis.margins",
+    "ttdesign.analysis.montecarlo",
+    "ttdesign.analysis.parallel",
+    "ttdesign.analysis.performance",
     "ttdesign.analysis.pointing",
+    "ttdesign.analysis.rate_simulation",
+    "ttdesign.analysis.rate_stability",
+    "ttdesign.analysis.simulate",
+    "ttdesign.analysis.simulated_sweep",
+    "ttdesign.analysis.stepping",
+    "ttdesign.analysis.table10",
+    "ttdesign.analysis.torque_demand",
+    "ttdesign.optimization.budget",
+    "ttdesign.optimization.calibration",
+    "ttdesign.optimization.fixes",
+    "ttdesign.optimization.loop_evaluation",
+    "ttdesign.optimization.loop_gains",
+    "ttdesign.optimization.rate_program",
+    "ttdesign.optimization.synthesis",
+    "ttdesign.optimization.tuning",
+    "ttdesign.report.browser",
+    "ttdesign.report.budget_tables",
+    "ttdesign.report.calibration_tables",
+    "ttdesign.report.compliance",
+    "ttdesign.report.console",
+    "ttdesign.report.datasheet",
+    "ttdesign.report.document",
+    "ttdesign.report.formatting",
+    "ttdesign.report.graphviz",
+    "ttdesign.report.limit_tables",
+    "ttdesign.report.outputs",
+    "ttdesign.report.pipeline",
+    "ttdesign.report.plots",
+    "ttdesign.report.pointing_tables",
+    "ttdesign.report.rate_tables",
+    "ttdesign.report.recording",
+    "ttdesign.report.render",
+    "ttdesign.report.results",
+    "ttdesign.report.scene",
+    "ttdesign.report.sections",
+    "ttdesign.report.simulated_sweep",
+    "ttdesign.report.strict_json",
+    "ttdesign.report.summary",
+    "ttdesign.report.synthesis_tables",
+    "ttdesign.report.tables",
+    "ttdesign.report.trades",
+    "ttdesign.report.tuning_tables",
+    "ttdesign.cli",
+    "ttdesign.cli.common",
+    "ttdesign.cli.parser",
+    "ttdesign.cli.scheduler",
+    "ttdesign.cli.check",
+    "ttdesign.cli.design",
+    "ttdesign.cli.pointing",
+    "ttdesign.cli.diagram",
+    "ttdesign.cli.simulate",
+    "ttdesign.cli.rate",
+    "ttdesign.cli.limit",
+    "ttdesign.cli.sweep",
+    "ttdesign.cli.budget",
+    "ttdesign.cli.calibrate",
+    "ttdesign.cli.tune",
+    "ttdesign.cli.synthesize",
+    "ttdesign.cli.report",
 )
 
 
@@ -158,20 +243,30 @@ def _documented_parameters(doc: str) -> list[str] | None:
 
 
 def _public_functions():
+    """The functions of each module's ``__all__`` and the methods its public classes define (not
+    inherited ones, not Drake's generated scalar conversions), with whether the first parameter
+    (``self``, a classmethod's ``cls``) is implicit."""
     for name in NUMPYDOC_MODULES:
         module = importlib.import_module(name)
         for attr in getattr(module, "__all__", ()):
             value = getattr(module, attr)
             if inspect.isfunction(value) and value.__module__ == name:
-                yield pytest.param(value, id=f"{name}.{attr}")
+                yield pytest.param(value, False, id=f"{name}.{attr}")
+            elif inspect.isclass(value) and value.__module__ == name:
+                for key, raw in vars(value).items():
+                    function = getattr(raw, "__func__", raw)
+                    own = inspect.isfunction(function) and function.__qualname__ == f"{value.__qualname__}.{key}"
+                    if own and not key.startswith("_") and function.__module__ == name:
+                        implicit = not isinstance(raw, staticmethod)
+                        yield pytest.param(function, implicit, id=f"{name}.{attr}.{key}")
 
 
-@pytest.mark.parametrize("function", list(_public_functions()))
-def test_public_functions_document_every_parameter_and_the_return(function):
+@pytest.mark.parametrize(("function", "implicit_first"), list(_public_functions()))
+def test_public_functions_document_every_parameter_and_the_return(function, implicit_first):
     """Python-control's docstrings test: the names of the docstring's Parameters section are the
     signature's, in order, and a function that returns something has a Returns section."""
     doc = inspect.getdoc(function) or ""
-    parameters = [p for p in inspect.signature(function).parameters if p not in ("self", "cls")]
+    parameters = list(inspect.signature(function).parameters)[1 if implicit_first else 0 :]
     documented = _documented_parameters(doc)
     if parameters:
         assert documented == parameters, f"Parameters section {documented} against the signature {parameters}"

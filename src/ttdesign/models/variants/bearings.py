@@ -37,7 +37,29 @@ def magnetic_bearing_params(
     design: Design, axis: int, rotor_mass: float, rng: np.random.Generator
 ) -> MagneticBearingParams:
     """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.magnetic``; ``rotor_mass`` (kg) is
-    what the suspension carries; the runout phase is uniform on [0, 2 pi) from ``rng``."""
+    what the suspension carries; the runout phase is uniform on [0, 2 pi) from ``rng``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``bearing.magnetic``, the servo period).
+    axis : int
+        The axis index.
+    rotor_mass : float
+        The mass the suspension carries (kg), positive.
+    rng : numpy.random.Generator
+        Draws the runout phase.
+
+    Returns
+    -------
+    MagneticBearingParams
+        The bearing (SI; frequencies from Hz to rad/s, ``linear_range = 2 airgap / journal_radius``).
+
+    Raises
+    ------
+    ValueError
+        For an axis index other than 0, 1, 2, or a rotor mass not positive.
+    """
     _check_axis(axis)
     if not rotor_mass > 0.0:
         raise ValueError(f"rotor_mass must be positive (kg), got {rotor_mass!r}")
@@ -57,7 +79,25 @@ def magnetic_bearing_params(
 
 
 def air_bearing_params(design: Design, axis: int) -> AirBearingParams:
-    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.air``."""
+    """Axis 0 (outer), 1 (middle) or 2 (inner) of ``bearing.air``.
+
+    Parameters
+    ----------
+    design : Design
+        The design (``bearing.air``, the servo period).
+    axis : int
+        The axis index.
+
+    Returns
+    -------
+    AirBearingParams
+        The bearing (viscous drag N m s/rad, wobble rad, radial stiffness N/m).
+
+    Raises
+    ------
+    ValueError
+        For an axis index other than 0, 1, 2.
+    """
     _check_axis(axis)
     ab = AIR.section(design)
     return AirBearingParams(design.simulation.servo_period, ab.viscous, ab.wobble[axis], ab.stiffness)
@@ -85,11 +125,37 @@ class MagneticBearingKind(BearingKind):
         return FastMagneticBearing(params)
 
     def natural_frequency(self, design: Design, supported_mass: float) -> float:
-        """The suspension servo's (Fig. 14, about 100 Hz), whatever it carries."""
+        """The suspension servo's (Fig. 14, about 100 Hz), whatever it carries.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Natural frequency (Hz).
+        """
         return self.section(design).natural_frequency
 
     def radial_stiffness(self, design: Design, supported_mass: float) -> float:
-        """The suspension's dynamic stiffness at :data:`STIFFNESS_AT_HZ` on the inner axis."""
+        """The suspension's dynamic stiffness at :data:`STIFFNESS_AT_HZ` on the inner axis.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Dynamic stiffness (N/m).
+        """
         params = magnetic_bearing_params(design, 2, supported_mass, np.random.default_rng(0))
         return float(np.abs(dynamic_stiffness(np.array([STIFFNESS_AT_HZ]), params))[0])
 
@@ -120,7 +186,20 @@ class AirBearingKind(BearingKind):
         return FastAirBearing(params)
 
     def natural_frequency(self, design: Design, supported_mass: float) -> float:
-        """The radial stiffness on the mass it carries."""
+        """The radial stiffness on the mass it carries.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        supported_mass : float
+            Mass the bearing carries (kg).
+
+        Returns
+        -------
+        float
+            Natural frequency (Hz).
+        """
         return math.sqrt(self.section(design).stiffness / supported_mass) / (2 * math.pi)
 
     def radial_stiffness(self, design: Design, supported_mass: float) -> float:

@@ -29,7 +29,20 @@ def encoder_params(design: Design, rng: np.random.Generator) -> OpticalEncoderPa
     """The optical encoder (Table 7): track harmonics k = 1..``systematic_harmonics`` with
     amplitude proportional to ``k**-harmonic_decay``, scaled so the amplitudes sum to
     ``systematic_error`` (the peak bound, rad), each with a random phase uniform on [0, 2 pi)
-    from ``rng``; the head noise averaged over the heads (``/ sqrt(heads)``)."""
+    from ``rng``; the head noise averaged over the heads (``/ sqrt(heads)``).
+
+    Parameters
+    ----------
+    design : Design
+        The design (``sensor.optical_encoder``).
+    rng : numpy.random.Generator
+        Draws the harmonics' phases.
+
+    Returns
+    -------
+    OpticalEncoderParams
+        The encoder (its harmonics' sine and cosine coefficients in rad, noise in rad rms).
+    """
     s = OPTICAL_ENCODER.section(design)
     k = np.arange(1, s.systematic_harmonics + 1, dtype=float)
     shape = k**-s.harmonic_decay
@@ -67,14 +80,40 @@ class OpticalEncoderKind(SensorKind):
         return encoder_params(design, rng)
 
     def budget_params(self, design: Design, psi: tuple[float, float], rng: np.random.Generator) -> OpticalEncoderParams:
-        """The track's own harmonics (Table 4 describes an Inductosyn's), noise phi3."""
+        """The track's own harmonics (Table 4 describes an Inductosyn's), noise phi3.
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        psi : tuple[float, float]
+            Phases psi2, psi3 (rad); unused, the track's harmonics have their own.
+        rng : np.random.Generator
+            Source of the harmonics' random phases.
+
+        Returns
+        -------
+        OpticalEncoderParams
+            The encoder's parameters.
+        """
         return dataclasses.replace(encoder_params(design, rng), noise_rms=design.rate_budget.phi3)
 
     def system(self, params: OpticalEncoderParams) -> Any:
         return OpticalEncoder(params)
 
     def peak_error(self, design: Design) -> float:
-        """The harmonic bound after head averaging (:func:`peak_error_bound`)."""
+        """The harmonic bound after head averaging (:func:`peak_error_bound`).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+
+        Returns
+        -------
+        float
+            Peak static error (rad).
+        """
         params = encoder_params(design, np.random.default_rng(design.simulation.seed))
         return peak_error_bound(params, averaged=params.heads > 1)
 
