@@ -94,6 +94,7 @@ def _sweep_simulate(args: argparse.Namespace) -> int:
     disagree = [r for r in results if not r.agrees]
     print(
         f"wrote {out}/simulated_sweep.csv, simulated_sweep.png: {len(results)} points,"
-        f" {len(disagree)} outside the 95% interval of the closed form"
+        f" {len(disagree)} disagreeing with the closed form (its value outside the 95% interval and"
+        f" farther than the precision {spec.precision:g} asked)"
     )
     return 0
