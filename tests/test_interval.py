@@ -106,3 +106,22 @@ def test_an_unstable_member_gives_nan_and_its_radius():
     result = interval_variance(a, b, c, d, problem)
     assert np.isnan(result.variance).all()
     assert result.radius[0] == pytest.approx(1.2)
+
+
+def test_an_adjoint_sum_that_overflows_gives_no_value_not_an_error():
+    """A loop whose forward sum converges but whose adjoint overflows (a transient growth of
+    1e160 with a tiny noise: the variance is finite, its gradient is not) is no usable point:
+    NaN, which the sweep turns into MarginalModeError (the tuner's unstable candidate), as the
+    forward sum's overflow is; before, the adjoint raised ValueError out of SNOPT's callback
+    and stopped the synthesis."""
+    growth = 1e160
+    a = np.array([[[0.9, growth], [0.0, 0.9]]])
+    b = np.array([[[0.0], [1e-200]]])
+    c, d = np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    none = np.zeros((1, 0))
+    problem = IntervalProblem(
+        np.array([0.1]), (0,), np.ones((1, 1)), np.zeros((1, 0, 1), complex), none, none, np.array([5.0]), 1e-3, 0.01
+    )
+    assert np.isfinite(interval_variance(a, b, c, d, problem).variance).all()
+    result = interval_variance(a, b, c, d, problem, gradient=True)
+    assert np.isnan(result.variance).all() and result.grad_a is None

@@ -245,7 +245,12 @@ def _broadband(a, b, c, d, problem: IntervalProblem, gradient: bool):
     value = 2.0 * (r0 - rt)
     if not gradient:
         return value, radius, None
-    return value, radius, _broadband_gradient(a, b, c, d, problem, p, pc, v, u, q, trail, live, zero, frac)
+    grads = _broadband_gradient(a, b, c, d, problem, p, pc, v, u, q, trail, live, zero, frac)
+    if not all(np.isfinite(g).all() for g in grads):
+        # The adjoint sum diverged (transient growth past a float's range, nearer the circle
+        # than the forward sum showed): no usable gradient, so no usable value either.
+        return np.full(a.shape[0], np.nan), radius, None
+    return value, radius, grads
 
 
 def _broadband_gradient(a, b, c, d, problem, p, pc, v, u, q, trail, live, zero, frac):
@@ -282,7 +287,7 @@ def _broadband_gradient(a, b, c, d, problem, p, pc, v, u, q, trail, live, zero, 
     g_c += c_from_u
     g_a += g_a_power
     # P = A P A' + B_n B_n': adjoint S = A' S A + P_bar
-    s = lyapunov_stack(at, p_bar)
+    s = lyapunov_stack(at, p_bar, strict=False)
     sym = s + np.swapaxes(s, 1, 2)
     g_a += sym @ a @ p
     g_bn += sym @ bn
