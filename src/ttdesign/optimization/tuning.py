@@ -42,7 +42,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
 from ttdesign.analysis.margins import Margins, loop_margins, loop_slacks
-from ttdesign.analysis.parallel import iter_tasks
+from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
 from ttdesign.analysis.torque_demand import peak_torque
@@ -767,8 +767,11 @@ def tune_axes(
     workers: int | None = None,
 ) -> list[tuple[AxisTuning | None, str]]:
     """Tune each of ``axes`` with the other axes at the design's loops (the axes are tuned
-    apart, so side by side on ``workers`` processes, default the CPUs): per axis the result
-    (its ``design`` None: :func:`tuned_design` puts them together) or None and why.
+    apart, so side by side on ``workers`` processes): per axis the result (its ``design`` None:
+    :func:`tuned_design` puts them together) or None and why. By default a pool only when there
+    are more CPUs than axes: a spawned worker pays the interpreter's start and the imports
+    (2-3 s, about one axis's tuning), so on fewer CPUs the axes run faster one after another in
+    this process (3 axes on 2 CPUs: 9.2 s in this process, 11.4 s on a pool of two).
 
     Parameters
     ----------
@@ -787,7 +790,8 @@ def tune_axes(
     gradient : str
         ``"exact"`` or ``"finite_difference"``.
     workers : int | None
-        Local processes (None: as many as CPUs).
+        Local processes (None: one per axis when the CPUs outnumber the axes, else this
+        process alone).
 
     Returns
     -------
@@ -799,6 +803,8 @@ def tune_axes(
         for i, axis in enumerate(axes)
     ]
     out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
+    if workers is None and available_cpus() <= len(tasks):
+        workers = 1
     for i, result in iter_tasks(_tune_task, tasks, workers=workers):
         out[i] = result
     return out
