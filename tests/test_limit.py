@@ -221,6 +221,8 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     assert [p["rate_dps"] for p in inner["points"]] == [1.0, 15.73]
     for p in inner["points"]:
         assert 0.0 < p["limit_ppm"] <= p["tuned_ppm"]
+        assert p["limit_ppm"] <= p["limit_margins_ppm"] and p["limit_margins_basis_size"] > 0
+    assert inner["worst_limit_margins"]["limit_margins_ppm"] == max(p["limit_margins_ppm"] for p in inner["points"])
     names = {p.name for p in (tmp_path / "o").iterdir()}
     assert {"limit.csv", "limit.md", "fig6_limit.png", "fig6_limit.svg"} <= names
 

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.parallel import SchedulerError
+from ttdesign.analysis.parallel import SchedulerError, available_cpus
 from ttdesign.analysis.pointing import design_worst_case
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, sweep_rates
@@ -402,15 +402,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_limit(args: argparse.Namespace) -> int:
-    """The limit of any LTI loop beside the design's loop: a diagnosis, so exit 0 whatever
-    the verdict (2 for bad input, or a plant the limit does not cover)."""
+    """The limit of any LTI loop and the limit with margins beside the design's loop (as
+    given): a diagnosis, so exit 0 whatever the verdict (2 for bad input, or a plant the limit
+    does not cover)."""
 
     design = _design(args)
     rates = _sweep_rates(design, args.rates)
     axes = [AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES)]
     out = check_output_folder(args.out, "--out") if args.out is not None else None
+    margins = not args.no_margins
     try:
-        study = limit_study(design, axes, rates)
+        study = limit_study(design, axes, rates, margins=margins, workers=available_cpus())
     except LimitError as exc:
         raise UsageError(f"limit: {exc}") from None
     if out is not None:
@@ -418,13 +420,18 @@ def cmd_limit(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(limit_summary(design.name, study))
         return 0
-    print("1-deg interval rate stability, ppm: the design's loop (tuned_ppm) and the limit of any LTI loop")
-    print(f"{'axis':>6} {'rate_dps':>10} {'tuned_ppm':>10} {'limit_ppm':>10}  limit")
+    print(
+        "1-deg interval rate stability, ppm: the design's loop as given (tuned_ppm), the limit of any LTI loop"
+        + (" and the best loop with 6 dB / 45 deg margins (limit_margins_ppm, its basis size)" if margins else "")
+    )
+    extra = f" {'limit_margins_ppm':>17} {'basis':>5}" if margins else ""
+    print(f"{'axis':>6} {'rate_dps':>10} {'tuned_ppm':>10} {'limit_ppm':>10}{extra}  limit")
     for ax in study:
-        for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
+        for i, (point, tuned) in enumerate(zip(ax.points, ax.tuned_ppm, strict=True)):
             shown = "unstable" if tuned is None else f"{tuned:10.4g}"
             kind = "exact" if point.exact else "lower bound"
-            print(f"{ax.axis_name:>6} {point.rate / units.DEG:10.4g} {shown:>10} {point.ppm:10.4g}  {kind}")
+            best = f" {ax.margins[i].ppm:17.4g} {ax.margins[i].basis_size:5d}" if margins else ""
+            print(f"{ax.axis_name:>6} {point.rate / units.DEG:10.4g} {shown:>10} {point.ppm:10.4g}{best}  {kind}")
     for ax in study:
         print(ax.summary())
     if out is not None:
@@ -719,11 +726,16 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     p_rate.set_defaults(func=cmd_rate)
 
     p_limit = sub.add_parser(
-        "limit", parents=[common], help="the best any LTI loop can do over 1 deg, beside the design's loop"
+        "limit",
+        parents=[common],
+        help="the best any LTI loop and the best loop with margins can do over 1 deg, beside the design's loop",
     )
     p_limit.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis (repeatable; default all)")
     p_limit.add_argument("--rates", metavar="LIST", help="rates in deg/s, comma-separated (default Fig. 6's)")
     p_limit.add_argument("--out", metavar="DIR", help="also write the table (CSV, Markdown) and the figure here")
+    p_limit.add_argument(
+        "--no-margins", action="store_true", help="the limit of any LTI loop only (seconds, not minutes)"
+    )
     p_limit.add_argument("--json", action="store_true")
     p_limit.set_defaults(func=cmd_limit)
 

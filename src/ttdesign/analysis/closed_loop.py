@@ -43,6 +43,7 @@ __all__ = [
     "close_loops",
     "closed_loop_names",
     "controller_matrices",
+    "with_filter",
 ]
 
 
@@ -94,8 +95,25 @@ def controller_matrices(servo: ServoParams, estimator: EstimatorParams) -> Contr
     return Controller(nxt[:, :nk], nxt[:, nk:], torque[:, :nk], torque[:, nk:])
 
 
-def closed_loop_names(axis: int) -> tuple[list[str], list[str]]:
-    """Input and output names of :func:`close_loop`'s model for ``axis``."""
+def with_filter(controller: Controller, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Controller:
+    """``controller`` with a filter whose output adds to its torque command (SI): ``f+ = a f +
+    b [measured_angle, commanded_angle]``, added torque ``c f`` (no direct term: the servo's
+    one-period computation delay is kept). The filter reads two of the controller's inputs and
+    nothing of its state, so the result is block triangular: ``[x; f]``."""
+    ak, bk, ck, dk = controller.A, controller.B, controller.C, controller.D
+    n, nf = ak.shape[0], a.shape[0]
+    dtype = np.result_type(ak, a, b, c)
+    big_a = np.zeros((n + nf, n + nf), dtype)
+    big_a[:n, :n], big_a[n:, n:] = ak, a
+    big_b = np.zeros((n + nf, bk.shape[1]), dtype)
+    big_b[:n] = bk
+    big_b[n:, 0], big_b[n:, 2] = b[:, 0], b[:, 1]  # measured angle, commanded angle
+    return Controller(big_a, big_b, np.hstack([ck, np.reshape(c, (1, nf))]), dk)
+
+
+def closed_loop_names(axis: int, measurements: bool = False) -> tuple[list[str], list[str]]:
+    """Input and output names of :func:`close_loop`'s model for ``axis`` (with
+    ``measurements``, the controller's two measurements appended to the outputs)."""
     n = AXIS_NAMES[axis]
     inputs = [
         f"{n}_commanded_angle",
@@ -107,10 +125,14 @@ def closed_loop_names(axis: int) -> tuple[list[str], list[str]]:
         f"{n}_torque_injection",
     ]
     outputs = [f"state[{axis}]", f"state[{3 + axis}]", f"{n}_torque_command", f"{n}_axis_torque"]
+    if measurements:
+        outputs += [f"{n}_measured_angle", f"{n}_modelled_torque"]
     return inputs, outputs
 
 
-def close_loop(plant: LinearModel, controller: Controller, axis: int, derivative: bool = False) -> LinearModel:
+def close_loop(
+    plant: LinearModel, controller: Controller, axis: int, derivative: bool = False, measurements: bool = False
+) -> LinearModel:
     """The closed loop of ``plant`` (:class:`OpenLoop`'s model: inputs torque command, sensor
     noise, torque noise, gravity torque; outputs measured angle, modelled torque, angle,
     rate, axis torque) and ``controller``. The plant has no feedthrough from the command
@@ -120,15 +142,23 @@ def close_loop(plant: LinearModel, controller: Controller, axis: int, derivative
 
     The loop's matrices are linear in the controller's: with ``derivative``, ``controller``
     holds derivatives of the controller's matrices and the result the loop's derivatives (the
-    plant's own terms, which do not change, left out).
+    plant's own terms, which do not change, left out). ``measurements``: the outputs also
+    carry the measured angle and the modelled torque (what the controller reads).
     """
-    matrices = close_loops(plant.A[None], plant.B[None], plant.C[None], plant.D[None], controller, derivative)
-    inputs, outputs = closed_loop_names(axis)
+    stack = (plant.A[None], plant.B[None], plant.C[None], plant.D[None])
+    matrices = close_loops(*stack, controller, derivative, measurements)
+    inputs, outputs = closed_loop_names(axis, measurements)
     return LinearModel(*(m[0] for m in matrices), plant.period, inputs, outputs)
 
 
 def close_loops(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, controller: Controller, derivative: bool = False
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    d: np.ndarray,
+    controller: Controller,
+    derivative: bool = False,
+    measurements: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`close_loop` for a stack of plants of one size (``a`` (R, n, n), ``b``, ``c``,
     ``d``): the stacked closed-loop ``(A, B, C, D)``."""
@@ -165,6 +195,11 @@ def close_loops(
     d_cl[:, 2, :3] = dk_r[0]
     d_cl[:, 2, 3:6] = (dk_y @ d_ye)[:, 0]
     d_cl[:, 3, 3:6] = own * d_ze[:, 2]
+    if measurements:  # measured angle, modelled torque: the plant's, no term from the command
+        c_cl = np.concatenate([c_cl, np.concatenate([own * c_y, np.zeros((r, 2, nk), dtype)], axis=2)], axis=1)
+        d_meas = np.zeros((r, 2, 7), dtype)
+        d_meas[:, :, 3:6] = own * d_ye
+        d_cl = np.concatenate([d_cl, d_meas], axis=1)
     return a_cl, b_cl, c_cl, d_cl
 
 

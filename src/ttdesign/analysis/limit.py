@@ -57,11 +57,11 @@ from collections.abc import Sequence
 
 import numpy as np
 from pydrake.math import DiscreteAlgebraicRiccatiEquation
-from scipy import linalg
 
 from ttdesign.analysis.interval import unbalance_weights
-from ttdesign.analysis.linearize import MarginalModeError, discrete_lyapunov
+from ttdesign.analysis.linearize import MarginalModeError, discrete_lyapunov, minimal_realization
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate, sweep_rates
+from ttdesign.analysis.youla import BASIS_LEVELS, MarginLimit, margin_limits
 from ttdesign.design import Design
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
@@ -89,8 +89,6 @@ __all__ = [
 #: Largest whole part k0 of a fractional interval for which the weight is factored exactly
 #: (its roots by a companion matrix of size 2 k0 + 2).
 EXACT_STEPS = 256
-#: Relative tolerance of the rank decisions of the minimal realization.
-RANK_TOLERANCE = 1e-10
 #: Hewer refinement steps after Drake's Riccati solution (each a Lyapunov equation).
 REFINE_STEPS = 6
 #: Largest relative error of the factored weight ``|W|^2`` against ``Phi`` accepted as exact.
@@ -182,41 +180,6 @@ class LimitPoint:
 
 
 # -- the plant ---------------------------------------------------------------------------------
-
-
-def _reachable(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
-    """An orthonormal basis of the reachable subspace of ``(a, b)`` (block Arnoldi, deflated)."""
-    n = a.shape[0]
-    basis = np.zeros((n, 0))
-    block = b.copy()
-    ref = np.linalg.norm(b)
-    while block.size and basis.shape[1] < n:
-        for _ in range(2):  # orthogonalised twice: no loss of orthogonality
-            block = block - basis @ (basis.T @ block)
-        u, s, _ = np.linalg.svd(block, full_matrices=False)
-        keep = s > tol * max(ref, 1e-300)
-        if not keep.any():
-            break
-        basis = np.hstack([basis, u[:, keep]])
-        block = a @ u[:, keep]
-        ref = max(ref, np.linalg.norm(block))
-    return basis
-
-
-def minimal_realization(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float = RANK_TOLERANCE
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A minimal realization of ``c (zI - a)^-1 b``: the states reachable from ``b`` and seen
-    by ``c`` (staircase by orthogonal projections, after balancing and with unit input columns
-    and output rows so that the tolerance is relative)."""
-    _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
-    a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
-    cols = np.where(np.linalg.norm(b1, axis=0) > 0, np.linalg.norm(b1, axis=0), 1.0)
-    rows = np.where(np.linalg.norm(c1, axis=1) > 0, np.linalg.norm(c1, axis=1), 1.0)
-    v = _reachable(a1, b1 / cols, tol)
-    a2, b2, c2 = v.T @ a1 @ v, v.T @ b1, c1 @ v
-    w = _reachable(a2.T, (c2 / rows[:, None]).T, tol)
-    return w.T @ a2 @ w, w.T @ b2, c2 @ w
 
 
 def _noise_columns(analyzer: RateAnalyzer, axis: int, rate: float, inputs: Sequence[str]):
@@ -680,15 +643,19 @@ VERDICTS = ("meets", "loop problem", "hardware problem")
 
 @dataclasses.dataclass(frozen=True)
 class AxisLimit:
-    """One axis over the sweep: the limit of any LTI loop (:class:`LimitPoint` per rate) beside
-    the design's own loop (``tuned_ppm``: the closed form of
+    """One axis over the sweep: the limit of any LTI loop (:class:`LimitPoint` per rate), the
+    limit with margins (:class:`~ttdesign.analysis.youla.MarginLimit` per rate, the best loop
+    that keeps the margins of ``[tuning]``; ``None`` when not computed), the design's loop
+    (``tuned_ppm``: the design's loop as given, the closed form of
     :meth:`~ttdesign.analysis.rate_stability.RateAnalyzer.interval_ppms` with the design's
-    gains; ``None`` where that loop is unstable) and the requirement ``goal_ppm`` (Table 10)."""
+    gains, tuned only if the design file was; ``None`` where that loop is unstable) and the
+    requirement ``goal_ppm`` (Table 10)."""
 
     axis: int
     points: tuple[LimitPoint, ...]
     tuned_ppm: tuple[float | None, ...]
     goal_ppm: float
+    margins: tuple[MarginLimit, ...] | None = None
 
     @property
     def axis_name(self) -> str:
@@ -700,6 +667,11 @@ class AxisLimit:
         return max(self.points, key=lambda p: p.ppm)
 
     @property
+    def worst_margins(self) -> MarginLimit | None:
+        """The sweep point where the limit with margins is highest (None when not computed)."""
+        return None if self.margins is None else max(self.margins, key=lambda m: m.ppm)
+
+    @property
     def worst_tuned(self) -> int:
         """Index of the sweep point where the design's loop is worst (an unstable point first)."""
         values = [math.inf if t is None else t for t in self.tuned_ppm]
@@ -707,13 +679,19 @@ class AxisLimit:
 
     @property
     def verdict(self) -> str:
-        """``meets`` (the design's loop meets the goal at every rate), ``hardware problem``
-        (the limit itself is above the goal somewhere: no LTI loop meets it with these
-        sensors and disturbances) or ``loop problem`` (the loop fails, a better one need not)."""
+        """``meets`` (the design's loop meets the goal at every rate), ``hardware problem`` (the
+        limit with margins, or without it when it was not computed, is above the goal
+        somewhere: no loop that keeps the margins meets it with these sensors and
+        disturbances) or ``loop problem`` (the design's loop fails, a better one with the
+        margins meets the goal at every rate)."""
         worst = self.tuned_ppm[self.worst_tuned]
         if worst is not None and worst <= self.goal_ppm:
             return "meets"
-        return "hardware problem" if self.worst_limit.ppm > self.goal_ppm else "loop problem"
+        if self.margins is None:
+            deciding = self.worst_limit.ppm
+        else:
+            deciding = max(m.ppm if m.margins_met else math.inf for m in self.margins)
+        return "hardware problem" if deciding > self.goal_ppm else "loop problem"
 
     def summary(self) -> str:
         """The verdict in one line, with the numbers it rests on (ppm, deg/s)."""
@@ -721,11 +699,23 @@ class AxisLimit:
         tuned, at = self.tuned_ppm[k], self.points[k]
         loop = "unstable" if tuned is None else f"{tuned:.4g} ppm"
         worst = self.worst_limit
-        return (
+        text = (
             f"{self.axis_name}: {self.verdict}: the design's loop is worst at {math.degrees(at.rate):.4g} deg/s"
             f" ({loop}; limit there {at.ppm:.4g} ppm); the limit of any LTI loop is at most"
             f" {worst.ppm:.4g} ppm (at {math.degrees(worst.rate):.4g} deg/s) against {self.goal_ppm:g} ppm"
         )
+        if self.margins is None:
+            return text + " (the verdict from the limit of any LTI loop: the limit with margins was not computed)"
+        best = self.worst_margins
+        settled = "converged" if best.converged else "not converged: an upper bound"
+        text += (
+            f"; the limit with margins (decides the verdict) is at most {best.ppm:.4g} ppm"
+            f" (at {math.degrees(best.rate):.4g} deg/s, basis of {best.basis_size}, {settled})"
+        )
+        missing = [m for m in self.margins if not m.margins_met]
+        if missing:
+            text += f"; no loop that keeps the margins was found at {len(missing)} rate(s)"
+        return text
 
 
 def _tuned_ppms(analyzer: RateAnalyzer, axis: int, rates: Sequence[float]) -> tuple[float | None, ...]:
@@ -749,12 +739,17 @@ def limit_study(
     rates: Sequence[float] | None = None,
     analyzer: RateAnalyzer | None = None,
     goal_ppm: float | None = None,
+    margins: bool = False,
+    workers: int = 1,
+    levels: Sequence[int] = BASIS_LEVELS,
 ) -> list[AxisLimit]:
     """The limit of any LTI loop on each of ``axes`` at each of ``rates`` (rad/s; default the
     Fig. 6 sweep) beside the design's own loop, with a verdict per axis against ``goal_ppm``
     (default Table 10's 1 ppm). The design's loop gains are used as they are (no tuning); the
     limit's controller has the same computation delay as the design's (its torque command has
-    no direct term from the measured angle). ``analyzer``: one already built for ``design``."""
+    no direct term from the measured angle). ``analyzer``: one already built for ``design``.
+    ``margins``: the limit with margins too (:func:`ttdesign.analysis.youla.margin_limits` with
+    the basis ``levels``, in ``workers`` processes), which then decides the verdict."""
     analyzer = analyzer or RateAnalyzer(design)
     rates = [float(r) for r in (sweep_rates(design) if rates is None else rates)]
     for rate in rates:
@@ -764,5 +759,9 @@ def limit_study(
     for axis in axes:
         delay = bool(analyzer.controller(axis).D[0, 0] == 0.0)
         points = axis_limits(analyzer, axis, rates, computation_delay=delay)
-        out.append(AxisLimit(axis, tuple(points), _tuned_ppms(analyzer, axis, rates), float(goal)))
+        tuned = _tuned_ppms(analyzer, axis, rates)
+        best = None
+        if margins:
+            best = tuple(margin_limits(design, axis, rates, levels, analyzer=analyzer, workers=workers))
+        out.append(AxisLimit(axis, tuple(points), tuned, float(goal), best))
     return out

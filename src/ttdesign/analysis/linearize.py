@@ -40,7 +40,11 @@ __all__ = [
     "stable_part",
     "impulse_response",
     "l1_gain",
+    "minimal_realization",
 ]
+
+#: Relative tolerance of the rank decisions of :func:`minimal_realization`.
+RANK_TOLERANCE = 1e-10
 
 
 @dataclasses.dataclass
@@ -402,3 +406,38 @@ def l1_gain(model: LinearModel, steps: int) -> np.ndarray:
     ``steps`` must cover the impulse response's decay; the caller checks the tail is small.
     """
     return np.abs(impulse_response(model, steps)).sum(axis=0)
+
+
+def _reachable(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
+    """An orthonormal basis of the reachable subspace of ``(a, b)`` (block Arnoldi, deflated)."""
+    n = a.shape[0]
+    basis = np.zeros((n, 0))
+    block = b.copy()
+    ref = np.linalg.norm(b)
+    while block.size and basis.shape[1] < n:
+        for _ in range(2):  # orthogonalised twice: no loss of orthogonality
+            block = block - basis @ (basis.T @ block)
+        u, s, _ = np.linalg.svd(block, full_matrices=False)
+        keep = s > tol * max(ref, 1e-300)
+        if not keep.any():
+            break
+        basis = np.hstack([basis, u[:, keep]])
+        block = a @ u[:, keep]
+        ref = max(ref, np.linalg.norm(block))
+    return basis
+
+
+def minimal_realization(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, tol: float = RANK_TOLERANCE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A minimal realization of ``c (zI - a)^-1 b``: the states reachable from ``b`` and seen
+    by ``c`` (staircase by orthogonal projections, after balancing and with unit input columns
+    and output rows so that the tolerance is relative)."""
+    _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
+    a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
+    cols = np.where(np.linalg.norm(b1, axis=0) > 0, np.linalg.norm(b1, axis=0), 1.0)
+    rows = np.where(np.linalg.norm(c1, axis=1) > 0, np.linalg.norm(c1, axis=1), 1.0)
+    v = _reachable(a1, b1 / cols, tol)
+    a2, b2, c2 = v.T @ a1 @ v, v.T @ b1, c1 @ v
+    w = _reachable(a2.T, (c2 / rows[:, None]).T, tol)
+    return w.T @ a2 @ w, w.T @ b2, c2 @ w

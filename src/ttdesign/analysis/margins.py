@@ -4,6 +4,8 @@ gain and phase margins and the continuous slacks the tuner constrains (Table 10'
 The loop gain comes from the closed loop itself (:func:`open_loop`: ``L = -T / (1 + T)`` from the
 injection at the drive to the torque command), so no loop is cut open in the Diagram. Used by
 the tuner, the limit with margins and the report; frequencies in rad/s unless named ``_hz``.
+The peak torque a loop needs to follow the largest commanded acceleration (:func:`peak_torque_of`)
+is here too, for the tuner and the limit with margins alike.
 """
 
 from __future__ import annotations
@@ -15,19 +17,28 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy import optimize
 
-from ttdesign.analysis.linearize import LinearModel
+from ttdesign.analysis.linearize import LinearModel, simulate_linear
 from ttdesign.analysis.rate_stability import RateAnalyzer
-from ttdesign.models.diagram import AXIS_NAMES
+from ttdesign.design import Design
+from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
+from ttdesign.models.params import supported_masses
 
 __all__ = [
     "GM_BAND_DEG",
     "GRID_POINTS",
     "PM_BAND_DB",
+    "TORQUE_SECONDS",
     "Margins",
+    "bearing_frequency",
+    "gain_margins",
+    "holding_torque",
     "loop_margins",
     "loop_model",
     "loop_slacks",
     "open_loop",
+    "parabolic_command",
+    "peak_torque_of",
+    "torque_model",
 ]
 
 #: Number of frequencies of the margin search grid, log spaced up to Nyquist.
@@ -85,32 +96,43 @@ def loop_margins(model: LinearModel, rate: float = 0.0, points: int = GRID_POINT
 
 def _margins(model: LinearModel, rate: float, points: int) -> Margins:
     nyquist = math.pi / model.period
-    omega = np.geomspace(2 * math.pi * 1e-3, nyquist * (1 - 1e-9), points)
-    loop = open_loop(model, omega)
+    return gain_margins(lambda w: open_loop(model, w), nyquist, rate, np.geomspace(2 * math.pi * 1e-3, nyquist, points))
+
+
+def gain_margins(
+    loop_gain: Callable[[np.ndarray], np.ndarray], nyquist: float, rate: float, grid: np.ndarray
+) -> Margins:
+    """The classical margins of a loop given by its loop gain ``L(omega)`` (a function of an
+    array of rad/s), the crossings found on ``grid`` (rad/s, increasing, up to ``nyquist``:
+    it must resolve every crossing) and refined by Brent's method on ``loop_gain``."""
+    omega = np.minimum(np.asarray(grid, dtype=float), nyquist * (1 - 1e-9))
+    loop = loop_gain(omega)
     mag = np.abs(loop)
 
+    def at(w: float) -> complex:
+        return complex(loop_gain(np.array([w]))[0])
+
     def log_mag(w: float) -> float:
-        return float(np.log(np.abs(open_loop(model, w)[0])))
+        return float(np.log(abs(at(w))))
 
     def imag(w: float) -> float:
-        value = open_loop(model, w)[0]
+        value = at(w)
         return float(value.imag / max(abs(value), 1e-300))
 
     gain_cross, phase_cross = [], []
-    for k in range(points - 1):
+    for k in range(omega.size - 1):
         if (mag[k] - 1.0) * (mag[k + 1] - 1.0) < 0:
             gain_cross.append(optimize.brentq(log_mag, omega[k], omega[k + 1], xtol=1e-12, rtol=1e-12))
         if loop[k].imag * loop[k + 1].imag < 0 and (loop[k].real < 0 or loop[k + 1].real < 0):
             w = optimize.brentq(imag, omega[k], omega[k + 1], xtol=1e-12, rtol=1e-12)
-            if open_loop(model, w)[0].real < 0:
+            if at(w).real < 0:
                 phase_cross.append(w)
     # At Nyquist a real loop's L is real: a crossover there if it is negative.
-    at_nyquist = open_loop(model, nyquist)[0]
-    if at_nyquist.real < 0:
+    if at(nyquist).real < 0:
         phase_cross.append(nyquist)
     upper, lower = math.inf, math.inf
     for w in phase_cross:
-        m = abs(open_loop(model, w)[0])
+        m = abs(at(w))
         db = 20 * math.log10(m)
         if m < 1:
             upper = min(upper, -db)
@@ -118,7 +140,7 @@ def _margins(model: LinearModel, rate: float, points: int) -> Margins:
             lower = min(lower, db)
     pm = math.inf
     for w in gain_cross:
-        pm = min(pm, 180.0 - abs(math.degrees(np.angle(open_loop(model, w)[0]))))
+        pm = min(pm, 180.0 - abs(math.degrees(np.angle(at(w)))))
     return Margins(
         rate,
         upper,
@@ -265,3 +287,51 @@ def loop_slacks(
     high = np.concatenate([[w_limit], omega[omega > w_limit]])
     peak, w_peak = _least(lambda w: -np.log(np.abs(open_loop(model, w))), high)
     return margin, peak, (sensitivity, (w_peak, ("smooth", -1.0 + 0j)))
+
+
+def bearing_frequency(design: Design, axis: int) -> float:
+    """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
+    suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
+    carries."""
+    if design.bearing.type == "magnetic":
+        return design.bearing.magnetic.natural_frequency
+    mass = supported_masses(design)[axis]
+    return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
+
+
+# -- peak torque ------------------------------------------------------------------------------------
+
+#: Seconds of the parabolic command behind the peak torque.
+TORQUE_SECONDS = 12.0
+
+
+def holding_torque(analyzer: RateAnalyzer, axis: int) -> float:
+    """What holds ``axis`` at the top rate (N m): bearing drag, ring friction, the whole
+    gravity unbalance."""
+    design = analyzer.design
+    steady = steady_joint_friction(analyzer.model.axes[axis], design.rate_test.rate_max)
+    return abs(steady) + analyzer.unbalance_amplitude(axis)
+
+
+def parabolic_command(acceleration: float, period: float, steps: int) -> np.ndarray:
+    """A command accelerating at ``acceleration`` (rad/s^2) for ``steps`` periods: columns
+    commanded angle (the command generator's sum of the rate) and commanded rate ``a k T``."""
+    k = np.arange(steps)
+    return np.column_stack([acceleration * period * period * k * (k - 1) / 2.0, acceleration * k * period])
+
+
+def peak_torque_of(loop: LinearModel, acceleration: float, hold: float) -> float:
+    """Peak motor torque (N m) of ``loop`` (a closed loop of
+    :func:`~ttdesign.analysis.closed_loop.close_loop`) following a command accelerating at
+    ``acceleration`` (rad/s^2) for :data:`TORQUE_SECONDS`, at its largest over the transient,
+    plus ``hold`` (N m)."""
+    steps = round(TORQUE_SECONDS / loop.period)
+    response = simulate_linear(torque_model(loop), parabolic_command(acceleration, loop.period, steps))
+    return float(np.abs(response[:, 0]).max()) + hold
+
+
+def torque_model(loop: LinearModel) -> LinearModel:
+    """The loop from the commanded angle and rate (inputs 0, 1 of
+    :func:`~ttdesign.analysis.closed_loop.close_loop`) to the axis torque (output 3); of a
+    derivative loop, the same selection of its derivative matrices."""
+    return loop.select(loop.input_names[:2], [loop.output_names[3]])

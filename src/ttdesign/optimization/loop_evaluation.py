@@ -27,9 +27,16 @@ import numpy as np
 from ttdesign.analysis.closed_loop import Controller, check_stable, close_loop, controller_matrices
 from ttdesign.analysis.interval import power_rows, power_rows_reverse
 from ttdesign.analysis.linearize import LinearModel, simulate_linear
+from ttdesign.analysis.margins import (
+    TORQUE_SECONDS,
+    holding_torque,
+    parabolic_command,
+    peak_torque_of,
+    torque_model,
+)
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
-from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
+from ttdesign.models.diagram import AXIS_NAMES
 from ttdesign.models.systems.estimator import EstimatorParams, kalman_gains, model_matrices
 from ttdesign.models.systems.servo import ServoParams
 
@@ -55,8 +62,6 @@ KNOB_NAMES = (
 )
 #: Complex-step size (the derivative comes from the imaginary part alone: no cancellation).
 COMPLEX_STEP = 1e-30
-#: Seconds of the parabolic command behind the peak torque.
-TORQUE_SECONDS = 12.0
 
 
 def _servo(design: Design, axis: int, inertia: float, kind: str, x) -> ServoParams:
@@ -226,7 +231,7 @@ class AxisEvaluator:
         comes from the simulation; there the torque is ``y_k = c' M^k z_0`` for the loop
         augmented with the command generator (a constant ``a T``, the rate, the angle), so its
         derivative is the reverse of that matrix power (as the interval statistic's)."""
-        model = _torque_model(loop)
+        model = torque_model(loop)
         acceleration = self.design.tuning.max_acceleration[self.axis]
         period = loop.period
         steps = round(TORQUE_SECONDS / period)
@@ -247,7 +252,7 @@ class AxisEvaluator:
         sign = np.sign(response[k])
         grads = []
         for d_loop in d_loops:
-            dm = _torque_model(d_loop)
+            dm = torque_model(d_loop)
             dy = (
                 np.sum(m_bar[:n, :n] * dm.A)
                 + m_bar[:n, n + 1] @ dm.B[:, 1]
@@ -258,38 +263,6 @@ class AxisEvaluator:
             )
             grads.append(sign * dy)
         return float(abs(response[k])) + self.hold_torque, np.array(grads)
-
-
-def holding_torque(analyzer: RateAnalyzer, axis: int) -> float:
-    """What holds ``axis`` at the top rate (N m): bearing drag, ring friction, the whole
-    gravity unbalance."""
-    design = analyzer.design
-    steady = steady_joint_friction(analyzer.model.axes[axis], design.rate_test.rate_max)
-    return abs(steady) + analyzer.unbalance_amplitude(axis)
-
-
-def parabolic_command(acceleration: float, period: float, steps: int) -> np.ndarray:
-    """A command accelerating at ``acceleration`` (rad/s^2) for ``steps`` periods: columns
-    commanded angle (the command generator's sum of the rate) and commanded rate ``a k T``."""
-    k = np.arange(steps)
-    return np.column_stack([acceleration * period * period * k * (k - 1) / 2.0, acceleration * k * period])
-
-
-def peak_torque_of(loop: LinearModel, acceleration: float, hold: float) -> float:
-    """Peak motor torque (N m) of ``loop`` (a closed loop of
-    :func:`~ttdesign.analysis.closed_loop.close_loop`) following a command accelerating at
-    ``acceleration`` (rad/s^2) for :data:`TORQUE_SECONDS`, at its largest over the transient,
-    plus ``hold`` (N m)."""
-    steps = round(TORQUE_SECONDS / loop.period)
-    response = simulate_linear(_torque_model(loop), parabolic_command(acceleration, loop.period, steps))
-    return float(np.abs(response[:, 0]).max()) + hold
-
-
-def _torque_model(loop: LinearModel) -> LinearModel:
-    """The loop from the commanded angle and rate (inputs 0, 1 of
-    :func:`~ttdesign.analysis.closed_loop.close_loop`) to the axis torque (output 3); of a
-    derivative loop, the same selection of its derivative matrices."""
-    return loop.select(loop.input_names[:2], [loop.output_names[3]])
 
 
 def _slack_derivative(loop: LinearModel, d_loop: LinearModel, info) -> float:

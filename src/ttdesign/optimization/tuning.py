@@ -41,12 +41,12 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
-from ttdesign.analysis.margins import Margins, loop_margins, loop_slacks
+from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
-from ttdesign.models.params import retuned_model, supported_masses
+from ttdesign.models.params import retuned_model
 from ttdesign.models.systems.estimator import EstimatorDesignError
 from ttdesign.optimization.budget import RATE_ITEMS
 from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues, holding_torque, peak_torque_of
@@ -162,16 +162,6 @@ def with_gains(design: Design, axis: int, gains: LoopGains, kind: str | None = N
             ),
         )
     return dataclasses.replace(design, servo=servo, estimator=estimator)
-
-
-def bearing_frequency(design: Design, axis: int) -> float:
-    """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
-    suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
-    carries."""
-    if design.bearing.type == "magnetic":
-        return design.bearing.magnetic.natural_frequency
-    mass = supported_masses(design)[axis]
-    return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
 
 
 def peak_torque(analyzer: RateAnalyzer, axis: int, acceleration: float) -> float:

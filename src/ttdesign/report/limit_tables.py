@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ttdesign.analysis.limit import AxisLimit
+from ttdesign.analysis.youla import MarginLimit
 from ttdesign.design import units
 from ttdesign.report.tables import Table
 
@@ -23,21 +24,24 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
     """Per axis and rate (deg/s): the design's loop and the limit over the 1-deg interval
     (ppm, Eq. 6 over theta0, Table 10), whether the limit is the exact infimum, the interval in
     servo periods, and the limit with the same-frequency harmonics of a loop without a phase
-    reference (ppm); one note per axis with its verdict."""
+    reference (ppm); where the study has it, the limit with margins (ppm) and its basis size;
+    one note per axis with its verdict."""
+    with_margins = all(ax.margins is not None for ax in study) and bool(study)
     rows = []
     for ax in study:
-        for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
-            rows.append(
-                [
-                    ax.axis_name,
-                    point.rate / units.DEG,
-                    math.nan if tuned is None else tuned,
-                    point.ppm,
-                    point.exact,
-                    point.steps,
-                    point.with_floor_ppm,
-                ]
-            )
+        for i, (point, tuned) in enumerate(zip(ax.points, ax.tuned_ppm, strict=True)):
+            row = [
+                ax.axis_name,
+                point.rate / units.DEG,
+                math.nan if tuned is None else tuned,
+                point.ppm,
+                point.exact,
+                point.steps,
+                point.with_floor_ppm,
+            ]
+            if with_margins:
+                row[4:4] = [ax.margins[i].ppm, ax.margins[i].basis_size]
+            rows.append(row)
     notes = [ax.summary() for ax in study]
     notes.append(
         "limit: the infimum over every causal LTI controller from the measured angle (the servo's one-period"
@@ -45,18 +49,36 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
         " numbers of periods). The harmonics add nothing to it (an internal model removes each); tuned: the"
         " design's own loop, harmonics and command noise included (empty: unstable there)."
     )
-    return Table(
-        TABLE_NAME,
-        "Limit of any LTI loop against the design's loop (1-deg interval)",
-        ["axis", "rate_dps", "tuned_ppm", "limit_ppm", "exact", "interval_periods", "no_phase_reference_ppm"],
-        rows,
-        notes,
-    )
+    columns = ["axis", "rate_dps", "tuned_ppm", "limit_ppm", "exact", "interval_periods", "no_phase_reference_ppm"]
+    if with_margins:
+        columns[4:4] = ["limit_margins_ppm", "basis_size"]
+        notes.append(
+            "limit_margins: the best loop that keeps the gain and phase margins of [tuning] at the drive's command"
+            " and at the gimbal torque, with every harmonic and the command noise counted (a convex program over"
+            " every stabilizing controller, the Youla filter in a finite basis of basis_size functions; it decides"
+            " the verdict)."
+        )
+    return Table(TABLE_NAME, "Limit of any LTI loop against the design's loop (1-deg interval)", columns, rows, notes)
+
+
+def _margin_fields(m: MarginLimit) -> dict[str, Any]:
+    return {
+        "limit_margins_ppm": m.ppm,
+        "limit_margins_basis_size": m.basis_size,
+        "limit_margins_basis_level": m.level,
+        "limit_margins_converged": m.converged,
+        "limit_margins_met": m.margins_met,
+        "limit_margins_gain_margin_db": m.gain_margin_db,
+        "limit_margins_phase_margin_deg": m.phase_margin_deg,
+        "limit_margins_peak_torque_ftlb": m.peak_torque / units.FT_LB,
+        "limit_margins_status": m.status,
+    }
 
 
 def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any]:
     """JSON-ready: per axis the verdict, its one-line summary, the worst points and every
-    point's ``limit_ppm`` beside ``tuned_ppm`` (``None`` where the design's loop is unstable)."""
+    point's ``limit_ppm`` beside ``tuned_ppm`` (the design's loop as given; ``None`` where it is
+    unstable) and, where the study has it, ``limit_margins_ppm`` with its basis."""
     axes = {}
     for ax in study:
         points = [
@@ -72,6 +94,9 @@ def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any
             }
             for p, t in zip(ax.points, ax.tuned_ppm, strict=True)
         ]
+        if ax.margins is not None:
+            for point, m in zip(points, ax.margins, strict=True):
+                point.update(_margin_fields(m))
         worst = ax.worst_limit
         axes[ax.axis_name] = {
             "verdict": ax.verdict,
@@ -80,5 +105,7 @@ def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any
             "worst_limit": points[ax.points.index(worst)],
             "points": points,
         }
+        if ax.margins is not None:
+            axes[ax.axis_name]["worst_limit_margins"] = points[ax.margins.index(ax.worst_margins)]
     goal = study[0].goal_ppm if study else math.nan
     return {"design": design_name, "goal_ppm": goal, "axes": axes}

@@ -164,7 +164,8 @@ def _rate_panel(ax, name: str, goal_ppm: float, first: bool) -> None:
 def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
     """Fig. 6 with the limit: the design's loop and the limit of any LTI loop (1-deg interval
     rate stability, ppm) against rate (deg/s), log-log, one panel per axis in the table, and
-    the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there."""
+    the goal line (Table 10: 1 ppm). Open markers: the limit is a lower bound there. Where the
+    table has it, the limit with margins (the best loop that keeps them) too."""
     rows = table.as_dicts()
     names = [n for n in ("outer", "middle", "inner") if any(r["axis"] == n for r in rows)]
     fig, axes = plt.subplots(1, max(len(names), 1), figsize=(4.0 * max(len(names), 1), 3.8), dpi=100, squeeze=False)
@@ -178,6 +179,9 @@ def fig6_limit(table: Table, goal_ppm: float = 1.0) -> Figure:
         ax.loglog(rate, limit, "-", color="C2", label="limit of any LTI loop")
         ax.loglog(rate[exact], limit[exact], "s", ms=3, color="C2", label="limit (exact)")
         ax.loglog(rate[~exact], limit[~exact], "s", ms=3, mfc="none", color="C2", label="limit (lower bound)")
+        if "limit_margins_ppm" in data[0]:
+            margins = [r["limit_margins_ppm"] for r in data]
+            ax.loglog(rate, margins, "d-", ms=3, color="C1", label="best loop with margins")
         _rate_panel(ax, name, goal_ppm, first=j == 0)
     fig.suptitle("Fig. 6: the design's loop against the limit of any linear time-invariant loop")
     fig.tight_layout()
