@@ -97,6 +97,7 @@ __all__ = [
     "youla_filter",
     "loop_maps",
     "optimum",
+    "rate_band",
     "youla_loop",
     "youla_maps",
 ]
@@ -123,6 +124,14 @@ REFINE_ROUNDS, ADDED, TIGHTEN_ROUNDS = 40, 24, 6
 CHECK_TOLERANCE = 1e-6
 #: |T| at the drive above the crossover limit: |L| < 1 there.
 BAND_PEAK = 0.5
+#: ``|Q dT|`` over the rate band: the filter's model of ``T_ev`` is the design rate's, and the
+#: plant moves with the rate (the friction's linearization); at 1/2 every plant of the band is
+#: stable with the filter and the loop's maps move by at most a factor 2 from the affine ones.
+SPREAD_GAIN = 0.5
+#: Rates of the band (log-spaced, its ends included) whose mean statistic the filter minimises:
+#: a loop tuned to one interval alone parks its noise where that interval's weight is zero (at
+#: multiples of ``1 / (N T)``), which the next rate's interval sees.
+BAND_RATES = 5
 
 # The closed loop's inputs and outputs this module reads (:func:`youla_maps`).
 _CMD, _SENSOR, _TORQUE, _V = 0, 3, 4, 6
@@ -275,7 +284,9 @@ def loop_maps(loop: LinearModel, axis: int) -> LinearModel:
 class MarginBounds:
     """The program's bounds (1, on responses): the sensitivity and complementary sensitivity
     at the drive's command and at the gimbal torque, ``|T|`` at the drive above
-    ``band_omega`` (rad/s), the peak torque (N m)."""
+    ``band_omega`` (rad/s), the peak torque (N m), and ``|Q dT|`` over the rate band's plants
+    (``dT`` the change of ``T_ev`` from the design rate's plant: below 1, every plant of the
+    band is stable with the filter, by the small-gain theorem)."""
 
     sensitivity: float
     complementary: float
@@ -284,6 +295,7 @@ class MarginBounds:
     band: float
     band_omega: float
     peak_torque: float
+    spread: float = math.inf
 
 
 def margin_bounds(gain_margin_db: float, phase_margin: float, band_omega: float, peak_torque: float) -> MarginBounds:
@@ -295,7 +307,7 @@ def margin_bounds(gain_margin_db: float, phase_margin: float, band_omega: float,
     k = 10.0 ** (gain_margin_db / 20.0)
     rise = k / (k - 1.0)
     s = min(1.0 / (2.0 * math.sin(phase_margin / 2.0)), rise)
-    return MarginBounds(s, rise, s, rise, BAND_PEAK, band_omega, peak_torque)
+    return MarginBounds(s, rise, s, rise, BAND_PEAK, band_omega, peak_torque, SPREAD_GAIN)
 
 
 # -- the program's data at one rate ------------------------------------------------------------------
@@ -311,8 +323,9 @@ class YoulaProgram:
     (:func:`youla_maps`), the interval statistic's data at the rate (``problem``, one rate), the
     bases of ``Q`` and ``G`` (``None``: no command noise to filter) with the scales that make
     their coefficients of order one (N m per rad, and per rad of ``d2r``), the statistic's Gram
-    matrix over ``[1, c]`` (rad^2; ``c`` the coefficients of ``Q`` then ``G``), and for the peak
-    torque the acceleration (rad/s^2) and the holding torque (N m)."""
+    matrix over ``[1, c]`` (rad^2; ``c`` the coefficients of ``Q`` then ``G``), for the peak
+    torque the acceleration (rad/s^2) and the holding torque (N m), and the design's loop at the
+    ends of the rate band the filter serves (same form as ``maps``)."""
 
     maps: LinearModel
     problem: IntervalProblem
@@ -323,6 +336,9 @@ class YoulaProgram:
     gram: np.ndarray
     acceleration: float
     hold: float
+    neighbours: tuple[LinearModel, ...] = ()
+    band_grams: tuple[np.ndarray, ...] = ()
+    band_rates: tuple[float, ...] = ()
 
     @property
     def size(self) -> int:
@@ -334,6 +350,17 @@ class YoulaProgram:
         x = np.concatenate([[1.0], c])
         return float(x @ self.gram @ x)
 
+    def objective(self) -> np.ndarray:
+        """The Gram matrix the program minimises: the mean of the band's (its own without a
+        band)."""
+        return np.mean(self.band_grams, axis=0) if self.band_grams else self.gram
+
+    def band_variances(self, c: np.ndarray) -> np.ndarray:
+        """The statistic (rad^2) at each rate of ``band_rates`` with coefficients ``c`` (the
+        filter's maps are the design rate's: the plant hardly moves across a band)."""
+        x = np.concatenate([[1.0], c])
+        return np.array([float(x @ g @ x) for g in self.band_grams])
+
     def responses(self, omega: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """The sensitivities at the drive's command (``"S"``) and at the gimbal torque
         (``"S_torque"``) at ``omega`` (rad/s), each affine in the coefficients: ``(value of the
@@ -343,9 +370,13 @@ class YoulaProgram:
         pad = np.zeros((omega.size, self.size - self.basis_q.size), dtype=complex)
         s0 = 1.0 + h[:, _C, _V]
         t0 = 1.0 + h[:, _M, _TORQUE]
+        spread = np.zeros(omega.size)
+        for other in self.neighbours:
+            spread = np.maximum(spread, np.abs(other.frequency_response(omega)[:, _E, _V] - h[:, _E, _V]))
         return {
             "S": (s0, np.hstack([(s0 * h[:, _E, _V])[:, None] * beta, pad])),
             "S_torque": (t0, np.hstack([(h[:, _M, _V] * h[:, _E, _TORQUE])[:, None] * beta, pad])),
+            "spread": (np.zeros(omega.size, dtype=complex), np.hstack([spread[:, None] * beta, pad])),
         }
 
     def torque(self) -> TorqueResponse:
@@ -367,14 +398,37 @@ class YoulaProgram:
 
     @classmethod
     def build(
-        cls, analyzer: RateAnalyzer, axis: int, rate: float, level: int, controller: Controller | None = None
+        cls,
+        analyzer: RateAnalyzer,
+        axis: int,
+        rate: float,
+        level: int,
+        controller: Controller | None = None,
+        band: Sequence[float] = (),
     ) -> YoulaProgram:
         """The program's data for ``axis`` at ``rate`` (rad/s) around ``controller`` (default
-        the design's loop) with the bases of ``level``."""
+        the design's loop) with the bases of ``level``; ``band``: the rates (rad/s) at the ends
+        of the rate band the filter is to serve."""
         maps = youla_maps(analyzer, axis, rate, controller)
         problem = interval_problem(analyzer, axis, np.array([float(rate)]), maps.input_names)
         acceleration = analyzer.design.tuning.max_acceleration[axis]
-        return cls.of_maps(maps, problem, level, acceleration, holding_torque(analyzer, axis))
+        program = cls.of_maps(maps, problem, level, acceleration, holding_torque(analyzer, axis))
+        program.neighbours = tuple(youla_maps(analyzer, axis, r, controller) for r in band if r != rate)
+        if band:
+            rates = np.geomspace(min(band), max(band), BAND_RATES)
+            program.band_rates = tuple(float(r) for r in rates)
+            program.band_grams = tuple(
+                _gram(
+                    maps,
+                    interval_problem(analyzer, axis, np.array([r]), maps.input_names),
+                    program.basis_q,
+                    program.basis_g,
+                    program.scale_q,
+                    program.scale_g,
+                )
+                for r in program.band_rates
+            )
+        return program
 
     @classmethod
     def of_maps(
@@ -521,14 +575,17 @@ _FAMILIES = (
     ("S_torque", "S_torque", "torque_sensitivity", "|S| at the gimbal torque"),
     ("T_torque", "S_torque", "torque_complementary", "|T| = |1 - S| at the gimbal torque"),
     ("band", "S", "band", "|T| at the drive's command above the crossover limit"),
+    ("spread", "spread", "spread", "|Q (T_ev' - T_ev)| over the plants of the rate band"),
 )
+#: The families bounded by ``|1 - value|`` (the complementary sensitivities); the others by ``|value|``.
+_COMPLEMENTS = ("T", "T_torque", "band")
 
 
 def _family_values(family: str, responses: dict, c: np.ndarray | None) -> np.ndarray:
     """``|S|`` or ``|1 - S|`` of a family at the coefficients ``c`` (None: the design's loop)."""
     s0, coeff = responses[_FAMILIES_BY_NAME[family][1]]
     s = s0 if c is None else s0 + coeff @ c
-    return np.abs(s) if family.startswith("S") else np.abs(1.0 - s)
+    return np.abs(1.0 - s) if family in _COMPLEMENTS else np.abs(s)
 
 
 _FAMILIES_BY_NAME = {f[0]: f for f in _FAMILIES}
@@ -538,9 +595,9 @@ def _constraint_rows(family: str, responses: dict, where: np.ndarray):
     """The affine rows ``(value0, coeff)`` of ``S`` (or of ``1 - S``) of a family at the grid
     indices ``where``."""
     s0, coeff = responses[_FAMILIES_BY_NAME[family][1]]
-    if family.startswith("S"):
-        return s0[where], coeff[where]
-    return 1.0 - s0[where], -coeff[where]
+    if family in _COMPLEMENTS:
+        return 1.0 - s0[where], -coeff[where]
+    return s0[where], coeff[where]
 
 
 @dataclasses.dataclass
@@ -558,9 +615,11 @@ def _solve(program: YoulaProgram, grid: np.ndarray, responses: dict, bounds: Mar
     Returns the coefficients and the solver's result."""
     prog = MathematicalProgram()
     c = prog.NewContinuousVariables(program.size, "c")
-    g = program.gram / program.gram[0, 0]
-    prog.AddQuadraticCost(2.0 * g[1:, 1:], 2.0 * g[1:, 0], g[0, 0], c, is_convex=True).evaluator().set_description(
-        "1-deg interval statistic (broadband through the interval weight, every harmonic at its frequency)"
+    g = program.objective() / program.gram[0, 0]
+    cost = prog.AddQuadraticCost(2.0 * g[1:, 1:], 2.0 * g[1:, 0], g[0, 0], c, is_convex=True)
+    cost.evaluator().set_description(
+        "1-deg interval statistic (broadband through the interval weight, every harmonic at its frequency),"
+        f" the mean over {max(len(program.band_rates), 1)} rate(s) of the band"
     )
     for name, _, field, text in _FAMILIES:
         bound = getattr(bounds, field)
@@ -735,7 +794,8 @@ def break_points(loop: LinearModel, axis: int) -> tuple[LinearModel, LinearModel
 class YoulaPoint:
     """The best loop with margins at one rate (SI inside; ``ppm`` properties): the statistic
     of the program's optimum and of the design's loop (rad^2), the basis level that converged
-    and its size, the optimum at each level tried (rad^2), the classical margins of the result
+    and its size, the optimum (the mean statistic over the band) at each level tried (rad^2),
+    the classical margins of the result
     at the drive's command and at the gimbal torque, its peak torque (N m), the bounds it was
     solved with, the solver's status, whether the margins of ``[tuning]`` hold (false only when
     no loop was found that keeps them: then the design's loop), the program (for the filter)
@@ -844,6 +904,15 @@ class _Solved:
     margins_met: bool
 
 
+def rate_band(design: Design, rate: float) -> tuple[float, float]:
+    """The rates (rad/s) a filter designed at ``rate`` serves: half a step of the Fig. 6 sweep
+    either side (geometrically), within the rate range; a rate test knows its commanded rate,
+    so the servo computer picks the band's filter."""
+    t = design.rate_test
+    step = (t.rate_max / t.rate_min) ** (0.5 / max(t.sweep_points - 1, 1))
+    return max(abs(rate) / step, t.rate_min), min(abs(rate) * step, t.rate_max)
+
+
 def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: MarginBounds) -> _Solved:
     """The program at one basis level, its bounds tightened until the classical margins of the
     result hold (at most :data:`TIGHTEN_ROUNDS`; else the design's loop). The bounds start at
@@ -851,7 +920,7 @@ def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: M
     (the bounds are sufficient, not necessary), so that it stays feasible."""
     design = analyzer.design
     gain_db, phase_deg = design.tuning.gain_margin_db, math.degrees(design.tuning.phase_margin)
-    program = YoulaProgram.build(analyzer, axis, rate, level)
+    program = YoulaProgram.build(analyzer, axis, rate, level, band=rate_band(design, rate))
     grid = check_grid(program)
     responses = program.responses(grid)
     torque = program.torque()
@@ -864,7 +933,8 @@ def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: M
     for _ in range(TIGHTEN_ROUNDS):
         c, result, rounds, held = _refined(program, grid, responses, bounds, torque)
         status = f"{result.get_solution_result().name} ({rounds} rounds{'' if held else ', a bound still broken'})"
-        if not held or (own_met and program.variance(c) > program.variance(zero)):
+        x = np.concatenate([[1.0], c])
+        if not held or (own_met and x @ program.objective() @ x > program.objective()[0, 0]):
             c, status = zero, status + "; the design's loop kept"
         margins = response_margins(program, c, grid, rate)
         fails = (not _meets(margins[0], gain_db, phase_deg), not _meets(margins[1], gain_db, phase_deg))
@@ -887,7 +957,8 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
     history: list[float] = []
     for level in levels:
         solved = _level(analyzer, axis, rate, level, base)
-        history.append(solved.program.variance(solved.coefficients))
+        x = np.concatenate([[1.0], solved.coefficients])
+        history.append(float(x @ solved.program.objective() @ x))
         if _settled(history):
             break
     program = solved.program
@@ -895,7 +966,7 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
         axis,
         float(rate),
         design.rate_test.interval,
-        history[-1],
+        program.variance(solved.coefficients),
         float(program.gram[0, 0]),
         level,
         program.size,
