@@ -85,6 +85,10 @@ def values(key: str, valid: bool) -> st.SearchStrategy[str]:
     if spec.kind == "list":
         one = _number(spec, True)
         n = spec.length
+        if n is None:  # any length: a rule between keys may refuse it (and then names them all)
+            if valid:
+                return st.lists(one, max_size=4).map(lambda v: "[" + ",".join(v) + "]")
+            return st.one_of(st.just("[nan]"), st.just('["abc"]'), st.just("3"))
         if valid:
             return st.lists(one, min_size=n, max_size=n).map(lambda v: "[" + ",".join(v) + "]")
         return st.one_of(

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.signal import place_poles
 
-from ttdesign.analysis.closed_loop import Controller, close_loop
+from ttdesign.analysis.closed_loop import Controller, close_loop, with_filter
 from ttdesign.analysis.interval import IntervalProblem
 from ttdesign.analysis.limit import LimitPlant, interval_limit, limit_study, predictor
 from ttdesign.analysis.linearize import LinearModel, discrete_lyapunov
@@ -75,7 +75,7 @@ def test_every_map_is_affine_in_the_filter(analyzer, program, seed):
     loop = youla_loop(analyzer, INNER, rate, filt)
     assert loop.spectral_radius() < 1.0
     sweep = analyzer.sweep_model(INNER, [rate])
-    closed = sweep.variance(filt.controller(analyzer.controller(INNER)))[0]
+    closed = sweep.variance(with_filter(analyzer.controller(INNER), *filt.matrices()))[0]
     assert closed == pytest.approx(program.variance(c), rel=1e-6)
     omega = 2 * np.pi * np.array([0.02, 0.25, 1.01, 7.0, 60.0, 400.0])
     responses = program.responses(omega)

@@ -32,6 +32,7 @@ from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, result_summary, sweep_rates
 from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.analysis.simulated_sweep import RUNS, SEGMENT_TICKS, SweepSpec, check_scheduler
+from ttdesign.analysis.youla import design_schedule, with_schedule
 from ttdesign.design import Design, DesignError, design_to_dict, load_design, parse_override, to_toml, units
 from ttdesign.design.config import SimulationSection, TuningSection
 from ttdesign.design.schema import read_value, spec, spec_of
@@ -587,6 +588,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
         "goal_met": all(r.goal_met for r in results),
         "axes": {r.as_dict()["axis"]: r.as_dict() for r in results},
     }
+    if args.structure == "youla":
+        tuned, output["youla"] = _youla_structure(tuned, results, goal, progress)
+        output["goal_met"] = all(v["goal_met"] for v in output["youla"].values())
     if write is not None:
         header = f"{TUNED_MARK} from {design.name!r} (goal {goal:g} ppm)\n"
         atomic_write(write, header + to_toml(design_to_dict(tuned)))
@@ -602,9 +606,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 f" GM {d['gain_margin_db']:.3g} dB, PM {d['phase_margin_deg']:.3g} deg,"
                 f" crossover {d['crossover_hz']:.3g} Hz ({d['solver']})"
             )
+            youla = output.get("youla", {}).get(d["axis"])
+            if youla and youla["filter"]:
+                print(
+                    f"{d['axis']}: with the Youla filters ({youla['bands']} rate bands): worst"
+                    f" {youla['worst_interval_ppm']:.4g} ppm at {youla['worst_rate_dps']:.4g} deg/s"
+                )
         if args.write:
             print(f"wrote {output['written']}")
-    missed = [r for r in results if not r.goal_met]
+    youla = output.get("youla", {})
+    missed = [r for r in results if not r.goal_met and not youla.get(AXIS_CHOICES[r.axis], {}).get("goal_met")]
     if missed:
         parts = []
         for r in missed:
@@ -626,6 +637,31 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print(f"ttdesign: goal {goal:g} ppm not reached: " + " | ".join(parts), file=sys.stderr)
         return 1
     return 0
+
+
+def _youla_structure(tuned: Design, results, goal: float, progress) -> tuple[Design, dict]:
+    """The Youla filters on the tuned loop of each axis whose cascade misses ``goal``, one per
+    band of the Fig. 6 sweep (``analysis.youla.design_schedule``): the design with them, and
+    per axis the worst 1-deg figure over the sweep and the least margins (JSON-ready)."""
+    rates = sweep_rates(tuned)
+    out = {}
+    for r in results:
+        name = AXIS_CHOICES[r.axis]
+        if r.goal_met:
+            out[name] = {"filter": False, "goal_met": True, "worst_interval_ppm": r.after.worst_ppm}
+            continue
+        progress(f"{name}: the best loop with margins, {len(rates)} rate bands")
+        tuned = with_schedule(tuned, r.axis, design_schedule(tuned, r.axis, rates, workers=available_cpus()))
+        ppm = [float(v) for v in RateAnalyzer(tuned).interval_ppms(r.axis, rates)]
+        worst = max(ppm)
+        out[name] = {
+            "filter": True,
+            "bands": len(rates),
+            "worst_interval_ppm": worst,
+            "worst_rate_dps": float(rates[ppm.index(worst)] / units.DEG),
+            "goal_met": worst <= goal * (1 + 1e-9),
+        }
+    return tuned, out
 
 
 def cmd_synthesize(args: argparse.Namespace) -> int:
@@ -792,6 +828,13 @@ def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
     p_tune.add_argument("--goal", default=None, metavar="PPM", help="default: tuning.goal_ppm")
     p_tune.add_argument("--max-iterations", default=None, metavar="N", help="solver major iterations")
     p_tune.add_argument("--write", metavar="FILE", help="write the design with the tuned loop (TOML)")
+    p_tune.add_argument(
+        "--structure",
+        choices=("cascade", "youla"),
+        default="cascade",
+        help="cascade: the PI/P servo and estimator (Fig. 4); youla: the cascade and, where it misses the goal,"
+        " the best loop with margins as Youla filters per rate band (minutes)",
+    )
     p_tune.add_argument("--json", action="store_true")
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
     p_tune.set_defaults(func=cmd_tune)

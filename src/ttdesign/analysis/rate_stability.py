@@ -39,6 +39,7 @@ from ttdesign.analysis.closed_loop import (
     close_loops,
     closed_loop_names,
     controller_matrices,
+    with_filter,
 )
 from ttdesign.analysis.interval import (
     UNSTABLE_MARGIN,
@@ -419,9 +420,18 @@ class RateAnalyzer:
         return self._open[axis]
 
     def controller(self, axis: int) -> Controller:
-        """The estimator and servo of ``axis`` as one linear system."""
+        """The estimator and servo of ``axis`` as one linear system (without a Youla filter:
+        the loop the tuner tunes and the Youla filter is designed around)."""
         ax = self.model.axes[axis]
         return controller_matrices(ax.servo, ax.estimator)
+
+    def loop_controller(self, axis: int, rate: float) -> Controller:
+        """The controller of ``axis`` at ``rate`` (rad/s) as the design has it: the estimator
+        and servo with the Youla filter of the rate's band, if the axis has one."""
+        schedule = self.model.axes[axis].youla
+        if schedule is None:
+            return self.controller(axis)
+        return with_filter(self.controller(axis), *schedule.at(rate).matrices())
 
     def retune(self, design: Design) -> None:
         """Analyse ``design``'s servo and estimator from now on, and its unbalance feedforward
@@ -436,7 +446,11 @@ class RateAnalyzer:
             for ax, old in zip(new.axes, self.model.axes, strict=True)
             if (ax.servo, ax.estimator) != (old.servo, old.estimator)
         }
+        # A Youla filter is a system of its own in the other axes' loops: rebuilt, not retuned.
+        rebuilt = {ax.index for ax, old in zip(new.axes, self.model.axes, strict=True) if ax.youla != old.youla}
         self.design, self.model = design, new
+        for axis in [a for a in self._open if rebuilt - {a}]:
+            del self._open[axis]
         for axis, loop in self._open.items():
             if changed - {axis}:
                 loop.retune(broadband_only(new))
@@ -523,7 +537,7 @@ class RateAnalyzer:
         inputs the axis's commands, noises, feedforward, gravity torque and loop-break
         injection; outputs angle, rate, torque command, axis torque), for ``controller``
         (default the design's). Raises :class:`MarginalModeError` when it is unstable."""
-        model = close_loop(self.open_loop(axis).plant_at(rate), controller or self.controller(axis), axis)
+        model = close_loop(self.open_loop(axis).plant_at(rate), controller or self.loop_controller(axis, rate), axis)
         check_stable(model)
         return model
 
@@ -564,9 +578,19 @@ class RateAnalyzer:
         return LoopSweep(self, axis, rates)
 
     def interval_ppms(self, axis: int, rates: Sequence[float]) -> np.ndarray:
-        """:meth:`interval_ppm` at every rate of ``rates`` at once (batched)."""
-        sweep = self.sweep_model(axis, rates)
-        return sweep.ppm(self.controller(axis))
+        """:meth:`interval_ppm` at every rate of ``rates`` at once (batched; the rates of one
+        band of the Youla filter together, where the axis has one)."""
+        schedule = self.model.axes[axis].youla
+        if schedule is None:
+            return self.sweep_model(axis, rates).ppm(self.controller(axis))
+        rates = np.asarray(rates, dtype=float)
+        bands = np.array([schedule.band(r) for r in rates])
+        out = np.empty(rates.size)
+        for band in np.unique(bands):
+            picked = np.flatnonzero(bands == band)
+            controller = self.loop_controller(axis, float(rates[picked[0]]))
+            out[picked] = self.sweep_model(axis, rates[picked]).ppm(controller)
+        return out
 
     def analyze(self, axis: int, rate: float, interval: float | None = None) -> RateResult:
         """Closed-form rate stability of ``axis`` at ``rate`` (rad/s) over ``interval`` (rad)."""

@@ -53,29 +53,38 @@ Clarabel (interior point, conic): a global optimum for the basis.
 from __future__ import annotations
 
 import dataclasses
-import functools
+import itertools
 import math
 import time
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.solvers import ClarabelSolver, MathematicalProgram
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, ScsSolver
+from scipy import linalg
 
 from ttdesign.analysis.closed_loop import Controller, close_loop, with_filter
 from ttdesign.analysis.interval import IntervalProblem
-from ttdesign.analysis.linearize import LinearModel, discrete_lyapunov, simulate_linear
+from ttdesign.analysis.linearize import (
+    LinearModel,
+    MarginalModeError,
+    discrete_lyapunov,
+    minimal_realization,
+    simulate_linear,
+)
 from ttdesign.analysis.margins import (
     TORQUE_SECONDS,
     Margins,
     bearing_frequency,
     gain_margins,
     holding_torque,
+    loop_margins,
     parabolic_command,
 )
 from ttdesign.analysis.parallel import map_tasks
 from ttdesign.analysis.rate_stability import RateAnalyzer, interval_problem
-from ttdesign.design import Design
+from ttdesign.design import Design, YoulaAxis
 from ttdesign.models.kinematics import AXIS_NAMES
+from ttdesign.models.systems.youla import OrthonormalBasis, YoulaFilterParams, YoulaSchedule, section_pairs
 
 __all__ = [
     "BASIS_LEVELS",
@@ -84,7 +93,6 @@ __all__ = [
     "MarginLimit",
     "OrthonormalBasis",
     "TorqueResponse",
-    "YoulaFilter",
     "YoulaPoint",
     "YoulaProgram",
     "basis_at",
@@ -93,6 +101,14 @@ __all__ = [
     "margin_bounds",
     "margin_limit",
     "margin_limits",
+    "band_edges",
+    "compact_filter",
+    "design_schedule",
+    "schedule_section",
+    "with_schedule",
+    "balanced",
+    "minimal",
+    "reduced_filter",
     "response_margins",
     "youla_filter",
     "loop_maps",
@@ -141,84 +157,6 @@ _Z, _E, _C, _M, _TAU = 0, 1, 2, 3, 4
 # -- the basis -----------------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class OrthonormalBasis:
-    """Strictly proper functions of ``z`` orthonormal in H2, one cascade of sections: a real
-    pole ``p`` gives ``sqrt(1 - p^2) / (z - p)``, a pole pair ``p, conj(p)`` (given as ``p``, Im
-    p > 0) two functions of its two states made orthonormal, each times the all-pass factors
-    of the sections before it (the Takenaka-Malmquist construction; ``p = 0`` is a delay)."""
-
-    sections: tuple[float | complex, ...]
-
-    @property
-    def size(self) -> int:
-        return sum(2 if isinstance(p, complex) else 1 for p in self.sections)
-
-    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C)``: the functions are ``C (zI - A)^-1 B`` (lower block triangular ``A``)."""
-        n = self.size
-        a, b, c = np.zeros((n, n)), np.zeros(n), np.zeros((n, n))
-        row, gain, at = np.zeros(n), 1.0, 0  # the cascade's signal so far: row . x + gain input
-        for p in self.sections:
-            if not isinstance(p, complex):
-                a[at] += row
-                a[at, at] += p
-                b[at] = gain
-                c[at, at] = math.sqrt(1.0 - p * p)
-                row, gain = -p * row, -p * gain
-                row[at] += 1.0 - p * p
-                at += 1
-                continue
-            block, local, (c1, c2), m2 = _pair(p)
-            a[at : at + 2] += np.outer([1.0, 0.0], row)
-            a[at : at + 2, at : at + 2] += block
-            b[at] = gain
-            c[at : at + 2, at : at + 2] = local
-            row, gain = m2 * row, m2 * gain
-            row[at] += c1
-            row[at + 1] += c2
-            at += 2
-        return a, b, c
-
-    def response(self, z: np.ndarray) -> np.ndarray:
-        """The functions at the points ``z`` (unit circle): shape ``(len(z), size)``, from the
-        sections' closed forms (no linear solve)."""
-        z = np.asarray(z, dtype=complex)
-        out = np.zeros((z.size, self.size), dtype=complex)
-        allpass = np.ones(z.size, dtype=complex)
-        at = 0
-        for p in self.sections:
-            if not isinstance(p, complex):
-                out[:, at] = allpass * math.sqrt(1.0 - p * p) / (z - p)
-                allpass = allpass * (1.0 - p * z) / (z - p)
-                at += 1
-                continue
-            block, local, (c1, c2), m2 = _pair(p)
-            al, be = block[0, 0], block[1, 0]
-            den = (z - al) ** 2 + be * be
-            states = np.stack([(z - al) / den, be / den])  # (zI - A)^-1 [1, 0]
-            out[:, at : at + 2] = allpass[:, None] * (local @ states).T
-            allpass = allpass * (m2 + c1 * states[0] + c2 * states[1])
-            at += 2
-        return out
-
-
-@functools.lru_cache(maxsize=4096)
-def _pair(p: complex):
-    """One resonant section in rotation form (``A = [[a, -b], [b, a]]``, input on the first
-    state): the block, the map of its states to two orthonormal functions (the inverse of the
-    Cholesky factor of their Gramian), the all-pass ``(1 - conj(p) z)(1 - p z) / ((z - p)(z -
-    conj(p)))``'s output row ``(c1, c2)`` and its direct term ``|p|^2``."""
-    al, be = p.real, p.imag
-    m2 = al * al + be * be
-    block = np.array([[al, -be], [be, al]])
-    gram = discrete_lyapunov(block, np.array([[1.0, 0.0], [0.0, 0.0]]))
-    local = np.linalg.inv(np.linalg.cholesky(gram))
-    c1 = -2.0 * al * (1.0 - m2)
-    c2 = (1.0 - m2) * ((1.0 + m2) - 2.0 * al * al) / be
-    return block, local, (c1, c2), m2
-
-
 def _levels(lo: float, hi: float, level: int) -> np.ndarray:
     """Log-spaced values from ``lo`` to ``hi``, ``2^(level + 1)`` per decade on a grid anchored
     at ``hi``: each level holds the previous one."""
@@ -258,9 +196,11 @@ def basis_at(problem: IntervalProblem, level: int, resonances: bool) -> Orthonor
 
 def youla_maps(analyzer: RateAnalyzer, axis: int, rate: float, controller: Controller | None = None) -> LinearModel:
     """The closed loop of ``axis`` at ``rate`` (rad/s) for ``controller`` (default the
-    design's) in the form the program reads (:func:`loop_maps`)."""
+    design's, its own Youla filter of the rate's band included) in the form the program reads
+    (:func:`loop_maps`)."""
     plant = analyzer.open_loop(axis).plant_at(rate)
-    return loop_maps(close_loop(plant, controller or analyzer.controller(axis), axis, measurements=True), axis)
+    controller = controller or analyzer.loop_controller(axis, rate)
+    return loop_maps(close_loop(plant, controller, axis, measurements=True), axis)
 
 
 def loop_maps(loop: LinearModel, axis: int) -> LinearModel:
@@ -563,7 +503,10 @@ def _gram(maps: LinearModel, problem: IntervalProblem, basis_q, basis_g, scale_q
             parts.append(share[:, None] * basis_g.response(z))
         vec = np.hstack(parts)
         gram += np.einsum("h,hi,hj->ij", factor, np.conj(vec), vec).real
-    return 0.5 * (gram + gram.T)
+    # A variance: positive semidefinite, but the weight's differences of slow states leave
+    # roundoff-negative eigenvalues (1e-10 of the largest); they are set to zero.
+    values, vectors = np.linalg.eigh(0.5 * (gram + gram.T))
+    return (vectors * np.maximum(values, 0.0)) @ vectors.T
 
 
 # -- the program ----------------------------------------------------------------------------------
@@ -609,14 +552,27 @@ class _Active:
     steps: set[int]
 
 
+def _whitening(hessian: np.ndarray) -> np.ndarray:
+    """``W`` with ``W' H W = I`` for the objective's Hessian ``H`` with its eigenvalues below
+    ``1e-12`` of the largest raised to that (they span more than ten orders of magnitude, and
+    the smallest are roundoff): the program is solved for ``p``, ``c = W p``, its steps well
+    scaled. The raise is a ridge on directions the statistic does not see, which keeps the
+    program bounded there (a roundoff linear term would otherwise run off along them) and
+    moves the optimum by a part in 1e12."""
+    values, vectors = np.linalg.eigh(0.5 * (hessian + hessian.T))
+    scale = np.maximum(values, max(float(values.max()), 1e-300) * 1e-12)
+    return vectors / np.sqrt(scale)
+
+
 def _solve(program: YoulaProgram, grid: np.ndarray, responses: dict, bounds: MarginBounds, active: _Active, torque):
     """One conic program: minimise the statistic (scaled by the design's loop's) over the
     coefficients with the constraints at the active frequencies and torque steps, each named.
-    Returns the coefficients and the solver's result."""
-    prog = MathematicalProgram()
-    c = prog.NewContinuousVariables(program.size, "c")
+    Returns the coefficients and the solver's result (Clarabel; SCS where Clarabel fails)."""
     g = program.objective() / program.gram[0, 0]
-    cost = prog.AddQuadraticCost(2.0 * g[1:, 1:], 2.0 * g[1:, 0], g[0, 0], c, is_convex=True)
+    w = _whitening(g[1:, 1:])
+    prog = MathematicalProgram()
+    p = prog.NewContinuousVariables(program.size, "p")
+    cost = prog.AddQuadraticCost(2.0 * np.eye(program.size), 2.0 * (w.T @ g[1:, 0]), g[0, 0], p, is_convex=True)
     cost.evaluator().set_description(
         "1-deg interval statistic (broadband through the interval weight, every harmonic at its frequency),"
         f" the mean over {max(len(program.band_rates), 1)} rate(s) of the band"
@@ -625,19 +581,22 @@ def _solve(program: YoulaProgram, grid: np.ndarray, responses: dict, bounds: Mar
         bound = getattr(bounds, field)
         for k in sorted(active.frequencies[name]):
             v0, coeff = _constraint_rows(name, responses, np.array([k]))
-            a = np.vstack([np.zeros(program.size), coeff[0].real, coeff[0].imag])
-            binding = prog.AddLorentzConeConstraint(a, np.array([bound, v0[0].real, v0[0].imag]), c)
+            row = coeff[0] @ w
+            a = np.vstack([np.zeros(program.size), row.real, row.imag])
+            binding = prog.AddLorentzConeConstraint(a, np.array([bound, v0[0].real, v0[0].imag]), p)
             binding.evaluator().set_description(f"{text} <= {bound:.4g} at {grid[k] / (2 * math.pi):.5g} Hz")
     if active.steps:
         steps = sorted(active.steps)
-        rows, base = torque.rows(steps), torque.base[steps]
+        rows, base = torque.rows(steps) @ w, torque.base[steps]
         room = bounds.peak_torque - torque.hold
-        binding = prog.AddLinearConstraint(rows, -room - base, room - base, c)
+        binding = prog.AddLinearConstraint(rows, -room - base, room - base, p)
         binding.evaluator().set_description(
             f"peak torque <= {bounds.peak_torque:.4g} N m following the largest commanded acceleration"
         )
     result = ClarabelSolver().Solve(prog)
-    return np.asarray(result.GetSolution(c)), result
+    if not result.is_success():
+        result = ScsSolver().Solve(prog)
+    return w @ np.asarray(result.GetSolution(p)), result
 
 
 def check_grid(program: YoulaProgram) -> np.ndarray:
@@ -719,62 +678,32 @@ def _refined(program: YoulaProgram, grid: np.ndarray, responses: dict, bounds: M
 # -- the filter and its loop ------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class YoulaFilter:
-    """The filter the program's coefficients make, as the Diagram runs it (SI): ``f+ = A f +
-    B [measured_angle, commanded_angle]``, torque added to the command ``C f`` (N m)."""
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return self.A.shape[0]
-
-    def controller(self, controller: Controller) -> Controller:
-        """``controller`` with this filter adding to its torque command."""
-        return with_filter(controller, self.A, self.B, self.C)
-
-
-def youla_filter(program: YoulaProgram, c: np.ndarray) -> YoulaFilter:
-    """The exact filter of coefficients ``c``: states the model of ``T_ev`` (the design's
-    closed loop from ``v`` to ``y - r``), ``Q``'s bank driven by ``e = (y - r) - T_ev v``, two
-    delays of ``r`` and ``G``'s bank driven by ``d2r``; ``v = scale_q c_q' C_q x_q + scale_g
-    c_g' C_g x_g``."""
+def youla_filter(program: YoulaProgram, c: np.ndarray) -> YoulaFilterParams:
+    """The filter of coefficients ``c`` (what the Diagram's Youla filter runs): the model of
+    ``T_ev`` (the design's closed loop from ``v`` to ``y - r``, its minimal realization: the
+    loop's other states neither reach nor see it), ``Q``'s and ``G``'s bases with their
+    weights (``c`` times the scales)."""
     maps = program.maps
-    n = maps.A.shape[0]
-    aq, bq, cq = program.basis_q.matrices()
-    mq = aq.shape[0]
-    mg = program.basis_g.size if program.basis_g is not None else 0
-    size = n + mq + (2 + mg if mg else 0)
-    a, b, out = np.zeros((size, size)), np.zeros((size, 2)), np.zeros(size)
-    out[n : n + mq] = program.scale_q * (c[:mq] @ cq)
-    a[n : n + mq, n : n + mq] = aq
-    a[n : n + mq, :n] = -np.outer(bq, maps.C[_E])
-    b[n : n + mq] = np.column_stack([bq, -bq])
-    if mg:
-        ag, bg, cg = program.basis_g.matrices()
-        d = n + mq
-        a[d + 1, d] = 1.0  # second delay
-        b[d, 1] = 1.0
-        a[d + 2 :, d + 2 :] = ag
-        a[d + 2 :, d] += -2.0 * bg
-        a[d + 2 :, d + 1] += bg
-        b[d + 2 :, 1] = bg
-        out[d + 2 :] = program.scale_g * (c[mq:] @ cg)
-    a[:n, :n] = maps.A
-    a[:n] += np.outer(maps.B[:, _V], out)
-    return YoulaFilter(a, b, out[None, :])
+    a, b, cm = minimal_realization(maps.A, maps.B[:, [_V]], maps.C[[_E]])
+    mq = program.basis_q.size
+    g_sections = program.basis_g.sections if program.basis_g is not None else ()
+    return YoulaFilterParams.of(
+        maps.period,
+        (a, b[:, 0], cm[0]),
+        program.basis_q.sections,
+        program.scale_q * c[:mq],
+        g_sections,
+        program.scale_g * c[mq:],
+    )
 
 
-def youla_loop(analyzer: RateAnalyzer, axis: int, rate: float, filt: YoulaFilter | None) -> LinearModel:
+def youla_loop(analyzer: RateAnalyzer, axis: int, rate: float, filt: YoulaFilterParams | None) -> LinearModel:
     """The closed loop of ``axis`` at ``rate`` (rad/s) with the design's controller and the
     filter ``filt`` adding to its torque command (the outputs of
     :func:`~ttdesign.analysis.closed_loop.close_loop` with the measurements)."""
-    controller = analyzer.controller(axis)
+    controller = analyzer.loop_controller(axis, rate)
     if filt is not None:
-        controller = filt.controller(controller)
+        controller = with_filter(controller, *filt.matrices())
     return close_loop(analyzer.open_loop(axis).plant_at(rate), controller, axis, measurements=True)
 
 
@@ -818,6 +747,8 @@ class YoulaPoint:
     seconds: float
     program: YoulaProgram = dataclasses.field(repr=False, compare=False)
     coefficients: np.ndarray = dataclasses.field(repr=False, compare=False)
+    #: Each level's ``(program, coefficients, margins_met)``, for the smallest good filter.
+    solutions: tuple = dataclasses.field(default=(), repr=False, compare=False)
 
     @property
     def ppm(self) -> float:
@@ -834,7 +765,7 @@ class YoulaPoint:
         """Whether the last basis level moved the optimum by less than :data:`BASIS_TOLERANCE`."""
         return _settled(self.history)
 
-    def filter(self) -> YoulaFilter:
+    def filter(self) -> YoulaFilterParams:
         """The exact filter of the optimum (:func:`youla_filter`)."""
         return youla_filter(self.program, self.coefficients)
 
@@ -955,10 +886,12 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
     band = 2 * math.pi * bearing_frequency(design, axis) / design.tuning.bandwidth_factor
     base = margin_bounds(design.tuning.gain_margin_db, design.tuning.phase_margin, band, design.motor.peak_torque)
     history: list[float] = []
+    solutions = []
     for level in levels:
         solved = _level(analyzer, axis, rate, level, base)
         x = np.concatenate([[1.0], solved.coefficients])
         history.append(float(x @ solved.program.objective() @ x))
+        solutions.append((solved.program, solved.coefficients, solved.margins_met))
         if _settled(history):
             break
     program = solved.program
@@ -979,6 +912,7 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
         time.perf_counter() - start,
         program,
         solved.coefficients,
+        tuple(solutions),
     )
 
 
@@ -1066,3 +1000,198 @@ def margin_limits(
     for i, share in enumerate(shares):
         out[i::count] = share
     return out
+
+
+# -- the filter a design carries: order reduction and the schedule --------------------------------
+
+#: Largest rise of the statistic (mean over the band) that order reduction may cost.
+REDUCTION_COST = 0.05
+#: Hankel singular value thresholds tried, relative to the largest, coarsest first.
+REDUCTION_TOLERANCES = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 1e-6, 1e-7, 1e-8)
+
+
+def _root(gram: np.ndarray) -> np.ndarray:
+    """``L`` with ``L L' = gram`` (a Gramian, positive semidefinite to roundoff)."""
+    values, vectors = np.linalg.eigh(0.5 * (gram + gram.T))
+    return vectors * np.sqrt(np.maximum(values, 0.0))
+
+
+def balanced(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The balanced realization of a stable ``c (zI - a)^-1 b`` (square-root method, the
+    states balanced first so the Gramians have entries of one size) with its Hankel
+    singular values, largest first: ``(a, b, c, sigma)``; truncate to the first ``r``."""
+    _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
+    a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
+    lp = _root(discrete_lyapunov(a1, b1 @ b1.T))
+    lq = _root(discrete_lyapunov(a1.T, c1.T @ c1))
+    u, sigma, vt = np.linalg.svd(lq.T @ lp)
+    keep = sigma > 1e-14 * sigma[0]
+    u, sigma, vt = u[:, keep], sigma[keep], vt[keep]
+    t = lp @ vt.T / np.sqrt(sigma)
+    ti = (u / np.sqrt(sigma)).T @ lq.T
+    return ti @ a1 @ t, ti @ b1, c1 @ t, sigma
+
+
+def _truncated(a, b, c, sigma, tol: float):
+    r = max(1, int(np.sum(sigma > tol * sigma[0])))
+    return a[:r, :r], b[:r], c[:, :r]
+
+
+def _pieces(program: YoulaProgram, coefficients: np.ndarray):
+    """The three stable systems the exact filter interconnects, balanced: the model of
+    ``T_ev`` (from ``v``), ``Q`` (from ``e``) and ``G d2`` (from ``r``)."""
+    maps = program.maps
+    mq = program.basis_q.size
+    aq, bq, cq = program.basis_q.matrices()
+    pieces = [
+        balanced(maps.A, maps.B[:, [_V]], maps.C[[_E]]),
+        balanced(aq, bq[:, None], program.scale_q * (coefficients[:mq] @ cq)[None, :]),
+    ]
+    if program.basis_g is not None:
+        ag, bg, cg = program.basis_g.matrices()
+        n = ag.shape[0]
+        a = np.zeros((n + 2, n + 2))  # two delays of r, then G's bank driven by d2r
+        a[1, 0] = 1.0
+        a[2:, 2:] = ag
+        a[2:, 0], a[2:, 1] = -2.0 * bg, bg
+        b = np.zeros((n + 2, 1))
+        b[0, 0], b[2:, 0] = 1.0, bg
+        c = np.zeros((1, n + 2))
+        c[0, 2:] = program.scale_g * (coefficients[mq:] @ cg)
+        pieces.append(balanced(a, b, c))
+    return pieces
+
+
+def _assembled(period: float, model, q, g) -> YoulaFilterParams:
+    """The filter from its three pieces (each ``(a, b, c)``): ``e = (y - r) - c_m x_m``,
+    ``v = c_q x_q + c_g x_g``, the model driven by ``v``."""
+    (am, bm, cm), (aq, bq, cq) = model, q
+    ag, bg, cg = g if g is not None else (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)))
+    nm, nq, ng = am.shape[0], aq.shape[0], ag.shape[0]
+    size = nm + nq + ng
+    out = np.concatenate([np.zeros(nm), cq[0], cg[0]])
+    a, b = np.zeros((size, size)), np.zeros((size, 2))
+    a[:nm, :nm] = am
+    a[:nm] += np.outer(bm[:, 0], out)
+    a[nm : nm + nq, nm : nm + nq] = aq
+    a[nm : nm + nq, :nm] = -np.outer(bq[:, 0], cm[0])
+    b[nm : nm + nq] = np.column_stack([bq[:, 0], -bq[:, 0]])
+    a[nm + nq :, nm + nq :] = ag
+    b[nm + nq :, 1] = bg[:, 0]
+    return YoulaFilterParams.of(period, a, b, out)
+
+
+def reduced_filter(analyzer: RateAnalyzer, point: YoulaPoint) -> tuple[YoulaFilterParams, float]:
+    """The filter of ``point`` with its pieces truncated (balanced truncation, one Hankel
+    singular value threshold for all three) to the fewest states whose mean statistic over
+    the band (the closed form on the band's own plants) is at most :data:`REDUCTION_COST`
+    above the exact filter's, stable and with the margins of ``[tuning]``: ``(filter, its
+    mean statistic over the band, rad^2)``."""
+    design = analyzer.design
+    gain_db, phase_deg = design.tuning.gain_margin_db, math.degrees(design.tuning.phase_margin)
+    program = point.program
+    rates = list(program.band_rates or (point.rate,))
+    sweep = analyzer.sweep_model(point.axis, rates)
+
+    def cost(filt: YoulaFilterParams) -> float:
+        try:
+            return float(
+                np.mean(sweep.variance(with_filter(analyzer.loop_controller(point.axis, point.rate), *filt.matrices())))
+            )
+        except MarginalModeError:
+            return math.inf
+
+    exact = point.filter()
+    full = cost(exact)
+    pieces = _pieces(program, point.coefficients)
+    for tol in REDUCTION_TOLERANCES:
+        parts = [_truncated(*p, tol) for p in pieces]
+        filt = _assembled(program.maps.period, parts[0], parts[1], parts[2] if len(parts) > 2 else None)
+        if filt.size >= exact.size:
+            break
+        value = cost(filt)
+        if value > full * (1.0 + REDUCTION_COST) ** 2:
+            continue
+        drive, torque = break_points(youla_loop(analyzer, point.axis, point.rate, filt), point.axis)
+        margins = (loop_margins(minimal(drive), point.rate), loop_margins(minimal(torque), point.rate))
+        if all(_meets(m, gain_db, phase_deg) for m in margins):
+            return filt, value
+    return exact, full
+
+
+def minimal(model: LinearModel) -> LinearModel:
+    """A minimal realization of a one-input, one-output ``model`` (the Youla loop holds a
+    model of the loop it was designed around, whose modes cancel: a modal form of the whole
+    cannot resolve them)."""
+    a, b, c = minimal_realization(model.A, model.B, model.C)
+    return LinearModel(a, b, c, model.D, model.period, model.input_names, model.output_names)
+
+
+def compact_filter(point: YoulaPoint) -> tuple[YoulaFilterParams, int]:
+    """The filter of ``point`` in the smallest basis whose optimum (the band's mean statistic)
+    is within :data:`REDUCTION_COST` of the last level's and keeps the margins: the order
+    reduction the program itself measures (balanced truncation of ``Q`` costs far more: the
+    loop it undoes at low frequency magnifies any error there). Returns it and its level."""
+    best = point.history[-1]
+    for level, (program, c, met) in enumerate(point.solutions):
+        x = np.concatenate([[1.0], c])
+        if met and float(x @ program.objective() @ x) <= best * (1.0 + REDUCTION_COST) ** 2:
+            return youla_filter(program, c), level
+    return point.filter(), len(point.solutions) - 1
+
+
+def band_edges(rates: Sequence[float]) -> tuple[float, ...]:
+    """The edges (rad/s) between bands centred at ``rates`` (increasing): their geometric means."""
+    rates = sorted(abs(float(r)) for r in rates)
+    return tuple(math.sqrt(a * b) for a, b in itertools.pairwise(rates))
+
+
+def _schedule_task(task) -> list[YoulaFilterParams]:
+    """One worker's share of :func:`design_schedule` (module level: the pool pickles it)."""
+    design, axis, rates, levels = task
+    analyzer = RateAnalyzer(design)
+    return [compact_filter(margin_limit(analyzer, axis, r, levels))[0] for r in rates]
+
+
+def design_schedule(
+    design: Design, axis: int, rates: Sequence[float], levels: Sequence[int] = BASIS_LEVELS, workers: int = 1
+) -> YoulaSchedule:
+    """The Youla filters of ``axis`` around ``design``'s loop (which must have none), one per
+    band centred at each of ``rates`` (rad/s; the bands meet at the geometric means), each
+    the best loop with margins of its band (:func:`margin_limit`, :func:`compact_filter`), in
+    ``workers`` processes."""
+    rates = sorted(abs(float(r)) for r in rates)
+    count = max(1, min(workers, len(rates)))
+    tasks = [(design, axis, rates[i::count], tuple(levels)) for i in range(count)]
+    shares = map_tasks(_schedule_task, tasks, workers=count) if count > 1 else [_schedule_task(tasks[0])]
+    filters: list[YoulaFilterParams] = [None] * len(rates)  # type: ignore[list-item]
+    for i, share in enumerate(shares):
+        filters[i::count] = share
+    return YoulaSchedule(band_edges(rates), tuple(filters))
+
+
+def schedule_section(schedule: YoulaSchedule | None) -> YoulaAxis:
+    """The design file's ``[youla.<axis>]`` of ``schedule`` (SI; empty: None)."""
+    if schedule is None:
+        return YoulaAxis((), (), (), (), (), (), (), (), (), (), ())
+    f = schedule.filters
+    return YoulaAxis(
+        tuple(schedule.edges),
+        tuple(float(len(x.model_c)) for x in f),
+        tuple(v for x in f for row in x.model_a for v in row),
+        tuple(v for x in f for v in x.model_b),
+        tuple(v for x in f for v in x.model_c),
+        tuple(float(len(x.q_sections)) for x in f),
+        tuple(v for x in f for v in section_pairs(x.q_sections)),
+        tuple(v for x in f for v in x.q_weights),
+        tuple(float(len(x.g_sections)) for x in f),
+        tuple(v for x in f for v in section_pairs(x.g_sections)),
+        tuple(v for x in f for v in x.g_weights),
+    )
+
+
+def with_schedule(design: Design, axis: int, schedule: YoulaSchedule | None) -> Design:
+    """``design`` with ``axis``'s Youla filters set to ``schedule`` (None: removed)."""
+    names = ("outer", "middle", "inner")
+    youla = dataclasses.replace(design.youla, **{names[axis]: schedule_section(schedule)})
+    return dataclasses.replace(design, youla=youla)

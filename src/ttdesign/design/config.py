@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import importlib.resources
+import itertools
 import math
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -68,6 +69,8 @@ __all__ = [
     "NoiseTightening",
     "ThicknessCost",
     "TuningSection",
+    "YoulaAxis",
+    "YoulaSection",
     "default_design_text",
     "builtin_design_path",
     "design_from_dict",
@@ -503,6 +506,113 @@ class TuningSection:
     )
 
 
+def _whole(counts, least: int) -> bool:
+    return all(float(n).is_integer() and n >= least for n in counts)
+
+
+def _basis_fits(sections, poles, weights) -> bool:
+    """Whether each band's basis has two numbers per section (a pole's real and imaginary
+    parts, |pole| < 1) and one weight per function (a real pole one, a pair two)."""
+    if not _whole(sections, 0) or len(poles) != 2 * sum(int(n) for n in sections):
+        return False
+    pairs = list(zip(poles[::2], poles[1::2], strict=True))
+    inside = all(re * re + im * im < 1.0 for re, im in pairs)
+    return inside and len(weights) == sum(1 if im == 0.0 else 2 for _, im in pairs)
+
+
+def _youla_fits(states, edges, a, b, c, q_sections, q_poles, q_weights, g_sections, g_poles, g_weights) -> bool:
+    """Whether one axis's Youla bands fit together (all empty: no filter)."""
+    if not states:
+        return not (edges or a or b or c or q_sections or q_poles or q_weights or g_sections or g_poles or g_weights)
+    if not _whole(states, 1):
+        return False
+    n = [int(k) for k in states]
+    return (
+        len(edges) == len(n) - 1
+        and all(x < y for x, y in itertools.pairwise(edges))
+        and (len(a), len(b), len(c)) == (sum(k * k for k in n), sum(n), sum(n))
+        and len(q_sections) == len(n) == len(g_sections)
+        and _basis_fits(q_sections, q_poles, q_weights)
+        and _basis_fits(g_sections, g_poles, g_weights)
+    )
+
+
+def _numbers(key: str, unit: str, doc: str, lo: float | None = None) -> Any:
+    return values(key, unit, None, lo, None, doc=doc, exact=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class YoulaAxis:
+    """One axis's Youla filters (``ttdesign tune --structure youla``, :mod:`ttdesign.analysis.youla`),
+    one per band of the commanded rate, each adding a torque ``v`` to the servo's command from
+    the measured angle ``y`` and the commanded angle ``r``: a model of the tuned loop's
+    response from ``v`` to ``y - r`` (state ``m``, rad: ``m+ = A m + b v``, ``e = (y - r) - c .
+    m``), the filter ``Q`` of ``e`` and ``G`` of ``r``'s second difference, each a weighted sum
+    of orthonormal functions given by their poles. Band k holds the rates between
+    ``band_edges_dps[k-1]`` and ``band_edges_dps[k]`` (the first from 0, the last to any rate):
+    the servo computer knows its command and takes that band's filter. Lists run band after
+    band; all empty: no filter, the servo and estimator alone."""
+
+    band_edges: tuple[float, ...] = values(
+        "band_edges_dps",
+        "deg/s",
+        None,
+        0.0,
+        1e6,
+        doc="Rates between the bands, deg/s, increasing (one fewer).",
+        exact=True,
+    )
+    model_states: tuple[float, ...] = values(
+        "model_states", "count", None, 1.0, 1e4, doc="Each band's number of model states (whole numbers)."
+    )
+    model_a: tuple[float, ...] = _numbers("model_a", "1", "Each band's model state matrix A, row by row.")
+    model_b: tuple[float, ...] = _numbers(
+        "model_b_rad_per_nm", "rad/N m", "Each band's model input column b (from v), rad per N m."
+    )
+    model_c: tuple[float, ...] = _numbers("model_c", "1", "Each band's model output row c (to y - r).")
+    q_sections: tuple[float, ...] = values(
+        "q_sections", "count", None, 0.0, 1e5, doc="Each band's number of Q's basis sections (poles or pole pairs)."
+    )
+    q_poles: tuple[float, ...] = _numbers(
+        "q_poles", "1", "Q's basis poles (z), real and imaginary part of each section (0: a real pole)."
+    )
+    q_weights: tuple[float, ...] = _numbers(
+        "q_weights_nm_per_rad", "N m/rad", "Q's weight on each basis function, N m per rad of e."
+    )
+    g_sections: tuple[float, ...] = values(
+        "g_sections", "count", None, 0.0, 1e5, doc="Each band's number of G's basis sections (0: no G)."
+    )
+    g_poles: tuple[float, ...] = _numbers("g_poles", "1", "G's basis poles, as q_poles.")
+    g_weights: tuple[float, ...] = _numbers(
+        "g_weights_nm_per_rad", "N m/rad", "G's weight on each basis function, N m per rad of r's second difference."
+    )
+
+    __rules__: ClassVar[tuple[Rule, ...]] = (
+        rule(
+            "model_states band_edges_dps model_a model_b_rad_per_nm model_c q_sections q_poles q_weights_nm_per_rad"
+            " g_sections g_poles g_weights_nm_per_rad",
+            _youla_fits,
+            "whole numbers of states and sections per band, one edge fewer than bands, edges increasing, states^2,"
+            " states and states numbers per band in model_a, model_b_rad_per_nm and model_c, a real and an"
+            " imaginary part per section (|pole| < 1) and a weight per function (all empty: no filter)",
+        ),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class YoulaSection:
+    """The Youla filters of the three axes (:mod:`ttdesign.analysis.youla`): what the best
+    loop with margins adds to each axis's tuned servo. Written by ``ttdesign tune --structure
+    youla``; a filter belongs to the servo and estimator gains it was designed around."""
+
+    outer: YoulaAxis = dataclasses.field(metadata={})
+    middle: YoulaAxis = dataclasses.field(metadata={})
+    inner: YoulaAxis = dataclasses.field(metadata={})
+
+    def axis(self, index: int) -> YoulaAxis:
+        return (self.outer, self.middle, self.inner)[index]
+
+
 @dataclasses.dataclass(frozen=True)
 class InductosynSection:
     """Inductosyn angle transducer (Eq. 10), rad."""
@@ -932,6 +1042,7 @@ class Design:
     signal_transmission: SignalTransmissionSection = dataclasses.field(metadata={})
     budget: BudgetSection = dataclasses.field(metadata={})
     tuning: TuningSection = dataclasses.field(metadata={})
+    youla: YoulaSection = dataclasses.field(metadata={})
     cost: CostSection = dataclasses.field(metadata={})
 
     @property

@@ -60,6 +60,7 @@ class _Spec:
     length: int | None = None
     doc: str = ""
     note: str = ""  #: where a range comes from, appended to the allowed range
+    exact: bool = False  #: written with every digit (computed values a rounding would move)
 
     def range_text(self) -> str:
         text = self._range_text()
@@ -110,9 +111,11 @@ def values(
     lo: float | None = 0.0,
     hi: float | None = None,
     doc: str = "",
+    exact: bool = False,
 ) -> Any:
-    """A list of quantities in ``unit``, stored in SI as a tuple."""
-    return _field(_Spec(key, "list", unit, lo, hi, length=length, doc=doc))
+    """A list of quantities in ``unit``, stored in SI as a tuple; ``exact``: written with
+    every digit (a filter's coefficients, which 15 digits would move)."""
+    return _field(_Spec(key, "list", unit, lo, hi, length=length, doc=doc, exact=exact))
 
 
 def choice(key: str, choices: tuple[str, ...], doc: str = "") -> Any:
@@ -332,6 +335,8 @@ def _write(value: Any, spec: _Spec) -> Any:
     if spec.kind == "quantity":
         return _tidy(units.from_si(value, spec.unit))
     if spec.kind in ("axes", "list"):
+        if spec.exact:
+            return [units.from_si(v, spec.unit) for v in value]
         return [_tidy(units.from_si(v, spec.unit)) for v in value]
     return value
 

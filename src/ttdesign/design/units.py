@@ -82,6 +82,10 @@ UNITS: dict[str, tuple[str, float]] = {
     "ft-lb": ("torque", FT_LB),
     "in-lb": ("torque", IN_LB),
     "in-oz": ("torque", IN_OZ),
+    # torque per angle (a loop's gain from an angle to a torque)
+    "N m/rad": ("torque per angle", 1.0),
+    # angle per torque (a loop's response from a torque to an angle)
+    "rad/N m": ("angle per torque", 1.0),
     # torque per rate (viscous friction)
     "N m s/rad": ("damping", 1.0),
     "in-lb/(rad/s)": ("damping", IN_LB),

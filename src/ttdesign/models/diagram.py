@@ -48,6 +48,7 @@ from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams
 from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
 from ttdesign.models.systems.unbalance import UnbalanceCompensation
+from ttdesign.models.systems.youla import YoulaFilter
 
 __all__ = [
     "ANALYSIS_INPUTS",
@@ -132,9 +133,13 @@ class AxisHandles:
     drive: System
     bearing: System
     rings: System
+    #: the Youla filter of the axis's band, if it has one (fast form: the servo computer)
+    youla: YoulaFilter | None = None
 
 
-def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool = False) -> AxisHandles:
+def build_axis_servo(
+    axis: AxisModel, loop_break: bool = False, open_loop: bool = False, rate: float = 0.0
+) -> AxisHandles:
     """One axis of Fig. 4 as a Diagram with the ports ``AXIS_INPUTS`` and ``AXIS_OUTPUTS``.
 
     ``loop_break``: the drive's torque command is the servo's plus an extra input
@@ -143,6 +148,8 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
     ``OPEN_AXIS_INPUTS`` and ``OPEN_AXIS_OUTPUTS``: the drive's ``torque_command`` comes in,
     the controller's measurements (``measured_angle``, ``modelled_torque``) go out; the
     controller is then closed around it by matrix algebra (:mod:`ttdesign.analysis.closed_loop`).
+    ``rate`` (rad/s): the axis's commanded rate, which picks the band of its Youla filter (if
+    the axis has filters: then the torque command is the servo's plus the filter's).
     """
     if open_loop:
         return _build_open_axis(axis)
@@ -165,22 +172,31 @@ def build_axis_servo(axis: AxisModel, loop_break: bool = False, open_loop: bool 
     builder.Connect(servo.GetOutputPort("compensation_torque"), estimator.GetInputPort("compensation_torque"))
     for signal in ("estimated_angle", "estimated_rate", "estimated_disturbance"):
         builder.Connect(estimator.GetOutputPort(signal), servo.GetInputPort(signal))
+    command, youla = servo.GetOutputPort("torque_command"), None
+    if axis.youla is not None:
+        youla = builder.AddNamedSystem(f"{n} Youla filter Q", YoulaFilter(axis.youla.at(rate)))
+        builder.Connect(sensor.GetOutputPort("measured_angle"), youla.GetInputPort("measured_angle"))
+        builder.ConnectInput("commanded_angle", youla.GetInputPort("commanded_angle"))
+        total = builder.AddNamedSystem(f"{n} servo and Youla torque", Adder(2, 1))
+        builder.Connect(command, total.get_input_port(0))
+        builder.Connect(youla.GetOutputPort("youla_torque"), total.get_input_port(1))
+        command = total.get_output_port()
     if loop_break:
         injection = builder.AddNamedSystem(f"{n} loop break (margins)", Adder(2, 1))
-        builder.Connect(servo.GetOutputPort("torque_command"), injection.get_input_port(0))
+        builder.Connect(command, injection.get_input_port(0))
         builder.ExportInput(injection.get_input_port(1), "torque_injection")
         builder.Connect(injection.get_output_port(), drive.GetInputPort("torque_command"))
     else:
-        builder.Connect(servo.GetOutputPort("torque_command"), drive.GetInputPort("torque_command"))
+        builder.Connect(command, drive.GetInputPort("torque_command"))
 
     _export_plant_side_outputs(builder, sensor, drive, friction)
     for signal in ("estimated_angle", "estimated_rate", "estimated_disturbance"):
         builder.ExportOutput(estimator.GetOutputPort(signal), signal)
-    builder.ExportOutput(servo.GetOutputPort("torque_command"), "torque_command")
+    builder.ExportOutput(command, "torque_command")
     builder.ExportOutput(bearing.GetOutputPort("wobble"), "wobble")
     diagram = builder.Build()
     diagram.set_name(f"{n} axis servo")
-    return AxisHandles(n, axis.index, diagram, sensor, estimator, servo, drive, bearing, rings)
+    return AxisHandles(n, axis.index, diagram, sensor, estimator, servo, drive, bearing, rings, youla)
 
 
 def _add_sensor(builder: DiagramBuilder, axis: AxisModel):
@@ -395,6 +411,7 @@ def build_table_diagram(
     logged: Sequence[str] = LOGGED,
     open_axis: int | None = None,
     stream: int = 0,
+    rates: Sequence[float] | None = None,
 ) -> TableDiagram:
     """Build the Diagram of the whole table; the one place it is wired.
 
@@ -409,7 +426,9 @@ def build_table_diagram(
 
     The same table from the components' fast forms (no Python call per servo period) is
     :func:`ttdesign.models.fast_diagram.build_fast_table`. ``stream`` tells apart noise sources
-    that share a seed (independent runs of one study).
+    that share a seed (independent runs of one study). ``rates`` (rad/s, one per axis) pick
+    the band of each axis's Youla filter (default: the commands' rates; analysis, zero: the
+    axes hold).
     """
     if mode not in ("simulate", "analysis"):
         raise ValueError(f"unknown mode {mode!r}")
@@ -419,9 +438,11 @@ def build_table_diagram(
     seed = design.simulation.seed if seed is None else seed
     builder = DiagramBuilder()
     gimbals, state_split, torque_mux, friction_mux = _add_gimbals(builder, model, mode == "analysis")
+    if rates is None:
+        rates = [c.rate for c in commands] if commands is not None else [0.0, 0.0, 0.0]
     axes = []
     for i, axis in enumerate(model.axes):
-        handles = build_axis_servo(axis, loop_break=mode == "analysis", open_loop=i == open_axis)
+        handles = build_axis_servo(axis, loop_break=mode == "analysis", open_loop=i == open_axis, rate=rates[i])
         servo = builder.AddSystem(handles.diagram)
         axes.append(handles)
         builder.Connect(state_split.get_output_port(i), servo.GetInputPort("true_angle"))
@@ -521,6 +542,8 @@ def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate
         handles.estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
         handles.servo.set_integral(context, 0.0, -f * gravity)
     applied = torque - f * gravity
+    if handles.youla is not None:  # its command delays on the ramp: no kick at the start
+        handles.youla.set_steady(context, angle, rate)
     handles.drive.set_torque(handles.drive.GetMyMutableContextFromRoot(context), applied, applied)
     c = handles.bearing.GetMyMutableContextFromRoot(context)
     if axis.bearing_kind == "magnetic":

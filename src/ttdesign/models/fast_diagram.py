@@ -111,13 +111,15 @@ def computer_label(axis: AxisModel) -> str:
     """The display name of ``axis``'s servo computer: what runs on it, named as the
     reference Diagram names each part."""
     gains = "l1, l2" if axis.estimator.kind == "two_state" else "l1, l2, l3"
-    return f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R"
+    youla = ", Youla filter Q" if axis.youla is not None else ""
+    return f"{axis.name} servo computer: command generator, state estimator ({gains}), servo G_p, G_R{youla}"
 
 
 def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> AxisHandles:
     """One axis's components (the servo computer's inputs wired later)."""
     n, i = axis.name, axis.index
-    computer = FastServoComputer(command, axis.estimator, axis.servo, i)
+    youla = axis.youla.at(command.rate) if axis.youla is not None else None
+    computer = FastServoComputer(command, axis.estimator, axis.servo, i, youla)
     builder.AddNamedSystem(computer_label(axis), computer.system)
     sensor = fast_sensor(axis.sensor)
     builder.AddNamedSystem(f"{n} {SENSOR_LABEL[axis.sensor_kind]}", sensor.system)
@@ -137,7 +139,7 @@ def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> Axis
     rings = FastRings(axis.rings)
     builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", rings.system)
     builder.Connect(angle, rings.system.get_input_port())
-    return AxisHandles(n, i, None, sensor, computer, computer, drive, bearing, rings)
+    return AxisHandles(n, i, None, sensor, computer, computer, drive, bearing, rings, computer if youla else None)
 
 
 #: Where each logged signal of an axis comes from in the fast Diagram: (component, output entry).

@@ -47,6 +47,7 @@ from ttdesign.models.systems.motor import MotorDriveParams
 from ttdesign.models.systems.servo import CommandParams, ServoParams
 from ttdesign.models.systems.transmission import RING_KINDS, RingFrictionParams
 from ttdesign.models.systems.unbalance import UnbalanceParams
+from ttdesign.models.systems.youla import OrthonormalBasis, YoulaFilterParams, YoulaSchedule, sections_of
 
 __all__ = [
     "MOTOR_TYPE_NAMES",
@@ -73,6 +74,7 @@ __all__ = [
     "supported_masses",
     "table_model",
     "unbalance_phasor",
+    "youla_schedule",
 ]
 
 #: The four motors and drives of Table 8, as the design file names them.
@@ -359,6 +361,7 @@ class AxisModel:
     bearing: MagneticBearingParams | AirBearingParams
     rings: RingFrictionParams
     command_noise_rms: float
+    youla: YoulaSchedule | None = None  #: the Youla filters by band of commanded rate (None: none)
 
     @property
     def sensor_noise_rms(self) -> float:
@@ -433,7 +436,33 @@ def _axis(design: Design, i: int, inertia: float, mass: float, phases, rng: np.r
         bearing=bearing,
         rings=ring_params(design, inertia=inertia),
         command_noise_rms=design.rate_budget.phi1,
+        youla=youla_schedule(design, i),
     )
+
+
+def youla_schedule(design: Design, axis: int) -> YoulaSchedule | None:
+    """The Youla filters of ``axis`` from ``[youla.<axis>]`` (None when it has none): the
+    design file's lists cut band by band."""
+    y = design.youla.axis(axis)
+    if not y.model_states:
+        return None
+    cuts = {key: 0 for key in ("a", "m", "q", "qw", "g", "gw")}
+
+    def take(key: str, values, count: int):
+        out = values[cuts[key] : cuts[key] + count]
+        cuts[key] += count
+        return out
+
+    filters = []
+    for n, nq, ng in zip(y.model_states, y.q_sections, y.g_sections, strict=True):
+        n = int(n)
+        b = y.model_b[cuts["m"] : cuts["m"] + n]
+        model = (np.reshape(take("a", y.model_a, n * n), (n, n)), b, take("m", y.model_c, n))
+        q, g = sections_of(take("q", y.q_poles, 2 * int(nq))), sections_of(take("g", y.g_poles, 2 * int(ng)))
+        q_weights = take("qw", y.q_weights, OrthonormalBasis(q).size)
+        g_weights = take("gw", y.g_weights, OrthonormalBasis(g).size)
+        filters.append(YoulaFilterParams.of(design.simulation.servo_period, model, q, q_weights, g, g_weights))
+    return YoulaSchedule(tuple(y.band_edges), tuple(filters))
 
 
 def table_model(design: Design) -> TableModel:
@@ -464,8 +493,8 @@ def table_model(design: Design) -> TableModel:
 
 
 def retuned_model(model: TableModel, design: Design) -> TableModel:
-    """``model`` with each axis's servo gains and estimator from ``design`` (its ``servo`` and
-    ``estimator`` sections), and the settings that change only what the disturbances are, not
+    """``model`` with each axis's servo gains, estimator and Youla filters from ``design`` (its
+    ``servo``, ``estimator`` and ``youla`` sections), and the settings that change only what the disturbances are, not
     the loop: the unbalance feedforward fraction, the computed-torque switch and the ripple
     compensation's residual (``servo.unbalance_compensation_fraction``,
     ``servo.computed_torque_feedforward``, ``motor.ripple_compensation_residual``). Every other
@@ -477,6 +506,7 @@ def retuned_model(model: TableModel, design: Design) -> TableModel:
             servo=servo_params(design, ax.index, ax.inertia),
             estimator=estimator_params(design, ax.index, ax.inertia),
             drive=dataclasses.replace(ax.drive, ripple_residual=residual),
+            youla=youla_schedule(design, ax.index),
         )
         for ax in model.axes
     )

@@ -44,6 +44,7 @@ from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeErr
 from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
+from ttdesign.analysis.youla import with_schedule
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model
@@ -526,6 +527,7 @@ def tune_axis(
     goal = design.tuning.goal_ppm if goal_ppm is None else goal_ppm
     iterations = max_iterations or design.tuning.max_iterations
     base = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind=kind))
+    base = with_schedule(base, axis, None)  # a Youla filter belongs to the gains it was designed around
     limits = _constraint_limits(base, axis)
 
     def slacks(loop: LinearModel):

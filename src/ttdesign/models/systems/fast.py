@@ -49,6 +49,7 @@ from ttdesign.models.systems.noise import NoiseParams, noise_samples
 from ttdesign.models.systems.servo import AxisServo, CommandParams, ServoParams
 from ttdesign.models.systems.transmission import RingFrictionParams
 from ttdesign.models.systems.unbalance import UnbalanceParams
+from ttdesign.models.systems.youla import YoulaFilterParams
 
 __all__ = [
     "FastAirBearing",
@@ -292,6 +293,9 @@ class FastServoComputer(FastComponent):
     of :class:`~ttdesign.models.systems.servo.AxisServo` (with its one-period compensation
     hold), interconnected as the reference Diagram wires them, as one ``AffineSystem``.
 
+    With a Youla filter (the band of the command's rate) its states come last and its torque
+    adds to the command: more software on the same computer.
+
     The three are software on the one servo computer of each axis (Fig. 4): linear difference
     equations at the servo period, so their interconnection is one affine system, and one
     leaf instead of four (and their multiplexers) is what the simulation's cost per period
@@ -309,24 +313,39 @@ class FastServoComputer(FastComponent):
     inputs = (("measured_angle", 1), ("drive", 2), ("command_noise", 1), ("torque_feedforward", 3))
     outputs = (("torque_command", 1), ("estimates", 3), ("command", 2))
 
-    def __init__(self, command: CommandParams, estimator: EstimatorParams, servo: ServoParams, axis: int):
-        self.params = (command, estimator, servo)
+    def __init__(
+        self,
+        command: CommandParams,
+        estimator: EstimatorParams,
+        servo: ServoParams,
+        axis: int,
+        youla: YoulaFilterParams | None = None,
+    ):
+        self.params = (command, estimator, servo, youla)
         self._estimator = estimator
         self._a = model_matrices(estimator.period, estimator.inertia, estimator.kind)[0]
         ne = estimator.size
         self._ne = ne
-        a, b, c, d, f0, y0 = self.matrices(command, estimator, servo, axis)
+        a, b, c, d, f0, y0 = self.matrices(command, estimator, servo, axis, youla)
         self.system = AffineSystem(a, b, f0, c, d, y0, servo.period)
 
     @staticmethod
-    def matrices(command: CommandParams, estimator: EstimatorParams, servo: ServoParams, axis: int):
+    def matrices(
+        command: CommandParams,
+        estimator: EstimatorParams,
+        servo: ServoParams,
+        axis: int,
+        youla: YoulaFilterParams | None = None,
+    ):
         """``(A, B, C, D, f0, y0)`` of the interconnection (the reference primitives' own
-        coefficients, composed as rows over ``[state, input, 1]``)."""
+        coefficients, composed as rows over ``[state, input, 1]``); with ``youla``, the Youla
+        filter's states last, its torque added to the command."""
         (la, lb, lc, ld), _ = AxisServo.coefficients(servo)
         ea, eb, ec, ed = AxisEstimator.coefficients(estimator)
         _, wr, wi, j = servo.gains()
         ne = ea.shape[0]
-        ns, nw = ne + 3, 7
+        nf = youla.size if youla is not None else 0
+        ns, nw = ne + 3 + nf, 7
         rows = np.eye(ns + nw + 1)  # every signal as a row over z = [state, input, 1]
         ramp, x_e, integral, held = rows[0:1], rows[1 : 1 + ne], rows[1 + ne : 2 + ne], rows[2 + ne : 3 + ne]
         y, _axis_torque, modelled, noise = (rows[ns + k : ns + k + 1] for k in range(4))
@@ -338,14 +357,18 @@ class FastServoComputer(FastComponent):
         servo_in = np.vstack([commanded, estimates, ff])
         torque = lc @ integral + ld @ servo_in
         gain = j * wr * wi if servo.integral_compensates else 0.0
-        nxt = np.vstack(
-            [
-                ramp + command.period * command.rate * one,
-                ea @ x_e + eb @ estimator_in,
-                la @ integral + lb @ servo_in,
-                gain * integral + ff,  # the compensation of this period, output the next
-            ]
-        )
+        parts = [
+            ramp + command.period * command.rate * one,
+            ea @ x_e + eb @ estimator_in,
+            la @ integral + lb @ servo_in,
+            gain * integral + ff,  # the compensation of this period, output the next
+        ]
+        if youla is not None:  # software on the same computer: f+ = A f + B [y, r], torque + C f
+            fa, fb, fc = youla.matrices()
+            f = rows[3 + ne : ns]
+            parts.append(fa @ f + fb @ np.vstack([y, commanded[:1]]))
+            torque = torque + fc @ f
+        nxt = np.vstack(parts)
         out = np.vstack([torque, estimates, commanded])
         return (
             nxt[:, :ns], nxt[:, ns : ns + nw], out[:, :ns], out[:, ns : ns + nw], nxt[:, -1], out[:, -1]
@@ -380,6 +403,14 @@ class FastServoComputer(FastComponent):
     def set_ramp(self, context, angle: float) -> None:
         """Set the command ramp's present value (rad) in the root ``context``."""
         self._state(context).SetAtIndex(0, angle)
+
+    def set_steady(self, context, angle: float, rate: float) -> None:
+        """Put the Youla filter's states on a steady ramp (as
+        :meth:`~ttdesign.models.systems.youla.YoulaFilter.set_steady`)."""
+        youla = self.params[3]
+        state = self._state(context)
+        for k, value in enumerate(youla.steady_state(angle, rate)):
+            state.SetAtIndex(3 + self._ne + k, value)
 
 
 # -- noise and feedforward -----------------------------------------------------------------------
