@@ -5,8 +5,10 @@ study's three numbers in order."""
 
 from __future__ import annotations
 
+import cmath
 import itertools
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -15,19 +17,26 @@ from scipy.signal import place_poles
 from ttdesign.analysis.closed_loop import Controller, close_loop, with_filter
 from ttdesign.analysis.interval import IntervalProblem
 from ttdesign.analysis.limit import LimitPlant, interval_limit, limit_study, predictor
-from ttdesign.analysis.linearize import LinearModel, discrete_lyapunov
-from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, reduced
+from ttdesign.analysis.rate_simulation import simulate_point
+from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
 from ttdesign.analysis.youla import (
     MarginBounds,
     OrthonormalBasis,
     YoulaProgram,
     break_points,
+    design_schedule,
     loop_maps,
+    margin_limit,
     optimum,
+    plant_gain_figures,
+    with_schedule,
     youla_filter,
     youla_loop,
 )
-from ttdesign.design import units
+from ttdesign.design import design_from_dict, design_to_dict, to_toml, units
+from ttdesign.models.diagram import build_table_diagram
+from ttdesign.models.params import table_model
 from ttdesign.optimization.tuning import tune
 
 INNER = 2
@@ -197,3 +206,104 @@ def test_limit_then_the_limit_with_margins_then_the_design_loop(tuned):
             assert best.phase_margin_deg >= math.degrees(tuned.tuning.phase_margin) * (1 - 1e-9)
             assert best.peak_torque <= tuned.motor.peak_torque * (1 + 1e-6)
         assert ax.verdict in ("meets", "loop problem", "hardware problem")
+
+
+# -- the loop in the Diagram ------------------------------------------------------------------------
+
+#: Rates of the filters the tests fly (deg/s): the low end, the inner axis's two worst, the top.
+FLOWN = (0.001, 5.687, 15.73, 200.0)
+
+
+@pytest.fixture(scope="module")
+def flown(tuned):
+    """The tuned design with Youla filters on the inner axis, one band about each of
+    ``FLOWN`` (the first basis level, for time), and the program's point at 15.73 deg/s."""
+    rates = [r * units.DEG for r in FLOWN]
+    schedule = design_schedule(tuned, INNER, rates, levels=(0,))
+    point = margin_limit(RateAnalyzer(tuned), INNER, 15.73 * units.DEG, (0,))
+    return with_schedule(tuned, INNER, schedule), point
+
+
+def _closed_loop_radius(model: LinearModel, gain: complex) -> float:
+    """Spectral radius of the loop with its gain multiplied by ``gain`` (complex: a phase
+    rotation), closed through the break's input: ``d = (gain - 1) c`` makes the plant see
+    ``gain * c`` (as tests/test_tuning.py)."""
+    g = gain - 1.0
+    d = complex(model.D[0, 0])
+    a = model.A + np.outer(model.B[:, 0], model.C[0]) * (g / (1.0 - g * d))
+    return float(np.abs(np.linalg.eigvals(a)).max())
+
+
+def _breaks(design, rate: float):
+    """The loop broken at the drive's command, from the closed-loop Diagram (with the filter of
+    the rate's band) linearized afresh, not assembled; and at the gimbal torque (torque noise
+    to the drive's modelled torque, which the closed axis does not export) from the loop
+    assembled around the linearized open-loop axis."""
+    rates = [0.0, 0.0, rate]
+    linearizer = Linearizer(build_table_diagram(broadband_only(table_model(design)), mode="analysis", rates=rates))
+    full = linearizer.at(list(design.rate_test.hold_angles), rates)
+    drive = reduced(full.select(["inner_torque_injection"], ["inner_torque_command"]))
+    return drive, break_points(youla_loop(RateAnalyzer(design), INNER, rate, None), INNER)[1]
+
+
+@pytest.mark.parametrize("rate_dps", [0.001, 15.73, 200.0])
+def test_flown_margins_hold_when_recomputed_from_the_diagram(flown, rate_dps):
+    """By eigenvalues (no frequency response) of the loop with the Youla filter, at the drive's
+    command (the Diagram linearized afresh) and at the gimbal torque: stable for every gain
+    within +-6 dB and every phase within +-45 deg."""
+    design, _ = flown
+    gm = 10 ** (design.tuning.gain_margin_db / 20)
+    pm = design.tuning.phase_margin
+    for model in _breaks(design, rate_dps * units.DEG):
+        for k in np.geomspace(1 / gm, gm, 13):
+            assert _closed_loop_radius(model, k) < 1.0, (rate_dps, k)
+        for phi in np.linspace(-pm, pm, 13):
+            assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate_dps, phi)
+
+
+def test_closed_form_of_the_flown_loop_is_the_program_optimum(flown):
+    """The rate analyzer's closed form of the design with the filter (the Diagram's loop, the
+    assembled form checked against the linearized Diagram above) equals the program's
+    statistic at its optimum; the tolerance is the closed form's own spread (its one-rate and
+    batched forms, two Lyapunov solvers) or 1e-6, whichever is larger."""
+    design, point = flown
+    analyzer = RateAnalyzer(design)
+    rate = 15.73 * units.DEG
+    single, batched = analyzer.interval_ppm(INNER, rate), analyzer.interval_ppms(INNER, [rate])[0]
+    spread = abs(single - batched) / single
+    assert single == pytest.approx(point.ppm, rel=max(1e-6, 4 * spread))
+
+
+@pytest.mark.parametrize("rate_dps", [5.687, 15.73])
+def test_flown_simulation_agrees_with_its_closed_form(flown, rate_dps):
+    """The nonlinear Diagram with the filter (its fast form), every source, after three
+    revolutions (the filter's poles settle within one), four batches of a revolution each:
+    the closed form is inside the simulation's 95 % interval."""
+    design, _ = flown
+    rate = rate_dps * units.DEG
+    closed = RateAnalyzer(design).analyze(INNER, rate)
+    _, _, interval_var = closed.coherent_totals()
+    revolution = 2 * math.pi / rate
+    sim = simulate_point(design, INNER, rate, 4 * revolution, warmup=3 * revolution, batches=4)
+    closed_ppm = math.sqrt(interval_var) / design.rate_test.interval * 1e6
+    assert abs(closed_ppm - sim.interval_ppm) <= sim.interval_ppm_ci, (closed_ppm, sim.interval_ppm)
+
+
+@pytest.mark.parametrize("rate_dps", [5.687, 200.0])
+def test_flown_loop_is_stable_at_plant_gain_0p8_and_1p2(flown, rate_dps):
+    """The torque the gimbal receives 20 % below and above the model's, the controller not
+    told: the loop stays stable (the margins at the gimbal torque allow a factor 2 either way)
+    and the 1-deg figure stays finite."""
+    design, _ = flown
+    for gain, radius, ppm in plant_gain_figures(RateAnalyzer(design), INNER, rate_dps * units.DEG):
+        assert radius < 1.0 and math.isfinite(ppm), (gain, radius, ppm)
+
+
+def test_the_design_file_keeps_the_filter_to_the_bit(flown):
+    """Written and read back, the filters are the same numbers (every digit kept)."""
+    design, _ = flown
+    again = design_from_dict(tomllib.loads(to_toml(design_to_dict(design))))
+    assert again.youla == design.youla
+    assert table_model(again).axes[INNER].youla.at(15.73 * units.DEG) == table_model(design).axes[INNER].youla.at(
+        15.73 * units.DEG
+    )

@@ -113,6 +113,8 @@ __all__ = [
     "youla_filter",
     "loop_maps",
     "optimum",
+    "plant_gain_figures",
+    "plant_gain_loop",
     "rate_band",
     "youla_loop",
     "youla_maps",
@@ -1195,3 +1197,34 @@ def with_schedule(design: Design, axis: int, schedule: YoulaSchedule | None) -> 
     names = ("outer", "middle", "inner")
     youla = dataclasses.replace(design.youla, **{names[axis]: schedule_section(schedule)})
     return dataclasses.replace(design, youla=youla)
+
+
+def plant_gain_loop(loop: LinearModel, axis: int, gain: float) -> LinearModel:
+    """``loop`` (a closed loop with the measurements, :func:`youla_loop`) with the torque the
+    gimbal receives scaled by ``gain`` and the drive's modelled torque (what the estimator
+    reads) not: the torque noise input fed ``(gain - 1)`` times the modelled torque (a plant
+    gain, or an inertia ``1 / gain`` times the model's, that the controller does not know)."""
+    n = AXIS_NAMES[axis]
+    noise, model = loop.input_index(f"{n}_torque_noise"), loop.output_index(f"{n}_modelled_torque")
+    if np.abs(loop.D[model]).max(initial=0.0) > 0.0:
+        raise ValueError("the modelled torque has a direct term: the plant gain loop is algebraic")
+    a = loop.A + (gain - 1.0) * np.outer(loop.B[:, noise], loop.C[model])
+    c = loop.C + (gain - 1.0) * np.outer(loop.D[:, noise], loop.C[model])
+    return LinearModel(a, loop.B, c, loop.D, loop.period, loop.input_names, loop.output_names)
+
+
+def plant_gain_figures(
+    analyzer: RateAnalyzer, axis: int, rate: float, gains: Sequence[float] = (0.8, 1.2)
+) -> list[tuple[float, float, float]]:
+    """For each plant gain of ``gains`` (:func:`plant_gain_loop`) the design's loop (its Youla
+    filter included) at ``rate`` (rad/s): ``(gain, spectral radius, 1-deg figure in ppm)``
+    (the figure ``inf`` where the loop is unstable)."""
+    loop = youla_loop(analyzer, axis, rate, None)
+    sweep = analyzer.sweep_model(axis, [rate])
+    out = []
+    for gain in gains:
+        perturbed = plant_gain_loop(loop, axis, gain)
+        radius = perturbed.spectral_radius()
+        ppm = float(sweep.ppm_of_loops([perturbed])[0]) if radius < 1.0 else math.inf
+        out.append((float(gain), radius, ppm))
+    return out
