@@ -21,7 +21,8 @@ import time
 from ttdesign.analysis.limit import limit_study
 from ttdesign.analysis.parallel import available_cpus
 from ttdesign.analysis.rate_stability import RateAnalyzer
-from ttdesign.analysis.youla import YoulaProgram, margin_limit
+from ttdesign.analysis.youla import margin_limit
+from ttdesign.analysis.youla_program import YoulaProgram
 from ttdesign.design import load_design, units
 
 AXES = ("outer", "middle", "inner")

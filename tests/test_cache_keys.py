@@ -12,10 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ttdesign.design import design_to_dict, load_design, with_overrides
+from ttdesign.design.files import value_at
 from ttdesign.design.schema import leaf_specs
 from ttdesign.report import sections
+from ttdesign.report.pipeline import _Cache
 from ttdesign.report.recording import Reads, leaf_keys, recording, unwrap
-from ttdesign.report.writer import _Cache
 
 
 def test_view_records_each_value_read_as_its_file_key(design):
@@ -45,7 +46,7 @@ def test_replace_and_overrides_keep_recording(design):
     reads.clear()
     trade = with_overrides(view, ["bearing.type=air"])
     assert unwrap(trade) == with_overrides(design, ["bearing.type=air"])
-    assert trade.bearing.air.stiffness == design.bearing.air.stiffness
+    assert trade.bearing.variants["air"].stiffness == design.bearing.variants["air"].stiffness
     assert "bearing.air.stiffness_lb_per_in" in reads and "pointing.wobble_arcsec" not in reads
 
 
@@ -57,7 +58,7 @@ def _perturbed(key: str, data: dict, pick) -> dict | None:
     """``data`` with ``key`` set to another valid value (None if the key's range has none);
     ``pick`` chooses one of a list of candidates."""
     spec = LEAVES[key]
-    value = sections.design_value(data, key)
+    value = value_at(data, key)
     if spec.kind == "choice":
         others = [c for c in spec.choices if c != value]
         new = pick(others) if others else None

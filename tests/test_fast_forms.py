@@ -10,7 +10,9 @@ magnitude below the 1e-6 (ppm) scale of every statistic the simulation feeds."""
 
 from __future__ import annotations
 
+import ast
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,18 +21,9 @@ from ttdesign.analysis.simulate import rate_commands, simulate
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import subsystem_names
 from ttdesign.models.fast_diagram import computer_label, simulation_table
-from ttdesign.models.params import (
-    air_bearing_params,
-    drive_budget_params,
-    drive_params,
-    encoder_params,
-    inductosyn_params,
-    magnetic_bearing_params,
-    rate_command,
-    ring_params,
-    table_model,
-)
+from ttdesign.models.params import drive_budget_params, drive_params, rate_command, ring_params, table_model
 from ttdesign.models.plant import build_plant, build_simulation_plant
+from ttdesign.models.systems import fast as fast_module
 from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
 from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
@@ -50,6 +43,9 @@ from ttdesign.models.systems.noise import NoiseParams, noise_samples
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator
 from ttdesign.models.systems.transmission import SignalTransmission
 from ttdesign.models.systems.unbalance import UnbalanceCompensation
+from ttdesign.models.variants.bearings import air_bearing_params, magnetic_bearing_params
+from ttdesign.models.variants.inductosyn import inductosyn_params
+from ttdesign.models.variants.optical_encoder import encoder_params
 
 SAMPLES = 30
 
@@ -360,3 +356,17 @@ def test_fast_diagram_names_every_component():
             "unbalance feedforward",
         ):
             assert name in names
+
+
+def test_the_fast_forms_write_no_equation_of_their_own():
+    """Each component's equations are written once, in its own module, as functions of the
+    scalar type; the fast forms evaluate them on symbolic variables. So the fast forms' module
+    calls no function of the physics itself from pydrake.symbolic, numpy or math (sin, exp,
+    sqrt, min, floor, ...; it keeps the hold logic of its state layout, ``if_then_else``)."""
+    source = Path(fast_module.__file__).read_text()
+    physics = {"sin", "cos", "exp", "sqrt", "min", "max", "abs", "floor", "atan2", "hypot", "pow", "log"}
+    used = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.attr in physics:
+            used.add(f"{node.value.id}.{node.attr}")
+    assert not used, f"the fast forms compute {sorted(used)} themselves"

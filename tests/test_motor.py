@@ -8,8 +8,8 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.analysis import Simulator
 
-from ttdesign.design import DesignError, load_design, units
-from ttdesign.models.params import MOTOR_TYPE_NAMES, drive_budget_params, drive_params
+from ttdesign.design import MOTORS, DesignError, load_design, units
+from ttdesign.models.params import drive_budget_params, drive_params
 from ttdesign.models.systems.motor import (
     InductionMotorDrive,
     MotorDriveParams,
@@ -91,8 +91,8 @@ def test_linearizer_makes_torque_proportional_to_command(design):
     rng = np.random.default_rng(0)
     commands = np.r_[np.linspace(-4.999, 4.999, 101), rng.uniform(-5, 5, 200), 1e-9, -1e-9] * FT_LB
     for u in commands:
-        magnitude, sign = absolute_value_circuit(u)
-        assert magnitude == abs(u) and sign == math.copysign(1.0, u)
+        magnitude, negative = absolute_value_circuit(u)
+        assert magnitude == abs(u) and negative == (u < 0.0)
         i_a, i_b = phase_currents(u, PEAK)
         assert i_b >= 0.0 and abs(i_a) == i_b
         assert math.copysign(1.0, i_a) == math.copysign(1.0, u)
@@ -232,9 +232,9 @@ def test_ripple_and_cogging_of_table8_induction_laminated(design):
 @pytest.mark.parametrize("name", list(TABLE8_PERCENT))
 def test_table8_types(design, name):
     """The four Table 8 motors, their cogging and ripple fractions, and the ripple they produce."""
-    assert tuple(TABLE8_PERCENT) == MOTOR_TYPE_NAMES
+    assert tuple(TABLE8_PERCENT) == tuple(MOTORS)
     cogging, ripple = (v / 100 for v in TABLE8_PERCENT[name])
-    kind = getattr(design.motor.types, name)
+    kind = design.motor.types[name]
     assert (kind.cogging, kind.ripple) == pytest.approx((cogging, ripple), rel=1e-12, abs=0.0)
     params = drive_params(_with_motor_type(design, name), np.random.default_rng(5))
     assert (params.cogging_fraction, params.ripple_fraction) == (kind.cogging, kind.ripple)

@@ -3,6 +3,7 @@ output path is checked before the work; no temporary survives a failure or an in
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -41,7 +42,7 @@ def one_line(err: str) -> str:
 @pytest.fixture
 def no_simulation(monkeypatch):
     """Fail the test if the simulation starts (the checks must come first)."""
-    import ttdesign.cli as sim  # the name the command calls
+    import ttdesign.cli.simulate as sim  # the name the command calls
 
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation started before the output path was checked")
@@ -74,12 +75,12 @@ def test_file_at_out_is_refused(capsys, tmp_path, no_simulation):
 
 
 def test_report_refuses_a_user_folder_before_any_section(capsys, tmp_path, monkeypatch):
-    from ttdesign.report import writer
+    from ttdesign.report import pipeline
 
     def refuse(*args, **kwargs):
         raise AssertionError("a section ran before the output path was checked")
 
-    monkeypatch.setattr(writer, "_compute_sections", refuse)
+    monkeypatch.setattr(pipeline, "_compute_sections", refuse)
     user = tmp_path / "report"
     user.mkdir()
     (user / "thesis.tex").write_text("\\documentclass{article}")
@@ -91,9 +92,9 @@ def test_report_refuses_a_user_folder_before_any_section(capsys, tmp_path, monke
 
 @pytest.mark.parametrize("flag", ["--out", "--cache"])
 def test_report_checks_out_and_cache_paths(capsys, tmp_path, monkeypatch, flag):
-    from ttdesign.report import writer
+    from ttdesign.report import pipeline
 
-    monkeypatch.setattr(writer, "_compute_sections", lambda *a, **k: pytest.fail("computed"))
+    monkeypatch.setattr(pipeline, "_compute_sections", lambda *a, **k: pytest.fail("computed"))
     blocker = tmp_path / "blocker"
     blocker.write_text("x")
     argv = ["report", "--quiet", "--out", str(tmp_path / "rep"), "--cache", str(tmp_path / "cache")]
@@ -111,18 +112,37 @@ def test_cache_inside_the_report_folder_is_refused(capsys, tmp_path):
 
 def test_folder_ttdesign_wrote_is_replaced_and_its_old_files_only_are_removed(capsys, tmp_path):
     out = tmp_path / "sim"
+    assert run(capsys, "sweep", "--out", str(out))[0] == 0  # an earlier job's files
+    earlier = snapshot(out)
     assert run(capsys, *SIM, "--out", str(out))[0] == 0
     first = snapshot(out)
-    assert MARKER in first and "signals.csv" in first
-    # A file of an earlier run that this run does not write is removed; nothing else is.
-    (out / "old_plot.png").write_bytes(b"png")
-    marker = (out / MARKER).read_text().replace('"run.json"', '"old_plot.png",\n  "run.json"')
-    (out / MARKER).write_text(marker)
+    assert MARKER in first and "signals.csv" in first and not set(earlier) - {MARKER} & set(first)
     assert run(capsys, *SIM, "--out", str(out), "--seed", "7")[0] == 0
     second = snapshot(out)
     assert set(second) == set(first)
     assert second["signals.csv"][0] != first["signals.csv"][0]  # another seed, other signals
     assert [p.name for p in tmp_path.iterdir()] == ["sim"]  # no temporary left beside it
+
+
+def test_a_copied_marker_does_not_make_the_users_files_ours(capsys, tmp_path, no_simulation):
+    """A marker copied from a folder ttdesign wrote, edited to list the user's files, or one
+    whose file changed since: those files are the user's, refused and never deleted."""
+    made = tmp_path / "made"
+    assert run(capsys, "sweep", "--out", str(made))[0] == 0
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("my notes")
+    (user / "data.csv").write_text("1,2\n")
+    marker = (made / MARKER).read_text()
+    listed = next(iter(json.loads(marker)["files"]))
+    (user / MARKER).write_text(marker.replace(listed, "notes.txt"))
+    before = snapshot(user)
+    code, _, err = run(capsys, *SIM, "--out", str(user))
+    assert code == 2 and "notes.txt" in one_line(err) and snapshot(user) == before
+    # A file ttdesign wrote, then changed by the user, is the user's now.
+    (made / listed).write_bytes(b"edited by hand")
+    code, _, err = run(capsys, *SIM, "--out", str(made))
+    assert code == 2 and listed in one_line(err) and (made / listed).read_bytes() == b"edited by hand"
 
 
 def test_user_file_added_to_a_marked_folder_is_kept(capsys, tmp_path):
@@ -234,7 +254,7 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
 def test_swallowed_interrupt_still_stops_the_command(capsys, tmp_path, monkeypatch):
     """A library that catches the KeyboardInterrupt does not make the command finish: the
     interrupt was noted, the folder is not committed, the status is 130."""
-    import ttdesign.cli as sim  # the name the command calls
+    import ttdesign.cli.simulate as sim  # the name the command calls
 
     real = sim.simulate
 
@@ -257,10 +277,14 @@ def test_check_output_folder_messages():
         check_output_folder("  ")
 
 
+#: ``ttdesign`` as its console script runs it (not ``python -m``: see ``ttdesign/cli/__main__.py``).
+TTDESIGN = [sys.executable, "-c", "import sys; from ttdesign.cli import main; sys.exit(main(sys.argv[1:]))"]
+
+
 def _interrupt(argv: list[str], cwd: Path, after: float) -> tuple[int, float, str]:
     """Run ``ttdesign argv`` in its own session, Ctrl-C its process group after ``after`` s."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ttdesign.cli", *argv],
+        [*TTDESIGN, *argv],
         cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -291,3 +315,26 @@ def test_ctrl_c_ends_the_command_fast_with_one_line_and_nothing_written(tmp_path
     assert leftovers == []
     for entry in (tmp_path / ".ttdesign-cache").glob(".*"):  # whole cache entries only: no temporaries
         assert entry.name == outputs.CACHE_MARKER
+
+
+#: Commands that write, interrupted while they may still be importing (issue: an early Ctrl-C).
+EARLY = {
+    "simulate": ["simulate", "--rate", "10", "--duration", "300", "--quiet", "--out", "out"],
+    "tune-write": ["tune", "--axis", "inner", "--quiet", "--write", "tuned.toml"],
+    "sweep-simulate": [
+        "sweep", "--method", "simulate", "--axis", "inner", "--rates", "0.01,50", "--workers", "2", "--quiet",
+        "--out", "out",
+    ],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("after", [0.5, 1.0, 2.0, 3.0])
+@pytest.mark.parametrize("name", sorted(EARLY))
+def test_ctrl_c_in_the_first_seconds_is_130_and_nothing_written(tmp_path, name, after):
+    """The Ctrl-C handler is in place before the command's modules are imported (its imports
+    take seconds): an interrupt at any moment stops it, exit 130, one line, no file."""
+    code, seconds, err = _interrupt(EARLY[name], tmp_path, after=after)
+    assert code == 130, err
+    assert err.strip().splitlines()[-1] == "ttdesign: interrupted; nothing half-written"
+    assert seconds < 10.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

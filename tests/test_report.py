@@ -15,11 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ttdesign.analysis.performance import active_points
+from ttdesign.analysis.table10 import ComplianceLine, static_lines
 from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
-from ttdesign.optimization.compliance import ComplianceLine, static_lines
 from ttdesign.report import browser
-from ttdesign.report.writer import write_report
+from ttdesign.report.formatting import against, number
+from ttdesign.report.pipeline import write_report
 
 CHROMIUM = browser.find_chromium()
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (Debian's chromium; .ci/run installs it)")
@@ -60,7 +62,7 @@ def test_compliance_table_has_every_table10_line(built, paper):
     assert len(rows) == len(paper["table10"]) + 1  # the rate range has two ends
     for row in rows:
         assert np.isfinite(float(row["predicted"])), row
-        assert row["verdict"] in ("pass", "FAIL")
+        assert row["verdict"] in ("pass", "pass (at limit)", "FAIL")
     assert summary["computed"] and not summary["cached"]
     assert sorted(summary["computed"]) == sorted(
         ["compliance", "pointing", "montecarlo", "rate", "fig5", "budget", "calibration", "tuning", "limit"]
@@ -76,7 +78,8 @@ def test_every_image_and_link_resolves(built):
     parser.feed((out / "report.html").read_text())
     assert len(parser.refs) > 30
     images = [r for r in parser.refs if r.endswith((".png", ".svg"))]
-    assert {"fig3.png", "fig6.png", "fig5.png", "montecarlo.png", "trades.png", "diagram.svg"} <= set(images)
+    assert {"fig3.png", "fig6.png", "fig5.png", "montecarlo.png", "trades.png", "diagram_axis.svg"} <= set(images)
+    assert "diagram.svg" in parser.refs  # the whole Diagram, linked
     assert {"summary_pointing.png", "summary_rate_by_axis.png", "summary_fig6.png"} <= set(images)
     assert "table3d.html" in parser.refs and "report.pdf" not in parser.refs  # no PDF asked for
     for ref in parser.refs:
@@ -99,21 +102,10 @@ def test_rerun_reuses_the_cache_and_recomputes_only_what_changed(built):
     _, third = write_report(
         changed, base / "third", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES
     )
-    # The pointing tolerances feed pointing, Monte Carlo, budget, compliance and the trades that
-    # compute pointing errors; the rate sweep, Fig. 5, calibration, tuning and the other trades
-    # do not.
-    assert sorted(third["cached"]) == [
-        "calibration",
-        "fig5",
-        "rate",
-        "trade_actuators",
-        "trade_structure",
-        "trade_transmission",
-        "tuning",
-        "tuning_inner",
-        "tuning_middle",
-        "tuning_outer",
-    ]
+    # The pointing tolerances (Table 10's budgets, the pointing section's inputs) feed the
+    # pointing section, Monte Carlo and the budget; every prediction reads the components' own
+    # errors, so nothing else is computed again.
+    assert sorted(third["computed"]) == ["budget", "montecarlo", "pointing"]
 
 
 @needs_chromium
@@ -174,20 +166,27 @@ def test_failure_while_writing_leaves_no_report(built, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_fig6_shows_baseline_and_tuned_and_compliance_uses_the_tuned_loop(built):
-    """The report tunes each axis (tuning itself is tested in test_tuning): the tuned Fig. 6 is
-    drawn, and the compliance's rate line, by the fast closed form, equals the worst of the
-    tuned Fig. 6 table, computed by the full analysis."""
+def test_every_section_evaluates_the_tuned_design_state(built):
+    """One design state: the compliance's rate line is the worst of the limit section's loop
+    column (the tuned loop with the component models' disturbances, by the batched closed form)
+    and its budget the worst of Fig. 6 (the same loop under Table 4's budgets, by the full
+    analysis); the tuning section compares the design file's loop with it; design.toml is the
+    state (its tuned gains)."""
     _, out, summary = built
+    rate = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
+    with open(out / "limit.csv", newline="") as handle:
+        predicted = max(float(r["tuned_ppm"]) for r in csv.DictReader(handle))
+    with open(out / "fig6_sweep.csv", newline="") as handle:
+        budgeted = max(float(r["interval_1deg_ppm"]) for r in csv.DictReader(handle))
     with open(out / "tuning_fig6.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    baseline = max(float(r["baseline_interval_ppm"]) for r in rows)
-    tuned = max(float(r["tuned_two_state_interval_ppm"]) for r in rows)
-    rate = {ln["line"]: ln for ln in summary["compliance"]}["rate stability over 1 deg, all axes"]
-    assert "tuned loop" in rate["model"]
-    assert rate["predicted"] == pytest.approx(tuned, rel=1e-5)
-    assert tuned < baseline / 5  # 17.8 ppm before
-    assert (out / "tuning_fig6.png").is_file() and (out / "tuning.csv").is_file()
+    assert rate["predicted"] == pytest.approx(predicted, rel=1e-9)
+    assert rate["budget"] == pytest.approx(budgeted, rel=1e-9)
+    assert max(float(r["tuned_two_state_interval_ppm"]) for r in rows) == pytest.approx(budgeted, rel=1e-9)
+    assert budgeted < max(float(r["baseline_interval_ppm"]) for r in rows) / 5  # 17.8 ppm before tuning
+    assert summary["loop"] == "the tuned loop"
+    state = load_design(out / "design.toml")
+    assert state.servo.rate_bandwidth != load_design().servo.rate_bandwidth
 
 
 class _Tables(html.parser.HTMLParser):
@@ -244,19 +243,19 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
     assert [s["line"] for s in summary["shortfalls"]] == [ln["line"] for ln in failing]
     for short in summary["shortfalls"]:
         assert short["line"] in page and short["predicted"] in page and short["required"] in page
-    # What binds the rate line: the worst axis of the tuned loop, every rate tied at its worst
-    # and the dominant source at each, as the tuning table has them (both written by the
-    # report's formatter, so compared as text).
-    with open(out / "tuning.csv", newline="") as handle:
-        worst = max(csv.DictReader(handle), key=lambda r: float(r["worst_ppm_after"]))
-    rates, sources = worst["worst_rates_dps"].split("; "), worst["dominant_sources"].split("; ")
+    # What binds the rate line: the predicted worst axis, every rate tied at its worst, as the
+    # limit table's loop column has them (both through the report's formatter, so as text).
+    with open(out / "limit.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    worst_axis = max(rows, key=lambda r: float(r["tuned_ppm"]))["axis"]
+    mine = [r for r in rows if r["axis"] == worst_axis]
+    tied = [mine[i] for i in active_points([float(r["tuned_ppm"]) for r in mine])]
+    rates = " and ".join(number(float(r["rate_dps"])) for r in tied)
     rate = next(s for s in summary["shortfalls"] if s["line"].startswith("rate stability"))
-    assert rate["binds"].startswith(f"{worst['axis']} axis at {' and '.join(rates)} deg/s (tuned loop")
-    assert f"dominant source{'s' if len(rates) > 1 else ''} {' and '.join(sources)}" in rate["binds"]
+    assert rate["binds"].startswith(f"{worst_axis} axis at {rates} deg/s (the tuned loop"), rate["binds"]
     assert "tuner binds at" in rate["binds"]
     # ... and what the limit of any LTI loop says on that axis, as the limit table has it.
-    with open(out / "limit.csv", newline="") as handle:
-        limits = [float(r["limit_ppm"]) for r in csv.DictReader(handle) if r["axis"] == worst["axis"]]
+    limits = [float(r["limit_ppm"]) for r in mine]
     verdict = "hardware problem" if max(limits) > 1.0 else "loop problem"
     assert f"a {verdict} (the limit of any LTI loop" in rate["binds"]
     assert "fig6_limit.png" in page
@@ -265,7 +264,8 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
 
 
 def _passes(line: dict) -> bool:
-    return ComplianceLine(**line).passed
+    fields = {f.name for f in dataclasses.fields(ComplianceLine)}
+    return ComplianceLine(**{k: v for k, v in line.items() if k in fields}).passed
 
 
 def test_markdown_and_html_show_the_same_strings(built):
@@ -274,10 +274,12 @@ def test_markdown_and_html_show_the_same_strings(built):
     parser.feed((out / "report.html").read_text())
     markdown = (out / "report.md").read_text()
     md_tables = _markdown_tables(markdown)
-    titles = dict(re.findall(r'<table id="([a-z_0-9]+)">\n<caption>(.*?)</caption>', (out / "report.html").read_text()))
+    titles = dict(
+        re.findall(r'<table id="table-([a-z_0-9]+)">\n<caption>(.*?)</caption>', (out / "report.html").read_text())
+    )
     assert len(titles) > 15
     for table_id, title in titles.items():
-        assert parser.tables[table_id] == md_tables[html.unescape(title)], table_id
+        assert parser.tables[f"table-{table_id}"] == md_tables[html.unescape(title)], table_id
     # The per-table Markdown files say the same as the report.
     assert (out / "compliance.md").read_text().split("\n", 2)[2] in markdown
 
@@ -290,9 +292,13 @@ def test_numbers_read_as_an_engineer_writes_them(built):
     assert not re.findall(r"\d[eE][+-]?\d", text)
     parser = _Tables()
     parser.feed((out / "report.html").read_text())
-    rows = {r[0]: r for r in parser.tables["compliance"][1:]}
-    assert rows["test package cube"][4] == "0" and rows["gimbal deflection"][4] == "-0.0003"
-    assert rows["encoder broadband noise"][2] != "0.01"  # a fail never reads as the requirement
+    rows = {r[0]: r for r in parser.tables["table-compliance"][1:]}
+    header = parser.tables["table-compliance"][0]
+    at = {name: header.index(name) for name in ("margin", "predicted")}
+    assert rows["test package cube"][at["margin"]] == "0" and rows["gimbal deflection"][at["margin"]] == "-0.0003"
+    assert rows["encoder broadband noise"][at["predicted"]] != "0.01"  # a fail never reads as the requirement
+    # One notation per column: a margin below 0.0001 in the same ×10ⁿ form as a prediction.
+    assert rows["encoder broadband noise"][at["margin"]] == "-4.5×10⁻⁶"
     with open(out / "compliance.csv", newline="") as handle:
         cube = next(r for r in csv.DictReader(handle) if r["requirement"] == "test package cube")
     assert float(cube["margin"]) != 0.0 and abs(float(cube["margin"])) < 1e-12  # full precision kept
@@ -302,7 +308,7 @@ def _boxes_page(out: Path, tmp_path: Path) -> Path:
     """A copy of report.html that, once loaded, writes the bounding boxes of the summary's parts."""
     script = """<script>window.addEventListener("load", () => {
       const box = (id) => { const r = document.getElementById(id).getBoundingClientRect();
-        return {top: r.top, bottom: r.bottom, height: r.height}; };
+        return {top: r.top, bottom: r.bottom, height: r.height, width: r.width}; };
       const pre = document.createElement("pre"); pre.id = "boxes";
       pre.textContent = JSON.stringify({width: innerWidth, height: innerHeight, verdict: box("verdict"),
         shortfalls: box("shortfalls"), figures: box("key-figures"), contents: box("contents")});
@@ -331,6 +337,8 @@ def test_summary_and_verdict_fit_a_laptop_screen(built, tmp_path):
         assert boxes[part]["height"] > 0 and 0 <= boxes[part]["top"], part
         assert boxes[part]["bottom"] <= 768, (part, boxes[part])
     assert boxes["figures"]["height"] > 200  # the figures are drawn, not collapsed
+    # The failing lines are as wide as the verdict: no column (the fix) hidden behind a scroll.
+    assert boxes["shortfalls"]["width"] <= boxes["verdict"]["width"] + 0.5
     shot = browser.screenshot((out / "report.html").as_uri(), tmp_path / "fold.png", 1366, 768)
     image = matplotlib.image.imread(shot)[..., :3]
     assert image.shape[:2] == (768, 1366)
@@ -349,12 +357,16 @@ def test_pdf_first_page_is_the_summary(built, tmp_path, capsys):
     assert "warning" not in capsys.readouterr().err
     reader = PdfReader(out / "report.pdf")
     first = " ".join(reader.pages[0].extract_text().split())
-    assert summary["verdict"] in first and "failing line" in first
-    assert "1. Table 10 compliance" not in first  # the sections start on later pages
+    assert summary["verdict"] in first and "Table 9" in first and "Table 10 for this design" in first
+    assert "electrical lines" in first  # the whole of Table 10 on the datasheet page
+    second = " ".join(reader.pages[1].extract_text().split())
+    assert "failing line" in second and "failing line" not in first
+    assert "1. Table 10 compliance" not in first + second  # the sections start on later pages
     assert len(reader.pages) > 10
     assert [float(v) for v in reader.pages[0].mediabox[2:]] == [612.0, 792.0]  # US Letter
     assert 'href="report.pdf"' in (out / "report.html").read_text()
-    assert json.loads((out / ".ttdesign-output.json").read_text())["files"].count("report.pdf") == 1
+    listed = json.loads((out / ".ttdesign-output.json").read_text())["files"]["report.pdf"]
+    assert listed["size"] == (out / "report.pdf").stat().st_size  # the marker records the PDF it wrote
 
 
 def test_pdf_without_chromium_is_one_line_and_the_html_is_written(built, tmp_path, capsys, monkeypatch):
@@ -424,7 +436,7 @@ def test_summary_gives_the_synthesis_fix_of_each_failing_line(built, tmp_path, c
     assert fixes["gimbal deflection"].startswith("no key of this line changes")
     assert fixes["gimbal deflection"].endswith("(still fails)") != deflection.passed
     page = (out / "report.html").read_text()
-    assert "cheapest fix" in page and "drive noise lowered" in page
+    assert "fix (the rest held)" in page and "drive noise lowered" in page
     # A synthesis of another design is refused before any work, in one line.
     other = json.loads((folder / "summary.json").read_text()) | {"design": "another table"}
     (folder / "summary.json").write_text(json.dumps(other))
@@ -433,3 +445,110 @@ def test_summary_gives_the_synthesis_fix_of_each_failing_line(built, tmp_path, c
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ttdesign: error: --synthesis: got a synthesis of 'another table'")
     assert not (tmp_path / "refused").exists()
+
+
+def _cells(out: Path) -> dict[str, list[list[str]]]:
+    parser = _Tables()
+    parser.feed((out / "report.html").read_text())
+    return parser.tables
+
+
+def _one_answer(out: Path, summary: dict) -> None:
+    """Every quantity the report states in more than one place says the same in each: each
+    Table 10 line's prediction (the compliance section, the datasheet, the Markdown, summary.json),
+    the pointing worst case (the compliance and the trades' rows of this design), the
+    Inductosyn's peak (the encoder line and the transducer trade), each axis's predicted worst
+    1-deg figure and its rates (the summary's note, the limit table's loop column)."""
+    tables = _cells(out)
+    markdown = _markdown_tables((out / "report.md").read_text())
+    json_lines = {ln["line"]: ln for ln in summary["compliance"]}
+    for name in ("table-compliance", "table-datasheet"):
+        header, *rows = tables[name]
+        at = header.index("predicted")
+        for row in rows:
+            line = json_lines[row[0]]
+            assert row[at] == against(line["predicted"], f"{line['sense']} {line['required']:g}"), (name, row[0])
+    md = {r[0]: r for r in markdown["Table 10 for this design: requirement, budget, prediction, margin"][1:]}
+    html_sheet = {r[0]: r for r in tables["table-datasheet"][1:]}
+    assert md == html_sheet
+    pointing = against(json_lines["pointing accuracy"]["predicted"], "<= 0.1")
+    rows = {
+        f"{name}:{r[0]}": r
+        for name in ("table-trade_bearings", "table-trade_transducers", "table-trade_todays_tables")
+        for r in tables[name][1:]
+    }
+    at = tables["table-trade_bearings"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_bearings:magnetic"][at] == pointing
+    at = tables["table-trade_transducers"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_transducers:Inductosyn, calibrated (Eq. 10 fit)"][at] == pointing
+    peak_at = tables["table-trade_transducers"][0].index("peak error (arcsec)")
+    peak = against(json_lines["encoder position accuracy"]["predicted"], "<= 0.02")
+    assert rows["table-trade_transducers:Inductosyn, calibrated (Eq. 10 fit)"][peak_at] == peak
+    at = tables["table-trade_todays_tables"][0].index("pointing worst (arcsec)")
+    assert rows["table-trade_todays_tables:recommended (this design)"][at] == pointing
+    # Each axis's worst predicted figure: the summary's note against the limit table's loop column.
+    with open(out / "limit.csv", newline="") as handle:
+        limit = list(csv.DictReader(handle))
+    page = (out / "report.html").read_text()
+    for axis in ("outer", "middle", "inner"):
+        mine = [r for r in limit if r["axis"] == axis]
+        values = [float(r["tuned_ppm"]) for r in mine]
+        where = " and ".join(f"{number(float(mine[i]['rate_dps']))} deg/s" for i in active_points(values))
+        stated = f"{axis} {number(max(values))} ppm at {where.split(' and ')[0]}"
+        assert stated in page and stated in (out / "report.md").read_text(), stated
+    rate = json_lines["rate stability over 1 deg, all axes"]
+    assert number(rate["predicted"]) == number(max(float(r["tuned_ppm"]) for r in limit))
+
+
+def test_one_answer_everywhere(built):
+    _, out, summary = built
+    _one_answer(out, summary)
+
+
+@pytest.fixture(scope="module")
+def what_if(built):
+    """The same report after a what-if: the package counterbalanced to 0.7 in-lb."""
+    base, _, _ = built
+    changed = load_design(overrides=["structure.test_package_unbalance_inlb=0.7"])
+    out, summary = write_report(
+        changed, base / "what_if", cache_dir=base / "cache", progress=False, montecarlo_samples=SAMPLES, scene3d=False
+    )
+    return out, summary
+
+
+def test_a_what_if_changes_every_statement_of_what_it_changed(built, what_if):
+    """Every quantity agrees with itself after the change, and each sentence that states the
+    changed value states the new one (the structure trade's unbalance, the deflection's inputs)."""
+    before = built[2]
+    out, summary = what_if
+    _one_answer(out, summary)
+    page = html.unescape((out / "report.html").read_text())
+    assert "under the design's 0.7 in-lb unbalance" in page and "1 in-lb unbalance aluminum" not in page
+    lines = {ln["line"]: ln for ln in summary["compliance"]}
+    old = {ln["line"]: ln for ln in before["compliance"]}
+    assert lines["gimbal deflection"]["predicted"] == pytest.approx(0.7 * old["gimbal deflection"]["predicted"])
+    assert "structure.test_package_unbalance_inlb = 0.7 (design file)" in lines["gimbal deflection"]["sources"]
+
+
+def test_every_failing_line_has_a_fix_that_makes_it_pass(built, capsys):
+    """summary.json: a fix with a target value for each failing line; each, applied with --set
+    to the report's design state (design.toml, the tuned loop held: --no-tune), makes its line
+    pass (``ttdesign check``)."""
+    _, out, summary = built
+    failing = [ln["line"] for ln in summary["compliance"] if not _passes(ln)]
+    assert failing and sorted(summary["fixes"]) == sorted(failing)
+    for line in failing:
+        fix = summary["fixes"][line]["fix"]
+        assert fix is not None and isinstance(fix["value"], float) and fix["set"].startswith(fix["key"] + "=")
+        code = main(["check", "--design", str(out / "design.toml"), "--no-tune", "--json", "--set", fix["set"]])
+        after = {ln["line"]: ln for ln in json.loads(capsys.readouterr().out)["compliance"]}
+        assert _passes(after[line]), (line, fix["set"], after[line]["predicted"])
+        assert code in (0, 1)
+        for other in fix["breaks"]:
+            assert not _passes(after[other])
+
+
+def test_the_page_has_unique_ids(built):
+    _, out, _ = built
+    ids = re.findall(r'\bid="([^"]+)"', (out / "report.html").read_text())
+    assert len(ids) == len(set(ids)), sorted({i for i in ids if ids.count(i) > 1})

@@ -13,18 +13,16 @@ from ttdesign.analysis.margins import loop_margins, loop_model
 from ttdesign.analysis.performance import ACTIVE_RTOL, active_points
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
+from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.cli import main
 from ttdesign.design import load_design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import axis_inertias, table_model
+from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
 from ttdesign.optimization.tuning import (
-    LoopGains,
-    gains_of,
-    peak_torque,
     tune_axis,
-    with_gains,
 )
-from ttdesign.report.summary import RateCurve
+from ttdesign.report.results import RateCurve
 
 DEG = units.DEG
 INNER = 2
@@ -136,7 +134,10 @@ def test_tuned_margins_hold_when_recomputed_from_the_diagram(tuned):
             assert _closed_loop_radius(model, k) < 1.0, (rate, k)
         for phi in np.linspace(-pm, pm, 13):
             assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate, phi)
-    assert tuned.after.crossover_hz <= design.bearing.magnetic.natural_frequency / design.tuning.bandwidth_factor
+    assert (
+        tuned.after.crossover_hz
+        <= design.bearing.variants["magnetic"].natural_frequency / design.tuning.bandwidth_factor
+    )
     assert tuned.after.peak_torque <= design.motor.peak_torque
 
 

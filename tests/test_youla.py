@@ -1,7 +1,8 @@
-"""The best loop with margins (:mod:`ttdesign.analysis.youla`): its basis, the affine maps
-around the design's loop (checked against the closed form of the very loop the filter makes),
-a small case whose answer is the limit of any LTI loop (the DARE construction), and the limit
-study's three numbers in order."""
+"""The best loop with margins (:mod:`ttdesign.analysis.youla`, its program in
+:mod:`~ttdesign.analysis.youla_program`): its basis, the affine maps around the design's loop
+(checked against the closed form of the very loop the filter makes), a small case whose answer
+is the limit of any LTI loop (the DARE construction), the limit study's three numbers in order,
+and the filter flown in the Diagram."""
 
 from __future__ import annotations
 
@@ -20,17 +21,14 @@ from ttdesign.analysis.limit import LimitPlant, interval_limit, limit_study, pre
 from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, reduced
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
-from ttdesign.analysis.youla import (
+from ttdesign.analysis.youla import design_schedule, margin_limit, plant_gain_figures, with_schedule
+from ttdesign.analysis.youla_program import (
     MarginBounds,
     OrthonormalBasis,
     YoulaProgram,
     break_points,
-    design_schedule,
     loop_maps,
-    margin_limit,
     optimum,
-    plant_gain_figures,
-    with_schedule,
     youla_filter,
     youla_loop,
 )

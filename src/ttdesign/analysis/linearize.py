@@ -36,6 +36,7 @@ __all__ = [
     "jacobians",
     "discrete_lyapunov",
     "simulate_linear",
+    "LinearStepper",
     "reduced",
     "stable_part",
     "impulse_response",
@@ -79,7 +80,7 @@ class LinearModel:
             list(outputs),
         )
 
-    def frequency_response(self, omega: float | np.ndarray) -> np.ndarray:
+    def frequency_response(self, omega: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """``H(e^{j w T}) = C (zI - A)^-1 B + D`` for angular frequencies ``omega`` (rad/s);
         shape (len(omega), outputs, inputs). Frequencies above Nyquist alias, as sampling does."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
@@ -225,7 +226,21 @@ class Linearizer:
 
 
 def jacobians(table: TableDiagram, context) -> LinearModel:
-    """A, B, C, D of ``table``'s Diagram at ``context`` (analysis mode: every input exported)."""
+    """``A, B, C, D`` of ``table``'s Diagram at ``context`` (analysis mode: every input exported),
+    by Drake's AutoDiffXd.
+
+    Parameters
+    ----------
+    table : TableDiagram
+        An analysis-mode table (:func:`~ttdesign.models.diagram.build_table_diagram`).
+    context : Context
+        Its root context, on the operating point.
+
+    Returns
+    -------
+    LinearModel
+        The discrete linear model at the servo period, inputs and outputs by their exported names.
+    """
     return Linearizer(table).of_context(context)
 
 
@@ -239,8 +254,25 @@ def stable_part(model: LinearModel, margin: float = 1e-9) -> LinearModel:
     A held axis's bearing anchor and bristle anchor are exact unit eigenvalues that no input
     reaches (``Q_u^T B = 0`` for the Schur vectors of those modes), so the state never leaves
     the stable invariant subspace; restricting to it makes the Lyapunov equation and
-    ``(zI - A)^-1`` well posed. A reachable mode with ``|lambda| >= 1 - margin`` means the
-    loop is unstable (or marginal) and raises :class:`MarginalModeError` naming the input.
+    ``(zI - A)^-1`` well posed.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    margin : float, optional
+        A mode with ``|lambda| >= 1 - margin`` counts as on the unit circle.
+
+    Returns
+    -------
+    LinearModel
+        The model on the stable subspace (same inputs and outputs).
+
+    Raises
+    ------
+    MarginalModeError
+        When a reachable mode is on or outside the unit circle (the loop unstable or marginal),
+        naming the input that reaches it.
     """
     a, b = model.A, model.B
     n = a.shape[0]
@@ -298,6 +330,16 @@ def reduced(model: LinearModel) -> LinearModel:
        subspace ``W' x = 0`` is invariant: the model is restricted to it (an orthonormal
        basis V, ``V' A V``). Closing any loop around the model keeps them unreachable, so this
        is done once, not per loop.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+
+    Returns
+    -------
+    LinearModel
+        The reduced model (same inputs and outputs).
     """
     a, b, c = model.A, model.B, model.C
     keep = _closure(a != 0.0, np.abs(b).max(axis=1, initial=0.0) > 0.0)
@@ -319,8 +361,23 @@ def reduced(model: LinearModel) -> LinearModel:
 
 
 def linearize_table(model: TableModel, angles: Sequence[float], rates: Sequence[float]) -> LinearModel:
-    """The linear model of the whole table at the steady operating point (``angles`` rad,
-    ``rates`` rad/s), inputs the exported per-axis commands, noises and feedforwards."""
+    """The linear model of the whole table at a steady operating point, inputs the exported
+    per-axis commands, noises and feedforwards (the Diagram of Fig. 4 per axis, linearized).
+
+    Parameters
+    ----------
+    model : TableModel
+        The table's components.
+    angles : sequence of float
+        Gimbal angles (rad): outer, middle, inner.
+    rates : sequence of float
+        Gimbal rates (rad/s).
+
+    Returns
+    -------
+    LinearModel
+        The discrete linear model at the servo period.
+    """
     return Linearizer(build_table_diagram(model, mode="analysis")).at(angles, rates)
 
 
@@ -331,8 +388,26 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> 
     Every step adds a positive semidefinite term, so the small angle block of a state that
     mixes N m and rad keeps its accuracy: here it agrees with the summed squared impulse
     response to 1e-12, where a Bartels-Stewart solve (Drake's RealDiscreteLyapunovEquation)
-    was off by up to 7e-4. Raises ``ValueError`` when ``A`` is too close to the unit circle
-    for ``max_doublings`` (2^64 steps) to converge.
+    was off by up to 7e-4.
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The stable state matrix A (n, n).
+    q : numpy.ndarray
+        The input covariance Q (n, n), positive semidefinite.
+    max_doublings : int, optional
+        At most this many doublings (2^64 steps).
+
+    Returns
+    -------
+    numpy.ndarray
+        P (n, n), in the units of Q.
+
+    Raises
+    ------
+    ValueError
+        When ``A`` is too close to the unit circle for ``max_doublings`` to converge.
     """
     p = np.array(q, dtype=float)
     power = np.array(a, dtype=float)
@@ -347,50 +422,106 @@ def discrete_lyapunov(a: np.ndarray, q: np.ndarray, max_doublings: int = 64) -> 
     raise ValueError("discrete Lyapunov sum did not converge: a mode is on or too near the unit circle")
 
 
-def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
-    """Outputs of ``model`` from rest for the input sequence ``inputs`` (steps x inputs).
+class LinearStepper:
+    """``x+ = A x + B u, y = C x + D u`` of ``model`` stepped from any state, lifted by blocks
+    of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few hundred matrix
+    products instead of one Python step per sample. The block matrices are formed once, so a
+    stepper serves any number of calls (a long run fed chunk by chunk)."""
 
-    Lifted by blocks of ``block`` steps (``x[k+m] = A^m x[k] + sum A^(m-1-j) B u[k+j]``): a few
-    hundred matrix products instead of one Python step per sample.
-    """
-    a, b, c, d = model.A, model.B, model.C, model.D
-    n, m = a.shape[0], b.shape[1]
-    steps = inputs.shape[0]
-    # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
-    obs = np.empty((block, c.shape[0], n))
-    row = c
-    for i in range(block):
-        obs[i] = row
-        row = row @ a
-    a_block = np.linalg.matrix_power(a, block)
-    markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
-    toeplitz = np.zeros((block, c.shape[0], block, m))
-    for i in range(block):
-        toeplitz[i, :, i] = d
-        for j in range(i):
-            toeplitz[i, :, j] = markov[i - 1 - j]
-    reach = np.empty((n, block, m))  # A^(block-1-j) B
-    vec = b.copy()
-    for j in range(block - 1, -1, -1):
-        reach[:, j] = vec
-        vec = a @ vec
-    out = np.empty((steps, c.shape[0]))
-    x = np.zeros(n)
-    flat_t = toeplitz.reshape(block * c.shape[0], block * m)
-    flat_r = reach.reshape(n, block * m)
-    for start in range(0, steps, block):
-        u = inputs[start : start + block]
+    def __init__(self, model: LinearModel, block: int = 64):
+        a, b, c, d = model.A, model.B, model.C, model.D
+        n, m = a.shape[0], b.shape[1]
+        self.block, self.inputs, self.outputs = block, m, c.shape[0]
+        # Observability rows C A^i and the block Toeplitz of Markov parameters for one block.
+        obs = np.empty((block, c.shape[0], n))
+        row = c
+        for i in range(block):
+            obs[i] = row
+            row = row @ a
+        markov = np.einsum("ion,nm->iom", obs, b)  # C A^i B
+        toeplitz = np.zeros((block, c.shape[0], block, m))
+        for i in range(block):
+            toeplitz[i, :, i] = d
+            for j in range(i):
+                toeplitz[i, :, j] = markov[i - 1 - j]
+        reach = np.empty((n, block, m))  # A^(block-1-j) B
+        vec = b.copy()
+        for j in range(block - 1, -1, -1):
+            reach[:, j] = vec
+            vec = a @ vec
+        self._a = a
+        self._a_block = np.linalg.matrix_power(a, block)
+        self._obs = obs.reshape(block * c.shape[0], n)
+        self._toeplitz = toeplitz.reshape(block * c.shape[0], block * m)
+        self._reach = reach.reshape(n, block * m)
+
+    def run(self, state: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Outputs for the input sequence ``inputs`` (steps x inputs) from ``state``, and the
+        state after the last step: ``(outputs (steps x outputs), state)``."""
+        block, m, p = self.block, self.inputs, self.outputs
+        steps = inputs.shape[0]
+        out = np.empty((steps, p))
+        x = np.array(state, dtype=float)
+        for start in range(0, steps, block):
+            u = inputs[start : start + block]
+            size = u.shape[0]
+            if size < block:
+                u = np.vstack([u, np.zeros((block - size, m))])
+            y = self._obs @ x + self._toeplitz @ u.ravel()
+            out[start : start + size] = y.reshape(block, p)[:size]
+            if size < block:  # the padding must not move the state: the last steps one by one
+                x = self._tail_state(x, u[:size])
+            else:
+                x = self._a_block @ x + self._reach @ u.ravel()
+        return out, x
+
+    def _tail_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The state after the ``len(u) < block`` steps of a last, short block:
+        ``A^size x + sum_j A^(size-1-j) B u_j``, the ``A^i B`` read from the reach columns."""
+        reach = self._reach.reshape(x.size, self.block, self.inputs)
         size = u.shape[0]
-        if size < block:
-            u = np.vstack([u, np.zeros((block - size, m))])
-        y = obs.reshape(block * c.shape[0], n) @ x + flat_t @ u.ravel()
-        out[start : start + size] = y.reshape(block, c.shape[0])[:size]
-        x = a_block @ x + flat_r @ u.ravel()
-    return out
+        out = np.linalg.matrix_power(self._a, size) @ x
+        for j in range(size):
+            out = out + reach[:, self.block - size + j] @ u[j]
+        return out
+
+
+def simulate_linear(model: LinearModel, inputs: np.ndarray, block: int = 64) -> np.ndarray:
+    """Outputs of ``model`` from rest for an input sequence, lifted by blocks of ``block``
+    steps (:class:`LinearStepper`).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    inputs : numpy.ndarray
+        The inputs per servo period (steps, inputs), SI.
+    block : int, optional
+        Steps per block.
+
+    Returns
+    -------
+    numpy.ndarray
+        The outputs (steps, outputs), SI.
+    """
+    return LinearStepper(model, block).run(np.zeros(model.A.shape[0]), inputs)[0]
 
 
 def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
-    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``: shape (steps, outputs, inputs)."""
+    """Markov parameters ``h[0] = D, h[k] = C A^(k-1) B``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    steps : int
+        Number of parameters.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (steps, outputs, inputs).
+    """
     out = np.empty((steps, model.C.shape[0], model.B.shape[1]))
     out[0] = model.D
     x = model.B.copy()
@@ -402,8 +533,19 @@ def impulse_response(model: LinearModel, steps: int) -> np.ndarray:
 
 def l1_gain(model: LinearModel, steps: int) -> np.ndarray:
     """``sum_k |h[k]|`` per output and input: the peak output per unit peak input (any signal).
-
     ``steps`` must cover the impulse response's decay; the caller checks the tail is small.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The linear model.
+    steps : int
+        Terms of the impulse response summed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (outputs, inputs): output unit per input unit.
     """
     return np.abs(impulse_response(model, steps)).sum(axis=0)
 
@@ -432,7 +574,20 @@ def minimal_realization(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A minimal realization of ``c (zI - a)^-1 b``: the states reachable from ``b`` and seen
     by ``c`` (staircase by orthogonal projections, after balancing and with unit input columns
-    and output rows so that the tolerance is relative)."""
+    and output rows so that the tolerance is relative).
+
+    Parameters
+    ----------
+    a, b, c : numpy.ndarray
+        The realization's state, input and output matrices.
+    tol : float
+        Relative tolerance of the rank decisions.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(a, b, c)`` of the minimal realization (the same transfer function).
+    """
     _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
     a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
     cols = np.where(np.linalg.norm(b1, axis=0) > 0, np.linalg.norm(b1, axis=0), 1.0)

@@ -4,8 +4,8 @@ gain and phase margins and the continuous slacks the tuner constrains (Table 10'
 The loop gain comes from the closed loop itself (:func:`open_loop`: ``L = -T / (1 + T)`` from the
 injection at the drive to the torque command), so no loop is cut open in the Diagram. Used by
 the tuner, the limit with margins and the report; frequencies in rad/s unless named ``_hz``.
-The peak torque a loop needs to follow the largest commanded acceleration (:func:`peak_torque_of`)
-is here too, for the tuner and the limit with margins alike.
+The bearing's natural frequency the loop must stay below (:func:`bearing_frequency`) is here
+too, for the tuner and the limit with margins alike.
 """
 
 from __future__ import annotations
@@ -17,28 +17,24 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy import optimize
 
-from ttdesign.analysis.linearize import LinearModel, simulate_linear
+from ttdesign.analysis.linearize import LinearModel
 from ttdesign.analysis.rate_stability import RateAnalyzer
 from ttdesign.design import Design
-from ttdesign.models.diagram import AXIS_NAMES, steady_joint_friction
+from ttdesign.models.diagram import AXIS_NAMES
 from ttdesign.models.params import supported_masses
+from ttdesign.models.variants import bearing_kind
 
 __all__ = [
     "GM_BAND_DEG",
     "GRID_POINTS",
     "PM_BAND_DB",
-    "TORQUE_SECONDS",
     "Margins",
     "bearing_frequency",
     "gain_margins",
-    "holding_torque",
     "loop_margins",
     "loop_model",
     "loop_slacks",
     "open_loop",
-    "parabolic_command",
-    "peak_torque_of",
-    "torque_model",
 ]
 
 #: Number of frequencies of the margin search grid, log spaced up to Nyquist.
@@ -293,45 +289,4 @@ def bearing_frequency(design: Design, axis: int) -> float:
     """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
     suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
     carries."""
-    if design.bearing.type == "magnetic":
-        return design.bearing.magnetic.natural_frequency
-    mass = supported_masses(design)[axis]
-    return math.sqrt(design.bearing.air.stiffness / mass) / (2 * math.pi)
-
-
-# -- peak torque ------------------------------------------------------------------------------------
-
-#: Seconds of the parabolic command behind the peak torque.
-TORQUE_SECONDS = 12.0
-
-
-def holding_torque(analyzer: RateAnalyzer, axis: int) -> float:
-    """What holds ``axis`` at the top rate (N m): bearing drag, ring friction, the whole
-    gravity unbalance."""
-    design = analyzer.design
-    steady = steady_joint_friction(analyzer.model.axes[axis], design.rate_test.rate_max)
-    return abs(steady) + analyzer.unbalance_amplitude(axis)
-
-
-def parabolic_command(acceleration: float, period: float, steps: int) -> np.ndarray:
-    """A command accelerating at ``acceleration`` (rad/s^2) for ``steps`` periods: columns
-    commanded angle (the command generator's sum of the rate) and commanded rate ``a k T``."""
-    k = np.arange(steps)
-    return np.column_stack([acceleration * period * period * k * (k - 1) / 2.0, acceleration * k * period])
-
-
-def peak_torque_of(loop: LinearModel, acceleration: float, hold: float) -> float:
-    """Peak motor torque (N m) of ``loop`` (a closed loop of
-    :func:`~ttdesign.analysis.closed_loop.close_loop`) following a command accelerating at
-    ``acceleration`` (rad/s^2) for :data:`TORQUE_SECONDS`, at its largest over the transient,
-    plus ``hold`` (N m)."""
-    steps = round(TORQUE_SECONDS / loop.period)
-    response = simulate_linear(torque_model(loop), parabolic_command(acceleration, loop.period, steps))
-    return float(np.abs(response[:, 0]).max()) + hold
-
-
-def torque_model(loop: LinearModel) -> LinearModel:
-    """The loop from the commanded angle and rate (inputs 0, 1 of
-    :func:`~ttdesign.analysis.closed_loop.close_loop`) to the axis torque (output 3); of a
-    derivative loop, the same selection of its derivative matrices."""
-    return loop.select(loop.input_names[:2], [loop.output_names[3]])
+    return bearing_kind(design).natural_frequency(design, supported_masses(design)[axis])

@@ -15,9 +15,7 @@ from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.simulate import simulate
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES
-from ttdesign.models.params import encoder_params, inductosyn_params
-from ttdesign.models.systems.encoder import peak_error_bound
-from ttdesign.models.systems.inductosyn import eq10_error
+from ttdesign.models.variants import sensor_kind
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -54,6 +52,7 @@ class AxisRate:
     worst_rates: tuple[float, ...]
     dominants: tuple[str, ...]
     unstable: tuple[float, ...] = ()
+    curve: tuple[tuple[float, float], ...] = ()  #: (rate rad/s, ppm) at every stable sweep rate
 
     @property
     def unstable_below(self) -> float | None:
@@ -89,7 +88,7 @@ class RateSummary:
 
 
 def rate_summary(
-    design: Design, rates: Sequence[float] | None = None, analyzer: RateAnalyzer | None = None
+    design: Design, rates: Sequence[float] | np.ndarray | None = None, analyzer: RateAnalyzer | None = None
 ) -> RateSummary:
     """Worst 1-deg rate stability of each axis over the sweep's rates (closed form, Eq. 5-9).
 
@@ -105,7 +104,8 @@ def rate_summary(
             continue
         worst = [values[i][1] for i in active_points([ppm for ppm, _ in values])]
         dominants = tuple(analyzer.analyze(axis, rate).dominant() for rate in worst)
-        out.append(AxisRate(name, max(ppm for ppm, _ in values), tuple(worst), dominants, tuple(unstable)))
+        curve = tuple((rate, ppm) for ppm, rate in values)
+        out.append(AxisRate(name, max(ppm for ppm, _ in values), tuple(worst), dominants, tuple(unstable), curve))
     return RateSummary(tuple(out))
 
 
@@ -128,27 +128,16 @@ def _axis_ppms(analyzer: RateAnalyzer, axis: int, rates: np.ndarray) -> tuple[li
 
 def sensor_peak_error(design: Design) -> float:
     """Peak static error (rad) of the design's angle transducer after what it is calibrated
-    by: the Inductosyn's Eq. 10 residual (raw, or the coefficients' long-term drift when
-    calibrated) for the phases of ``simulation.seed``, or the optical encoder's harmonic bound
-    after head averaging."""
-
-    rng = np.random.default_rng(design.simulation.seed)
-    if design.sensor.type == "inductosyn":
-        params = inductosyn_params(design, rng)
-        theta = np.linspace(0.0, 2 * math.pi, 2**18, endpoint=False)
-        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
-    params = encoder_params(design, rng)
-    return peak_error_bound(params, averaged=params.heads > 1)
+    by (its kind's :meth:`~ttdesign.models.variants.SensorKind.peak_error`: the Inductosyn's
+    Eq. 10 residual for the phases of ``simulation.seed``, the optical encoder's harmonic bound
+    after head averaging)."""
+    return sensor_kind(design).peak_error(design)
 
 
 def sensor_noise_and_resolution(design: Design) -> tuple[float, float]:
     """Broadband noise (rad rms) and output resolution (rad) of the design's angle transducer."""
-
-    if design.sensor.type == "inductosyn":
-        s = design.sensor.inductosyn
-        return math.hypot(s.drive_noise, s.thermal_noise), s.resolution
-    params = encoder_params(design, np.random.default_rng(design.simulation.seed))
-    return params.noise_rms, params.resolution
+    kind = sensor_kind(design)
+    return kind.noise(design), kind.resolution(design)
 
 
 def stick_slip(design: Design, rate: float, duration: float = 12.0) -> tuple[float, float]:

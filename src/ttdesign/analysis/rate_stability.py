@@ -54,8 +54,8 @@ from ttdesign.models.diagram import analysis_input, steady_joint_friction
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import TableModel, retuned_model, table_model, unbalance_phasor
 from ttdesign.models.systems.disturbance import Disturbance
-from ttdesign.models.systems.inductosyn import InductosynParams
 from ttdesign.models.systems.servo import command_disturbances
+from ttdesign.models.variants import SensorKind, kinds
 
 __all__ = [
     "Source",
@@ -65,6 +65,11 @@ __all__ = [
     "eq6_average_ppm",
     "check_rate",
     "broadband_only",
+    "check_servo_stable",
+    "SOURCE_KEYS",
+    "sources_only",
+    "without_ring_friction",
+    "broadband_interval_variance",
     "sweep_rates",
     "result_summary",
 ]
@@ -84,27 +89,22 @@ def check_rate(design: Design, rate: float) -> None:
 
 def eq6_average_ppm(jitter: float, interval: float) -> float:
     """Eq. 6: average rate stability = position jitter / observation interval (ppm)."""
-    return jitter / interval * 1e6
+    return units.ppm(jitter / interval)
 
 
 @dataclasses.dataclass(frozen=True)
-class Source:
-    """One disturbance: broadband (``rms``) or a harmonic (``amplitude`` at ``order`` cycles
-    per revolution of the axis) entering at exported input ``input`` (SI)."""
+class Source(Disturbance):
+    """A component's disturbance (:class:`~ttdesign.models.systems.disturbance.Disturbance`)
+    at the exported input ``input`` of the analysis Diagram where it enters (e.g.
+    ``"inner_sensor_noise"``); ``kind`` ``"unbalance"`` for the gravity torque the feedforward
+    leaves (SI)."""
 
-    name: str
-    kind: str  # "broadband" | "harmonic" | "unbalance" (gravity less its feedforward)
-    input: str  # exported input name, e.g. "inner_sensor_noise"
-    rms: float = 0.0
-    amplitude: float = 0.0
-    order: float = 0.0
-    description: str = ""
-    phasor: complex = 0j  #: harmonic as ``Re(phasor exp(j order angle))``, ``|phasor|`` = amplitude
+    input: str = ""
 
 
 def _source(d: Disturbance, input_name: str) -> Source:
     """A component's disturbance record at the analysis input ``input_name`` where it enters."""
-    return Source(d.name, d.kind, input_name, d.rms, d.amplitude, d.order, d.description, d.phasor)
+    return Source(d.name, d.kind, d.port, d.rms, d.order, d.phasor, d.description, input_name)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +146,7 @@ class RateResult:
     @property
     def instantaneous_ppm(self) -> float:
         """Eq. 5: rms rate error over the commanded rate (ppm)."""
-        return math.sqrt(self._total("rate_variance")) / abs(self.rate) * 1e6
+        return units.ppm(math.sqrt(self._total("rate_variance")) / abs(self.rate))
 
     @property
     def average_ppm(self) -> float:
@@ -156,7 +156,7 @@ class RateResult:
     @property
     def interval_ppm(self) -> float:
         """rms error of the mean rate over theta0 (ppm): ``sqrt(2 (R(0) - R(T))) / theta0``."""
-        return math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval * 1e6
+        return units.ppm(math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval)
 
     def coherent_totals(self) -> tuple[float, float, float]:
         """Angle, rate and interval variances for the design's particular harmonic phases:
@@ -188,11 +188,11 @@ class RateResult:
         out = {}
         for c in self.contributions:
             if metric == "interval":
-                out[c.source.name] = math.sqrt(max(c.interval_variance, 0.0)) / self.interval * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(max(c.interval_variance, 0.0)) / self.interval)
             elif metric == "instantaneous":
-                out[c.source.name] = math.sqrt(c.rate_variance) / abs(self.rate) * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(c.rate_variance) / abs(self.rate))
             elif metric == "average":
-                out[c.source.name] = math.sqrt(c.position_variance) / self.interval * 1e6
+                out[c.source.name] = units.ppm(math.sqrt(c.position_variance) / self.interval)
         return out
 
     def autocorrelation(self, lags: np.ndarray, output: str = "rate") -> np.ndarray:
@@ -245,13 +245,22 @@ def _autocovariance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     return series[steps]
 
 
+_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _stack(models: Sequence[LinearModel]) -> _Matrices:
+    """The ``(A, B, C, D)`` of linear models of one size, stacked along a first axis."""
+    a, b, c, d = (np.stack([getattr(model, m) for model in models]) for m in "ABCD")
+    return a, b, c, d
+
+
 class LoopSweep:
     """The interval statistic of one axis at many rates for any controller (and, with its
     derivatives, the gradient): the plants linearized once, the closed loops assembled and
     evaluated together (:func:`ttdesign.analysis.interval.interval_variance`), rates grouped
     by the size of their reduced plant."""
 
-    def __init__(self, analyzer: RateAnalyzer, axis: int, rates: Sequence[float]):
+    def __init__(self, analyzer: RateAnalyzer, axis: int, rates: Sequence[float] | np.ndarray):
         self.axis = axis
         self.rates = np.array([float(r) for r in rates])
         self.interval = analyzer.design.rate_test.interval
@@ -262,11 +271,11 @@ class LoopSweep:
         for i, plant in enumerate(plants):
             groups.setdefault(plant.A.shape[0], []).append(i)
         self.groups = [np.array(g) for g in groups.values()]
-        self.stacks = [tuple(np.stack([getattr(plants[i], m) for i in g]) for m in "ABCD") for g in self.groups]
+        self.stacks = [_stack([plants[i] for i in g]) for g in self.groups]
         self.problems = [interval_problem(analyzer, axis, self.rates[g], inputs) for g in self.groups]
 
     @staticmethod
-    def _angle(a, b, c, d):
+    def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> _Matrices:
         return a, b, c[:, 0], d[:, 0]
 
     def _check(self, result: IntervalResult, group: np.ndarray) -> None:
@@ -296,7 +305,7 @@ class LoopSweep:
 
     def ppm(self, controller: Controller) -> np.ndarray:
         """Interval rate stability (ppm) per rate."""
-        return np.sqrt(np.maximum(self.variance(controller), 0.0)) / self.interval * 1e6
+        return units.ppm(np.sqrt(np.maximum(self.variance(controller), 0.0)) / self.interval)
 
     def ppm_and_gradient(self, controller: Controller, derivatives: Sequence[Controller]):
         """Interval rate stability (ppm) per rate and its derivative with respect to each
@@ -306,16 +315,18 @@ class LoopSweep:
         for g, stack, problem in zip(self.groups, self.stacks, self.problems, strict=True):
             result = interval_variance(*self._angle(*close_loops(*stack, controller)), problem, gradient=True)
             self._check(result, g)
+            ga, gb, gc, gd = result.grad_a, result.grad_b, result.grad_c, result.grad_d
+            assert ga is not None and gb is not None and gc is not None and gd is not None, "asked with the gradient"
             value = np.sqrt(np.maximum(result.variance, 0.0))
-            ppm[g] = value / self.interval * 1e6
-            scale = 0.5 / np.maximum(value, 1e-300) / self.interval * 1e6  # d sqrt(V) = dV / 2 sqrt(V)
+            ppm[g] = units.ppm(value / self.interval)
+            scale = units.ppm(0.5 / np.maximum(value, 1e-300) / self.interval)  # d sqrt(V) = dV / 2 sqrt(V)
             for j, dk in enumerate(derivatives):
                 da, db, dc, dd = self._angle(*close_loops(*stack, dk, derivative=True))
                 dv = (
-                    np.einsum("rij,rij->r", result.grad_a, da)
-                    + np.einsum("rij,rij->r", result.grad_b, db)
-                    + np.einsum("ri,ri->r", result.grad_c, dc)
-                    + np.einsum("ri,ri->r", result.grad_d, dd)
+                    np.einsum("rij,rij->r", ga, da)
+                    + np.einsum("rij,rij->r", gb, db)
+                    + np.einsum("ri,ri->r", gc, dc)
+                    + np.einsum("ri,ri->r", gd, dd)
                 )
                 jac[g, j] = scale * dv
         return ppm, jac
@@ -331,11 +342,11 @@ class LoopSweep:
                 sizes.setdefault(m.A.shape[0], []).append(k)
             for members in sizes.values():
                 sub = dataclasses.replace(problem, **{f: getattr(problem, f)[members] for f in _PER_RATE})
-                stacked = tuple(np.stack([getattr(models[k], m) for k in members]) for m in "ABCD")
+                stacked = _stack([models[k] for k in members])
                 result = interval_variance(*self._angle(*stacked), sub)
                 self._check(result, g[members])
                 out[g[members]] = result.variance
-        return np.sqrt(np.maximum(out, 0.0)) / self.interval * 1e6
+        return units.ppm(np.sqrt(np.maximum(out, 0.0)) / self.interval)
 
 
 #: The fields of an IntervalProblem that hold one entry per rate.
@@ -391,6 +402,16 @@ def _interpolated_r(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndar
     return (1 - frac) * r0 + frac * _autocovariance(model, p, b, d, k0 + 1)
 
 
+def broadband_interval_variance(model: LinearModel, p: np.ndarray, b: np.ndarray, d: np.ndarray, steps: float) -> float:
+    """``2 (R(0) - R(T))`` of the angle (output 0 of ``model``): the variance (rad^2) of its
+    change over ``steps`` servo periods (not necessarily whole: R linear between neighbours)
+    for unit white noise on the inputs whose columns are ``b``, ``d`` (stationary state
+    covariance ``p``). The closed form's broadband interval statistic."""
+    r0 = _autocovariance(model, p, b, d, 0)
+    r_t = _interpolated_r(model, p, b, d, steps)
+    return 2.0 * (r0 - r_t)
+
+
 def _alias(frequency: float, period: float) -> float:
     fs = 1.0 / period
     f = math.fmod(abs(frequency), fs)
@@ -407,10 +428,14 @@ class RateAnalyzer:
     otherwise enter A at the particular angle of the operating point); they are put back as
     inputs at their frequencies."""
 
-    def __init__(self, design: Design, model: TableModel | None = None):
+    def __init__(self, design: Design, model: TableModel | None = None, plants_of: RateAnalyzer | None = None):
+        """``plants_of``: an analyzer of a design that differs from ``design`` only in what the
+        disturbances are (:func:`sources_only`): its linearized plants are shared, not built
+        again (the plant is linearized with the harmonics out, and the noises enter at unit
+        inputs, so the two are the same to the bit)."""
         self.design = design
         self.model = model or table_model(design)
-        self._open: dict[int, OpenLoop] = {}
+        self._open: dict[int, OpenLoop] = {} if plants_of is None else plants_of._open
         self._gravity: dict[int, complex] = {}  # the loop does not change it: kept on retune
 
     def open_loop(self, axis: int) -> OpenLoop:
@@ -509,11 +534,11 @@ class RateAnalyzer:
                 Source(
                     "unbalance",
                     "unbalance",
-                    f"joint_torque[{axis}]",
-                    amplitude=abs(unbalance),
+                    "joint_torque",
                     order=1.0,
-                    description="gravity unbalance left by the feedforward, 1 cycle/rev",
                     phasor=unbalance,
+                    description="gravity unbalance left by the feedforward, 1 cycle/rev",
+                    input=f"joint_torque[{axis}]",
                 )
             )
         return out
@@ -556,9 +581,7 @@ class RateAnalyzer:
         rms = np.array([s.rms for s in broadband])
         b, d = model.B[:, columns] * rms, model.D[:, columns] * rms
         p = discrete_lyapunov(model.A, b @ b.T)
-        r0 = _autocovariance(model, p, b, d, 0)
-        r_t = _interpolated_r(model, p, b, d, steps)
-        variance = 2.0 * (r0 - r_t)
+        variance = broadband_interval_variance(model, p, b, d, steps)
         harmonics = [s for s in sources if s.kind != "broadband"]
         if harmonics:
             h = model.frequency_response(np.array([abs(s.order * rate) for s in harmonics]))
@@ -569,15 +592,15 @@ class RateAnalyzer:
                     angle = h[k, 0, model.input_index(source.input)]
                 var_pos = 0.5 * abs(source.phasor * angle) ** 2
                 variance += 2.0 * var_pos * (1.0 - math.cos(source.order * interval))
-        return math.sqrt(max(variance, 0.0)) / interval * 1e6
+        return units.ppm(math.sqrt(max(variance, 0.0)) / interval)
 
-    def sweep_model(self, axis: int, rates: Sequence[float]) -> LoopSweep:
+    def sweep_model(self, axis: int, rates: Sequence[float] | np.ndarray) -> LoopSweep:
         """The batched closed-form sweep of ``axis`` over ``rates`` for any controller."""
         for rate in rates:
             check_rate(self.design, rate)
         return LoopSweep(self, axis, rates)
 
-    def interval_ppms(self, axis: int, rates: Sequence[float]) -> np.ndarray:
+    def interval_ppms(self, axis: int, rates: Sequence[float] | np.ndarray) -> np.ndarray:
         """:meth:`interval_ppm` at every rate of ``rates`` at once (batched; the rates of one
         band of the Youla filter together, where the axis has one)."""
         schedule = self.model.axes[axis].youla
@@ -634,7 +657,8 @@ class RateAnalyzer:
                 )
         return RateResult(axis, rate, interval, contributions, model, period)
 
-    def sweep(self, rates: Sequence[float], axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
+    def sweep(self, rates: Sequence[float] | np.ndarray, axes: Sequence[int] = (0, 1, 2)) -> list[RateResult]:
+        """The closed-form result of each axis in ``axes`` at each of ``rates`` (rad/s), axis by axis."""
         return [self.analyze(axis, rate) for axis in axes for rate in rates]
 
 
@@ -643,20 +667,65 @@ def broadband_only(model: TableModel) -> TableModel:
     unbalance residual): only the broadband noises of Eq. 7-9 remain."""
     axes = []
     for ax in model.axes:
-        sensor = ax.sensor
-        if isinstance(sensor, InductosynParams):
-            sensor = dataclasses.replace(sensor, coefficients=(0.0,) * len(sensor.coefficients), calibration=None)
-        else:
-            sensor = dataclasses.replace(
-                sensor,
-                sin_coefficients=(0.0,) * len(sensor.sin_coefficients),
-                cos_coefficients=(0.0,) * len(sensor.cos_coefficients),
-            )
+        sensor = ax.sensor.without_harmonics()
         drive = dataclasses.replace(
             ax.drive, ripple_peak=0.0, ripple_fraction=0.0, cogging_fraction=0.0, ripple_residual=1.0
         )
         axes.append(dataclasses.replace(ax, sensor=sensor, drive=drive))
     return dataclasses.replace(model, axes=tuple(axes), unbalance=dataclasses.replace(model.unbalance, fraction=1.0))
+
+
+def without_ring_friction(model: TableModel) -> TableModel:
+    """The same table with the rings' friction removed: the servo loop by itself, which must be
+    stable whatever the friction does (the rings' falling friction at low rates may make the
+    linearized loop unstable and the nonlinear one stick and slip; a loop unstable without it
+    diverges)."""
+    axes = [
+        dataclasses.replace(
+            ax, rings=dataclasses.replace(ax.rings, starting_torque=0.0, running_torque=0.0, stiffness=0.0, damping=0.0)
+        )
+        for ax in model.axes
+    ]
+    return dataclasses.replace(model, axes=tuple(axes))
+
+
+def check_servo_stable(design: Design, axes: Sequence[int], rates: Sequence[float]) -> None:
+    """Raise :class:`MarginalModeError` naming the first axis and rate (rad/s) at which the
+    servo loop without the rings' friction (:func:`without_ring_friction`) is unstable: a
+    simulation there would diverge (before any is started)."""
+    analyzer = RateAnalyzer(design, model=without_ring_friction(table_model(design)))
+    for axis in dict.fromkeys(axes):
+        for rate in rates:
+            try:
+                analyzer.interval_ppm(axis, float(rate))
+            except MarginalModeError as exc:
+                raise MarginalModeError(
+                    f"{AXIS_NAMES[axis]} axis at {rate / units.DEG:g} deg/s: the servo loop itself (without the rings'"
+                    f" friction) is unstable, so a simulation would diverge ({exc}); change the servo's bandwidths"
+                    " (servo.*) or simulation.servo_period_s"
+                ) from None
+
+
+#: Design keys (dotted prefixes) that change only what the disturbances are, never the plant
+#: the loop closes around: the view, the Table 4 budgets (the sensor kinds add their harmonics and noises),
+#: the drive's ripple, cogging and noise, the unbalance feedforward's fraction (the plant is
+#: linearized with every harmonic out and the feedforward whole: :func:`broadband_only`).
+SOURCE_KEYS = (
+    "simulation.disturbances",
+    "rate_budget.",
+    "motor.noise_ftlb_rms",
+    "motor.ripple_compensation_residual",
+    "motor.types.",
+    "servo.unbalance_compensation_fraction",
+)
+
+
+def sources_only(key: str) -> bool:
+    """Whether the design key ``key`` changes only what the disturbances are (:data:`SOURCE_KEYS`
+    and each sensor kind's ``source_keys``, its harmonics and noises):
+    a design that differs from another only in such keys has the same linearized plants."""
+    sensors = (k.key(rel) for k in kinds(SensorKind) for rel in k.source_keys)
+    return any(key == p or (p.endswith(".") and key.startswith(p)) for p in (*SOURCE_KEYS, *sensors))
 
 
 def sweep_rates(design: Design) -> np.ndarray:
@@ -673,10 +742,10 @@ def result_summary(result: RateResult, goal_ppm: float = 1.0) -> dict:
         contributions[c.source.name] = {
             "kind": c.source.kind,
             "description": c.source.description,
-            "instantaneous_ppm": math.sqrt(c.rate_variance) / abs(result.rate) * 1e6,
+            "instantaneous_ppm": units.ppm(math.sqrt(c.rate_variance) / abs(result.rate)),
             "position_jitter_arcsec": math.sqrt(c.position_variance) / units.ARCSEC,
-            "average_ppm": math.sqrt(c.position_variance) / result.interval * 1e6,
-            "interval_ppm": math.sqrt(max(c.interval_variance, 0.0)) / result.interval * 1e6,
+            "average_ppm": units.ppm(math.sqrt(c.position_variance) / result.interval),
+            "interval_ppm": units.ppm(math.sqrt(max(c.interval_variance, 0.0)) / result.interval),
             "frequency_hz": c.frequency,
             "aliased_frequency_hz": c.aliased_frequency,
         }

@@ -1,85 +1,15 @@
 """The design: every number the models use, read from a TOML design file, validated, in SI.
 
 :mod:`ttdesign.design.units` converts at the edges, :mod:`ttdesign.design.schema` declares
-the typed fields (file key, unit, range), :mod:`ttdesign.design.config` holds the sections and
-the loader, :mod:`ttdesign.design.paper` the paper's reference values. Nothing in this package
-imports the models.
+the typed fields (file key, unit, range) and the tagged unions of the component slots,
+:mod:`ttdesign.design.config` holds the sections (the slots' in
+:mod:`~ttdesign.design.components`, the cost models' in :mod:`~ttdesign.design.costs`),
+:mod:`ttdesign.design.files` reads and writes the file, :mod:`ttdesign.design.paper` holds
+the paper's reference values. Nothing in this package imports the models.
 """
 
-from ttdesign.design import units
-from ttdesign.design.config import (
-    AirBearingSection,
-    BearingSection,
-    BudgetSection,
-    Design,
-    DesignError,
-    EstimatorSection,
-    InductosynSection,
-    MagneticBearingSection,
-    Material,
-    Materials,
-    MotorSection,
-    MotorType,
-    MotorTypes,
-    OpticalEncoderSection,
-    PointingCost,
-    PointingSection,
-    RateBudget,
-    RateTest,
-    RingSection,
-    SensorSection,
-    ServoSection,
-    SignalTransmissionSection,
-    SimulationSection,
-    StructureSection,
-    TuningSection,
-    YoulaAxis,
-    YoulaSection,
-    builtin_design_path,
-    default_design_text,
-    design_from_dict,
-    design_to_dict,
-    load_design,
-    parse_override,
-    to_toml,
-    with_overrides,
-)
+from ttdesign.design import config, files, units
+from ttdesign.design.config import *  # noqa: F403 (the package is its sections' names, its file functions and units)
+from ttdesign.design.files import *  # noqa: F403
 
-__all__ = [
-    "units",
-    "AirBearingSection",
-    "BearingSection",
-    "BudgetSection",
-    "Design",
-    "DesignError",
-    "EstimatorSection",
-    "InductosynSection",
-    "MagneticBearingSection",
-    "Material",
-    "Materials",
-    "MotorSection",
-    "MotorType",
-    "MotorTypes",
-    "OpticalEncoderSection",
-    "PointingCost",
-    "PointingSection",
-    "RateBudget",
-    "RateTest",
-    "RingSection",
-    "SensorSection",
-    "ServoSection",
-    "SignalTransmissionSection",
-    "SimulationSection",
-    "StructureSection",
-    "TuningSection",
-    "YoulaAxis",
-    "YoulaSection",
-    "default_design_text",
-    "builtin_design_path",
-    "design_from_dict",
-    "design_to_dict",
-    "load_design",
-    "parse_override",
-    "to_toml",
-    "with_overrides",
-]
+__all__ = ["units", *config.__all__, *files.__all__]  # pyright: ignore[reportUnsupportedDunderAll]

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Any
 
 __all__ = [
+    "ppm",
     "ARCSEC",
     "DEG",
     "FT_LB",
@@ -126,6 +128,12 @@ class UnitError(ValueError):
     """A quantity could not be read or has the wrong dimension."""
 
 
+def ppm(fraction: Any) -> Any:
+    """A dimensionless ``fraction`` (a float or an array) in parts per million, the edge unit of
+    rate stability: times 1e6, exact, so the ppm of a fraction is the same number everywhere."""
+    return fraction * 1e6
+
+
 def dimension_of(unit: str) -> str:
     """The dimension name of ``unit`` (``"angle"``, ``"torque"``, ...)."""
     try:
@@ -144,7 +152,15 @@ def from_si(value: float, unit: str) -> float:
     return float(value) / UNITS[unit][1]
 
 
-_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?nan|[-+]?inf)\s*(.*?)\s*$")
+#: The number at the start of a quantity string (matched at one place: linear in the text, no
+#: backtracking over what follows; the rest, stripped, is the unit).
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?nan|[-+]?inf")
+
+
+def _shown(value: object, limit: int = 120) -> str:
+    """``repr(value)``, cut to ``limit`` characters for an error line."""
+    text = repr(value) if not isinstance(value, str) or len(value) <= limit else repr(value[:limit]) + "..."
+    return text if len(text) <= limit + 5 else text[:limit] + "..."
 
 
 def parse_quantity(value: object, unit: str) -> float:
@@ -154,21 +170,22 @@ def parse_quantity(value: object, unit: str) -> float:
     the same dimension as ``unit``. Raises :class:`UnitError` otherwise.
     """
     if isinstance(value, bool):
-        raise UnitError(f"expected a number in {unit}, got {value!r}")
+        raise UnitError(f"expected a number in {unit}, got {_shown(value)}")
     if isinstance(value, (int, float)):
         return to_si(value, unit)
     if isinstance(value, str):
-        match = _QUANTITY.match(value)
+        text = value.strip()
+        match = _NUMBER.match(text)
         if not match:
-            raise UnitError(f"expected a number in {unit} or '<number> <unit>', got {value!r}")
-        number = float(match.group(1))
-        given = match.group(2) or unit
+            raise UnitError(f"expected a number in {unit} or '<number> <unit>', got {_shown(value)}")
+        number = float(match.group(0))
+        given = text[match.end() :].strip() or unit
         if given not in UNITS:
             known = ", ".join(u for u, (d, _) in UNITS.items() if d == UNITS[unit][0])
-            raise UnitError(f"unknown unit {given!r} (use one of: {known})")
+            raise UnitError(f"unknown unit {_shown(given)} (use one of: {known})")
         if UNITS[given][0] != UNITS[unit][0]:
             raise UnitError(
                 f"wrong unit {given!r} (a {UNITS[given][0]}); this value is a {UNITS[unit][0]} quantity such as {unit}"
             )
         return to_si(number, given)
-    raise UnitError(f"expected a number in {unit}, got {value!r}")
+    raise UnitError(f"expected a number in {unit}, got {_shown(value)}")

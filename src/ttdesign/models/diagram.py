@@ -21,8 +21,8 @@ outer, middle, inner.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation, SimulatorConfig
@@ -38,17 +38,16 @@ from pydrake.systems.primitives import (
 
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.params import AxisModel, TableModel
-from ttdesign.models.systems.bearing import AirBearing, MagneticBearing
-from ttdesign.models.systems.encoder import OpticalEncoder
 from ttdesign.models.systems.estimator import AxisEstimator
+from ttdesign.models.systems.fast import FastServoComputer, FastUnbalance
 from ttdesign.models.systems.feedforward import ComputedTorqueFeedforward
-from ttdesign.models.systems.inductosyn import Inductosyn
 from ttdesign.models.systems.motor import InductionMotorDrive
 from ttdesign.models.systems.noise import BroadbandNoise, NoiseParams
 from ttdesign.models.systems.servo import AxisServo, CommandGenerator, CommandParams
 from ttdesign.models.systems.transmission import SignalTransmission, steady_friction
-from ttdesign.models.systems.unbalance import UnbalanceCompensation
+from ttdesign.models.systems.unbalance import UnbalanceCompensation, feedforward_torque
 from ttdesign.models.systems.youla import YoulaFilter
+from ttdesign.models.variants import bearing_kind, ring_kind, sensor_kind
 
 __all__ = [
     "ANALYSIS_INPUTS",
@@ -108,10 +107,6 @@ _PORT_TO_INPUT = {
     "command_noise": "commanded_angle",  # command generator: added to the commanded angle
 }
 
-SENSOR_LABEL = {"inductosyn": "Inductosyn", "optical_encoder": "optical encoder"}
-BEARING_LABEL = {"magnetic": "magnetic bearing", "air": "air bearing"}
-RING_LABEL = {"roll_rings": "roll rings", "slip_rings": "slip rings"}
-
 
 def analysis_input(axis: int, port: str) -> str:
     """The analysis Diagram's exported input where a disturbance entering at ``port`` (a
@@ -127,14 +122,16 @@ class AxisHandles:
     name: str
     index: int
     diagram: Diagram | None  #: the axis servo sub-diagram, ports ``AXIS_INPUTS`` / ``AXIS_OUTPUTS`` (None: fast)
-    sensor: System  #: each a reference system, or its fast form (:mod:`ttdesign.models.systems.fast`)
-    estimator: AxisEstimator | None  #: None on the open-loop axis
-    servo: AxisServo | None  #: None on the open-loop axis
-    drive: System
-    bearing: System
-    rings: System
+    # Each a reference system or its fast form (:mod:`ttdesign.models.systems.fast`), with the
+    # same operating-point methods (``set_steady_state``, ...).
+    sensor: Any
+    estimator: Any  #: AxisEstimator, the fast form's FastServoComputer, or None on the open-loop axis
+    servo: Any  #: AxisServo, the fast form's FastServoComputer, or None on the open-loop axis
+    drive: Any
+    bearing: Any
+    rings: Any
     #: the Youla filter of the axis's band, if it has one (fast form: the servo computer)
-    youla: YoulaFilter | None = None
+    youla: Any = None
 
 
 def build_axis_servo(
@@ -200,9 +197,9 @@ def build_axis_servo(
 
 
 def _add_sensor(builder: DiagramBuilder, axis: AxisModel):
-    """The axis's Inductosyn or optical encoder, named."""
-    sensor_cls = Inductosyn if axis.sensor_kind == "inductosyn" else OpticalEncoder
-    return builder.AddNamedSystem(f"{axis.name} {SENSOR_LABEL[axis.sensor_kind]}", sensor_cls(axis.sensor))
+    """The axis's sensor (its kind's system), named."""
+    kind = sensor_kind(axis.sensor_kind)
+    return builder.AddNamedSystem(f"{axis.name} {kind.label}", kind.system(axis.sensor))
 
 
 def _add_plant_side(builder: DiagramBuilder, axis: AxisModel, sensor):
@@ -212,9 +209,9 @@ def _add_plant_side(builder: DiagramBuilder, axis: AxisModel, sensor):
     exported, the friction summed. Returns ``(drive, bearing, rings, friction)``."""
     n = axis.name
     drive = builder.AddNamedSystem(f"{n} ac induction motor drive", InductionMotorDrive(axis.drive))
-    bearing_cls = MagneticBearing if axis.bearing_kind == "magnetic" else AirBearing
-    bearing = builder.AddNamedSystem(f"{n} {BEARING_LABEL[axis.bearing_kind]}", bearing_cls(axis.bearing))
-    rings = builder.AddNamedSystem(f"{n} {RING_LABEL[axis.rings.name]}", SignalTransmission(axis.rings))
+    bearing_kind_ = bearing_kind(axis.bearing_kind)
+    bearing = builder.AddNamedSystem(f"{n} {bearing_kind_.label}", bearing_kind_.system(axis.bearing))
+    rings = builder.AddNamedSystem(f"{n} {ring_kind(axis.rings.name).label}", SignalTransmission(axis.rings))
     friction = builder.AddNamedSystem(f"{n} joint friction sum", Adder(2, 1))
     builder.ExportInput(sensor.GetInputPort("true_angle"), "true_angle")
     for system in (drive, bearing, rings):
@@ -257,9 +254,9 @@ class TableDiagram:
     diagram: Diagram
     model: TableModel
     gimbals: System  #: the DiscreteTimeApproximation of the plant
-    axes: tuple[AxisHandles, AxisHandles, AxisHandles]
-    commands: tuple[CommandGenerator, ...] | None
-    compensation: UnbalanceCompensation | None
+    axes: tuple[AxisHandles, ...]  #: outer, middle, inner
+    commands: tuple[CommandGenerator | FastServoComputer, ...] | None  #: what holds each axis's ramp
+    compensation: UnbalanceCompensation | FastUnbalance | None
     loggers: dict[str, VectorLogSink]
     mode: str
     log_layout: tuple = ()  #: (signal, width) blocks of the one logger's vector, in order
@@ -504,6 +501,7 @@ def retune(table: TableDiagram, model: TableModel, converted: Sequence[Diagram] 
         targets = handles.servo.coefficient_targets(axis.servo) + handles.estimator.coefficient_targets(axis.estimator)
         for system, (a, b, c, d) in targets:
             path = _path(table.diagram, system)
+            assert path is not None, "a retuned system is in the Diagram"
             for root in (table.diagram, *converted):
                 _at(root, path).UpdateCoefficients(A=a, B=b, f0=np.zeros(a.shape[0]), C=c, D=d, y0=np.zeros(c.shape[0]))
     table.model = model
@@ -517,49 +515,23 @@ def steady_joint_friction(axis: AxisModel, rate: float) -> float:
     zero at rest (the static friction is anywhere within the breakaway torque)."""
     if rate == 0.0:
         return 0.0
-    rings = float(steady_friction(rate, axis.rings))
-    if axis.bearing_kind == "magnetic":
-        bearing = -math.copysign(axis.bearing.running_torque, rate)
-    else:
-        bearing = -axis.bearing.viscous * rate
-    return bearing + rings
+    return axis.bearing.steady_drag(rate) + float(steady_friction(rate, axis.rings))
 
 
-def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, f: float):
-    """One axis on its steady operating point (see :func:`set_operating_point`)."""
-    # The integral holds what the feedforward leaves: friction and the unbalance residual.
-    torque = -steady_joint_friction(axis, rate) - (1.0 - f) * gravity
-    p = axis.servo
-    if handles.servo is None:
-        pass  # open loop: the command is an input (set with the others)
-    elif p.integral_compensates:
-        handles.estimator.set_estimate(context, np.r_[angle, rate, [0.0] * (axis.estimator.size - 2)])
-        integral = torque / (p.inertia * p.rate_gain * max(p.integral_gain, 1e-300))
-        handles.servo.set_integral(context, integral, torque - f * gravity)
-    else:
-        # Three-state: the disturbance estimate carries the load, the integral rests at 0;
-        # the model torque (applied less the feedforward) is ``torque``, balanced by it.
-        handles.estimator.set_estimate(context, [angle, rate, -torque], model_torque=torque)
-        handles.servo.set_integral(context, 0.0, -f * gravity)
-    applied = torque - f * gravity
+def _set_axis(handles: AxisHandles, axis: AxisModel, context, angle: float, rate: float, gravity: float, unbalance):
+    """One axis on its steady operating point (see :func:`set_operating_point`): each
+    component sets its own steady state."""
+    # The loop holds what the feedforward leaves: friction and the unbalance residual.
+    residual = (1.0 - unbalance.fraction) * gravity
+    load, feedforward = -steady_joint_friction(axis, rate) - residual, feedforward_torque(gravity, unbalance)
+    if handles.servo is not None:  # open loop: the command is an input (set with the others)
+        model_torque = handles.servo.set_steady_integral(context, load, feedforward)
+        handles.estimator.set_steady_estimate(context, angle, rate, model_torque)
     if handles.youla is not None:  # its command delays on the ramp: no kick at the start
         handles.youla.set_steady(context, angle, rate)
-    handles.drive.set_torque(handles.drive.GetMyMutableContextFromRoot(context), applied, applied)
-    c = handles.bearing.GetMyMutableContextFromRoot(context)
-    if axis.bearing_kind == "magnetic":
-        sign = math.copysign(1.0, rate) if rate != 0.0 else 0.0
-        x = c.get_discrete_state(0).CopyToVector()
-        # Sliding: the last tick moved the anchor to one linear range behind that tick's angle.
-        x[0] = angle - rate * axis.bearing.period - sign * axis.bearing.linear_range
-        x[1] = -sign * axis.bearing.running_torque
-        handles.bearing.set_state(c, x)
-    else:
-        c.get_mutable_discrete_state(0).SetFromVector([-axis.bearing.viscous * rate])
-    friction = float(steady_friction(rate, axis.rings)) if rate != 0.0 else 0.0
-    # The last tick's angle, one period of steady motion back.
-    previous = angle - rate * axis.rings.period
-    deflection = -friction / axis.rings.stiffness if axis.rings.stiffness > 0 else 0.0
-    handles.rings.set_deflection(handles.rings.GetMyMutableContextFromRoot(context), deflection, previous)
+    steady = ((handles.drive, (load + feedforward,)), (handles.bearing, (angle, rate)), (handles.rings, (angle, rate)))
+    for system, values in steady:
+        system.set_steady_state(system.GetMyMutableContextFromRoot(context), *values)
 
 
 def set_operating_point(table: TableDiagram, context, angles: Sequence[float], rates: Sequence[float]) -> None:
@@ -575,10 +547,10 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, gimbal_angles)
     gravity = plant.CalcGravityGeneralizedForces(plant_context)
-    fraction = table.model.unbalance.fraction
+    unbalance = table.model.unbalance
     for axis, handles in zip(table.model.axes, table.axes, strict=True):
         i = axis.index
-        _set_axis(handles, axis, context, float(angles[i]), float(rates[i]), float(gravity[i]), fraction)
+        _set_axis(handles, axis, context, float(angles[i]), float(rates[i]), float(gravity[i]), unbalance)
     gimbal_context = table.gimbals.GetMyMutableContextFromRoot(context)
     gimbal_context.get_mutable_discrete_state(0).SetFromVector(np.r_[gimbal_angles, rates])
     if table.commands is not None:
@@ -598,7 +570,7 @@ def set_operating_point(table: TableDiagram, context, angles: Sequence[float], r
                 "commanded_rate": float(rates[i]),
                 "sensor_noise": 0.0,
                 "torque_noise": 0.0,
-                "torque_feedforward": -fraction * float(gravity[i]),
+                "torque_feedforward": feedforward_torque(float(gravity[i]), unbalance),
                 "torque_injection": 0.0,
                 "torque_command": command,
             }

@@ -1,6 +1,6 @@
 """What the tuner evaluates at a candidate loop of one axis, with exact gradients.
 
-A candidate is a vector of log knobs (:class:`ttdesign.optimization.tuning.LoopGains`): the
+A candidate is a vector of log knobs (:class:`ttdesign.optimization.loop_gains.LoopGains`): the
 position-loop bandwidth, the rate-loop bandwidth, the integral corner (Hz), the estimator's
 torque-noise weight (and, three-state, the disturbance's random walk). Its controller is
 known in closed form (:func:`ttdesign.analysis.closed_loop.controller_matrices`); so are the
@@ -27,29 +27,31 @@ import numpy as np
 from ttdesign.analysis.closed_loop import Controller, check_stable, close_loop, controller_matrices
 from ttdesign.analysis.interval import power_rows, power_rows_reverse
 from ttdesign.analysis.linearize import LinearModel, simulate_linear
-from ttdesign.analysis.margins import (
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.torque_demand import (
     TORQUE_SECONDS,
     holding_torque,
     parabolic_command,
     peak_torque_of,
     torque_model,
 )
-from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES
-from ttdesign.models.systems.estimator import EstimatorParams, kalman_gains, model_matrices
+from ttdesign.models.systems.estimator import (
+    EstimatorParams,
+    alpha_beta_gains,
+    kalman_gains,
+    model_matrices,
+    tracking_index,
+)
 from ttdesign.models.systems.servo import ServoParams
 
 __all__ = [
     "KNOB_NAMES",
-    "TORQUE_SECONDS",
     "AxisEvaluator",
     "LoopValues",
     "controller_at",
     "controller_derivatives",
-    "holding_torque",
-    "parabolic_command",
-    "peak_torque_of",
 ]
 
 #: The knobs, in the order of the candidate vector (the last one for the three-state only).
@@ -86,20 +88,11 @@ def _variances(design: Design, axis: int, kind: str, x):
     return q, r, qd
 
 
-def _alpha_beta(period: float, lam):
-    """:func:`ttdesign.models.systems.estimator._alpha_beta` for complex tracking indices."""
-    s = np.sqrt(lam * lam + 8.0 * lam)
-    one_minus_r = (lam + s) / (4.0 + lam + s)
-    r = 1.0 - one_minus_r
-    return np.array([one_minus_r * (1.0 + r), 2.0 * one_minus_r**2 / period])
-
-
 def _estimator(design: Design, axis: int, inertia: float, kind: str, x) -> EstimatorParams:
     t = design.simulation.servo_period
     q, r, qd = _variances(design, axis, kind, x)
     if kind == "two_state":
-        lam = np.sqrt(q) / inertia * t**2 / math.sqrt(r)
-        gains = _alpha_beta(t, lam)
+        gains = alpha_beta_gains(t, tracking_index(t, inertia, q, r))
     else:
         gains, _ = kalman_gains(t, inertia, float(np.real(q)), r, kind, float(np.real(qd)))
     return EstimatorParams(t, inertia, kind, tuple(gains), q, r, qd)

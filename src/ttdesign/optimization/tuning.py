@@ -42,27 +42,30 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
 from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
+from ttdesign.analysis.parallel import iter_tasks
 from ttdesign.analysis.performance import active_points
-from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable
+from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
+from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.analysis.youla import with_schedule
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model
 from ttdesign.models.systems.estimator import EstimatorDesignError
 from ttdesign.optimization.budget import RATE_ITEMS
-from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues, holding_torque, peak_torque_of
+from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues
+from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
 
 __all__ = [
     "AxisTuning",
-    "LoopGains",
     "TuningError",
     "bearing_frequency",
-    "gains_of",
     "limiting_items",
     "peak_torque",
+    "design_state",
     "tune",
+    "tune_axes",
     "tune_axis",
-    "with_gains",
+    "tuned_design",
 ]
 
 #: Search box per knob (file units): wide enough that the margins, not the box, bound the loop.
@@ -90,89 +93,6 @@ UNSTABLE_PPM = 1e4
 
 class TuningError(RuntimeError):
     """The tuning could not produce a loop (no feasible, stable candidate)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopGains:
-    """One axis's tuning knobs (file units: Hz, weights, ft-lb per sqrt(s))."""
-
-    position_bandwidth_hz: float
-    rate_bandwidth_hz: float
-    integral_hz: float
-    process_noise_scale: float
-    disturbance_noise_ftlb_per_s: float | None = None  # three-state estimator only
-
-    def names(self) -> list[str]:
-        keys = ["position_bandwidth_hz", "rate_bandwidth_hz", "integral_hz", "process_noise_scale"]
-        return keys + (["disturbance_noise_ftlb_per_s"] if self.disturbance_noise_ftlb_per_s is not None else [])
-
-    def vector(self) -> np.ndarray:
-        """The knobs as the program's decision variables (natural logs)."""
-        return np.log([getattr(self, k) for k in self.names()])
-
-    @classmethod
-    def from_vector(cls, x: Sequence[float], three_state: bool) -> LoopGains:
-        v = np.exp(np.asarray(x, dtype=float))
-        return cls(*(float(a) for a in v[:4]), float(v[4]) if three_state else None)
-
-    def as_dict(self) -> dict[str, float]:
-        return {k: getattr(self, k) for k in self.names()}
-
-    def within(self, box: dict[str, tuple[float, float]]) -> LoopGains:
-        """The knobs clipped into ``box`` (file units): ``exp(log(x))`` may step past a bound."""
-        return dataclasses.replace(self, **{k: min(max(getattr(self, k), box[k][0]), box[k][1]) for k in self.names()})
-
-
-def gains_of(design: Design, axis: int) -> LoopGains:
-    """The knobs ``design`` has on ``axis``."""
-    s, e = design.servo, design.estimator
-    return LoopGains(
-        s.position_bandwidth[axis],
-        s.rate_bandwidth[axis],
-        s.integral_corner[axis],
-        e.process_noise_scale[axis],
-        e.disturbance_rate_noise[axis] / units.FT_LB if e.kind == "three_state" else None,
-    )
-
-
-def _put(values: tuple, axis: int, value: float) -> tuple:
-    out = list(values)
-    out[axis] = value
-    return tuple(out)
-
-
-def with_gains(design: Design, axis: int, gains: LoopGains, kind: str | None = None) -> Design:
-    """``design`` with ``axis``'s loop set to ``gains`` (and the estimator ``kind``, if given)."""
-    s, e = design.servo, design.estimator
-    servo = dataclasses.replace(
-        s,
-        position_bandwidth=_put(s.position_bandwidth, axis, gains.position_bandwidth_hz),
-        rate_bandwidth=_put(s.rate_bandwidth, axis, gains.rate_bandwidth_hz),
-        integral_corner=_put(s.integral_corner, axis, gains.integral_hz),
-    )
-    estimator = dataclasses.replace(
-        e,
-        kind=kind or e.kind,
-        process_noise_scale=_put(e.process_noise_scale, axis, gains.process_noise_scale),
-    )
-    if gains.disturbance_noise_ftlb_per_s is not None:
-        estimator = dataclasses.replace(
-            estimator,
-            disturbance_rate_noise=_put(
-                e.disturbance_rate_noise, axis, gains.disturbance_noise_ftlb_per_s * units.FT_LB
-            ),
-        )
-    return dataclasses.replace(design, servo=servo, estimator=estimator)
-
-
-def peak_torque(analyzer: RateAnalyzer, axis: int, acceleration: float) -> float:
-    """Peak motor torque (N m) to follow a command accelerating at ``acceleration`` (rad/s^2):
-    the drive's response to the parabolic command (``commanded_rate = a t``, ``commanded_angle
-    = a t^2 / 2``) on the closed loop at the lowest sweep rate, at its largest over the
-    transient, plus what holds the axis at the top rate (bearing drag, ring friction, the whole
-    gravity unbalance)."""
-    loop = analyzer.linear_model(axis, analyzer.design.rate_test.rate_min)
-    return peak_torque_of(loop, acceleration, holding_torque(analyzer, axis))
 
 
 # -- one axis ----------------------------------------------------------------------------------
@@ -616,7 +536,7 @@ class AxisTuning:
     limiting: dict[str, dict]  #: :func:`limiting_items` of the tuned loop
     evaluations: int  #: candidates evaluated (finite differences included)
     solves: int  #: solver runs, one per start
-    design: Design  #: the design with this axis's tuned loop
+    design: Design | None  #: the design with this axis's tuned loop (None: a report keeps the gains alone)
     converged: bool = False  #: the solver met its optimality test
 
     @property
@@ -693,7 +613,7 @@ def limiting_items(results: Sequence[RateResult], goal: float) -> dict[str, dict
     for r in results:
         if r.interval_ppm <= goal:
             continue
-        scale = (r.interval * 1e-6) ** 2
+        scale = (r.interval * units.PPM) ** 2
         per_item: dict[str, float] = {}
         for c in r.contributions:
             item = _item_of(c.source.name)
@@ -739,6 +659,63 @@ def _binding(ev: Evaluation, limits: dict[str, float], x, lo, hi, names, estimat
     return out
 
 
+def _tune_task(task: tuple) -> tuple[AxisTuning | None, str]:
+    """One axis's tuning (a worker's task): the result without its design (the parent puts the
+    tuned loops together), or None and why no loop met the margins."""
+    design, axis, kind, goal, iterations, hints, gradient = task
+    try:
+        result = tune_axis(design, axis, kind, goal, iterations, None, hints, gradient)
+    except (TuningError, MarginalModeError) as exc:
+        return None, str(exc)
+    return dataclasses.replace(result, design=None), ""
+
+
+def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design:
+    """``design`` with every tuned axis's loop (an axis without a result keeps the design's)."""
+    tuned = design
+    for r in results:
+        if r is not None:
+            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
+    return tuned
+
+
+def tune_axes(
+    design: Design,
+    axes: Sequence[int] = (0, 1, 2),
+    kind: str | None = None,
+    goal_ppm: float | None = None,
+    max_iterations: int | None = None,
+    hints: Sequence[LoopGains] | None = None,
+    gradient: str = "exact",
+    workers: int | None = None,
+) -> list[tuple[AxisTuning | None, str]]:
+    """Tune each of ``axes`` with the other axes at the design's loops (the axes are tuned
+    apart, so side by side on ``workers`` processes, default the CPUs): per axis the result
+    (its ``design`` None: :func:`tuned_design` puts them together) or None and why."""
+    tasks = [
+        (design, axis, kind, goal_ppm, max_iterations, [hints[i]] if hints else [], gradient)
+        for i, axis in enumerate(axes)
+    ]
+    out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
+    for i, result in iter_tasks(_tune_task, tasks, workers=workers):
+        out[i] = result
+    return out
+
+
+def design_state(design: Design, tune: bool = True, workers: int | None = None) -> tuple[Design, str]:
+    """The design state every judging command evaluates: the design with each axis's loop
+    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's), or with ``tune=False``
+    the design file's loop; and which loop that is, in words (the outputs say it)."""
+    if not tune:
+        return design, "the design file's loop (not tuned: --no-tune)"
+    found = tune_axes(design, kind=design.estimator.kind, workers=workers)
+    kept = [AXIS_NAMES[i] for i, (r, _) in enumerate(found) if r is None]
+    words = "the tuned loop"
+    if kept:
+        words += f", the {' and '.join(kept)} axis as in the design file (no loop met the margins)"
+    return tuned_design(design, [r for r, _ in found]), words
+
+
 def tune(
     design: Design,
     axes: Sequence[int] = (0, 1, 2),
@@ -748,17 +725,22 @@ def tune(
     progress: Callable[[str], None] | None = None,
     hints: Sequence[LoopGains] | None = None,
     gradient: str = "exact",
+    workers: int | None = None,
 ) -> tuple[list[AxisTuning], Design]:
-    """Tune each of ``axes`` in turn (each with the others' loops as already tuned); returns the
-    per-axis results and the design with every tuned loop. ``hints``: one extra starting loop
-    per entry of ``axes``."""
-    results = []
-    current = design
+    """Tune each of ``axes``, each with the other axes at the design's loops (the loop the
+    report's design state has, :func:`tune_axes`); returns the per-axis results and the design
+    with every tuned loop (each result's ``design``). ``hints``: one extra starting loop per
+    entry of ``axes``. Raises :class:`TuningError` naming the first axis no loop tunes."""
+    base = design
     if kind:
-        current = dataclasses.replace(current, estimator=dataclasses.replace(current.estimator, kind=kind))
-    for i, axis in enumerate(axes):
-        extra = [hints[i]] if hints else []
-        result = tune_axis(current, axis, kind, goal_ppm, max_iterations, progress, extra, gradient)
-        results.append(result)
-        current = result.design
-    return results, current
+        base = dataclasses.replace(base, estimator=dataclasses.replace(base.estimator, kind=kind))
+    found = tune_axes(base, axes, kind, goal_ppm, max_iterations, hints, gradient, workers)
+    for result, reason in found:
+        if result is None:
+            raise TuningError(reason)
+    results = [r for r, _ in found if r is not None]
+    tuned = tuned_design(base, results)
+    if progress:
+        for r in results:
+            progress(f"{AXIS_NAMES[r.axis]} axis tuned: {r.after.worst_ppm:.4g} ppm ({r.status})")
+    return [dataclasses.replace(r, design=tuned) for r in results], tuned

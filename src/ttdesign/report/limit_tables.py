@@ -1,6 +1,6 @@
 """The limit of any linear time-invariant loop (``ttdesign limit``): its table beside the
 design's loop and the JSON summary (the study folder is written by
-:func:`ttdesign.report.writer.write_limit`)."""
+:func:`ttdesign.report.pipeline.write_limit`)."""
 
 from __future__ import annotations
 
@@ -47,7 +47,8 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
         "limit: the infimum over every causal LTI controller from the measured angle (the servo's one-period"
         " delay) of the broadband part; exact: the infimum itself, else a lower bound (interpolated between whole"
         " numbers of periods). The harmonics add nothing to it (an internal model removes each); tuned: the"
-        " design's own loop, harmonics and command noise included (empty: unstable there)."
+        " loop of the design state, harmonics and command noise included (empty: unstable there); both with the"
+        " component models' disturbances."
     )
     columns = ["axis", "rate_dps", "tuned_ppm", "limit_ppm", "exact", "interval_periods", "no_phase_reference_ppm"]
     if with_margins:
@@ -75,10 +76,11 @@ def _margin_fields(m: MarginLimit) -> dict[str, Any]:
     }
 
 
-def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any]:
-    """JSON-ready: per axis the verdict, its one-line summary, the worst points and every
-    point's ``limit_ppm`` beside ``tuned_ppm`` (the design's loop as given; ``None`` where it is
-    unstable) and, where the study has it, ``limit_margins_ppm`` with its basis."""
+def limit_summary(design_name: str, study: Sequence[AxisLimit], loop: str) -> dict[str, Any]:
+    """JSON-ready: which loop the study judges (``loop``: the tuned one unless ``--no-tune``), per
+    axis the verdict, its one-line summary, the worst points and every point's ``limit_ppm``
+    beside that loop's ``tuned_ppm`` (``None`` where it is unstable) and, where the study has it,
+    ``limit_margins_ppm`` with its basis."""
     axes = {}
     for ax in study:
         points = [
@@ -108,4 +110,4 @@ def limit_summary(design_name: str, study: Sequence[AxisLimit]) -> dict[str, Any
         if ax.margins is not None:
             axes[ax.axis_name]["worst_limit_margins"] = points[ax.margins.index(ax.worst_margins)]
     goal = study[0].goal_ppm if study else math.nan
-    return {"design": design_name, "goal_ppm": goal, "axes": axes}
+    return {"design": design_name, "loop": loop, "goal_ppm": goal, "axes": axes}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ def sweep_table(results: list[RateResult], goal_ppm: float = 1.0) -> Table:
     names = [n for n in SOURCE_ORDER if any(c.source.name == n for r in results for c in r.contributions)]
     extra = sorted({c.source.name for r in results for c in r.contributions} - set(names))
     names += extra
-    rows = []
+    rows: list[list[Any]] = []
     for r in results:
         by = r.ppm_by_source("interval")
         rows.append(
@@ -127,10 +128,12 @@ def sweep_verdict(results: list[RateResult], goal_ppm: float = 1.0) -> list[str]
             )
             continue
         lo, hi = min(r.rate for r in bad) / units.DEG, max(r.rate for r in bad) / units.DEG
-        causes = {}
+        causes: dict[str, int] = {}
         for r in bad:
             causes[r.dominant()] = causes.get(r.dominant(), 0) + 1
-        cause = ", ".join(f"{k} ({v} rates)" for k, v in sorted(causes.items(), key=lambda kv: -kv[1]))
+        cause = ", ".join(
+            f"{k} ({v} rate{'s' if v != 1 else ''})" for k, v in sorted(causes.items(), key=lambda kv: -kv[1])
+        )
         out.append(
             f"{name} axis: misses {goal_ppm:g} ppm at {len(bad)} of {len(rows)} rates, between {lo:.3g} and"
             f" {hi:.3g} deg/s; worst {worst.interval_ppm:.3g} ppm at {worst.rate / units.DEG:.3g} deg/s"
@@ -150,7 +153,7 @@ def aliasing_table(
         design, simulation=dataclasses.replace(design.simulation, servo_period=fast_period)
     )
     fast = RateAnalyzer(fast_design)
-    rows = []
+    rows: list[list[Any]] = []
     for rate_dps in rates_dps:
         rate = rate_dps * units.DEG
         a = {c.source.name: c for c in base.analyze(axis, rate).contributions}
@@ -167,10 +170,10 @@ def aliasing_table(
                     ca.frequency,
                     ca.aliased_frequency,
                     math.sqrt(ca.position_variance) / units.ARCSEC,
-                    math.sqrt(ca.rate_variance) / rate * 1e6,
+                    units.ppm(math.sqrt(ca.rate_variance) / rate),
                     cb.aliased_frequency,
                     math.sqrt(cb.position_variance) / units.ARCSEC,
-                    math.sqrt(cb.rate_variance) / rate * 1e6,
+                    units.ppm(math.sqrt(cb.rate_variance) / rate),
                 ]
             )
     period_ms = design.simulation.servo_period * 1e3
@@ -217,7 +220,7 @@ def table2_check(results: list[RateResult], design: Design) -> Table:
     """Table 2's jitter -> average rate stability relation, and the tool's own rows."""
     ref = reference()["table2"]
     theta0 = design.rate_test.interval
-    rows = []
+    rows: list[list[Any]] = []
     for system, jitter_deg, paper_ppm in zip(
         ("air bearing", "mechanical bearing"),
         ref["position_jitter_0_001dps_deg"],
@@ -258,6 +261,7 @@ def fig5_table(
         design, axis, rate, duration, seed=seed, batches=4, correlation_window=1.0, model=analyzer.model
     )
     lags = sim.autocorrelation_lags
+    assert lags is not None and sim.rate_autocorrelation is not None, "asked with a correlation window"
     analytic = result.autocorrelation(lags, "rate")
     rows = [
         [float(t), float(s / rate**2 * 1e12), float(a / rate**2 * 1e12)]
@@ -274,14 +278,19 @@ def fig5_table(
         "Fig. 5 operating point: simulated against closed form",
         ["quantity", "simulated", "ci95", "closed_form"],
         [
-            ["instantaneous_ppm", sim.instantaneous_ppm, sim.instantaneous_ppm_ci, result.instantaneous_ppm],
             [
-                "position_jitter_arcsec",
+                "instantaneous rate stability (Eq. 5), ppm",
+                sim.instantaneous_ppm,
+                sim.instantaneous_ppm_ci,
+                result.instantaneous_ppm,
+            ],
+            [
+                "position jitter, arcsec",
                 sim.position_jitter / units.ARCSEC,
                 sim.position_jitter_ci / units.ARCSEC,
                 result.position_jitter / units.ARCSEC,
             ],
-            ["interval_1deg_ppm", sim.interval_ppm, sim.interval_ppm_ci, result.interval_ppm],
+            ["rate stability over 1 deg, ppm", sim.interval_ppm, sim.interval_ppm_ci, result.interval_ppm],
         ],
         [
             f"Simulated {duration:g} s after a 2 s warm-up, seed {sim.seed}, {sim.steps} servo steps; the"
@@ -289,6 +298,14 @@ def fig5_table(
         ],
     )
     return table, summary
+
+
+def _rate_words(rate: float) -> str:
+    """A rate (rad/s) as the paper writes it: ``1 rad/s (57.3 deg/s)`` where it is a whole
+    number of rad/s, else in deg/s."""
+    if float(rate).is_integer():
+        return f"{rate:g} rad/s ({rate / units.DEG:.3g} deg/s)"
+    return f"{rate / units.DEG:.4g} deg/s"
 
 
 def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
@@ -299,11 +316,11 @@ def allan_table(result: RateResult, taus: np.ndarray | None = None) -> Table:
     r0 = result.autocorrelation(np.array([0.0]), "angle")[0]
     r1 = result.autocorrelation(taus, "angle")
     r2 = result.autocorrelation(2 * taus, "angle")
-    adev = np.sqrt(np.maximum(3 * r0 - 4 * r1 + r2, 0.0)) / (taus * abs(result.rate)) * 1e6
+    adev = units.ppm(np.sqrt(np.maximum(3 * r0 - 4 * r1 + r2, 0.0)) / (taus * abs(result.rate)))
     rows = [[float(t), float(a)] for t, a in zip(taus, adev, strict=True)]
     return Table(
         "allan",
-        f"Allan deviation of the rate, {result.axis_name} axis at {result.rate / units.DEG:g} deg/s",
+        f"Allan deviation of the rate, {result.axis_name} axis at {_rate_words(result.rate)} (closed form)",
         ["tau_s", "allan_deviation_ppm"],
         rows,
     )

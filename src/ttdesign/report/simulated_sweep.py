@@ -2,8 +2,9 @@
 
 ``ttdesign sweep --method simulate --out DIR`` keeps everything in ``DIR``:
 
-- ``.ttdesign-sweep``: the marker, written first, naming the design and options the sweep was
-  started with (a JSON object). Only a folder holding it is reused, and only by ``--resume``
+- ``.ttdesign-sweep``: the marker, written with the first checkpoint (a sweep interrupted
+  before any has written nothing), naming the design and options the sweep was started with
+  (a JSON object). Only a folder holding it is reused, and only by ``--resume``
   with the same design and options; a non-empty folder without it is refused.
 - ``checkpoints/p<point>-r<run>-s<segment>.npz``: the last completed segment of each run (the
   older checkpoint of the run, which this command wrote, is removed once the newer is in place).
@@ -23,6 +24,7 @@ import json
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -30,15 +32,17 @@ from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from ttdesign import __version__
-from ttdesign.analysis.simulated_sweep import Checkpoint, PointResult, SweepSpec, run_sweep
+from ttdesign.analysis.simulated_sweep import CHECKPOINT_LAYOUT, Checkpoint, PointResult, SweepSpec, run_sweep
 from ttdesign.design import Design, design_to_dict, units
 from ttdesign.models.fast_diagram import STATE_LAYOUT
+from ttdesign.report.pipeline import atomic_write, write_figure, write_table
 from ttdesign.report.tables import Table
-from ttdesign.report.writer import atomic_write, write_figure, write_table
 
 __all__ = ["MARKER", "SweepFolder", "SweepFolderError", "sweep_figure", "sweep_table", "write_simulated_sweep"]
 
 MARKER = ".ttdesign-sweep"
+#: Below this variance ratio the control variate saved less than half the plain estimator's time.
+STRONG_RATIO = 2.0
 _CHECKPOINT = re.compile(r"^p(\d{4})-r(\d{3})-s(\d{5})\.npz$")
 
 
@@ -47,9 +51,10 @@ class SweepFolderError(ValueError):
 
 
 def sweep_key(design: Design, spec: SweepSpec) -> str:
-    """A digest of the design, the options and the simulation Diagram's state layout (what
-    the checkpoints hold): what a resumed sweep must share."""
+    """A digest of the design, the options, the simulation Diagram's state layout and the
+    checkpoints' layout (what the checkpoints hold): what a resumed sweep must share."""
     payload = {"design": design_to_dict(design), "spec": spec.key(), "state": STATE_LAYOUT}
+    payload["checkpoint"] = CHECKPOINT_LAYOUT
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -80,11 +85,12 @@ class SweepFolder:
                     f"--resume: {self.path} holds a sweep of another design or other options ({held.get('options')}),"
                     " or of an older simulation Diagram; rerun with those, or choose a new folder"
                 )
-        else:
-            self.path.mkdir(parents=True, exist_ok=True)
-            record = {"command": "ttdesign sweep --method simulate", "version": __version__, "key": key}
+        self._marker: dict[str, Any] | None = None
+        if not (self.path.exists() and any(self.path.iterdir())):
+            # Written with the first checkpoint: a sweep stopped before it has written nothing.
+            record: dict[str, Any] = {"command": "ttdesign sweep --method simulate", "version": __version__, "key": key}
             record["options"] = spec.key()
-            atomic_write(marker, json.dumps(record, indent=2) + "\n")
+            self._marker = record
         self.checkpoints = self.path / "checkpoints"
         self._latest = self._scan()
 
@@ -109,8 +115,12 @@ class SweepFolder:
             return segment, Checkpoint.from_arrays(data)
 
     def save(self, point: int, run: int, segment: int, checkpoint: Checkpoint) -> None:
+        if self._marker is not None:  # the first checkpoint: the folder and its marker first
+            self.path.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.path / MARKER, json.dumps(self._marker, indent=2) + "\n")
+            self._marker = None
         buffer = io.BytesIO()
-        np.savez(buffer, **checkpoint.to_arrays())
+        np.savez(buffer, **checkpoint.to_arrays())  # type: ignore[arg-type]  # numpy's stub: keywords typed as allow_pickle
         atomic_write(self._file(point, run, segment), buffer.getvalue())
         previous = self._latest.get((point, run))
         self._latest[point, run] = segment
@@ -119,8 +129,10 @@ class SweepFolder:
 
 
 def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
-    """Per point: the closed form, the simulated value and its 95% half-width, agreement, and
-    the dominant nonlinear cause of a disagreement with each cause's share (ppm)."""
+    """Per point: the closed form, the linear loop's exact value of the simulated statistic,
+    the simulated value and its 95% half-width, agreement, the dominant nonlinear cause of a
+    disagreement with each cause's share (ppm), and the variance ratio of the control
+    variate."""
     rows = []
     for r in results:
         causes = r.causes_ppm
@@ -129,6 +141,7 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
                 r.plan.axis_name,
                 r.plan.requested / units.DEG,
                 r.plan.closed_form_ppm,
+                r.linear_ppm,
                 r.simulated_ppm,
                 r.ci95_ppm,
                 "yes" if r.agrees else "no",
@@ -138,24 +151,38 @@ def sweep_table(results: Sequence[PointResult], spec: SweepSpec) -> Table:
                 causes["quantization"],
                 r.runs,
                 r.simulated_seconds,
+                r.variance_ratio,
             ]
         )
     columns = [
-        "axis", "rate_dps", "closed_form_ppm", "simulated_ppm", "ci95_ppm", "agrees", "nonlinear_cause",
-        "hysteresis_ppm", "stick_slip_ppm", "quantization_ppm", "runs", "simulated_s",
+        "axis", "rate_dps", "closed_form_ppm", "linear_ppm", "simulated_ppm", "ci95_ppm", "agrees", "nonlinear_cause",
+        "hysteresis_ppm", "stick_slip_ppm", "quantization_ppm", "runs", "simulated_s", "variance_ratio",
     ]  # fmt: skip
-    disagree = [
-        f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s ({r.cause})" for r in results if not r.agrees
-    ]
-    unstable = [f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s" for r in results]
-    unstable = [u for u, r in zip(unstable, results, strict=True) if np.isnan(r.plan.closed_form_ppm)]
+
+    def name(r: PointResult) -> str:
+        return f"{r.plan.axis_name} {r.plan.requested / units.DEG:.4g} deg/s"
+
+    disagree = [f"{name(r)} ({r.cause})" for r in results if not r.agrees]
+    unstable = [name(r) for r in results if r.plan.surrogate is None]
+    strong = [name(r) for r in results if r.plan.surrogate is not None and r.variance_ratio < STRONG_RATIO]
+    runs = f"{spec.runs} runs" if spec.runs > 1 else "one run"
     notes = [
-        f"rate stability over the 1-deg interval; simulated: mean over {spec.runs} independent runs per point"
-        f" (seed {spec.seed}) with its 95% interval (Student t); relative precision asked {spec.precision:g}",
-        "disagreeing beyond the interval: " + (", ".join(disagree) if disagree else "none"),
+        f"rate stability over the 1-deg interval; simulated: the linear loop's exact value (linear_ppm) plus the"
+        f" mean difference of the nonlinear Diagram's statistic and the linear loop's on the same noise, over"
+        f" {runs} per point (seed {spec.seed}), with its 95% interval (Student t over batch means);"
+        f" relative precision asked {spec.precision:g}",
+        "variance_ratio: the plain estimator's variance over the control variate's, how many times the simulated"
+        " statistics the plain estimator would have needed for the same interval",
+        f"disagreeing (the linear value outside the interval and more than {spec.precision:g} from the simulated"
+        " one, relative): " + (", ".join(disagree) if disagree else "none"),
+        f"nonlinearity strong (variance ratio below {STRONG_RATIO:g}: as long as the plain estimator): "
+        + (", ".join(strong) if strong else "none"),
     ]
     if unstable:
-        notes.append("no closed form (the linearized loop is unstable there): " + ", ".join(unstable))
+        notes.append(
+            "no closed form (the linearized loop is unstable there; plain estimator, variance ratio 1): "
+            + ", ".join(unstable)
+        )
     return Table("simulated_sweep", "Fig. 6 by simulation against the closed form", columns, rows, notes)
 
 

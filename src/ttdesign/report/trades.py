@@ -1,30 +1,34 @@
 """Trade studies (Tables 1, 2, 5-8): each candidate through the same pointing (Eq. 1-4) and
 rate-stability (Eq. 5-9) models, next to the paper's qualitative verdict.
 
-Every trade starts from a base design and changes only the section it is about
-(:func:`ttdesign.design.with_overrides`). The rate trades run the Diagram in ``components``
-mode, where the disturbances come from the candidate's own component model (sensor error and
-noise, motor ripple and cogging, bearing drag), with the base design's servo and estimator.
-Units: SI inside; the tables' columns carry their units in their names.
+Every trade starts from the design state (the design with its loop as the report tuned it)
+and changes only the choice it is about (:func:`ttdesign.design.with_overrides`), keeping the
+rest, the loop included. Every figure is a prediction, as the compliance's: the pointing is the
+certified worst case of the candidate's component errors (its sensor's residual, its bearing's
+wobble and orthogonality), the rate stability the closed form with the candidate's own
+component models' disturbances (sensor error and noise, motor ripple and cogging, bearing
+drag). Units: SI inside; the tables' columns carry their units in their names.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-
-import numpy as np
+from typing import Any
 
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.performance import rate_summary, sensor_noise_and_resolution, sensor_peak_error, stick_slip
 from ttdesign.analysis.pointing import rss_figure_of_merit, worst_case_with
-from ttdesign.analysis.rate_stability import RateAnalyzer, eq6_average_ppm
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm
+from ttdesign.analysis.table10 import PREDICTION_VIEW, component_errors, in_view, pointing_worst_case
 from ttdesign.design import Design, units, with_overrides
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import ErrorSet
-from ttdesign.models.params import axis_inertias, magnetic_bearing_params, supported_masses
+from ttdesign.models.params import axis_inertias, supported_masses
 from ttdesign.models.structure import gimbal_deflection, mass_properties
-from ttdesign.models.systems.bearing import dynamic_stiffness
+from ttdesign.models.variants.bearings import AIR, MAGNETIC
+from ttdesign.models.variants.inductosyn import INDUCTOSYN
+from ttdesign.models.variants.optical_encoder import OPTICAL_ENCODER
 from ttdesign.report.tables import Table
 
 __all__ = [
@@ -39,7 +43,11 @@ __all__ = [
 ]
 
 A = units.ARCSEC
-COMPONENTS = "simulation.disturbances=components"
+
+
+def _predicted(design: Design) -> Design:
+    """``design`` with the component models' disturbances (a trade's figures are predictions)."""
+    return in_view(design, PREDICTION_VIEW)
 
 
 def _pointing(design: Design, encoder, orthogonality, wobble) -> float:
@@ -56,7 +64,7 @@ def _arcsec3(values) -> str:
 
 def bearing_trade(design: Design) -> Table:
     """Table 6: air against magnetic bearings through the pointing and rate models."""
-    rows = []
+    rows: list[list[Any]] = []
     verdicts = {
         "air": "wobble about 0.5 arcsec, orthogonality about 1 arcsec and not adjustable; viscous drag;"
         " stiff (10e6 lb/in); reliable and simple",
@@ -64,37 +72,32 @@ def bearing_trade(design: Design) -> Table:
         " drag; soft at midband (0.1e6 lb/in); moderately complex (chosen, Table 9)",
     }
     masses = supported_masses(design)
-    for kind in ("air", "magnetic"):
-        section = getattr(design.bearing, kind)
-        variant = with_overrides(design, [f"bearing.type={kind}", COMPONENTS])
-        pointing = _pointing(design, design.pointing.encoder, section.orthogonality, section.wobble)
+    for kind in (AIR, MAGNETIC):
+        section = kind.section(design)
+        variant = _predicted(with_overrides(design, [f"bearing.type={kind.name}"]))
+        pointing = pointing_worst_case(variant)[0].value
         rate = rate_summary(variant)
-        if kind == "air":
-            stiffness = section.stiffness
-            friction = f"viscous {section.viscous / (units.IN_LB):.3g} in-lb/(rad/s)"
-        else:
-            params = magnetic_bearing_params(design, 2, masses[2], np.random.default_rng(0))
-            stiffness = float(np.abs(dynamic_stiffness(np.array([10.0]), params))[0])
-            friction = f"hysteresis {_inlb3(section.running_torque)} in-lb, rate independent"
-        sag = masses[2] * 9.80665 / stiffness
+        stiffness = kind.radial_stiffness(design, masses[2])
+        sag = masses[2] * units.G0 / stiffness
         rows.append(
             [
-                kind,
+                kind.name,
                 _arcsec3(section.wobble),
                 _arcsec3(section.orthogonality),
                 pointing / A,
-                friction,
+                kind.drag_words(design),
                 stiffness / units.LB_PER_IN,
                 sag / units.INCH * 1e6,
                 rate.text(),
                 rate.dominant,
-                verdicts[kind],
+                verdicts[kind.name],
             ]
         )
     notes = [
-        "Pointing: the certified worst case (Eq. 4) with the design's encoder errors and the bearing's wobble and"
-        " orthogonality. Rate: worst 1-deg rate stability over the sweep, outer / middle / inner, with the"
-        " components' own disturbances (calibrated sensor, the motor type's ripple, the bearing's drag).",
+        "Pointing: the certified worst case (Eq. 4) of the component errors (the design's sensor residual, the"
+        " bearing's wobble and orthogonality), as the compliance's. Rate: worst 1-deg rate stability over the"
+        " sweep, outer / middle / inner, with the components' own disturbances (calibrated sensor, the motor"
+        " type's ripple, the bearing's drag) and the design's loop.",
         "Magnetic stiffness is the suspension's dynamic stiffness at 10 Hz on the inner axis; sag is the inner"
         " axis's supported weight over that stiffness.",
         "The paper chooses magnetic bearings for pointing: the air bearing's wobble and orthogonality alone break"
@@ -121,10 +124,6 @@ def bearing_trade(design: Design) -> Table:
     )
 
 
-def _inlb3(values) -> str:
-    return ", ".join(f"{v / units.IN_LB:.3g}" for v in values)
-
-
 # -- Table 7: transducers ---------------------------------------------------------------------
 
 
@@ -132,39 +131,41 @@ def transducer_trade(design: Design) -> Table:
     """Table 7: Inductosyn against the optical encoder, raw and calibrated, through pointing
     (the sensor's peak systematic error as the encoder term of Eq. 4), position jitter (its
     broadband noise) and rate stability (components mode)."""
-    enc = design.sensor.optical_encoder
+    heads_now = OPTICAL_ENCODER.section(design).heads
+    inductosyn = [f"sensor.type={INDUCTOSYN.name}"]
+    encoder = [f"sensor.type={OPTICAL_ENCODER.name}"]
     candidates = [
         (
             "Inductosyn, raw",
-            ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=false"],
+            [*inductosyn, f"{INDUCTOSYN.key('calibrated')}=false"],
             "about 1 arcsec peak systematic error before calibration",
         ),
         (
             "Inductosyn, calibrated (Eq. 10 fit)",
-            ["sensor.type=inductosyn", "sensor.inductosyn.calibrated=true"],
+            [*inductosyn, f"{INDUCTOSYN.key('calibrated')}=true"],
             "calibrated by the compact Eq. 10 formula to its 0.001 arcsec long-term stability; low cost;"
             " sensitive to translation and EMI (chosen, Table 9)",
         ),
         *(
             (
                 f"optical encoder, {heads} head{'s' if heads > 1 else ''}",
-                ["sensor.type=optical_encoder", f"sensor.optical_encoder.heads={heads}"],
+                [*encoder, f"{OPTICAL_ENCODER.key('heads')}={heads}"],
                 "1 arcsec peak systematic error; 0.05 arcsec peak with 32 heads, point-by-point calibration"
                 " beyond that (36e6 words); insensitive to translation; high cost"
                 if heads > 1
                 else "one head: the whole 1 arcsec reference-track error",
             )
-            for heads in (1, enc.heads)
+            for heads in (1, heads_now)
         ),
     ]
-    rows = []
+    rows: list[list[Any]] = []
     theta0 = design.rate_test.interval
     for name, overrides, verdict in candidates:
-        variant = with_overrides(design, overrides)
+        variant = _predicted(with_overrides(design, overrides))
         peak = sensor_peak_error(variant)
         noise, _ = sensor_noise_and_resolution(variant)
-        pointing = _pointing(design, (peak,) * 3, design.pointing.orthogonality, design.pointing.wobble)
-        rate = rate_summary(with_overrides(variant, [COMPONENTS]))
+        pointing = pointing_worst_case(variant, peak)[0].value
+        rate = rate_summary(variant)
         rows.append(
             [
                 name,
@@ -181,8 +182,8 @@ def transducer_trade(design: Design) -> Table:
         "Peak error: the Inductosyn's Eq. 10 error (raw) or what the coefficients' long-term drift leaves after"
         f" calibration, the largest over 2^18 angles of one draw of the phases (seed {design.simulation.seed});"
         " the optical encoder's harmonic bound after averaging over the heads.",
-        "Pointing: the certified worst case with that peak error on every axis and the design's orthogonality and"
-        " wobble. Jitter: the broadband noise; Eq. 6 turns it into ppm over 1 deg.",
+        "Pointing: the certified worst case with that peak error on every axis and the bearing's orthogonality and"
+        " wobble, as the compliance's. Jitter: the broadband noise; Eq. 6 turns it into ppm over 1 deg.",
     ]
     return Table(
         "trade_transducers",
@@ -217,10 +218,10 @@ MOTOR_VERDICTS = {
 def actuator_trade(design: Design) -> Table:
     """Table 8: the four ac motors, their cogging and ripple (as a fraction of the command) and
     the rate stability across the range with each (components mode)."""
-    rows = []
+    rows: list[list[Any]] = []
     for kind, verdict in MOTOR_VERDICTS.items():
-        t = getattr(design.motor.types, kind)
-        rate = rate_summary(with_overrides(design, [f"motor.type={kind}", COMPONENTS]))
+        t = design.motor.types[kind]
+        rate = rate_summary(_predicted(with_overrides(design, [f"motor.type={kind}"])))
         rows.append([kind, t.cogging * 100, t.ripple * 100, rate.text(), rate.dominant, verdict])
     return Table(
         "trade_actuators",
@@ -248,14 +249,14 @@ def transmission_trade(design: Design, simulate_seconds: float = 12.0) -> Table:
     """Slip rings against roll rings at low rates: friction per the design's lines, the speed
     limit against Table 10's 200 deg/s, the linearized loop's stability and a simulation of the
     inner axis at the lowest rate (stick-slip)."""
-    rows = []
+    rows: list[list[Any]] = []
     low = design.rate_test.rate_min
     for kind, verdict in (
         ("slip_rings", "30-50 in-oz starting, 15-25 running per 100 lines: stick-slip at low rates"),
         ("roll_rings", "below 1 in-oz per 100 lines, no breakaway; limited to 100 rpm (chosen, Table 9)"),
     ):
-        ring = getattr(design.signal_transmission, kind)
-        variant = with_overrides(design, [f"signal_transmission.type={kind}"])
+        ring = design.signal_transmission.variants[kind]
+        variant = _predicted(with_overrides(design, [f"signal_transmission.type={kind}"]))
         rate = rate_summary(variant)
         unstable = [a.unstable_below for a in rate.axes if a.unstable_below is not None]
         stuck, overshoot = stick_slip(variant, low, simulate_seconds)
@@ -306,10 +307,10 @@ def structure_trade(design: Design) -> Table:
     the finite-element test-package rotations of Table 5 (budget inputs, scaled to the design's
     skin by :func:`~ttdesign.models.structure.gimbal_deflection`) against Table 10's 0.001 arcsec
     gimbal deflection, and the rate stability with each."""
-    rows = []
+    rows: list[list[Any]] = []
     factor = 1.0
     for material in ("aluminum", "cfrp"):
-        variant = with_overrides(design, [f"structure.gimbal_material={material}"])
+        variant = _predicted(with_overrides(design, [f"structure.gimbal_material={material}"]))
         m = gimbal_deflection(variant)
         factor = m.thickness_factor
         props = mass_properties(variant)
@@ -342,11 +343,12 @@ def structure_trade(design: Design) -> Table:
         rows,
         [
             "The three rotations are the paper's finite-element results (upper bounds), carried as budget inputs"
-            " against Table 10's gimbal deflection below 0.001 arcsec: under the 1 in-lb unbalance "
+            " against Table 10's gimbal deflection below 0.001 arcsec: under the design's"
+            f" {design.structure.test_package_unbalance / units.IN_LB:g} in-lb unbalance "
             + ", ".join(f"{r[0]} {'meets' if r[3] <= 0.001 else 'does not meet'} it ({r[3]:.2g} arcsec)" for r in rows)
             + ".",
-            "Rate: the Table 4 budgets with each material's inertias (heavier gimbals are pushed less by the same"
-            " torque noise).",
+            "Rate: the component models' disturbances with each material's inertias (heavier gimbals are pushed"
+            " less by the same torque noise) and the design's loop.",
         ]
         + (
             [
@@ -369,14 +371,16 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
     and rate (jitter and 1-deg rate stability at the lowest rate)."""
 
     ref = reference()
-    rows = []
+    rows: list[list[Any]] = []
     low = design.rate_test.rate_min
     for i, (label, d) in enumerate([*today, ("recommended (this design)", design)]):
-        p = d.pointing
+        # Today's tables by their Table 1 errors (their design files' pointing section); this design
+        # by its components' (the compliance's prediction).
+        p = d.pointing if i < len(today) else component_errors(d)
         rss = rss_figure_of_merit([*p.wobble, p.orthogonality[2], p.orthogonality[1], *p.encoder]) / A
         pointing = _pointing(d, p.encoder, p.orthogonality, p.wobble) / A
-        analyzer = RateAnalyzer(d)
-        results = []
+        analyzer = RateAnalyzer(_predicted(d))
+        results: list[RateResult | None] = []
         for axis in range(3):
             try:
                 results.append(analyzer.analyze(axis, low))
@@ -406,7 +410,8 @@ def todays_tables_trade(design: Design, today: Sequence[tuple[str, Design]]) -> 
         rows,
         [
             "Today's tables are design files (Table 1 values as peak errors, air or mechanical bearings, raw sensor,"
-            " slip rings); the recommended table is this design. Certified worst-case pointing of today's tables is "
+            " slip rings); the recommended table is this design, by its component errors (the compliance's"
+            " prediction). Certified worst-case pointing of today's tables is "
             + ", ".join(f"{x:.0f}x" for x in ratios)
             + " the recommended one's: the order of magnitude the paper claims.",
         ],

@@ -10,12 +10,13 @@ linearized loop, and the closed form treats its residual as a once-per-revolutio
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["UnbalanceParams", "UnbalanceCompensation"]
+__all__ = ["UnbalanceParams", "UnbalanceCompensation", "feedforward_torque"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +28,25 @@ class UnbalanceParams:
 
     period: float
     fraction: float
+
+
+def feedforward_torque(gravity: Any, params: UnbalanceParams) -> Any:
+    """The unbalance feedforward: ``-fraction * gravity``, the share of the modelled gravity torque
+    the servo cancels (the rest, ``1 - fraction``, acts on the axes).
+
+    Parameters
+    ----------
+    gravity : float, numpy.ndarray or Expression
+        Modelled gravity torque (N m), one per axis or one axis's.
+    params : UnbalanceParams
+        The feedforward's parameters (``fraction``).
+
+    Returns
+    -------
+    float, numpy.ndarray or Expression
+        The feedforward torque (N m), as ``gravity``.
+    """
+    return -params.fraction * gravity
 
 
 class UnbalanceCompensation(LeafSystem):
@@ -46,7 +66,7 @@ class UnbalanceCompensation(LeafSystem):
     def feedforward(self, angles: np.ndarray) -> np.ndarray:
         """The feedforward torque (N m) at gimbal angles (rad)."""
         self._model.SetPositions(self._model_context, angles)
-        return -self.params.fraction * self._model.CalcGravityGeneralizedForces(self._model_context)
+        return feedforward_torque(self._model.CalcGravityGeneralizedForces(self._model_context), self.params)
 
     def set_feedforward(self, root_context, torque: np.ndarray) -> None:
         """Hold ``torque`` (N m) in the root ``context``."""

@@ -110,13 +110,35 @@ def _pair(p: complex):
 
 
 def sections_of(values: Sequence[float]) -> tuple[float | complex, ...]:
-    """Sections from ``(re, im)`` pairs: a real pole where ``im`` is 0, else a pair."""
+    """Sections from ``(re, im)`` pairs: a real pole where ``im`` is 0, else a pair.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The poles' real and imaginary parts, flat (the design file's form).
+
+    Returns
+    -------
+    tuple of float or complex
+        One section per pair: a real pole, or the pole of a pair with its conjugate.
+    """
     pairs = np.reshape(np.asarray(values, dtype=float), (-1, 2))
     return tuple(float(re) if im == 0.0 else complex(re, im) for re, im in pairs)
 
 
 def section_pairs(sections: Sequence[float | complex]) -> list[float]:
-    """The ``(re, im)`` pairs of sections, flat (the design file's form)."""
+    """The ``(re, im)`` pairs of sections, flat (the design file's form).
+
+    Parameters
+    ----------
+    sections : sequence of float or complex
+        Real poles and the poles of pairs.
+
+    Returns
+    -------
+    list of float
+        Real and imaginary part of each section in turn (0 for a real pole).
+    """
     return [v for p in sections for v in (complex(p).real, complex(p).imag)]
 
 
