@@ -213,7 +213,10 @@ def _strict(text: str):
 
 
 def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
-    code, out, _ = run(capsys, "limit", "--axis", "inner", "--rates", "1,15.73", "--json", "--out", str(tmp_path / "o"))
+    """The limit, the limit with margins (the first basis level, for time) and the tuned loop at
+    each point, in that order; the verdict as the limit with margins decides it."""
+    argv = ["--axis", "inner", "--rates", "1,15.73", "--basis-level", "0", "--json", "--out", str(tmp_path / "o")]
+    code, out, _ = run(capsys, "limit", *argv)
     assert code == 0
     data = _strict(out)
     inner = data["axes"]["inner"]
@@ -221,7 +224,15 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     assert [p["rate_dps"] for p in inner["points"]] == [1.0, 15.73]
     for p in inner["points"]:
         assert 0.0 < p["limit_ppm"] <= p["tuned_ppm"]
-        assert p["limit_ppm"] <= p["limit_margins_ppm"] and p["limit_margins_basis_size"] > 0
+        assert p["limit_ppm"] <= p["limit_margins_ppm"] <= p["tuned_ppm"] * (1 + 1e-9)
+        assert p["limit_margins_basis_size"] > 0 and p["limit_margins_basis_level"] == 0
+        gains = p["limit_margins_plant_gains"]  # the torque the gimbal receives 20 % off, the loop not told
+        assert [g["gain"] for g in gains] == [0.8, 1.2] and all(g["spectral_radius"] < 1.0 for g in gains)
+    worst_tuned = max(p["tuned_ppm"] for p in inner["points"])
+    worst_margins = max(p["limit_margins_ppm"] for p in inner["points"])
+    goal = data["goal_ppm"]
+    decided = "meets" if worst_tuned <= goal else ("loop problem" if worst_margins <= goal else "hardware problem")
+    assert inner["verdict"] == decided
     assert inner["worst_limit_margins"]["limit_margins_ppm"] == max(p["limit_margins_ppm"] for p in inner["points"])
     assert data["loop"] == "the tuned loop"  # the design state's, as the report's limit section
     names = {p.name for p in (tmp_path / "o").iterdir()}
@@ -233,6 +244,7 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     [
         (["--axis", "sideways"], "--axis"),
         (["--rates", "1,abc"], "--rates: got 'abc'"),
+        (["--basis-level", "3"], "--basis-level: got 3"),
         (["--rates", "1000"], "--rates: got 1000 deg/s"),
         (["--set", "rate_test.interval_deg=-1"], "rate_test.interval_deg"),
     ],

@@ -257,7 +257,8 @@ def test_summary_comes_first_with_the_verdict_and_each_failing_line(built):
     # ... and what the limit of any LTI loop says on that axis, as the limit table has it.
     limits = [float(r["limit_ppm"]) for r in mine]
     verdict = "hardware problem" if max(limits) > 1.0 else "loop problem"
-    assert f"a {verdict} (the limit of any LTI loop" in rate["binds"]
+    assert f"a {verdict} by the limit of any LTI loop" in rate["binds"]
+    assert "the limit with margins, which decides it, is ttdesign limit's" in rate["binds"]  # not computed here
     assert "fig6_limit.png" in page
     deflection = next(s for s in summary["shortfalls"] if s["line"] == "gimbal deflection")
     assert deflection["binds"].startswith("materials.cfrp.gravity_1inlb_unbalance_arcsec = 0.0013")

@@ -10,6 +10,7 @@ import cmath
 import itertools
 import math
 import tomllib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from ttdesign.analysis.limit import LimitPlant, interval_limit, limit_study, pre
 from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, reduced
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
-from ttdesign.analysis.youla import design_schedule, margin_limit, plant_gain_figures, with_schedule
+from ttdesign.analysis.youla import band_edges, compact_filter, margin_limit, plant_gain_figures, with_schedule
 from ttdesign.analysis.youla_program import (
     MarginBounds,
     OrthonormalBasis,
@@ -35,7 +36,10 @@ from ttdesign.analysis.youla_program import (
 from ttdesign.design import design_from_dict, design_to_dict, to_toml, units
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
-from ttdesign.optimization.tuning import tune
+from ttdesign.models.systems.youla import YoulaSchedule
+from ttdesign.optimization.loop_gains import gains_of
+from ttdesign.optimization.tuning import tuned_design
+from ttdesign.report.sections import SECTIONS, YOULA_KEPT
 
 INNER = 2
 INF = math.inf
@@ -65,7 +69,7 @@ def program(analyzer):
 
 def test_no_filter_is_the_design_loop(analyzer, program):
     """``Q = G = 0``: the program's statistic is the closed form of the design's loop."""
-    ppm = math.sqrt(program.variance(np.zeros(program.size))) / analyzer.design.rate_test.interval * 1e6
+    ppm = units.ppm(math.sqrt(program.variance(np.zeros(program.size))) / analyzer.design.rate_test.interval)
     assert ppm == pytest.approx(analyzer.interval_ppm(INNER, 5.687 * units.DEG), rel=1e-9)
 
 
@@ -180,20 +184,14 @@ def test_small_case_rises_as_the_sensitivity_bound_falls(small):
 # -- the limit study -----------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def tuned(design):
-    """The default design with its three loops tuned (each meets the margins of [tuning])."""
-    return tune(design)[1]
-
-
-def test_limit_then_the_limit_with_margins_then_the_design_loop(tuned):
-    """At four rates of each axis (the low end, the inner axis's two worst, the top; the first
-    basis level, for time): the
-    limit of any LTI loop is below the best loop with margins (a loop of the same class with
-    more asked of it, harmonics and command noise counted), which is below the design's loop
-    (one of the loops the program ranges over, with its margins); the margins hold."""
-    rates = [r * units.DEG for r in (0.001, 5.687, 15.73, 200.0)]
-    study = limit_study(tuned, rates=rates, margins=True, levels=(0,))
+def test_limit_then_the_limit_with_margins_then_the_design_loop(design):
+    """On each axis at the inner axis's worst rate of the tuned loop (the first basis level, for
+    time; tests/test_limit.py's command test has two more rates): the limit of any LTI loop is
+    below the best loop with margins (a loop of the same class with more asked of it, harmonics
+    and command noise counted), which is below the design's loop (one of the loops the program
+    ranges over, with its margins); the margins hold."""
+    tuned = design  # the design file's loop keeps the margins of [tuning] (tests/test_tuning.py)
+    study = limit_study(tuned, rates=[5.687 * units.DEG], margins=True, levels=(0,))
     for ax in study:
         for point, best, design_ppm in zip(ax.points, ax.margins, ax.tuned_ppm, strict=True):
             assert point.ppm <= best.ppm * (1 + 1e-9)
@@ -208,18 +206,20 @@ def test_limit_then_the_limit_with_margins_then_the_design_loop(tuned):
 
 # -- the loop in the Diagram ------------------------------------------------------------------------
 
-#: Rates of the filters the tests fly (deg/s): the low end, the inner axis's two worst, the top.
-FLOWN = (0.001, 5.687, 15.73, 200.0)
+#: Rates of the filters the tests fly (deg/s): the inner axis's two worst of the tuned loop, the top.
+FLOWN = (5.687, 15.73, 200.0)
 
 
 @pytest.fixture(scope="module")
-def flown(tuned):
-    """The tuned design with Youla filters on the inner axis, one band about each of
-    ``FLOWN`` (the first basis level, for time), and the program's point at 15.73 deg/s."""
+def flown(design):
+    """The design with Youla filters on the inner axis, one band about each of ``FLOWN`` (the
+    first basis level, for time; as :func:`~ttdesign.analysis.youla.design_schedule` makes
+    them), and the program's point at 15.73 deg/s."""
+    analyzer = RateAnalyzer(design)
     rates = [r * units.DEG for r in FLOWN]
-    schedule = design_schedule(tuned, INNER, rates, levels=(0,))
-    point = margin_limit(RateAnalyzer(tuned), INNER, 15.73 * units.DEG, (0,))
-    return with_schedule(tuned, INNER, schedule), point
+    points = [margin_limit(analyzer, INNER, r, (0,)) for r in rates]
+    schedule = YoulaSchedule(band_edges(rates), tuple(compact_filter(p)[0] for p in points))
+    return with_schedule(design, INNER, schedule), points[1]
 
 
 def _closed_loop_radius(model: LinearModel, gain: complex) -> float:
@@ -244,7 +244,7 @@ def _breaks(design, rate: float):
     return drive, break_points(youla_loop(RateAnalyzer(design), INNER, rate, None), INNER)[1]
 
 
-@pytest.mark.parametrize("rate_dps", [0.001, 15.73, 200.0])
+@pytest.mark.parametrize("rate_dps", FLOWN)
 def test_flown_margins_hold_when_recomputed_from_the_diagram(flown, rate_dps):
     """By eigenvalues (no frequency response) of the loop with the Youla filter, at the drive's
     command (the Diagram linearized afresh) and at the gimbal torque: stable for every gain
@@ -283,7 +283,7 @@ def test_flown_simulation_agrees_with_its_closed_form(flown, rate_dps):
     _, _, interval_var = closed.coherent_totals()
     revolution = 2 * math.pi / rate
     sim = simulate_point(design, INNER, rate, 4 * revolution, warmup=3 * revolution, batches=4)
-    closed_ppm = math.sqrt(interval_var) / design.rate_test.interval * 1e6
+    closed_ppm = units.ppm(math.sqrt(interval_var) / design.rate_test.interval)
     assert abs(closed_ppm - sim.interval_ppm) <= sim.interval_ppm_ci, (closed_ppm, sim.interval_ppm)
 
 
@@ -305,3 +305,14 @@ def test_the_design_file_keeps_the_filter_to_the_bit(flown):
     assert table_model(again).axes[INNER].youla.at(15.73 * units.DEG) == table_model(design).axes[INNER].youla.at(
         15.73 * units.DEG
     )
+
+
+def test_an_axis_with_filters_keeps_its_loop_in_the_design_state(flown):
+    """The report's tuning of an axis with Youla filters keeps the file's loop (the filters
+    were designed around it), and a retuned axis loses its filters."""
+    design, _ = flown
+    result = SECTIONS["tuning_inner"].compute(design)
+    assert result.data.tuning is None and result.data.reason == YOULA_KEPT
+    gains = gains_of(design, INNER)
+    retuned = tuned_design(design, [SimpleNamespace(axis=INNER, after=SimpleNamespace(gains=gains), kind=None)])
+    assert table_model(retuned).axes[INNER].youla is None and table_model(design).axes[INNER].youla is not None

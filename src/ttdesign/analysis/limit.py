@@ -716,13 +716,21 @@ class AxisLimit:
             f" {worst.ppm:.4g} ppm (at {math.degrees(worst.rate):.4g} deg/s) against {self.goal_ppm:g} ppm"
         )
         if self.margins is None:
-            return text + " (the verdict from the limit of any LTI loop: the limit with margins was not computed)"
+            return text + (
+                " (the verdict from the limit of any LTI loop: the limit with margins, which decides it, was not"
+                " computed here; ttdesign limit computes it)"
+            )
         best = self.worst_margins
         settled = "converged" if best.converged else "not converged: an upper bound"
         text += (
             f"; the limit with margins (decides the verdict) is at most {best.ppm:.4g} ppm"
             f" (at {math.degrees(best.rate):.4g} deg/s, basis of {best.basis_size}, {settled})"
         )
+        if best.plant_gains:
+            shown = ", ".join(
+                f"x{g:g} {'stable' if r < 1.0 else 'unstable'} ({p:.4g} ppm)" for g, r, p in best.plant_gains
+            )
+            text += f"; its loop there at plant gain {shown}"
         missing = [m for m in self.margins if not m.margins_met]
         if missing:
             text += f"; no loop that keeps the margins was found at {len(missing)} rate(s)"

@@ -555,7 +555,7 @@ def _reachable(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
     n = a.shape[0]
     basis = np.zeros((n, 0))
     block = b.copy()
-    ref = np.linalg.norm(b)
+    ref = float(np.linalg.norm(b))
     while block.size and basis.shape[1] < n:
         for _ in range(2):  # orthogonalised twice: no loss of orthogonality
             block = block - basis @ (basis.T @ block)
@@ -565,7 +565,7 @@ def _reachable(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
             break
         basis = np.hstack([basis, u[:, keep]])
         block = a @ u[:, keep]
-        ref = max(ref, np.linalg.norm(block))
+        ref = max(ref, float(np.linalg.norm(block)))
     return basis
 
 

@@ -155,7 +155,7 @@ class RateResult:
 
     @property
     def interval_ppm(self) -> float:
-        """rms error of the mean rate over theta0 (ppm): ``sqrt(2 (R(0) - R(T))) / theta0``."""
+        """The rms error of the mean rate over theta0 in ppm, ``sqrt(2 (R(0) - R(T))) / theta0``."""
         return units.ppm(math.sqrt(max(self._total("interval_variance"), 0.0)) / self.interval)
 
     def coherent_totals(self) -> tuple[float, float, float]:

@@ -44,6 +44,7 @@ from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.systems.youla import YoulaFilterParams, YoulaSchedule, section_pairs
 
 __all__ = [
+    "PLANT_GAINS",
     "REDUCTION_COST",
     "MarginLimit",
     "YoulaPoint",
@@ -92,6 +93,8 @@ class YoulaPoint:
     status: str
     margins_met: bool
     seconds: float
+    #: ``(gain, spectral radius, ppm)`` at plant gains the controller is not told (:func:`plant_gain_figures`)
+    plant_gains: tuple[tuple[float, float, float], ...]
     program: YoulaProgram = dataclasses.field(repr=False, compare=False)
     coefficients: np.ndarray = dataclasses.field(repr=False, compare=False)
     #: Each level's ``(program, coefficients, margins_met)``, for the smallest good filter.
@@ -218,6 +221,8 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
         if _settled(history):
             break
     program = solved.program
+    filt = youla_filter(program, solved.coefficients) if solved.coefficients.any() else None
+    plant_gains = tuple(plant_gain_figures(analyzer, axis, rate, filt=filt))
     return YoulaPoint(
         axis,
         float(rate),
@@ -233,6 +238,7 @@ def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequenc
         solved.status,
         solved.margins_met,
         time.perf_counter() - start,
+        plant_gains,
         program,
         solved.coefficients,
         tuple(solutions),
@@ -264,6 +270,7 @@ class MarginLimit:
     status: str
     margins_met: bool
     seconds: float
+    plant_gains: tuple[tuple[float, float, float], ...] = ()
 
     @property
     def ppm(self) -> float:
@@ -291,6 +298,7 @@ class MarginLimit:
             point.status,
             point.margins_met,
             point.seconds,
+            point.plant_gains,
         )
 
 
@@ -327,6 +335,8 @@ def margin_limits(
 
 # -- the filter a design carries: order reduction and the schedule --------------------------------
 
+#: Plant gains (the torque the gimbal receives over the model's) the limit with margins reports.
+PLANT_GAINS = (0.8, 1.2)
 #: Largest rise of the statistic (mean over the band) that order reduction may cost.
 REDUCTION_COST = 0.05
 #: Hankel singular value thresholds tried, relative to the largest, coarsest first.
@@ -355,12 +365,14 @@ def balanced(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, n
     return ti @ a1 @ t, ti @ b1, c1 @ t, sigma
 
 
-def _truncated(a, b, c, sigma, tol: float):
+def _truncated(a, b, c, sigma, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = max(1, int(np.sum(sigma > tol * sigma[0])))
     return a[:r, :r], b[:r], c[:, :r]
 
 
-def _pieces(program: YoulaProgram, coefficients: np.ndarray):
+def _pieces(
+    program: YoulaProgram, coefficients: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """The three stable systems the exact filter interconnects, balanced: the model of
     ``T_ev`` (from ``v``), ``Q`` (from ``e``) and ``G d2`` (from ``r``)."""
     maps = program.maps
@@ -535,12 +547,16 @@ def plant_gain_loop(loop: LinearModel, axis: int, gain: float) -> LinearModel:
 
 
 def plant_gain_figures(
-    analyzer: RateAnalyzer, axis: int, rate: float, gains: Sequence[float] = (0.8, 1.2)
+    analyzer: RateAnalyzer,
+    axis: int,
+    rate: float,
+    gains: Sequence[float] = PLANT_GAINS,
+    filt: YoulaFilterParams | None = None,
 ) -> list[tuple[float, float, float]]:
     """For each plant gain of ``gains`` (:func:`plant_gain_loop`) the design's loop (its Youla
-    filter included) at ``rate`` (rad/s): ``(gain, spectral radius, 1-deg figure in ppm)``
-    (the figure ``inf`` where the loop is unstable)."""
-    loop = youla_loop(analyzer, axis, rate, None)
+    filter included, and ``filt`` added) at ``rate`` (rad/s): ``(gain, spectral radius, 1-deg
+    figure in ppm)`` (the figure ``inf`` where the loop is unstable)."""
+    loop = youla_loop(analyzer, axis, rate, filt)
     sweep = analyzer.sweep_model(axis, [rate])
     out = []
     for gain in gains:

@@ -584,12 +584,12 @@ def check_grid(program: YoulaProgram) -> np.ndarray:
     poles = [p for p in program.basis_q.sections if p != 0.0]
     low = min([2 * math.pi * 1e-3] + [abs(math.log(abs(p))) / period / 3.0 for p in poles])
     nyquist = math.pi / period * (1.0 - 1e-9)
-    extra = []
+    about: list[float] = []
     for p in poles:
         if isinstance(p, complex):
             w, width = np.angle(p) / period, -math.log(abs(p)) / period
-            extra += list(w + width * np.array([-3.0, -1.0, -0.3, 0.0, 0.3, 1.0, 3.0]))
-    extra = np.array([w for w in extra if low <= w <= nyquist])
+            about += list(w + width * np.array([-3.0, -1.0, -0.3, 0.0, 0.3, 1.0, 3.0]))
+    extra = np.array([w for w in about if low <= w <= nyquist])
     return np.unique(np.concatenate([np.geomspace(low, nyquist, CHECK_POINTS), extra]))
 
 

@@ -9,7 +9,16 @@ from ttdesign.analysis.limit import LimitError, limit_study
 from ttdesign.analysis.parallel import available_cpus
 from ttdesign.analysis.rate_stability import sweep_rates
 from ttdesign.analysis.table10 import PREDICTION_VIEW, in_view
-from ttdesign.cli.common import AXIS_CHOICES, UsageError, design_of, print_json, print_lines, sweep_rates_arg
+from ttdesign.analysis.youla_program import BASIS_LEVELS
+from ttdesign.cli.common import (
+    AXIS_CHOICES,
+    UsageError,
+    count,
+    design_of,
+    print_json,
+    print_lines,
+    sweep_rates_arg,
+)
 from ttdesign.optimization.tuning import design_state
 from ttdesign.report.console import limit_lines
 from ttdesign.report.limit_tables import limit_summary
@@ -28,10 +37,12 @@ def cmd_limit(args: argparse.Namespace) -> int:
     rates = sweep_rates_arg(design, args.rates) or tuple(float(r) for r in sweep_rates(design))
     axes = [AXIS_CHOICES.index(a) for a in dict.fromkeys(args.axis or AXIS_CHOICES)]
     out = check_output_folder(args.out, "--out") if args.out is not None else None
+    top = count("--basis-level", args.basis_level, 0, max(BASIS_LEVELS))
+    levels = BASIS_LEVELS if top is None else tuple(k for k in BASIS_LEVELS if k <= top)
     state, loop = design_state(design, args.tune)
     try:  # beside the prediction Table 10 judges (the component models' disturbances), as the report
         study = limit_study(
-            in_view(state, PREDICTION_VIEW), axes, rates, margins=args.margins, workers=available_cpus()
+            in_view(state, PREDICTION_VIEW), axes, rates, margins=args.margins, workers=available_cpus(), levels=levels
         )
     except LimitError as exc:
         raise UsageError(f"limit: {exc}") from None

@@ -110,6 +110,12 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
         action="store_false",
         help="the limit of any LTI loop only (seconds, not minutes)",
     )
+    p_limit.add_argument(
+        "--basis-level",
+        metavar="N",
+        help="the largest basis level of the limit with margins (0 fastest, an upper bound; default 2, each level"
+        " tried until the optimum stops moving)",
+    )
     p_limit.add_argument("--json", action="store_true")
     p_limit.set_defaults(func="limit:cmd_limit")
 

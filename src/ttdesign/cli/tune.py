@@ -50,7 +50,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     except TuningError as exc:
         raise UsageError(str(exc)) from None
     axes_out = {r.as_dict()["axis"]: r.as_dict() for r in results}
-    output = {
+    output: dict[str, Any] = {
         "design": design.name,
         "estimator": tuned.estimator.kind,
         "goal_ppm": goal,
@@ -89,7 +89,7 @@ def _youla_structure(
     """The Youla filters on the tuned loop of each axis whose cascade misses ``goal``, one per
     band of the Fig. 6 sweep (:func:`ttdesign.analysis.youla.design_schedule`): the design with
     them, and per axis the worst 1-deg figure over the sweep (JSON-ready)."""
-    rates = sweep_rates(tuned)
+    rates = [float(r) for r in sweep_rates(tuned)]
     out: dict[str, Any] = {}
     for r in results:
         name = AXIS_CHOICES[r.axis]

@@ -671,11 +671,12 @@ def _tune_task(task: tuple) -> tuple[AxisTuning | None, str]:
 
 
 def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design:
-    """``design`` with every tuned axis's loop (an axis without a result keeps the design's)."""
+    """``design`` with every tuned axis's loop (an axis without a result keeps the design's); a
+    retuned axis loses its Youla filters (they belong to the gains they were designed around)."""
     tuned = design
     for r in results:
         if r is not None:
-            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
+            tuned = with_schedule(with_gains(tuned, r.axis, r.after.gains, r.kind), r.axis, None)
     return tuned
 
 
@@ -704,15 +705,22 @@ def tune_axes(
 
 def design_state(design: Design, tune: bool = True, workers: int | None = None) -> tuple[Design, str]:
     """The design state every judging command evaluates: the design with each axis's loop
-    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's), or with ``tune=False``
-    the design file's loop; and which loop that is, in words (the outputs say it)."""
+    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's, and so does an axis with
+    Youla filters: ``ttdesign tune --structure youla`` tuned its gains and designed the filters
+    around them), or with ``tune=False`` the design file's loop; and which loop that is, in
+    words (the outputs say it)."""
     if not tune:
         return design, "the design file's loop (not tuned: --no-tune)"
-    found = tune_axes(design, kind=design.estimator.kind, workers=workers)
-    kept = [AXIS_NAMES[i] for i, (r, _) in enumerate(found) if r is None]
+    filtered = [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
+    axes = [i for i in range(len(AXIS_NAMES)) if i not in filtered]
+    found = tune_axes(design, axes, kind=design.estimator.kind, workers=workers) if axes else []
+    kept = [AXIS_NAMES[i] for i, (r, _) in zip(axes, found, strict=True) if r is None]
     words = "the tuned loop"
     if kept:
         words += f", the {' and '.join(kept)} axis as in the design file (no loop met the margins)"
+    if filtered:
+        names = " and ".join(AXIS_NAMES[i] for i in filtered)
+        words += f", the {names} axis as in the design file with its Youla filters"
     return tuned_design(design, [r for r, _ in found]), words
 
 

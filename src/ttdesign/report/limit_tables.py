@@ -39,7 +39,7 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
                 point.steps,
                 point.with_floor_ppm,
             ]
-            if with_margins:
+            if ax.margins is not None and with_margins:
                 row[4:4] = [ax.margins[i].ppm, ax.margins[i].basis_size]
             rows.append(row)
     notes = [ax.summary() for ax in study]
@@ -59,6 +59,12 @@ def limit_table(study: Sequence[AxisLimit]) -> Table:
             " every stabilizing controller, the Youla filter in a finite basis of basis_size functions; it decides"
             " the verdict)."
         )
+    else:
+        notes.append(
+            "limit_margins (the best loop that keeps the margins, which decides the verdict): not computed here,"
+            " tens of CPU-seconds per sweep point; ttdesign limit computes it. The verdicts here rest on the limit of"
+            " any LTI loop: a hardware problem is one, a loop problem is what a loop with margins may or may not fix."
+        )
     return Table(TABLE_NAME, "Limit of any LTI loop against the design's loop (1-deg interval)", columns, rows, notes)
 
 
@@ -73,6 +79,9 @@ def _margin_fields(m: MarginLimit) -> dict[str, Any]:
         "limit_margins_phase_margin_deg": m.phase_margin_deg,
         "limit_margins_peak_torque_ftlb": m.peak_torque / units.FT_LB,
         "limit_margins_status": m.status,
+        "limit_margins_plant_gains": [
+            {"gain": g, "spectral_radius": r, "ppm": p if math.isfinite(p) else None} for g, r, p in m.plant_gains
+        ],
     }
 
 

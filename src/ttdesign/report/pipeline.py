@@ -403,8 +403,12 @@ def _loop_words(results: dict, tune: bool) -> str:
     """Which loop the design state has, in words (the page says it once, at the top)."""
     if not tune:
         return "the design file's loop (not tuned: --no-tune)"
-    failed = [n.removeprefix("tuning_") for n in sections.TUNING_SECTIONS if results[n].data.tuning is None]
+    untuned = [n for n in sections.TUNING_SECTIONS if results[n].data.tuning is None]
+    failed = [n.removeprefix("tuning_") for n in untuned if results[n].data.reason != sections.YOULA_KEPT]
+    filtered = [n.removeprefix("tuning_") for n in untuned if results[n].data.reason == sections.YOULA_KEPT]
     kept = f", the {' and '.join(failed)} axis as in the design file (no loop met the margins)" if failed else ""
+    if filtered:
+        kept += f", the {' and '.join(filtered)} axis as in the design file with its Youla filters"
     return "the tuned loop" + kept
 
 

@@ -87,6 +87,7 @@ __all__ = [
     "STAGES",
     "TRADE_SECTIONS",
     "TUNING_SECTIONS",
+    "YOULA_KEPT",
     "Section",
     "cache_base",
     "code_fingerprint",
@@ -260,6 +261,8 @@ def _trade(which: str) -> Callable[..., SectionResult]:
 def _tuning_axis(axis: int) -> Callable[..., SectionResult]:
     def compute(design: Design, **_: Any) -> SectionResult:
         kind = design.estimator.kind
+        if design.youla.axis(axis).model_states:  # as ttdesign limit and check (design_state)
+            return SectionResult([], TuningData(None, YOULA_KEPT))
         try:
             result = tune_axis(design, axis, kind)
             # The report takes the tuned gains, not the tuned design the result carries: kept,
@@ -359,6 +362,8 @@ def _scene(design: Design, seconds: float = SCENE_SECONDS, **_: Any) -> SectionR
     )
 
 
+#: Why an axis with Youla filters is not tuned (its filters belong to the file's gains).
+YOULA_KEPT = "its Youla filters (ttdesign tune --structure youla) were designed around the design file's loop: kept"
 #: The per-axis tuning sections.
 TUNING_SECTIONS = ("tuning_outer", "tuning_middle", "tuning_inner")
 #: Every section, in the page's reading order (the Diagram closes the page); the tuning of

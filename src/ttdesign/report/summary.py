@@ -157,13 +157,18 @@ def _axis_words(axis: AxisRate) -> str:
 
 def _limit_verdict(results: Mapping[str, Any], axis: str) -> str:
     """What the limit of any LTI loop (the ``limit`` section) says on ``axis``: its verdict
-    and the limit's worst value, or nothing when the report has no limit."""
+    and the limit's worst value, or nothing when the report has no limit. The report does not
+    compute the limit with margins (minutes: ``ttdesign limit``), so it says which limit its
+    verdict rests on."""
     limit = results.get("limit")
     verdicts = limit.data.verdicts if limit is not None and limit.data is not None else {}
     if axis not in verdicts:
         return ""
     verdict, peak = verdicts[axis]
-    return f"; a {verdict} (the limit of any LTI loop: at most {number(peak)} ppm on this axis)"
+    return (
+        f"; a {verdict} by the limit of any LTI loop (at most {number(peak)} ppm on this axis; the limit with"
+        " margins, which decides it, is ttdesign limit's)"
+    )
 
 
 def _pointing_binds(results: Mapping[str, Any]) -> str:

@@ -428,6 +428,8 @@ class FastServoComputer(FastComponent):
         """Put the Youla filter's states on a steady ramp (as
         :meth:`~ttdesign.models.systems.youla.YoulaFilter.set_steady`)."""
         youla = self.params[3]
+        if youla is None:
+            raise ValueError("this servo computer has no Youla filter")
         state = self._state(context)
         for k, value in enumerate(youla.steady_state(angle, rate)):
             state.SetAtIndex(3 + self._ne + k, value)
