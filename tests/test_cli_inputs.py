@@ -505,7 +505,7 @@ def test_the_limit_of_a_table_without_broadband_noise_is_zero(capsys):
         "sensor.inductosyn.thermal_noise_arcsec_rms",
     )
     zero = [a for k in keys for a in ("--set", f"{k}=0")]
-    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", *zero]) == 0
+    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", "--no-margins", *zero]) == 0
     point = json.loads(capsys.readouterr().out)["axes"]["inner"]["points"][0]
     assert point["limit_ppm"] == 0.0
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from ttdesign.analysis.limit import (
+    VERDICTS,
     LimitPlant,
     harmonic_floor,
     interval_limit,
@@ -171,7 +172,7 @@ def test_limit_is_never_above_the_design_loop(study, design):
         for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
             assert tuned is not None
             assert 0.0 < point.ppm <= tuned
-        assert ax.verdict in ("meets", "loop problem", "hardware problem")
+        assert ax.verdict in VERDICTS
         if ax.verdict == "loop problem":
             assert ax.worst_limit.ppm <= ax.goal_ppm < max(ax.tuned_ppm)
 
@@ -220,7 +221,7 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     assert code == 0
     data = _strict(out)
     inner = data["axes"]["inner"]
-    assert list(data["axes"]) == ["inner"] and inner["verdict"] in ("meets", "loop problem", "hardware problem")
+    assert list(data["axes"]) == ["inner"] and inner["verdict"] in VERDICTS
     assert [p["rate_dps"] for p in inner["points"]] == [1.0, 15.73]
     for p in inner["points"]:
         assert 0.0 < p["limit_ppm"] <= p["tuned_ppm"]
@@ -231,8 +232,14 @@ def test_cli_json_has_limit_and_tuned_per_point(capsys, tmp_path):
     worst_tuned = max(p["tuned_ppm"] for p in inner["points"])
     worst_margins = max(p["limit_margins_ppm"] for p in inner["points"])
     goal = data["goal_ppm"]
-    decided = "meets" if worst_tuned <= goal else ("loop problem" if worst_margins <= goal else "hardware problem")
-    assert inner["verdict"] == decided
+    if worst_tuned <= goal or max(p["limit_ppm"] for p in inner["points"]) > goal:
+        assert inner["verdict"] in ("meets", "hardware problem")
+    elif worst_margins <= goal:
+        assert inner["verdict"] == "loop problem"
+    else:  # above the goal: proven only by a converged optimum (an upper bound proves nothing)
+        above = [p for p in inner["points"] if p["limit_margins_ppm"] > goal]
+        proven = any(p["limit_margins_converged"] and p["limit_margins_met"] for p in above)
+        assert inner["verdict"] == ("hardware problem" if proven else "not established")
     assert inner["worst_limit_margins"]["limit_margins_ppm"] == max(p["limit_margins_ppm"] for p in inner["points"])
     assert data["loop"] == "the tuned loop"  # the design state's, as the report's limit section
     names = {p.name for p in (tmp_path / "o").iterdir()}

@@ -18,7 +18,7 @@ from scipy.signal import place_poles
 
 from ttdesign.analysis.closed_loop import Controller, close_loop, with_filter
 from ttdesign.analysis.interval import IntervalProblem
-from ttdesign.analysis.limit import LimitPlant, interval_limit, limit_study, predictor
+from ttdesign.analysis.limit import VERDICTS, LimitPlant, interval_limit, limit_study, predictor
 from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, reduced
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
@@ -201,7 +201,7 @@ def test_limit_then_the_limit_with_margins_then_the_design_loop(design):
             assert best.gain_margin_db >= tuned.tuning.gain_margin_db * (1 - 1e-9)
             assert best.phase_margin_deg >= math.degrees(tuned.tuning.phase_margin) * (1 - 1e-9)
             assert best.peak_torque <= tuned.motor.peak_torque * (1 + 1e-6)
-        assert ax.verdict in ("meets", "loop problem", "hardware problem")
+        assert ax.verdict in VERDICTS
 
 
 # -- the loop in the Diagram ------------------------------------------------------------------------

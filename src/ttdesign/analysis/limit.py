@@ -61,7 +61,7 @@ from pydrake.math import DiscreteAlgebraicRiccatiEquation
 from ttdesign.analysis.interval import unbalance_weights
 from ttdesign.analysis.linearize import MarginalModeError, discrete_lyapunov, minimal_realization
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate, sweep_rates
-from ttdesign.analysis.youla import MarginLimit, margin_limits
+from ttdesign.analysis.youla import KEPT, MarginLimit, margin_limits
 from ttdesign.analysis.youla_program import BASIS_LEVELS
 from ttdesign.design import Design
 from ttdesign.design.paper import reference
@@ -649,7 +649,7 @@ def axis_limits(
 # -- the study: the limit beside the design's loop ------------------------------------------------
 
 #: The verdicts of :attr:`AxisLimit.verdict`.
-VERDICTS = ("meets", "loop problem", "hardware problem")
+VERDICTS = ("meets", "loop problem", "hardware problem", "not established")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -691,18 +691,24 @@ class AxisLimit:
     @property
     def verdict(self) -> str:
         """``meets`` (the design's loop meets the goal at every rate), ``hardware problem`` (the
-        limit with margins, or without it when it was not computed, is above the goal
-        somewhere: no loop that keeps the margins meets it with these sensors and
-        disturbances) or ``loop problem`` (the design's loop fails, a better one with the
-        margins meets the goal at every rate)."""
+        limit of any LTI loop, or the limit with margins where it is a converged optimum, is
+        above the goal somewhere: no loop that keeps the margins meets it with these sensors
+        and disturbances), ``loop problem`` (the design's loop fails, a better one with the
+        margins meets the goal at every rate; without the limit with margins: the limit of any
+        LTI loop does) or ``not established`` (the limit with margins is above the goal only
+        where it is an upper bound: its basis not converged, or the design's loop kept)."""
         worst = self.tuned_ppm[self.worst_tuned]
         if worst is not None and worst <= self.goal_ppm:
             return "meets"
+        if self.worst_limit.ppm > self.goal_ppm:
+            return "hardware problem"
         if self.margins is None:
-            deciding = self.worst_limit.ppm
-        else:
-            deciding = max(m.ppm if m.margins_met else math.inf for m in self.margins)
-        return "hardware problem" if deciding > self.goal_ppm else "loop problem"
+            return "loop problem"
+        above = [m for m in self.margins if not (m.margins_met and m.ppm <= self.goal_ppm)]
+        if not above:
+            return "loop problem"
+        proven = any(m.margins_met and m.converged for m in above)
+        return "hardware problem" if proven else "not established"
 
     def summary(self) -> str:
         """The verdict in one line, with the numbers it rests on (ppm, deg/s)."""
@@ -722,6 +728,8 @@ class AxisLimit:
             )
         best = self.worst_margins
         settled = "converged" if best.converged else "not converged: an upper bound"
+        if KEPT in best.status:
+            settled = f"{KEPT}: an upper bound"
         text += (
             f"; the limit with margins (decides the verdict) is at most {best.ppm:.4g} ppm"
             f" (at {math.degrees(best.rate):.4g} deg/s, basis of {best.basis_size}, {settled})"
@@ -734,6 +742,11 @@ class AxisLimit:
         missing = [m for m in self.margins if not m.margins_met]
         if missing:
             text += f"; no loop that keeps the margins was found at {len(missing)} rate(s)"
+        if self.verdict == "not established":
+            text += (
+                f"; not established: above {self.goal_ppm:g} ppm only where the limit with margins is an upper bound"
+                " (a larger basis, or a loop the program did not find, may meet it)"
+            )
         return text
 
 

@@ -44,6 +44,7 @@ from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.systems.youla import YoulaFilterParams, YoulaSchedule, section_pairs
 
 __all__ = [
+    "KEPT",
     "PLANT_GAINS",
     "REDUCTION_COST",
     "MarginLimit",
@@ -112,8 +113,10 @@ class YoulaPoint:
 
     @property
     def converged(self) -> bool:
-        """Whether the last basis level moved the optimum by less than :data:`BASIS_TOLERANCE`."""
-        return _settled(self.history)
+        """Whether the last basis level moved the optimum by less than :data:`BASIS_TOLERANCE`
+        and it is the program's optimum (not the design's loop, kept where the program found no
+        better loop that keeps the margins: an upper bound)."""
+        return _settled(self.history) and KEPT not in self.status
 
     def filter(self) -> YoulaFilterParams:
         """The exact filter of the optimum (:func:`youla_filter`)."""
@@ -192,7 +195,7 @@ def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: M
         status = f"{result.get_solution_result().name} ({rounds} rounds{'' if held else ', a bound still broken'})"
         x = np.concatenate([[1.0], c])
         if not held or (own_met and x @ program.objective() @ x > program.objective()[0, 0]):
-            c, status = zero, status + "; the design's loop kept"
+            c, status = zero, f"{status}; {KEPT}"
         margins = response_margins(program, c, grid, rate)
         fails = (not _meets(margins[0], gain_db, phase_deg), not _meets(margins[1], gain_db, phase_deg))
         if not any(fails) or not c.any():
@@ -200,7 +203,7 @@ def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: M
             return _Solved(program, c, bounds, margins, peak, status, not any(fails))
         bounds = _tightened(bounds, *fails)
     peak = float(np.abs(torque.base).max()) + torque.hold
-    return _Solved(program, zero, bounds, own, peak, status + "; margins not met: the design's loop kept", own_met)
+    return _Solved(program, zero, bounds, own, peak, f"{status}; margins not met: {KEPT}", own_met)
 
 
 def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequence[int] = BASIS_LEVELS) -> YoulaPoint:
@@ -335,6 +338,8 @@ def margin_limits(
 
 # -- the filter a design carries: order reduction and the schedule --------------------------------
 
+#: What a point's status says where the program found no better loop that keeps the margins.
+KEPT = "the design's loop kept"
 #: Plant gains (the torque the gimbal receives over the model's) the limit with margins reports.
 PLANT_GAINS = (0.8, 1.2)
 #: Largest rise of the statistic (mean over the band) that order reduction may cost.
