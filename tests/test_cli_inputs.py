@@ -87,6 +87,10 @@ def values(key: str, valid: bool) -> st.SearchStrategy[str]:
     if spec.kind == "list":
         one = _number(spec, True)
         n = spec.length
+        if n is None:  # any length: a rule between keys may refuse it (and then names them all)
+            if valid:
+                return st.lists(one, max_size=4).map(lambda v: "[" + ",".join(v) + "]")
+            return st.one_of(st.just("[nan]"), st.just('["abc"]'), st.just("3"))
         if valid:
             return st.lists(one, min_size=n, max_size=n).map(lambda v: "[" + ",".join(v) + "]")
         return st.one_of(
@@ -501,7 +505,7 @@ def test_the_limit_of_a_table_without_broadband_noise_is_zero(capsys):
         "sensor.inductosyn.thermal_noise_arcsec_rms",
     )
     zero = [a for k in keys for a in ("--set", f"{k}=0")]
-    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", *zero]) == 0
+    assert main(["limit", "--axis", "inner", "--rates", "5", "--json", "--no-tune", "--no-margins", *zero]) == 0
     point = json.loads(capsys.readouterr().out)["axes"]["inner"]["points"][0]
     assert point["limit_ppm"] == 0.0
 

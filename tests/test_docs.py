@@ -144,6 +144,7 @@ NUMPYDOC_MODULES = (
     "ttdesign.models.systems.servo",
     "ttdesign.models.systems.transmission",
     "ttdesign.models.systems.unbalance",
+    "ttdesign.models.systems.youla",
     "ttdesign.analysis.closed_loop",
     "ttdesign.analysis.control_variate",
     "ttdesign.analysis.interval",

@@ -4,6 +4,8 @@ gain and phase margins and the continuous slacks the tuner constrains (Table 10'
 The loop gain comes from the closed loop itself (:func:`open_loop`: ``L = -T / (1 + T)`` from the
 injection at the drive to the torque command), so no loop is cut open in the Diagram. Used by
 the tuner, the limit with margins and the report; frequencies in rad/s unless named ``_hz``.
+The bearing's natural frequency the loop must stay below (:func:`bearing_frequency`) is here
+too, for the tuner and the limit with margins alike.
 """
 
 from __future__ import annotations
@@ -17,13 +19,18 @@ from scipy import optimize
 
 from ttdesign.analysis.linearize import LinearModel
 from ttdesign.analysis.rate_stability import RateAnalyzer
+from ttdesign.design import Design
 from ttdesign.models.diagram import AXIS_NAMES
+from ttdesign.models.params import supported_masses
+from ttdesign.models.variants import bearing_kind
 
 __all__ = [
     "GM_BAND_DEG",
     "GRID_POINTS",
     "PM_BAND_DB",
     "Margins",
+    "bearing_frequency",
+    "gain_margins",
     "loop_margins",
     "loop_model",
     "loop_slacks",
@@ -127,32 +134,60 @@ def loop_margins(model: LinearModel, rate: float = 0.0, points: int = GRID_POINT
 
 def _margins(model: LinearModel, rate: float, points: int) -> Margins:
     nyquist = math.pi / model.period
-    omega = np.geomspace(2 * math.pi * 1e-3, nyquist * (1 - 1e-9), points)
-    loop = open_loop(model, omega)
+    return gain_margins(lambda w: open_loop(model, w), nyquist, rate, np.geomspace(2 * math.pi * 1e-3, nyquist, points))
+
+
+def gain_margins(
+    loop_gain: Callable[[np.ndarray], np.ndarray], nyquist: float, rate: float, grid: np.ndarray
+) -> Margins:
+    """The classical margins of a loop given by its loop gain ``L(omega)`` (a function of an
+    array of rad/s), the crossings found on ``grid`` (rad/s, increasing, up to ``nyquist``:
+    it must resolve every crossing) and refined by Brent's method on ``loop_gain``.
+
+    Parameters
+    ----------
+    loop_gain : Callable[[np.ndarray], np.ndarray]
+        ``L(omega)`` at an array of angular frequencies (rad/s).
+    nyquist : float
+        The Nyquist frequency (rad/s).
+    rate : float
+        The operating point's rate (rad/s), recorded with the margins.
+    grid : np.ndarray
+        The search grid (rad/s, increasing).
+
+    Returns
+    -------
+    Margins
+        The gain and phase margins and their crossings.
+    """
+    omega = np.minimum(np.asarray(grid, dtype=float), nyquist * (1 - 1e-9))
+    loop = loop_gain(omega)
     mag = np.abs(loop)
 
+    def at(w: float) -> complex:
+        return complex(loop_gain(np.array([w]))[0])
+
     def log_mag(w: float) -> float:
-        return float(np.log(np.abs(open_loop(model, w)[0])))
+        return float(np.log(abs(at(w))))
 
     def imag(w: float) -> float:
-        value = open_loop(model, w)[0]
+        value = at(w)
         return float(value.imag / max(abs(value), 1e-300))
 
     gain_cross, phase_cross = [], []
-    for k in range(points - 1):
+    for k in range(omega.size - 1):
         if (mag[k] - 1.0) * (mag[k + 1] - 1.0) < 0:
             gain_cross.append(optimize.brentq(log_mag, omega[k], omega[k + 1], xtol=1e-12, rtol=1e-12))
         if loop[k].imag * loop[k + 1].imag < 0 and (loop[k].real < 0 or loop[k + 1].real < 0):
             w = optimize.brentq(imag, omega[k], omega[k + 1], xtol=1e-12, rtol=1e-12)
-            if open_loop(model, w)[0].real < 0:
+            if at(w).real < 0:
                 phase_cross.append(w)
     # At Nyquist a real loop's L is real: a crossover there if it is negative.
-    at_nyquist = open_loop(model, nyquist)[0]
-    if at_nyquist.real < 0:
+    if at(nyquist).real < 0:
         phase_cross.append(nyquist)
     upper, lower = math.inf, math.inf
     for w in phase_cross:
-        m = abs(open_loop(model, w)[0])
+        m = abs(at(w))
         db = 20 * math.log10(m)
         if m < 1:
             upper = min(upper, -db)
@@ -160,7 +195,7 @@ def _margins(model: LinearModel, rate: float, points: int) -> Margins:
             lower = min(lower, db)
     pm = math.inf
     for w in gain_cross:
-        pm = min(pm, 180.0 - abs(math.degrees(np.angle(open_loop(model, w)[0]))))
+        pm = min(pm, 180.0 - abs(math.degrees(np.angle(at(w)))))
     return Margins(
         rate,
         upper,
@@ -325,3 +360,23 @@ def loop_slacks(
     high = np.concatenate([[w_limit], omega[omega > w_limit]])
     peak, w_peak = _least(lambda w: -np.log(np.abs(open_loop(model, w))), high)
     return margin, peak, (sensitivity, (w_peak, ("smooth", -1.0 + 0j)))
+
+
+def bearing_frequency(design: Design, axis: int) -> float:
+    """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
+    suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
+    carries.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    float
+        Natural frequency (Hz).
+    """
+    return bearing_kind(design).natural_frequency(design, supported_masses(design)[axis])

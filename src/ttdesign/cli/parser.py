@@ -101,13 +101,27 @@ def _add_analysis_commands(sub, common: argparse.ArgumentParser) -> None:
     p_rate.set_defaults(func="rate:cmd_rate")
 
     p_limit = sub.add_parser(
-        "limit", parents=[common], help="the best any LTI loop can do over 1 deg, beside the design's loop"
+        "limit",
+        parents=[common],
+        help="the best any LTI loop and the best loop with margins can do over 1 deg, beside the design's loop",
     )
     p_limit.add_argument("--axis", choices=AXIS_CHOICES, action="append", help="axis (repeatable; default all)")
     p_limit.add_argument("--rates", metavar="LIST", help="rates in deg/s, comma-separated (default Fig. 6's)")
     p_limit.add_argument("--out", metavar="DIR", help="also write the table (CSV, Markdown) and the figure here")
     p_limit.add_argument(
         "--no-tune", dest="tune", action="store_false", help="beside the design file's loop as it is (no tuning)"
+    )
+    p_limit.add_argument(
+        "--no-margins",
+        dest="margins",
+        action="store_false",
+        help="the limit of any LTI loop only (seconds, not minutes)",
+    )
+    p_limit.add_argument(
+        "--basis-level",
+        metavar="N",
+        help="the largest basis level of the limit with margins (0 fastest, an upper bound; default 2, each level"
+        " tried until the optimum stops moving)",
     )
     p_limit.add_argument("--json", action="store_true")
     p_limit.set_defaults(func="limit:cmd_limit")
@@ -174,6 +188,13 @@ def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
     p_tune.add_argument("--goal", default=None, metavar="PPM", help="default: tuning.goal_ppm")
     p_tune.add_argument("--max-iterations", default=None, metavar="N", help="solver major iterations")
     p_tune.add_argument("--write", metavar="FILE", help="write the design with the tuned loop (TOML)")
+    p_tune.add_argument(
+        "--structure",
+        choices=("cascade", "youla"),
+        default="cascade",
+        help="cascade: the PI/P servo and estimator (Fig. 4); youla: the cascade and, where it misses the goal,"
+        " the best loop with margins as Youla filters per rate band (minutes)",
+    )
     p_tune.add_argument("--json", action="store_true")
     p_tune.add_argument("--quiet", action="store_true", help="no progress messages")
     p_tune.set_defaults(func="tune:cmd_tune")

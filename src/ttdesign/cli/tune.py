@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
+from ttdesign.analysis.parallel import available_cpus
+from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
+from ttdesign.analysis.youla import design_schedule, with_schedule
 from ttdesign.cli.common import (
     AXIS_CHOICES,
     EXIT_GOAL_NOT_MET,
@@ -15,11 +20,11 @@ from ttdesign.cli.common import (
     print_json,
     print_lines,
 )
-from ttdesign.design import design_to_dict, to_toml
+from ttdesign.design import Design, design_to_dict, to_toml, units
 from ttdesign.design.config import TuningSection
 from ttdesign.design.schema import spec_of
-from ttdesign.optimization.tuning import TuningError, tune
-from ttdesign.report.console import tune_lines, tune_missed
+from ttdesign.optimization.tuning import AxisTuning, TuningError, tune
+from ttdesign.report.console import tune_lines, tune_missed, youla_lines
 from ttdesign.report.outputs import atomic_write, check_output_file
 
 __all__ = ["TUNED_MARK", "cmd_tune"]
@@ -57,7 +62,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     except TuningError as exc:
         raise UsageError(str(exc)) from None
     axes_out = {r.as_dict()["axis"]: r.as_dict() for r in results}
-    output = {
+    output: dict[str, Any] = {
         "design": design.name,
         "estimator": tuned.estimator.kind,
         "goal_ppm": goal,
@@ -65,6 +70,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
         "goal_met": all(r.goal_met for r in results),
         "axes": axes_out,
     }
+    if args.structure == "youla":
+        tuned, output["youla"] = _youla_structure(tuned, results, goal, progress)
+        output["goal_met"] = all(v["goal_met"] for v in output["youla"].values())
     if write is not None:
         header = f"{TUNED_MARK} from {design.name!r} (goal {goal:g} ppm)\n"
         atomic_write(write, header + to_toml(design_to_dict(tuned)))
@@ -73,9 +81,42 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print_json(output)
     else:
         print_lines(tune_lines(list(axes_out.values())))
+        print_lines(youla_lines(output.get("youla", {})))
         if args.write:
             print(f"wrote {output['written']}")
-    missed = [axes_out[r.as_dict()["axis"]] for r in results if not r.goal_met]
+    youla = output.get("youla", {})
+    missed = [
+        axes_out[r.as_dict()["axis"]]
+        for r in results
+        if not r.goal_met and not youla.get(AXIS_CHOICES[r.axis], {}).get("goal_met")
+    ]
     if missed:
         return fail(EXIT_GOAL_NOT_MET, tune_missed(missed, goal))
     return 0
+
+
+def _youla_structure(
+    tuned: Design, results: Sequence[AxisTuning], goal: float, progress: Callable[[str], None]
+) -> tuple[Design, dict[str, Any]]:
+    """The Youla filters on the tuned loop of each axis whose cascade misses ``goal``, one per
+    band of the Fig. 6 sweep (:func:`ttdesign.analysis.youla.design_schedule`): the design with
+    them, and per axis the worst 1-deg figure over the sweep (JSON-ready)."""
+    rates = [float(r) for r in sweep_rates(tuned)]
+    out: dict[str, Any] = {}
+    for r in results:
+        name = AXIS_CHOICES[r.axis]
+        if r.goal_met:
+            out[name] = {"filter": False, "goal_met": True, "worst_interval_ppm": r.after.worst_ppm}
+            continue
+        progress(f"{name}: the best loop with margins, {len(rates)} rate bands")
+        tuned = with_schedule(tuned, r.axis, design_schedule(tuned, r.axis, rates, workers=available_cpus()))
+        ppm = [float(v) for v in RateAnalyzer(tuned).interval_ppms(r.axis, rates)]
+        worst = max(ppm)
+        out[name] = {
+            "filter": True,
+            "bands": len(rates),
+            "worst_interval_ppm": worst,
+            "worst_rate_dps": float(rates[ppm.index(worst)] / units.DEG),
+            "goal_met": worst <= goal * (1 + 1e-9),
+        }
+    return tuned, out

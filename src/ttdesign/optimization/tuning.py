@@ -41,16 +41,16 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
-from ttdesign.analysis.margins import Margins, loop_margins, loop_slacks
+from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
 from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
 from ttdesign.analysis.torque_demand import peak_torque
+from ttdesign.analysis.youla import with_schedule
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
-from ttdesign.models.params import retuned_model, supported_masses
+from ttdesign.models.params import retuned_model
 from ttdesign.models.systems.estimator import EstimatorDesignError
-from ttdesign.models.variants import bearing_kind
 from ttdesign.optimization.budget import RATE_ITEMS
 from ttdesign.optimization.loop_evaluation import AxisEvaluator, LoopValues
 from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
@@ -93,26 +93,6 @@ UNSTABLE_PPM = 1e4
 
 class TuningError(RuntimeError):
     """The tuning could not produce a loop (no feasible, stable candidate)."""
-
-
-def bearing_frequency(design: Design, axis: int) -> float:
-    """The bearing's natural frequency (Hz) the loop must stay below: the magnetic bearing's
-    suspension (Fig. 14, about 100 Hz), or the air bearing's radial stiffness on the mass it
-    carries.
-
-    Parameters
-    ----------
-    design : Design
-        The design.
-    axis : int
-        Axis index (0 outer, 1 middle, 2 inner).
-
-    Returns
-    -------
-    float
-        Natural frequency (Hz).
-    """
-    return bearing_kind(design).natural_frequency(design, supported_masses(design)[axis])
 
 
 # -- one axis ----------------------------------------------------------------------------------
@@ -492,6 +472,7 @@ def tune_axis(
     goal = design.tuning.goal_ppm if goal_ppm is None else goal_ppm
     iterations = max_iterations or design.tuning.max_iterations
     base = dataclasses.replace(design, estimator=dataclasses.replace(design.estimator, kind=kind))
+    base = with_schedule(base, axis, None)  # a Youla filter belongs to the gains it was designed around
     limits = _constraint_limits(base, axis)
 
     def slacks(loop: LinearModel):
@@ -735,7 +716,8 @@ def _tune_task(task: tuple) -> tuple[AxisTuning | None, str]:
 
 
 def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design:
-    """``design`` with every tuned axis's loop (an axis without a result keeps the design's).
+    """``design`` with every tuned axis's loop (an axis without a result keeps the design's); a
+    retuned axis loses its Youla filters (they belong to the gains they were designed around).
 
     Parameters
     ----------
@@ -752,7 +734,7 @@ def tuned_design(design: Design, results: Sequence[AxisTuning | None]) -> Design
     tuned = design
     for r in results:
         if r is not None:
-            tuned = with_gains(tuned, r.axis, r.after.gains, r.kind)
+            tuned = with_schedule(with_gains(tuned, r.axis, r.after.gains, r.kind), r.axis, None)
     return tuned
 
 
@@ -812,8 +794,10 @@ def tune_axes(
 
 def design_state(design: Design, tune: bool = True, workers: int | None = None) -> tuple[Design, str]:
     """The design state every judging command evaluates: the design with each axis's loop
-    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's), or with ``tune=False``
-    the design file's loop; and which loop that is, in words (the outputs say it).
+    tuned (:func:`tune_axes`; an axis no loop tunes keeps the file's, and so does an axis with
+    Youla filters: ``ttdesign tune --structure youla`` tuned its gains and designed the filters
+    around them), or with ``tune=False`` the design file's loop; and which loop that is, in
+    words (the outputs say it).
 
     Parameters
     ----------
@@ -822,7 +806,7 @@ def design_state(design: Design, tune: bool = True, workers: int | None = None) 
     tune : bool
         Tune the loops (else the file's).
     workers : int | None
-        Local processes (None: as many as CPUs).
+        Local processes (None: as :func:`tune_axes` chooses).
 
     Returns
     -------
@@ -831,11 +815,16 @@ def design_state(design: Design, tune: bool = True, workers: int | None = None) 
     """
     if not tune:
         return design, "the design file's loop (not tuned: --no-tune)"
-    found = tune_axes(design, kind=design.estimator.kind, workers=workers)
-    kept = [AXIS_NAMES[i] for i, (r, _) in enumerate(found) if r is None]
+    filtered = [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
+    axes = [i for i in range(len(AXIS_NAMES)) if i not in filtered]
+    found = tune_axes(design, axes, kind=design.estimator.kind, workers=workers) if axes else []
+    kept = [AXIS_NAMES[i] for i, (r, _) in zip(axes, found, strict=True) if r is None]
     words = "the tuned loop"
     if kept:
         words += f", the {' and '.join(kept)} axis as in the design file (no loop met the margins)"
+    if filtered:
+        names = " and ".join(AXIS_NAMES[i] for i in filtered)
+        words += f", the {names} axis as in the design file with its Youla filters"
     return tuned_design(design, [r for r, _ in found]), words
 
 

@@ -24,6 +24,7 @@ __all__ = [
     "tune_missed",
     "with_simulation",
     "worst_points",
+    "youla_lines",
 ]
 
 
@@ -187,7 +188,8 @@ def rate_lines(summary: Mapping[str, Any], axis: str) -> list[str]:
 
 def limit_lines(study: Sequence[Any], loop: str) -> list[str]:
     """``ttdesign limit``: per axis and rate the design state's loop beside the limit of any LTI
-    loop, then each axis's verdict.
+    loop and, where the study has it, the limit with margins and its basis size, then each
+    axis's verdict.
 
     Parameters
     ----------
@@ -201,16 +203,25 @@ def limit_lines(study: Sequence[Any], loop: str) -> list[str]:
     list[str]
         The output lines.
     """
+    margins = bool(study) and all(ax.margins is not None for ax in study)
+    limits = (
+        ", the limit of any LTI loop and the best loop that keeps the margins (limit_margins_ppm, its basis size)"
+        if margins
+        else " and the limit of any LTI loop"
+    )
+    extra = f" {'limit_margins_ppm':>17} {'basis':>5}" if margins else ""
     lines = [
-        f"1-deg interval rate stability, ppm: {loop} (tuned_ppm) and the limit of any LTI loop,"
-        " with the component models' disturbances",
-        f"{'axis':>6} {'rate_dps':>10} {'tuned_ppm':>10} {'limit_ppm':>10}  limit",
+        f"1-deg interval rate stability, ppm: {loop} (tuned_ppm){limits}, with the component models' disturbances",
+        f"{'axis':>6} {'rate_dps':>10} {'tuned_ppm':>10} {'limit_ppm':>10}{extra}  limit",
     ]
     for ax in study:
-        for point, tuned in zip(ax.points, ax.tuned_ppm, strict=True):
+        for i, (point, tuned) in enumerate(zip(ax.points, ax.tuned_ppm, strict=True)):
             shown = "unstable" if tuned is None else f"{tuned:10.4g}"
             kind = "exact" if point.exact else "lower bound"
-            lines.append(f"{ax.axis_name:>6} {point.rate / units.DEG:10.4g} {shown:>10} {point.ppm:10.4g}  {kind}")
+            best = f" {ax.margins[i].ppm:17.4g} {ax.margins[i].basis_size:5d}" if margins else ""
+            lines.append(
+                f"{ax.axis_name:>6} {point.rate / units.DEG:10.4g} {shown:>10} {point.ppm:10.4g}{best}  {kind}"
+            )
     lines += [ax.summary() for ax in study]
     return lines
 
@@ -259,6 +270,28 @@ def tune_lines(axes: Sequence[Mapping[str, Any]]) -> list[str]:
         f" GM {d['gain_margin_db']:.3g} dB, PM {d['phase_margin_deg']:.3g} deg,"
         f" crossover {d['crossover_hz']:.3g} Hz ({d['solver']})"
         for d in axes
+    ]
+
+
+def youla_lines(youla: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """``ttdesign tune --structure youla``: per axis given Youla filters, how many rate bands and
+    the worst 1-deg figure with them.
+
+    Parameters
+    ----------
+    youla : Mapping[str, Mapping[str, Any]]
+        Per axis name, what ``tune --structure youla`` designed.
+
+    Returns
+    -------
+    list[str]
+        The output lines.
+    """
+    return [
+        f"{axis}: with the Youla filters ({d['bands']} rate bands): worst"
+        f" {d['worst_interval_ppm']:.4g} ppm at {d['worst_rate_dps']:.4g} deg/s"
+        for axis, d in youla.items()
+        if d["filter"]
     ]
 
 
