@@ -162,6 +162,8 @@ NUMPYDOC_MODULES = (
     "ttdesign.analysis.stepping",
     "ttdesign.analysis.table10",
     "ttdesign.analysis.torque_demand",
+    "ttdesign.analysis.youla",
+    "ttdesign.analysis.youla_program",
     "ttdesign.optimization.budget",
     "ttdesign.optimization.calibration",
     "ttdesign.optimization.fixes",

@@ -119,7 +119,13 @@ class YoulaPoint:
         return _settled(self.history) and KEPT not in self.status
 
     def filter(self) -> YoulaFilterParams:
-        """The exact filter of the optimum (:func:`youla_filter`)."""
+        """The exact filter of the optimum (:func:`youla_filter`).
+
+        Returns
+        -------
+        YoulaFilterParams
+            The filter.
+        """
         return youla_filter(self.program, self.coefficients)
 
 
@@ -167,7 +173,20 @@ class _Solved:
 def rate_band(design: Design, rate: float) -> tuple[float, float]:
     """The rates (rad/s) a filter designed at ``rate`` serves: half a step of the Fig. 6 sweep
     either side (geometrically), within the rate range; a rate test knows its commanded rate,
-    so the servo computer picks the band's filter."""
+    so the servo computer picks the band's filter.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its rate test's sweep).
+    rate : float
+        Rate the filter is designed at (rad/s).
+
+    Returns
+    -------
+    tuple[float, float]
+        The band's lowest and highest rate (rad/s).
+    """
     t = design.rate_test
     step = (t.rate_max / t.rate_min) ** (0.5 / max(t.sweep_points - 1, 1))
     return max(abs(rate) / step, t.rate_min), min(abs(rate) * step, t.rate_max)
@@ -209,7 +228,24 @@ def _level(analyzer: RateAnalyzer, axis: int, rate: float, level: int, bounds: M
 def margin_limit(analyzer: RateAnalyzer, axis: int, rate: float, levels: Sequence[int] = BASIS_LEVELS) -> YoulaPoint:
     """The best loop with margins of ``axis`` at ``rate`` (rad/s) around ``analyzer``'s design:
     the program at each basis level of ``levels`` in turn until the optimum moves by less than
-    :data:`BASIS_TOLERANCE` (the bounds of :func:`margin_bounds` from ``[tuning]``)."""
+    :data:`BASIS_TOLERANCE` (the bounds of :func:`margin_bounds` from ``[tuning]``).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+    levels : Sequence[int]
+        Basis levels to try, in order.
+
+    Returns
+    -------
+    YoulaPoint
+        The limit with margins at the rate.
+    """
     start = time.perf_counter()
     design = analyzer.design
     band = 2 * math.pi * bearing_frequency(design, axis) / design.tuning.bandwidth_factor
@@ -285,6 +321,18 @@ class MarginLimit:
 
     @classmethod
     def of(cls, point: YoulaPoint) -> MarginLimit:
+        """The record of ``point``, its margins the lesser of the two break points'.
+
+        Parameters
+        ----------
+        point : YoulaPoint
+            The limit with margins at one rate.
+
+        Returns
+        -------
+        MarginLimit
+            Its record.
+        """
         drive, torque = point.drive_margins, point.torque_margins
         return cls(
             point.axis,
@@ -322,7 +370,28 @@ def margin_limits(
 ) -> list[MarginLimit]:
     """The best loop with margins of ``axis`` at each of ``rates`` (rad/s) around ``design``'s
     loop (:func:`margin_limit`), in ``workers`` processes (each linearizes the axis once; the
-    rates dealt out in turn), or in this one with ``analyzer``."""
+    rates dealt out in turn), or in this one with ``analyzer``.
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rates : Sequence[float]
+        Rates (rad/s).
+    levels : Sequence[int]
+        Basis levels to try, in order.
+    analyzer : RateAnalyzer or None
+        The design's rate analyzer for a run in this process (None: built here).
+    workers : int
+        Worker processes (1: this one).
+
+    Returns
+    -------
+    list[MarginLimit]
+        One record per rate, in the order of ``rates``.
+    """
     rates = [float(r) for r in rates]
     if workers <= 1 or len(rates) < 2:
         analyzer = analyzer or RateAnalyzer(design)
@@ -357,7 +426,22 @@ def _root(gram: np.ndarray) -> np.ndarray:
 def balanced(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The balanced realization of a stable ``c (zI - a)^-1 b`` (square-root method, the
     states balanced first so the Gramians have entries of one size) with its Hankel
-    singular values, largest first: ``(a, b, c, sigma)``; truncate to the first ``r``."""
+    singular values, largest first: ``(a, b, c, sigma)``; truncate to the first ``r``.
+
+    Parameters
+    ----------
+    a : np.ndarray
+        State matrix (n, n), stable.
+    b : np.ndarray
+        Input matrix (n, m).
+    c : np.ndarray
+        Output matrix (p, n).
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+        ``(a, b, c, sigma)``: the balanced realization and its Hankel singular values.
+    """
     _, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
     a1, b1, c1 = a * scale[None, :] / scale[:, None], b / scale[:, None], c * scale[None, :]
     lp = _root(discrete_lyapunov(a1, b1 @ b1.T))
@@ -426,7 +510,20 @@ def reduced_filter(analyzer: RateAnalyzer, point: YoulaPoint) -> tuple[YoulaFilt
     singular value threshold for all three) to the fewest states whose mean statistic over
     the band (the closed form on the band's own plants) is at most :data:`REDUCTION_COST`
     above the exact filter's, stable and with the margins of ``[tuning]``: ``(filter, its
-    mean statistic over the band, rad^2)``."""
+    mean statistic over the band, rad^2)``.
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    point : YoulaPoint
+        The limit with margins whose filter is reduced.
+
+    Returns
+    -------
+    tuple[YoulaFilterParams, float]
+        The filter and its mean statistic over the band (rad^2).
+    """
     design = analyzer.design
     gain_db, phase_deg = design.tuning.gain_margin_db, math.degrees(design.tuning.phase_margin)
     program = point.program
@@ -462,7 +559,18 @@ def reduced_filter(analyzer: RateAnalyzer, point: YoulaPoint) -> tuple[YoulaFilt
 def minimal(model: LinearModel) -> LinearModel:
     """A minimal realization of a one-input, one-output ``model`` (the Youla loop holds a
     model of the loop it was designed around, whose modes cancel: a modal form of the whole
-    cannot resolve them)."""
+    cannot resolve them).
+
+    Parameters
+    ----------
+    model : LinearModel
+        A one-input, one-output linear model.
+
+    Returns
+    -------
+    LinearModel
+        Its minimal realization.
+    """
     a, b, c = minimal_realization(model.A, model.B, model.C)
     return LinearModel(a, b, c, model.D, model.period, model.input_names, model.output_names)
 
@@ -471,7 +579,18 @@ def compact_filter(point: YoulaPoint) -> tuple[YoulaFilterParams, int]:
     """The filter of ``point`` in the smallest basis whose optimum (the band's mean statistic)
     is within :data:`REDUCTION_COST` of the last level's and keeps the margins: the order
     reduction the program itself measures (balanced truncation of ``Q`` costs far more: the
-    loop it undoes at low frequency magnifies any error there). Returns it and its level."""
+    loop it undoes at low frequency magnifies any error there). Returns it and its level.
+
+    Parameters
+    ----------
+    point : YoulaPoint
+        The limit with margins, with each level's solution.
+
+    Returns
+    -------
+    tuple[YoulaFilterParams, int]
+        The filter and the index of its level among those tried.
+    """
     best = point.history[-1]
     for level, (program, c, met) in enumerate(point.solutions):
         x = np.concatenate([[1.0], c])
@@ -481,7 +600,18 @@ def compact_filter(point: YoulaPoint) -> tuple[YoulaFilterParams, int]:
 
 
 def band_edges(rates: Sequence[float]) -> tuple[float, ...]:
-    """The edges (rad/s) between bands centred at ``rates`` (increasing): their geometric means."""
+    """The edges (rad/s) between bands centred at ``rates`` (increasing): their geometric means.
+
+    Parameters
+    ----------
+    rates : Sequence[float]
+        Band centres (rad/s; the sign ignored).
+
+    Returns
+    -------
+    tuple[float, ...]
+        The ``len(rates) - 1`` edges (rad/s), increasing.
+    """
     rates = sorted(abs(float(r)) for r in rates)
     return tuple(math.sqrt(a * b) for a, b in itertools.pairwise(rates))
 
@@ -499,7 +629,26 @@ def design_schedule(
     """The Youla filters of ``axis`` around ``design``'s loop (which must have none), one per
     band centred at each of ``rates`` (rad/s; the bands meet at the geometric means), each
     the best loop with margins of its band (:func:`margin_limit`, :func:`compact_filter`), in
-    ``workers`` processes."""
+    ``workers`` processes.
+
+    Parameters
+    ----------
+    design : Design
+        The design, without Youla filters on ``axis``.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rates : Sequence[float]
+        Band centres (rad/s).
+    levels : Sequence[int]
+        Basis levels to try, in order.
+    workers : int
+        Worker processes (1: this one).
+
+    Returns
+    -------
+    YoulaSchedule
+        The band edges (rad/s) and one filter per band.
+    """
     rates = sorted(abs(float(r)) for r in rates)
     count = max(1, min(workers, len(rates)))
     tasks = [(design, axis, rates[i::count], tuple(levels)) for i in range(count)]
@@ -511,7 +660,18 @@ def design_schedule(
 
 
 def schedule_section(schedule: YoulaSchedule | None) -> YoulaAxis:
-    """The design file's ``[youla.<axis>]`` of ``schedule`` (SI; empty: None)."""
+    """The design file's ``[youla.<axis>]`` of ``schedule`` (SI; empty: None).
+
+    Parameters
+    ----------
+    schedule : YoulaSchedule or None
+        The filters (None: none).
+
+    Returns
+    -------
+    YoulaAxis
+        The design file's section (SI).
+    """
     if schedule is None:
         return YoulaAxis((), (), (), (), (), (), (), (), (), (), ())
     f = schedule.filters
@@ -531,7 +691,22 @@ def schedule_section(schedule: YoulaSchedule | None) -> YoulaAxis:
 
 
 def with_schedule(design: Design, axis: int, schedule: YoulaSchedule | None) -> Design:
-    """``design`` with ``axis``'s Youla filters set to ``schedule`` (None: removed)."""
+    """``design`` with ``axis``'s Youla filters set to ``schedule`` (None: removed).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    schedule : YoulaSchedule or None
+        The filters (None: remove them).
+
+    Returns
+    -------
+    Design
+        The design with them.
+    """
     names = ("outer", "middle", "inner")
     youla = dataclasses.replace(design.youla, **{names[axis]: schedule_section(schedule)})
     return dataclasses.replace(design, youla=youla)
@@ -541,7 +716,22 @@ def plant_gain_loop(loop: LinearModel, axis: int, gain: float) -> LinearModel:
     """``loop`` (a closed loop with the measurements, :func:`youla_loop`) with the torque the
     gimbal receives scaled by ``gain`` and the drive's modelled torque (what the estimator
     reads) not: the torque noise input fed ``(gain - 1)`` times the modelled torque (a plant
-    gain, or an inertia ``1 / gain`` times the model's, that the controller does not know)."""
+    gain, or an inertia ``1 / gain`` times the model's, that the controller does not know).
+
+    Parameters
+    ----------
+    loop : LinearModel
+        A closed loop with the measurements (:func:`youla_loop`).
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    gain : float
+        Plant gain (1: the model's).
+
+    Returns
+    -------
+    LinearModel
+        The loop at that plant gain.
+    """
     n = AXIS_NAMES[axis]
     noise, model = loop.input_index(f"{n}_torque_noise"), loop.output_index(f"{n}_modelled_torque")
     if np.abs(loop.D[model]).max(initial=0.0) > 0.0:
@@ -560,7 +750,26 @@ def plant_gain_figures(
 ) -> list[tuple[float, float, float]]:
     """For each plant gain of ``gains`` (:func:`plant_gain_loop`) the design's loop (its Youla
     filter included, and ``filt`` added) at ``rate`` (rad/s): ``(gain, spectral radius, 1-deg
-    figure in ppm)`` (the figure ``inf`` where the loop is unstable)."""
+    figure in ppm)`` (the figure ``inf`` where the loop is unstable).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+    gains : Sequence[float]
+        Plant gains (1: the model's).
+    filt : YoulaFilterParams or None
+        A filter added to the design's loop (None: none).
+
+    Returns
+    -------
+    list[tuple[float, float, float]]
+        ``(gain, spectral radius, ppm)`` per gain.
+    """
     loop = youla_loop(analyzer, axis, rate, filt)
     sweep = analyzer.sweep_model(axis, [rate])
     out = []

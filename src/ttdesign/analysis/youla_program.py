@@ -149,7 +149,22 @@ def basis_at(problem: IntervalProblem, level: int, resonances: bool) -> Orthonor
     ``4 * 2^level`` delays; with ``resonances``, pole pairs at each harmonic's (aliased)
     frequency, damping ratios log-spaced from 1 down to the least that settles within ``tau``,
     ``2^level`` per decade (a harmonic sits at ``order theta0 / (N T)``, below the interval's
-    frequency for orders under 57 over 1 deg)."""
+    frequency for orders under 57 over 1 deg).
+
+    Parameters
+    ----------
+    problem : IntervalProblem
+        The interval statistic's data at one rate.
+    level : int
+        Basis level (0 the coarsest).
+    resonances : bool
+        Add the pole pairs at the harmonics' frequencies (``Q``'s basis).
+
+    Returns
+    -------
+    OrthonormalBasis
+        The basis.
+    """
     period = problem.period
     settle = SETTLE_REVOLUTIONS * 2 * math.pi / abs(float(problem.rates[0]))
     top = TOP_FRACTION * 0.5 / period
@@ -174,7 +189,24 @@ def basis_at(problem: IntervalProblem, level: int, resonances: bool) -> Orthonor
 def youla_maps(analyzer: RateAnalyzer, axis: int, rate: float, controller: Controller | None = None) -> LinearModel:
     """The closed loop of ``axis`` at ``rate`` (rad/s) for ``controller`` (default the
     design's, its own Youla filter of the rate's band included) in the form the program reads
-    (:func:`loop_maps`)."""
+    (:func:`loop_maps`).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+    controller : Controller or None
+        The controller (None: the design's).
+
+    Returns
+    -------
+    LinearModel
+        The closed loop in :func:`loop_maps`' form.
+    """
     plant = analyzer.open_loop(axis).plant_at(rate)
     controller = controller or analyzer.loop_controller(axis, rate)
     return loop_maps(close_loop(plant, controller, axis, measurements=True), axis)
@@ -185,7 +217,20 @@ def loop_maps(loop: LinearModel, axis: int) -> LinearModel:
     measurements) with the outputs the program reads: the angle, the measured tracking error
     ``y - r`` (rad), the controller's torque command, the drive's modelled torque and the axis
     torque (N m); the inputs as they are (the injection at the drive's command is where the
-    filter's ``v`` enters)."""
+    filter's ``v`` enters).
+
+    Parameters
+    ----------
+    loop : LinearModel
+        A closed loop of :func:`~ttdesign.analysis.closed_loop.close_loop` with the measurements.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    LinearModel
+        The loop with the program's outputs.
+    """
     n = AXIS_NAMES[axis]
     rows = [loop.output_index(k) for k in (f"state[{axis}]", f"{n}_measured_angle", f"{n}_torque_command")]
     rows += [loop.output_index(f"{n}_modelled_torque"), loop.output_index(f"{n}_axis_torque")]
@@ -220,7 +265,24 @@ def margin_bounds(gain_margin_db: float, phase_margin: float, band_omega: float,
     ``phase_margin`` (rad) at both break points, no crossover above ``band_omega`` (rad/s) and
     the motor's ``peak_torque`` (N m): ``|S| <= min(1 / (2 sin(PM / 2)), k / (k - 1))`` (the
     Nyquist curve outside that circle about -1: the phase margin, and the gain may rise by
-    ``k``), ``|1 - S| <= k / (k - 1)`` (it may fall by ``k``)."""
+    ``k``), ``|1 - S| <= k / (k - 1)`` (it may fall by ``k``).
+
+    Parameters
+    ----------
+    gain_margin_db : float
+        Gain margin, both ways (dB).
+    phase_margin : float
+        Phase margin (rad).
+    band_omega : float
+        Crossover limit (rad/s).
+    peak_torque : float
+        The motor's peak torque (N m).
+
+    Returns
+    -------
+    MarginBounds
+        The bounds.
+    """
     k = 10.0 ** (gain_margin_db / 20.0)
     rise = k / (k - 1.0)
     s = min(1.0 / (2.0 * math.sin(phase_margin / 2.0)), rise)
@@ -263,25 +325,65 @@ class YoulaProgram:
         return self.basis_q.size + (self.basis_g.size if self.basis_g else 0)
 
     def variance(self, c: np.ndarray) -> float:
-        """The statistic (rad^2) of the loop with coefficients ``c``."""
+        """The statistic (rad^2) of the loop with coefficients ``c``.
+
+        Parameters
+        ----------
+        c : np.ndarray
+            Coefficients (1; ``Q``'s then ``G``'s).
+
+        Returns
+        -------
+        float
+            The statistic (rad^2).
+        """
         x = np.concatenate([[1.0], c])
         return float(x @ self.gram @ x)
 
     def objective(self) -> np.ndarray:
         """The Gram matrix the program minimises: the mean of the band's (its own without a
-        band)."""
+        band).
+
+        Returns
+        -------
+        np.ndarray
+            The Gram matrix over ``[1, c]`` (rad^2), (size + 1, size + 1).
+        """
         return np.mean(self.band_grams, axis=0) if self.band_grams else self.gram
 
     def band_variances(self, c: np.ndarray) -> np.ndarray:
         """The statistic (rad^2) at each rate of ``band_rates`` with coefficients ``c`` (the
-        filter's maps are the design rate's: the plant hardly moves across a band)."""
+        filter's maps are the design rate's: the plant hardly moves across a band).
+
+        Parameters
+        ----------
+        c : np.ndarray
+            Coefficients (1; ``Q``'s then ``G``'s).
+
+        Returns
+        -------
+        np.ndarray
+            The statistic at each rate of ``band_rates`` (rad^2).
+        """
         x = np.concatenate([[1.0], c])
         return np.array([float(x @ g @ x) for g in self.band_grams])
 
     def responses(self, omega: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """The sensitivities at the drive's command (``"S"``) and at the gimbal torque
         (``"S_torque"``) at ``omega`` (rad/s), each affine in the coefficients: ``(value of the
-        design's loop, coefficients (len(omega), size))``; ``T = 1 - S``."""
+        design's loop, coefficients (len(omega), size))``; ``T = 1 - S``.
+
+        Parameters
+        ----------
+        omega : np.ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        dict[str, tuple[np.ndarray, np.ndarray]]
+            By name (``"S"``, ``"S_torque"``, ``"spread"``; 1): the design's loop's value and the
+            coefficients' rows.
+        """
         h = self.maps.frequency_response(omega)
         beta = self.scale_q * self.basis_q.response(np.exp(1j * omega * self.maps.period))
         pad = np.zeros((omega.size, self.size - self.basis_q.size), dtype=complex)
@@ -298,7 +400,13 @@ class YoulaProgram:
 
     def torque(self) -> TorqueResponse:
         """The axis torque (N m) following the parabolic command of the peak-torque model for
-        :data:`~ttdesign.analysis.torque_demand.TORQUE_SECONDS`, affine in the coefficients."""
+        :data:`~ttdesign.analysis.torque_demand.TORQUE_SECONDS`, affine in the coefficients.
+
+        Returns
+        -------
+        TorqueResponse
+            The axis torque, affine in the coefficients.
+        """
         m, period = self.maps, self.maps.period
         command = parabolic_command(self.acceleration, period, round(TORQUE_SECONDS / period))
         inputs = m.input_names
@@ -325,7 +433,28 @@ class YoulaProgram:
     ) -> YoulaProgram:
         """The program's data for ``axis`` at ``rate`` (rad/s) around ``controller`` (default
         the design's loop) with the bases of ``level``; ``band``: the rates (rad/s) at the ends
-        of the rate band the filter is to serve."""
+        of the rate band the filter is to serve.
+
+        Parameters
+        ----------
+        analyzer : RateAnalyzer
+            The design's rate analyzer.
+        axis : int
+            Axis index (0 outer, 1 middle, 2 inner).
+        rate : float
+            Rate (rad/s).
+        level : int
+            Basis level.
+        controller : Controller or None
+            The controller (None: the design's).
+        band : Sequence[float]
+            Rates at the ends of the filter's rate band (rad/s; empty: no band).
+
+        Returns
+        -------
+        YoulaProgram
+            The program's data.
+        """
         maps = youla_maps(analyzer, axis, rate, controller)
         problem = interval_problem(analyzer, axis, np.array([float(rate)]), maps.input_names)
         acceleration = analyzer.design.tuning.max_acceleration[axis]
@@ -352,7 +481,26 @@ class YoulaProgram:
         cls, maps: LinearModel, problem: IntervalProblem, level: int, acceleration: float = 0.0, hold: float = 0.0
     ) -> YoulaProgram:
         """The program's data for a closed loop in :func:`loop_maps`'s form and the interval
-        statistic's data at its rate (``problem``, one rate), with the bases of ``level``."""
+        statistic's data at its rate (``problem``, one rate), with the bases of ``level``.
+
+        Parameters
+        ----------
+        maps : LinearModel
+            A closed loop in :func:`loop_maps`' form.
+        problem : IntervalProblem
+            The interval statistic's data at the loop's rate.
+        level : int
+            Basis level.
+        acceleration : float
+            Commanded acceleration of the peak-torque model (rad/s^2).
+        hold : float
+            Holding torque (N m).
+
+        Returns
+        -------
+        YoulaProgram
+            The program's data.
+        """
         basis_q = basis_at(problem, level, resonances=True)
         cols = list(problem.broadband_columns)
         command = _CMD in cols and problem.broadband_rms[0, cols.index(_CMD)] > 0.0
@@ -388,7 +536,18 @@ class TorqueResponse:
     _full: np.ndarray | None = None
 
     def of(self, c: np.ndarray) -> np.ndarray:
-        """The torque at coefficients ``c`` (one simulation per basis)."""
+        """The torque at coefficients ``c`` (one simulation per basis).
+
+        Parameters
+        ----------
+        c : np.ndarray
+            Coefficients (1; ``Q``'s then ``G``'s).
+
+        Returns
+        -------
+        np.ndarray
+            The axis torque at each step (N m).
+        """
         out, at = self.base.copy(), 0
         for basis, drive in zip(self.bases, self.drives, strict=True):
             out += _bank(basis, drive, c[None, at : at + basis.size])[:, 0]
@@ -396,7 +555,18 @@ class TorqueResponse:
         return out
 
     def rows(self, steps: Sequence[int]) -> np.ndarray:
-        """The coefficients' rows at ``steps`` (the whole banks simulated once, on first use)."""
+        """The coefficients' rows at ``steps`` (the whole banks simulated once, on first use).
+
+        Parameters
+        ----------
+        steps : Sequence[int]
+            Step indices.
+
+        Returns
+        -------
+        np.ndarray
+            The rows (N m per coefficient, (len(steps), size)): the torque is ``base + rows @ c`` there.
+        """
         if self._full is None:
             self._full = np.hstack([_bank(b, d) for b, d in zip(self.bases, self.drives, strict=True)])
         return self._full[list(steps)]
@@ -579,7 +749,18 @@ def _solve(program: YoulaProgram, grid: np.ndarray, responses: dict, bounds: Mar
 def check_grid(program: YoulaProgram) -> np.ndarray:
     """The frequencies (rad/s) every solution is checked at: log-spaced from below the
     slowest pole of the bases (or 1 mHz) to Nyquist, with points about each resonance of
-    ``Q`` at its damping's width."""
+    ``Q`` at its damping's width.
+
+    Parameters
+    ----------
+    program : YoulaProgram
+        The program at one axis and rate.
+
+    Returns
+    -------
+    np.ndarray
+        The frequencies (rad/s), increasing.
+    """
     period = program.maps.period
     poles = [p for p in program.basis_q.sections if p != 0.0]
     low = min([2 * math.pi * 1e-3] + [abs(math.log(abs(p))) / period / 3.0 for p in poles])
@@ -615,7 +796,24 @@ def _domains(grid: np.ndarray, bounds: MarginBounds) -> dict[str, np.ndarray]:
 
 def feasible_start(bounds: MarginBounds, responses: dict, grid: np.ndarray, torque: TorqueResponse) -> MarginBounds:
     """The bounds, each raised to the design's loop's own value where that breaks it, so
-    that the design's loop is feasible."""
+    that the design's loop is feasible.
+
+    Parameters
+    ----------
+    bounds : MarginBounds
+        The program's bounds.
+    responses : dict
+        The program's responses on ``grid`` (:meth:`YoulaProgram.responses`).
+    grid : np.ndarray
+        Check frequencies (rad/s).
+    torque : TorqueResponse
+        The program's torque response (:meth:`YoulaProgram.torque`).
+
+    Returns
+    -------
+    MarginBounds
+        The bounds, raised where the design's loop breaks them.
+    """
     domains = _domains(grid, bounds)
     raised = {}
     for name, _, field, _ in _FAMILIES:
@@ -633,7 +831,26 @@ def refined_optimum(
     """The program solved without the constraints, then again with the frequencies and
     torque steps where the solution breaks a bound added (the largest peaks of each family,
     :data:`ADDED` a round), until none does or :data:`REFINE_ROUNDS` have passed:
-    ``(coefficients, solver result, rounds, whether every constraint holds on the grid)``."""
+    ``(coefficients, solver result, rounds, whether every constraint holds on the grid)``.
+
+    Parameters
+    ----------
+    program : YoulaProgram
+        The program at one axis and rate.
+    grid : np.ndarray
+        Check frequencies (rad/s).
+    responses : dict
+        The program's responses on ``grid`` (:meth:`YoulaProgram.responses`).
+    bounds : MarginBounds
+        The program's bounds.
+    torque : TorqueResponse
+        The program's torque response (:meth:`YoulaProgram.torque`).
+
+    Returns
+    -------
+    tuple[np.ndarray, MathematicalProgramResult, int, bool]
+        The coefficients, the solver's result, the rounds and whether every constraint holds.
+    """
     domains = _domains(grid, bounds)
     active = _Active({name: set() for name, *_ in _FAMILIES}, set())
     for rounds in range(1, REFINE_ROUNDS + 1):
@@ -662,7 +879,20 @@ def youla_filter(program: YoulaProgram, c: np.ndarray) -> YoulaFilterParams:
     """The filter of coefficients ``c`` (what the Diagram's Youla filter runs): the model of
     ``T_ev`` (the design's closed loop from ``v`` to ``y - r``, its minimal realization: the
     loop's other states neither reach nor see it), ``Q``'s and ``G``'s bases with their
-    weights (``c`` times the scales)."""
+    weights (``c`` times the scales).
+
+    Parameters
+    ----------
+    program : YoulaProgram
+        The program at one axis and rate.
+    c : np.ndarray
+        Coefficients (1; ``Q``'s then ``G``'s).
+
+    Returns
+    -------
+    YoulaFilterParams
+        The filter.
+    """
     maps = program.maps
     a, b, cm = minimal_realization(maps.A, maps.B[:, [_V]], maps.C[[_E]])
     mq = program.basis_q.size
@@ -680,7 +910,24 @@ def youla_filter(program: YoulaProgram, c: np.ndarray) -> YoulaFilterParams:
 def youla_loop(analyzer: RateAnalyzer, axis: int, rate: float, filt: YoulaFilterParams | None) -> LinearModel:
     """The closed loop of ``axis`` at ``rate`` (rad/s) with the design's controller and the
     filter ``filt`` adding to its torque command (the outputs of
-    :func:`~ttdesign.analysis.closed_loop.close_loop` with the measurements)."""
+    :func:`~ttdesign.analysis.closed_loop.close_loop` with the measurements).
+
+    Parameters
+    ----------
+    analyzer : RateAnalyzer
+        The design's rate analyzer.
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+    rate : float
+        Rate (rad/s).
+    filt : YoulaFilterParams or None
+        The filter (None: the design's loop alone).
+
+    Returns
+    -------
+    LinearModel
+        The closed loop with the measurements.
+    """
     controller = analyzer.loop_controller(axis, rate)
     if filt is not None:
         controller = with_filter(controller, *filt.matrices())
@@ -690,7 +937,20 @@ def youla_loop(analyzer: RateAnalyzer, axis: int, rate: float, filt: YoulaFilter
 def break_points(loop: LinearModel, axis: int) -> tuple[LinearModel, LinearModel]:
     """The loop broken at the drive's command (injection to torque command: the tuner's
     margins) and at the gimbal torque (torque noise to the drive's modelled torque: a gain
-    on the torque the gimbal receives, which the modelled torque does not carry)."""
+    on the torque the gimbal receives, which the modelled torque does not carry).
+
+    Parameters
+    ----------
+    loop : LinearModel
+        A closed loop with the measurements (:func:`youla_loop`).
+    axis : int
+        Axis index (0 outer, 1 middle, 2 inner).
+
+    Returns
+    -------
+    tuple[LinearModel, LinearModel]
+        The loop broken at the drive's command and at the gimbal torque.
+    """
     n = AXIS_NAMES[axis]
     drive = loop.select([f"{n}_torque_injection"], [f"{n}_torque_command"])
     return drive, loop.select([f"{n}_torque_noise"], [f"{n}_modelled_torque"])
@@ -698,13 +958,37 @@ def break_points(loop: LinearModel, axis: int) -> tuple[LinearModel, LinearModel
 
 def error_model(maps: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The loop's model of ``T_ev`` in :func:`youla_maps`' maps: ``(A, b, c)`` from the filter's
-    torque ``v`` to the tracking error ``e`` (what the filter subtracts from ``y - r``)."""
+    torque ``v`` to the tracking error ``e`` (what the filter subtracts from ``y - r``).
+
+    Parameters
+    ----------
+    maps : LinearModel
+        A closed loop in :func:`youla_maps`' form.
+
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray, np.ndarray]
+        ``(A, b, c)`` of ``T_ev`` (rad per N m).
+    """
     return maps.A, maps.B[:, [_V]], maps.C[[_E]]
 
 
 def optimum(program: YoulaProgram, bounds: MarginBounds) -> tuple[np.ndarray, str, bool]:
     """The program's optimum under ``bounds`` (a bound of ``inf`` drops its family):
-    ``(coefficients, the solver's status, whether every constraint holds on the check grid)``."""
+    ``(coefficients, the solver's status, whether every constraint holds on the check grid)``.
+
+    Parameters
+    ----------
+    program : YoulaProgram
+        The program at one axis and rate.
+    bounds : MarginBounds
+        The bounds (``inf``: that family dropped).
+
+    Returns
+    -------
+    tuple[np.ndarray, str, bool]
+        The coefficients, the solver's status and whether every constraint holds.
+    """
     grid = check_grid(program)
     c, result, rounds, held = refined_optimum(program, grid, program.responses(grid), bounds, program.torque())
     return c, f"{result.get_solution_result().name} ({rounds} rounds)", held
@@ -713,7 +997,24 @@ def optimum(program: YoulaProgram, bounds: MarginBounds) -> tuple[np.ndarray, st
 def response_margins(program: YoulaProgram, c: np.ndarray, grid: np.ndarray, rate: float) -> tuple[Margins, Margins]:
     """The classical margins (:func:`~ttdesign.analysis.margins.gain_margins`) at the drive's
     command and at the gimbal torque of the loop with coefficients ``c``, from its exact
-    sensitivities (``L = 1 / S - 1``), the crossings found on ``grid`` (rad/s)."""
+    sensitivities (``L = 1 / S - 1``), the crossings found on ``grid`` (rad/s).
+
+    Parameters
+    ----------
+    program : YoulaProgram
+        The program at one axis and rate.
+    c : np.ndarray
+        Coefficients (1; ``Q``'s then ``G``'s).
+    grid : np.ndarray
+        Frequencies the crossings are searched on (rad/s).
+    rate : float
+        The operating point's rate (rad/s), recorded with the margins.
+
+    Returns
+    -------
+    tuple[Margins, Margins]
+        The margins at the drive's command and at the gimbal torque.
+    """
     nyquist = math.pi / program.maps.period
     out = []
     for key in ("S", "S_torque"):
