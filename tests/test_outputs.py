@@ -241,7 +241,10 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
     real = os.replace
 
     def replace_with_ctrl_c(src, dst):
-        os.kill(os.getpid(), signal.SIGINT)  # pressed while the file is being put in place
+        # Pressed while the file is being put in place, delivered to this thread at once
+        # (os.kill leaves the moment and the thread to the kernel: once, under load, the
+        # interrupt was not seen during the write).
+        signal.raise_signal(signal.SIGINT)
         real(src, dst)
 
     monkeypatch.setattr(outputs.os, "replace", replace_with_ctrl_c)
@@ -260,7 +263,7 @@ def test_swallowed_interrupt_still_stops_the_command(capsys, tmp_path, monkeypat
 
     def swallowing(*args, **kwargs):
         try:
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)
             time.sleep(0.1)
         except KeyboardInterrupt:
             pass  # what a careless library does
