@@ -198,6 +198,19 @@ def test_a_workers_own_task_list_runs_in_the_worker():
         assert inner == [outer] * 3
 
 
+def _pool_size(_: int) -> int:
+    return TaskPool().workers
+
+
+def test_a_dask_task_is_a_worker_in_its_own_thread_only():
+    """A cluster of threads (Dask's processes=False) runs tasks in the client's own process:
+    the task's own lists run serially, and the client stays free to use its CPUs after."""
+    from ttdesign.analysis.parallel import _as_worker, available_cpus
+
+    assert _as_worker(_pool_size, 0) == 1
+    assert TaskPool().workers == available_cpus()
+
+
 def test_a_task_pool_starts_its_workers_once_for_several_lists():
     """The synthesis's batches on one TaskPool: the second list runs in the processes the first
     started (none started again), results in task order once sorted by index."""

@@ -61,11 +61,13 @@ CHECK_TIMEOUT = 8.0
 # and Windows and costs about one interpreter start plus the numpy import per worker, which is
 # small against tasks that each take tens of milliseconds or more.
 _MP_CONTEXT = "spawn"
-#: Whether this process is a worker of :func:`iter_tasks` (a pool's or a Dask cluster's): its
+#: Whether this process is a worker of a local pool (:func:`iter_tasks`, :class:`TaskPool`): its
 #: own task lists then run in it, one after another, unless ``workers`` is given. A nested
 #: pool would only oversubscribe the CPUs its parent's pool already fills, and each of its
 #: processes would pay the interpreter's start and the imports again.
 _IN_WORKER = False
+#: The same for a task a Dask worker runs in a thread (``_as_worker``): per thread, while it runs.
+_TASK = threading.local()
 
 
 class SchedulerError(RuntimeError):
@@ -302,7 +304,8 @@ class TaskPool:
         ):
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         self.scheduler, self.timeout = scheduler, timeout
-        self.workers = (1 if _IN_WORKER else available_cpus()) if workers is None else int(workers)
+        in_worker = _IN_WORKER or getattr(_TASK, "worker", False)
+        self.workers = (1 if in_worker else available_cpus()) if workers is None else int(workers)
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
         self._client: Any = None
 
@@ -392,10 +395,14 @@ def _ignore_sigint() -> None:
 
 
 def _as_worker(func: Callable[[Any], Any], task: Any) -> Any:
-    """``func(task)`` on a Dask worker, which is then a worker (``_IN_WORKER``)."""
-    global _IN_WORKER
-    _IN_WORKER = True
-    return func(task)
+    """``func(task)`` on a Dask worker, as a worker for its duration, in its thread only (a
+    cluster of threads may share the client's process, which must stay what it was)."""
+    previous = getattr(_TASK, "worker", False)
+    _TASK.worker = True
+    try:
+        return func(task)
+    finally:
+        _TASK.worker = previous
 
 
 @contextlib.contextmanager
