@@ -243,8 +243,8 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
     def replace_with_ctrl_c(src, dst):
         # Pressed while the file is being put in place: the handler in place runs now. (A real
         # signal's Python handler runs at the interpreter's next check, which under load and
-        # with other threads alive came after the write had ended: the test failed in 2 of 6
-        # full runs on fresh clones.)
+        # with other threads alive came after the write had ended: the test failed in full
+        # runs on fresh clones, never alone.)
         signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
         real(src, dst)
 
