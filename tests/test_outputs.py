@@ -249,8 +249,15 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
         real(src, dst)
 
     monkeypatch.setattr(outputs.os, "replace", replace_with_ctrl_c)
-    with pytest.raises(KeyboardInterrupt):
-        atomic_write(tmp_path / "a.csv", "x" * 100_000)
+    # Python's own Ctrl-C handler, as a command line has it: in full runs on fresh clones the
+    # test process had SIGINT ignored by the time this test ran (set by something this stop
+    # could not find; never by a test of tests a-o run alone), and an ignored Ctrl-C is not one.
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            atomic_write(tmp_path / "a.csv", "x" * 100_000)
+    finally:
+        signal.signal(signal.SIGINT, before)
     monkeypatch.setattr(outputs.os, "replace", real)
     assert os.listdir(tmp_path) == ["a.csv"] and (tmp_path / "a.csv").read_text() == "x" * 100_000
 
