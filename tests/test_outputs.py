@@ -250,8 +250,9 @@ def test_interrupt_while_a_file_is_written_leaves_no_temporary(tmp_path, monkeyp
 
     monkeypatch.setattr(outputs.os, "replace", replace_with_ctrl_c)
     # Python's own Ctrl-C handler, as a command line has it: in full runs on fresh clones the
-    # test process had SIGINT ignored by the time this test ran (set by something this stop
-    # could not find; never by a test of tests a-o run alone), and an ignored Ctrl-C is not one.
+    # handler in place when this test ran did not raise (SIGINT ignored, or another library's;
+    # what installed it was not found: tests a-o run alone leave the default), and a Ctrl-C
+    # that the process ignores tests nothing.
     before = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
