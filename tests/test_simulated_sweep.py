@@ -37,6 +37,32 @@ def reference_table(tmp_path_factory):
     return out
 
 
+def _assert_same_table(out, reference) -> None:
+    """The same table: the Markdown (every number through the report's formatter) byte for byte;
+    the CSV's words exactly and its full-precision numbers to their rounding error. The numbers
+    carry the last bits of BLAS's dot products, which change with the kernel, the thread count
+    and the arrays' alignment in a long-lived process, and the control variate amplifies them:
+    its variance is the plain one over ``variance_ratio`` (a difference of nearly equal sums), so
+    a row's rounding error is up to ``64 eps variance_ratio`` relative (1.5e-7 at the ratio of
+    about 1e7 here). A scheduling mistake (a segment lost, run twice or on another seed's
+    noise) moves the simulated value by the order of its 95% interval, 3e-5 of it here, two
+    hundred times that tolerance."""
+    assert (out / "simulated_sweep.md").read_bytes() == (reference / "simulated_sweep.md").read_bytes()
+    got, want = ((d / "simulated_sweep.csv").read_text().splitlines() for d in (out, reference))
+    assert got[0] == want[0] and len(got) == len(want)
+    header = want[0].split(",")
+    for line, ref in zip(got[1:], want[1:], strict=True):
+        row, expected = (dict(zip(header, x.split(","), strict=True)) for x in (line, ref))
+        tol = 64 * np.finfo(float).eps * max(1.0, float(expected["variance_ratio"]))
+        for key, value in expected.items():
+            try:
+                number = float(value)
+            except ValueError:
+                assert row[key] == value, key
+                continue
+            assert float(row[key]) == pytest.approx(number, rel=tol, abs=0.0, nan_ok=True), (key, row[key], value)
+
+
 def test_linear_points_agree_with_the_closed_form(reference_table):
     rows = (reference_table / "simulated_sweep.csv").read_text().splitlines()
     header = rows[0].split(",")
@@ -78,8 +104,7 @@ def test_interrupted_and_resumed_gives_the_same_table(reference_table, tmp_path,
     assert len(list((out / "checkpoints").iterdir())) == 10  # the last checkpoint of each run only
     monkeypatch.setattr(writer.SweepFolder, "save", original)
     assert _sweep(out, "--workers", "1", "--resume") == 0
-    assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
-    assert (out / "simulated_sweep.md").read_bytes() == (reference_table / "simulated_sweep.md").read_bytes()
+    _assert_same_table(out, reference_table)
 
 
 def test_dask_cluster_losing_a_worker_gives_the_same_table(reference_table, tmp_path, monkeypatch):
@@ -105,7 +130,7 @@ def test_dask_cluster_losing_a_worker_gives_the_same_table(reference_table, tmp_
         assert _sweep(out, "--scheduler", cluster.scheduler_address) == 0
         with distributed.Client(cluster, set_as_default=False) as client:
             assert pids[0] not in client.run(os.getpid).values()  # the worker did die (its nanny restarted it)
-    assert (out / "simulated_sweep.csv").read_bytes() == (reference_table / "simulated_sweep.csv").read_bytes()
+    _assert_same_table(out, reference_table)
 
 
 def test_unreachable_scheduler_is_one_line_before_any_work(tmp_path, capsys):
