@@ -17,6 +17,7 @@ kind's name. Registering a kind is all the schema needs to read, write, check an
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
 import re
@@ -809,6 +810,14 @@ def _is_section(tp: object) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """A section class's type hints (a class's never change; ``typing.get_type_hints`` took
+    most of the time of building a design, which the synthesis does thousands of times).
+    Read-only: the dict is shared."""
+    return typing.get_type_hints(cls)
+
+
 def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
     """Build section ``cls`` from its design-file table ``data`` (file units) at ``where``.
 
@@ -833,7 +842,7 @@ def section_from_dict(cls: type, data: Mapping[str, Any], where: str) -> Any:
     """
     if not isinstance(data, Mapping):
         raise DesignError(f"{where}: expected a table, got {shown(data)}")
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     by_key: dict[str, dataclasses.Field] = {}
     inline: list[dataclasses.Field] = []  # variants whose kinds sit in this table
     for f in dataclasses.fields(cls):
@@ -983,7 +992,7 @@ def reference_rows(cls: type, defaults: Mapping[str, Any] | None = None, where: 
         One row per key, in file order.
     """
     defaults = {} if defaults is None else defaults
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     rows: list[ReferenceRow] = []
     subsections: list[tuple[str, type]] = []
     for f in dataclasses.fields(cls):
@@ -1046,7 +1055,7 @@ def variant_tables(cls: type, where: str = "") -> dict[str, Registry]:
         Each dotted table that holds a slot's kinds, with the slot's registry.
     """
     out: dict[str, Registry] = {}
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("spec")
         key = spec.key if spec else f.name
