@@ -4,6 +4,7 @@ the synthesis's choices (raw or calibrated, the drive noise bought down)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -28,6 +29,15 @@ __all__ = ["INDUCTOSYN", "InductosynKind", "calibration_fit_error", "inductosyn_
 
 #: Angles the peak of the Eq. 10 residual is taken over (a grid finer than its 4n harmonic).
 PEAK_GRID = 2**18
+
+
+@functools.lru_cache(maxsize=256)
+def _grid_peak(residual: tuple[float, ...], speed: int) -> float:
+    """The peak of Eq. 10 with coefficients ``residual`` (rad) over :data:`PEAK_GRID` angles
+    (rad). Cached: 0.16 s a call, and the synthesis's screen asks it of hundreds of candidates
+    that share one Inductosyn."""
+    theta = np.linspace(0.0, 2 * math.pi, PEAK_GRID, endpoint=False)
+    return float(np.abs(eq10_error(theta, np.asarray(residual), speed)).max())
 
 
 def inductosyn_params(design: Design, rng: np.random.Generator) -> InductosynParams:
@@ -178,8 +188,7 @@ class InductosynKind(SensorKind):
             Peak static error (rad).
         """
         params = inductosyn_params(design, np.random.default_rng(design.simulation.seed))
-        theta = np.linspace(0.0, 2 * math.pi, PEAK_GRID, endpoint=False)
-        return float(np.abs(eq10_error(theta, params.residual(), params.speed)).max())
+        return _grid_peak(tuple(params.residual().tolist()), params.speed)
 
     def accuracy_model(self, design: Design) -> str:
         s = self.section(design)
