@@ -15,13 +15,11 @@ from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
 from ttdesign.analysis.torque_demand import peak_torque
 from ttdesign.cli import main
-from ttdesign.design import load_design, units
+from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import axis_inertias, table_model
 from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
-from ttdesign.optimization.tuning import (
-    tune_axis,
-)
+from ttdesign.optimization.tuning import TuningError, tune, tune_axes, tune_axis
 from ttdesign.report.results import RateCurve
 
 DEG = units.DEG
@@ -205,3 +203,21 @@ def test_tuned_design_stays_in_the_box_and_loads_again(tuned):
         assert lo <= getattr(gains, name) <= hi, name
     again = design_from_dict(design_to_dict(tuned.design))
     assert gains_of(again, INNER).vector() == pytest.approx(gains.vector(), rel=1e-12, abs=1e-12)
+
+
+def test_a_failing_axis_stops_the_rest_with_the_same_reason():
+    """With slip rings, the best outer loop the search finds needs over 40 ft-lb to follow the
+    acceleration command (46 ft-lb at this writing) against the drive's 5 ft-lb, so no outer
+    loop meets the constraints (the synthesis's cheapest candidates fail there the same way).
+    ``stop_at_failure`` leaves the later axes untuned and reports the outer axis
+    as tuning it alone does; ``tune`` raises with that reason."""
+    design = with_overrides(
+        load_design(), ["signal_transmission.type=slip_rings", "simulation.disturbances=components"]
+    )
+    alone = tune_axes(design, [0], workers=1)
+    assert alone[0][0] is None and alone[0][1].startswith("outer axis: no loop in the search box meets the margins")
+    stopped = tune_axes(design, [0, 1, 2], workers=1, stop_at_failure=True)
+    assert stopped == [alone[0], (None, ""), (None, "")]
+    with pytest.raises(TuningError) as caught:
+        tune(design, workers=1)
+    assert str(caught.value) == alone[0][1]

@@ -747,10 +747,14 @@ def tune_axes(
     hints: Sequence[LoopGains] | None = None,
     gradient: str = "exact",
     workers: int | None = None,
+    stop_at_failure: bool = False,
 ) -> list[tuple[AxisTuning | None, str]]:
     """Tune each of ``axes`` with the other axes at the design's loops (the axes are tuned
     apart, so side by side on ``workers`` processes): per axis the result (its ``design`` None:
-    :func:`tuned_design` puts them together) or None and why. By default a pool only when there
+    :func:`tuned_design` puts them together) or None and why. With ``stop_at_failure`` the
+    axes after the first (in the order of ``axes``) that no loop tunes are left untuned (None
+    and ``""``): a caller that gives up at that axis needs nothing of them (the synthesis's
+    candidates mostly fail at the outer axis). By default a pool only when there
     are more CPUs than axes: a spawned worker pays the interpreter's start and the imports
     (2-3 s, about one axis's tuning), so on fewer CPUs the axes run faster one after another in
     this process (3 axes on 2 CPUs: 9.2 s in this process, 11.4 s on a pool of two).
@@ -774,6 +778,8 @@ def tune_axes(
     workers : int | None
         Local processes (None: one per axis when the CPUs outnumber the axes, else this
         process alone).
+    stop_at_failure : bool
+        Stop at the first axis no loop tunes.
 
     Returns
     -------
@@ -787,8 +793,11 @@ def tune_axes(
     out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
     if workers is None and available_cpus() <= len(tasks):
         workers = 1
+    done = [False] * len(tasks)
     for i, result in iter_tasks(_tune_task, tasks, workers=workers):
-        out[i] = result
+        out[i], done[i] = result, True
+        if stop_at_failure and result[0] is None and all(done[:i]) and all(r is not None for r, _ in out[:i]):
+            break  # the first failing axis in order is known; the pool's other tasks are ended
     return out
 
 
@@ -873,7 +882,7 @@ def tune(
     base = design
     if kind:
         base = dataclasses.replace(base, estimator=dataclasses.replace(base.estimator, kind=kind))
-    found = tune_axes(base, axes, kind, goal_ppm, max_iterations, hints, gradient, workers)
+    found = tune_axes(base, axes, kind, goal_ppm, max_iterations, hints, gradient, workers, stop_at_failure=True)
     for result, reason in found:
         if result is None:
             raise TuningError(reason)
