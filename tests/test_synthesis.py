@@ -261,3 +261,41 @@ def test_a_rate_line_out_of_reach_says_what_the_limit_of_any_loop_is(components)
     # A candidate stopped by another line gives no limit evidence.
     other = S.CandidateResult(paper, screened.lower_bound, False, reason="verification: gimbal deflection")
     assert S._limit_evidence([other], {paper.label: screened}, 0.95) == ""
+
+
+def test_candidates_in_flight_search_as_one_worker_does(components, monkeypatch):
+    """Two candidates in flight make the search one worker makes: the same candidates tuned, the
+    same dropped without tuning, the same answer. A stand-in evaluation (run at submission,
+    read later) makes the first candidate feasible at its lower bound, so its result lowers the
+    bound below the next candidate's while that one is in flight: one worker would never have
+    tuned it, and its step is undone."""
+    first: list[float] = []
+    events: list[str] = []
+
+    def stand_in(task):
+        screened, _, _ = task
+        first.append(screened.lower_bound)
+        return S.CandidateResult(screened.candidate, screened.lower_bound, True, first[0], screened.data)
+
+    def submit(self, func, task):
+        events.append("submit")
+        result = func(task)
+
+        def read():
+            events.append("read")
+            yield 0, result
+
+        return read()
+
+    monkeypatch.setattr(S.TaskPool, "submit", submit)
+    monkeypatch.setattr(S, "_evaluate_task", stand_in)
+    runs = {}
+    for workers in (1, 2):
+        first.clear()
+        events.clear()
+        runs[workers] = S.synthesize(components, workers=workers)
+    assert "submit,submit,read" in ",".join(events)  # two were in flight
+    one, two = runs[1], runs[2]
+    assert [r.candidate.label for r in one.results] == [r.candidate.label for r in two.results]
+    assert len(one.results) == 1 and one.screened == two.screened
+    assert one.best.candidate == two.best.candidate

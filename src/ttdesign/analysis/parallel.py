@@ -345,6 +345,40 @@ class TaskPool:
             return self._dask(func, tasks) if tasks else iter(())
         if min(len(tasks), self.workers) <= 1:
             return ((i, func(task)) for i, task in enumerate(tasks))
+        return self._submit(func, tasks)
+
+    def submit(self, func: Callable[[Any], Any], task: Any) -> Iterator[tuple[int, Any]]:
+        """One task, started now on a pool of more than one worker or on the cluster (so that
+        the caller prepares the next while it runs; :meth:`iter` runs a list of one in this
+        process); in this process it runs when read. Read it as :meth:`iter`'s result.
+
+        Parameters
+        ----------
+        func : Callable[[Any], Any]
+            A module-level function of one task.
+        task : Any
+            A picklable task.
+
+        Returns
+        -------
+        Iterator[tuple[int, Any]]
+            ``(0, func(task))``.
+        """
+        if self.scheduler is not None:
+            return self._dask(func, [task])
+        if self.workers <= 1:
+            return ((0, func(t)) for t in [task])
+        return self._submit(func, [task])
+
+    def abandon(self) -> None:
+        """End the pool's processes now, with whatever they still run (tasks whose results
+        will not be read); the next task starts a new pool. On a cluster the tasks are left
+        to finish."""
+        if self._pool is not None:
+            _terminate(self._pool)
+            self._pool = None
+
+    def _submit(self, func: Callable[[Any], Any], tasks: list[Any]) -> Iterator[tuple[int, Any]]:
         if self._pool is None:
             context = multiprocessing.get_context(_MP_CONTEXT)
             self._pool = concurrent.futures.ProcessPoolExecutor(

@@ -36,11 +36,12 @@ budget view describes an allocation, not a table.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import heapq
 import itertools
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -723,31 +724,50 @@ def synthesize(
     best: CandidateResult | None = None
     tried: dict[str, _Screen] = {}
     i = 0
-    with TaskPool(scheduler, workers) as tasks:  # one pool for every batch: its workers import once
+    # Up to ``batch`` candidates in flight, each the one a single worker would take next if
+    # none before it lowered the bound, with the state of the search before its step: when one
+    # does lower it, the steps after it are undone and taken again with the lower bound (their
+    # tunings abandoned). The search is the one a single worker makes (the same candidates,
+    # table and answer), its tunings side by side and the next candidate screened while the
+    # last one tunes.
+    pending: collections.deque[tuple[tuple[int, list, int], _Screen, Iterator[tuple[int, Any]]]] = collections.deque()
+    abandoned = False
+    with TaskPool(scheduler, workers) as tasks:  # one pool for every candidate: its workers import once
         while True:
             bound = min(best.cost if best else math.inf, max_cost)
-            while i < len(pool) and pool[i].cost < bound and (not queue or pool[i].cost <= queue[0][0]):
-                s = screen(base, pool[i], margin)
-                i += 1
-                if s.data is None:
-                    dropped.append(s)
-                elif s.lower_bound < bound:
-                    heapq.heappush(queue, (s.lower_bound, i, s))
-                if progress and i % 25 == 0:
-                    progress("screened", i, len(pool))
-            nxt = pool[i].cost if i < len(pool) else math.inf
-            take: list[_Screen] = []
-            while queue and queue[0][0] < bound and queue[0][0] <= nxt and len(take) < batch:
-                take.append(heapq.heappop(queue)[2])
-            if not take:
+            while len(pending) < batch:
+                step = (i, list(queue), len(dropped))
+                while i < len(pool) and pool[i].cost < bound and (not queue or pool[i].cost <= queue[0][0]):
+                    s = screen(base, pool[i], margin)
+                    i += 1
+                    if s.data is None:
+                        dropped.append(s)
+                    elif s.lower_bound < bound:
+                        heapq.heappush(queue, (s.lower_bound, i, s))
+                    if progress and i % 25 == 0:
+                        progress("screened", i, len(pool))
+                nxt = pool[i].cost if i < len(pool) else math.inf
+                if not (queue and queue[0][0] < bound and queue[0][0] <= nxt):
+                    break
+                s = heapq.heappop(queue)[2]
+                pending.append((step, s, tasks.submit(_evaluate_task, (s, margin, rounds))))
+            if not pending:
                 break
-            tried.update({s.candidate.label: s for s in take})
-            for _, r in tasks.iter(_evaluate_task, [(s, margin, rounds) for s in take]):
-                results.append(r)
-                if r.feasible and (best is None or r.cost < best.cost):
-                    best = r
-                if progress:
-                    progress(f"tuned {r.candidate.label}", i, len(pool))
+            _, s, running = pending.popleft()
+            ((_, r),) = tuple(running)  # read to its end: a pool's iterator closed early ends the pool
+            if progress:
+                progress(f"tuned {r.candidate.label}", i, len(pool))
+            tried[s.candidate.label] = s
+            results.append(r)
+            if r.feasible and (best is None or r.cost < best.cost):
+                best = r
+            if pending and min(best.cost if best else math.inf, max_cost) != bound:
+                i, queue, kept = pending[0][0]
+                del dropped[kept:]
+                pending.clear()
+                abandoned = True
+        if abandoned:
+            tasks.abandon()  # do not wait for tunings whose results nobody reads
     if best is None:
         raise SynthesisInfeasible(
             f"no candidate within the bounds meets every Table 10 line (margin {margin:g}, max cost {max_cost:g}): "
