@@ -222,6 +222,24 @@ def test_a_task_pool_starts_its_workers_once_for_several_lists():
     assert set(second.values()) <= set(first.values()) and len(set(first.values())) <= 2
 
 
+def test_submitted_tasks_run_side_by_side_and_an_abandoned_pool_ends_at_once():
+    """``TaskPool.submit`` starts a task on the pool at once (the synthesis screens the next
+    candidate while the last one tunes) and each is read on its own; ``abandon`` ends a task
+    nobody will read without waiting for it (a minute's sleep here), and the next submission
+    starts a new pool. On one worker a submitted task runs in this process when read."""
+    with TaskPool(workers=2) as pool:
+        first, second = pool.submit(_pid, 0), pool.submit(_pid, 1)
+        ((_, pid_a),), ((_, pid_b),) = tuple(first), tuple(second)  # each read to its end
+        assert os.getpid() not in (pid_a, pid_b)
+        pool.submit(time.sleep, 60.0)
+        start = time.monotonic()
+        pool.abandon()
+        assert tuple(pool.submit(math.factorial, 5)) == ((0, 120),)
+    assert time.monotonic() - start < 30.0  # the sleep was ended, not waited for at the pool's end
+    with TaskPool(workers=1) as pool:
+        assert tuple(pool.submit(_pid, 0)) == ((0, os.getpid()),)
+
+
 def test_map_tasks_keeps_order_in_process_and_on_a_pool():
     tasks = [5, -3, 0, 8, -1]
     assert map_tasks(abs, tasks, workers=1) == [5, 3, 0, 8, 1]
