@@ -316,3 +316,22 @@ def test_an_axis_with_filters_keeps_its_loop_in_the_design_state(flown):
     gains = gains_of(design, INNER)
     retuned = tuned_design(design, [SimpleNamespace(axis=INNER, after=SimpleNamespace(gains=gains), kind=None)])
     assert table_model(retuned).axes[INNER].youla is None and table_model(design).axes[INNER].youla is not None
+
+
+def test_a_held_axis_runs_its_cascade_alone(flown, design):
+    """The other axes' plants see the filtered axis held still, where it runs no filter (its
+    bands' filters are designed around the loop turning): the outer axis's open plant with the
+    inner axis's filters is the one without them, to the bit, and the outer and middle axes
+    evaluate. With the first band's filter flown at rest, a design written by `ttdesign tune
+    --structure youla` left the outer and middle loops a marginal pair of modes (|lambda| =
+    1 + 7e-8) and `check` read its rate line as infinite."""
+    filtered, _ = flown
+    assert table_model(filtered).axes[INNER].youla.flown(0.0) is None
+    assert table_model(filtered).axes[INNER].youla.flown(1e-9) is not None
+    rate = 1.0 * units.DEG
+    analyzer = RateAnalyzer(filtered)
+    held, bare = analyzer.open_loop(0).plant_at(rate), RateAnalyzer(design).open_loop(0).plant_at(rate)
+    for name in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(held, name), getattr(bare, name))
+    for axis in (0, 1):
+        assert math.isfinite(analyzer.interval_ppm(axis, rate))

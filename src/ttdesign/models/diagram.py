@@ -195,8 +195,9 @@ def build_axis_servo(
     for signal in ("estimated_angle", "estimated_rate", "estimated_disturbance"):
         builder.Connect(estimator.GetOutputPort(signal), servo.GetInputPort(signal))
     command, youla = servo.GetOutputPort("torque_command"), None
-    if axis.youla is not None:
-        youla = builder.AddNamedSystem(f"{n} Youla filter Q", YoulaFilter(axis.youla.at(rate)))
+    flown = axis.youla.flown(rate) if axis.youla is not None else None
+    if flown is not None:
+        youla = builder.AddNamedSystem(f"{n} Youla filter Q", YoulaFilter(flown))
         builder.Connect(sensor.GetOutputPort("measured_angle"), youla.GetInputPort("measured_angle"))
         builder.ConnectInput("commanded_angle", youla.GetInputPort("commanded_angle"))
         total = builder.AddNamedSystem(f"{n} servo and Youla torque", Adder(2, 1))

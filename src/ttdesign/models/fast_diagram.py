@@ -147,7 +147,7 @@ def computer_label(axis: AxisModel) -> str:
 def _add_axis(builder, axis, command: CommandParams, angle, rate, noise) -> AxisHandles:
     """One axis's components (the servo computer's inputs wired later)."""
     n, i = axis.name, axis.index
-    youla = axis.youla.at(command.rate) if axis.youla is not None else None
+    youla = axis.youla.flown(command.rate) if axis.youla is not None else None
     computer = FastServoComputer(command, axis.estimator, axis.servo, i, youla)
     builder.AddNamedSystem(computer_label(axis), computer.system)
     sensor = fast_sensor(axis.sensor)

@@ -304,7 +304,8 @@ class YoulaSchedule:
             )
 
     def band(self, rate: float) -> int:
-        """The band of ``rate`` (rad/s, either sign; a held axis is in the first).
+        """The band of ``rate`` (rad/s, either sign; 0 is in the first, though a held axis runs no
+        filter: :meth:`flown`).
 
         Parameters
         ----------
@@ -332,6 +333,25 @@ class YoulaSchedule:
             The band's filter.
         """
         return self.filters[self.band(rate)]
+
+    def flown(self, rate: float) -> YoulaFilterParams | None:
+        """The filter the servo computer runs at commanded rate ``rate`` (rad/s): its band's, or
+        none for an axis held still (rate 0), which runs the cascade alone. A band's filter is
+        designed around the loop turning in the band; at rest the joint friction linearizes to
+        another plant, and the first band's filter there left the loop a marginal pair of modes
+        (|lambda| = 1 + 7e-8 on the default design, inner axis).
+
+        Parameters
+        ----------
+        rate : float
+            Commanded rate (rad/s).
+
+        Returns
+        -------
+        YoulaFilterParams | None
+            The filter, or None at rest.
+        """
+        return None if rate == 0.0 else self.at(rate)
 
 
 class YoulaFilter(Diagram):
