@@ -339,7 +339,7 @@ class YoulaSchedule:
         none for an axis held still (rate 0), which runs the cascade alone. A band's filter is
         designed around the loop turning in the band; at rest the joint friction linearizes to
         another plant, and the first band's filter there left the loop a marginal pair of modes
-        (|lambda| = 1 + 7e-8 on the default design, inner axis).
+        (``|lambda| = 1 + 7e-8`` on the default design, inner axis).
 
         Parameters
         ----------
