@@ -39,6 +39,7 @@ from ttdesign.models.params import table_model
 from ttdesign.models.systems.youla import YoulaSchedule
 from ttdesign.optimization.loop_gains import gains_of
 from ttdesign.optimization.tuning import tuned_design
+from ttdesign.report.rate_tables import aliasing_table
 from ttdesign.report.sections import SECTIONS, YOULA_KEPT
 
 INNER = 2
@@ -335,3 +336,18 @@ def test_a_held_axis_runs_its_cascade_alone(flown, design):
         np.testing.assert_array_equal(getattr(held, name), getattr(bare, name))
     for axis in (0, 1):
         assert math.isfinite(analyzer.interval_ppm(axis, rate))
+
+
+def test_another_servo_period_runs_the_cascade_alone(flown, design):
+    """The aliasing table's shorter servo period: the Youla filters are discrete systems of the
+    design's own period, so there the servo computer runs the cascade alone (with the filters
+    kept, the report on a design written by `ttdesign tune --structure youla` stopped on an
+    unstable loop, |lambda| = 1.0063). Its columns at the shorter period are the design's
+    without filters, to the bit, and a note says so."""
+    filtered, _ = flown
+    table, bare = aliasing_table(filtered), aliasing_table(design)
+    fast = [i for i, c in enumerate(bare.columns) if c.endswith("_fast")]
+    assert fast
+    assert [[row[i] for i in fast] for row in table.rows] == [[row[i] for i in fast] for row in bare.rows]
+    assert any("the cascade alone" in note for note in table.notes)
+    assert not any("the cascade alone" in note for note in bare.notes)

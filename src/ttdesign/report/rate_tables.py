@@ -15,6 +15,7 @@ import numpy as np
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, sweep_rates
+from ttdesign.analysis.youla import with_schedule
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
@@ -208,6 +209,11 @@ def aliasing_table(
     fast_design = dataclasses.replace(
         design, simulation=dataclasses.replace(design.simulation, servo_period=fast_period)
     )
+    # Youla filters are discrete systems of the design's own servo period (their poles and
+    # weights are per step): at another period the servo computer runs the cascade alone.
+    filtered = [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
+    for i in filtered:
+        fast_design = with_schedule(fast_design, i, None)
     fast = RateAnalyzer(fast_design)
     rows: list[list[Any]] = []
     for rate_dps in rates_dps:
@@ -251,6 +257,12 @@ def aliasing_table(
         "Over exactly 1 deg these harmonics cancel in the interval statistic whatever their (aliased)"
         " frequency, because the cancellation is in angle, not time."
     )
+    if filtered:
+        notes.append(
+            f"At {fast_period * 1e3:.4g} ms the cascade alone: the Youla filters of the "
+            + " and ".join(AXIS_NAMES[i] for i in filtered)
+            + f" axis are designed for the {period_ms:.4g} ms period."
+        )
     return Table(
         "aliasing",
         f"Sensor speed harmonics at high rate: sampling at {period_ms:.4g} ms vs {fast_period * 1e3:.4g} ms"
