@@ -52,6 +52,7 @@ __all__ = [
     "balanced",
     "band_edges",
     "compact_filter",
+    "filtered_axes",
     "design_schedule",
     "margin_limit",
     "margin_limits",
@@ -688,6 +689,22 @@ def schedule_section(schedule: YoulaSchedule | None) -> YoulaAxis:
         tuple(v for x in f for v in section_pairs(x.g_sections)),
         tuple(v for x in f for v in x.g_weights),
     )
+
+
+def filtered_axes(design: Design) -> list[int]:
+    """The axes that have Youla filters in ``design`` (indices, 0 outer).
+
+    Parameters
+    ----------
+    design : Design
+        The design.
+
+    Returns
+    -------
+    list[int]
+        Axis indices.
+    """
+    return [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
 
 
 def with_schedule(design: Design, axis: int, schedule: YoulaSchedule | None) -> Design:

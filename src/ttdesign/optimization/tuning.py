@@ -46,7 +46,7 @@ from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
 from ttdesign.analysis.torque_demand import peak_torque
-from ttdesign.analysis.youla import with_schedule
+from ttdesign.analysis.youla import filtered_axes, with_schedule
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model
@@ -793,10 +793,10 @@ def tune_axes(
     out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
     if workers is None and available_cpus() <= len(tasks):
         workers = 1
-    done = [False] * len(tasks)
     for i, result in iter_tasks(_tune_task, tasks, workers=workers):
-        out[i], done[i] = result, True
-        if stop_at_failure and result[0] is None and all(done[:i]) and all(r is not None for r, _ in out[:i]):
+        out[i] = result
+        # An axis not yet reported is still (None, ""): all earlier axes tuned means all reported.
+        if stop_at_failure and result[0] is None and all(r is not None for r, _ in out[:i]):
             break  # the first failing axis in order is known; the pool's other tasks are ended
     return out
 
@@ -824,7 +824,7 @@ def design_state(design: Design, tune: bool = True, workers: int | None = None) 
     """
     if not tune:
         return design, "the design file's loop (not tuned: --no-tune)"
-    filtered = [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
+    filtered = filtered_axes(design)
     axes = [i for i in range(len(AXIS_NAMES)) if i not in filtered]
     found = tune_axes(design, axes, kind=design.estimator.kind, workers=workers) if axes else []
     kept = [AXIS_NAMES[i] for i, (r, _) in zip(axes, found, strict=True) if r is None]

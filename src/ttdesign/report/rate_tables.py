@@ -15,7 +15,7 @@ import numpy as np
 from ttdesign.analysis.linearize import MarginalModeError
 from ttdesign.analysis.rate_simulation import simulate_point
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, eq6_average_ppm, sweep_rates
-from ttdesign.analysis.youla import with_schedule
+from ttdesign.analysis.youla import filtered_axes, with_schedule
 from ttdesign.design import Design, units
 from ttdesign.design.paper import reference
 from ttdesign.models.kinematics import AXIS_NAMES
@@ -211,7 +211,7 @@ def aliasing_table(
     )
     # Youla filters are discrete systems of the design's own servo period (their poles and
     # weights are per step): at another period the servo computer runs the cascade alone.
-    filtered = [i for i in range(len(AXIS_NAMES)) if design.youla.axis(i).model_states]
+    filtered = filtered_axes(design)
     for i in filtered:
         fast_design = with_schedule(fast_design, i, None)
     fast = RateAnalyzer(fast_design)
