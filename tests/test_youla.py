@@ -7,6 +7,7 @@ and the filter flown in the Diagram."""
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import itertools
 import math
 import tomllib
@@ -33,7 +34,7 @@ from ttdesign.analysis.youla_program import (
     youla_filter,
     youla_loop,
 )
-from ttdesign.design import design_from_dict, design_to_dict, to_toml, units
+from ttdesign.design import DesignError, design_from_dict, design_to_dict, to_toml, units, with_overrides
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
 from ttdesign.models.systems.youla import YoulaSchedule
@@ -306,6 +307,29 @@ def test_the_design_file_keeps_the_filter_to_the_bit(flown):
     assert table_model(again).axes[INNER].youla.at(15.73 * units.DEG) == table_model(design).axes[INNER].youla.at(
         15.73 * units.DEG
     )
+
+
+def test_the_filters_servo_period_is_the_designs(flown, design):
+    """The file records the period the filters were designed at, and a design whose servo
+    period is another (a ``--set``, a trade, a file edited by hand, one written before the
+    period was recorded) is refused with the key, not flown at the wrong period; removing the
+    filters lets the period change."""
+    filtered, _ = flown
+    table = design_to_dict(filtered)["youla"]
+    assert table["inner"]["servo_period_s"] == design.simulation.servo_period
+    assert table["outer"]["model_states"] == [] and table["outer"]["servo_period_s"] == 0.0
+    quarter = f"simulation.servo_period_s={design.simulation.servo_period / 4!r}"
+    with pytest.raises(DesignError, match=r"^youla\.inner\.servo_period_s: .*simulation\.servo_period_s"):
+        with_overrides(filtered, [quarter])
+    old = design_to_dict(filtered)
+    old["youla"]["inner"]["servo_period_s"] = 0.0
+    with pytest.raises(DesignError, match=r"^youla\.inner\.servo_period_s: got 0\.0"):
+        design_from_dict(old)
+    bare = with_overrides(with_schedule(filtered, INNER, None), [quarter])
+    assert bare.simulation.servo_period == design.simulation.servo_period / 4
+    stale = dataclasses.replace(filtered, simulation=bare.simulation)
+    with pytest.raises(DesignError, match="discrete systems of their own period"):
+        table_model(stale)
 
 
 def test_an_axis_with_filters_keeps_its_loop_in_the_design_state(flown):

@@ -674,9 +674,10 @@ def schedule_section(schedule: YoulaSchedule | None) -> YoulaAxis:
         The design file's section (SI).
     """
     if schedule is None:
-        return YoulaAxis((), (), (), (), (), (), (), (), (), (), ())
+        return YoulaAxis(0.0, (), (), (), (), (), (), (), (), (), (), ())
     f = schedule.filters
     return YoulaAxis(
+        schedule.period,
         tuple(schedule.edges),
         tuple(float(len(x.model_c)) for x in f),
         tuple(v for x in f for row in x.model_a for v in row),

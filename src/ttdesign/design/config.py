@@ -557,6 +557,13 @@ class YoulaAxis:
     the servo computer knows its command and takes that band's filter. Lists run band after
     band; all empty: no filter, the servo and estimator alone."""
 
+    servo_period: float = quantity(
+        "servo_period_s",
+        "s",
+        0.0,
+        0.1,
+        doc="The servo period the filters were designed at, s (0: no filter); must be simulation.servo_period_s.",
+    )
     band_edges: tuple[float, ...] = values(
         "band_edges_dps",
         "deg/s",
@@ -680,6 +687,16 @@ class Design:
             lambda bits, top, resolution, low: 2.0 * top / 2.0**bits <= (resolution if resolution > 0 else low),
             "2 rate_max_dps / 2^rate_command_word_bits (one count of the rate register) <= rate_resolution_dps"
             " (<= rate_min_dps where the resolution is 0): the register must resolve the rate commands",
+        ),
+        *(
+            rule(
+                f"youla.{axis}.servo_period_s simulation.servo_period_s youla.{axis}.model_states",
+                lambda period, servo, states: not states or math.isclose(period, servo, rel_tol=1e-12),
+                f"youla.{axis}.servo_period_s = simulation.servo_period_s where the axis has filters: a filter is a"
+                " discrete system of the period it was designed at (its poles and weights are per step); design it"
+                f" again at this period (ttdesign tune --structure youla) or empty [youla.{axis}]",
+            )
+            for axis in ("outer", "middle", "inner")
         ),
     )
 

@@ -481,6 +481,12 @@ def youla_schedule(design: Design, axis: int) -> YoulaSchedule | None:
     y = design.youla.axis(axis)
     if not y.model_states:
         return None
+    if not math.isclose(y.servo_period, design.simulation.servo_period, rel_tol=1e-12):
+        # A design file's rule refuses this; a design put together in code reaches it here.
+        raise DesignError(
+            f"youla.{AXIS_NAMES[axis]}.servo_period_s = {y.servo_period!r} s is not simulation.servo_period_s ="
+            f" {design.simulation.servo_period!r} s: the filters are discrete systems of their own period"
+        )
     cuts = {key: 0 for key in ("a", "m", "q", "qw", "g", "gw")}
 
     def take(key: str, values, count: int):
@@ -496,7 +502,7 @@ def youla_schedule(design: Design, axis: int) -> YoulaSchedule | None:
         q, g = sections_of(take("q", y.q_poles, 2 * int(nq))), sections_of(take("g", y.g_poles, 2 * int(ng)))
         q_weights = take("qw", y.q_weights, OrthonormalBasis(q).size)
         g_weights = take("gw", y.g_weights, OrthonormalBasis(g).size)
-        filters.append(YoulaFilterParams.of(design.simulation.servo_period, model, q, q_weights, g, g_weights))
+        filters.append(YoulaFilterParams.of(y.servo_period, model, q, q_weights, g, g_weights))
     return YoulaSchedule(tuple(y.band_edges), tuple(filters))
 
 

@@ -302,6 +302,13 @@ class YoulaSchedule:
             raise ValueError(
                 f"{len(self.filters)} filters for {len(self.edges)} band edges: one more filter than edges"
             )
+        if len({f.period for f in self.filters}) != 1:
+            raise ValueError("the bands' filters have different servo periods: one servo computer runs them all")
+
+    @property
+    def period(self) -> float:
+        """The servo period the filters were designed at (s)."""
+        return self.filters[0].period
 
     def band(self, rate: float) -> int:
         """The band of ``rate`` (rad/s, either sign; 0 is in the first, though a held axis runs no
