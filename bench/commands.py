@@ -28,6 +28,17 @@ from ttdesign.analysis.parallel import available_cpus
 ROUNDS = 3
 #: Every module the command line imported before its commands were split (the old start-up).
 EAGER = "import ttdesign.report.pipeline, ttdesign.optimization.synthesis, ttdesign.analysis.limit, scipy.stats"
+#: The rate analysis's import (what every command that builds a Diagram pays) as it is, and
+#: with pydrake's own template-scope lookup put back before the systems define their templates
+#: (``ttdesign.models.systems._template_scope``; the package's ``__init__`` installs the fast one).
+RATE_IMPORT = "import ttdesign.analysis.rate_stability"
+RATE_IMPORT_STACK = (
+    "import inspect, pydrake.common.cpp_template as c, pydrake.systems.scalar_conversion as s\n"
+    "def stack(frame=2):\n    return inspect.getmodule(inspect.stack()[frame][0])\n"
+    "import ttdesign.models.systems\n"
+    "c._get_module_from_stack = s._get_module_from_stack = stack\n"
+    "import ttdesign.analysis.rate_stability"
+)
 
 
 def _seconds(argv: list[str], rounds: int, cwd: Path) -> float:
@@ -54,6 +65,10 @@ def main() -> None:
         eager = _seconds([*python, "-c", EAGER], ROUNDS, root)
         print(f"{'baseline: the interpreter':44s} {interpreter:7.2f} s")
         print(f"{'baseline: the former eager imports':44s} {eager:7.2f} s")
+        stack = _seconds([*python, "-c", RATE_IMPORT_STACK], ROUNDS, root)
+        rate = _seconds([*python, "-c", RATE_IMPORT], ROUNDS, root)
+        print(f"{'baseline: rate analysis import, inspect.stack':44s} {stack:7.2f} s")
+        print(f"{'rate analysis import, one frame':44s} {rate:7.2f} s   {rate / stack:6.2f} x inspect.stack's")
         rows = [
             ("ttdesign --help", ["--help"], ROUNDS),
             ("ttdesign pointing", ["pointing"], ROUNDS),
