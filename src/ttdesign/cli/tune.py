@@ -8,8 +8,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from ttdesign.analysis.parallel import available_cpus
-from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
-from ttdesign.analysis.youla import design_schedule, with_schedule
+from ttdesign.analysis.rate_stability import sweep_rates
 from ttdesign.cli.common import (
     AXIS_CHOICES,
     EXIT_GOAL_NOT_MET,
@@ -23,7 +22,7 @@ from ttdesign.cli.common import (
 from ttdesign.design import Design, design_to_dict, to_toml, units
 from ttdesign.design.config import TuningSection
 from ttdesign.design.schema import spec_of
-from ttdesign.optimization.tuning import AxisTuning, TuningError, tune
+from ttdesign.optimization.tuning import AxisTuning, TuningError, tune, with_youla_filters
 from ttdesign.report.console import tune_lines, tune_missed, youla_lines
 from ttdesign.report.outputs import atomic_write, check_output_file
 
@@ -98,19 +97,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def _youla_structure(
     tuned: Design, results: Sequence[AxisTuning], goal: float, progress: Callable[[str], None]
 ) -> tuple[Design, dict[str, Any]]:
-    """The Youla filters on the tuned loop of each axis whose cascade misses ``goal``, one per
-    band of the Fig. 6 sweep (:func:`ttdesign.analysis.youla.design_schedule`): the design with
-    them, and per axis the worst 1-deg figure over the sweep (JSON-ready)."""
+    """The Youla filters on the tuned loop of each axis whose cascade misses ``goal``
+    (:func:`ttdesign.optimization.tuning.with_youla_filters`): the design with them, and per
+    axis the worst 1-deg figure over the sweep (JSON-ready)."""
     rates = [float(r) for r in sweep_rates(tuned)]
+    tuned, ppms = with_youla_filters(tuned, results, goal, workers=available_cpus(), progress=progress)
     out: dict[str, Any] = {}
     for r in results:
         name = AXIS_CHOICES[r.axis]
-        if r.goal_met:
+        if r.axis not in ppms:
             out[name] = {"filter": False, "goal_met": True, "worst_interval_ppm": r.after.worst_ppm}
             continue
-        progress(f"{name}: the best loop with margins, {len(rates)} rate bands")
-        tuned = with_schedule(tuned, r.axis, design_schedule(tuned, r.axis, rates, workers=available_cpus()))
-        ppm = [float(v) for v in RateAnalyzer(tuned).interval_ppms(r.axis, rates)]
+        ppm = ppms[r.axis]
         worst = max(ppm)
         out[name] = {
             "filter": True,

@@ -44,9 +44,9 @@ from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeErr
 from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
 from ttdesign.analysis.parallel import available_cpus, iter_tasks
 from ttdesign.analysis.performance import active_points
-from ttdesign.analysis.rate_stability import RateResult, broadband_only, check_stable
+from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable, sweep_rates
 from ttdesign.analysis.torque_demand import peak_torque
-from ttdesign.analysis.youla import filtered_axes, with_schedule
+from ttdesign.analysis.youla import BASIS_LEVELS, design_schedule, filtered_axes, with_schedule
 from ttdesign.design import Design, units
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import retuned_model
@@ -66,6 +66,7 @@ __all__ = [
     "tune_axes",
     "tune_axis",
     "tuned_design",
+    "with_youla_filters",
 ]
 
 #: Search box per knob (file units): wide enough that the margins, not the box, bound the loop.
@@ -892,3 +893,50 @@ def tune(
         for r in results:
             progress(f"{AXIS_NAMES[r.axis]} axis tuned: {r.after.worst_ppm:.4g} ppm ({r.status})")
     return [dataclasses.replace(r, design=tuned) for r in results], tuned
+
+
+def with_youla_filters(
+    tuned: Design,
+    results: Sequence[AxisTuning],
+    goal_ppm: float,
+    workers: int = 1,
+    levels: Sequence[int] = BASIS_LEVELS,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[Design, dict[int, list[float]]]:
+    """``tuned`` (what :func:`tune` returned with ``results``) with the best loop with margins
+    as Youla filters on each axis whose cascade misses ``goal_ppm``: one filter per band about
+    each rate of the Fig. 6 sweep (:func:`~ttdesign.analysis.youla.design_schedule`, basis
+    ``levels``, on ``workers`` processes); ``ttdesign tune --structure youla`` and the
+    synthesis's Youla choice.
+
+    Parameters
+    ----------
+    tuned : Design
+        The tuned design (no filters on the axes of ``results``).
+    results : Sequence[AxisTuning]
+        The axes' tunings.
+    goal_ppm : float
+        Goal (ppm).
+    workers : int
+        Processes for the bands (1: this one).
+    levels : Sequence[int]
+        Basis levels to try, in order.
+    progress : Callable[[str], None] | None
+        Called with a line before each axis's filters.
+
+    Returns
+    -------
+    tuple[Design, dict[int, list[float]]]
+        The design with the filters, and per filtered axis its 1-deg figure (ppm) at each sweep
+        rate.
+    """
+    rates = [float(r) for r in sweep_rates(tuned)]
+    ppms: dict[int, list[float]] = {}
+    for r in results:
+        if r.goal_met:
+            continue
+        if progress:
+            progress(f"{AXIS_NAMES[r.axis]}: the best loop with margins, {len(rates)} rate bands")
+        tuned = with_schedule(tuned, r.axis, design_schedule(tuned, r.axis, rates, levels, workers))
+        ppms[r.axis] = [float(v) for v in RateAnalyzer(tuned).interval_ppms(r.axis, rates)]
+    return tuned, ppms
