@@ -12,6 +12,7 @@ import pytest
 from ttdesign.analysis.limit import limit_study
 from ttdesign.analysis.rate_stability import RateAnalyzer, sweep_rates
 from ttdesign.analysis.table10 import compliance
+from ttdesign.cli.common import STRUCTURES
 from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, units
 from ttdesign.models.variants.inductosyn import INDUCTOSYN
 from ttdesign.models.variants.optical_encoder import ENCODER_BITS, ENCODER_HEADS
@@ -273,7 +274,7 @@ def test_candidates_in_flight_search_as_one_worker_does(components, monkeypatch)
     events: list[str] = []
 
     def stand_in(task):
-        screened, _, _ = task
+        screened = task[0]
         first.append(screened.lower_bound)
         return S.CandidateResult(screened.candidate, screened.lower_bound, True, first[0], screened.data)
 
@@ -299,3 +300,73 @@ def test_candidates_in_flight_search_as_one_worker_does(components, monkeypatch)
     assert [r.candidate.label for r in one.results] == [r.candidate.label for r in two.results]
     assert len(one.results) == 1 and one.screened == two.screened
     assert one.best.candidate == two.best.candidate
+
+
+#: A drive with four times the paper's ripple (0.2 % of the torque): the cascade tuned on the
+#: paper's hardware misses the rate goal on the inner axis unless the compensation is bought.
+RIPPLE_X4 = "motor.types.induction_laminated_copper.ripple_percent=0.2"
+
+
+@pytest.fixture(scope="module")
+def rippling():
+    """The paper's hardware with :data:`RIPPLE_X4`, screened, on a five-rate sweep (for time);
+    its candidate evaluated with the cascade alone and with the Youla choice (one round, the
+    filters' first basis level)."""
+    design = load_design(overrides=["simulation.disturbances=components", "rate_test.sweep_points=5", RIPPLE_X4])
+    screened = S.screen(design_to_dict(design), _paper_candidate(design), 0.0)
+    assert screened.data is not None
+    runs = {k: S.evaluate_candidate(screened, rounds=1, structure=k, levels=(0,)) for k in S.STRUCTURES}
+    return screened, runs
+
+
+def _paper_candidate(design):
+    return next(
+        c
+        for c in S.candidates(design)
+        if {k: v for k, v in c.settings if k in (S.SENSOR, CALIBRATED, S.BEARING, S.RINGS, S.ESTIMATOR)}
+        == {S.SENSOR: "inductosyn", CALIBRATED: True, S.BEARING: "magnetic", S.RINGS: "roll_rings",
+            S.ESTIMATOR: "two_state"}
+        and dict(c.settings)[S.MOTOR] == "induction_laminated_copper"
+        and dict(c.settings)[S.MATERIAL] == "cfrp"
+    )  # fmt: skip
+
+
+def test_the_youla_choice_flies_hardware_the_cascade_must_buy_compensation_for(rippling):
+    """With the Youla choice the synthesis flies the inner axis with filters and keeps the
+    ripple compensation the screen chose (the candidate at its lower bound), where the cascade
+    alone has to buy more compensation; both written designs pass every Table 10 line in the
+    compliance the report runs (the rate line by the closed form of their own loops)."""
+    screened, runs = rippling
+    cascade, youla = runs["cascade"], runs["youla"]
+    assert cascade.feasible and youla.feasible, (cascade.reason, youla.reason)
+    assert cascade.youla_axes == () and youla.youla_axes == ("inner",)
+    assert cascade.cost > screened.lower_bound * (1 + 1e-6)  # compensation bought
+    assert screened.lower_bound * (1 - 1e-9) <= youla.cost < cascade.cost
+    for run in (cascade, youla):
+        design = design_from_dict(run.data)
+        failed = [(ln.line, ln.predicted) for ln in compliance(design) if not ln.passed]
+        assert not failed, failed
+        assert S.design_cost(design) == pytest.approx(run.cost)
+    filtered = design_from_dict(youla.data)
+    assert len(filtered.youla.inner.model_states) == 5
+    assert filtered.youla.inner.servo_period == filtered.simulation.servo_period
+    assert not filtered.youla.outer.model_states and not filtered.youla.middle.model_states
+
+
+def test_the_filters_are_one_change_that_costs_nothing(rippling):
+    """The change table shows an axis's filters as one change (not a dozen lists of numbers),
+    costing nothing: they are software."""
+    screened, runs = rippling
+    found = [c for c in S.changes(screened.data, runs["youla"].data) if c.key.startswith("youla")]
+    assert [(c.key, c.before, c.after, c.cost) for c in found] == [
+        ("youla.inner", "the cascade alone", "Youla filters, 5 rate bands", 0.0)
+    ]
+
+
+def test_an_unknown_structure_is_refused_before_any_work(components):
+    with pytest.raises(DesignError, match=r"^--structure: got 'pid'; allowed: cascade, youla$"):
+        S.synthesize(components, structure="pid")
+
+
+def test_the_command_line_offers_the_synthesis_structures():
+    assert STRUCTURES == S.STRUCTURES

@@ -23,6 +23,7 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "MAX_WORKERS",
     "MIN_SERVO_PERIODS",
+    "STRUCTURES",
     "UsageError",
     "count",
     "design_of",
@@ -43,6 +44,9 @@ EXIT_INTERRUPTED = 130
 #: Shortest simulated time, in servo periods (simulation.servo_period_s).
 MIN_SERVO_PERIODS = 10
 AXIS_CHOICES = ("outer", "middle", "inner")
+#: ``--structure``: the loops ``tune`` designs and a ``synthesize`` candidate may fly (the
+#: synthesis's own :data:`ttdesign.optimization.synthesis.STRUCTURES`; this module imports no model).
+STRUCTURES = ("cascade", "youla")
 #: The most worker processes any command starts (``--workers``).
 MAX_WORKERS = 256
 

@@ -11,7 +11,7 @@ import argparse
 import re
 
 from ttdesign import __version__
-from ttdesign.cli.common import AXIS_CHOICES, UsageError
+from ttdesign.cli.common import AXIS_CHOICES, STRUCTURES, UsageError
 
 __all__ = ["build_parser"]
 
@@ -190,7 +190,7 @@ def _add_design_commands(sub, common: argparse.ArgumentParser) -> None:
     p_tune.add_argument("--write", metavar="FILE", help="write the design with the tuned loop (TOML)")
     p_tune.add_argument(
         "--structure",
-        choices=("cascade", "youla"),
+        choices=STRUCTURES,
         default="cascade",
         help="cascade: the PI/P servo and estimator (Fig. 4); youla: the cascade and, where it misses the goal,"
         " the best loop with margins as Youla filters per rate band (minutes)",
@@ -212,6 +212,13 @@ def _add_output_commands(sub, common: argparse.ArgumentParser) -> None:
     p_syn.add_argument("--max-cost", default=None, metavar="C", help="largest total cost to consider (cost units)")
     p_syn.add_argument("--workers", metavar="N", help="local worker processes (default: the CPUs)")
     p_syn.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://HOST:PORT) instead")
+    p_syn.add_argument(
+        "--structure",
+        choices=STRUCTURES,
+        default="cascade",
+        help="the loops a candidate may fly: cascade, or youla: also Youla filters on each axis whose cascade"
+        " misses the rate goal, where they let the continuous values cost less (minutes per such candidate)",
+    )
     p_syn.add_argument("--json", action="store_true")
     p_syn.add_argument("--quiet", action="store_true", help="no progress bar")
     p_syn.set_defaults(func="synthesize:cmd_synthesize")

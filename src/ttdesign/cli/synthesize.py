@@ -63,6 +63,7 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
                 scheduler=scheduler,
                 workers=workers,
                 progress=progress,
+                structure=args.structure,
             )
         except SynthesisInfeasible as exc:
             bar.close()

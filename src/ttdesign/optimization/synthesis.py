@@ -57,8 +57,10 @@ from ttdesign.analysis.table10 import (
     compliance,
     static_lines,
 )
+from ttdesign.analysis.youla import BASIS_LEVELS, filtered_axes
 from ttdesign.design import Design, DesignError, design_from_dict, design_to_dict, units
 from ttdesign.design.paper import reference
+from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.variants import (
     BearingKind,
     MotorKind,
@@ -71,7 +73,7 @@ from ttdesign.models.variants import (
     sensor_kind,
 )
 from ttdesign.optimization.rate_program import RateChoice, RatePoints, rate_points, rate_program, tunable_noise
-from ttdesign.optimization.tuning import TuningError, tune
+from ttdesign.optimization.tuning import TuningError, tune, with_youla_filters
 
 __all__ = [
     "Candidate",
@@ -105,6 +107,9 @@ RIPPLE = "motor.ripple_compensation_residual"
 BISECTION_TOL = 1e-4
 #: Rounds of tuning and program per candidate (tune at the input values, choose, tune again).
 ROUNDS = 2
+#: The loop structures a candidate may fly: the PI/P cascade alone, or with Youla filters
+#: where the cascade misses the rate goal (``ttdesign tune --structure``).
+STRUCTURES = ("cascade", "youla")
 
 
 class SynthesisInfeasible(ValueError):
@@ -153,6 +158,7 @@ class CandidateResult:
     reason: str = ""
     front: list[tuple[float, float, float]] = dataclasses.field(default_factory=list)  #: (cost, ppm, arcsec)
     tuned: bool = False
+    youla_axes: tuple[str, ...] = ()  #: the axes its design flies with Youla filters
 
 
 @dataclasses.dataclass
@@ -167,6 +173,7 @@ class Synthesis:
     margin: float
     screened: int  #: candidates dropped without tuning (a line fails at the best values)
     total: int  #: candidates in the search
+    structure: str = "cascade"  #: the loops the candidates could fly (:data:`STRUCTURES`)
 
     @property
     def front(self) -> list[tuple[float, float, float, str]]:
@@ -484,19 +491,35 @@ def _chosen(data: dict, choice: RateChoice, design: Design) -> dict:
 
 
 def _round(
-    design: Design, goal: float, noise_max: float | None, ripple_max: float, given: Design
+    design: Design,
+    goal: float,
+    noise_max: float | None,
+    ripple_max: float,
+    given: Design,
+    structure: str = "cascade",
+    levels: Sequence[int] = BASIS_LEVELS,
 ) -> tuple[dict, Design, RatePoints] | str:
     """Tune ``design``'s loops and choose the continuous values for them (kept at ``given``'s
     where that costs nothing more): the chosen design (file units), the tuned design and its
-    points, or why not."""
+    points, or why not. With ``structure`` ``"youla"``, each axis whose cascade misses the goal
+    also gets the best loop with margins as Youla filters (basis ``levels``), and the loops
+    whose values cost less are kept (the filters are software: they cost nothing)."""
     try:
-        _, tuned = tune(design, kind=design.estimator.kind, goal_ppm=goal)
+        results, tuned = tune(design, kind=design.estimator.kind, goal_ppm=goal)
         points = rate_points(tuned)
     except (TuningError, MarginalModeError) as exc:
         return f"{RATE_LINE}: no stable loop ({exc})"
-    choice = rate_program(points, tuned, goal, noise_max, ripple_max)
-    if not isinstance(choice, list):
-        choice = _settled(choice, points, tuned, goal, (noise_max, ripple_max), given)
+    choice = _choice(points, tuned, goal, (noise_max, ripple_max), given)
+    if structure == "youla" and not all(r.goal_met for r in results):
+        try:
+            filtered = with_youla_filters(tuned, results, goal, levels=levels)[0]
+            filtered_points = rate_points(filtered)
+        except MarginalModeError:
+            filtered_points = None  # the cascade's choice stands
+        if filtered_points is not None:
+            other = _choice(filtered_points, filtered, goal, (noise_max, ripple_max), given)
+            if isinstance(other, RateChoice) and (isinstance(choice, list) or other.cost < choice.cost - 1e-12):
+                choice, points, tuned = other, filtered_points, filtered
     if isinstance(choice, list):
         return (
             f"{RATE_LINE}: out of reach at "
@@ -504,6 +527,15 @@ def _round(
             + (f" and {len(choice) - 4} more points" if len(choice) > 4 else "")
         )
     return _chosen(design_to_dict(tuned), choice, tuned), tuned, points
+
+
+def _choice(points: RatePoints, tuned: Design, goal: float, tops, given: Design) -> RateChoice | list[str]:
+    """The rate program's least costly values for ``tuned``'s loop (:func:`_settled`), or the
+    points out of reach."""
+    choice = rate_program(points, tuned, goal, *tops)
+    if not isinstance(choice, list):
+        choice = _settled(choice, points, tuned, goal, tops, given)
+    return choice
 
 
 def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float, tops, given: Design) -> RateChoice:
@@ -525,7 +557,13 @@ def _settled(choice: RateChoice, points: RatePoints, tuned: Design, goal: float,
     return choice
 
 
-def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROUNDS) -> CandidateResult:
+def evaluate_candidate(
+    screened: _Screen,
+    margin: float = 0.0,
+    rounds: int = ROUNDS,
+    structure: str = "cascade",
+    levels: Sequence[int] = BASIS_LEVELS,
+) -> CandidateResult:
     """Tune the loop of a screened candidate, choose its continuous values (:func:`rate_program`)
     and verify every line on the written design; alternate ``rounds`` times (tune again at the
     chosen values), keeping the cheapest verified answer.
@@ -538,6 +576,10 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
         Fraction of the requirement, >= 0 and < 1.
     rounds : int
         Rounds of tuning and choosing.
+    structure : str
+        ``"cascade"``, or ``"youla"``: Youla filters where the cascade misses the goal (:func:`_round`).
+    levels : Sequence[int]
+        Basis levels of the Youla filters, in order.
 
     Returns
     -------
@@ -555,7 +597,7 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
     best: CandidateResult | None = None
     reason = ""
     for _ in range(rounds):
-        outcome = _round(design, goal, noise_max, ripple_max, given)
+        outcome = _round(design, goal, noise_max, ripple_max, given, structure, levels)
         if isinstance(outcome, str):
             reason = outcome
             break
@@ -577,6 +619,7 @@ def evaluate_candidate(screened: _Screen, margin: float = 0.0, rounds: int = ROU
                 lines,
                 front=_front(points, tuned, chosen, goal, (noise_max, ripple_max), pointing),
                 tuned=True,
+                youla_axes=tuple(AXIS_NAMES[i] for i in filtered_axes(tuned)),
             )
         design = _design(chosen)  # tune again at the chosen values
     if best is not None:
@@ -595,7 +638,7 @@ def _front(points: RatePoints, tuned: Design, chosen: dict, goal: float, tops, p
     return out
 
 
-def _evaluate_task(task: tuple[_Screen, float, int]) -> CandidateResult:
+def _evaluate_task(task: tuple[_Screen, float, int, str]) -> CandidateResult:
     """Picklable entry point for the process pool and Dask."""
     return evaluate_candidate(*task)
 
@@ -632,6 +675,12 @@ def changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> list[Change]
     old, new = _leaves(before), _leaves(after)
     base = design_cost(_design(before))
     out = []
+    for axis in AXIS_NAMES:  # an axis's filters are one change, and software: they cost nothing
+        keys = [k for k in new if k.startswith(f"youla.{axis}.")]
+        if any(new[k] != old.get(k) for k in keys):
+            out.append(Change(f"youla.{axis}", _filters_shown(before, axis), _filters_shown(after, axis), 0.0))
+            for k in keys:
+                old[k] = new[k]
     for key in sorted(k for k in new if new[k] != old.get(k)):
         try:
             alone = design_cost(_design(_with(before, [(key, new[key])]))) - base
@@ -639,6 +688,13 @@ def changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> list[Change]
             alone = math.nan
         out.append(Change(key, old.get(key), new[key], alone))
     return out
+
+
+def _filters_shown(data: Mapping[str, Any], axis: str) -> str:
+    """An axis's Youla filters in a few words (the change table's before and after)."""
+    section = data.get("youla", {}).get(axis, {})
+    bands = len(section.get("model_states", ()))
+    return f"Youla filters, {bands} rate band{'' if bands == 1 else 's'}" if bands else "the cascade alone"
 
 
 def _pareto_stats(results: Sequence[CandidateResult], screens: Sequence[_Screen]) -> str:
@@ -682,6 +738,7 @@ def synthesize(
     workers: int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     rounds: int = ROUNDS,
+    structure: str = "cascade",
 ) -> Synthesis:
     """The cheapest candidate (module docstring) meeting every Table 10 line with ``margin``,
     at most ``max_cost``; candidates are tuned on the local pool (``workers``) or the Dask
@@ -704,6 +761,10 @@ def synthesize(
         Called with what, done and total.
     rounds : int
         Rounds of tuning and choosing per candidate.
+    structure : str
+        The loops a candidate may fly (:data:`STRUCTURES`): ``"youla"`` adds the best loop with
+        margins as Youla filters on each axis whose cascade misses the rate goal, where that
+        lets the continuous values cost less (minutes per such candidate).
 
     Returns
     -------
@@ -714,6 +775,8 @@ def synthesize(
         raise DesignError(f"--margin: got {margin!r}; allowed: a fraction >= 0 and < 1")
     if not (max_cost > 0.0):
         raise DesignError(f"--max-cost: got {max_cost!r}; allowed: a number > 0 (cost units)")
+    if structure not in STRUCTURES:
+        raise DesignError(f"--structure: got {structure!r}; allowed: {', '.join(STRUCTURES)}")
     given = design_to_dict(design)
     base = _with(given, [("simulation.disturbances", "components")])
     pool = candidates(design)
@@ -750,7 +813,7 @@ def synthesize(
                 if not (queue and queue[0][0] < bound and queue[0][0] <= nxt):
                     break
                 s = heapq.heappop(queue)[2]
-                pending.append((step, s, tasks.submit(_evaluate_task, (s, margin, rounds))))
+                pending.append((step, s, tasks.submit(_evaluate_task, (s, margin, rounds, structure))))
             if not pending:
                 break
             _, s, running = pending.popleft()
@@ -784,4 +847,5 @@ def synthesize(
         margin,
         len(dropped),
         len(pool),
+        structure,
     )

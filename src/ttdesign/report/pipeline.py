@@ -781,6 +781,8 @@ def write_synthesis(syn: Synthesis, out: str | Path) -> Path:
         "changes": [dataclasses.asdict(c) for c in syn.changes],
         "lines": [dataclasses.asdict(ln) | {"passed": ln.passed} for ln in best.lines],
     }
+    if syn.structure != "cascade":  # the default's summary as it always was
+        summary |= {"structure": syn.structure, "youla_axes": list(best.youla_axes)}
     texts = {
         "design.toml": header + to_toml(best.data),
         "summary.json": json_text(summary),

@@ -58,29 +58,28 @@ def candidates_table(syn: Synthesis) -> Table:
     Table
         The table.
     """
+    youla = syn.structure == "youla"
     rows = []
     for r in syn.results:
         worst = next((ln.predicted for ln in r.lines if ln.line.startswith("rate stability")), math.nan)
         pointing = next((ln.predicted for ln in r.lines if ln.line == POINTING_LINE), math.nan)
-        rows.append([r.candidate.label, r.candidate.cost, r.lower_bound, r.feasible, r.cost, worst, pointing, r.reason])
+        row = [r.candidate.label, r.candidate.cost, r.lower_bound, r.feasible, r.cost, worst, pointing, r.reason]
+        rows.append([*row[:-1], " ".join(r.youla_axes) or "none", row[-1]] if youla else row)
     notes = [
         f"{syn.total} candidates; {syn.screened} dropped without tuning (a line that needs no loop fails even at"
         f" the best continuous values); {len(syn.results)} tuned; margin {syn.margin:g} on the modelled lines.",
         "The search stops when the cheapest verified candidate costs no more than the next candidate's lower bound.",
     ]
+    if youla:
+        notes.append(
+            "youla_axes: the axes the candidate's design flies with Youla filters (tried on each axis whose cascade"
+            " missed the rate goal, kept where they let the continuous values cost less)."
+        )
+    columns = ["candidate", "discrete_cost", "lower_bound", "feasible", "cost", "worst_rate_ppm", "pointing_arcsec"]
     return Table(
         "synthesis_candidates",
         "Synthesis: the candidates tuned",
-        [
-            "candidate",
-            "discrete_cost",
-            "lower_bound",
-            "feasible",
-            "cost",
-            "worst_rate_ppm",
-            "pointing_arcsec",
-            "reason",
-        ],
+        [*columns, *(["youla_axes"] if youla else []), "reason"],
         rows,
         notes,
     )
