@@ -19,6 +19,7 @@ from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import axis_inertias, table_model
 from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
+from ttdesign.optimization import tuning
 from ttdesign.optimization.tuning import TuningError, tune, tune_axes, tune_axis
 from ttdesign.report.results import RateCurve
 
@@ -221,3 +222,21 @@ def test_a_failing_axis_stops_the_rest_with_the_same_reason():
     with pytest.raises(TuningError) as caught:
         tune(design, workers=1)
     assert str(caught.value) == alone[0][1]
+
+
+def test_the_last_axis_beside_this_process_is_tuned_as_here(design, monkeypatch):
+    """On 2 CPUs the last axis is tuned on a spawned worker while this process tunes the others
+    (the worker's start-up overlaps this process's first axis): the same loops as all in this
+    process (to the solver's optimality tolerance, 1e-6: the worker's arithmetic may differ in
+    the last bits), and a failing first axis still stops the rest with its own reason, the
+    worker ended rather than waited for."""
+    monkeypatch.setattr(tuning, "available_cpus", lambda: 2)
+    here = tune_axes(design, [1, 2], workers=1)
+    beside = tune_axes(design, [1, 2])
+    for (a, _), (b, _) in zip(here, beside, strict=True):
+        assert a is not None and b is not None
+        assert b.axis == a.axis and b.after.worst_ppm == pytest.approx(a.after.worst_ppm, rel=1e-6)
+        assert b.after.gains.vector() == pytest.approx(a.after.gains.vector(), rel=1e-6)
+    slip = with_overrides(design, ["signal_transmission.type=slip_rings", "simulation.disturbances=components"])
+    alone = tune_axes(slip, [0], workers=1)
+    assert tune_axes(slip, [0, 1, 2], stop_at_failure=True) == [alone[0], (None, ""), (None, "")]

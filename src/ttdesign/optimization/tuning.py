@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -42,7 +42,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 from ttdesign.analysis.closed_loop import closed_loop_names
 from ttdesign.analysis.linearize import Linearizer, LinearModel, MarginalModeError, reduced
 from ttdesign.analysis.margins import Margins, bearing_frequency, loop_margins, loop_slacks
-from ttdesign.analysis.parallel import available_cpus, iter_tasks
+from ttdesign.analysis.parallel import TaskPool, available_cpus, iter_tasks
 from ttdesign.analysis.performance import active_points
 from ttdesign.analysis.rate_stability import RateAnalyzer, RateResult, broadband_only, check_stable, sweep_rates
 from ttdesign.analysis.torque_demand import peak_torque
@@ -755,10 +755,12 @@ def tune_axes(
     :func:`tuned_design` puts them together) or None and why. With ``stop_at_failure`` the
     axes after the first (in the order of ``axes``) that no loop tunes are left untuned (None
     and ``""``): a caller that gives up at that axis needs nothing of them (the synthesis's
-    candidates mostly fail at the outer axis). By default a pool only when there
-    are more CPUs than axes: a spawned worker pays the interpreter's start and the imports
-    (2-3 s, about one axis's tuning), so on fewer CPUs the axes run faster one after another in
-    this process (3 axes on 2 CPUs: 9.2 s in this process, 11.4 s on a pool of two).
+    candidates mostly fail at the outer axis). By default a pool of one per axis when there
+    are more CPUs than axes; on fewer (but more than one, and not in a pool's worker) the last
+    axis goes to one spawned worker while this process tunes the others: a worker pays the
+    interpreter's start and the imports (about one axis's tuning), so a pool of two was slower
+    than this process alone (3 axes on 2 CPUs: 11.4 s against 9.2 s), and this way the worker's
+    start overlaps this process's first axis (:func:`_beside_one_worker`).
 
     Parameters
     ----------
@@ -793,8 +795,10 @@ def tune_axes(
     ]
     out: list[tuple[AxisTuning | None, str]] = [(None, "")] * len(tasks)
     if workers is None and available_cpus() <= len(tasks):
-        workers = 1
-    for i, result in iter_tasks(_tune_task, tasks, workers=workers):
+        found = _beside_one_worker(tasks)
+    else:
+        found = iter_tasks(_tune_task, tasks, workers=workers)
+    for i, result in found:
         out[i] = result
         # An axis not yet reported is still (None, ""): all earlier axes tuned means all reported.
         if stop_at_failure and result[0] is None and all(r is not None for r, _ in out[:i]):
@@ -836,6 +840,21 @@ def design_state(design: Design, tune: bool = True, workers: int | None = None) 
         names = " and ".join(AXIS_NAMES[i] for i in filtered)
         words += f", the {names} axis as in the design file with its Youla filters"
     return tuned_design(design, [r for r, _ in found]), words
+
+
+def _beside_one_worker(tasks: list) -> Iterator[tuple[int, tuple[AxisTuning | None, str]]]:
+    """``(index, _tune_task(task))``: the last task on one spawned worker, the others in this
+    process meanwhile (all here on one CPU or in a pool's worker); this process's as they
+    finish, then the worker's. A caller that stops reading ends the worker."""
+    with TaskPool() as pool:
+        if pool.workers < 2 or len(tasks) < 2:
+            yield from ((i, _tune_task(task)) for i, task in enumerate(tasks))
+            return
+        away = pool.submit(_tune_task, tasks[-1])
+        for i, task in enumerate(tasks[:-1]):
+            yield i, _tune_task(task)
+        for _, result in away:
+            yield len(tasks) - 1, result
 
 
 def tune(
