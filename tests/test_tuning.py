@@ -18,8 +18,8 @@ from ttdesign.cli import main
 from ttdesign.design import load_design, units, with_overrides
 from ttdesign.models.diagram import AXIS_NAMES, build_table_diagram
 from ttdesign.models.params import axis_inertias, table_model
-from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
 from ttdesign.optimization import tuning
+from ttdesign.optimization.loop_gains import LoopGains, gains_of, with_gains
 from ttdesign.optimization.tuning import TuningError, tune, tune_axes, tune_axis
 from ttdesign.report.results import RateCurve
 
