@@ -22,8 +22,15 @@ from ttdesign.analysis.interval import IntervalProblem
 from ttdesign.analysis.limit import VERDICTS, LimitPlant, interval_limit, limit_study, predictor
 from ttdesign.analysis.linearize import Linearizer, LinearModel, discrete_lyapunov, reduced
 from ttdesign.analysis.rate_simulation import simulate_point
-from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only
-from ttdesign.analysis.youla import band_edges, compact_filter, margin_limit, plant_gain_figures, with_schedule
+from ttdesign.analysis.rate_stability import RateAnalyzer, broadband_only, sweep_rates
+from ttdesign.analysis.youla import (
+    band_edges,
+    compact_filter,
+    design_schedule,
+    margin_limit,
+    plant_gain_figures,
+    with_schedule,
+)
 from ttdesign.analysis.youla_program import (
     MarginBounds,
     OrthonormalBasis,
@@ -34,12 +41,12 @@ from ttdesign.analysis.youla_program import (
     youla_filter,
     youla_loop,
 )
-from ttdesign.design import DesignError, design_from_dict, design_to_dict, to_toml, units, with_overrides
+from ttdesign.design import DesignError, design_from_dict, design_to_dict, load_design, to_toml, units, with_overrides
 from ttdesign.models.diagram import build_table_diagram
 from ttdesign.models.params import table_model
 from ttdesign.models.systems.youla import YoulaSchedule
 from ttdesign.optimization.loop_gains import gains_of
-from ttdesign.optimization.tuning import tuned_design
+from ttdesign.optimization.tuning import tune, tuned_design
 from ttdesign.report.rate_tables import aliasing_table
 from ttdesign.report.sections import SECTIONS, YOULA_KEPT
 
@@ -246,19 +253,44 @@ def _breaks(design, rate: float):
     return drive, break_points(youla_loop(RateAnalyzer(design), INNER, rate, None), INNER)[1]
 
 
-@pytest.mark.parametrize("rate_dps", FLOWN)
-def test_flown_margins_hold_when_recomputed_from_the_diagram(flown, rate_dps):
+def _assert_margins(design, rate: float) -> None:
     """By eigenvalues (no frequency response) of the loop with the Youla filter, at the drive's
     command (the Diagram linearized afresh) and at the gimbal torque: stable for every gain
-    within +-6 dB and every phase within +-45 deg."""
-    design, _ = flown
+    within the design's gain margin (6 dB) and every phase within its phase margin (45 deg)."""
     gm = 10 ** (design.tuning.gain_margin_db / 20)
     pm = design.tuning.phase_margin
-    for model in _breaks(design, rate_dps * units.DEG):
+    for model in _breaks(design, rate):
         for k in np.geomspace(1 / gm, gm, 13):
-            assert _closed_loop_radius(model, k) < 1.0, (rate_dps, k)
+            assert _closed_loop_radius(model, k) < 1.0, (rate / units.DEG, k)
         for phi in np.linspace(-pm, pm, 13):
-            assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate_dps, phi)
+            assert _closed_loop_radius(model, cmath.exp(1j * phi)) < 1.0, (rate / units.DEG, phi)
+
+
+@pytest.mark.parametrize("rate_dps", FLOWN)
+def test_flown_margins_hold_when_recomputed_from_the_diagram(flown, rate_dps):
+    """The margins of the flown loop (:func:`_assert_margins`) at each band's rate."""
+    design, _ = flown
+    _assert_margins(design, rate_dps * units.DEG)
+
+
+def test_the_goal_where_the_tuned_cascade_misses_it():
+    """The issue's goal where it is hardest: the paper's table as `check` and the report judge
+    it (component models' disturbances, the inner loop tuned), at the sweep rates where the
+    tuned cascade misses 1 ppm (1.016 ppm at 15.7 and 200 deg/s at this writing), a Youla
+    filter about each rate (its first basis level, an upper bound of the converged optimum)
+    meets 1 ppm there, keeping 6 dB and 45 deg. (The whole sweep, 25 bands at every level, is
+    `ttdesign tune --structure youla`: README and docs/model.md give its measured figures.)"""
+    design = load_design(overrides=["simulation.disturbances=components"])
+    _, tuned = tune(design, axes=[INNER], kind=design.estimator.kind)
+    rates = [float(r) for r in sweep_rates(tuned)]
+    goal = tuned.tuning.goal_ppm
+    missed = [r for r, p in zip(rates, RateAnalyzer(tuned).interval_ppms(INNER, rates), strict=True) if p > goal]
+    assert missed  # the cascade does miss it
+    filtered = with_schedule(tuned, INNER, design_schedule(tuned, INNER, missed, levels=(0,)))
+    ppm = RateAnalyzer(filtered).interval_ppms(INNER, missed)
+    assert max(ppm) <= goal, [(r / units.DEG, p) for r, p in zip(missed, ppm, strict=True)]
+    for rate in missed:
+        _assert_margins(filtered, rate)
 
 
 def test_closed_form_of_the_flown_loop_is_the_program_optimum(flown):
