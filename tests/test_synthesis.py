@@ -241,15 +241,7 @@ def test_a_rate_line_out_of_reach_says_what_the_limit_of_any_loop_is(components)
     the candidate's best values: above a goal of 0.05 ppm (margin 0.95) on some axis, which no
     loop can then meet (a hardware problem), with the limit's own numbers."""
     base = design_to_dict(components)
-    paper = next(
-        c
-        for c in S.candidates(components)
-        if {k: v for k, v in c.settings if k in (S.SENSOR, CALIBRATED, S.BEARING, S.RINGS, S.ESTIMATOR)}
-        == {S.SENSOR: "inductosyn", CALIBRATED: True, S.BEARING: "magnetic", S.RINGS: "roll_rings",
-            S.ESTIMATOR: "two_state"}
-        and dict(c.settings)[S.MOTOR] == "induction_laminated_copper"
-        and dict(c.settings)[S.MATERIAL] == "cfrp"
-    )  # fmt: skip
+    paper = _paper_candidate(components)
     screened = S.screen(base, paper, 0.0)
     failed = S.CandidateResult(paper, screened.lower_bound, False, reason="rate stability over 1 deg, all axes: x")
     text = S._limit_evidence([failed], {paper.label: screened}, 0.95)
@@ -320,6 +312,8 @@ def rippling():
 
 
 def _paper_candidate(design):
+    """The candidate of the paper's choices (Table 9): calibrated Inductosyn, magnetic bearing,
+    laminated induction motor, roll rings, CFRP, the two-state estimator."""
     return next(
         c
         for c in S.candidates(design)
