@@ -83,6 +83,7 @@ __all__ = [
     "TuningSection",
     "YoulaAxis",
     "YoulaSection",
+    "filter_period_fits",
 ]
 
 
@@ -541,6 +542,25 @@ def _youla_fits(states, edges, a, b, c, q_sections, q_poles, q_weights, g_sectio
     )
 
 
+def filter_period_fits(period: float, servo_period: float) -> bool:
+    """Whether Youla filters designed at ``period`` (s) may run at ``servo_period`` (s): the same
+    period (a filter's poles and weights are per step), to the last digits a file may round.
+
+    Parameters
+    ----------
+    period : float
+        The period the filters were designed at (s).
+    servo_period : float
+        The design's servo period (s).
+
+    Returns
+    -------
+    bool
+        True when they are the same period.
+    """
+    return math.isclose(period, servo_period, rel_tol=1e-12)
+
+
 def _numbers(key: str, unit: str, doc: str, lo: float | None = None) -> Any:
     return values(key, unit, None, lo, None, doc=doc, exact=True)
 
@@ -691,7 +711,7 @@ class Design:
         *(
             rule(
                 f"youla.{axis}.servo_period_s simulation.servo_period_s youla.{axis}.model_states",
-                lambda period, servo, states: not states or math.isclose(period, servo, rel_tol=1e-12),
+                lambda period, servo, states: not states or filter_period_fits(period, servo),
                 f"youla.{axis}.servo_period_s = simulation.servo_period_s where the axis has filters: a filter is a"
                 " discrete system of the period it was designed at (its poles and weights are per step); design it"
                 f" again at this period (ttdesign tune --structure youla) or empty [youla.{axis}]",

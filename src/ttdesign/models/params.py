@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
 from ttdesign.design import Design, DesignError, units
+from ttdesign.design.config import filter_period_fits
 from ttdesign.models.kinematics import AXIS_NAMES
 from ttdesign.models.plant import build_plant
 from ttdesign.models.structure import mass_properties
@@ -481,7 +482,7 @@ def youla_schedule(design: Design, axis: int) -> YoulaSchedule | None:
     y = design.youla.axis(axis)
     if not y.model_states:
         return None
-    if not math.isclose(y.servo_period, design.simulation.servo_period, rel_tol=1e-12):
+    if not filter_period_fits(y.servo_period, design.simulation.servo_period):
         # A design file's rule refuses this; a design put together in code reaches it here.
         raise DesignError(
             f"youla.{AXIS_NAMES[axis]}.servo_period_s = {y.servo_period!r} s is not simulation.servo_period_s ="
