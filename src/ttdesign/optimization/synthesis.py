@@ -515,8 +515,8 @@ def _round(
             filtered = with_youla_filters(tuned, results, goal, levels=levels)[0]
             filtered_points = rate_points(filtered)
         except MarginalModeError:
-            filtered_points = None  # the cascade's choice stands
-        if filtered_points is not None:
+            pass  # the cascade's choice stands
+        else:
             other = _choice(filtered_points, filtered, goal, (noise_max, ripple_max), given)
             if isinstance(other, RateChoice) and (isinstance(choice, list) or other.cost < choice.cost - 1e-12):
                 choice, points, tuned = other, filtered_points, filtered
@@ -676,12 +676,9 @@ def changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> list[Change]
     base = design_cost(_design(before))
     out = []
     for axis in AXIS_NAMES:  # an axis's filters are one change, and software: they cost nothing
-        keys = [k for k in new if k.startswith(f"youla.{axis}.")]
-        if any(new[k] != old.get(k) for k in keys):
+        if any(new[k] != old.get(k) for k in new if k.startswith(f"youla.{axis}.")):
             out.append(Change(f"youla.{axis}", _filters_shown(before, axis), _filters_shown(after, axis), 0.0))
-            for k in keys:
-                old[k] = new[k]
-    for key in sorted(k for k in new if new[k] != old.get(k)):
+    for key in sorted(k for k in new if new[k] != old.get(k) and not k.startswith("youla.")):
         try:
             alone = design_cost(_design(_with(before, [(key, new[key])]))) - base
         except DesignError:  # valid only together with another change

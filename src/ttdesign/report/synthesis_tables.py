@@ -63,8 +63,9 @@ def candidates_table(syn: Synthesis) -> Table:
     for r in syn.results:
         worst = next((ln.predicted for ln in r.lines if ln.line.startswith("rate stability")), math.nan)
         pointing = next((ln.predicted for ln in r.lines if ln.line == POINTING_LINE), math.nan)
-        row = [r.candidate.label, r.candidate.cost, r.lower_bound, r.feasible, r.cost, worst, pointing, r.reason]
-        rows.append([*row[:-1], " ".join(r.youla_axes) or "none", row[-1]] if youla else row)
+        loop = [" ".join(r.youla_axes) or "none"] if youla else []
+        head = [r.candidate.label, r.candidate.cost, r.lower_bound, r.feasible, r.cost, worst, pointing]
+        rows.append([*head, *loop, r.reason])
     notes = [
         f"{syn.total} candidates; {syn.screened} dropped without tuning (a line that needs no loop fails even at"
         f" the best continuous values); {len(syn.results)} tuned; margin {syn.margin:g} on the modelled lines.",
