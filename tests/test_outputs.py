@@ -14,8 +14,13 @@ from pathlib import Path
 import pytest
 
 from ttdesign.cli import main
+from ttdesign.cli.common import design_of
+from ttdesign.cli.parser import build_parser
+from ttdesign.cli.sweep import _sweep_spec
 from ttdesign.report import outputs
 from ttdesign.report.outputs import MARKER, OutputError, atomic_write, check_output_folder, output_folder
+from ttdesign.report.simulated_sweep import MARKER as SWEEP_MARKER
+from ttdesign.report.simulated_sweep import SweepFolder
 
 SIM = ["simulate", "--rate", "1", "--duration", "0.05", "--quiet"]
 
@@ -344,9 +349,30 @@ EARLY = {
 @pytest.mark.parametrize("name", sorted(EARLY))
 def test_ctrl_c_in_the_first_seconds_is_130_and_nothing_written(tmp_path, name, after):
     """The Ctrl-C handler is in place before the command's modules are imported (its imports
-    take seconds): an interrupt at any moment stops it, exit 130, one line, no file."""
+    take seconds): an interrupt at any moment stops it, exit 130, one line, nothing
+    half-written: no file, except that the checkpointing simulated sweep may have saved its
+    first checkpoint by then on a fast machine (it did at 3 s once start-up got faster), and
+    then its folder is whole: one that ``--resume`` continues (:func:`_assert_resumable`)."""
     code, seconds, err = _interrupt(EARLY[name], tmp_path, after=after)
     assert code == 130, err
     assert err.strip().splitlines()[-1] == "ttdesign: interrupted; nothing half-written"
     assert seconds < 10.0
-    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    left = sorted(p.name for p in tmp_path.iterdir())
+    if name == "sweep-simulate" and left == ["out"]:
+        _assert_resumable(EARLY[name], tmp_path / "out")
+    else:
+        assert left == []
+
+
+def _assert_resumable(argv: list[str], folder: Path) -> None:
+    """``folder`` is a whole checkpoint folder of the sweep ``argv`` runs: its marker, its
+    checkpoints and no temporary file, accepted by ``--resume`` with the same options (the
+    marker's key), every checkpoint readable."""
+    names = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+    assert SWEEP_MARKER in names and "checkpoints" in names, names
+    assert not [n for n in names if n.rsplit("/", 1)[-1].startswith(".") and n != SWEEP_MARKER], names
+    args = build_parser().parse_args([*argv, "--resume"])
+    design = design_of(args)
+    store = SweepFolder(folder, design, _sweep_spec(args, design), resume=True)
+    saved = [n for n in names if n.startswith("checkpoints/")]
+    assert saved and all(store.latest(point, run) is not None for point, run in store._latest), names
