@@ -21,7 +21,7 @@ from ttdesign.analysis.montecarlo import (
     run_chunk,
     sample_pointing_errors,
 )
-from ttdesign.analysis.parallel import SchedulerError, TaskPool, map_tasks, task_seeds
+from ttdesign.analysis.parallel import THREAD_VARIABLES, SchedulerError, TaskPool, available_cpus, map_tasks, task_seeds
 from ttdesign.analysis.pointing import design_worst_case, worst_case
 from ttdesign.design import units
 from ttdesign.models.kinematics import ErrorSet, convention, pointing_error_exact
@@ -205,7 +205,7 @@ def _pool_size(_: int) -> int:
 def test_a_dask_task_is_a_worker_in_its_own_thread_only():
     """A cluster of threads (Dask's processes=False) runs tasks in the client's own process:
     the task's own lists run serially, and the client stays free to use its CPUs after."""
-    from ttdesign.analysis.parallel import _as_worker, available_cpus
+    from ttdesign.analysis.parallel import _as_worker
 
     assert _as_worker(_pool_size, 0) == 1
     assert TaskPool().workers == available_cpus()
@@ -238,6 +238,20 @@ def test_submitted_tasks_run_side_by_side_and_an_abandoned_pool_ends_at_once():
     assert time.monotonic() - start < 30.0  # the sleep was ended, not waited for at the pool's end
     with TaskPool(workers=1) as pool:
         assert tuple(pool.submit(_pid, 0)) == ((0, os.getpid()),)
+
+
+def test_pool_workers_start_with_their_share_of_the_cpus_as_blas_threads(monkeypatch):
+    """Each of a pool's workers starts with ``cpus // workers`` BLAS and OpenMP threads (OpenBLAS
+    reads the variable when it loads), a value this process's environment sets is inherited as
+    it is, and this process's environment is left as it was."""
+    for name in THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    share = str(max(1, available_cpus() // 2))
+    with TaskPool(workers=2) as pool:
+        seen = dict(pool.iter(os.getenv, list(THREAD_VARIABLES)))
+    assert [seen[i] for i in range(len(THREAD_VARIABLES))] == [share, "3", share]
+    assert [os.environ.get(name) for name in THREAD_VARIABLES] == [None, "3", None]
 
 
 def test_map_tasks_keeps_order_in_process_and_on_a_pool():

@@ -21,7 +21,8 @@ from ttdesign.cli import main
 from ttdesign.design import builtin_design_path, load_design
 from ttdesign.report import browser
 from ttdesign.report.formatting import against, number
-from ttdesign.report.pipeline import write_report
+from ttdesign.report.pipeline import REPORT_ORDER, write_report
+from ttdesign.report.sections import TUNING_SECTIONS
 
 CHROMIUM = browser.find_chromium()
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="no Chromium (Debian's chromium; .ci/run installs it)")
@@ -70,6 +71,9 @@ def test_compliance_table_has_every_table10_line(built, paper):
         + [f"trade_{t}" for t in ("bearings", "transducers", "actuators", "transmission", "structure", "todays_tables")]
         + ["scene"]
     )
+    # In the report's order (two runs' summaries differ only in their seconds), not as finished.
+    order = (*REPORT_ORDER, *TUNING_SECTIONS)
+    assert summary["computed"] == [n for n in order if n in summary["computed"]]
 
 
 def test_every_image_and_link_resolves(built):

@@ -38,6 +38,7 @@ __all__ = [
     "CHECK_TIMEOUT",
     "DEFAULT_TIMEOUT",
     "SchedulerError",
+    "THREAD_VARIABLES",
     "TaskPool",
     "available_cpus",
     "check_scheduler",
@@ -45,6 +46,7 @@ __all__ = [
     "map_tasks",
     "scheduler_lost",
     "task_seeds",
+    "worker_threads",
 ]
 
 #: Seconds to wait for a Dask scheduler to answer before giving up.
@@ -68,6 +70,11 @@ _MP_CONTEXT = "spawn"
 _IN_WORKER = False
 #: The same for a task a Dask worker runs in a thread (``_as_worker``): per thread, while it runs.
 _TASK = threading.local()
+
+
+#: The variables the BLAS (OpenBLAS, MKL) and OpenMP libraries read their thread count from
+#: when they load.
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class SchedulerError(RuntimeError):
@@ -384,7 +391,8 @@ class TaskPool:
             self._pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=context, initializer=_ignore_sigint
             )
-        with _sigint_blocked():  # the workers start (at submit) with SIGINT blocked
+        # The workers start (at submit) with SIGINT blocked and their threads set.
+        with _sigint_blocked(), worker_threads(self.workers):
             index = {self._pool.submit(func, task): i for i, task in enumerate(tasks)}
         return self._finished(index)
 
@@ -437,6 +445,38 @@ def _as_worker(func: Callable[[Any], Any], task: Any) -> Any:
         return func(task)
     finally:
         _TASK.worker = previous
+
+
+@contextlib.contextmanager
+def worker_threads(workers: int) -> Iterator[None]:
+    """The environment the processes of a pool of ``workers`` start in while the block runs:
+    each one's BLAS and OpenMP threads at ``available_cpus() // workers`` (at least 1), unless
+    this process's environment already sets them (then they inherit that).
+
+    A worker's OpenBLAS otherwise starts a thread per CPU: with every CPU running a worker
+    those threads only take turns with each other's processes (the report's sections used a
+    quarter more CPU for no less time). The variables are read when a library loads, so they
+    must be in place when the process starts; this process's own libraries keep their threads.
+
+    Parameters
+    ----------
+    workers : int
+        The pool's size.
+
+    Returns
+    -------
+    Iterator[None]
+        The block.
+    """
+    threads = str(max(1, available_cpus() // max(1, int(workers))))
+    added = [name for name in THREAD_VARIABLES if name not in os.environ]
+    for name in added:
+        os.environ[name] = threads
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
 
 
 @contextlib.contextmanager

@@ -71,7 +71,7 @@ from ttdesign.analysis.control_variate import (
     run_blocks,
 )
 from ttdesign.analysis.linearize import MarginalModeError
-from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, available_cpus, scheduler_lost
+from ttdesign.analysis.parallel import DEFAULT_TIMEOUT, available_cpus, scheduler_lost, worker_threads
 from ttdesign.analysis.rate_stability import RateAnalyzer, check_rate
 from ttdesign.analysis.simulate import make_simulator, rate_commands, run_chunks
 from ttdesign.design import Design, units
@@ -700,16 +700,16 @@ class _Executor:
             self._client = distributed.Client(scheduler, timeout=DEFAULT_TIMEOUT, set_as_default=False)
         elif (workers or available_cpus()) > 1:
             context = multiprocessing.get_context("spawn")
-            self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=workers or available_cpus(), mp_context=context
-            )
+            self._workers = workers or available_cpus()
+            self._pool = concurrent.futures.ProcessPoolExecutor(max_workers=self._workers, mp_context=context)
         self._inline: list = []
 
     def submit(self, key, func, arg) -> None:
         if self._client is not None:
             future = self._client.submit(func, arg, pure=False)
         elif self._pool is not None:
-            future = self._pool.submit(func, arg)
+            with worker_threads(self._workers):  # a worker starts at submit
+                future = self._pool.submit(func, arg)
         else:
             self._inline.append((key, func, arg))
             return

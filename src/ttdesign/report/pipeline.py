@@ -494,6 +494,9 @@ def _compute_sections(design, names, tune, options, cache, pool: TaskPool, bar) 
     _run_phase(late, design_to_dict(state), options, state_cache, results, done, pool, bar)
     if tune:
         results["tuning"] = _tuning_result(results)
+    # In the report's order, not the order the workers finished in (it varies from run to run).
+    rank = {n: i for i, n in enumerate((*names, *sections.TUNING_SECTIONS))}
+    done = {key: sorted(taken, key=rank.__getitem__) for key, taken in done.items()}
     return {n: results[n] for n in names}, done, state
 
 
