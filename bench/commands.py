@@ -7,9 +7,10 @@ command line loaded), so that a slow minute of the machine shows in both.
 Rows: ``--help``, ``pointing``, ``check --no-tune`` (the compliance with its fixes on the
 file's loop), ``check`` (the what-if: tuning included), ``tune --json`` (three axes),
 ``sweep`` (closed form, 75 points), ``report --no-cache`` and ``synthesize`` (``--skip-slow``
-leaves these two out). Each is timed as a whole process (start-up, imports, work, exit), the
-best of ``ROUNDS`` runs for the quick ones, one run for the long ones; the last column is the
-time over the baseline's. Prints the CPU count and the load average at the start.
+leaves these two out), then the report again with every worker's BLAS at a thread per CPU (as
+before the pool set them: a baseline for that change). Each is timed as a whole process
+(start-up, imports, work, exit), the best of ``ROUNDS`` runs for the quick ones, one run for
+the long ones; the last column is the time over the baseline's. Prints the CPU count and the load average at the start.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ttdesign.analysis.parallel import available_cpus
+from ttdesign.analysis.parallel import THREAD_VARIABLES, available_cpus
 
 #: Runs of each quick command (the best is kept: the machine's noise only adds).
 ROUNDS = 3
@@ -41,11 +42,11 @@ RATE_IMPORT_STACK = (
 )
 
 
-def _seconds(argv: list[str], rounds: int, cwd: Path) -> float:
+def _seconds(argv: list[str], rounds: int, cwd: Path, env: dict[str, str] | None = None) -> float:
     best = float("inf")
     for _ in range(rounds):
         start = time.perf_counter()
-        done = subprocess.run(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+        done = subprocess.run(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False, env=env)
         best = min(best, time.perf_counter() - start)
         if done.returncode not in (0, 1):
             raise SystemExit(f"{argv}: exit {done.returncode}")
@@ -82,9 +83,18 @@ def main() -> None:
                 ("ttdesign report --no-cache", ["report", "--no-cache", "--quiet", "--out", "report"], 1),
                 ("ttdesign synthesize", ["synthesize", "--quiet", "--out", "synthesis"], 1),
             ]
+        measured = {}
         for label, argv, rounds in rows:
-            seconds = _seconds([*tt, *argv], rounds, root)
+            seconds = measured[argv[0]] = _seconds([*tt, *argv], rounds, root)
             print(f"{label:44s} {seconds:7.2f} s   {seconds / eager:6.2f} x the eager imports")
+        if not args.skip_slow:
+            # The report as before its workers' BLAS threads were set: OpenBLAS's own default, a
+            # thread per CPU in every worker (an environment that sets the count is inherited).
+            threads = {name: str(available_cpus()) for name in THREAD_VARIABLES}
+            argv = ["report", "--no-cache", "--quiet", "--out", "report-threads"]
+            before = _seconds([*tt, *argv], 1, root, {**os.environ, **threads})
+            ratio = before / measured["report"]
+            print(f"{'baseline: report, a BLAS thread per CPU':44s} {before:7.2f} s   {ratio:6.2f} x the report's")
 
 
 if __name__ == "__main__":

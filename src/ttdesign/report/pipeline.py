@@ -26,6 +26,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from tqdm import tqdm
 
 from ttdesign import __version__
@@ -132,6 +133,12 @@ def figure_bytes(fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> dict
     """
 
     out = {}
+    # ``tight_layout()`` leaves matplotlib's placeholder layout engine on the figure, and for a
+    # figure with an engine ``savefig`` first draws the whole figure without output (to run
+    # the engine) before the draw it saves: a third of the time of every file. The layout is
+    # final here, so the figure goes without an engine (the same bytes: tests/test_report.py).
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
     try:
         for ext in formats:
             buffer = io.BytesIO()
