@@ -8,7 +8,7 @@
 3. A rerun that changes nothing: every section from the cache (only figures and files).
 4. ``ttdesign report --no-cache`` as a whole process (imports and start-up included), cold.
 Prints the CPU count, the seconds of each and the ratios against the baseline. The target: the
-default report cold in at most 40 s on a 2-core machine (run 2).
+default report cold in at most 20 s on a 2-core machine (issue 24; it was 40 s), as a whole process (run 4).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def main() -> None:
         f"  ({len(summary['cached'])} sections cached)"
     )
     print(f"ttdesign report, whole process: {whole:7.1f} s   speed ratio {serial / whole:5.2f}")
-    print(f"cold report within 40 s: {'yes' if whole <= 40 else 'NO'}")
+    print(f"cold report within 20 s: {'yes' if whole <= 20 else 'NO'}")
 
 
 if __name__ == "__main__":
