@@ -10,7 +10,8 @@ file's loop), ``check`` (the what-if: tuning included), ``tune --json`` (three a
 leaves these two out), then the report again with every worker's BLAS at a thread per CPU (as
 before the pool set them: a baseline for that change). Each is timed as a whole process
 (start-up, imports, work, exit), the best of ``ROUNDS`` runs for the quick ones, one run for
-the long ones; the last column is the time over the baseline's. Prints the CPU count and the load average at the start.
+the long ones; the last column is the time over the baseline's. Prints the CPU count and the
+load average at the start.
 """
 
 from __future__ import annotations

@@ -136,7 +136,7 @@ def figure_bytes(fig: Figure, formats: tuple[str, ...] = ("png", "svg")) -> dict
     # ``tight_layout()`` leaves matplotlib's placeholder layout engine on the figure, and for a
     # figure with an engine ``savefig`` first draws the whole figure without output (to run
     # the engine) before the draw it saves: a third of the time of every file. The layout is
-    # final here, so the figure goes without an engine (the same bytes: tests/test_report.py).
+    # final here, so the figure goes without an engine (the same bytes: tests/test_determinism.py).
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
     try:
