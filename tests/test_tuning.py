@@ -228,8 +228,9 @@ def test_the_last_axis_beside_this_process_is_tuned_as_here(design, monkeypatch)
     """On 2 CPUs the last axis is tuned on a spawned worker while this process tunes the others
     (the worker's start-up overlaps this process's first axis): the same loops as all in this
     process (to the solver's optimality tolerance, 1e-6: the worker's arithmetic may differ in
-    the last bits), and a failing first axis still stops the rest with its own reason, the
-    worker ended rather than waited for."""
+    the last bits), and a failing first axis still stops the rest with its own reason (the
+    worker's axis left untuned; that the worker is ended rather than waited for is not timed
+    here)."""
     monkeypatch.setattr(tuning, "available_cpus", lambda: 2)
     here = tune_axes(design, [1, 2], workers=1)
     beside = tune_axes(design, [1, 2])
